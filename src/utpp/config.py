@@ -1,0 +1,364 @@
+"""Experiment files: a strict TOML schema, parsed into frozen dataclasses.
+
+Every key has a type, a default and an allowed range. Unknown keys, wrong types and values
+out of range raise :class:`ConfigError` with a one-line message naming the key, e.g.
+``[vehicle] speed = -1.0: must be > 0``. The resolved configuration (defaults filled in) is
+written back with :func:`dump_config`, so any output can be re-run from its ``config.toml``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from utpp.controllers import PurePursuit, UnscentedPurePursuit
+from utpp.noise import PaperNoise
+from utpp.roads import Circle, Line, Road
+from utpp.uncertainty import PoseCovariance, SigmaPoints
+from utpp.vehicle import Vehicle
+
+__all__ = [
+    "ConfigError",
+    "Experiment",
+    "ExperimentConfig",
+    "apply_overrides",
+    "build_experiment",
+    "dump_config",
+    "load_config",
+    "parse_config",
+]
+
+
+class ConfigError(ValueError):
+    """An experiment file that does not follow the schema; the message names the key."""
+
+
+# --- field specifications -------------------------------------------------------------------
+
+Check = Callable[[Any], str | None]
+
+
+def _positive(v: float) -> str | None:
+    return None if v > 0 else "must be > 0"
+
+
+def _non_negative(v: float) -> str | None:
+    return None if v >= 0 else "must be >= 0"
+
+
+def _at_least(low: int) -> Check:
+    return lambda v: None if v >= low else f"must be >= {low}"
+
+
+def _open_interval(low: float, high: float) -> Check:
+    return lambda v: None if low < v < high else f"must be in ({low:g}, {high:g})"
+
+
+def _one_of(*choices: str) -> Check:
+    return lambda v: None if v in choices else "must be one of " + ", ".join(map(repr, choices))
+
+
+@dataclass(frozen=True)
+class _Field:
+    kind: type
+    default: Any
+    check: Check | None = None
+
+
+def _spec(**entries: _Field) -> dict[str, _Field]:
+    return entries
+
+
+_LINE_SLOPE = _spec(slope=_Field(float, 0.0), intercept=_Field(float, 0.0))
+_LINE_POINT = _spec(
+    point_x=_Field(float, 0.0), point_y=_Field(float, 0.0), heading_deg=_Field(float, 0.0)
+)
+_CIRCLE = _spec(
+    center_x=_Field(float, 0.0),
+    center_y=_Field(float, 5.0),
+    radius=_Field(float, 5.0, _positive),
+    direction=_Field(str, "ccw", _one_of("ccw", "cw")),
+)
+_SECTIONS: dict[str, dict[str, _Field]] = {
+    "vehicle": _spec(
+        wheelbase=_Field(float, 1.0, _positive),
+        speed=_Field(float, 1.0, _positive),
+        model=_Field(str, "paper", _one_of("paper", "exact")),
+        max_steer_deg=_Field(float, None, _open_interval(0.0, 90.0)),
+    ),
+    "controller": _spec(
+        type=_Field(str, "utpp", _one_of("pp", "utpp")),
+        lookahead_gain=_Field(float, 1.0, _non_negative),
+        min_lookahead=_Field(float, 0.0, _non_negative),
+    ),
+    "ut": _spec(
+        alpha=_Field(float, 1e-3, _positive),
+        kappa=_Field(float, 0.0, lambda v: None if v > -3 else "must be > -3 (L + kappa > 0)"),
+        beta=_Field(float, 2.0),
+    ),
+    "uncertainty.vehicle": _spec(
+        sigma_x=_Field(float, 0.0, _non_negative),
+        sigma_y=_Field(float, 0.1, _non_negative),
+        sigma_yaw_deg=_Field(float, 10.0, _non_negative),
+    ),
+    "uncertainty.road": _spec(
+        sigma_x=_Field(float, 0.0, _non_negative),
+        sigma_y=_Field(float, 0.0, _non_negative),
+        sigma_yaw_deg=_Field(float, 0.0, _non_negative),
+    ),
+    "noise": _spec(
+        enabled=_Field(bool, True),
+        lateral_limit=_Field(float, 0.5, _positive),
+    ),
+    "simulation": _spec(
+        dt=_Field(float, 0.1, _positive),
+        steps=_Field(int, 300, _at_least(1)),
+        runs=_Field(int, 1, _at_least(1)),
+        seed=_Field(int, 0, _at_least(0)),
+        start_x=_Field(float, 0.0),
+        start_y=_Field(float, 0.5),
+        start_yaw_deg=_Field(float, 0.0),
+    ),
+}
+
+
+def _value(section: str, key: str, field: _Field, raw: Any) -> Any:
+    where = f"[{section}] {key} = {raw!r}"
+    if field.kind is float:
+        if isinstance(raw, bool) or not isinstance(raw, int | float):
+            raise ConfigError(f"{where}: must be a number")
+        value: Any = float(raw)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: must be finite")
+    elif field.kind is int:
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise ConfigError(f"{where}: must be an integer")
+        value = raw
+    elif field.kind is bool:
+        if not isinstance(raw, bool):
+            raise ConfigError(f"{where}: must be true or false")
+        value = raw
+    else:
+        if not isinstance(raw, str):
+            raise ConfigError(f"{where}: must be a string")
+        value = raw
+    if field.check is not None and (problem := field.check(value)) is not None:
+        raise ConfigError(f"{where}: {problem}")
+    return value
+
+
+def _section(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> dict[str, Any]:
+    unknown = sorted(set(raw) - set(spec))
+    if unknown:
+        raise ConfigError(
+            f"[{name}] {unknown[0]}: unknown key (allowed: {', '.join(sorted(spec))})"
+        )
+    out = {}
+    for key, field in spec.items():
+        if key in raw:
+            out[key] = _value(name, key, field, raw[key])
+        elif field.default is not None:
+            out[key] = field.default
+    return out
+
+
+def _road(raw: Mapping[str, Any]) -> dict[str, Any]:
+    kind = raw.get("type", "line")
+    if kind not in ("line", "circle"):
+        raise ConfigError(f"[road] type = {kind!r}: must be one of 'line', 'circle'")
+    rest = {k: v for k, v in raw.items() if k != "type"}
+    if kind == "circle":
+        return {"type": kind, **_section("road", rest, _CIRCLE)}
+    if set(rest) & set(_LINE_SLOPE) and set(rest) & set(_LINE_POINT):
+        raise ConfigError(
+            "[road] give a line either as slope/intercept or as point_x/point_y/heading_deg, "
+            "not both"
+        )
+    spec = _LINE_POINT if set(rest) & set(_LINE_POINT) else _LINE_SLOPE
+    extra = sorted(set(rest) - set(spec))
+    if extra:
+        allowed = ", ".join(sorted(_LINE_SLOPE) + sorted(_LINE_POINT))
+        raise ConfigError(f"[road] {extra[0]}: unknown key for type 'line' (allowed: {allowed})")
+    return {"type": kind, **_section("road", rest, spec)}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A validated experiment: one resolved dict per section (defaults filled in)."""
+
+    road: Mapping[str, Any]
+    vehicle: Mapping[str, Any]
+    controller: Mapping[str, Any]
+    ut: Mapping[str, Any]
+    uncertainty_vehicle: Mapping[str, Any]
+    uncertainty_road: Mapping[str, Any]
+    noise: Mapping[str, Any]
+    simulation: Mapping[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved configuration as nested TOML tables."""
+        return {
+            "road": dict(self.road),
+            "vehicle": dict(self.vehicle),
+            "controller": dict(self.controller),
+            "ut": dict(self.ut),
+            "uncertainty": {
+                "vehicle": dict(self.uncertainty_vehicle),
+                "road": dict(self.uncertainty_road),
+            },
+            "noise": dict(self.noise),
+            "simulation": dict(self.simulation),
+        }
+
+
+def parse_config(raw: Mapping[str, Any]) -> ExperimentConfig:
+    """Validate a nested mapping (as read from TOML) against the schema."""
+    top = {"road", "vehicle", "controller", "ut", "uncertainty", "noise", "simulation"}
+    unknown = sorted(set(raw) - top)
+    if unknown:
+        raise ConfigError(f"[{unknown[0]}]: unknown section (allowed: {', '.join(sorted(top))})")
+    for name, table in raw.items():
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"{name} = {table!r}: must be a table [{name}]")
+    unc = raw.get("uncertainty", {})
+    bad = sorted(set(unc) - {"vehicle", "road"})
+    if bad:
+        raise ConfigError(f"[uncertainty.{bad[0]}]: unknown section (allowed: road, vehicle)")
+    for name in ("vehicle", "road"):
+        if not isinstance(unc.get(name, {}), Mapping):
+            raise ConfigError(f"[uncertainty] {name}: must be a table [uncertainty.{name}]")
+    parsed = {
+        name.replace(".", "_"): _section(name, _lookup(raw, name), spec)
+        for name, spec in _SECTIONS.items()
+    }
+    return ExperimentConfig(road=_road(raw.get("road", {})), **parsed)
+
+
+def _lookup(raw: Mapping[str, Any], dotted: str) -> Mapping[str, Any]:
+    table: Any = raw
+    for part in dotted.split("."):
+        table = table.get(part, {})
+    return table
+
+
+def load_config(path: str | Path) -> ExperimentConfig:
+    """Read and validate an experiment file."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    return parse_config(raw)
+
+
+def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> ExperimentConfig:
+    """A new config with dotted keys replaced, e.g. ``{"ut.alpha": 1.0}``, re-validated."""
+    raw = config.to_dict()
+    for dotted, value in overrides.items():
+        *path, key = dotted.split(".")
+        table = raw
+        for part in path:
+            if not isinstance(table.get(part), dict):
+                raise ConfigError(f"{dotted}: unknown section [{'.'.join(path)}]")
+            table = table[part]
+        table[key] = value
+    return parse_config(raw)
+
+
+def dump_config(config: ExperimentConfig) -> str:
+    """The resolved configuration as TOML text."""
+    return tomli_w.dumps(config.to_dict())
+
+
+# --- building the objects -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """The objects an :class:`ExperimentConfig` describes, ready for :func:`utpp.simulate`."""
+
+    road: Road
+    controller: PurePursuit | UnscentedPurePursuit
+    vehicle: Vehicle
+    noise: PaperNoise | None
+    start: np.ndarray
+    dt: float
+    steps: int
+    runs: int
+    seed: int
+    covariance: PoseCovariance
+
+    def simulate_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`utpp.simulate.simulate`."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "covariance"}
+
+
+def _std(table: Mapping[str, Any]) -> PoseCovariance:
+    return PoseCovariance.from_std(
+        table["sigma_x"], table["sigma_y"], math.radians(table["sigma_yaw_deg"])
+    )
+
+
+def build_road(table: Mapping[str, Any]) -> Road:
+    """The road of a resolved ``[road]`` table."""
+    if table["type"] == "circle":
+        return Circle(table["center_x"], table["center_y"], table["radius"], table["direction"])
+    if "slope" in table:
+        return Line.from_slope_intercept(table["slope"], table["intercept"])
+    return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
+
+
+def build_experiment(config: ExperimentConfig) -> Experiment:
+    """Turn a validated config into roads, controllers, vehicle and noise objects."""
+    v, c, s = config.vehicle, config.controller, config.simulation
+    max_steer = v.get("max_steer_deg")
+    pursuit = PurePursuit(
+        wheelbase=v["wheelbase"],
+        lookahead_gain=c["lookahead_gain"],
+        min_lookahead=c["min_lookahead"],
+        max_steer=None if max_steer is None else math.radians(max_steer),
+    )
+    if pursuit.lookahead_gain * v["speed"] <= 0 and pursuit.min_lookahead <= 0:
+        raise ConfigError(
+            "[controller] lookahead_gain * [vehicle] speed and min_lookahead are both 0: "
+            "the look-ahead distance must be > 0"
+        )
+    covariance = _std(config.uncertainty_vehicle) + _std(config.uncertainty_road)
+    if c["type"] == "utpp":
+        sigma = SigmaPoints(config.ut["alpha"], config.ut["kappa"], config.ut["beta"])
+        controller: PurePursuit | UnscentedPurePursuit = UnscentedPurePursuit(
+            pursuit, covariance, sigma
+        )
+    else:
+        controller = pursuit
+    road = build_road(config.road)
+    n = config.noise
+    if isinstance(road, Circle) and n["lateral_limit"] >= road.radius:
+        raise ConfigError(
+            f"[noise] lateral_limit = {n['lateral_limit']!r}: must be < the circle's radius "
+            f"{road.radius!r}"
+        )
+    noise = PaperNoise(covariance, n["lateral_limit"]) if n["enabled"] else None
+    return Experiment(
+        road=road,
+        controller=controller,
+        vehicle=Vehicle(v["wheelbase"], v["speed"], v["model"]),
+        noise=noise,
+        start=np.array([s["start_x"], s["start_y"], math.radians(s["start_yaw_deg"])]),
+        dt=s["dt"],
+        steps=s["steps"],
+        runs=s["runs"],
+        seed=s["seed"],
+        covariance=covariance,
+    )

@@ -1,0 +1,65 @@
+"""The road interface shared by every road geometry.
+
+Every road is *directed*: it has a direction of travel, and "left" means left of that
+direction. All methods are vectorized over leading batch axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["Lookahead", "Road"]
+
+
+@dataclass(frozen=True)
+class Lookahead:
+    """Look-ahead points of a batch of poses, in each pose's vehicle frame.
+
+    Attributes
+    ----------
+    point : ndarray, shape (..., 2)
+        The target point ``(x_e^V, y_e^V)`` [m] in the vehicle frame (rear axle origin).
+    fallback : ndarray of bool, shape (...)
+        True where the look-ahead circle of radius ``d_l`` does not meet the road and the
+        documented fallback was used: the target is then the road point whose distance from
+        the rear axle is closest to ``d_l`` (the nearest road point when the road is farther
+        than ``d_l``). That point is where the intersection ends up at tangency, so the target
+        is continuous across the switch.
+    """
+
+    point: NDArray[np.float64]
+    fallback: NDArray[np.bool_]
+
+
+@runtime_checkable
+class Road(Protocol):
+    """A directed road centre line that a vehicle tracks."""
+
+    def lookahead(self, poses: ArrayLike, distance: ArrayLike) -> Lookahead:
+        """Look-ahead point at ``distance`` [m] from the rear axle, ahead in the direction
+        of travel, in the vehicle frame of each pose ``(..., 3)``."""
+        ...
+
+    def lateral_offset(self, points: ArrayLike) -> NDArray[np.float64]:
+        """Signed distance [m] of global points ``(..., 2)`` from the road, left positive."""
+        ...
+
+    def nearest_point(self, points: ArrayLike) -> NDArray[np.float64]:
+        """The road point ``(..., 2)`` [m] nearest to each global point."""
+        ...
+
+    def heading_at(self, points: ArrayLike) -> NDArray[np.float64]:
+        """Road heading [rad] (direction of travel) at the road point nearest to each point."""
+        ...
+
+    def with_offset(self, points: ArrayLike, offset: ArrayLike) -> NDArray[np.float64]:
+        """Move each point along the road normal to the signed lateral ``offset`` [m]."""
+        ...
+
+    def outline(self, bounds: tuple[float, float, float, float]) -> NDArray[np.float64]:
+        """Points ``(N, 2)`` [m] for drawing the road inside ``(xmin, xmax, ymin, ymax)``."""
+        ...
