@@ -44,10 +44,13 @@ class PaperNoise:
 
     def __post_init__(self) -> None:
         if not isinstance(self.covariance, PoseCovariance):
-            raise ValueError(f"PaperNoise.covariance must be a PoseCovariance, got {self.covariance!r}")
+            raise ValueError(
+                f"PaperNoise.covariance must be a PoseCovariance, got {self.covariance!r}"
+            )
         if not (math.isfinite(self.lateral_limit) and self.lateral_limit > 0.0):
             raise ValueError(
-                f"PaperNoise.lateral_limit must be a finite number > 0 m, got {self.lateral_limit!r}"
+                "PaperNoise.lateral_limit must be a finite number > 0 m, "
+                f"got {self.lateral_limit!r}"
             )
 
     def apply(self, road: Road, poses: ArrayLike, normal: ArrayLike) -> NDArray[np.float64]:

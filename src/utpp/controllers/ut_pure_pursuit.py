@@ -44,7 +44,9 @@ class UnscentedPurePursuit:
 
     def __post_init__(self) -> None:
         if not isinstance(self.pursuit, PurePursuit):
-            raise ValueError(f"UnscentedPurePursuit.pursuit must be a PurePursuit, got {self.pursuit!r}")
+            raise ValueError(
+                f"UnscentedPurePursuit.pursuit must be a PurePursuit, got {self.pursuit!r}"
+            )
         if not isinstance(self.covariance, PoseCovariance):
             raise ValueError(
                 f"UnscentedPurePursuit.covariance must be a PoseCovariance, got {self.covariance!r}"

@@ -1,0 +1,72 @@
+"""Command line: ``utpp simulate`` and ``utpp reproduce``. Wiring only; no logic."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from utpp import __version__
+from utpp.config import ConfigError, load_config
+from utpp.experiments import reproduce_paper, run_config, write_simulation
+
+__all__ = ["main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="utpp",
+        description="Pure pursuit and unscented-transform pure pursuit under uncertainty.",
+    )
+    parser.add_argument("--version", action="version", version=f"utpp {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("simulate", help="run the experiment of a TOML file")
+    sim.add_argument("config", type=Path, help="experiment file (TOML)")
+    sim.add_argument("--out", type=Path, required=True, help="output folder")
+    sim.add_argument(
+        "--trajectories",
+        choices=("csv", "npz", "none"),
+        default="csv",
+        help="how to save the trajectories (default csv)",
+    )
+
+    rep = sub.add_parser("reproduce", help="the paper's two scenarios in its three cases")
+    rep.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
+    rep.add_argument("--runs", type=int, default=100, help="Monte Carlo runs for the table")
+    rep.add_argument("--steps", type=int, default=300, help="periods of T = 0.1 s")
+    rep.add_argument("--seed", type=int, default=0, help="root seed")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``utpp`` console script; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "simulate":
+            config = load_config(args.config)
+            result = run_config(config)
+            written = write_simulation(args.out, config, result, args.trajectories)
+            print(f"wrote {len(written)} files to {args.out}")
+            return 0
+        if args.command == "reproduce":
+            for name, value, low in (
+                ("--runs", args.runs, 2),
+                ("--steps", args.steps, 1),
+                ("--seed", args.seed, 0),
+            ):
+                if value < low:
+                    raise ConfigError(f"{name} = {value}: must be >= {low}")
+            table = reproduce_paper(args.out, runs=args.runs, steps=args.steps, seed=args.seed)
+            print(table)
+            print(f"wrote figures and tables to {args.out}")
+            return 0
+    except ConfigError as exc:
+        print(f"utpp: error: {exc}", file=sys.stderr)
+        return 2
+    raise AssertionError(f"unhandled command {args.command!r}")  # argparse prevents this
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
