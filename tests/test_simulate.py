@@ -1,0 +1,85 @@
+import math
+
+import numpy as np
+import pytest
+
+from utpp.controllers import PurePursuit, UnscentedPurePursuit
+from utpp.noise import PaperNoise
+from utpp.roads import Circle, Line
+from utpp.simulate import run_normals, simulate
+from utpp.uncertainty import PoseCovariance
+from utpp.vehicle import Vehicle
+
+COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
+START = np.array([0.0, 0.5, 0.0])
+
+
+def run(controller, road, runs, seed=3, first_run=0, steps=60):
+    return simulate(
+        road,
+        controller,
+        Vehicle(),
+        start=START,
+        dt=0.1,
+        steps=steps,
+        runs=runs,
+        seed=seed,
+        noise=PaperNoise(COV),
+        first_run=first_run,
+    )
+
+
+def test_run_k_does_not_depend_on_batch_size():
+    ut = UnscentedPurePursuit(PurePursuit(), COV)
+    road = Circle(0.0, 5.0, 5.0)
+    big = run(ut, road, runs=9)
+    small = run(ut, road, runs=2)
+    part = run(ut, road, runs=3, first_run=5)
+    np.testing.assert_array_equal(big.poses[:2], small.poses)
+    np.testing.assert_array_equal(big.poses[5:8], part.poses)
+    assert not np.array_equal(big.poses[0], big.poses[1])
+
+
+def test_run_normals_are_the_spawned_children():
+    z = run_normals(11, 3, 4)
+    children = np.random.SeedSequence(11).spawn(3)
+    np.testing.assert_array_equal(z[2], np.random.default_rng(children[2]).standard_normal((4, 3)))
+
+
+def test_rows_hold_pose_and_its_steering():
+    pp = PurePursuit()
+    road = Line.from_slope_intercept(0.0, 0.0)
+    res = simulate(road, pp, Vehicle(), start=START, dt=0.1, steps=5)
+    assert res.poses.shape == (1, 6, 3) and res.steer.shape == (1, 6)
+    np.testing.assert_array_equal(res.poses[0, 0], START)
+    assert res.steer[0, 0] == pytest.approx(-math.pi / 4)
+    for k in range(6):
+        assert res.steer[0, k] == pp.steer(road, res.poses[0, k], 1.0).angle
+    np.testing.assert_allclose(res.lateral, res.poses[..., 1])
+
+
+def test_noise_free_pure_pursuit_converges():
+    res = simulate(
+        Line.from_slope_intercept(0.0, 0.0),
+        PurePursuit(),
+        Vehicle(),
+        start=START,
+        dt=0.1,
+        steps=300,
+    )
+    assert abs(res.lateral[0, -1]) < 1e-3 and np.abs(res.lateral[0, 100:]).max() < 0.01
+    # on the circle PP settles near the steady-state steering atan(L/R) with a small offset
+    res_c = simulate(
+        Circle(0.0, 5.0, 5.0), PurePursuit(), Vehicle(), start=START, dt=0.1, steps=300
+    )
+    assert res_c.steer[0, -1] == pytest.approx(math.atan(1 / 5), abs=0.01)
+    assert abs(res_c.lateral[0, -1]) < 0.12
+
+
+def test_argument_validation():
+    with pytest.raises(ValueError, match="dt"):
+        simulate(Line(0, 0, 0), PurePursuit(), Vehicle(), start=START, dt=0.0, steps=3)
+    with pytest.raises(ValueError, match="runs"):
+        simulate(Line(0, 0, 0), PurePursuit(), Vehicle(), start=START, dt=0.1, steps=3, runs=0)
+    with pytest.raises(ValueError, match="start"):
+        simulate(Line(0, 0, 0), PurePursuit(), Vehicle(), start=[0, 0], dt=0.1, steps=3)
