@@ -3,6 +3,7 @@
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
+LINTED := src tests $(wildcard bench examples)
 STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint format bench clean
@@ -17,15 +18,15 @@ demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/utpp reproduce --out results/paper
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests bench examples
-	$(BIN)/ruff format --check src tests bench examples
+	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
 
 test: lint
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 format: $(STAMP)
-	$(BIN)/ruff check --fix src tests bench examples
-	$(BIN)/ruff format src tests bench examples
+	$(BIN)/ruff check --fix $(LINTED)
+	$(BIN)/ruff format $(LINTED)
 
 clean:
 	rm -rf $(VENV) results build dist .pytest_cache
