@@ -1,4 +1,4 @@
-"""Command line: ``utpp simulate`` and ``utpp reproduce``. Wiring only; no logic."""
+"""Command line: ``utpp simulate``, ``utpp reproduce`` and ``utpp compare``. Wiring only."""
 
 from __future__ import annotations
 
@@ -37,6 +37,26 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--runs", type=int, default=100, help="Monte Carlo runs for the table")
     rep.add_argument("--steps", type=int, default=300, help="periods of T = 0.1 s")
     rep.add_argument("--seed", type=int, default=0, help="root seed")
+
+    cmp_ = sub.add_parser(
+        "compare",
+        help="compare controllers on the same random numbers",
+        description="Run several controller variants of one experiment with common random "
+        "numbers and write per-run metrics, intervals, paired differences vs the first "
+        "controller, and figures.",
+    )
+    cmp_.add_argument("config", type=Path, help="base experiment file (TOML)")
+    cmp_.add_argument(
+        "--controllers",
+        required=True,
+        help="comma-separated specs TYPE[:key=value[;key=value...]], e.g. "
+        "'pp,utpp,utpp:ut.alpha=1'; the first is the reference",
+    )
+    cmp_.add_argument(
+        "--runs", type=int, default=None, help="runs per controller, >= 2 (default: the file's)"
+    )
+    cmp_.add_argument("--seed", type=int, default=None, help="root seed (default: the file's)")
+    cmp_.add_argument("--out", type=Path, required=True, help="output folder")
     return parser
 
 
@@ -61,6 +81,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             table = reproduce_paper(args.out, runs=args.runs, steps=args.steps, seed=args.seed)
             print(table)
             print(f"wrote figures and tables to {args.out}")
+            return 0
+        if args.command == "compare":
+            from utpp.compare import compare, write_comparison
+
+            for name, value, low in (("--runs", args.runs, 2), ("--seed", args.seed, 0)):
+                if value is not None and value < low:
+                    raise ConfigError(f"{name} = {value}: must be >= {low}")
+            config = load_config(args.config)
+            comparison = compare(config, args.controllers, runs=args.runs, seed=args.seed)
+            markdown, written = write_comparison(args.out, comparison)
+            print(markdown)
+            print(f"wrote {len(written)} files to {args.out}")
             return 0
     except ConfigError as exc:
         print(f"utpp: error: {exc}", file=sys.stderr)

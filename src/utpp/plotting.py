@@ -11,8 +11,20 @@ from matplotlib.figure import Figure
 
 from utpp.roads.base import Road
 from utpp.simulate import SimulationResult
+from utpp.stats import Interval
 
-__all__ = ["CASE_COLORS", "paper_figure", "plot_paths", "plot_steering", "simulation_figure"]
+__all__ = [
+    "CASE_COLORS",
+    "comparison_paths_figure",
+    "lateral_bands_figure",
+    "metric_distribution_figure",
+    "paper_figure",
+    "plot_lateral_bands",
+    "plot_metric_distribution",
+    "plot_paths",
+    "plot_steering",
+    "simulation_figure",
+]
 
 CASE_COLORS = {"PP w/o noise": "tab:red", "PP w/ noise": "tab:blue", "UTPP w/ noise": "m"}
 ROAD_COLOR = "tab:green"
@@ -129,3 +141,166 @@ def save_figure(fig: Figure, path: str) -> None:
     """Save and close a figure."""
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+# --- comparisons (``utpp compare``) ---------------------------------------------------------
+
+
+def plot_lateral_bands(
+    ax: Axes,
+    bands: Mapping[str, tuple[np.ndarray, Interval]],
+    *,
+    colors: Mapping[str, str] | None = None,
+) -> Axes:
+    """Mean ``|e(t)|`` [m] over time [s] per controller with its confidence band.
+
+    ``bands`` maps a label to ``(time, interval)``, the interval's fields being arrays of the
+    shape of ``time`` (e.g. ``mean_ci(abs(lateral), axis=0)``).
+    """
+    for i, (label, (time, ci)) in enumerate(bands.items()):
+        color = (colors or {}).get(label, f"C{i % 10}")
+        ax.fill_between(time, ci.low, ci.high, color=color, alpha=0.25, lw=0)
+        ax.plot(time, ci.mean, color=color, lw=1.4, label=f"{label}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("mean |e| [m]")
+    ax.set_ylim(bottom=0.0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8, title="line: mean; band: 95% CI", title_fontsize=8)
+    return ax
+
+
+def plot_metric_distribution(
+    ax: Axes,
+    values: Mapping[str, np.ndarray],
+    *,
+    colors: Mapping[str, str] | None = None,
+    xlabel: str = "",
+) -> Axes:
+    """Per-run values of one metric per controller: horizontal box plots (quartiles, whiskers
+    at 1.5 IQR) over the individual runs (jittered dots), with the mean as a black diamond."""
+    labels = list(values)
+    positions = np.arange(len(labels))[::-1].astype(float)  # first controller on top
+    data = [np.asarray(values[label], dtype=np.float64) for label in labels]
+    box = ax.boxplot(
+        data,
+        positions=positions,
+        orientation="horizontal",
+        widths=0.55,
+        showfliers=False,
+        patch_artist=True,
+        medianprops={"color": "k", "lw": 1.2},
+    )
+    jitter = np.random.default_rng(0)  # fixed: the figure is reproducible
+    for i, (label, v) in enumerate(zip(labels, data, strict=True)):
+        color = (colors or {}).get(label, f"C{i % 10}")
+        box["boxes"][i].set(facecolor=color, alpha=0.35, edgecolor=color)
+        y = positions[i] + jitter.uniform(-0.2, 0.2, v.size)
+        ax.plot(v, y, ".", color=color, ms=3, alpha=0.5)
+        ax.plot(v.mean(), positions[i], "D", color="k", ms=5, label="mean" if i == 0 else None)
+    ax.set_yticks(positions, labels)
+    ax.set_xlabel(xlabel)
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def comparison_paths_figure(
+    panels: Mapping[str, tuple[Road, np.ndarray]],
+    *,
+    colors: Mapping[str, str] | None = None,
+    runs: int | None = None,
+) -> Figure:
+    """One panel per controller: a faint overlay of its paths ``(n, steps + 1, 2)`` [m] over
+    the road, all panels on the same axes limits. ``runs`` (the total) goes in the titles."""
+    n = len(panels)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(4.6 * cols, 4.4 * rows), sharex=True, sharey=True, squeeze=False
+    )
+    xy = np.concatenate([paths.reshape(-1, 2) for _, paths in panels.values()])
+    lo, hi = xy.min(axis=0) - 0.5, xy.max(axis=0) + 0.5
+    bounds = (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+    for i, (label, (road, paths)) in enumerate(panels.items()):
+        ax = axes.flat[i]
+        color = (colors or {}).get(label, f"C{i % 10}")
+        outline = road.outline(bounds)
+        ax.plot(outline[:, 0], outline[:, 1], color=ROAD_COLOR, lw=2.5, alpha=0.6, label="road")
+        alpha = 1.0 if len(paths) == 1 else max(0.08, 1.0 / len(paths) ** 0.5)
+        for k, path in enumerate(paths):
+            ax.plot(
+                path[:, 0],
+                path[:, 1],
+                color=color,
+                lw=0.7,
+                alpha=alpha,
+                label="paths" if k == 0 else None,
+            )
+        ax.plot(*paths[0, 0], "ko", ms=4, label="start")
+        total = f" of {runs}" if runs is not None else ""
+        ax.set_title(f"{label} ({len(paths)}{total} runs)", fontsize=10)
+        ax.set_xlim(bounds[0], bounds[1])
+        ax.set_ylim(bounds[2], bounds[3])
+        ax.set_aspect("equal", adjustable="box")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("$x^G$ [m]")
+        if i % cols == 0:
+            ax.set_ylabel("$y^G$ [m]")
+        if i == 0:
+            ax.legend(loc="best", fontsize=8)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return fig
+
+
+def lateral_bands_figure(
+    bands: Mapping[str, tuple[np.ndarray, Interval]],
+    *,
+    differences: Mapping[str, tuple[np.ndarray, Interval]] | None = None,
+    reference: str = "",
+    colors: Mapping[str, str] | None = None,
+    title: str = "",
+) -> Figure:
+    """A figure of :func:`plot_lateral_bands`; with ``differences`` (label -> ``(time,
+    paired interval of |e| - |e_reference|)``) a second panel shows them around 0."""
+    if not differences:
+        fig, ax = plt.subplots(figsize=(8.0, 4.5))
+        plot_lateral_bands(ax, bands, colors=colors)
+        ax.set_title(title)
+        fig.tight_layout()
+        return fig
+    fig, (top, bottom) = plt.subplots(
+        2, 1, figsize=(8.0, 7.0), sharex=True, height_ratios=(1.4, 1.0)
+    )
+    plot_lateral_bands(top, bands, colors=colors)
+    top.set_xlabel("")
+    top.set_title(title)
+    order = list(bands)
+    for label, (time, ci) in differences.items():
+        i = order.index(label) if label in order else 0
+        color = (colors or {}).get(label, f"C{i % 10}")
+        bottom.fill_between(time, ci.low, ci.high, color=color, alpha=0.25, lw=0)
+        bottom.plot(time, ci.mean, color=color, lw=1.2, label=f"{label} - {reference}")
+    bottom.axhline(0.0, color="k", lw=0.8)
+    bottom.set_xlabel("t [s]")
+    bottom.set_ylabel(f"|e| - |e| of {reference} [m]")
+    bottom.grid(True, alpha=0.3)
+    bottom.legend(loc="best", fontsize=8, title="paired difference, 95% band", title_fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def metric_distribution_figure(
+    values: Mapping[str, np.ndarray],
+    *,
+    colors: Mapping[str, str] | None = None,
+    xlabel: str = "",
+    title: str = "",
+) -> Figure:
+    """A figure of :func:`plot_metric_distribution`, its height growing with the controllers."""
+    fig, ax = plt.subplots(figsize=(8.0, 1.6 + 0.9 * len(values)))
+    plot_metric_distribution(ax, values, colors=colors, xlabel=xlabel)
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
