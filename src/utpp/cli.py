@@ -1,4 +1,4 @@
-"""Command line: ``utpp simulate``, ``utpp reproduce`` and ``utpp compare``. Wiring only."""
+"""Command line: ``utpp simulate``, ``reproduce``, ``compare`` and ``sweep``. Wiring only."""
 
 from __future__ import annotations
 
@@ -57,6 +57,41 @@ def _parser() -> argparse.ArgumentParser:
     )
     cmp_.add_argument("--seed", type=int, default=None, help="root seed (default: the file's)")
     cmp_.add_argument("--out", type=Path, required=True, help="output folder")
+
+    swp = sub.add_parser(
+        "sweep",
+        help="compare controllers over a grid of config values",
+        description="Run 'utpp compare' for every cell of the cartesian product of the "
+        "--param values (common random numbers in every cell), writing each finished cell at "
+        "once (resumable with --resume), then one tidy sweep.csv and figures.",
+    )
+    swp.add_argument("config", type=Path, help="base experiment file (TOML)")
+    swp.add_argument(
+        "--param",
+        action="append",
+        required=True,
+        metavar="KEY=V1,V2,...",
+        help="a dotted config key and its values (TOML scalars), e.g. "
+        "uncertainty.vehicle.sigma_y=0.05,0.1; repeat for a grid",
+    )
+    swp.add_argument(
+        "--controllers", required=True, help="controller specs as for 'compare', e.g. pp,utpp"
+    )
+    swp.add_argument("--runs", type=int, default=None, help="runs per controller and cell, >= 2")
+    swp.add_argument("--seed", type=int, default=None, help="root seed of every cell")
+    swp.add_argument("--out", type=Path, required=True, help="output folder")
+    swp.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: CPU count)"
+    )
+    swp.add_argument(
+        "--dask",
+        default=None,
+        metavar="local|tcp://HOST:PORT",
+        help="run the cells on a Dask LocalCluster or an existing scheduler",
+    )
+    swp.add_argument(
+        "--resume", action="store_true", help="continue the sweep in --out: missing cells only"
+    )
     return parser
 
 
@@ -93,6 +128,28 @@ def main(argv: Sequence[str] | None = None) -> int:
             markdown, written = write_comparison(args.out, comparison)
             print(markdown)
             print(f"wrote {len(written)} files to {args.out}")
+            return 0
+        if args.command == "sweep":
+            from utpp.sweep import SweepInterrupted, plan_sweep, run_sweep
+
+            config = load_config(args.config)
+            plan = plan_sweep(config, args.param, args.controllers, runs=args.runs, seed=args.seed)
+            try:
+                result = run_sweep(
+                    plan, args.out, workers=args.workers, dask=args.dask, resume=args.resume
+                )
+            except SweepInterrupted as exc:
+                print(
+                    f"utpp: {exc}; the finished cells are kept in {args.out}, "
+                    "rerun with --resume to finish",
+                    file=sys.stderr,
+                )
+                return 130 if exc.keyboard else 1
+            print(
+                f"sweep: {len(plan.tasks)} cells ({len(result.ran)} run, "
+                f"{len(result.resumed)} resumed) on {result.backend} in {result.elapsed:.1f} s"
+            )
+            print(f"wrote {len(result.files)} files to {args.out}")
             return 0
     except ConfigError as exc:
         print(f"utpp: error: {exc}", file=sys.stderr)

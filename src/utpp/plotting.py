@@ -23,7 +23,10 @@ __all__ = [
     "plot_metric_distribution",
     "plot_paths",
     "plot_steering",
+    "plot_sweep_lines",
     "simulation_figure",
+    "sweep_heatmap_figure",
+    "sweep_metric_figure",
 ]
 
 CASE_COLORS = {"PP w/o noise": "tab:red", "PP w/ noise": "tab:blue", "UTPP w/ noise": "m"}
@@ -303,4 +306,127 @@ def metric_distribution_figure(
     plot_metric_distribution(ax, values, colors=colors, xlabel=xlabel)
     ax.set_title(title)
     fig.tight_layout()
+    return fig
+
+
+# --- parameter sweeps (``utpp sweep``) ------------------------------------------------------
+
+
+def plot_sweep_lines(
+    ax: Axes,
+    x: np.ndarray,
+    lines: Mapping[str, Interval],
+    *,
+    colors: Mapping[str, str] | None = None,
+    factor: float = 1.0,
+    xticklabels: list[str] | None = None,
+) -> Axes:
+    """One line per controller over the swept values ``x`` with its confidence band.
+
+    ``lines`` maps a label to an interval whose fields are arrays of the shape of ``x``;
+    values are multiplied by ``factor`` (e.g. rad to deg). With ``xticklabels`` the values are
+    categories placed at ``x``.
+    """
+    for i, (label, ci) in enumerate(lines.items()):
+        color = (colors or {}).get(label, f"C{i % 10}")
+        low, high = np.asarray(ci.low) * factor, np.asarray(ci.high) * factor
+        ax.fill_between(x, low, high, color=color, alpha=0.25, lw=0)
+        ax.plot(x, np.asarray(ci.mean) * factor, "o-", color=color, lw=1.4, ms=4, label=label)
+    if xticklabels is not None:
+        ax.set_xticks(x, xticklabels)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def sweep_metric_figure(
+    x: np.ndarray,
+    panels: Mapping[str, Mapping[str, Mapping[str, Interval]]],
+    *,
+    metrics: Mapping[str, tuple[str, float]],
+    xlabel: str,
+    xticklabels: list[str] | None = None,
+    colors: Mapping[str, str] | None = None,
+    title: str = "",
+) -> Figure:
+    """Metrics against one swept parameter: a row of panels per metric, a column per
+    combination of the other swept parameters.
+
+    ``panels`` maps a column title (the other parameters' values, ``""`` if none) to metric
+    -> label -> interval over ``x``; ``metrics`` maps a metric to ``(y label, factor)``. The
+    panels of a row share their y axis.
+    """
+    cols, rows = len(panels), len(metrics)
+    fig, axes = plt.subplots(
+        rows,
+        cols,
+        figsize=(max(6.5, 3.6 * cols), 3.2 * rows + 0.6),
+        sharex=True,
+        sharey="row",
+        squeeze=False,
+    )
+    for c, (column, panel) in enumerate(panels.items()):
+        for r, (metric, (ylabel, factor)) in enumerate(metrics.items()):
+            ax = axes[r, c]
+            plot_sweep_lines(
+                ax, x, panel[metric], colors=colors, factor=factor, xticklabels=xticklabels
+            )
+            if c == 0:
+                ax.set_ylabel(ylabel)
+            if r == 0 and column:
+                ax.set_title(column, fontsize=9)
+            if r == rows - 1:
+                ax.set_xlabel(xlabel)
+    axes[0, 0].legend(loc="best", fontsize=8, title="line: mean; band: 95% CI", title_fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def sweep_heatmap_figure(
+    mean: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    *,
+    xticklabels: list[str],
+    yticklabels: list[str],
+    xlabel: str,
+    ylabel: str,
+    title: str = "",
+    cbar_label: str = "",
+) -> Figure:
+    """A grid of paired differences ``mean[i, j]`` (rows: ``yticklabels``, columns:
+    ``xticklabels``) with a diverging colormap centred at 0. Each cell is annotated with its
+    value; cells whose interval ``[low, high]`` excludes 0 get a ``*`` and a black outline."""
+    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.patches import Rectangle
+
+    mean, low, high = (np.asarray(a, dtype=np.float64) for a in (mean, low, high))
+    rows, cols = mean.shape
+    fig, ax = plt.subplots(figsize=(max(6.4, 2.6 + 1.3 * cols), max(4.6, 1.8 + 0.8 * rows)))
+    span = float(np.max(np.abs(mean))) or 1.0
+    norm = TwoSlopeNorm(vcenter=0.0, vmin=-span, vmax=span)
+    image = ax.imshow(mean, cmap="RdBu_r", norm=norm, origin="lower", aspect="auto")
+    significant = (low > 0.0) | (high < 0.0)
+    for i in range(rows):
+        for j in range(cols):
+            strong = abs(mean[i, j]) > 0.6 * span
+            ax.text(
+                j,
+                i,
+                f"{mean[i, j]:+.3g}" + ("*" if significant[i, j] else ""),
+                ha="center",
+                va="center",
+                fontsize=8,
+                color="white" if strong else "black",
+            )
+            if significant[i, j]:
+                ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="k", lw=1.5))
+    ax.set_xticks(np.arange(cols), xticklabels)
+    ax.set_yticks(np.arange(rows), yticklabels)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9, wrap=True)
+    fig.colorbar(image, ax=ax, label=cbar_label)
+    fig.text(0.01, 0.01, "* and outline: 95% paired interval excludes 0", fontsize=7, va="bottom")
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     return fig
