@@ -92,6 +92,11 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument(
         "--resume", action="store_true", help="continue the sweep in --out: missing cells only"
     )
+    study = sub.add_parser("study", help="the quantitative PP vs UTPP study (docs/results.md)")
+    study.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
+    study.add_argument("--runs", type=int, default=1000, help="runs per comparison")
+    study.add_argument("--sweep-runs", type=int, default=300, help="runs per sweep cell")
+    study.add_argument("--seed", type=int, default=0, help="root seed")
     return parser
 
 
@@ -116,6 +121,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             table = reproduce_paper(args.out, runs=args.runs, steps=args.steps, seed=args.seed)
             print(table)
             print(f"wrote figures and tables to {args.out}")
+            return 0
+        if args.command == "study":
+            from utpp.study import run_study
+
+            for name, value, low in (
+                ("--runs", args.runs, 2),
+                ("--sweep-runs", args.sweep_runs, 2),
+                ("--seed", args.seed, 0),
+            ):
+                if value < low:
+                    raise ConfigError(f"{name} = {value}: must be >= {low}")
+            path = run_study(args.out, runs=args.runs, sweep_runs=args.sweep_runs, seed=args.seed)
+            print(f"wrote {path}")
             return 0
         if args.command == "compare":
             from utpp.compare import compare, write_comparison
