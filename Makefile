@@ -28,5 +28,8 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix $(LINTED)
 	$(BIN)/ruff format $(LINTED)
 
+bench: $(STAMP)
+	$(BIN)/python bench/throughput.py
+
 clean:
 	rm -rf $(VENV) results build dist .pytest_cache
