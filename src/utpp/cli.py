@@ -100,6 +100,13 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _at_least(*checks: tuple[str, int, int]) -> None:
+    """Raise ConfigError for the first ``(flag, value, lower bound)`` with value < bound."""
+    for name, value, low in checks:
+        if value < low:
+            raise ConfigError(f"{name} = {value}: must be >= {low}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``utpp`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
@@ -111,13 +118,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {len(written)} files to {args.out}")
             return 0
         if args.command == "reproduce":
-            for name, value, low in (
-                ("--runs", args.runs, 2),
-                ("--steps", args.steps, 1),
-                ("--seed", args.seed, 0),
-            ):
-                if value < low:
-                    raise ConfigError(f"{name} = {value}: must be >= {low}")
+            _at_least(
+                ("--runs", args.runs, 2), ("--steps", args.steps, 1), ("--seed", args.seed, 0)
+            )
             table = reproduce_paper(args.out, runs=args.runs, steps=args.steps, seed=args.seed)
             print(table)
             print(f"wrote figures and tables to {args.out}")
@@ -125,13 +128,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "study":
             from utpp.study import run_study
 
-            for name, value, low in (
+            _at_least(
                 ("--runs", args.runs, 2),
                 ("--sweep-runs", args.sweep_runs, 2),
                 ("--seed", args.seed, 0),
-            ):
-                if value < low:
-                    raise ConfigError(f"{name} = {value}: must be >= {low}")
+            )
             path = run_study(args.out, runs=args.runs, sweep_runs=args.sweep_runs, seed=args.seed)
             print(f"wrote {path}")
             return 0
