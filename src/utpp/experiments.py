@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from utpp import __version__
-from utpp.config import ExperimentConfig, build_experiment, dump_config
+from utpp.config import ExperimentConfig, build_experiment, build_road, dump_config
 from utpp.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics, run_metrics
 from utpp.output import atomic_output, write_json, write_table, write_trajectories
 from utpp.simulate import SimulationResult, simulate
@@ -59,7 +59,7 @@ def write_simulation(
     from utpp.plotting import save_figure, simulation_figure
 
     metrics = result_metrics(result)
-    road = build_experiment(config).road
+    road = build_road(config.road)
     with atomic_output(out_dir) as stage:
         (stage / "config.toml").write_text(dump_config(config), encoding="utf-8")
         write_trajectories(stage / "trajectories", result, trajectories)

@@ -7,7 +7,8 @@ for every Monte Carlo run and every sample time :math:`t_k = k\\,\\Delta t`
 * the signed lateral offset :math:`e_k` [m] of the true pose from the road
   (left positive),
 * the heading error :math:`\\psi_k` [rad] (vehicle yaw minus road heading; it
-  may be unwrapped, it is wrapped to :math:`(-\\pi, \\pi]` here),
+  may be unwrapped, it is wrapped to :math:`[-\\pi, \\pi)` here by
+  :func:`utpp.frames.wrap_angle`),
 * the applied steering angle :math:`\\delta_k` [rad].
 
 Two equivalent entry points are provided:
@@ -26,6 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from utpp.frames import wrap_angle
 
 __all__ = [
     "METRIC_NAMES",
@@ -65,25 +68,7 @@ METRIC_UNITS: dict[str, str] = {
     "fallback_count": "-",
 }
 
-_FLOAT_FIELDS = (
-    "rms_lateral",
-    "max_lateral",
-    "p95_lateral",
-    "mean_heading_error",
-    "max_heading_error",
-    "rms_steer",
-    "rms_steer_rate",
-    "settling_time",
-    "time_outside_lane",
-)
-
-
 # --------------------------------------------------------------------------- helpers
-
-
-def _wrap_to_pi(angle: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Wrap angles [rad] to the half-open interval (-pi, pi]."""
-    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
 
 
 def _check_positive(name: str, value: float) -> float:
@@ -143,8 +128,9 @@ class RunMetrics:
 
     Every array attribute has shape ``(runs,)`` and is read-only. With
     :math:`e_k` the lateral offset [m], :math:`\\psi_k` the heading error
-    wrapped to :math:`(-\\pi, \\pi]` [rad], :math:`\\delta_k` the steering angle
-    [rad], :math:`k = 0, \\dots, n-1` and :math:`t_k = k\\,\\Delta t`:
+    wrapped to :math:`[-\\pi, \\pi)` (:func:`utpp.frames.wrap_angle`) [rad],
+    :math:`\\delta_k` the steering angle [rad], :math:`k = 0, \\dots, n-1` and
+    :math:`t_k = k\\,\\Delta t`:
 
     Attributes
     ----------
@@ -274,7 +260,7 @@ def run_metrics(
         (left positive) at :math:`t_k = k\\,\\Delta t`.
     heading_error : array_like, shape (runs, n)
         Vehicle yaw minus road heading [rad]; may be unwrapped, it is wrapped
-        to :math:`(-\\pi, \\pi]` before taking magnitudes.
+        to :math:`[-\\pi, \\pi)` (:func:`utpp.frames.wrap_angle`) before taking magnitudes.
     steer : array_like, shape (runs, n)
         Steering angle :math:`\\delta_k` [rad] applied at each sample.
     dt : float
@@ -323,7 +309,7 @@ def run_metrics(
     fb = _check_fallback(fallback, runs)
 
     abs_e = np.abs(e)
-    abs_psi = np.abs(_wrap_to_pi(psi))
+    abs_psi = np.abs(wrap_angle(psi))
     rate = (delta[:, 1:] - delta[:, :-1]) / dt
 
     # Settling: index of the last sample outside the band (-1 if none).
@@ -541,7 +527,7 @@ class MetricsAccumulator:
 
         k = self._n
         abs_e = np.abs(e)
-        abs_psi = np.abs(_wrap_to_pi(psi))
+        abs_psi = np.abs(wrap_angle(psi))
         self._sum_e2.add(e * e)
         self._sum_psi.add(abs_psi)
         self._sum_d2.add(delta * delta)
