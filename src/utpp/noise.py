@@ -53,7 +53,13 @@ class PaperNoise:
                 f"got {self.lateral_limit!r}"
             )
 
-    def apply(self, road: Road, poses: ArrayLike, normal: ArrayLike) -> NDArray[np.float64]:
+    def apply(
+        self,
+        road: Road,
+        poses: ArrayLike,
+        normal: ArrayLike,
+        station: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
         """Redraw poses given standard normal draws.
 
         Parameters
@@ -66,6 +72,8 @@ class PaperNoise:
             Independent standard normal draws; the noise is ``S z`` for the covariance factor
             ``S``. Drawing ``z`` outside keeps the random numbers independent of the
             controller (common random numbers across controllers).
+        station : array_like, optional
+            Road stations [m] near the poses, where the road's searches start.
 
         Returns
         -------
@@ -74,11 +82,13 @@ class PaperNoise:
         mean = np.asarray(poses, dtype=np.float64)
         z = np.asarray(normal, dtype=np.float64)
         drawn = mean + z @ self.covariance.factor.T
-        e_mean = road.lateral_offset(mean[..., :2])
-        e_drawn = road.lateral_offset(drawn[..., :2])
+        s_mean = road.project(mean[..., :2], hint=station)
+        s_drawn = road.project(drawn[..., :2], hint=s_mean)
+        e_mean = road.lateral_offset(mean[..., :2], s_mean)
+        e_drawn = road.lateral_offset(drawn[..., :2], s_drawn)
         bound = np.maximum(self.lateral_limit, np.abs(e_mean))
         outside = np.abs(e_drawn) > bound
         if np.any(outside):
-            moved = road.with_offset(drawn[..., :2], np.clip(e_drawn, -bound, bound))
+            moved = road.with_offset(drawn[..., :2], np.clip(e_drawn, -bound, bound), s_drawn)
             drawn[..., :2] = np.where(outside[..., None], moved, drawn[..., :2])
         return drawn

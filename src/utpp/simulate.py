@@ -21,7 +21,9 @@ __all__ = ["Controller", "SimulationResult", "run_normals", "simulate"]
 class Controller(Protocol):
     """Anything that steers a batch of rear-axle poses: PurePursuit, UnscentedPurePursuit."""
 
-    def steer(self, road: Road, poses: ArrayLike, speed: float) -> Steering: ...
+    def steer(
+        self, road: Road, poses: ArrayLike, speed: float, station: ArrayLike | None = None
+    ) -> Steering: ...
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,14 @@ def run_normals(seed: int, runs: int, steps: int, first_run: int = 0) -> NDArray
     return out
 
 
+def _road_end(road: Road) -> float | None:
+    """Station [m] at which runs stop: the end of an open road of finite length, else None."""
+    length = getattr(road, "length", None)
+    if length is None or getattr(road, "closed", True):
+        return None
+    return float(length) - 1e-9
+
+
 def simulate(
     road: Road,
     controller: Controller,
@@ -111,7 +121,12 @@ def simulate(
     """Simulate the closed loop for a batch of runs.
 
     Each period: steer from the pose, move by the vehicle model, then (with ``noise``) redraw
-    the pose by eq. 46.
+    the pose by eq. 46. The road station of every run is tracked from step to step
+    (:meth:`utpp.roads.Road.project` warm-started at the previous station), so the search for
+    the nearest road point is local. On an open road of finite length (a ``length`` attribute
+    and ``closed`` false) the batch stops at the first step at which a run reaches the end of
+    the road: all runs keep the same number of rows (they drive at the same speed, so the
+    others are at most a few steps from the end then).
 
     Parameters
     ----------
@@ -149,20 +164,28 @@ def simulate(
     poses = np.empty((runs, steps + 1, 3))
     steer = np.empty((runs, steps + 1))
     fallback = np.empty((runs, steps + 1), dtype=bool)
+    stations = np.empty((runs, steps + 1))
+    end = _road_end(road)
+    station = road.project(pose[:, :2])
+    rows = steps + 1
     for k in range(steps + 1):
-        command = controller.steer(road, pose, vehicle.speed)
+        command = controller.steer(road, pose, vehicle.speed, station=station)
         poses[:, k], steer[:, k], fallback[:, k] = pose, command.angle, command.fallback
-        if k == steps:
+        stations[:, k] = station
+        if k == steps or (end is not None and np.any(station >= end)):
+            rows = k + 1
             break
         pose = vehicle.step(pose, command.angle, dt)
         if noise is not None:
-            pose = noise.apply(road, pose, normals[:, k])
+            pose = noise.apply(road, pose, normals[:, k], station=station)
+        station = road.project(pose[:, :2], hint=station)
+    poses, steer, fallback, stations = (a[:, :rows] for a in (poses, steer, fallback, stations))
     xy = poses[..., :2]
-    heading_error = wrap_angle(poses[..., 2] - road.heading_at(xy))
+    heading_error = wrap_angle(poses[..., 2] - road.heading_at(xy, stations))
     return SimulationResult(
         poses=poses,
         steer=steer,
-        lateral=road.lateral_offset(xy),
+        lateral=road.lateral_offset(xy, stations),
         heading_error=heading_error,
         fallback=fallback,
         dt=float(dt),

@@ -36,7 +36,11 @@ class Steering:
 
 
 def pursuit_angle(
-    road: Road, poses: ArrayLike, distance: ArrayLike, wheelbase: float
+    road: Road,
+    poses: ArrayLike,
+    distance: ArrayLike,
+    wheelbase: float,
+    station: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Unlimited pure-pursuit steering of each pose: ``delta = arctan(2 y_e L_V / d_l^2)``.
 
@@ -55,6 +59,8 @@ def pursuit_angle(
         Look-ahead distance ``d_l`` [m], broadcast against ``poses[..., 0]``.
     wheelbase : float
         ``L_V`` [m].
+    station : array_like, optional
+        Road station [m] to start the road's searches from (see :class:`utpp.roads.Road`).
 
     Returns
     -------
@@ -66,7 +72,7 @@ def pursuit_angle(
     ----------
     Paper eq. 18-23.
     """
-    look = road.lookahead(poses, distance)
+    look = road.lookahead(poses, distance, station)
     d = np.asarray(distance, dtype=np.float64)
     x, y = look.point[..., 0], look.point[..., 1]
     r2 = np.where(look.fallback, x * x + y * y, d * d)
@@ -128,10 +134,17 @@ class PurePursuit:
         lim = self.steer_limit
         return np.clip(np.asarray(angle, dtype=np.float64), -lim, lim)
 
-    def steer(self, road: Road, poses: ArrayLike, speed: float) -> Steering:
-        """Steering for each rear-axle pose ``(..., 3)`` at speed ``v`` [m/s]."""
+    def steer(
+        self, road: Road, poses: ArrayLike, speed: float, station: ArrayLike | None = None
+    ) -> Steering:
+        """Steering for each rear-axle pose ``(..., 3)`` at speed ``v`` [m/s].
+
+        ``station`` [m] optionally gives the road stations of the poses (from
+        :meth:`utpp.roads.Road.project`), where the road starts its searches.
+        """
         q = as_poses(poses)
-        angle, fallback = pursuit_angle(road, q, self.lookahead_distance(speed), self.wheelbase)
+        d = self.lookahead_distance(speed)
+        angle, fallback = pursuit_angle(road, q, d, self.wheelbase, station)
         return Steering(self.limit(angle), fallback)
 
 

@@ -62,6 +62,7 @@ class UnscentedPurePursuit:
         road: Road,
         poses: ArrayLike,
         speed: float,
+        station: ArrayLike | None = None,
         factor: ArrayLike | None = None,
     ) -> Steering:
         """Weighted steering for each rear-axle pose.
@@ -73,6 +74,11 @@ class UnscentedPurePursuit:
             Mean rear-axle poses ``(x, y, yaw)`` [m, m, rad].
         speed : float
             Vehicle speed [m/s] for the look-ahead law.
+        station : array_like, optional
+            Road station [m] of each mean pose. Every sigma point's road search starts there,
+            and a road that reduces itself to a local model (the osculating circle) builds
+            that model once per mean pose, as in the paper's workflow. Computed from the mean
+            poses (:meth:`utpp.roads.Road.project`) when omitted.
         factor : array_like, shape (3, 3) or (..., 3, 3), optional
             Lower-triangular covariance factor per pose (for instance from a filter); default
             the controller's own :attr:`covariance`.
@@ -86,6 +92,9 @@ class UnscentedPurePursuit:
         s = self.covariance.factor if factor is None else np.asarray(factor, dtype=np.float64)
         points = self.sigma_points.points(q, s)  # (..., 7, 3)
         d = self.pursuit.lookahead_distance(speed)
-        angles, fallback = pursuit_angle(road, points, d, self.pursuit.wheelbase)
+        if station is None:
+            station = road.project(q[..., :2])
+        shared = np.asarray(station, dtype=np.float64)[..., None]  # one per sigma point
+        angles, fallback = pursuit_angle(road, points, d, self.pursuit.wheelbase, shared)
         mean = self.sigma_points.mean(angles)
         return Steering(self.pursuit.limit(mean), np.any(fallback, axis=-1))

@@ -37,26 +37,49 @@ class Lookahead:
 
 @runtime_checkable
 class Road(Protocol):
-    """A directed road centre line that a vehicle tracks."""
+    """A directed road centre line that a vehicle tracks.
 
-    def lookahead(self, poses: ArrayLike, distance: ArrayLike) -> Lookahead:
+    ``station`` arguments are optional road stations [m] (arc length along the road) of the
+    poses or points, from :meth:`project`: roads whose projection needs a search (curves,
+    polylines) start it there, so that a step of a simulation costs the same on a short and a
+    very long road; closed-form roads (lines, circles) ignore them. In :meth:`lookahead` the
+    station may belong to a reference pose (UTPP passes the station of the mean pose to all
+    of its sigma points).
+    """
+
+    def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Station [m] of the road point nearest to each global point ``(..., 2)``, searched
+        near ``hint`` when given."""
+        ...
+
+    def lookahead(
+        self, poses: ArrayLike, distance: ArrayLike, station: ArrayLike | None = None
+    ) -> Lookahead:
         """Look-ahead point at ``distance`` [m] from the rear axle, ahead in the direction
         of travel, in the vehicle frame of each pose ``(..., 3)``."""
         ...
 
-    def lateral_offset(self, points: ArrayLike) -> NDArray[np.float64]:
+    def lateral_offset(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Signed distance [m] of global points ``(..., 2)`` from the road, left positive."""
         ...
 
-    def nearest_point(self, points: ArrayLike) -> NDArray[np.float64]:
+    def nearest_point(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """The road point ``(..., 2)`` [m] nearest to each global point."""
         ...
 
-    def heading_at(self, points: ArrayLike) -> NDArray[np.float64]:
+    def heading_at(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Road heading [rad] (direction of travel) at the road point nearest to each point."""
         ...
 
-    def with_offset(self, points: ArrayLike, offset: ArrayLike) -> NDArray[np.float64]:
+    def with_offset(
+        self, points: ArrayLike, offset: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Move each point along the road normal to the signed lateral ``offset`` [m]."""
         ...
 

@@ -11,7 +11,43 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.roads.base import Lookahead
 
-__all__ = ["Circle"]
+__all__ = ["Circle", "circle_lookahead"]
+
+
+def circle_lookahead(
+    poses: ArrayLike,
+    distance: ArrayLike,
+    xc: ArrayLike,
+    yc: ArrayLike,
+    radius: ArrayLike,
+    sense: ArrayLike,
+) -> Lookahead:
+    """Look-ahead points on circles given by arrays of parameters (see
+    :meth:`Circle.lookahead`).
+
+    Centre ``xc, yc`` [m], ``radius`` [m] and ``sense`` (+1 ccw, -1 cw) broadcast against
+    ``poses[..., 0]``, so one call handles a different circle per pose (the osculating-circle
+    reduction of curved roads).
+    """
+    q = np.asarray(poses, dtype=np.float64)
+    d = np.asarray(distance, dtype=np.float64)
+    cos_y, sin_y = np.cos(q[..., 2]), np.sin(q[..., 2])
+    dx, dy = xc - q[..., 0], yc - q[..., 1]
+    cx, cy = cos_y * dx + sin_y * dy, -sin_y * dx + cos_y * dy
+    c = np.hypot(cx, cy)
+    r = np.asarray(radius, dtype=np.float64)
+    at_centre = c <= 1e-12 * r
+    safe_c = np.where(at_centre, 1.0, c)
+    ex = np.where(at_centre, -1.0, cx / safe_c)
+    ey = np.where(at_centre, 0.0, cy / safe_c)
+    a = (c * c + d * d - r * r) / (2.0 * safe_c)
+    h2 = d * d - a * a
+    fallback = (h2 < 0.0) | at_centre
+    a = np.where(fallback, np.where(d > c + r, c + r, c - r), a)
+    h = np.sqrt(np.where(fallback, 0.0, h2))
+    s = sense
+    point = np.stack((a * ex + s * h * ey, a * ey - s * h * ex), axis=-1)
+    return Lookahead(point, np.broadcast_to(fallback, point.shape[:-1]))
 
 
 @dataclass(frozen=True)
@@ -49,7 +85,9 @@ class Circle:
         """+1 for counter-clockwise travel, -1 for clockwise."""
         return 1.0 if self.direction == "ccw" else -1.0
 
-    def lookahead(self, poses: ArrayLike, distance: ArrayLike) -> Lookahead:
+    def lookahead(
+        self, poses: ArrayLike, distance: ArrayLike, station: ArrayLike | None = None
+    ) -> Lookahead:
         """Intersection of the look-ahead circle with the road, ahead in the travel direction.
 
         With the centre ``C^V`` in the vehicle frame (eq. 45), ``c = |C^V|`` and the unit
@@ -70,6 +108,8 @@ class Circle:
             Rear-axle poses ``(x, y, yaw)`` [m, m, rad].
         distance : array_like, shape (...) or scalar
             Look-ahead distance ``d_l`` [m], > 0.
+        station : array_like, optional
+            Not needed on a circle (accepted for the :class:`~utpp.roads.Road` interface).
 
         Returns
         -------
@@ -84,25 +124,7 @@ class Circle:
         ----------
         Paper eq. 40-42, 45.
         """
-        q = np.asarray(poses, dtype=np.float64)
-        d = np.asarray(distance, dtype=np.float64)
-        cos_y, sin_y = np.cos(q[..., 2]), np.sin(q[..., 2])
-        dx, dy = self.xc - q[..., 0], self.yc - q[..., 1]
-        cx, cy = cos_y * dx + sin_y * dy, -sin_y * dx + cos_y * dy
-        c = np.hypot(cx, cy)
-        r = self.radius
-        at_centre = c <= 1e-12 * r
-        safe_c = np.where(at_centre, 1.0, c)
-        ex = np.where(at_centre, -1.0, cx / safe_c)
-        ey = np.where(at_centre, 0.0, cy / safe_c)
-        a = (c * c + d * d - r * r) / (2.0 * safe_c)
-        h2 = d * d - a * a
-        fallback = (h2 < 0.0) | at_centre
-        a = np.where(fallback, np.where(d > c + r, c + r, c - r), a)
-        h = np.sqrt(np.where(fallback, 0.0, h2))
-        s = self.sense
-        point = np.stack((a * ex + s * h * ey, a * ey - s * h * ex), axis=-1)
-        return Lookahead(point, np.broadcast_to(fallback, point.shape[:-1]))
+        return circle_lookahead(poses, distance, self.xc, self.yc, self.radius, self.sense)
 
     def _radial(self, points: ArrayLike) -> tuple[NDArray[np.float64], ...]:
         p = np.asarray(points, dtype=np.float64)
@@ -112,22 +134,37 @@ class Circle:
         safe = np.where(rho > 0.0, rho, 1.0)
         return np.where(rho > 0.0, rx / safe, 1.0), np.where(rho > 0.0, ry / safe, 0.0), rho
 
-    def lateral_offset(self, points: ArrayLike) -> NDArray[np.float64]:
+    def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Station [m] of the nearest road point: arc length in the travel direction from the
+        point at angle 0 (east of the centre), in ``[0, 2 pi R)``; ``hint`` is unused."""
+        ux, uy, _ = self._radial(points)
+        angle = np.mod(self.sense * np.arctan2(uy, ux), 2.0 * math.pi)
+        return self.radius * angle
+
+    def lateral_offset(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Signed distance [m] from the road, positive left of the direction of travel
         (inside the circle for ccw travel)."""
         _, _, rho = self._radial(points)
         return self.sense * (self.radius - rho)
 
-    def nearest_point(self, points: ArrayLike) -> NDArray[np.float64]:
+    def nearest_point(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """The road point [m] nearest to each global point."""
         return self.with_offset(points, 0.0)
 
-    def heading_at(self, points: ArrayLike) -> NDArray[np.float64]:
+    def heading_at(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Tangent direction of travel [rad] at the road point nearest to each point."""
         ux, uy, _ = self._radial(points)
         return np.arctan2(uy, ux) + self.sense * (math.pi / 2.0)
 
-    def with_offset(self, points: ArrayLike, offset: ArrayLike) -> NDArray[np.float64]:
+    def with_offset(
+        self, points: ArrayLike, offset: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Move each point radially to the signed lateral ``offset`` [m] (``|offset| < R``)."""
         ux, uy, _ = self._radial(points)
         rho = self.radius - self.sense * np.asarray(offset, dtype=np.float64)

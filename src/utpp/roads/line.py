@@ -10,7 +10,35 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.roads.base import Lookahead
 
-__all__ = ["Line"]
+__all__ = ["Line", "line_lookahead"]
+
+
+def line_lookahead(
+    poses: ArrayLike,
+    distance: ArrayLike,
+    x0: ArrayLike,
+    y0: ArrayLike,
+    cos_heading: ArrayLike,
+    sin_heading: ArrayLike,
+) -> Lookahead:
+    """Look-ahead points on lines given by arrays of parameters (see :meth:`Line.lookahead`).
+
+    ``x0, y0`` [m] and the heading's cosine and sine broadcast against ``poses[..., 0]``, so
+    one call handles a different line per pose (the osculating-line reduction of curved roads).
+    """
+    q = np.asarray(poses, dtype=np.float64)
+    d = np.asarray(distance, dtype=np.float64)
+    c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
+    dx, dy = x0 - q[..., 0], y0 - q[..., 1]
+    px, py = c * dx + s * dy, -s * dx + c * dy
+    ch, sh = cos_heading, sin_heading
+    ux, uy = ch * c + sh * s, sh * c - ch * s
+    offset = ux * py - uy * px  # signed distance of the road, left of the vehicle's u
+    disc = d * d - offset * offset
+    fallback = disc < 0.0
+    root = np.sqrt(np.maximum(disc, 0.0))
+    point = np.stack((-offset * uy + root * ux, offset * ux + root * uy), axis=-1)
+    return Lookahead(point, np.broadcast_to(fallback, point.shape[:-1]))
 
 
 def _finite(name: str, value: float) -> float:
@@ -58,7 +86,9 @@ class Line:
         """Unit vector of the direction of travel, shape (2,)."""
         return np.array([math.cos(self.heading), math.sin(self.heading)])
 
-    def lookahead(self, poses: ArrayLike, distance: ArrayLike) -> Lookahead:
+    def lookahead(
+        self, poses: ArrayLike, distance: ArrayLike, station: ArrayLike | None = None
+    ) -> Lookahead:
         """Intersection of the look-ahead circle with the road, ahead in the travel direction.
 
         In the vehicle frame of each pose (rear axle at the origin) the road passes through
@@ -76,6 +106,8 @@ class Line:
             Rear-axle poses ``(x, y, yaw)`` [m, m, rad].
         distance : array_like, shape (...) or scalar
             Look-ahead distance ``d_l`` [m], > 0.
+        station : array_like, optional
+            Not needed on a line (accepted for the :class:`~utpp.roads.Road` interface).
 
         Returns
         -------
@@ -87,21 +119,17 @@ class Line:
         ----------
         Paper eq. 11, 17, 18, 24-26.
         """
-        q = np.asarray(poses, dtype=np.float64)
-        d = np.asarray(distance, dtype=np.float64)
-        c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
-        dx, dy = self.x0 - q[..., 0], self.y0 - q[..., 1]
-        px, py = c * dx + s * dy, -s * dx + c * dy
-        ch, sh = math.cos(self.heading), math.sin(self.heading)
-        ux, uy = ch * c + sh * s, sh * c - ch * s
-        offset = ux * py - uy * px  # signed distance of the road, left of the vehicle's u
-        disc = d * d - offset * offset
-        fallback = disc < 0.0
-        root = np.sqrt(np.maximum(disc, 0.0))
-        point = np.stack((-offset * uy + root * ux, offset * ux + root * uy), axis=-1)
-        return Lookahead(point, np.broadcast_to(fallback, point.shape[:-1]))
+        return line_lookahead(
+            poses, distance, self.x0, self.y0, math.cos(self.heading), math.sin(self.heading)
+        )
 
-    def lateral_offset(self, points: ArrayLike) -> NDArray[np.float64]:
+    def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Station [m] of the foot point of each point (:meth:`station`; ``hint`` unused)."""
+        return self.station(points)
+
+    def lateral_offset(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Signed distance [m] from the road, positive left of the direction of travel."""
         p = np.asarray(points, dtype=np.float64)
         ch, sh = math.cos(self.heading), math.sin(self.heading)
@@ -120,15 +148,21 @@ class Line:
         ch, sh = math.cos(self.heading), math.sin(self.heading)
         return np.stack((self.x0 + ch * s - sh * t, self.y0 + sh * s + ch * t), axis=-1)
 
-    def nearest_point(self, points: ArrayLike) -> NDArray[np.float64]:
+    def nearest_point(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Foot point [m] of each global point on the road."""
         return self.point_at(self.station(points))
 
-    def heading_at(self, points: ArrayLike) -> NDArray[np.float64]:
+    def heading_at(
+        self, points: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """The road's heading [rad], the same everywhere."""
         return np.full(np.shape(points)[:-1], self.heading)
 
-    def with_offset(self, points: ArrayLike, offset: ArrayLike) -> NDArray[np.float64]:
+    def with_offset(
+        self, points: ArrayLike, offset: ArrayLike, station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Move each point along the road normal to the signed lateral ``offset`` [m]."""
         return self.point_at(self.station(points), offset)
 
