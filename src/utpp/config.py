@@ -21,6 +21,7 @@ import tomli_w
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.noise import PaperNoise
 from utpp.roads import Circle, Line, Road
+from utpp.roads.curve import CurveRoad
 from utpp.uncertainty import PoseCovariance, SigmaPoints
 from utpp.vehicle import Vehicle
 
@@ -86,6 +87,34 @@ _CIRCLE = _spec(
     radius=_Field(float, 5.0, _positive),
     direction=_Field(str, "ccw", _one_of("ccw", "cw")),
 )
+_S_START = _spec(s_start=_Field(float, 0.0, _non_negative))
+_OPENDRIVE = _spec(
+    file=_Field(str, None),
+    road_id=_Field(str, None),
+    lane_id=_Field(int, -1),
+    **_S_START,
+)
+_WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START)
+_PATH = _spec(
+    point_x=_Field(float, 0.0),
+    point_y=_Field(float, 0.0),
+    heading_deg=_Field(float, 0.0),
+    closed=_Field(bool, None),
+    **_S_START,
+)
+_SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
+    "line": _spec(length=_Field(float, None, _positive)),
+    "arc": _spec(length=_Field(float, None, _positive), curvature=_Field(float, None)),
+    "spiral": _spec(
+        length=_Field(float, None, _positive),
+        curv_start=_Field(float, None),
+        curv_end=_Field(float, None),
+    ),
+}
+ROAD_TYPES = ("line", "circle", "opendrive", "waypoints", "path")
+CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path")
+"""Road types given by stations: the start may be given relative to the road at ``s_start``."""
+
 _SECTIONS: dict[str, dict[str, _Field]] = {
     "vehicle": _spec(
         wheelbase=_Field(float, 1.0, _positive),
@@ -97,6 +126,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         type=_Field(str, "utpp", _one_of("pp", "utpp")),
         lookahead_gain=_Field(float, 1.0, _non_negative),
         min_lookahead=_Field(float, 0.0, _non_negative),
+        lookahead_point=_Field(str, "exact", _one_of("exact", "osculating")),
     ),
     "ut": _spec(
         alpha=_Field(float, 1e-3, _positive),
@@ -122,11 +152,15 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         steps=_Field(int, 300, _at_least(1)),
         runs=_Field(int, 1, _at_least(1)),
         seed=_Field(int, 0, _at_least(0)),
-        start_x=_Field(float, 0.0),
-        start_y=_Field(float, 0.5),
-        start_yaw_deg=_Field(float, 0.0),
+        start_x=_Field(float, None),
+        start_y=_Field(float, None),
+        start_yaw_deg=_Field(float, None),
+        start_lateral=_Field(float, None),
+        start_heading_deg=_Field(float, None),
     ),
 }
+_START_XY = ("start_x", "start_y", "start_yaw_deg")
+_START_ON_ROAD = ("start_lateral", "start_heading_deg")
 
 
 def _value(section: str, key: str, field: _Field, raw: Any) -> Any:
@@ -169,13 +203,59 @@ def _section(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> d
     return out
 
 
-def _road(raw: Mapping[str, Any]) -> dict[str, Any]:
+def _required(table: Mapping[str, Any], where: str, *keys: str) -> None:
+    for key in keys:
+        if key not in table:
+            raise ConfigError(f"[{where}] {key}: missing (required for this type)")
+
+
+def _segments(raw: Any) -> list[dict[str, Any]]:
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError("[road] segments: must be a non-empty array of tables [[road.segments]]")
+    out = []
+    for i, item in enumerate(raw):
+        where = f"road.segments[{i}]"
+        if not isinstance(item, Mapping):
+            raise ConfigError(f"[{where}] = {item!r}: must be a table")
+        kind = item.get("type")
+        if kind not in _SEGMENT_KINDS:
+            raise ConfigError(
+                f"[{where}] type = {kind!r}: must be one of " + ", ".join(map(repr, _SEGMENT_KINDS))
+            )
+        spec = _SEGMENT_KINDS[kind]
+        body = _section(where, {k: v for k, v in item.items() if k != "type"}, spec)
+        _required(body, where, *spec)
+        out.append({"type": kind, **body})
+    return out
+
+
+def _resolve_file(value: str, base_dir: Path | None) -> str:
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        path = (base_dir or Path.cwd()) / path
+    path = path.resolve()
+    if not path.is_file():
+        raise ConfigError(f"[road] file = {value!r}: no such file ({path})")
+    return str(path)
+
+
+def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any]:
     kind = raw.get("type", "line")
-    if kind not in ("line", "circle"):
-        raise ConfigError(f"[road] type = {kind!r}: must be one of 'line', 'circle'")
+    if kind not in ROAD_TYPES:
+        raise ConfigError(
+            f"[road] type = {kind!r}: must be one of " + ", ".join(map(repr, ROAD_TYPES))
+        )
     rest = {k: v for k, v in raw.items() if k != "type"}
     if kind == "circle":
         return {"type": kind, **_section("road", rest, _CIRCLE)}
+    if kind in ("opendrive", "waypoints"):
+        table = _section("road", rest, _OPENDRIVE if kind == "opendrive" else _WAYPOINTS)
+        _required(table, "road", "file")
+        table["file"] = _resolve_file(table["file"], base_dir)
+        return {"type": kind, **table}
+    if kind == "path":
+        segments = _segments(rest.pop("segments", None))
+        return {"type": kind, **_section("road", rest, _PATH), "segments": segments}
     if set(rest) & set(_LINE_SLOPE) and set(rest) & set(_LINE_POINT):
         raise ConfigError(
             "[road] give a line either as slope/intercept or as point_x/point_y/heading_deg, "
@@ -187,6 +267,29 @@ def _road(raw: Mapping[str, Any]) -> dict[str, Any]:
         allowed = ", ".join(sorted(_LINE_SLOPE) + sorted(_LINE_POINT))
         raise ConfigError(f"[road] {extra[0]}: unknown key for type 'line' (allowed: {allowed})")
     return {"type": kind, **_section("road", rest, spec)}
+
+
+def _start(simulation: dict[str, Any], road_type: str) -> None:
+    """Resolve the start pose keys: absolute, or relative to the road at ``s_start``."""
+    absolute = [k for k in _START_XY if k in simulation]
+    relative = [k for k in _START_ON_ROAD if k in simulation]
+    if absolute and relative:
+        raise ConfigError(
+            f"[simulation] {relative[0]}: give the start either as start_x/start_y/start_yaw_deg "
+            "or as start_lateral/start_heading_deg, not both"
+        )
+    if relative and road_type not in CURVE_ROAD_TYPES:
+        raise ConfigError(
+            f"[simulation] {relative[0]}: a start relative to the road needs a road of type "
+            + ", ".join(CURVE_ROAD_TYPES)
+            + "; give start_x/start_y/start_yaw_deg"
+        )
+    if road_type in CURVE_ROAD_TYPES and not absolute:
+        simulation.setdefault("start_lateral", 0.5)
+        simulation.setdefault("start_heading_deg", 0.0)
+    else:
+        for key, default in zip(_START_XY, (0.0, 0.5, 0.0), strict=True):
+            simulation.setdefault(key, default)
 
 
 @dataclass(frozen=True)
@@ -218,8 +321,12 @@ class ExperimentConfig:
         }
 
 
-def parse_config(raw: Mapping[str, Any]) -> ExperimentConfig:
-    """Validate a nested mapping (as read from TOML) against the schema."""
+def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> ExperimentConfig:
+    """Validate a nested mapping (as read from TOML) against the schema.
+
+    ``base_dir`` is the folder that relative ``[road] file`` paths start from (the config
+    file's folder; default the working directory). The resolved config holds absolute paths.
+    """
     top = {"road", "vehicle", "controller", "ut", "uncertainty", "noise", "simulation"}
     unknown = sorted(set(raw) - top)
     if unknown:
@@ -238,7 +345,9 @@ def parse_config(raw: Mapping[str, Any]) -> ExperimentConfig:
         name.replace(".", "_"): _section(name, _lookup(raw, name), spec)
         for name, spec in _SECTIONS.items()
     }
-    return ExperimentConfig(road=_road(raw.get("road", {})), **parsed)
+    road = _road(raw.get("road", {}), None if base_dir is None else Path(base_dir))
+    _start(parsed["simulation"], road["type"])
+    return ExperimentConfig(road=road, **parsed)
 
 
 def _lookup(raw: Mapping[str, Any], dotted: str) -> Mapping[str, Any]:
@@ -259,7 +368,7 @@ def load_config(path: str | Path) -> ExperimentConfig:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
-    return parse_config(raw)
+    return parse_config(raw, base_dir=p.resolve().parent)
 
 
 def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> ExperimentConfig:
@@ -310,13 +419,40 @@ def _std(table: Mapping[str, Any]) -> PoseCovariance:
     )
 
 
-def build_road(table: Mapping[str, Any]) -> Road:
-    """The road of a resolved ``[road]`` table."""
-    if table["type"] == "circle":
+def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road:
+    """The road of a resolved ``[road]`` table.
+
+    ``lookahead_point`` (``"exact"`` or ``"osculating"``) applies to the road types given by
+    stations (opendrive, waypoints, path); lines and circles always use their closed forms.
+    """
+    kind = table["type"]
+    if kind == "circle":
         return Circle(table["center_x"], table["center_y"], table["radius"], table["direction"])
-    if "slope" in table:
-        return Line.from_slope_intercept(table["slope"], table["intercept"])
-    return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
+    if kind == "line":
+        if "slope" in table:
+            return Line.from_slope_intercept(table["slope"], table["intercept"])
+        return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
+    from utpp.roads.files import curve_from_table
+
+    try:
+        curve = curve_from_table(table)
+        return CurveRoad(curve, lookahead_point)
+    except ValueError as exc:  # OpenDriveError included
+        what = f"file = {table['file']!r}" if "file" in table else "segments"
+        raise ConfigError(f"[road] {what}: {exc}") from None
+
+
+def _start_pose(road: Road, table: Mapping[str, Any], sim: Mapping[str, Any]) -> np.ndarray:
+    if "start_x" in sim:
+        return np.array([sim["start_x"], sim["start_y"], math.radians(sim["start_yaw_deg"])])
+    assert isinstance(road, CurveRoad)
+    if table["s_start"] > road.length:
+        raise ConfigError(
+            f"[road] s_start = {table['s_start']!r}: beyond the road's length {road.length:.6g} m"
+        )
+    return road.pose_at(
+        table["s_start"], sim["start_lateral"], math.radians(sim["start_heading_deg"])
+    )
 
 
 def build_experiment(config: ExperimentConfig) -> Experiment:
@@ -342,7 +478,7 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
         )
     else:
         controller = pursuit
-    road = build_road(config.road)
+    road = build_road(config.road, c["lookahead_point"])
     n = config.noise
     if isinstance(road, Circle) and n["lateral_limit"] >= road.radius:
         raise ConfigError(
@@ -355,7 +491,7 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
         controller=controller,
         vehicle=Vehicle(v["wheelbase"], v["speed"], v["model"]),
         noise=noise,
-        start=np.array([s["start_x"], s["start_y"], math.radians(s["start_yaw_deg"])]),
+        start=_start_pose(road, config.road, s),
         dt=s["dt"],
         steps=s["steps"],
         runs=s["runs"],

@@ -585,6 +585,19 @@ class Road:
         shape = s.shape
         return x.reshape(shape), y.reshape(shape), heading.reshape(shape), curvature.reshape(shape)
 
+    def lane_speed(self, s: ArrayLike, lane_id: int) -> FloatArray:
+        """``|dc/ds|`` [1]: arc length of the centre line of ``lane_id`` per metre of station.
+
+        ``sqrt(A^2 + t'^2)`` with ``A = sigma (1 - t kappa)`` in the notation of
+        :meth:`lane_center`; 1 on the reference line of exact records.
+        """
+        lane_id = operator.index(lane_id)
+        s = self._stations(s)
+        flat = s.reshape(-1)
+        t, dt, _ = self._lateral_terms(flat, lane_id)
+        a = self.reference_speed(flat) * (1.0 - t * self.reference_curvature(flat))
+        return np.sqrt(a * a + dt * dt).reshape(s.shape)
+
     def sample_lane(self, lane_id: int, step: float) -> SampledLane:
         """Sample the centre line of lane ``lane_id`` every ``step`` metres.
 
