@@ -141,7 +141,11 @@ class MonteCarloPurePursuit:
             is available from :meth:`sample_angles`).
         """
         angles, fallback = self.sample_angles(road, poses, speed, rng, factor)
-        return Steering(self.pursuit.limit(np.mean(angles, axis=-1)), np.any(fallback, axis=-1))
+        # v_0 + mean(v - v_0): the plain mean, but exactly v_0 when every sample is equal
+        # (zero covariance), as UTPP's SigmaPoints.mean.
+        first = angles[..., :1]
+        mean = first[..., 0] + np.mean(angles - first, axis=-1)
+        return Steering(self.pursuit.limit(mean), np.any(fallback, axis=-1))
 
 
 @dataclass(frozen=True)
@@ -161,14 +165,15 @@ class ConfidencePurePursuit:
     enter the band.
 
     *Shifted roads.* Pursuing the road shifted by ``+-h`` from the pose ``X`` is computed as
-    pursuing the road itself from the pose moved along the road normal by ``-+h`` (same yaw):
-    ``road.with_offset(xy, e -+ h)`` with ``e`` the pose's lateral offset. For a straight road
-    this is exact (the geometry is invariant under a shift along the normal). For a circle of
-    radius ``R`` the moved pose keeps its lateral offset and its heading relative to the road,
-    but sees curvature ``1 / R`` instead of the boundary's ``1 / (R -+ h)``: a relative error
-    ``O(h / R)`` in the curvature, small for bands much narrower than the radius. The Road
-    protocol has no constructor for an offset road, so the pose shift is the one form that
-    works for every road.
+    pursuing the road itself from the pose moved by ``-+h n`` (same yaw), i.e. to lateral
+    offset ``e -+ h``: the move ``road.with_offset`` makes for lines and circles, whose normal
+    at the nearest point is the direction it moves along, and exactly the pose when ``h = 0``.
+    For a straight road this is exact (the geometry is invariant under a shift along the
+    normal). For a circle of radius ``R`` the moved pose keeps its lateral offset from the
+    boundary and its heading relative to the road, but sees curvature ``1 / R`` instead of the
+    boundary's ``1 / (R -+ h)``: a relative error ``O(h / R)`` in the curvature, small for
+    bands much narrower than the radius. The Road protocol has no constructor for an offset
+    road, so the pose shift is the form that works for every road.
 
     *Combination rule: the mean.* It is continuous in the pose and in ``sigma_lat`` (a
     min-magnitude or "toward the centre" selection switches between the two boundaries and
@@ -210,14 +215,20 @@ class ConfidencePurePursuit:
         """``z_{(1+c)/2}``, the two-sided standard normal quantile of the confidence."""
         return float(norm.ppf(0.5 * (1.0 + self.confidence)))
 
+    @staticmethod
+    def _normal(road: Road, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        psi = road.heading_at(q[..., :2])
+        return np.stack((-np.sin(psi), np.cos(psi)), axis=-1)  # (..., 2), left normal
+
     def lateral_std(
         self, road: Road, poses: ArrayLike, factor: ArrayLike | None = None
     ) -> NDArray[np.float64]:
         """``sigma_lat = sqrt(n^T P_xy n)`` [m] of each pose, shape (...)."""
         q = as_poses(poses)
-        s = _factor(self.covariance, factor)
-        psi = road.heading_at(q[..., :2])
-        n = np.stack((-np.sin(psi), np.cos(psi)), axis=-1)  # (..., 2)
+        return self._lateral_std(self._normal(road, q), _factor(self.covariance, factor))
+
+    @staticmethod
+    def _lateral_std(n: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
         # n^T P_xy n = |S_xy^T n|^2 with S_xy the position rows of the factor.
         proj = np.einsum("...ij,...i->...j", s[..., :2, :], n)
         return np.sqrt(np.sum(proj * proj, axis=-1))
@@ -245,16 +256,15 @@ class ConfidencePurePursuit:
             Where either boundary used the look-ahead fallback.
         """
         q = as_poses(poses)
-        h = self.half_width(road, q, factor)
-        xy = q[..., :2]
-        e = road.lateral_offset(xy)
+        n = self._normal(road, q)
+        move = (self.quantile * self._lateral_std(n, _factor(self.covariance, factor)))[
+            ..., None
+        ] * n
+        xy, yaw = q[..., :2], q[..., 2:]
         shifted = np.stack(
-            [
-                np.concatenate((road.with_offset(xy, e - h), q[..., 2:]), axis=-1),
-                np.concatenate((road.with_offset(xy, e + h), q[..., 2:]), axis=-1),
-            ],
+            (np.concatenate((xy - move, yaw), axis=-1), np.concatenate((xy + move, yaw), axis=-1)),
             axis=-2,
-        )  # (..., 2, 3): left boundary, right boundary
+        )  # (..., 2, 3): pursuit of the left boundary, of the right boundary
         d = self.pursuit.lookahead_distance(speed)
         angles, fallback = pursuit_angle(road, shifted, d, self.pursuit.wheelbase)
         return angles[..., 0], angles[..., 1], np.any(fallback, axis=-1)
