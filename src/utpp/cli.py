@@ -97,6 +97,31 @@ def _parser() -> argparse.ArgumentParser:
     study.add_argument("--runs", type=int, default=1000, help="runs per comparison")
     study.add_argument("--sweep-runs", type=int, default=300, help="runs per sweep cell")
     study.add_argument("--seed", type=int, default=0, help="root seed")
+
+    rds = sub.add_parser(
+        "roads",
+        help="list the roads of an OpenDRIVE file, or describe / export one lane",
+        description="One line per road (id, name, length, geometry records by type, lanes, "
+        "junction); with --road, a description of one lane centre line, or with --csv its "
+        "samples s,x,y,heading,curvature [m, m, m, rad, 1/m].",
+    )
+    rds.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
+    rds.add_argument("--road", default=None, metavar="ID", help="road id")
+    rds.add_argument("--lane", default=None, metavar="ID", help="lane id (0: reference line)")
+    rds.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
+    rds.add_argument("--csv", action="store_true", help="print the samples as CSV")
+    prd = sub.add_parser("plot-road", help="figure of an OpenDRIVE road's lane centre lines")
+    prd.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
+    prd.add_argument("--road", required=True, metavar="ID", help="road id")
+    prd.add_argument(
+        "--lane",
+        action="extend",
+        nargs="+",
+        metavar="ID",
+        help="lane ids besides the reference line (default: the driving lanes)",
+    )
+    prd.add_argument("--out", type=Path, required=True, help="figure file, e.g. road.png")
+    prd.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
     return parser
 
 
@@ -169,6 +194,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{len(result.resumed)} resumed) on {result.backend} in {result.elapsed:.1f} s"
             )
             print(f"wrote {len(result.files)} files to {args.out}")
+            return 0
+        if args.command in ("roads", "plot-road"):
+            from utpp import roadtools
+            from utpp.roads.opendrive import OpenDriveError
+
+            try:
+                if args.command == "roads":
+                    text = roadtools.roads_command(
+                        args.file, args.road, args.lane, args.step, csv=args.csv
+                    )
+                    sys.stdout.write(text)
+                else:
+                    out = roadtools.plot_road_command(
+                        args.file, args.road, args.lane, args.out, args.step
+                    )
+                    print(f"wrote {out}")
+            except (OpenDriveError, roadtools.RoadToolError) as exc:
+                raise ConfigError(str(exc)) from None
             return 0
     except ConfigError as exc:
         print(f"utpp: error: {exc}", file=sys.stderr)

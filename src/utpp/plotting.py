@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -10,6 +10,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from utpp.roads.base import Road
+from utpp.roads.opendrive import SampledLane
 from utpp.simulate import SimulationResult
 from utpp.stats import Interval
 
@@ -24,6 +25,7 @@ __all__ = [
     "plot_paths",
     "plot_steering",
     "plot_sweep_lines",
+    "road_lanes_figure",
     "simulation_figure",
     "sweep_heatmap_figure",
     "sweep_metric_figure",
@@ -429,4 +431,70 @@ def sweep_heatmap_figure(
     fig.colorbar(image, ax=ax, label=cbar_label)
     fig.text(0.01, 0.01, "* and outline: 95% paired interval excludes 0", fontsize=7, va="bottom")
     fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return fig
+
+
+# --- OpenDRIVE lanes (``utpp plot-road``) ---------------------------------------------------
+
+
+def road_lanes_figure(
+    lanes: Sequence[SampledLane],
+    labels: Sequence[str] | None = None,
+    *,
+    title: str = "",
+    arrows: int = 6,
+) -> Figure:
+    """Sampled lane centre lines: the x-y plan view (equal aspect) with a start marker and
+    ``arrows`` direction arrows per line, and the curvature [1/m] against the station s [m].
+    A lane with ``lane_id`` 0 (the reference line) is drawn in black. The figure is not
+    registered with pyplot (no ``plt.close`` needed if it is not saved)."""
+    labels = list(labels) if labels is not None else [f"lane {lane.lane_id}" for lane in lanes]
+    fig = Figure(figsize=(12.0, 5.2))
+    plan, curv = fig.subplots(1, 2, gridspec_kw={"width_ratios": (1.0, 1.15)})
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    others = 0
+    for lane, label in zip(lanes, labels, strict=True):
+        color = "k" if lane.lane_id == 0 else cycle[others % len(cycle)]
+        others += lane.lane_id != 0
+        width = 1.6 if lane.lane_id == 0 else 1.2
+        plan.plot(lane.x, lane.y, color=color, lw=width, label=label)
+        curv.plot(lane.s, lane.curvature, color=color, lw=width, label=label)
+        if len(lane) > 1:
+            # arrows along the line, pointing in the direction of increasing s
+            at = np.unique(np.linspace(0, len(lane) - 1, arrows + 2).round().astype(int)[1:-1])
+            nxt = np.minimum(at + 1, len(lane) - 1)
+            prv = nxt - 1
+            dx, dy = lane.x[nxt] - lane.x[prv], lane.y[nxt] - lane.y[prv]
+            norm = np.hypot(dx, dy)
+            norm[norm == 0.0] = 1.0
+            plan.quiver(
+                lane.x[at],
+                lane.y[at],
+                dx / norm,
+                dy / norm,
+                color=color,
+                angles="xy",
+                scale_units="inches",
+                scale=5.0,
+                width=0.005,
+                pivot="mid",
+                zorder=3,
+            )
+        plan.plot(lane.x[0], lane.y[0], "o", color=color, ms=6, mfc="white", mew=1.5, zorder=4)
+    plan.plot([], [], "o", color="0.3", mfc="white", mew=1.5, label="start")
+    plan.set_aspect("equal", adjustable="datalim")
+    plan.set_xlabel("$x$ [m]")
+    plan.set_ylabel("$y$ [m]")
+    plan.set_title("plan view (arrows: direction of s)", fontsize=9)
+    plan.legend(fontsize=7, loc="best")
+    plan.grid(alpha=0.3)
+    curv.axhline(0.0, color="0.6", lw=0.8)
+    curv.set_xlabel("station $s$ [m]")
+    curv.set_ylabel("curvature [1/m]")
+    curv.set_title("curvature of each centre line (> 0: turning left)", fontsize=9)
+    curv.legend(fontsize=7, loc="best")
+    curv.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
     return fig
