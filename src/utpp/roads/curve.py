@@ -77,6 +77,10 @@ class Curve(Protocol):
         """``|dp/ds|`` [1]."""
         ...
 
+    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``point, heading, curvature, speed`` in one evaluation."""
+        ...
+
 
 def _normalize_stations(s: ArrayLike, length: float, closed: bool) -> FloatArray:
     s = np.asarray(s, dtype=np.float64)
@@ -175,6 +179,29 @@ class Path:
         assert out is not None
         return out.reshape(*s.shape, *out.shape[1:])
 
+    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``point, heading, curvature, speed`` at stations ``s``."""
+        s = _normalize_stations(s, self.length, bool(self.closed))
+        flat = s.reshape(-1)
+        index = np.searchsorted(self._starts, flat, side="right") - 1
+        index = np.clip(index, 0, len(self.segments) - 1)
+        point = np.empty((flat.size, 2))
+        heading, curvature, speed = np.empty(flat.size), np.empty(flat.size), np.empty(flat.size)
+        for i in np.unique(index):
+            mask = index == i
+            seg = self.segments[i]
+            local = np.clip(flat[mask] - self._starts[i], 0.0, seg.length)
+            point[mask] = seg.point(local)
+            heading[mask] = seg.heading(local)
+            curvature[mask] = seg.curvature(local)
+            speed[mask] = seg.arc_length_scale
+        return (
+            point.reshape(*s.shape, 2),
+            heading.reshape(s.shape),
+            curvature.reshape(s.shape),
+            speed.reshape(s.shape),
+        )
+
     def point(self, s: ArrayLike) -> FloatArray:
         """Points ``(..., 2)`` [m] at stations ``s``."""
         return self._dispatch(s, "point")
@@ -267,6 +294,14 @@ class Polyline:
         """1: the station is the arc length."""
         return np.ones(np.shape(s))
 
+    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``point, heading, curvature, speed`` at stations ``s``."""
+        s, i = self._index(s)
+        h = self._heading[i]
+        u = (s - self._s[i])[..., None]
+        point = self.points[i] + u * np.stack((np.cos(h), np.sin(h)), axis=-1)
+        return point, h, np.zeros(s.shape), np.ones(s.shape)
+
 
 # --- LaneCurve: an OpenDRIVE lane -----------------------------------------------------------
 
@@ -330,8 +365,13 @@ class LaneCurve:
 
     def speed(self, s: ArrayLike) -> FloatArray:
         """``|dc/ds|`` [1]."""
+        return self.frame(s)[3]
+
+    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``point, heading, curvature, speed`` at stations ``s``."""
         s = _normalize_stations(s, self.length, bool(self.closed))
-        return self.road.lane_speed(s, self.lane_id)
+        x, y, heading, curvature, speed = self.road.lane_frame(s, self.lane_id)
+        return np.stack((x, y), axis=-1), heading, curvature, speed
 
 
 # --- Menger curvature -----------------------------------------------------------------------
@@ -426,9 +466,10 @@ class CurveRoad:
     def _wrap(self, s: FloatArray) -> FloatArray:
         return _normalize_stations(s, self.length, self.closed)
 
-    def _frame(self, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        h = self.curve.heading(s)
-        return self.curve.point(s), np.stack((np.cos(h), np.sin(h)), -1), h
+    def _frame(self, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Point, unit tangent, curvature and speed at stations ``s``."""
+        p, h, k, v = self.curve.frame(s)
+        return p, np.stack((np.cos(h), np.sin(h)), -1), k, v
 
     def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> FloatArray:
         """Station [m] of the nearest road point of each global point ``(..., 2)``.
@@ -450,11 +491,11 @@ class CurveRoad:
             s = np.broadcast_to(np.asarray(hint, dtype=np.float64), shape).reshape(-1).copy()
         bound = 4.0 * self.waypoint_spacing
         for _ in range(_NEWTON_PROJECTION_ITERATIONS):
-            p, t, _ = self._frame(s)
+            p, t, kappa, speed = self._frame(s)
             r = p - flat
             g = np.sum(r * t, axis=-1)
             along_normal = r[:, 1] * t[:, 0] - r[:, 0] * t[:, 1]
-            slope = self.curve.speed(s) * (1.0 + self.curve.curvature(s) * along_normal)
+            slope = speed * (1.0 + kappa * along_normal)
             slope = np.where(slope > 1e-6, slope, 1.0)
             step = np.clip(-g / slope, -bound, bound)
             s = self._wrap(s + step)
@@ -468,7 +509,7 @@ class CurveRoad:
     def lateral_offset(self, points: ArrayLike, station: ArrayLike | None = None) -> FloatArray:
         """Signed distance [m] from the road, positive left of the direction of travel."""
         x = np.asarray(points, dtype=np.float64)
-        p, t, _ = self._frame(self._station(x, station))
+        p, t, _, _ = self._frame(self._station(x, station))
         r = x - p
         return t[..., 0] * r[..., 1] - t[..., 1] * r[..., 0]
 
@@ -484,7 +525,7 @@ class CurveRoad:
         self, points: ArrayLike, offset: ArrayLike, station: ArrayLike | None = None
     ) -> FloatArray:
         """Move each point along the road normal to the signed lateral ``offset`` [m]."""
-        p, t, _ = self._frame(self._station(points, station))
+        p, t, _, _ = self._frame(self._station(points, station))
         e = np.asarray(offset, dtype=np.float64)[..., None]
         return p + e * np.stack((-t[..., 1], t[..., 0]), axis=-1)
 
@@ -494,7 +535,8 @@ class CurveRoad:
         """Rear-axle pose ``(3,)`` at ``station`` [m], ``lateral`` offset [m] (left positive)
         and ``heading_error`` [rad] relative to the road."""
         s = self._wrap(np.array([float(station)]))
-        p, t, h = self._frame(s)
+        p, t, _, _ = self._frame(s)
+        h = self.curve.heading(s)
         xy = p[0] + lateral * np.array([-t[0, 1], t[0, 0]])
         return np.array([xy[0], xy[1], float(h[0]) + heading_error])
 
@@ -584,29 +626,43 @@ class CurveRoad:
         return Lookahead(point.reshape(*shape, 2), fallback.reshape(shape))
 
     def _refine(self, a: FloatArray, b: FloatArray, x: FloatArray, d: FloatArray) -> FloatArray:
-        """Root of ``|p(s) - x|^2 - d^2`` in ``[a, b]`` (sign change), safeguarded Newton."""
+        """Root of ``h(s) = |p(s) - x|^2 - d^2`` in ``[a, b]`` (``h(a) < 0 <= h(b)``).
+
+        Newton steps safeguarded by bisection ("rtsafe", Press et al., Numerical Recipes,
+        section 9.4): a Newton step that leaves the bracket or does not halve the previous step
+        is replaced by bisection, so the iteration converges even across the millimetre-sized
+        joints of real road files. Converged when the step is below 4 ulp of the station.
+        """
         s = 0.5 * (a + b)
+        step_old = b - a
+        step = step_old.copy()
         active = np.ones(len(s), dtype=bool)
-        for _ in range(100):
+        for _ in range(200):
             idx = np.nonzero(active)[0]
             if idx.size == 0:
                 break
             si = s[idx]
-            w = self._wrap(si)
-            p, t, _ = self._frame(w)
+            p, t, _, speed = self._frame(self._wrap(si))
             r = p - x[idx]
             h = np.sum(r * r, axis=-1) - d[idx] ** 2
-            slope = 2.0 * np.sum(r * t, axis=-1) * self.curve.speed(w)
+            slope = 2.0 * np.sum(r * t, axis=-1) * speed
             neg = h < 0.0
             a[idx] = np.where(neg, si, a[idx])
             b[idx] = np.where(neg, b[idx], si)
             with np.errstate(divide="ignore", invalid="ignore"):
-                newton = si - h / slope
-            inside = np.isfinite(newton) & (newton > a[idx]) & (newton < b[idx])
-            new = np.where(inside, newton, 0.5 * (a[idx] + b[idx]))
+                newton = h / slope
+            target = si - newton
+            bisect = ~(np.isfinite(target) & (target > a[idx]) & (target < b[idx]))
+            bisect |= np.abs(2.0 * newton) > np.abs(step_old[idx])
             tol = 4.0 * np.finfo(float).eps * np.maximum(np.abs(si), 1.0)
-            done = (np.abs(new - si) <= tol) | (h == 0.0) | (b[idx] - a[idx] <= tol)
-            s[idx] = np.where(h == 0.0, si, new)
+            converged = np.isfinite(newton) & (np.abs(newton) <= tol)  # at rounding level
+            bisect &= ~converged
+            half = 0.5 * (b[idx] - a[idx])
+            new_step = np.where(bisect, si - (a[idx] + half), newton)
+            step_old[idx] = step[idx]
+            step[idx] = new_step
+            s[idx] = np.where(h == 0.0, si, si - new_step)
+            done = converged | (np.abs(new_step) <= tol) | (h == 0.0) | (2.0 * half <= tol)
             active[idx[done]] = False
         return s
 

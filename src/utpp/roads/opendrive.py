@@ -559,6 +559,13 @@ class Road:
         lane-section or geometry record the one-sided values of the record starting there
         are used.
         """
+        return self.lane_frame(s, lane_id)[:4]
+
+    def lane_frame(
+        self, s: ArrayLike, lane_id: int
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """:meth:`lane_center` and :meth:`lane_speed` in one evaluation:
+        ``x, y, heading, curvature, speed``."""
         lane_id = operator.index(lane_id)
         s = self._stations(s)
         flat = s.reshape(-1)
@@ -583,7 +590,8 @@ class Road:
         numerator = sigma * (kappa * speed2 + dt * (dt * kappa + t * dkappa)) + a * ddt
         curvature = numerator / speed2**1.5
         shape = s.shape
-        return x.reshape(shape), y.reshape(shape), heading.reshape(shape), curvature.reshape(shape)
+        speed = np.sqrt(speed2)
+        return tuple(v.reshape(shape) for v in (x, y, heading, curvature, speed))  # type: ignore[return-value]
 
     def lane_speed(self, s: ArrayLike, lane_id: int) -> FloatArray:
         """``|dc/ds|`` [1]: arc length of the centre line of ``lane_id`` per metre of station.
@@ -591,12 +599,7 @@ class Road:
         ``sqrt(A^2 + t'^2)`` with ``A = sigma (1 - t kappa)`` in the notation of
         :meth:`lane_center`; 1 on the reference line of exact records.
         """
-        lane_id = operator.index(lane_id)
-        s = self._stations(s)
-        flat = s.reshape(-1)
-        t, dt, _ = self._lateral_terms(flat, lane_id)
-        a = self.reference_speed(flat) * (1.0 - t * self.reference_curvature(flat))
-        return np.sqrt(a * a + dt * dt).reshape(s.shape)
+        return self.lane_frame(s, lane_id)[4]
 
     def sample_lane(self, lane_id: int, step: float) -> SampledLane:
         """Sample the centre line of lane ``lane_id`` every ``step`` metres.
