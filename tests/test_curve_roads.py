@@ -182,14 +182,18 @@ def test_menger_curvature_of_a_sampled_clothoid_converges_to_the_analytic_curvat
 
 def test_osculating_and_exact_steering_differ_little_on_clothoids():
     exact = CurveRoad(Path(CLOTHOID), "exact")
-    osc = CurveRoad(Path(CLOTHOID), "osculating", waypoint_spacing=0.25)
     rng = np.random.default_rng(4)
     poses = random_poses(exact, rng, 300, lateral=0.3, yaw=0.2)
     pp = PurePursuit()
-    a, b = pp.steer(exact, poses, 2.0).angle, pp.steer(osc, poses, 2.0).angle
-    diff = np.abs(a - b)
-    assert np.median(diff) < math.radians(0.2) and diff.max() < math.radians(2.0)
-    assert diff.max() > 0  # they are different methods
+    a = pp.steer(exact, poses, 2.0).angle
+    worst = []
+    for spacing in (1.0, 0.25):
+        osc = CurveRoad(Path(CLOTHOID), "osculating", waypoint_spacing=spacing)
+        worst.append(np.abs(pp.steer(osc, poses, 2.0).angle - a).max())
+    # measured: 0.079 deg at 1 m, 0.0054 deg at 0.25 m waypoint spacing
+    assert worst[1] < math.radians(0.02) and worst[0] < math.radians(0.2)
+    assert worst[0] / worst[1] > 4.0  # the reduction converges as the waypoints get denser
+    assert worst[1] > 0  # they are different methods
 
 
 def test_projection_warm_start_equals_the_kd_tree_fix():
