@@ -616,8 +616,15 @@ class CurveRoad:
             lo[rows] = raw[found, first[found]]
             hi[rows] = raw[found, first[found] + 1]
             todo = todo[~found]
-        # no crossing ahead: the road point examined whose distance is closest to d_l
-        target_s[todo] = best_s[todo]
+        # No crossing ahead. On an open road that ends within the march, the end itself: the
+        # road point ahead whose distance is closest to d_l (the distance grows towards it),
+        # and a smooth function of the pose, which the UT's finite differences need. Else the
+        # road point examined whose distance is closest to d_l.
+        reaches_end = np.zeros(todo.size, dtype=bool)
+        if not self.closed:
+            span = _MARCH_CHUNKS * _MARCH_CHUNK * delta[todo]
+            reaches_end = s0[todo] + span >= self.length
+        target_s[todo] = np.where(reaches_end, self.length, best_s[todo])
         fallback[todo] = True
         rows = np.nonzero(np.isfinite(lo))[0]
         if rows.size:
