@@ -242,3 +242,20 @@ def test_bad_curve_roads():
         Polyline(np.zeros((3, 2)))
     with pytest.raises(ValueError, match="shape"):
         Polyline(np.zeros((3, 3)))
+
+
+def test_a_run_crosses_the_seam_of_a_closed_opendrive_loop():
+    from utpp.simulate import simulate
+    from utpp.vehicle import Vehicle
+
+    odr = read_opendrive(DATA / "esmini" / "velodrome.xodr").roads[0]
+    loop = CurveRoad(LaneCurve(odr, -1))
+    start = loop.pose_at(loop.length - 3.0, 0.2, 0.0)
+    res = simulate(
+        loop, PurePursuit(lookahead_gain=2.0), Vehicle(speed=2.0), start=start, dt=0.1, steps=60
+    )
+    assert res.steps == 60  # a loop has no end
+    stations = loop.project(res.poses[0, :, :2])
+    assert stations[0] > loop.length - 4 and stations[-1] < 10.0  # went round the seam
+    assert np.abs(np.diff(res.lateral[0])).max() < 0.05  # no jump at the seam
+    assert np.abs(res.lateral[0, -1]) < np.abs(res.lateral[0, 0])
