@@ -156,67 +156,44 @@ class Path:
         """Total length [m]."""
         return float(self._starts[-1])
 
-    def _dispatch(self, s: ArrayLike, method: str) -> FloatArray:
-        s = _normalize_stations(s, self.length, bool(self.closed))
-        flat = s.reshape(-1)
-        index = np.clip(
-            np.searchsorted(self._starts, flat, side="right") - 1, 0, len(self.segments) - 1
-        )
-        out: FloatArray | None = None
-        for i in np.unique(index):
-            mask = index == i
-            seg = self.segments[i]
-            local = np.clip(flat[mask] - self._starts[i], 0.0, seg.length)
-            values = np.asarray(
-                getattr(seg, method)(local)
-                if method != "speed"
-                else np.full(local.shape, seg.arc_length_scale),
-                dtype=np.float64,
-            )
-            if out is None:
-                out = np.empty((flat.size, *values.shape[1:]))
-            out[mask] = values
-        assert out is not None
-        return out.reshape(*s.shape, *out.shape[1:])
-
-    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """``point, heading, curvature, speed`` at stations ``s``."""
+    def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
+        """The named quantities (``point``, ``heading``, ``curvature``, ``speed``) at ``s``,
+        each segment evaluated once for the stations that fall on it."""
         s = _normalize_stations(s, self.length, bool(self.closed))
         flat = s.reshape(-1)
         index = np.searchsorted(self._starts, flat, side="right") - 1
         index = np.clip(index, 0, len(self.segments) - 1)
-        point = np.empty((flat.size, 2))
-        heading, curvature, speed = np.empty(flat.size), np.empty(flat.size), np.empty(flat.size)
+        out = [np.empty((flat.size, 2) if n == "point" else flat.size) for n in names]
         for i in np.unique(index):
             mask = index == i
             seg = self.segments[i]
             local = np.clip(flat[mask] - self._starts[i], 0.0, seg.length)
-            point[mask] = seg.point(local)
-            heading[mask] = seg.heading(local)
-            curvature[mask] = seg.curvature(local)
-            speed[mask] = seg.arc_length_scale
-        return (
-            point.reshape(*s.shape, 2),
-            heading.reshape(s.shape),
-            curvature.reshape(s.shape),
-            speed.reshape(s.shape),
-        )
+            for name, values in zip(names, out, strict=True):
+                values[mask] = (
+                    seg.arc_length_scale if name == "speed" else getattr(seg, name)(local)
+                )
+        return [v.reshape(*s.shape, *v.shape[1:]) for v in out]
+
+    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``point, heading, curvature, speed`` at stations ``s``."""
+        p, h, k, v = self._evaluate(s, "point", "heading", "curvature", "speed")
+        return p, h, k, v
 
     def point(self, s: ArrayLike) -> FloatArray:
         """Points ``(..., 2)`` [m] at stations ``s``."""
-        return self._dispatch(s, "point")
+        return self._evaluate(s, "point")[0]
 
     def heading(self, s: ArrayLike) -> FloatArray:
         """Heading [rad] at stations ``s``."""
-        return self._dispatch(s, "heading")
+        return self._evaluate(s, "heading")[0]
 
     def curvature(self, s: ArrayLike) -> FloatArray:
         """Curvature [1/m] at stations ``s``."""
-        return self._dispatch(s, "curvature")
+        return self._evaluate(s, "curvature")[0]
 
     def speed(self, s: ArrayLike) -> FloatArray:
         """``|dp/ds|``: 1, or the arc-length scale of inexact paramPoly3 records."""
-        return self._dispatch(s, "speed")
+        return self._evaluate(s, "speed")[0]
 
 
 # --- Polyline: waypoints --------------------------------------------------------------------
