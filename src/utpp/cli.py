@@ -1,4 +1,5 @@
-"""Command line: ``utpp simulate``, ``reproduce``, ``compare`` and ``sweep``. Wiring only."""
+"""Command line: ``utpp simulate``, ``reproduce``, ``compare``, ``sweep``, ``study`` and
+``baselines``. Wiring only."""
 
 from __future__ import annotations
 
@@ -98,6 +99,19 @@ def _parser() -> argparse.ArgumentParser:
     study.add_argument("--sweep-runs", type=int, default=300, help="runs per sweep cell")
     study.add_argument("--seed", type=int, default=0, help="root seed")
 
+    bas = sub.add_parser(
+        "baselines",
+        help="UTPP against MC-PP, CI-PP and Stanley (docs/baselines.md)",
+        description="Compare pp, utpp, utpp alpha=1, mc-pp, ci-pp and stanley on the paper's "
+        "roads and curves.xodr under both noise models, and test the adaptive look-ahead; "
+        "writes OUT/baselines.md and OUT/baselines/.",
+    )
+    bas.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
+    bas.add_argument("--runs", type=int, default=100, help="runs per comparison, paper roads")
+    bas.add_argument("--curve-runs", type=int, default=20, help="runs per comparison, curves")
+    bas.add_argument("--curve-steps", type=int, default=600, help="steps on curves.xodr")
+    bas.add_argument("--seed", type=int, default=0, help="root seed")
+
     rds = sub.add_parser(
         "roads",
         help="list the roads of an OpenDRIVE file, or describe / export one lane",
@@ -159,6 +173,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 ("--seed", args.seed, 0),
             )
             path = run_study(args.out, runs=args.runs, sweep_runs=args.sweep_runs, seed=args.seed)
+            print(f"wrote {path}")
+            return 0
+        if args.command == "baselines":
+            from utpp.baseline_study import run_baselines
+
+            _at_least(
+                ("--runs", args.runs, 2),
+                ("--curve-runs", args.curve_runs, 2),
+                ("--curve-steps", args.curve_steps, 101),
+                ("--seed", args.seed, 0),
+            )
+            path = run_baselines(
+                args.out,
+                runs=args.runs,
+                curve_runs=args.curve_runs,
+                curve_steps=args.curve_steps,
+                seed=args.seed,
+            )
             print(f"wrote {path}")
             return 0
         if args.command == "compare":

@@ -1,7 +1,8 @@
 """Side-by-side Monte Carlo comparison of controllers: ``utpp compare``.
 
 A comparison runs several variants of one experiment file, e.g. ``pp,utpp,utpp:ut.alpha=1``:
-each *controller spec* is a controller type (``pp`` or ``utpp``), optionally followed by ``:``
+each *controller spec* is a controller type (``pp``, ``utpp``, ``mc-pp``, ``ci-pp`` or
+``stanley``, :data:`utpp.config.CONTROLLER_TYPES`), optionally followed by ``:``
 and ``key=value`` overrides of config keys, separated by ``;`` or further ``:``
 (``utpp:ut.alpha=1:controller.min_lookahead=0.5``). Values are TOML scalars (``1``, ``0.5``,
 ``true``, ``"cw"``; a bare word that is not TOML is taken as a string). The spec text is the
@@ -16,6 +17,11 @@ independently of the controller's actions: ``z`` is drawn up front and the noise
 step ``k`` is ``S z_k`` for the covariance factor ``S``. Paired differences of per-run metrics
 (:func:`utpp.stats.paired_difference_ci`) therefore remove the run-to-run variation common to
 both controllers and are much narrower than two independent intervals.
+
+Controllers that sample (``mc-pp``) draw from a separate per-run stream
+``SeedSequence(seed, spawn_key=(k, 1))``, and the measurement model's measurement and road
+error draws come from streams ``(k, 2)`` and ``(k, 3)`` (see :mod:`utpp.simulate`), so the
+noise of run ``k`` stays common to every controller.
 
 The *realized* noise is not exactly common, though: the lateral bound of
 :class:`utpp.noise.PaperNoise` clamps a redrawn pose to a band around the road, and whether
@@ -61,6 +67,7 @@ from numpy.typing import NDArray
 
 from utpp import __version__
 from utpp.config import (
+    CONTROLLER_TYPES,
     ConfigError,
     ExperimentConfig,
     apply_overrides,
@@ -88,7 +95,6 @@ __all__ = [
     "write_comparison",
 ]
 
-CONTROLLER_TYPES = ("pp", "utpp")
 MAX_PATHS = 50
 """Paths per controller kept for the overlay figure."""
 

@@ -8,6 +8,7 @@ written back with :func:`dump_config`, so any output can be re-run from its ``co
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Callable, Mapping
@@ -19,11 +20,13 @@ import numpy as np
 import tomli_w
 
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
-from utpp.noise import PaperNoise
+from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
+from utpp.estimation import UkfParameters
+from utpp.noise import MeasurementNoise, PaperNoise
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad
 from utpp.uncertainty import PoseCovariance, SigmaPoints
-from utpp.vehicle import Vehicle
+from utpp.vehicle import Actuator, Vehicle
 
 __all__ = [
     "ConfigError",
@@ -111,6 +114,8 @@ _SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
         curv_end=_Field(float, None),
     ),
 }
+CONTROLLER_TYPES = ("pp", "utpp", "mc-pp", "ci-pp", "stanley")
+"""``[controller] type``: pure pursuit, UTPP, Monte Carlo PP, confidence-band PP, Stanley."""
 ROAD_TYPES = ("line", "circle", "opendrive", "waypoints", "path")
 CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path")
 """Road types given by stations: the start may be given relative to the road at ``s_start``."""
@@ -121,12 +126,23 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         speed=_Field(float, 1.0, _positive),
         model=_Field(str, "paper", _one_of("paper", "exact")),
         max_steer_deg=_Field(float, None, _open_interval(0.0, 90.0)),
+        max_steer_rate_deg=_Field(float, None, _positive),
+        regulated_min_radius=_Field(float, 0.0, _non_negative),
+        regulated_min_speed=_Field(float, 0.5, _positive),
     ),
     "controller": _spec(
-        type=_Field(str, "utpp", _one_of("pp", "utpp")),
+        type=_Field(str, "utpp", _one_of(*CONTROLLER_TYPES)),
         lookahead_gain=_Field(float, 1.0, _non_negative),
         min_lookahead=_Field(float, 0.0, _non_negative),
         lookahead_point=_Field(str, "exact", _one_of("exact", "osculating")),
+        samples=_Field(int, 1000, _at_least(1)),
+        confidence=_Field(float, 0.95, lambda v: None if 0 <= v < 1 else "must be in [0, 1)"),
+        gain=_Field(float, 0.5, _non_negative),
+        softening=_Field(float, 1.0, _non_negative),
+        lateral_gain=_Field(float, 0.0, _non_negative),
+        sigma_gain=_Field(float, 0.0, _non_negative),
+        curvature_gain=_Field(float, 0.0, _non_negative),
+        max_lookahead=_Field(float, 1e9, _positive),
     ),
     "ut": _spec(
         alpha=_Field(float, 1e-3, _positive),
@@ -146,7 +162,13 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
     "noise": _spec(
         enabled=_Field(bool, True),
         lateral_limit=_Field(float, 0.5, _positive),
+        model=_Field(str, "paper", _one_of("paper", "measurement")),
+        process_sigma_x=_Field(float, 0.01, _non_negative),
+        process_sigma_y=_Field(float, 0.01, _non_negative),
+        process_sigma_yaw_deg=_Field(float, 0.2, _non_negative),
+        road_correlation_time=_Field(float, 2.0, _non_negative),
     ),
+    "estimator": _spec(type=_Field(str, "none", _one_of("none", "ukf"))),
     "simulation": _spec(
         dt=_Field(float, 0.1, _positive),
         steps=_Field(int, 300, _at_least(1)),
@@ -201,6 +223,48 @@ def _section(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> d
         elif field.default is not None:
             out[key] = field.default
     return out
+
+
+_UNCERTAINTY = ("uncertainty.vehicle", "uncertainty.road")
+
+
+def _covariance_value(name: str, raw: Any) -> list[list[float]]:
+    """A full 3x3 pose covariance ``[[...], [...], [...]]`` [m^2, m^2, rad^2], validated."""
+    where = f"[{name}] covariance = {raw!r}"
+    ok = isinstance(raw, list) and len(raw) == 3
+    ok = ok and all(isinstance(row, list) and len(row) == 3 for row in raw)
+    ok = ok and all(
+        isinstance(v, int | float) and not isinstance(v, bool) for row in raw for v in row
+    )
+    if not ok:
+        raise ConfigError(f"{where}: must be a 3x3 array of numbers [[..], [..], [..]]")
+    m = np.array(raw, dtype=np.float64)
+    if not np.all(np.isfinite(m)):
+        raise ConfigError(f"{where}: must be finite")
+    if not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
+        raise ConfigError(f"{where}: must be symmetric")
+    if float(np.linalg.eigvalsh(m).min()) < -1e-12 * max(1.0, float(np.abs(m).max())):
+        raise ConfigError(f"{where}: must be positive semidefinite")
+    try:
+        PoseCovariance.from_matrix(m)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return m.tolist()
+
+
+def _uncertainty(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> dict[str, Any]:
+    """An ``[uncertainty.*]`` table: ``sigma_*`` (the default form) or ``covariance``."""
+    if "covariance" not in raw:
+        return _section(name, raw, spec)
+    both = sorted(set(raw) & set(spec))
+    if both:
+        raise ConfigError(f"[{name}] {both[0]}: give either covariance or sigma_*, not both")
+    unknown = sorted(set(raw) - {"covariance"})
+    if unknown:
+        raise ConfigError(
+            f"[{name}] {unknown[0]}: unknown key (allowed: covariance, {', '.join(sorted(spec))})"
+        )
+    return {"covariance": _covariance_value(name, raw["covariance"])}
 
 
 def _required(table: Mapping[str, Any], where: str, *keys: str) -> None:
@@ -304,6 +368,7 @@ class ExperimentConfig:
     uncertainty_road: Mapping[str, Any]
     noise: Mapping[str, Any]
     simulation: Mapping[str, Any]
+    estimator: Mapping[str, Any] = dataclasses.field(default_factory=lambda: {"type": "none"})
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved configuration as nested TOML tables."""
@@ -317,6 +382,7 @@ class ExperimentConfig:
                 "road": dict(self.uncertainty_road),
             },
             "noise": dict(self.noise),
+            "estimator": dict(self.estimator),
             "simulation": dict(self.simulation),
         }
 
@@ -327,7 +393,8 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
     ``base_dir`` is the folder that relative ``[road] file`` paths start from (the config
     file's folder; default the working directory). The resolved config holds absolute paths.
     """
-    top = {"road", "vehicle", "controller", "ut", "uncertainty", "noise", "simulation"}
+    top = {"road", "vehicle", "controller", "ut", "uncertainty", "noise", "estimator"}
+    top.add("simulation")
     unknown = sorted(set(raw) - top)
     if unknown:
         raise ConfigError(f"[{unknown[0]}]: unknown section (allowed: {', '.join(sorted(top))})")
@@ -342,7 +409,9 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
         if not isinstance(unc.get(name, {}), Mapping):
             raise ConfigError(f"[uncertainty] {name}: must be a table [uncertainty.{name}]")
     parsed = {
-        name.replace(".", "_"): _section(name, _lookup(raw, name), spec)
+        name.replace(".", "_"): (_uncertainty if name in _UNCERTAINTY else _section)(
+            name, _lookup(raw, name), spec
+        )
         for name, spec in _SECTIONS.items()
     }
     road = _road(raw.get("road", {}), None if base_dir is None else Path(base_dir))
@@ -398,22 +467,33 @@ class Experiment:
     """The objects an :class:`ExperimentConfig` describes, ready for :func:`utpp.simulate`."""
 
     road: Road
-    controller: PurePursuit | UnscentedPurePursuit
+    controller: (
+        PurePursuit | UnscentedPurePursuit | MonteCarloPurePursuit | ConfidencePurePursuit | Stanley
+    )
     vehicle: Vehicle
-    noise: PaperNoise | None
+    noise: PaperNoise | MeasurementNoise | None
     start: np.ndarray
     dt: float
     steps: int
     runs: int
     seed: int
     covariance: PoseCovariance
+    actuator: Actuator | None = None
+    estimator: UkfParameters | None = None
 
     def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`utpp.simulate.simulate`."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "covariance"}
+        """Keyword arguments of :func:`utpp.simulate.simulate` (``actuator`` and
+        ``estimator`` only when set, so the default case also suits ``utpp.engine``)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "covariance"}
+        for name in ("actuator", "estimator"):
+            if out[name] is None:
+                del out[name]
+        return out
 
 
 def _std(table: Mapping[str, Any]) -> PoseCovariance:
+    if "covariance" in table:
+        return PoseCovariance.from_matrix(table["covariance"])
     return PoseCovariance.from_std(
         table["sigma_x"], table["sigma_y"], math.radians(table["sigma_yaw_deg"])
     )
@@ -458,34 +538,99 @@ def _start_pose(road: Road, table: Mapping[str, Any], sim: Mapping[str, Any]) ->
 def build_experiment(config: ExperimentConfig) -> Experiment:
     """Turn a validated config into roads, controllers, vehicle and noise objects."""
     v, c, s = config.vehicle, config.controller, config.simulation
+    n, kind = config.noise, c["type"]
     max_steer = v.get("max_steer_deg")
+    steer_limit = None if max_steer is None else math.radians(max_steer)
+    if c["max_lookahead"] < c["min_lookahead"]:
+        raise ConfigError(
+            f"[controller] max_lookahead = {c['max_lookahead']!r}: must be >= min_lookahead "
+            f"{c['min_lookahead']!r}"
+        )
     pursuit = PurePursuit(
         wheelbase=v["wheelbase"],
         lookahead_gain=c["lookahead_gain"],
         min_lookahead=c["min_lookahead"],
-        max_steer=None if max_steer is None else math.radians(max_steer),
+        max_steer=steer_limit,
+        lateral_gain=c["lateral_gain"],
+        sigma_gain=c["sigma_gain"],
+        curvature_gain=c["curvature_gain"],
+        max_lookahead=c["max_lookahead"],
     )
-    if pursuit.lookahead_gain * v["speed"] <= 0 and pursuit.min_lookahead <= 0:
+    no_lookahead = pursuit.lookahead_gain * v["speed"] <= 0 and pursuit.min_lookahead <= 0
+    if kind != "stanley" and no_lookahead:
         raise ConfigError(
             "[controller] lookahead_gain * [vehicle] speed and min_lookahead are both 0: "
             "the look-ahead distance must be > 0"
         )
-    covariance = _std(config.uncertainty_vehicle) + _std(config.uncertainty_road)
-    if c["type"] == "utpp":
-        sigma = SigmaPoints(config.ut["alpha"], config.ut["kappa"], config.ut["beta"])
-        controller: PurePursuit | UnscentedPurePursuit = UnscentedPurePursuit(
-            pursuit, covariance, sigma
+    ukf = config.estimator["type"] == "ukf"
+    measured = n["enabled"] and n["model"] == "measurement"
+    if ukf and not measured:
+        raise ConfigError(
+            "[estimator] type = 'ukf': needs [noise] model = 'measurement' (and enabled = true)"
         )
+    if kind == "pp" and c["sigma_gain"] > 0 and not ukf:
+        raise ConfigError(
+            f"[controller] sigma_gain = {c['sigma_gain']!r}: plain pp has no covariance; use "
+            "[estimator] type = 'ukf' or a controller with a covariance (utpp, mc-pp, ci-pp)"
+        )
+    covariance = _std(config.uncertainty_vehicle) + _std(config.uncertainty_road)
+    controller: Any
+    if kind == "utpp":
+        sigma = SigmaPoints(config.ut["alpha"], config.ut["kappa"], config.ut["beta"])
+        controller = UnscentedPurePursuit(pursuit, covariance, sigma)
+    elif kind == "mc-pp":
+        controller = MonteCarloPurePursuit(pursuit, covariance, c["samples"])
+    elif kind == "ci-pp":
+        controller = ConfidencePurePursuit(pursuit, covariance, c["confidence"])
+    elif kind == "stanley":
+        if c["softening"] + v["speed"] <= 0:  # pragma: no cover - speed > 0 by the schema
+            raise ConfigError("[controller] softening: softening + speed must be > 0")
+        controller = Stanley(v["wheelbase"], c["gain"], c["softening"], steer_limit)
     else:
         controller = pursuit
     road = build_road(config.road, c["lookahead_point"])
-    n = config.noise
     if isinstance(road, Circle) and n["lateral_limit"] >= road.radius:
         raise ConfigError(
             f"[noise] lateral_limit = {n['lateral_limit']!r}: must be < the circle's radius "
             f"{road.radius!r}"
         )
-    noise = PaperNoise(covariance, n["lateral_limit"]) if n["enabled"] else None
+    noise: PaperNoise | MeasurementNoise | None = None
+    estimator = None
+    if measured:
+        process = PoseCovariance.from_std(
+            n["process_sigma_x"], n["process_sigma_y"], math.radians(n["process_sigma_yaw_deg"])
+        )
+        noise = MeasurementNoise(
+            process=process,
+            vehicle=_std(config.uncertainty_vehicle),
+            road=_std(config.uncertainty_road),
+            correlation_time=n["road_correlation_time"],
+        )
+        if ukf:
+            total = process.matrix + covariance.matrix
+            if float(np.linalg.eigvalsh(total).min()) <= 0.0:
+                raise ConfigError(
+                    "[noise] process_sigma_x/process_sigma_y/process_sigma_yaw_deg: with "
+                    "[estimator] type = 'ukf', process plus measurement covariance must be "
+                    "positive definite (give every coordinate a non-zero variance)"
+                )
+            estimator = UkfParameters(process.matrix, covariance.matrix)
+    elif n["enabled"]:
+        noise = PaperNoise(covariance, n["lateral_limit"])
+    actuator = None
+    rate = v.get("max_steer_rate_deg")
+    if rate is not None or v["regulated_min_radius"] > 0:
+        if v["regulated_min_radius"] > 0 and v["regulated_min_speed"] > v["speed"]:
+            raise ConfigError(
+                f"[vehicle] regulated_min_speed = {v['regulated_min_speed']!r}: must be <= "
+                f"speed {v['speed']!r}"
+            )
+        actuator = Actuator(
+            max_steer=steer_limit,
+            max_steer_rate=None if rate is None else math.radians(rate),
+            regulated_min_radius=v["regulated_min_radius"],
+            regulated_min_speed=v["regulated_min_speed"],
+        )
     return Experiment(
         road=road,
         controller=controller,
@@ -497,4 +642,6 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
         runs=s["runs"],
         seed=s["seed"],
         covariance=covariance,
+        actuator=actuator,
+        estimator=estimator,
     )

@@ -1218,6 +1218,12 @@ def _controller_params(controller: object, speed: float) -> tuple:
         raise UnsupportedError(
             f"utpp.engine needs a PurePursuit inside UTPP, not {type(pursuit).__name__}"
         )
+    if pursuit.adaptive:
+        raise UnsupportedError(
+            "utpp.engine supports the paper's look-ahead law d_l = max(K_d v, d_min) only, not "
+            "the adaptive one (lateral_gain, sigma_gain, curvature_gain); use "
+            "utpp.simulate.simulate"
+        )
     d = float(pursuit.lookahead_distance(speed))
     return (npts, offs, w, 2.0 * pursuit.wheelbase, d, float(pursuit.steer_limit))
 
@@ -1267,6 +1273,8 @@ def simulate_fast(
     normals: ArrayLike | None = None,
     settle_band: float = 0.1,
     lane_half_width: float = 1.75,
+    actuator: object | None = None,
+    estimator: object | None = None,
 ) -> FastResult:
     """Compiled equivalent of :func:`utpp.simulate.simulate`.
 
@@ -1293,6 +1301,11 @@ def simulate_fast(
     settle_band, lane_half_width : float
         Metric definitions (see :func:`utpp.metrics.run_metrics`), used only with
         ``keep_trajectories=False``.
+    actuator, estimator
+        Accepted for the signature of :func:`utpp.simulate.simulate` only: anything but None
+        (a steering-rate limit, a regulated speed, a filter in the loop) is refused with
+        :class:`UnsupportedError`; so are the measurement noise model and the adaptive
+        look-ahead law.
 
     Returns
     -------
@@ -1321,6 +1334,12 @@ def simulate_fast(
     steps, runs, chunk_runs = int(steps), int(runs), int(chunk_runs)
     seed, first_run = int(seed), int(first_run)
     _check_keys(first_run, runs)
+    for name, value in (("actuator", actuator), ("estimator", estimator)):
+        if value is not None:
+            raise UnsupportedError(
+                f"utpp.engine does not model {name} = {type(value).__name__}; "
+                "use utpp.simulate.simulate"
+            )
     if type(vehicle) is not Vehicle:
         raise UnsupportedError(f"utpp.engine needs a Vehicle, not {type(vehicle).__name__}")
     if noise is not None and type(noise) is not PaperNoise:

@@ -170,8 +170,10 @@ def ukf_predict(
         Estimate at ``t``.
     steer : array_like, shape (runs,) or scalar
         Commanded steering ``delta`` [rad] held over the period.
-    speed, wheelbase, dt : float
-        ``v`` [m/s], ``L_V`` [m], ``T`` [s].
+    speed : float or array_like, shape (runs,)
+        ``v`` [m/s] (one per run for a regulated speed).
+    wheelbase, dt : float
+        ``L_V`` [m], ``T`` [s].
     params : UkfParameters
 
     Returns
@@ -189,6 +191,12 @@ def ukf_predict(
         ("wheelbase", wheelbase, 0.0),
         ("dt", dt, 0.0),
     ):
+        if name == "speed" and np.ndim(speed) > 0:
+            value = np.asarray(speed, dtype=np.float64)
+            ok = bool(np.all(np.isfinite(value)))
+            if not ok:
+                raise ValueError(f"ukf_predict: speed must be finite, got {speed!r}")
+            continue
         ok = math.isfinite(value) and (low is None or value > low)
         if not ok:
             bound = "a finite number" if low is None else "a finite number > 0"
@@ -197,7 +205,8 @@ def ukf_predict(
     s = _cholesky(state.cov, "UkfState.cov")
     points = sp.points(state.mean, s)  # (..., 7, 3)
     delta = np.asarray(steer, dtype=np.float64)[..., None]
-    moved = exact_arc_update(points, delta, speed, wheelbase, dt)
+    v = speed if np.ndim(speed) == 0 else np.asarray(speed, dtype=np.float64)[..., None]
+    moved = exact_arc_update(points, delta, v, wheelbase, dt)
     mean = _sigma_mean(moved, sp)
     dev = _deviation(moved, mean[..., None, :])
     cov = np.einsum("k,...ki,...kj->...ij", sp.covariance_weights, dev, dev)

@@ -1,4 +1,9 @@
-"""The paper's pose noise (eq. 46): the pose is redrawn around its update every step."""
+"""Noise models: the paper's pose redraw (eq. 46) and a measurement model (beyond the paper).
+
+:class:`PaperNoise` redraws the pose itself every step, the controller seeing the truth.
+:class:`MeasurementNoise` keeps a true pose driven by process noise and gives the controller
+only a noisy measurement of it, relative to a road detected with a slowly varying error.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.frames import as_poses
 from utpp.roads.base import Road
 from utpp.uncertainty import PoseCovariance
 
-__all__ = ["PaperNoise"]
+__all__ = ["MeasurementNoise", "PaperNoise", "perceived_pose"]
 
 
 @dataclass(frozen=True)
@@ -92,3 +98,90 @@ class PaperNoise:
             moved = road.with_offset(drawn[..., :2], np.clip(e_drawn, -bound, bound), s_drawn)
             drawn[..., :2] = np.where(outside[..., None], moved, drawn[..., :2])
         return drawn
+
+
+@dataclass(frozen=True)
+class MeasurementNoise:
+    """True pose with process noise, measured pose, road detected with a held error.
+
+    Each period the *true* pose moves by the bicycle model and then by process noise
+    ``N(0, Q)``; the controller never sees it. It gets
+
+    * a pose measurement ``z_k = x_k + S_V m_k``, ``m_k ~ N(0, I)`` (``Sigma_V = S_V S_V^T``,
+      localization);
+    * relative to a road *detected* with an error ``r_j = S_R n_j = (a, b, phi)`` (along-road
+      shift [m], lateral shift [m], heading error [rad]; ``Sigma_R = S_R S_R^T``), held piecewise
+      constant over blocks of ``hold = max(1, ceil(T_c / dt))`` steps and redrawn at the start
+      of each block (steps ``0, hold, 2 hold, ...``).
+
+    *Equivalence.* Tracking the detected road (the true road shifted by ``a t + b n`` and
+    rotated by ``phi`` about the road point ``P`` nearest to the vehicle; ``t``, ``n`` the
+    road's tangent and left normal at ``P``) from the measured pose is the same as tracking the
+    true road from the measured pose moved by the inverse transformation,
+    ``p' = P + R(-phi) (z - P - a t - b n)``, ``psi' = psi_z - phi``: the vehicle sees itself
+    at lateral offset ``e - b`` (to first order) and heading ``-phi`` relative to the road.
+    This is exact for a straight road; on a curve, the rotation is about the current nearest
+    point (which moves with the vehicle) and the shifted road's curvature is not changed to
+    ``1 / (R -+ b)``, so it holds to first order in ``b / R`` and ``phi``
+    (:func:`perceived_pose`).
+
+    Parameters
+    ----------
+    process : PoseCovariance
+        ``Q`` per step [m, m, rad] (true-state process noise).
+    vehicle : PoseCovariance
+        ``Sigma_V``, the pose measurement noise.
+    road : PoseCovariance
+        ``Sigma_R``, the road detection error ``(a, b, phi)``.
+    correlation_time : float
+        ``T_c`` [s], >= 0: how long a road detection error is held.
+    """
+
+    process: PoseCovariance
+    vehicle: PoseCovariance
+    road: PoseCovariance
+    correlation_time: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("process", "vehicle", "road"):
+            if not isinstance(getattr(self, name), PoseCovariance):
+                raise ValueError(f"MeasurementNoise.{name} must be a PoseCovariance")
+        if not (math.isfinite(self.correlation_time) and self.correlation_time >= 0.0):
+            raise ValueError(
+                "MeasurementNoise.correlation_time must be a finite number >= 0 s, "
+                f"got {self.correlation_time!r}"
+            )
+
+    def hold_steps(self, dt: float) -> int:
+        """Steps a road error is held: ``max(1, ceil(T_c / dt))``."""
+        return max(1, math.ceil(self.correlation_time / dt - 1e-12))
+
+
+def perceived_pose(
+    road: Road, measured: ArrayLike, error: ArrayLike, station: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """The measured pose moved by the inverse of the road detection error (see
+    :class:`MeasurementNoise`): ``p' = P + R(-phi) (z - P - a t - b n)``, ``psi' = psi - phi``.
+
+    Parameters
+    ----------
+    road : Road
+    measured : array_like, shape (..., 3)
+        Measured rear-axle poses [m, m, rad].
+    error : array_like, shape (..., 3)
+        Road detection errors ``(a, b, phi)`` [m, m, rad].
+    station : array_like, optional
+        Road station [m] of each measured pose (where the road's searches start).
+    """
+    z = as_poses(measured)
+    r = np.asarray(error, dtype=np.float64)
+    p = road.nearest_point(z[..., :2], station)
+    psi = road.heading_at(z[..., :2], station)
+    c, s = np.cos(psi), np.sin(psi)
+    a, b, phi = r[..., 0], r[..., 1], r[..., 2]
+    dx = z[..., 0] - p[..., 0] - a * c + b * s
+    dy = z[..., 1] - p[..., 1] - a * s - b * c
+    cp, sp = np.cos(phi), np.sin(phi)
+    return np.stack(
+        (p[..., 0] + cp * dx + sp * dy, p[..., 1] - sp * dx + cp * dy, z[..., 2] - phi), axis=-1
+    )

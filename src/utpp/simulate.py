@@ -1,4 +1,25 @@
-"""Batched closed-loop simulation: all Monte Carlo runs of an experiment at once."""
+"""Batched closed-loop simulation: all Monte Carlo runs of an experiment at once.
+
+Random streams
+--------------
+Every random number of run ``k`` comes from streams of that run only, so a run does not
+depend on how many runs are simulated together (nor on how they are split across processes):
+
+``SeedSequence(seed, spawn_key=(k,))``
+    ``(steps, 3)`` standard normals drawn up front (:func:`run_normals`): the pose redraw of
+    :class:`~utpp.noise.PaperNoise`, or the true-state process noise of
+    :class:`~utpp.noise.MeasurementNoise` (the same numbers: common random numbers across
+    controllers and noise models).
+``SeedSequence(seed, spawn_key=(k, 1))``
+    Controller sampling: the ``(K, 3)`` standard normals of
+    :class:`~utpp.controllers.baselines.MonteCarloPurePursuit` at each step, drawn in step
+    order. Independent of the noise, so the noise of run ``k`` is common to every controller.
+``SeedSequence(seed, spawn_key=(k, 2))``
+    Pose measurement normals ``(steps + 1, 3)`` of the measurement model.
+``SeedSequence(seed, spawn_key=(k, 3))``
+    Road detection error normals ``(blocks, 3)`` of the measurement model, one per block of
+    held steps.
+"""
 
 from __future__ import annotations
 
@@ -10,12 +31,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import Steering
+from utpp.controllers.baselines import MonteCarloPurePursuit
+from utpp.estimation import UkfParameters, UkfState, ukf_predict, ukf_update
 from utpp.frames import as_poses, wrap_angle
-from utpp.noise import PaperNoise
+from utpp.noise import MeasurementNoise, PaperNoise, perceived_pose
 from utpp.roads.base import Road
-from utpp.vehicle import Vehicle
+from utpp.vehicle import Actuator, Vehicle
 
-__all__ = ["Controller", "SimulationResult", "run_normals", "simulate"]
+__all__ = ["Controller", "SimulationResult", "run_normals", "run_stream", "simulate"]
+
+CONTROLLER_STREAM, MEASUREMENT_STREAM, ROAD_ERROR_STREAM = 1, 2, 3
+"""Second spawn-key entries of the per-run streams (see the module docstring)."""
 
 
 class Controller(Protocol):
@@ -51,6 +77,16 @@ class SimulationResult:
         Root seed; run ``k`` draws from ``SeedSequence(seed, spawn_key=(k,))``.
     first_run : int
         Index of the first run of this batch.
+    command : ndarray, shape (runs, steps + 1), or None
+        The controller's steering command [rad] where an :class:`~utpp.vehicle.Actuator`
+        changed it into :attr:`steer` (the applied steering); None without an actuator.
+    speed : ndarray, shape (runs, steps + 1), or None
+        The regulated speed [m/s] applied after each row; None at constant speed.
+    observed : ndarray, shape (runs, steps + 1, 3), or None
+        The pose the controller was given (measurement model: the perceived measurement, or
+        the filter's mean with an estimator); None when it saw the true pose.
+    estimate_cov : ndarray, shape (runs, steps + 1, 3, 3), or None
+        The filter's covariance [m^2, m^2, rad^2] with an estimator, else None.
     """
 
     poses: NDArray[np.float64]
@@ -61,6 +97,10 @@ class SimulationResult:
     dt: float
     seed: int
     first_run: int = 0
+    command: NDArray[np.float64] | None = None
+    speed: NDArray[np.float64] | None = None
+    observed: NDArray[np.float64] | None = None
+    estimate_cov: NDArray[np.float64] | None = None
 
     @property
     def runs(self) -> int:
@@ -97,12 +137,49 @@ def run_normals(seed: int, runs: int, steps: int, first_run: int = 0) -> NDArray
     return out
 
 
+def run_stream(seed: int, run: int, stream: int) -> np.random.Generator:
+    """The generator of run ``run``'s stream ``SeedSequence(seed, spawn_key=(run, stream))``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(run, stream)))
+
+
+def _streams(seed: int, runs: int, first_run: int, stream: int) -> list[np.random.Generator]:
+    return [run_stream(seed, first_run + i, stream) for i in range(runs)]
+
+
 def _road_end(road: Road) -> float | None:
     """Station [m] at which runs stop: the end of an open road of finite length, else None."""
     length = getattr(road, "length", None)
     if length is None or getattr(road, "closed", True):
         return None
     return float(length) - 1e-9
+
+
+def _cholesky(cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per-run Cholesky factors; a singular covariance (e.g. a prior with a zero variance)
+    gets a relative jitter of 1e-12 of its trace."""
+    try:
+        return np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        jitter = 1e-12 * np.trace(cov, axis1=-2, axis2=-1)[..., None, None] + 1e-300
+        return np.linalg.cholesky(cov + jitter * np.eye(3))
+
+
+def _command(
+    controller: Controller,
+    road: Road,
+    pose: NDArray[np.float64],
+    speed: float,
+    station: NDArray[np.float64],
+    factor: NDArray[np.float64] | None,
+    sampler: list[np.random.Generator] | None,
+) -> Steering:
+    if isinstance(controller, MonteCarloPurePursuit):
+        assert sampler is not None
+        z = np.stack([g.standard_normal((controller.samples, 3)) for g in sampler])
+        return controller.steer(road, pose, speed, None, factor, station, normals=z)
+    if factor is None:
+        return controller.steer(road, pose, speed, station=station)
+    return controller.steer(road, pose, speed, station=station, factor=factor)  # type: ignore[call-arg]
 
 
 def simulate(
@@ -115,24 +192,42 @@ def simulate(
     steps: int,
     runs: int = 1,
     seed: int = 0,
-    noise: PaperNoise | None = None,
+    noise: PaperNoise | MeasurementNoise | None = None,
     first_run: int = 0,
+    actuator: Actuator | None = None,
+    estimator: UkfParameters | None = None,
 ) -> SimulationResult:
     """Simulate the closed loop for a batch of runs.
 
-    Each period: steer from the pose, move by the vehicle model, then (with ``noise``) redraw
-    the pose by eq. 46. The road station of every run is tracked from step to step
+    Each period: steer from the pose, apply the actuator limits (``actuator``), move by the
+    vehicle model, then (with :class:`~utpp.noise.PaperNoise`) redraw the pose by eq. 46. The
+    road station of every run is tracked from step to step
     (:meth:`utpp.roads.Road.project` warm-started at the previous station), so the search for
     the nearest road point is local. On an open road of finite length (a ``length`` attribute
     and ``closed`` false) the batch stops at the first step at which a run reaches the end of
     the road: all runs keep the same number of rows (they drive at the same speed, so the
     others are at most a few steps from the end then).
 
+    With :class:`~utpp.noise.MeasurementNoise` the true pose moves by the vehicle model plus
+    process noise, and the controller is given the perceived measurement (see that class)
+    or, with ``estimator``, the mean of a pose UKF (:mod:`utpp.estimation`) that predicts
+    with the applied steering and speed and updates with the perceived measurements
+    (measurement covariance ``Sigma_V + Sigma_R``, process covariance ``Q``; prior at step 0:
+    the first measurement with covariance ``Sigma_V + Sigma_R + Q``, ``Q`` added so that a
+    zero measurement variance, such as the paper's ``sigma_x = 0``, still gives a positive
+    definite prior). Controllers that take a
+    covariance factor (UTPP, MC-PP, CI-PP, the ``k_sigma`` look-ahead term) then get the
+    filter's per-run factor. The metrics (``lateral``, ``heading_error``) are always those of
+    the true pose. The controllers' look-ahead law uses the vehicle's constant speed even
+    when the speed is regulated.
+
     Parameters
     ----------
     road : Road
     controller : Controller
-        ``steer(road, poses, speed) -> Steering`` on a batch ``(runs, 3)``.
+        ``steer(road, poses, speed, station=...) -> Steering`` on a batch ``(runs, 3)``;
+        :class:`~utpp.controllers.baselines.MonteCarloPurePursuit` draws its samples from the
+        per-run stream ``(k, 1)`` (module docstring).
     vehicle : Vehicle
     start : array_like, shape (3,) or (runs, 3)
         Start rear-axle pose(s) ``(x, y, yaw)`` [m, m, rad].
@@ -144,10 +239,14 @@ def simulate(
         Number of Monte Carlo runs, >= 1.
     seed : int
         Root seed, >= 0.
-    noise : PaperNoise, optional
-        Noise redraw after each update; none when omitted (then all runs are identical).
+    noise : PaperNoise or MeasurementNoise, optional
+        None: no noise (then all runs are identical, MC-PP aside).
     first_run : int
         Index of the first run (to simulate a slice of a larger experiment).
+    actuator : Actuator, optional
+        Steering, steering-rate and speed limits applied after the controller.
+    estimator : UkfParameters, optional
+        A pose UKF in the loop; needs ``noise`` to be a MeasurementNoise.
 
     Returns
     -------
@@ -158,28 +257,87 @@ def simulate(
     for name, value, low in (("steps", steps, 1), ("runs", runs, 1), ("seed", seed, 0)):
         if int(value) != value or value < low:
             raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    measured = isinstance(noise, MeasurementNoise)
+    if estimator is not None and not measured:
+        raise ValueError("an estimator needs noise=MeasurementNoise(...) (a measured pose)")
     pose = np.broadcast_to(as_poses(start, "start"), (runs, 3)).copy()
     normals = run_normals(seed, runs, steps, first_run) if noise is not None else None
+    sampler = None
+    if isinstance(controller, MonteCarloPurePursuit):
+        sampler = _streams(seed, runs, first_run, CONTROLLER_STREAM)
+    if measured:
+        assert isinstance(noise, MeasurementNoise)
+        hold = noise.hold_steps(dt)
+        blocks = steps // hold + 1
+        m_streams = _streams(seed, runs, first_run, MEASUREMENT_STREAM)
+        r_streams = _streams(seed, runs, first_run, ROAD_ERROR_STREAM)
+        m_draws = np.stack([g.standard_normal((steps + 1, 3)) for g in m_streams])
+        r_draws = np.stack([g.standard_normal((blocks, 3)) for g in r_streams])
+        meas_noise = m_draws @ noise.vehicle.factor.T  # (runs, steps + 1, 3)
+        road_error = r_draws @ noise.road.factor.T  # (runs, blocks, 3)
+        obs_cov = noise.vehicle.matrix + noise.road.matrix
+    regulated = actuator is not None and actuator.regulates_speed
 
     poses = np.empty((runs, steps + 1, 3))
     steer = np.empty((runs, steps + 1))
     fallback = np.empty((runs, steps + 1), dtype=bool)
     stations = np.empty((runs, steps + 1))
+    commands = np.empty((runs, steps + 1)) if actuator is not None else None
+    speeds = np.empty((runs, steps + 1)) if regulated else None
+    observed = np.empty((runs, steps + 1, 3)) if measured else None
+    covs = np.empty((runs, steps + 1, 3, 3)) if estimator is not None else None
     end = _road_end(road)
     station = road.project(pose[:, :2])
     rows = steps + 1
+    applied = np.zeros(runs)
+    state: UkfState | None = None
+    obs_station = station
     for k in range(steps + 1):
-        command = controller.steer(road, pose, vehicle.speed, station=station)
-        poses[:, k], steer[:, k], fallback[:, k] = pose, command.angle, command.fallback
+        factor = None
+        if measured:
+            z = pose + meas_noise[:, k]
+            z_station = road.project(z[:, :2], hint=obs_station)
+            seen = perceived_pose(road, z, road_error[:, k // hold], z_station)
+            if estimator is not None:
+                if state is None:
+                    state = UkfState.from_prior(seen, obs_cov + estimator.process_cov, runs)
+                else:
+                    state = ukf_update(state, seen, estimator)
+                seen = np.array(state.mean)
+                factor = _cholesky(state.cov)
+                covs[:, k] = state.cov
+            obs_station = road.project(seen[:, :2], hint=z_station)
+            observed[:, k] = seen
+            command = _command(controller, road, seen, vehicle.speed, obs_station, factor, sampler)
+        else:
+            command = _command(controller, road, pose, vehicle.speed, station, None, sampler)
+        if actuator is not None:
+            commands[:, k] = command.angle
+            applied = actuator.steering(command.angle, applied, dt)
+        else:
+            applied = command.angle
+        poses[:, k], steer[:, k], fallback[:, k] = pose, applied, command.fallback
         stations[:, k] = station
+        speed = None
+        if regulated:
+            speed = actuator.speed(applied, vehicle.speed, vehicle.wheelbase)
+            speeds[:, k] = speed
         if k == steps or (end is not None and np.any(station >= end)):
             rows = k + 1
             break
-        pose = vehicle.step(pose, command.angle, dt)
-        if noise is not None:
+        pose = vehicle.step(pose, applied, dt, speed)
+        if measured:
+            pose = pose + normals[:, k] @ noise.process.factor.T
+            if state is not None:
+                v = vehicle.speed if speed is None else speed
+                state = ukf_predict(state, applied, v, vehicle.wheelbase, dt, estimator)
+        elif noise is not None:
             pose = noise.apply(road, pose, normals[:, k], station=station)
         station = road.project(pose[:, :2], hint=station)
     poses, steer, fallback, stations = (a[:, :rows] for a in (poses, steer, fallback, stations))
+    commands, speeds, observed, covs = (
+        None if a is None else a[:, :rows] for a in (commands, speeds, observed, covs)
+    )
     xy = poses[..., :2]
     heading_error = wrap_angle(poses[..., 2] - road.heading_at(xy, stations))
     return SimulationResult(
@@ -191,4 +349,8 @@ def simulate(
         dt=float(dt),
         seed=int(seed),
         first_run=int(first_run),
+        command=commands,
+        speed=speeds,
+        observed=observed,
+        estimate_cov=covs,
     )

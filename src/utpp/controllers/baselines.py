@@ -40,6 +40,20 @@ def _factor(covariance: PoseCovariance, factor: ArrayLike | None) -> NDArray[np.
     return s
 
 
+def _shared_distance(
+    pursuit: PurePursuit,
+    road: Road,
+    q: NDArray[np.float64],
+    speed: float,
+    station: ArrayLike | None,
+    factor: NDArray[np.float64],
+) -> float | NDArray[np.float64]:
+    """Look-ahead distance of each mean pose, shape (..., 1) to broadcast over its samples
+    (or the scalar law when it is not adaptive)."""
+    d = pursuit.lookahead_distances(road, q, speed, station, factor)
+    return d if np.isscalar(d) else np.asarray(d)[..., None]
+
+
 def _check_types(owner: str, pursuit: object, covariance: object) -> None:
     if not isinstance(pursuit, PurePursuit):
         raise ValueError(f"{owner}.pursuit must be a PurePursuit, got {pursuit!r}")
@@ -88,8 +102,10 @@ class MonteCarloPurePursuit:
         road: Road,
         poses: ArrayLike,
         speed: float,
-        rng: np.random.Generator,
+        rng: np.random.Generator | None,
         factor: ArrayLike | None = None,
+        station: ArrayLike | None = None,
+        normals: ArrayLike | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Unlimited pure-pursuit steering at ``K`` sampled poses around each pose.
 
@@ -104,6 +120,14 @@ class MonteCarloPurePursuit:
             Source of the standard normal draws ``z``, shape ``(..., K, 3)``.
         factor : array_like, shape (3, 3) or (..., 3, 3), optional
             Lower-triangular covariance factor per pose; default the controller's own.
+        station : array_like, optional
+            Road station [m] of each mean pose: every sample's road search starts there (as
+            UTPP's sigma points), and an adaptive look-ahead distance is computed from the
+            mean pose and shared by its samples.
+        normals : array_like, shape (..., K, 3), optional
+            The standard normal draws ``z`` themselves, instead of drawing them from ``rng``
+            (the simulator draws them from a per-run stream, so that a run's samples do not
+            depend on the batch size); ``rng`` may then be None.
 
         Returns
         -------
@@ -112,22 +136,32 @@ class MonteCarloPurePursuit:
         fallback : ndarray of bool, shape (..., K)
             Where a sample used the look-ahead fallback.
         """
-        if not isinstance(rng, np.random.Generator):
-            raise ValueError(f"rng must be a numpy.random.Generator, got {rng!r}")
         q = as_poses(poses)
+        if normals is None:
+            if not isinstance(rng, np.random.Generator):
+                raise ValueError(f"rng must be a numpy.random.Generator, got {rng!r}")
+            z = rng.standard_normal((*q.shape[:-1], self.samples, 3))
+        else:
+            z = np.asarray(normals, dtype=np.float64)
+            if z.shape != (*q.shape[:-1], self.samples, 3):
+                raise ValueError(
+                    f"normals must have shape {(*q.shape[:-1], self.samples, 3)}, got {z.shape}"
+                )
         s = _factor(self.covariance, factor)
-        z = rng.standard_normal((*q.shape[:-1], self.samples, 3))
         points = q[..., None, :] + z @ np.swapaxes(s, -1, -2)
-        d = self.pursuit.lookahead_distance(speed)
-        return pursuit_angle(road, points, d, self.pursuit.wheelbase)
+        d = _shared_distance(self.pursuit, road, q, speed, station, s)
+        shared = None if station is None else np.asarray(station, dtype=np.float64)[..., None]
+        return pursuit_angle(road, points, d, self.pursuit.wheelbase, shared)
 
     def steer(
         self,
         road: Road,
         poses: ArrayLike,
         speed: float,
-        rng: np.random.Generator,
+        rng: np.random.Generator | None,
         factor: ArrayLike | None = None,
+        station: ArrayLike | None = None,
+        normals: ArrayLike | None = None,
     ) -> Steering:
         """Sample-mean steering for each rear-axle pose.
 
@@ -140,7 +174,7 @@ class MonteCarloPurePursuit:
             the look-ahead fallback (the rule of UTPP's sigma points; the fraction of samples
             is available from :meth:`sample_angles`).
         """
-        angles, fallback = self.sample_angles(road, poses, speed, rng, factor)
+        angles, fallback = self.sample_angles(road, poses, speed, rng, factor, station, normals)
         # v_0 + mean(v - v_0): the plain mean, but exactly v_0 when every sample is equal
         # (zero covariance), as UTPP's SigmaPoints.mean.
         first = angles[..., :1]
@@ -216,8 +250,10 @@ class ConfidencePurePursuit:
         return float(norm.ppf(0.5 * (1.0 + self.confidence)))
 
     @staticmethod
-    def _normal(road: Road, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        psi = road.heading_at(q[..., :2])
+    def _normal(
+        road: Road, q: NDArray[np.float64], station: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
+        psi = road.heading_at(q[..., :2], station)
         return np.stack((-np.sin(psi), np.cos(psi)), axis=-1)  # (..., 2), left normal
 
     def lateral_std(
@@ -245,8 +281,12 @@ class ConfidencePurePursuit:
         poses: ArrayLike,
         speed: float,
         factor: ArrayLike | None = None,
+        station: ArrayLike | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         """Unlimited pure-pursuit steering toward the left and right band boundaries.
+
+        ``station`` [m] (of each pose) starts the road searches; an adaptive look-ahead
+        distance is computed from the pose itself and shared by both boundaries.
 
         Returns
         -------
@@ -256,17 +296,17 @@ class ConfidencePurePursuit:
             Where either boundary used the look-ahead fallback.
         """
         q = as_poses(poses)
-        n = self._normal(road, q)
-        move = (self.quantile * self._lateral_std(n, _factor(self.covariance, factor)))[
-            ..., None
-        ] * n
+        s = _factor(self.covariance, factor)
+        n = self._normal(road, q, station)
+        move = (self.quantile * self._lateral_std(n, s))[..., None] * n
         xy, yaw = q[..., :2], q[..., 2:]
         shifted = np.stack(
             (np.concatenate((xy - move, yaw), axis=-1), np.concatenate((xy + move, yaw), axis=-1)),
             axis=-2,
         )  # (..., 2, 3): pursuit of the left boundary, of the right boundary
-        d = self.pursuit.lookahead_distance(speed)
-        angles, fallback = pursuit_angle(road, shifted, d, self.pursuit.wheelbase)
+        d = _shared_distance(self.pursuit, road, q, speed, station, s)
+        shared = None if station is None else np.asarray(station, dtype=np.float64)[..., None]
+        angles, fallback = pursuit_angle(road, shifted, d, self.pursuit.wheelbase, shared)
         return angles[..., 0], angles[..., 1], np.any(fallback, axis=-1)
 
     def steer(
@@ -275,6 +315,7 @@ class ConfidencePurePursuit:
         poses: ArrayLike,
         speed: float,
         factor: ArrayLike | None = None,
+        station: ArrayLike | None = None,
     ) -> Steering:
         """Mean of the two boundary steerings, limited, for each rear-axle pose.
 
@@ -293,7 +334,7 @@ class ConfidencePurePursuit:
         Steering
             ``fallback`` is True where either boundary used the look-ahead fallback.
         """
-        left, right, fallback = self.boundary_angles(road, poses, speed, factor)
+        left, right, fallback = self.boundary_angles(road, poses, speed, factor, station)
         return Steering(self.pursuit.limit(0.5 * (left + right)), fallback)
 
 
@@ -378,8 +419,18 @@ class Stanley:
         front = self.front_axle(q)
         return road.lateral_offset(front), wrap_angle(road.heading_at(front) - q[..., 2])
 
-    def steer(self, road: Road, poses: ArrayLike, speed: float) -> Steering:
+    def steer(
+        self,
+        road: Road,
+        poses: ArrayLike,
+        speed: float,
+        station: ArrayLike | None = None,
+        factor: ArrayLike | None = None,
+    ) -> Steering:
         """Stanley steering for each rear-axle pose ``(..., 3)`` at speed ``v`` [m/s].
+
+        ``station`` and ``factor`` are accepted for a uniform controller interface and
+        ignored: the front-axle point is projected afresh and Stanley uses no covariance.
 
         Returns
         -------

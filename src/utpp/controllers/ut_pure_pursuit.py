@@ -24,6 +24,13 @@ class UnscentedPurePursuit:
     steering ``delta = W_0 delta_0 + W_i sum delta_i`` (eq. 38-39) is limited afterwards, never
     per sigma point (a clipped sigma point would bias the mean by ~1e6 times its clip).
 
+    With an adaptive look-ahead law (:attr:`PurePursuit.adaptive`), the look-ahead distance
+    is computed once per pose from the *mean* pose (its lateral offset, its lateral standard
+    deviation from the covariance used, the curvature at its station) and shared by all
+    7 sigma points. A distance evaluated per sigma point would differ between them (their
+    lateral offsets differ by ``+-sqrt(L + lambda)`` sigma), and the weights ``W_i ~ 1e5..1e6``
+    of the paper's ``alpha = 1e-3`` would amplify that variation into the mean steering.
+
     Parameters
     ----------
     pursuit : PurePursuit
@@ -91,9 +98,11 @@ class UnscentedPurePursuit:
         q = as_poses(poses)
         s = self.covariance.factor if factor is None else np.asarray(factor, dtype=np.float64)
         points = self.sigma_points.points(q, s)  # (..., 7, 3)
-        d = self.pursuit.lookahead_distance(speed)
         if station is None:
             station = road.project(q[..., :2])
+        d = self.pursuit.lookahead_distances(road, q, speed, station, s)
+        if not np.isscalar(d):
+            d = np.asarray(d)[..., None]  # from the mean pose, shared by its sigma points
         shared = np.asarray(station, dtype=np.float64)[..., None]  # one per sigma point
         angles, fallback = pursuit_angle(road, points, d, self.pursuit.wheelbase, shared)
         mean = self.sigma_points.mean(angles)
