@@ -19,7 +19,7 @@ from utpp.controllers.pure_pursuit import (
     PHYSICAL_STEER_LIMIT,
     PurePursuit,
     Steering,
-    pursuit_angle,
+    pursuit_angle_around,
 )
 from utpp.frames import as_poses, wrap_angle
 from utpp.roads.base import Road
@@ -38,20 +38,6 @@ def _factor(covariance: PoseCovariance, factor: ArrayLike | None) -> NDArray[np.
     if not np.all(np.isfinite(s)):
         raise ValueError("factor must be finite")
     return s
-
-
-def _shared_distance(
-    pursuit: PurePursuit,
-    road: Road,
-    q: NDArray[np.float64],
-    speed: float,
-    station: ArrayLike | None,
-    factor: NDArray[np.float64],
-) -> float | NDArray[np.float64]:
-    """Look-ahead distance of each mean pose, shape (..., 1) to broadcast over its samples
-    (or the scalar law when it is not adaptive)."""
-    d = pursuit.lookahead_distances(road, q, speed, station, factor)
-    return d if np.isscalar(d) else np.asarray(d)[..., None]
 
 
 def _check_types(owner: str, pursuit: object, covariance: object) -> None:
@@ -149,9 +135,7 @@ class MonteCarloPurePursuit:
                 )
         s = _factor(self.covariance, factor)
         points = q[..., None, :] + z @ np.swapaxes(s, -1, -2)
-        d = _shared_distance(self.pursuit, road, q, speed, station, s)
-        shared = None if station is None else np.asarray(station, dtype=np.float64)[..., None]
-        return pursuit_angle(road, points, d, self.pursuit.wheelbase, shared)
+        return pursuit_angle_around(self.pursuit, road, q, points, speed, station, s)
 
     def steer(
         self,
@@ -304,9 +288,7 @@ class ConfidencePurePursuit:
             (np.concatenate((xy - move, yaw), axis=-1), np.concatenate((xy + move, yaw), axis=-1)),
             axis=-2,
         )  # (..., 2, 3): pursuit of the left boundary, of the right boundary
-        d = _shared_distance(self.pursuit, road, q, speed, station, s)
-        shared = None if station is None else np.asarray(station, dtype=np.float64)[..., None]
-        angles, fallback = pursuit_angle(road, shifted, d, self.pursuit.wheelbase, shared)
+        angles, fallback = pursuit_angle_around(self.pursuit, road, q, shifted, speed, station, s)
         return angles[..., 0], angles[..., 1], np.any(fallback, axis=-1)
 
     def steer(

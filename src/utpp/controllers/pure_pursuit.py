@@ -119,6 +119,29 @@ def lateral_std(
     return np.sqrt(np.sum(proj * proj, axis=-1))
 
 
+def pursuit_angle_around(
+    pursuit: PurePursuit,
+    road: Road,
+    means: NDArray[np.float64],
+    points: NDArray[np.float64],
+    speed: float,
+    station: ArrayLike | None,
+    factor: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Unlimited pure-pursuit steering of points ``(..., n, 3)`` spread around mean poses
+    ``(..., 3)`` (sigma points, Monte Carlo samples, band edges).
+
+    The look-ahead distance (:meth:`PurePursuit.lookahead_distances`) and the road station are
+    those of the mean pose, shared by its ``n`` points: a look-ahead distance that varied
+    between sigma points would be amplified by UTPP's weights of about 1e6.
+    """
+    d = pursuit.lookahead_distances(road, means, speed, station, factor)
+    if not np.isscalar(d):
+        d = np.asarray(d)[..., None]
+    shared = None if station is None else np.asarray(station, dtype=np.float64)[..., None]
+    return pursuit_angle(road, points, d, pursuit.wheelbase, shared)
+
+
 @dataclass(frozen=True)
 class PurePursuit:
     """Pure-pursuit controller with look-ahead distance ``d_l = max(K_d v, d_min)`` (eq. 22).

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from utpp.controllers.pure_pursuit import PurePursuit, Steering, pursuit_angle
+from utpp.controllers.pure_pursuit import PurePursuit, Steering, pursuit_angle_around
 from utpp.frames import as_poses
 from utpp.roads.base import Road
 from utpp.uncertainty import PoseCovariance, SigmaPoints
@@ -100,10 +100,6 @@ class UnscentedPurePursuit:
         points = self.sigma_points.points(q, s)  # (..., 7, 3)
         if station is None:
             station = road.project(q[..., :2])
-        d = self.pursuit.lookahead_distances(road, q, speed, station, s)
-        if not np.isscalar(d):
-            d = np.asarray(d)[..., None]  # from the mean pose, shared by its sigma points
-        shared = np.asarray(station, dtype=np.float64)[..., None]  # one per sigma point
-        angles, fallback = pursuit_angle(road, points, d, self.pursuit.wheelbase, shared)
+        angles, fallback = pursuit_angle_around(self.pursuit, road, q, points, speed, station, s)
         mean = self.sigma_points.mean(angles)
         return Steering(self.pursuit.limit(mean), np.any(fallback, axis=-1))
