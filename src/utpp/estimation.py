@@ -21,20 +21,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from utpp.frames import wrap_angle
-from utpp.uncertainty import POSE_DIM, SigmaPoints
+from utpp.uncertainty import POSE_DIM, SigmaPoints, symmetric_matrix
 from utpp.vehicle import exact_arc_update
 
 __all__ = ["UkfParameters", "UkfState", "nees", "ukf_predict", "ukf_update"]
 
 
 def _covariance(owner: str, name: str, value: ArrayLike) -> NDArray[np.float64]:
-    m = np.array(value, dtype=np.float64)
-    if m.shape != (POSE_DIM, POSE_DIM):
-        raise ValueError(f"{owner}.{name} must have shape (3, 3), got {m.shape}")
-    if not np.all(np.isfinite(m)):
-        raise ValueError(f"{owner}.{name} must be finite, got {m.tolist()}")
-    if not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
-        raise ValueError(f"{owner}.{name} must be symmetric, got {m.tolist()}")
+    m = symmetric_matrix(value, f"{owner}.{name}")
     low = float(np.linalg.eigvalsh(m).min())
     if low < -1e-12 * max(1.0, float(np.abs(m).max())):
         raise ValueError(

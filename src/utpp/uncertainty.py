@@ -13,10 +13,28 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["POSE_DIM", "PoseCovariance", "SigmaPoints", "sqrt_covariance"]
+__all__ = [
+    "POSE_DIM",
+    "PoseCovariance",
+    "SigmaPoints",
+    "sqrt_covariance",
+    "symmetric_matrix",
+]
 
 POSE_DIM = 3
 """Dimension ``L_UT`` of the pose ``(x, y, yaw)``."""
+
+
+def symmetric_matrix(matrix: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``matrix`` as a finite, symmetric (3, 3) float64 array; ValueError naming ``name``."""
+    m = np.array(matrix, dtype=np.float64)
+    if m.shape != (POSE_DIM, POSE_DIM):
+        raise ValueError(f"{name} must have shape (3, 3), got {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise ValueError(f"{name} must be finite, got {m.tolist()}")
+    if not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
+        raise ValueError(f"{name} must be symmetric, got {m.tolist()}")
+    return m
 
 
 def sqrt_covariance(matrix: ArrayLike, name: str = "covariance") -> NDArray[np.float64]:
@@ -32,13 +50,7 @@ def sqrt_covariance(matrix: ArrayLike, name: str = "covariance") -> NDArray[np.f
         If the matrix is not (3, 3), not finite, not symmetric, or not positive semidefinite in
         the sense above. Pass the Cholesky factor directly for other singular covariances.
     """
-    m = np.asarray(matrix, dtype=np.float64)
-    if m.shape != (POSE_DIM, POSE_DIM):
-        raise ValueError(f"{name} must have shape (3, 3), got {m.shape}")
-    if not np.all(np.isfinite(m)):
-        raise ValueError(f"{name} must be finite, got {m.tolist()}")
-    if not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
-        raise ValueError(f"{name} must be symmetric, got {m.tolist()}")
+    m = symmetric_matrix(matrix, name)
     diag = np.diag(m)
     if np.any(diag < 0.0):
         raise ValueError(f"{name} must have non-negative variances, got {diag.tolist()}")
