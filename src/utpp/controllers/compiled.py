@@ -1,0 +1,115 @@
+"""Controller objects as the parameter vectors of the compiled steering laws.
+
+The frozen controller dataclasses validate their parameters; :func:`controller_vector` lays
+them out for :func:`utpp.kernels.control.steer` (one layout for every controller, so one
+compiled loop serves all of them), and :func:`steer_batch` runs that kernel over a batch of
+poses for the public ``steer`` methods.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import NDArray
+
+from utpp.kernels import control as kc
+from utpp.kernels.road import RoadTable, project
+
+__all__ = ["controller_vector", "steer_batch"]
+
+
+def controller_vector(controller: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The kernel parameters ``(ctrl, factor)`` of a controller: ``ctrl`` the
+    ``C_SIZE`` vector of :mod:`utpp.kernels.control`, ``factor`` (3, 3) the controller's
+    own covariance factor (zeros for PP and Stanley)."""
+    from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
+    from utpp.controllers.pure_pursuit import PurePursuit
+    from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit
+
+    v = np.zeros(kc.C_SIZE)
+    factor = np.zeros((3, 3))
+    if isinstance(controller, Stanley):
+        v[kc.C_TYPE] = kc.STANLEY
+        v[kc.C_WHEELBASE] = controller.wheelbase
+        v[kc.C_LIMIT] = controller.steer_limit
+        v[kc.C_ST_GAIN] = controller.gain
+        v[kc.C_ST_SOFT] = controller.softening
+        return v, factor
+    if isinstance(controller, PurePursuit):
+        pursuit = controller
+        v[kc.C_TYPE] = kc.PP
+    elif isinstance(controller, UnscentedPurePursuit):
+        pursuit = controller.pursuit
+        v[kc.C_TYPE] = kc.UTPP
+        v[kc.C_UT_SCALE] = controller.sigma_points.scale
+        factor = controller.covariance.factor
+    elif isinstance(controller, MonteCarloPurePursuit):
+        pursuit = controller.pursuit
+        v[kc.C_TYPE] = kc.MCPP
+        v[kc.C_SAMPLES] = controller.samples
+        factor = controller.covariance.factor
+    elif isinstance(controller, ConfidencePurePursuit):
+        pursuit = controller.pursuit
+        v[kc.C_TYPE] = kc.CIPP
+        v[kc.C_QUANTILE] = controller.quantile
+        factor = controller.covariance.factor
+    else:
+        raise ValueError(f"not a utpp controller: {controller!r}")
+    v[kc.C_WHEELBASE] = pursuit.wheelbase
+    v[kc.C_GAIN] = pursuit.lookahead_gain
+    v[kc.C_DMIN] = pursuit.min_lookahead
+    v[kc.C_DMAX] = pursuit.max_lookahead
+    v[kc.C_KE] = pursuit.lateral_gain
+    v[kc.C_KSIGMA] = pursuit.sigma_gain
+    v[kc.C_KKAPPA] = pursuit.curvature_gain
+    v[kc.C_ADAPTIVE] = 1.0 if pursuit.adaptive else 0.0
+    v[kc.C_LIMIT] = pursuit.steer_limit
+    return v, np.ascontiguousarray(factor, dtype=np.float64)
+
+
+@njit(cache=True, parallel=True)
+def _steer_many(tab, ctrl, poses, stations, speed, factors, has_factor, normals, angle, fb):
+    for i in prange(poses.shape[0]):
+        s0 = stations[i]
+        if np.isnan(s0):
+            s0 = project(tab, poses[i, 0], poses[i, 1], np.nan)
+        a, f = kc.steer(
+            tab, ctrl, poses[i, 0], poses[i, 1], poses[i, 2], s0, speed, factors[i],
+            has_factor, normals[i],
+        )  # fmt: skip
+        angle[i] = a
+        fb[i] = f
+
+
+def steer_batch(
+    table: RoadTable,
+    ctrl: NDArray[np.float64],
+    poses: NDArray[np.float64],
+    speed: float,
+    stations: NDArray[np.float64] | None,
+    factors: NDArray[np.float64],
+    has_factor: bool,
+    normals: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Steering of a batch of poses ``(..., 3)``: angles and fallback flags ``(...)``.
+
+    ``stations`` (broadcast against the batch; NaN or None: projected globally),
+    ``factors`` (3, 3) or (..., 3, 3), ``normals`` (..., K, 3) MC-PP's draws.
+    """
+    shape = poses.shape[:-1]
+    flat = np.ascontiguousarray(poses.reshape(-1, 3), dtype=np.float64)
+    n = flat.shape[0]
+    if stations is None:
+        st = np.full(n, np.nan)
+    else:
+        st = np.ascontiguousarray(np.broadcast_to(stations, shape).reshape(-1), dtype=np.float64)
+    f = np.ascontiguousarray(np.broadcast_to(factors, (*shape, 3, 3)).reshape(n, 3, 3))
+    samples = max(int(ctrl[kc.C_SAMPLES]), 1)
+    if normals is None:
+        z = np.zeros((n, samples, 3))
+    else:
+        z = np.ascontiguousarray(np.asarray(normals, dtype=np.float64).reshape(n, samples, 3))
+    angle = np.empty(n)
+    fb = np.empty(n, dtype=np.bool_)
+    _steer_many(table, ctrl, flat, st, float(speed), f, bool(has_factor), z, angle, fb)
+    return angle.reshape(shape), fb.reshape(shape)

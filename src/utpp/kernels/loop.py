@@ -1,0 +1,243 @@
+"""The closed loop of one Monte Carlo run, compiled; runs spread over the cores.
+
+Every period of run ``k``: the controller's view of the pose (the truth, a perceived
+measurement, or a UKF's mean), the steering law (:func:`utpp.kernels.control.steer`), the
+actuator limits and regulated speed, the vehicle model, then the noise (the paper's eq. 46
+redraw with its lateral bound, or process noise on the true pose). Row ``j`` of a run holds
+the pose at ``t = j dt`` and the steering computed from it; a run on an open road ends at the
+first row whose station reaches the road's end (its own end: runs are independent).
+
+Random numbers are :func:`utpp.kernels.rng.normal` of ``(seed, run, step, stream, index)``:
+stream :data:`NOISE` (the redraw or the process noise, 3 per step), :data:`CONTROLLER`
+(MC-PP's ``K x 3`` per step), :data:`MEASUREMENT` (3 per row) and :data:`ROAD_ERROR` (3 per
+block of held steps). Run ``k``'s numbers therefore depend only on ``(seed, k)`` and the
+configuration, never on the batch, the chunking or the number of threads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from utpp.kernels import vehicle as veh
+from utpp.kernels.control import C_SAMPLES, steer
+from utpp.kernels.metrics import N_METRICS, run_metrics_into
+from utpp.kernels.rng import normal4
+from utpp.kernels.road import frame_at, lateral_at, project
+from utpp.kernels.ukf import cholesky_factor, ukf_predict, ukf_update
+
+__all__ = ["CONTROLLER", "MEASUREMENT", "NOISE", "ROAD_ERROR", "simulate_runs"]
+
+NOISE, CONTROLLER, MEASUREMENT, ROAD_ERROR = 0, 1, 2, 3
+NO_NOISE, PAPER_NOISE, MEASUREMENT_NOISE = 0, 1, 2
+
+# vehicle vector
+V_MODEL, V_WHEELBASE, V_SPEED, V_DT, V_MAX_STEER, V_MAX_RATE = 0, 1, 2, 3, 4, 5
+V_MIN_RADIUS, V_MIN_SPEED, V_ACTUATOR, V_SIZE = 6, 7, 8, 9
+# noise vector
+N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA, N_SIZE = range(8)
+# outputs per row (float), columns of ``rows_out``
+R_X, R_Y, R_YAW, R_STEER, R_COMMAND, R_SPEED, R_STATION, R_LATERAL, R_HEADING = range(9)
+R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_SIZE = 9, 10, 11, 12, 13
+
+
+@njit(cache=True)
+def _normals3(seed, run, step, stream, out):
+    z0, z1, z2, _ = normal4(seed, run, step, stream, 0)
+    out[0], out[1], out[2] = z0, z1, z2
+
+
+@njit(cache=True)
+def _add_factor(x, factor, z, out):
+    for i in range(3):
+        acc = x[i]
+        for j in range(3):
+            acc += factor[i, j] * z[j]
+        out[i] = acc
+
+
+@njit(cache=True)
+def paper_redraw(tab, mean, factor, z, lateral_limit, station, out):
+    """The paper's eq. 46 redraw ``X ~ N(X', Sigma)`` with the lateral bound: a drawn pose
+    farther from the road than ``max(lateral_limit, |e'|)`` (``e'``: offset of the undrawn
+    pose) is moved along the road normal to that edge. Returns the drawn pose's station."""
+    _add_factor(mean, factor, z, out)
+    s_mean = project(tab, mean[0], mean[1], station)
+    s_drawn = project(tab, out[0], out[1], s_mean)
+    e_mean, _ = lateral_at(tab, mean[0], mean[1], s_mean)
+    e_drawn, _ = lateral_at(tab, out[0], out[1], s_drawn)
+    bound = max(lateral_limit, abs(e_mean))
+    if abs(e_drawn) > bound:
+        px, py, tx, ty, _ = frame_at(tab, s_drawn)
+        e = min(max(e_drawn, -bound), bound)
+        out[0], out[1] = px - e * ty, py + e * tx
+    return s_drawn
+
+
+@njit(cache=True)
+def perceived_pose(tab, z, station, error, out):
+    """The measured pose ``z`` moved by the inverse of the road detection error
+    ``(a, b, phi)``: ``p' = P + R(-phi) (z - P - a t - b n)``, ``psi' = psi - phi`` with
+    ``P`` the nearest road point (station ``station``) and ``t``, ``n`` the road's tangent and
+    normal there (:class:`utpp.noise.MeasurementNoise`)."""
+    px, py, c, s, _ = frame_at(tab, station)
+    a, b, phi = error[0], error[1], error[2]
+    dx = z[0] - px - a * c + b * s
+    dy = z[1] - py - a * s - b * c
+    cp, sp = math.cos(phi), math.sin(phi)
+    out[0] = px + cp * dx + sp * dy
+    out[1] = py - sp * dx + cp * dy
+    out[2] = z[2] - phi
+
+
+@njit(cache=True)
+def run_one(
+    tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s_start, keep, out
+):
+    """Simulate run ``run`` (module docstring); write ``keep`` rows into ``out`` (``(steps +
+    1, R_SIZE)``) and return the number of rows.
+
+    ``factors``: ``(4, 3, 3)`` lower-triangular factors: 0 the controller's covariance, 1 the
+    paper noise or process noise, 2 the measurement noise ``Sigma_V``, 3 the road detection
+    error ``Sigma_R``. ``covs``: ``(3, 3, 3)`` the UKF's process covariance ``Q``, measurement
+    covariance ``Sigma_V + Sigma_R`` and prior covariance.
+    """
+    kind = int(noise[N_KIND])
+    use_ukf = noise[N_UKF] != 0.0
+    has_factor = ctrl[0] != 0.0 or use_ukf  # PP (type 0) sees no covariance without a filter
+    samples = int(ctrl[C_SAMPLES])
+    z_flat = np.zeros(3 * max(samples, 1))
+    z_mc = z_flat.reshape((max(samples, 1), 3))
+    z3 = np.empty(3)
+    pose = start.copy()
+    new = np.empty(3)
+    seen = np.empty(3)
+    zmeas = np.empty(3)
+    road_err = np.empty(3)
+    mean = np.empty(3)
+    cov = np.empty((3, 3))
+    mean2 = np.empty(3)
+    cov2 = np.empty((3, 3))
+    factor = factors[0].copy()
+    station = s_start
+    obs_station = s_start
+    hold = int(noise[N_HOLD])
+    open_end = (not tab.closed) and math.isfinite(tab.length)
+    end = tab.length - 1e-9
+    applied = 0.0
+    model = int(vehicle[V_MODEL])
+    wheelbase, v0, dt = vehicle[V_WHEELBASE], vehicle[V_SPEED], vehicle[V_DT]
+    alpha, beta, kappa = noise[N_UT_ALPHA], noise[N_UT_BETA], noise[N_UT_KAPPA]
+    rows = steps + 1
+    for k in range(steps + 1):
+        if kind == MEASUREMENT_NOISE:
+            _normals3(seed, run, k, MEASUREMENT, z3)
+            _add_factor(pose, factors[2], z3, zmeas)
+            z_station = project(tab, zmeas[0], zmeas[1], obs_station)
+            _normals3(seed, run, k // hold, ROAD_ERROR, z3)
+            zero = np.zeros(3)
+            _add_factor(zero, factors[3], z3, road_err)
+            perceived_pose(tab, zmeas, z_station, road_err, seen)
+            if use_ukf:
+                if k == 0:
+                    mean[:] = seen
+                    cov[:, :] = covs[2]
+                else:
+                    ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean2, cov2)
+                    mean[:] = mean2
+                    cov[:, :] = cov2
+                seen[:] = mean
+                cholesky_factor(cov, factor)
+            obs_station = project(tab, seen[0], seen[1], z_station)
+            cx, cy, cyaw, cs = seen[0], seen[1], seen[2], obs_station
+        else:
+            cx, cy, cyaw, cs = pose[0], pose[1], pose[2], station
+        if samples > 0:
+            for blk in range((3 * samples + 3) // 4):
+                a0, a1, a2, a3 = normal4(seed, run, k, CONTROLLER, blk)
+                for r, value in enumerate((a0, a1, a2, a3)):
+                    idx = 4 * blk + r
+                    if idx < 3 * samples:
+                        z_flat[idx] = value
+        command, fb = steer(tab, ctrl, cx, cy, cyaw, cs, v0, factor, has_factor, z_mc)
+        if vehicle[V_ACTUATOR] != 0.0:
+            applied = veh.actuator_steering(
+                command, applied, dt, vehicle[V_MAX_STEER], vehicle[V_MAX_RATE]
+            )
+        else:
+            applied = command
+        speed = v0
+        if vehicle[V_MIN_RADIUS] > 0.0:
+            speed = veh.regulated_speed(
+                applied, v0, wheelbase, vehicle[V_MIN_RADIUS], vehicle[V_MIN_SPEED]
+            )
+        if keep:
+            row = out[k]
+            row[R_X], row[R_Y], row[R_YAW] = pose[0], pose[1], pose[2]
+            row[R_STEER], row[R_COMMAND], row[R_SPEED] = applied, command, speed
+            row[R_STATION] = station
+            e, psi_r = lateral_at(tab, pose[0], pose[1], station)
+            row[R_LATERAL] = e
+            row[R_HEADING] = (pose[2] - psi_r + math.pi) % (2.0 * math.pi) - math.pi
+            row[R_OBS_X], row[R_OBS_Y], row[R_OBS_YAW] = cx, cy, cyaw
+            row[R_FALLBACK] = 1.0 if fb else 0.0
+        if k == steps or (open_end and station >= end):
+            rows = k + 1
+            break
+        nx, ny, nyaw = veh.step(model, pose[0], pose[1], pose[2], applied, speed, wheelbase, dt)
+        new[0], new[1], new[2] = nx, ny, nyaw
+        if kind == MEASUREMENT_NOISE:
+            _normals3(seed, run, k, NOISE, z3)
+            _add_factor(new, factors[1], z3, pose)
+            if use_ukf:
+                ukf_predict(
+                    mean, cov, applied, speed, wheelbase, dt, veh.EXACT, covs[0],
+                    alpha, beta, kappa, mean2, cov2,
+                )  # fmt: skip
+                mean[:] = mean2
+                cov[:, :] = cov2
+            station = project(tab, pose[0], pose[1], station)
+        elif kind == PAPER_NOISE:
+            _normals3(seed, run, k, NOISE, z3)
+            station = paper_redraw(tab, new, factors[1], z3, noise[N_LATERAL_LIMIT], station, pose)
+            station = project(tab, pose[0], pose[1], station)
+        else:
+            pose[:] = new
+            station = project(tab, pose[0], pose[1], station)
+    return rows
+
+
+@njit(cache=True, parallel=True)
+def simulate_runs(
+    tab, ctrl, vehicle, noise, factors, covs, seed, first_run, steps, starts, s_starts,
+    keep, rows_out, n_rows, metrics_out, metric_params,
+):  # fmt: skip
+    """Simulate runs ``first_run .. first_run + len(n_rows) - 1`` in parallel.
+
+    ``starts`` ``(runs, 3)`` and ``s_starts`` ``(runs,)`` are the start poses and their
+    stations; with ``keep`` the rows go to ``rows_out`` ``(runs, steps + 1, R_SIZE)``;
+    ``metrics_out`` ``(runs, N_METRICS)`` receives each run's metrics
+    (:func:`utpp.kernels.metrics.run_metrics_into` with ``metric_params = (dt, settle_band,
+    lane_half_width)``); ``n_rows`` the number of rows of each run.
+    """
+    runs = n_rows.shape[0]
+    for i in prange(runs):
+        buf = rows_out[i] if keep else np.empty((steps + 1, R_SIZE))
+        n = run_one(
+            tab, ctrl, vehicle, noise, factors, covs, seed, first_run + i, steps,
+            starts[i], s_starts[i], True, buf,
+        )  # fmt: skip
+        n_rows[i] = n
+        run_metrics_into(
+            buf[:n, R_LATERAL], buf[:n, R_HEADING], buf[:n, R_STEER], buf[:n, R_FALLBACK],
+            metric_params[0], metric_params[1], metric_params[2], metrics_out[i],
+        )  # fmt: skip
+        if keep:
+            for j in range(n, steps + 1):
+                for c in range(R_SIZE):
+                    buf[j, c] = np.nan
+
+
+__all__ += ["N_METRICS", "R_SIZE", "run_one"]

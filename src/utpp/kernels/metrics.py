@@ -1,0 +1,86 @@
+"""Per-run tracking metrics as compiled code: the one implementation behind
+:func:`utpp.metrics.run_metrics` and the closed loop's streaming metrics.
+
+The formulas are those documented in :class:`utpp.metrics.RunMetrics`; the columns are in
+the order of :data:`utpp.metrics.METRIC_NAMES`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["N_METRICS", "run_metrics_into"]
+
+N_METRICS = 11
+(M_RMS_E, M_MAX_E, M_P95, M_MEAN_PSI, M_MAX_PSI, M_RMS_D, M_RMS_RATE, M_SETTLE, M_SETTLED,
+ M_OUTSIDE, M_FALLBACK) = range(N_METRICS)  # fmt: skip
+
+
+@njit(cache=True)
+def _wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def _neumaier(total, compensation, value):
+    """One step of Neumaier's compensated sum: ``(total, compensation)``."""
+    t = total + value
+    if abs(total) >= abs(value):
+        compensation += (total - t) + value
+    else:
+        compensation += (value - t) + total
+    return t, compensation
+
+
+@njit(cache=True)
+def run_metrics_into(e, psi, steer, fallback, dt, settle_band, lane_half_width, out):
+    """Metrics of one run from its ``n`` rows of lateral offset ``e`` [m], heading error
+    ``psi`` [rad] (wrapped here), applied steering [rad] and fallback flags (0/1), written
+    into ``out`` (``N_METRICS``). Sums are compensated (Neumaier); the 95th percentile is
+    numpy's ``"linear"`` rule on the sorted ``|e|``."""
+    n = e.shape[0]
+    abs_e = np.empty(n)
+    s_e = c_e = s_psi = c_psi = s_d = c_d = s_r = c_r = 0.0
+    max_e = max_psi = 0.0
+    outside = 0
+    last_out = -1
+    fb = 0.0
+    for k in range(n):
+        ae = abs(e[k])
+        abs_e[k] = ae
+        ap = abs(_wrap(psi[k]))
+        s_e, c_e = _neumaier(s_e, c_e, e[k] * e[k])
+        s_psi, c_psi = _neumaier(s_psi, c_psi, ap)
+        s_d, c_d = _neumaier(s_d, c_d, steer[k] * steer[k])
+        if k > 0:
+            rate = (steer[k] - steer[k - 1]) / dt
+            s_r, c_r = _neumaier(s_r, c_r, rate * rate)
+        max_e = max(max_e, ae)
+        max_psi = max(max_psi, ap)
+        if ae > lane_half_width:
+            outside += 1
+        if ae >= settle_band:
+            last_out = k
+        fb += fallback[k]
+    out[M_RMS_E] = math.sqrt((s_e + c_e) / n)
+    out[M_MAX_E] = max_e
+    abs_e.sort()
+    q = 0.95 * (n - 1)
+    i = int(math.floor(q))
+    f = q - i
+    if i + 1 < n:
+        out[M_P95] = abs_e[i] + f * (abs_e[i + 1] - abs_e[i])
+    else:
+        out[M_P95] = abs_e[n - 1]
+    out[M_MEAN_PSI] = (s_psi + c_psi) / n
+    out[M_MAX_PSI] = max_psi
+    out[M_RMS_D] = math.sqrt((s_d + c_d) / n)
+    out[M_RMS_RATE] = math.sqrt((s_r + c_r) / (n - 1)) if n > 1 else np.nan
+    settled = last_out < n - 1
+    out[M_SETTLE] = (last_out + 1) * dt if settled else (n - 1) * dt
+    out[M_SETTLED] = 1.0 if settled else 0.0
+    out[M_OUTSIDE] = outside / n
+    out[M_FALLBACK] = fb

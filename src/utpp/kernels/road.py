@@ -1,0 +1,690 @@
+"""Roads as data for compiled code: one table, the kernels that evaluate it.
+
+A :class:`RoadTable` is what every compiled loop, :class:`utpp.Tracker` and the public road
+objects share. It holds one of three kinds:
+
+``LINE``
+    ``geo = (x0, y0, cos h, sin h)``: the paper's straight road, closed-form look-ahead
+    (eq. 24-26 without the slope form).
+``CIRCLE``
+    ``geo = (xc, yc, R, sense)``: the paper's circle, closed-form look-ahead (eq. 40-42
+    without inverse trigonometry).
+``CURVE``
+    Any other centre line (chained planView segments, waypoint polylines, OpenDRIVE lane
+    centre lines): piecewise quintic Hermite polynomials in the curve station ``s``, built
+    once from the exact geometry (:mod:`utpp.roads.table`), which stores the position, first
+    and second derivative of the exact curve at every knot. Knots sit at every record boundary
+    of the source geometry (where it may have a gap or a kink) and subdivide each analytic
+    piece until the polynomial is within a stated tolerance of the exact curve. Pieces that
+    join with a jump of position or tangent are separated into *smooth spans*
+    (``span_lo``/``span_hi`` per piece).
+
+Road semantics shared by every kernel
+-------------------------------------
+* The station of a pose is the station of its nearest road point, searched locally from a
+  hint (the previous step's station), so the cost of a step does not depend on the length of
+  the road (piece lookup by bisection: ``log2`` of the piece count, about 20 comparisons
+  for a million pieces).
+* An open road is extended beyond its ends along its end tangents, for the look-ahead and
+  the projection, like Nav2's regulated pure pursuit and Autoware's pure pursuit do; a run
+  still ends at the end (station >= length). The look-ahead circle therefore always meets
+  an open road ahead and the steering stays continuous up to the last step.
+* The look-ahead point is the first intersection of the look-ahead circle with the road
+  ahead of the pose's station, solved to rounding (safeguarded Newton, "rtsafe"); where the
+  road is farther than ``d_l`` the target is the nearest road point (the documented
+  fallback, continuous at tangency).
+* A *local model* (:func:`local_model`) is chosen once per mean pose: the line, the circle,
+  the osculating line or circle of the paper's reduction, or, for exact look-ahead on a
+  curve, the smooth span that holds the mean pose's target, extended polynomially beyond
+  its ends; together with the branch (intersection or fallback) taken at the mean. Every
+  sigma point (and band edge) is evaluated on that one model, so a kink or gap of the road
+  between sigma points cannot turn the unscented transform's 1e5-times weights into a
+  1e5-times extrapolation. Where the road is smooth the model *is* the road: the paper's
+  behaviour is unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "CIRCLE",
+    "CURVE",
+    "LINE",
+    "OSCULATING",
+    "RoadTable",
+    "curve_eval",
+    "frame_at",
+    "local_model",
+    "model_target",
+    "plain_target",
+    "project",
+]
+
+LINE, CIRCLE, CURVE = 0, 1, 2
+EXACT, OSCULATING = 0, 1
+# model kinds (local_model row 0)
+M_LINE, M_CIRCLE, M_SPAN = 0.0, 1.0, 2.0
+MODEL_SIZE = 8
+
+_MARCH_STEPS = 64  # look-ahead march: d_l / 8 per step, up to 8 d_l ahead of the station
+_EPS = 2.220446049250313e-16
+
+
+class RoadTable(NamedTuple):
+    """A road as flat arrays (see the module docstring).
+
+    Attributes
+    ----------
+    kind : int
+        LINE, CIRCLE or CURVE.
+    closed : bool
+        Whether the road is a loop (its station wraps at ``length``).
+    length : float
+        Station range [m] (``inf`` for a line; ``2 pi R`` for a circle).
+    mode : int
+        Look-ahead method on curves: EXACT or OSCULATING.
+    geo : ndarray, shape (4,)
+        Line or circle parameters.
+    knots : ndarray, shape (n + 1,)
+        Piece boundaries [m], ascending, ``knots[0] = 0``, ``knots[n] = length``.
+    coef : ndarray, shape (n, 12)
+        Quintic coefficients of x (0-5) and y (6-11) [m] in ``t = (s - knots[i]) / h_i``.
+    inv_h : ndarray, shape (n,)
+        ``1 / h_i`` [1/m].
+    arc : ndarray, shape (n,)
+        Upper bound of each piece's arc length [m] (for the local projection search).
+    span_lo, span_hi : ndarray of int64, shape (n,)
+        First and last piece of the smooth span holding each piece.
+    wp_s : ndarray, shape (m,)
+        Stations [m] of the waypoints of the osculating reduction.
+    wp_xy : ndarray, shape (m, 2)
+        Waypoints [m].
+    straight : float
+        Menger curvature [1/m] below which the osculating reduction uses a line.
+    error : float
+        Largest distance [m] of the polynomials from the exact curve found when building
+        the table (0 for lines and circles).
+    """
+
+    kind: int
+    closed: bool
+    length: float
+    mode: int
+    geo: np.ndarray
+    knots: np.ndarray
+    coef: np.ndarray
+    inv_h: np.ndarray
+    arc: np.ndarray
+    span_lo: np.ndarray
+    span_hi: np.ndarray
+    wp_s: np.ndarray
+    wp_xy: np.ndarray
+    straight: float
+    error: float
+
+
+# ------------------------------------------------------------------------- pieces
+
+
+@njit(cache=True)
+def piece_of(tab, s):
+    """Index of the piece holding station ``s`` (clamped to the first and last piece)."""
+    n = tab.knots.size - 1
+    i = np.searchsorted(tab.knots, s, side="right") - 1
+    if i < 0:
+        return 0
+    if i > n - 1:
+        return n - 1
+    return i
+
+
+@njit(cache=True)
+def piece_eval(tab, i, u):
+    """Point, first and second derivative (d/ds) of piece ``i`` at ``u = s - knots[i]``.
+
+    ``u`` may lie outside ``[0, h_i]``: the polynomial is then extrapolated.
+    """
+    ih = tab.inv_h[i]
+    t = u * ih
+    c = tab.coef[i]
+    x = ((((c[5] * t + c[4]) * t + c[3]) * t + c[2]) * t + c[1]) * t + c[0]
+    dx = (((5.0 * c[5] * t + 4.0 * c[4]) * t + 3.0 * c[3]) * t + 2.0 * c[2]) * t + c[1]
+    ddx = ((20.0 * c[5] * t + 12.0 * c[4]) * t + 6.0 * c[3]) * t + 2.0 * c[2]
+    y = ((((c[11] * t + c[10]) * t + c[9]) * t + c[8]) * t + c[7]) * t + c[6]
+    dy = (((5.0 * c[11] * t + 4.0 * c[10]) * t + 3.0 * c[9]) * t + 2.0 * c[8]) * t + c[7]
+    ddy = ((20.0 * c[11] * t + 12.0 * c[10]) * t + 6.0 * c[9]) * t + 2.0 * c[8]
+    return x, y, dx * ih, dy * ih, ddx * ih * ih, ddy * ih * ih
+
+
+@njit(cache=True)
+def _end_extension(tab, s, at_end):
+    """The tangent line beyond the end (``at_end``) or before the start of an open curve."""
+    n = tab.knots.size - 1
+    if at_end:
+        i = n - 1
+        s_edge = tab.knots[n]
+    else:
+        i = 0
+        s_edge = tab.knots[0]
+    x, y, dx, dy, _, _ = piece_eval(tab, i, s_edge - tab.knots[i])
+    u = s - s_edge
+    return x + u * dx, y + u * dy, dx, dy, 0.0, 0.0
+
+
+@njit(cache=True)
+def curve_eval(tab, s):
+    """``x, y, x', y', x'', y''`` of a CURVE at station ``s`` [m] (wrapped on loops,
+    extended along the end tangents of open roads)."""
+    length = tab.length
+    if tab.closed:
+        s = s % length
+    elif s > length:
+        return _end_extension(tab, s, True)
+    elif s < 0.0:
+        return _end_extension(tab, s, False)
+    i = piece_of(tab, s)
+    return piece_eval(tab, i, s - tab.knots[i])
+
+
+@njit(cache=True)
+def span_eval(tab, s, lo, hi):
+    """Like :func:`curve_eval`, on the smooth span of pieces ``lo..hi`` only: beyond the span
+    the span's end polynomial is extrapolated (or, at the ends of an open road, its tangent
+    line). ``s`` is not wrapped: on a loop it is unwrapped around the span."""
+    n = tab.knots.size - 1
+    if s > tab.knots[hi + 1]:
+        if hi == n - 1 and not tab.closed:
+            return _end_extension(tab, s, True)
+        return piece_eval(tab, hi, s - tab.knots[hi])
+    if s < tab.knots[lo]:
+        if lo == 0 and not tab.closed:
+            return _end_extension(tab, s, False)
+        return piece_eval(tab, lo, s - tab.knots[lo])
+    i = piece_of(tab, s)
+    if i < lo:
+        i = lo
+    elif i > hi:
+        i = hi
+    return piece_eval(tab, i, s - tab.knots[i])
+
+
+# ------------------------------------------------------------------------- road frame
+
+
+@njit(cache=True)
+def wrap_station(tab, s):
+    """``s`` wrapped into ``[0, length)`` on loops, unchanged otherwise."""
+    if tab.closed:
+        return s % tab.length
+    return s
+
+
+@njit(cache=True)
+def frame_at(tab, s):
+    """Road point, unit tangent and curvature at station ``s``: ``x, y, tx, ty, kappa``."""
+    if tab.kind == LINE:
+        g = tab.geo
+        return g[0] + s * g[2], g[1] + s * g[3], g[2], g[3], 0.0
+    if tab.kind == CIRCLE:
+        g = tab.geo
+        r, sense = g[2], g[3]
+        a = sense * (s / r)
+        ux, uy = math.cos(a), math.sin(a)
+        return g[0] + r * ux, g[1] + r * uy, -sense * uy, sense * ux, sense / r
+    x, y, dx, dy, ddx, ddy = curve_eval(tab, s)
+    v = math.hypot(dx, dy)
+    return x, y, dx / v, dy / v, (dx * ddy - dy * ddx) / (v * v * v)
+
+
+@njit(cache=True)
+def lateral_at(tab, x, y, s):
+    """Signed lateral offset [m] of ``(x, y)`` from the road point at station ``s`` (left
+    positive), and the road heading [rad] there."""
+    px, py, tx, ty, _ = frame_at(tab, s)
+    return tx * (y - py) - ty * (x - px), math.atan2(ty, tx)
+
+
+# ------------------------------------------------------------------------- projection
+
+
+@njit(cache=True)
+def _piece_foot(tab, i, x, y):
+    """Nearest point of piece ``i`` (within the piece) to ``(x, y)``: ``(u, distance^2)``."""
+    h = 1.0 / tab.inv_h[i]
+    x0, y0, _, _, _, _ = piece_eval(tab, i, 0.0)
+    x1, y1, _, _, _, _ = piece_eval(tab, i, h)
+    cx, cy = x1 - x0, y1 - y0
+    cc = cx * cx + cy * cy
+    t = 0.0 if cc == 0.0 else ((x - x0) * cx + (y - y0) * cy) / cc
+    u = min(max(t, 0.0), 1.0) * h
+    for _ in range(30):
+        px, py, dx, dy, ddx, ddy = piece_eval(tab, i, u)
+        rx, ry = px - x, py - y
+        g = rx * dx + ry * dy
+        dg = dx * dx + dy * dy + rx * ddx + ry * ddy
+        if dg <= 0.0:
+            dg = dx * dx + dy * dy
+        step = -g / dg
+        new = min(max(u + step, 0.0), h)
+        if abs(new - u) <= 4.0 * _EPS * (h + abs(tab.knots[i])):
+            u = new
+            break
+        u = new
+    px, py, _, _, _, _ = piece_eval(tab, i, u)
+    best_u, best = u, (px - x) ** 2 + (py - y) ** 2
+    for ue, xe, ye in ((0.0, x0, y0), (h, x1, y1)):
+        de = (xe - x) ** 2 + (ye - y) ** 2
+        if de < best:
+            best_u, best = ue, de
+    return best_u, best
+
+
+@njit(cache=True)
+def _lower_bound(tab, i, x, y):
+    """A lower bound of the distance from ``(x, y)`` to piece ``i``."""
+    px, py, _, _, _, _ = piece_eval(tab, i, 0.0)
+    return math.hypot(px - x, py - y) - tab.arc[i]
+
+
+@njit(cache=True)
+def _curve_project(tab, x, y, hint):
+    n = tab.knots.size - 1
+    if math.isnan(hint):  # global search, pruned by the lower bounds
+        best_i, best_u, best = 0, 0.0, np.inf
+        for i in range(n):
+            lb = _lower_bound(tab, i, x, y)
+            if lb > 0.0 and lb * lb >= best:
+                continue
+            u, d2 = _piece_foot(tab, i, x, y)
+            if d2 < best:
+                best_i, best_u, best = i, u, d2
+    else:
+        s = wrap_station(tab, hint)
+        s = min(max(s, 0.0), tab.length)
+        i0 = piece_of(tab, s)
+        best_i = i0
+        best_u, best = _piece_foot(tab, i0, x, y)
+        for direction in (1, -1):
+            i = i0
+            for _ in range(n):
+                i += direction
+                if tab.closed:
+                    i %= n
+                    if i == i0:
+                        break
+                elif i < 0 or i >= n:
+                    break
+                lb = _lower_bound(tab, i, x, y)
+                if lb > 0.0 and lb * lb >= best:
+                    break
+                u, d2 = _piece_foot(tab, i, x, y)
+                if d2 < best:
+                    best_i, best_u, best = i, u, d2
+    s = tab.knots[best_i] + best_u
+    if not tab.closed:  # the tangent extensions beyond the ends
+        h = 1.0 / tab.inv_h[best_i]
+        if best_i == n - 1 and best_u >= h:
+            px, py, dx, dy, _, _ = piece_eval(tab, n - 1, h)
+            t = ((x - px) * dx + (y - py) * dy) / (dx * dx + dy * dy)
+            if t > 0.0:
+                s = tab.length + t
+        elif best_i == 0 and best_u <= 0.0:
+            px, py, dx, dy, _, _ = piece_eval(tab, 0, 0.0)
+            t = ((x - px) * dx + (y - py) * dy) / (dx * dx + dy * dy)
+            if t < 0.0:
+                s = t
+    if tab.closed:
+        s = s % tab.length
+    return s
+
+
+@njit(cache=True)
+def project(tab, x, y, hint):
+    """Station [m] of the road point nearest to ``(x, y)``, searched locally from ``hint``
+    (NaN: a global search). Lines: signed distance along the line from its point; circles:
+    arc length in the travel direction from the point east of the centre, in ``[0, 2 pi R)``;
+    curves: the local nearest point (open roads: on the tangent extensions past the ends)."""
+    g = tab.geo
+    if tab.kind == LINE:
+        return (x - g[0]) * g[2] + (y - g[1]) * g[3]
+    if tab.kind == CIRCLE:
+        rx, ry = x - g[0], y - g[1]
+        if rx == 0.0 and ry == 0.0:
+            rx = 1.0
+        a = (g[3] * math.atan2(ry, rx)) % (2.0 * math.pi)
+        return g[2] * a
+    return _curve_project(tab, x, y, hint)
+
+
+# ------------------------------------------------------------------------- closed forms
+
+
+@njit(cache=True)
+def line_target(x, y, yaw, d, x0, y0, ux, uy, fallback_branch):
+    """Look-ahead point on the line through ``(x0, y0)`` along ``(ux, uy)`` in the vehicle
+    frame of the pose (paper eq. 11, 17, 24-26): ``(tx, ty, fallback)``. Where ``|n| > d``
+    (or when the ``fallback_branch`` is forced), the foot point ``n``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = x0 - x, y0 - y
+    px, py = c * dx + s * dy, -s * dx + c * dy
+    vx, vy = ux * c + uy * s, uy * c - ux * s
+    offset = vx * py - vy * px
+    disc = d * d - offset * offset
+    if fallback_branch or disc < 0.0:
+        return -offset * vy, offset * vx, True
+    root = math.sqrt(disc)
+    return -offset * vy + root * vx, offset * vx + root * vy, False
+
+
+@njit(cache=True)
+def circle_target(x, y, yaw, d, xc, yc, r, sense, fallback_branch):
+    """Look-ahead point on the circle (paper eq. 40-42, 45, without inverse trigonometry) in
+    the vehicle frame: ``(tx, ty, fallback)``. The root ahead in the travel direction; where
+    the circles do not meet (or with ``fallback_branch``), the road point on the line through
+    the centre whose distance is closest to ``d``."""
+    cy_, sy_ = math.cos(yaw), math.sin(yaw)
+    dx, dy = xc - x, yc - y
+    cx, cy = cy_ * dx + sy_ * dy, -sy_ * dx + cy_ * dy
+    c = math.hypot(cx, cy)
+    if c <= 1e-12 * r:
+        return -(c - r), 0.0, True  # at the centre: the road point straight ahead
+    ex, ey = cx / c, cy / c
+    a = (c * c + d * d - r * r) / (2.0 * c)
+    h2 = d * d - a * a
+    if fallback_branch or h2 < 0.0:
+        a = c + r if d > c + r else c - r
+        return a * ex, a * ey, True
+    h = math.sqrt(h2)
+    return a * ex + sense * h * ey, a * ey - sense * h * ex, False
+
+
+# ------------------------------------------------------------------------- curves, exact
+
+
+@njit(cache=True)
+def _excess(tab, s, x, y, d, lo, hi):
+    if lo < 0:
+        px, py, dx, dy, _, _ = curve_eval(tab, s)
+    else:
+        px, py, dx, dy, _, _ = span_eval(tab, s, lo, hi)
+    rx, ry = px - x, py - y
+    return rx * rx + ry * ry - d * d, 2.0 * (rx * dx + ry * dy), px, py
+
+
+@njit(cache=True)
+def _rtsafe(tab, a, b, x, y, d, lo, hi):
+    """Root of ``|c(s) - (x, y)|^2 - d^2`` in ``[a, b]`` (negative at a, >= 0 at b): Newton
+    steps safeguarded by bisection (Press et al., Numerical Recipes, section 9.4), converged
+    to rounding (the step below 4 ulp of the station)."""
+    s = 0.5 * (a + b)
+    step_old = b - a
+    step = step_old
+    for _ in range(200):
+        h, slope, _, _ = _excess(tab, s, x, y, d, lo, hi)
+        if h == 0.0:
+            return s
+        if h < 0.0:
+            a = s
+        else:
+            b = s
+        tol = 4.0 * _EPS * max(abs(s), 1.0)
+        newton = h / slope if slope != 0.0 else np.inf
+        target = s - newton
+        if math.isfinite(newton) and abs(newton) <= tol:
+            return target
+        if (not math.isfinite(target)) or target <= a or target >= b or (
+            abs(2.0 * newton) > abs(step_old)
+        ):
+            half = 0.5 * (b - a)
+            new_step = s - (a + half)
+        else:
+            new_step = newton
+        step_old = step
+        step = new_step
+        s = s - new_step
+        if abs(new_step) <= tol or (b - a) <= tol:
+            return s
+    return s
+
+
+@njit(cache=True)
+def _to_vehicle(px, py, x, y, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = px - x, py - y
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+@njit(cache=True)
+def curve_exact(tab, x, y, yaw, d, s0):
+    """Exact look-ahead on a CURVE from the pose's station ``s0``:
+    ``(tx, ty, fallback, s_target)`` with the target in the vehicle frame.
+
+    The first crossing of ``|c(s) - x| = d`` ahead of ``s0`` (a march of ``d / 8`` steps up
+    to ``8 d``, then :func:`_rtsafe`); where the road at ``s0`` is already farther than
+    ``d``, the nearest road point (fallback); where no crossing is found ahead (only on a
+    loop smaller than the march), the marched point whose distance is closest to ``d``.
+    """
+    h0, _, px, py = _excess(tab, s0, x, y, d, -1, -1)
+    if h0 >= 0.0:
+        tx, ty = _to_vehicle(px, py, x, y, yaw)
+        return tx, ty, True, s0
+    step = d / 8.0
+    prev = s0
+    best_s, best_gap = s0, abs(h0)
+    for j in range(1, _MARCH_STEPS + 1):
+        s = s0 + j * step
+        h, _, _, _ = _excess(tab, s, x, y, d, -1, -1)
+        if h >= 0.0:
+            root = _rtsafe(tab, prev, s, x, y, d, -1, -1)
+            px, py, _, _, _, _ = curve_eval(tab, root)
+            tx, ty = _to_vehicle(px, py, x, y, yaw)
+            return tx, ty, False, root
+        if abs(h) < best_gap:
+            best_s, best_gap = s, abs(h)
+        prev = s
+    px, py, _, _, _, _ = curve_eval(tab, best_s)
+    tx, ty = _to_vehicle(px, py, x, y, yaw)
+    return tx, ty, True, best_s
+
+
+@njit(cache=True)
+def _span_foot(tab, x, y, s, lo, hi):
+    """Nearest point of the span model to ``(x, y)`` by Newton iterations from ``s``."""
+    for _ in range(30):
+        px, py, dx, dy, ddx, ddy = span_eval(tab, s, lo, hi)
+        rx, ry = px - x, py - y
+        g = rx * dx + ry * dy
+        dg = dx * dx + dy * dy + rx * ddx + ry * ddy
+        if dg <= 0.0:
+            dg = dx * dx + dy * dy
+        step = -g / dg
+        s += step
+        if abs(step) <= 4.0 * _EPS * max(abs(s), 1.0):
+            break
+    return s
+
+
+@njit(cache=True)
+def span_exact(tab, x, y, yaw, d, s_star, lo, hi, s_foot, fallback_branch):
+    """The look-ahead point of a pose on the span model ``lo..hi`` (the local model of a
+    mean pose whose target is at ``s_star`` and whose nearest road point is at ``s_foot``).
+
+    With ``fallback_branch`` the target is the nearest point of the model; otherwise the root
+    of ``|c(s) - x| = d`` next to ``s_star``, bracketed by steps growing from ``d / 64``.
+    """
+    if fallback_branch:
+        s = _span_foot(tab, x, y, s_foot, lo, hi)
+        px, py, _, _, _, _ = span_eval(tab, s, lo, hi)
+        tx, ty = _to_vehicle(px, py, x, y, yaw)
+        return tx, ty, True
+    h, _, _, _ = _excess(tab, s_star, x, y, d, lo, hi)
+    step = d / 64.0
+    found = False
+    if h < 0.0:
+        a = s_star
+        for _ in range(40):
+            b = a + step
+            hb, _, _, _ = _excess(tab, b, x, y, d, lo, hi)
+            if hb >= 0.0:
+                found = True
+                break
+            a = b
+            step *= 2.0
+    else:
+        b = s_star
+        for _ in range(40):
+            a = b - step
+            ha, _, _, _ = _excess(tab, a, x, y, d, lo, hi)
+            if ha < 0.0:
+                found = True
+                break
+            b = a
+            step *= 2.0
+    if not found:
+        s = _span_foot(tab, x, y, s_foot, lo, hi)
+        px, py, _, _, _, _ = span_eval(tab, s, lo, hi)
+        tx, ty = _to_vehicle(px, py, x, y, yaw)
+        return tx, ty, True
+    root = _rtsafe(tab, a, b, x, y, d, lo, hi)
+    px, py, _, _, _, _ = span_eval(tab, root, lo, hi)
+    tx, ty = _to_vehicle(px, py, x, y, yaw)
+    return tx, ty, False
+
+
+# ------------------------------------------------------------------------- osculating
+
+
+@njit(cache=True)
+def _waypoint_near(tab, station):
+    """Index of the waypoint nearest to ``station`` (interior ones on open roads)."""
+    ws = tab.wp_s
+    n = ws.size
+    if tab.closed:
+        st = station % tab.length
+        j = np.searchsorted(ws, st)
+        if j < 1:
+            j = 1
+        if j > n:
+            j = n
+        upper = tab.length if j == n else ws[j]
+        if st - ws[j - 1] <= upper - st:
+            return j - 1
+        return j % n
+    st = min(max(station, 0.0), tab.length)
+    j = np.searchsorted(ws, st)
+    if j < 1:
+        j = 1
+    if j > n - 1:
+        j = n - 1
+    i = j - 1 if st - ws[j - 1] <= ws[j] - st else j
+    return min(max(i, 1), n - 2)
+
+
+@njit(cache=True)
+def osculating_model(tab, d, anchor, out):
+    """The paper's reduction at ``anchor + d``: the Menger line or circle through the
+    waypoint nearest to that station and its neighbours, written into ``out`` as a local
+    model (line ``(x0, y0, ux, uy)`` or circle ``(xc, yc, R, sense)``)."""
+    n = tab.wp_s.size
+    i = _waypoint_near(tab, anchor + d)
+    ax, ay = tab.wp_xy[(i - 1) % n, 0], tab.wp_xy[(i - 1) % n, 1]
+    bx, by = tab.wp_xy[i, 0], tab.wp_xy[i, 1]
+    cx, cy = tab.wp_xy[(i + 1) % n, 0], tab.wp_xy[(i + 1) % n, 1]
+    abx, aby, bcx, bcy, cax, cay = bx - ax, by - ay, cx - bx, cy - by, ax - cx, ay - cy
+    cross = abx * bcy - aby * bcx
+    norms = math.hypot(abx, aby) * math.hypot(bcx, bcy) * math.hypot(cax, cay)
+    kappa = 2.0 * cross / norms
+    if abs(kappa) < tab.straight:
+        chx, chy = cx - ax, cy - ay
+        norm = math.hypot(chx, chy)
+        out[0], out[1], out[2], out[3], out[4] = M_LINE, bx, by, chx / norm, chy / norm
+        return
+    ux, uy, vx, vy = ax - bx, ay - by, cx - bx, cy - by
+    den = 2.0 * (ux * vy - uy * vx)
+    uu, vv = ux * ux + uy * uy, vx * vx + vy * vy
+    ox = (vy * uu - uy * vv) / den
+    oy = (ux * vv - vx * uu) / den
+    out[0], out[1], out[2] = M_CIRCLE, bx + ox, by + oy
+    out[3] = math.hypot(ox, oy)
+    out[4] = 1.0 if kappa > 0.0 else -1.0
+
+
+# ------------------------------------------------------------------------- public kernels
+
+
+@njit(cache=True)
+def plain_target(tab, x, y, yaw, d, s0):
+    """Look-ahead point of one pose with station ``s0`` on the road itself:
+    ``(tx, ty, fallback, s_target)`` (vehicle frame, [m])."""
+    g = tab.geo
+    if tab.kind == LINE:
+        tx, ty, fb = line_target(x, y, yaw, d, g[0], g[1], g[2], g[3], False)
+        return tx, ty, fb, s0
+    if tab.kind == CIRCLE:
+        tx, ty, fb = circle_target(x, y, yaw, d, g[0], g[1], g[2], g[3], False)
+        return tx, ty, fb, s0
+    if tab.mode == OSCULATING:
+        m = np.empty(MODEL_SIZE)
+        osculating_model(tab, d, s0, m)
+        if m[0] == M_LINE:
+            tx, ty, fb = line_target(x, y, yaw, d, m[1], m[2], m[3], m[4], False)
+        else:
+            tx, ty, fb = circle_target(x, y, yaw, d, m[1], m[2], m[3], m[4], False)
+        return tx, ty, fb, s0
+    return curve_exact(tab, x, y, yaw, d, s0)
+
+
+@njit(cache=True)
+def local_model(tab, x, y, yaw, d, s0, out):
+    """Choose the local road model of a mean pose (module docstring) into ``out``
+    (``MODEL_SIZE`` floats) and return the mean pose's own target ``(tx, ty, fallback)``.
+
+    Layout: ``out[0]`` kind (M_LINE, M_CIRCLE, M_SPAN), ``out[5]`` 1.0 on the fallback
+    branch; a line ``out[1:5] = (x0, y0, ux, uy)``, a circle ``(xc, yc, R, sense)``, a span
+    ``(s_target, lo, hi, s_foot)``.
+    """
+    g = tab.geo
+    if tab.kind == LINE:
+        tx, ty, fb = line_target(x, y, yaw, d, g[0], g[1], g[2], g[3], False)
+        out[0], out[1], out[2], out[3], out[4] = M_LINE, g[0], g[1], g[2], g[3]
+    elif tab.kind == CIRCLE:
+        tx, ty, fb = circle_target(x, y, yaw, d, g[0], g[1], g[2], g[3], False)
+        out[0], out[1], out[2], out[3], out[4] = M_CIRCLE, g[0], g[1], g[2], g[3]
+    elif tab.mode == OSCULATING:
+        osculating_model(tab, d, s0, out)
+        if out[0] == M_LINE:
+            tx, ty, fb = line_target(x, y, yaw, d, out[1], out[2], out[3], out[4], False)
+        else:
+            tx, ty, fb = circle_target(x, y, yaw, d, out[1], out[2], out[3], out[4], False)
+    else:
+        tx, ty, fb, st = curve_exact(tab, x, y, yaw, d, s0)
+        if tab.closed:
+            st = st % tab.length
+        i = piece_of(tab, min(max(st, 0.0), tab.length))
+        out[0], out[1] = M_SPAN, st
+        out[2], out[3] = float(tab.span_lo[i]), float(tab.span_hi[i])
+        s_foot = s0
+        if tab.closed:  # unwrap the foot station next to the target
+            s_foot = st - ((st - s0) % tab.length)
+        out[4] = s_foot
+    out[5] = 1.0 if fb else 0.0
+    return tx, ty, fb
+
+
+@njit(cache=True)
+def model_target(tab, model, x, y, yaw, d):
+    """Look-ahead point ``(tx, ty, fallback)`` of a pose near the mean pose that chose
+    ``model`` (:func:`local_model`), evaluated on that model and branch."""
+    branch = model[5] != 0.0
+    kind = model[0]
+    if kind == M_LINE:
+        return line_target(x, y, yaw, d, model[1], model[2], model[3], model[4], branch)
+    if kind == M_CIRCLE:
+        return circle_target(x, y, yaw, d, model[1], model[2], model[3], model[4], branch)
+    lo, hi = int(model[2]), int(model[3])
+    return span_exact(tab, x, y, yaw, d, model[1], lo, hi, model[4], branch)

@@ -1,0 +1,258 @@
+"""Compiled scalar kinematic bicycle, steering limits and regulated speed of one run.
+
+Operation-for-operation transcriptions of :mod:`utpp.vehicle` (paper, section E, eq. 30-33;
+:class:`utpp.vehicle.Actuator`) for one pose, so that compiled loops call the same formulas.
+The functions take validated input (the public objects check it) and never raise.
+
+Model codes for :func:`step`: :data:`PAPER` (eq. 30-33, :func:`paper_update`) and
+:data:`EXACT` (the exact arc, :func:`exact_arc_update`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = [
+    "EXACT",
+    "PAPER",
+    "actuator_steering",
+    "exact_arc_update",
+    "paper_update",
+    "regulated_speed",
+    "sinc",
+    "step",
+]
+
+PAPER = 0
+"""Model code of the paper's first-order update (:func:`paper_update`)."""
+EXACT = 1
+"""Model code of the exact kinematic-bicycle arc (:func:`exact_arc_update`)."""
+
+_EPS = 2.220446049250313e-16  # np.finfo(np.float64).eps, the 0 substitute of np.sinc
+
+
+@njit(cache=True, fastmath=False)
+def sinc(x: float) -> float:
+    """Normalized sinc ``sin(pi x) / (pi x)``, exactly as :func:`numpy.sinc` (NumPy >= 2).
+
+    NumPy forms ``y = pi x`` and replaces ``y = 0`` by the float64 machine epsilon, so
+    ``sinc(0) = sin(eps) / eps = 1`` exactly; a NaN propagates.
+
+    Parameters
+    ----------
+    x : float
+        Argument [-].
+
+    Returns
+    -------
+    float
+    """
+    y = math.pi * x
+    if y == 0.0:
+        y = _EPS
+    return math.sin(y) / y
+
+
+@njit(cache=True, fastmath=False)
+def paper_update(
+    x: float, y: float, yaw: float, steer: float, speed: float, wheelbase: float, dt: float
+) -> tuple[float, float, float]:
+    """The paper's pose update of one rear-axle pose over one period ``T``.
+
+    ``beta = v T tan(delta) / L_V`` (eq. 30), a move of ``v T`` along the *final* heading
+    (eq. 31, 33) and ``psi' = psi + beta`` (eq. 32); as :func:`utpp.vehicle.paper_update`,
+    with the same order of operations (``beta = ((v T) tan delta) / L_V``).
+
+    Parameters
+    ----------
+    x, y, yaw : float
+        Rear-axle pose [m, m, rad].
+    steer : float
+        Steering angle ``delta`` [rad], ``|delta| < pi/2``.
+    speed, wheelbase, dt : float
+        ``v_V`` [m/s], ``L_V`` [m], ``T`` [s].
+
+    Returns
+    -------
+    tuple of float
+        ``(x', y', yaw')`` [m, m, rad]; the yaw is not wrapped.
+
+    References
+    ----------
+    Paper eq. 30-33.
+    """
+    move = speed * dt
+    beta = move * math.tan(steer) / wheelbase
+    heading = yaw + beta
+    return x + move * math.cos(heading), y + move * math.sin(heading), heading
+
+
+@njit(cache=True, fastmath=False)
+def exact_arc_update(
+    x: float, y: float, yaw: float, steer: float, speed: float, wheelbase: float, dt: float
+) -> tuple[float, float, float]:
+    """Exact rear-axle kinematic-bicycle arc of one pose over one period ``T``.
+
+    Turn ``beta = v T tan(delta) / L_V``; chord in the vehicle frame
+    ``forward = v T sinc(beta / pi)`` (``= v T sin(beta) / beta``) and
+    ``left = v T sin(beta / 2) sinc(beta / (2 pi))`` (``= v T (1 - cos beta) / beta``), with
+    :func:`sinc` as :func:`numpy.sinc`, so that ``steer = 0`` gives the straight move exactly
+    (``forward = v T``, ``left = 0``). As :func:`utpp.vehicle.exact_arc_update`.
+
+    Parameters and returns as :func:`paper_update`.
+    """
+    move = speed * dt
+    beta = move * math.tan(steer) / wheelbase
+    forward = move * sinc(beta / math.pi)
+    left = move * math.sin(beta / 2.0) * sinc(beta / (2.0 * math.pi))
+    c = math.cos(yaw)
+    s = math.sin(yaw)
+    return x + c * forward - s * left, y + s * forward + c * left, yaw + beta
+
+
+@njit(cache=True, fastmath=False)
+def step(
+    model: int,
+    x: float,
+    y: float,
+    yaw: float,
+    steer: float,
+    speed: float,
+    wheelbase: float,
+    dt: float,
+) -> tuple[float, float, float]:
+    """Advance one rear-axle pose by ``dt`` with the model of code ``model``.
+
+    As :meth:`utpp.vehicle.Vehicle.step` for one run.
+
+    Parameters
+    ----------
+    model : int
+        :data:`PAPER` (0, :func:`paper_update`) or :data:`EXACT` (1, :func:`exact_arc_update`);
+        any other code returns NaNs (the caller validates the model).
+    x, y, yaw, steer, speed, wheelbase, dt : float
+        As :func:`paper_update` [m, m, rad, rad, m/s, m, s].
+
+    Returns
+    -------
+    tuple of float
+        ``(x', y', yaw')`` [m, m, rad].
+    """
+    if model == EXACT:
+        return exact_arc_update(x, y, yaw, steer, speed, wheelbase, dt)
+    if model == PAPER:
+        return paper_update(x, y, yaw, steer, speed, wheelbase, dt)
+    return math.nan, math.nan, math.nan
+
+
+@njit(cache=True, fastmath=False)
+def _clip(value: float, low: float, high: float) -> float:
+    """``np.clip`` of a scalar for ``low <= high``: a NaN value propagates."""
+    if value < low:
+        return low
+    if value > high:
+        return high
+    return value
+
+
+@njit(cache=True, fastmath=False)
+def actuator_steering(
+    command: float, previous: float, dt: float, max_steer: float, max_rate: float
+) -> float:
+    """Applied steering of one run from the commanded and the previous applied one.
+
+    As :meth:`utpp.vehicle.Actuator.steering`: first the angle limit
+    ``delta = clip(u_k, -max_steer, max_steer)``, then the rate limit
+    ``delta_k = delta_{k-1} + clip(delta - delta_{k-1}, -r dt, r dt)``. An infinite limit
+    stands for the Actuator's ``None`` and skips its step entirely (``delta_{k-1} +
+    (delta - delta_{k-1})`` is not always ``delta`` in floating point, so it is not applied).
+
+    Parameters
+    ----------
+    command : float
+        Commanded steering ``u_k`` [rad].
+    previous : float
+        Previous applied steering ``delta_{k-1}`` [rad] (0 before the first step).
+    dt : float
+        Period ``T`` [s].
+    max_steer : float
+        Steering limit [rad], in ``(0, pi/2)``, or ``inf`` for none.
+    max_rate : float
+        Steering-rate limit ``r`` [rad/s], > 0, or ``inf`` for none.
+
+    Returns
+    -------
+    float
+        ``delta_k`` [rad].
+    """
+    delta = command
+    if max_steer != math.inf:
+        delta = _clip(delta, -max_steer, max_steer)
+    if max_rate != math.inf:
+        limit = max_rate * dt
+        delta = previous + _clip(delta - previous, -limit, limit)
+    return delta
+
+
+@njit(cache=True, fastmath=False)
+def _maximum(a: float, b: float) -> float:
+    """``np.maximum`` of two scalars: NaN if either is NaN."""
+    if a != a or b != b:
+        return math.nan
+    return a if a >= b else b
+
+
+@njit(cache=True, fastmath=False)
+def _minimum(a: float, b: float) -> float:
+    """``np.minimum`` of two scalars: NaN if either is NaN."""
+    if a != a or b != b:
+        return math.nan
+    return a if a <= b else b
+
+
+@njit(cache=True, fastmath=False)
+def regulated_speed(
+    steer: float, speed: float, wheelbase: float, min_radius: float, min_speed: float
+) -> float:
+    """Curvature-regulated speed of one run (regulated pure pursuit, Macenski et al. 2023).
+
+    As :meth:`utpp.vehicle.Actuator.speed`: with ``t = |tan delta|`` and the commanded radius
+    ``R_cmd = L_V / t``, ``v_k = max(v_min, v min(1, L_V / (R_min t)))``; ``t = 0`` (straight,
+    and also a NaN steering, as ``np.where(t > 0, ..., inf)``) gives the ratio ``inf`` and
+    so ``v_k = max(v_min, v)``. ``R_min <= 0`` disables the regulation: ``v_k = v`` (the
+    Actuator's ``regulates_speed``).
+
+    Parameters
+    ----------
+    steer : float
+        Applied steering ``delta_k`` [rad].
+    speed : float
+        Vehicle speed ``v`` [m/s].
+    wheelbase : float
+        ``L_V`` [m].
+    min_radius : float
+        ``R_min`` [m], >= 0; 0 disables the regulation.
+    min_speed : float
+        ``v_min`` [m/s], > 0.
+
+    Returns
+    -------
+    float
+        ``v_k`` [m/s].
+
+    References
+    ----------
+    S. Macenski et al., "Regulated pure pursuit for robot path tracking", Autonomous Robots
+    47, 2023.
+    """
+    t = abs(math.tan(steer))
+    if not min_radius > 0.0:
+        return speed
+    ratio = math.inf
+    if t > 0.0:
+        denominator = min_radius * t
+        # NumPy's division by an underflowed 0 gives inf; a compiled one would raise.
+        ratio = wheelbase / denominator if denominator != 0.0 else math.inf
+    return _maximum(min_speed, speed * _minimum(1.0, ratio))

@@ -1,0 +1,261 @@
+"""Build the compiled road model (:class:`utpp.kernels.road.RoadTable`) of a road, once.
+
+Lines and circles keep their closed forms. Every other centre line is approximated by
+piecewise quintic Hermite polynomials in its station: at each knot the polynomial takes the
+exact curve's position, first and second derivative (``Curve.derivatives``), so the model is
+C2 inside a smooth stretch and reproduces straight pieces exactly. Knots sit at every
+breakpoint of the source geometry (``Curve.breakpoints``: record boundaries, where the curve
+may jump or kink; both one-sided limits are kept) and subdivide each analytic stretch until
+the polynomial is within :data:`TOLERANCE` of the exact curve at the quarter points of every
+piece (the error of a quintic Hermite piece of length ``h`` is ``O(h^6)``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+from numba import njit, prange
+
+from utpp.kernels.road import CIRCLE, CURVE, EXACT, LINE, OSCULATING, RoadTable, project
+
+__all__ = [
+    "MAX_PIECE",
+    "TOLERANCE",
+    "build_table",
+    "circle_table",
+    "curve_table",
+    "hermite_coefficients",
+    "line_table",
+    "start_stations",
+]
+
+TOLERANCE: Final[float] = 1e-12
+"""Largest distance [m] between the compiled polynomial and the exact curve, checked at the
+quarter points of every piece."""
+MAX_PIECE: Final[float] = 2.0
+"""Longest piece [m] of station."""
+_MIN_PIECE: Final[float] = 1e-6
+_KINK_POSITION: Final[float] = 1e-9  # [m] a jump of position larger than this starts a span
+_KINK_TANGENT: Final[float] = 1e-9  # [rad] a turn of the tangent larger than this, too
+
+FloatArray = NDArray[np.float64]
+
+
+def hermite_coefficients(
+    h: FloatArray,
+    p0: FloatArray,
+    d0: FloatArray,
+    a0: FloatArray,
+    p1: FloatArray,
+    d1: FloatArray,
+    a1: FloatArray,
+) -> FloatArray:
+    """Coefficients ``(..., 6)`` in ``t = u / h`` of the quintic with the given value, first
+    and second derivative (per unit of ``u``) at ``u = 0`` and ``u = h``.
+
+    The standard quintic Hermite basis: with ``V = h d``, ``A = h^2 a``,
+    ``c3 = 10 dP - 6 V0 - 4 V1 - (3 A0 - A1) / 2``,
+    ``c4 = -15 dP + 8 V0 + 7 V1 + (3 A0 - 2 A1) / 2``,
+    ``c5 = 6 dP - 3 V0 - 3 V1 - (A0 - A1) / 2``.
+    """
+    v0, v1 = h * d0, h * d1
+    q0, q1 = h * h * a0, h * h * a1
+    dp = p1 - p0
+    c3 = 10.0 * dp - 6.0 * v0 - 4.0 * v1 - 0.5 * (3.0 * q0 - q1)
+    c4 = -15.0 * dp + 8.0 * v0 + 7.0 * v1 + 0.5 * (3.0 * q0 - 2.0 * q1)
+    c5 = 6.0 * dp - 3.0 * v0 - 3.0 * v1 - 0.5 * (q0 - q1)
+    return np.stack((p0, v0, 0.5 * q0, c3, c4, c5), axis=-1)
+
+
+def _horner(c: FloatArray, t: FloatArray) -> FloatArray:
+    out = c[..., 5]
+    for k in range(4, -1, -1):
+        out = out * t + c[..., k]
+    return out
+
+
+def _left_limit(s: FloatArray) -> FloatArray:
+    """Stations 4 ulp below ``s``: where the curve is evaluated for its one-sided limit at
+    the end of a stretch (the exact evaluation takes the record starting at ``s``)."""
+    return s - 4.0 * np.spacing(np.maximum(np.abs(s), 1.0))
+
+
+def _empty_curve_fields() -> dict[str, object]:
+    zero = np.zeros(1)
+    return dict(
+        knots=np.array([0.0, 1.0]),
+        coef=np.zeros((1, 12)),
+        inv_h=np.ones(1),
+        arc=np.zeros(1),
+        span_lo=np.zeros(1, dtype=np.int64),
+        span_hi=np.zeros(1, dtype=np.int64),
+        wp_s=zero,
+        wp_xy=np.zeros((1, 2)),
+        straight=0.0,
+        error=0.0,
+    )
+
+
+def line_table(x0: float, y0: float, heading: float) -> RoadTable:
+    """The table of a straight road through ``(x0, y0)`` along ``heading`` [rad]."""
+    geo = np.array([x0, y0, math.cos(heading), math.sin(heading)])
+    return RoadTable(LINE, False, math.inf, EXACT, geo, **_empty_curve_fields())
+
+
+def circle_table(xc: float, yc: float, radius: float, sense: float) -> RoadTable:
+    """The table of a circular road (``sense`` +1 ccw, -1 cw)."""
+    geo = np.array([xc, yc, radius, sense])
+    return RoadTable(CIRCLE, True, 2.0 * math.pi * radius, EXACT, geo, **_empty_curve_fields())
+
+
+def _pieces(curve: object, lo: FloatArray, hi: FloatArray, b: float) -> FloatArray:
+    """Coefficient rows ``(n, 12)`` of the pieces ``[lo, hi]`` of a stretch ending at ``b``."""
+    ends = hi.copy()
+    ends[-1] = _left_limit(np.array([b]))[0]
+    p0, d0, a0 = curve.derivatives(lo)
+    p1, d1, a1 = curve.derivatives(ends)
+    h = hi - lo
+    cx = hermite_coefficients(h, p0[:, 0], d0[:, 0], a0[:, 0], p1[:, 0], d1[:, 0], a1[:, 0])
+    cy = hermite_coefficients(h, p0[:, 1], d0[:, 1], a0[:, 1], p1[:, 1], d1[:, 1], a1[:, 1])
+    return np.concatenate((cx, cy), axis=1)
+
+
+def _stretch(curve: object, a: float, b: float) -> tuple[FloatArray, FloatArray, float]:
+    """Knot starts, coefficient rows and largest error of the analytic stretch ``[a, b]``,
+    halving every piece whose quarter points miss the exact curve by more than TOLERANCE."""
+    n = max(1, math.ceil((b - a) / MAX_PIECE))
+    knots = np.linspace(a, b, n + 1)
+    t = np.array([0.25, 0.5, 0.75])
+    for _ in range(40):
+        lo, hi = knots[:-1], knots[1:]
+        rows = _pieces(curve, lo, hi, b)
+        h = hi - lo
+        exact = curve.derivatives((lo[:, None] + t * h[:, None]).reshape(-1))[0]
+        exact = exact.reshape(len(lo), 3, 2)
+        approx = np.stack((_horner(rows[:, None, 0:6], t), _horner(rows[:, None, 6:12], t)), -1)
+        err = np.max(np.hypot(*np.moveaxis(exact - approx, -1, 0)), axis=1)
+        bad = (err > TOLERANCE) & (h > 2.0 * _MIN_PIECE)
+        if not np.any(bad):
+            break
+        knots = np.sort(np.concatenate((knots, 0.5 * (lo[bad] + hi[bad]))))
+    return lo, rows, float(np.max(err))
+
+
+def curve_table(
+    curve: object,
+    mode: str = "exact",
+    waypoints: tuple[FloatArray, FloatArray] | None = None,
+    straight_curvature: float = 1e-4,
+) -> RoadTable:
+    """The compiled model of a centre line with ``length``, ``closed``, ``derivatives(s)``
+    and ``breakpoints()`` (:class:`utpp.roads.curve.Curve`).
+
+    Parameters
+    ----------
+    curve : Curve
+    mode : {"exact", "osculating"}
+        Look-ahead method (:class:`utpp.roads.curve.CurveRoad`).
+    waypoints : (stations (m,), points (m, 2)), optional
+        Waypoints of the osculating reduction (default: none needed for exact).
+    straight_curvature : float
+        Menger curvature [1/m] below which the osculating reduction uses a line.
+    """
+    length = float(curve.length)
+    breaks = np.unique(np.clip(np.asarray(curve.breakpoints(), dtype=np.float64), 0.0, length))
+    breaks = np.union1d(breaks, [0.0, length])
+    all_knots: list[FloatArray] = []
+    rows: list[FloatArray] = []
+    worst = 0.0
+    for a, b in zip(breaks[:-1], breaks[1:], strict=True):
+        if b - a <= 0.0:
+            continue
+        lo, piece_rows, error = _stretch(curve, float(a), float(b))
+        worst = max(worst, error)
+        all_knots.append(lo)
+        rows.append(piece_rows)
+    knots = np.concatenate([*all_knots, [length]])
+    coef = np.ascontiguousarray(np.concatenate(rows))
+    h = np.diff(knots)
+    n = len(h)
+    # arc-length bound of each piece: the polyline through 9 points times a margin
+    t = np.linspace(0.0, 1.0, 9)
+    px = _horner(coef[:, None, 0:6], t)
+    py = _horner(coef[:, None, 6:12], t)
+    chord = np.sum(np.hypot(np.diff(px, axis=1), np.diff(py, axis=1)), axis=1)
+    arc = 1.01 * chord + 1e-9
+    # smooth spans: a new span where the end of piece i and the start of piece i + 1 differ
+    end_x = np.sum(coef[:, 0:6], axis=1)
+    end_y = np.sum(coef[:, 6:12], axis=1)
+    end_dx = coef[:, 1] + 2 * coef[:, 2] + 3 * coef[:, 3] + 4 * coef[:, 4] + 5 * coef[:, 5]
+    end_dy = coef[:, 7] + 2 * coef[:, 8] + 3 * coef[:, 9] + 4 * coef[:, 10] + 5 * coef[:, 11]
+    gap = np.hypot(end_x[:-1] - coef[1:, 0], end_y[:-1] - coef[1:, 6])
+    turn = np.abs(
+        np.arctan2(
+            end_dx[:-1] * coef[1:, 7] - end_dy[:-1] * coef[1:, 1],
+            end_dx[:-1] * coef[1:, 1] + end_dy[:-1] * coef[1:, 7],
+        )
+    )
+    starts = np.concatenate(([True], (gap > _KINK_POSITION) | (turn > _KINK_TANGENT)))
+    span_id = np.cumsum(starts) - 1
+    first = np.nonzero(starts)[0]
+    last = np.concatenate((first[1:] - 1, [n - 1]))
+    span_lo = first[span_id].astype(np.int64)
+    span_hi = last[span_id].astype(np.int64)
+    if waypoints is None:
+        wp_s, wp_xy = np.zeros(1), np.zeros((1, 2))
+    else:
+        wp_s = np.ascontiguousarray(waypoints[0], dtype=np.float64)
+        wp_xy = np.ascontiguousarray(waypoints[1], dtype=np.float64)
+    return RoadTable(
+        CURVE,
+        bool(curve.closed),
+        length,
+        OSCULATING if mode == "osculating" else EXACT,
+        np.zeros(4),
+        knots,
+        coef,
+        1.0 / h,
+        arc,
+        span_lo,
+        span_hi,
+        wp_s,
+        wp_xy,
+        float(straight_curvature),
+        worst,
+    )
+
+
+@njit(cache=True, parallel=True)
+def _project_all(tab: RoadTable, xy: FloatArray, out: FloatArray) -> None:
+    for i in prange(xy.shape[0]):
+        out[i] = project(tab, xy[i, 0], xy[i, 1], np.nan)
+
+
+def start_stations(table: RoadTable, starts: FloatArray) -> FloatArray:
+    """Stations [m] of start poses ``(runs, 3)`` by a global search, done once per distinct
+    start position (the runs of an experiment usually share one)."""
+    xy = np.ascontiguousarray(starts[:, :2], dtype=np.float64)
+    unique, inverse = np.unique(xy, axis=0, return_inverse=True)
+    out = np.empty(len(unique))
+    _project_all(table, np.ascontiguousarray(unique), out)
+    return out[inverse.reshape(-1)]
+
+
+def build_table(road: object) -> RoadTable:
+    """The :class:`RoadTable` of a :class:`~utpp.roads.Line`, :class:`~utpp.roads.Circle` or
+    :class:`~utpp.roads.curve.CurveRoad` (or anything with a ``table`` attribute)."""
+    from utpp.roads.circle import Circle
+    from utpp.roads.line import Line
+
+    if isinstance(road, Line):
+        return line_table(road.x0, road.y0, road.heading)
+    if isinstance(road, Circle):
+        return circle_table(road.xc, road.yc, road.radius, road.sense)
+    table = getattr(road, "table", None)
+    if isinstance(table, RoadTable):
+        return table
+    raise ValueError(f"no compiled road model for {type(road).__name__}")
