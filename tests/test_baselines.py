@@ -60,7 +60,8 @@ def test_monte_carlo_agrees_with_ut_alpha_1(road, pose):
     assert not fallback.any()
     se = float(np.std(angles, ddof=1)) / math.sqrt(angles.size)
     got = float(mc.steer(road, pose, speed, np.random.default_rng(11)).angle)
-    assert got == pytest.approx(float(np.mean(angles)), abs=1e-15)
+    # compiled compensated mean vs numpy's pairwise mean of 1e6 angles: rounding only
+    assert got == pytest.approx(float(np.mean(angles)), abs=1e-13)
     ut_mean = float(ut.steer(road, pose, speed).angle)
     pp_angle = float(pp.steer(road, pose, speed).angle)
     exact = gauss_hermite_mean(road, pose, MODERATE.factor, 3.0, 1.0)

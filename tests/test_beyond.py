@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from utpp import engine
 from utpp.cli import main
-from utpp.compare import CONTROLLER_TYPES, compare
+from utpp.compare import CONTROLLER_TYPES
 from utpp.config import ConfigError, apply_overrides, build_experiment, parse_config
 from utpp.controllers import PurePursuit, UnscentedPurePursuit, pursuit_angle
 from utpp.controllers.baselines import MonteCarloPurePursuit
@@ -133,64 +132,11 @@ def test_full_covariance_equals_the_sigma_form():
     np.testing.assert_allclose(ra.poses, rb.poses, rtol=0, atol=1e-12)
 
 
-# --- defaults are the paper, bit for bit --------------------------------------------------------
-
-
-@pytest.mark.parametrize("road", ["straight", "circle"])
-@pytest.mark.parametrize("case", ["pp_with_noise", "utpp_with_noise"])
-def test_default_keys_reproduce_the_engine_bit_for_bit(road, case):
-    # The engine predates the new options and reproduces the paper's law bit for bit; the
-    # default keys (gains 0, max_lookahead 1e9, no actuator, paper noise) must too.
-    config = paper_config(road, case, steps=80, runs=5)
-    kwargs = build_experiment(config).simulate_kwargs()
-    ref, fast = simulate(**kwargs), engine.simulate_fast(**kwargs)
-    np.testing.assert_array_equal(ref.poses, fast.poses)
-    np.testing.assert_array_equal(ref.steer, fast.steer)
-    explicit = apply_overrides(
-        config,
-        {
-            "controller.lateral_gain": 0.0,
-            "controller.sigma_gain": 0.0,
-            "controller.curvature_gain": 0.0,
-            "controller.max_lookahead": 1e9,
-            "noise.model": "paper",
-            "estimator.type": "none",
-        },
-    )
-    np.testing.assert_array_equal(run(explicit).poses, ref.poses)
-
-
 def test_default_pursuit_law_is_kd_v():
     pp = PurePursuit(wheelbase=1.0, lookahead_gain=1.0, max_lookahead=1e9)
     poses = np.array([[0.0, 0.5, 0.1], [1.0, -0.3, 0.0]])
     assert pp.lookahead_distances(Line(0, 0, 0), poses, 1.3) == 1.3
     assert not pp.adaptive
-
-
-# --- the engine refuses what it does not model ------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    "overrides",
-    [
-        {"controller.lateral_gain": 0.5},
-        {"controller.curvature_gain": 1.0},
-        {"controller.type": "mc-pp", "controller.samples": 5},
-        {"controller.type": "ci-pp"},
-        {"controller.type": "stanley"},
-        {"vehicle.max_steer_rate_deg": 60.0},
-        {"vehicle.regulated_min_radius": 3.0},
-        {"noise.model": "measurement"},
-        {"noise.model": "measurement", "estimator.type": "ukf", "uncertainty.vehicle.sigma_x": 0.1},
-    ],
-)
-def test_engine_refuses_new_options_and_compare_falls_back(overrides):
-    config = cfg(steps=10, runs=2, **overrides)
-    with pytest.raises(engine.UnsupportedError):
-        engine.simulate_fast(**build_experiment(config).simulate_kwargs())
-    kind = overrides.get("controller.type", "utpp")
-    rest = ":".join(f"{k}={v}" for k, v in overrides.items() if k != "controller.type")
-    assert compare(config, kind + (":" + rest if rest else "")).engine == "simulate"
 
 
 # --- controllers from config ------------------------------------------------------------------

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -135,9 +133,8 @@ def test_difference_with_itself_is_exactly_zero(config) -> None:
     assert np.all(second.low == 0.0) and np.all(second.high == 0.0)
 
 
-@pytest.mark.parametrize("fast", [False, True])
-def test_common_random_numbers(config, fast: bool) -> None:
-    comparison = compare(config, "pp,utpp", runs=RUNS, fast=fast)
+def test_common_random_numbers(config) -> None:
+    comparison = compare(config, "pp,utpp", runs=RUNS)
     assert comparison.seed == 3
     for label in ("pp", "utpp"):
         direct_config = apply_overrides(config, {"controller.type": label})
@@ -148,11 +145,8 @@ def test_common_random_numbers(config, fast: bool) -> None:
         for k in (0, 5):
             # run k alone (first_run=k) draws the same numbers as run k of the batch
             alone = simulate(**{**kwargs, "runs": 1, "first_run": k})
-            if fast:  # another engine may round differently
-                np.testing.assert_allclose(got.paths[k], alone.poses[0, :, :2], atol=1e-9)
-            else:
-                np.testing.assert_array_equal(got.paths[k], alone.poses[0, :, :2])
-                np.testing.assert_array_equal(got.paths[k], full.poses[k, :, :2])
+            np.testing.assert_array_equal(got.paths[k], alone.poses[0, :, :2])
+            np.testing.assert_array_equal(got.paths[k], full.poses[k, :, :2])
         np.testing.assert_allclose(
             got.metrics.rms_lateral, np.sqrt(np.mean(full.lateral**2, axis=1)), atol=1e-9
         )
@@ -161,9 +155,8 @@ def test_common_random_numbers(config, fast: bool) -> None:
 
 
 def test_comparison_shapes(config) -> None:
-    comparison = compare(config, "pp,utpp", runs=RUNS, fast=False)
+    comparison = compare(config, "pp,utpp", runs=RUNS)
     assert comparison.labels == ("pp", "utpp")
-    assert comparison.engine == "simulate"
     r = comparison["utpp"]
     assert r.time.shape == (STEPS + 1,)
     assert np.shape(r.abs_lateral.mean) == (STEPS + 1,)
@@ -174,26 +167,6 @@ def test_comparison_shapes(config) -> None:
     assert set(comparison.metrics) == {"pp", "utpp"}
     with pytest.raises(KeyError):
         comparison["nope"]
-
-
-def test_fast_engine_is_optional(config, monkeypatch: pytest.MonkeyPatch) -> None:
-    calls: list[str] = []
-
-    def unsupported(**kwargs):
-        calls.append("unsupported")
-        raise ValueError("case not supported")
-
-    fake = types.ModuleType("utpp.engine")
-    fake.simulate_fast = unsupported  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "utpp.engine", fake)
-    assert compare(config, "pp,utpp", runs=3).engine == "simulate"
-    assert calls == ["unsupported", "unsupported"]
-
-    fake.simulate_fast = simulate  # type: ignore[attr-defined]
-    assert compare(config, "pp,utpp", runs=3).engine == "simulate_fast"
-
-    monkeypatch.setitem(sys.modules, "utpp.engine", None)  # import fails
-    assert compare(config, "pp,utpp", runs=3).engine == "simulate"
 
 
 # --- command line ---------------------------------------------------------------------------

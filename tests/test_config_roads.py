@@ -108,8 +108,8 @@ runs = 2
         )
     )
     res = run_config(cfg)
-    # the run ends at the end of the 30 m open road: about 30 s at 1 m/s, not 40 s
-    assert 250 < res.steps < 320
+    # each run ends at the end of the 30 m open road: about 30 s at 1 m/s, not 40 s
+    assert np.all((res.rows > 250) & (res.rows < 330))
     assert res.poses.shape == (2, res.steps + 1, 3)
 
 

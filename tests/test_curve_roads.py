@@ -137,11 +137,14 @@ def test_fallbacks_far_road_and_road_end():
     look = road.lookahead(far, 2.0)
     assert look.fallback  # road farther than d: target is the nearest road point
     np.testing.assert_allclose(np.hypot(*look.point), 4.0, atol=1e-9)
+    # near the end of an open road the target lies on the end tangent, d ahead
     near_end = road.pose_at(road.length - 1.0, 0.0, 0.0)
     look = road.lookahead(near_end, 3.0)
-    assert look.fallback
-    end = to_vehicle(road.curve.point(np.array([road.length]))[0], near_end)
-    np.testing.assert_allclose(look.point, end, atol=1e-9)
+    assert not look.fallback
+    end = road.curve.point(np.array([road.length]))[0]
+    h = float(road.curve.heading(np.array([road.length]))[0])
+    want = to_vehicle(end + 2.0 * np.array([math.cos(h), math.sin(h)]), near_end)
+    np.testing.assert_allclose(look.point, want, atol=1e-9)
 
 
 def test_g1_gaps_reported_and_checked():

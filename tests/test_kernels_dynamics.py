@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 from numba import njit
 
+from oracle.numpy_simulate import _cholesky as simulate_cholesky
 from utpp import estimation
 from utpp.estimation import UkfParameters, UkfState
 from utpp.frames import wrap_angle
 from utpp.kernels import ukf as kukf
 from utpp.kernels import vehicle as kveh
-from utpp.simulate import _cholesky as simulate_cholesky
 from utpp.uncertainty import SigmaPoints
 from utpp.vehicle import Actuator, exact_arc_update, paper_update
 

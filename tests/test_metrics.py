@@ -7,10 +7,8 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from utpp.metrics import METRIC_NAMES, METRIC_UNITS, MetricsAccumulator, RunMetrics, run_metrics
+from utpp.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics, run_metrics
 
 TWO_PI = 2.0 * math.pi
 
@@ -210,114 +208,52 @@ def test_non_finite_inputs(name: str) -> None:
         run_metrics(dt=0.1, **args)
 
 
-# --------------------------------------------------------------------------- accumulator
+# ----------------------------------------------------------------- against plain numpy
 
 
-def _random_batch(rng: np.random.Generator, runs: int, n: int) -> tuple[np.ndarray, ...]:
-    # |e| spans ~1e-6 .. 10 m so that the zero bin and many geometric bins are hit.
-    lateral = rng.choice([-1.0, 1.0], size=(runs, n)) * np.exp(rng.uniform(-14, 2.3, (runs, n)))
-    lateral[:, -n // 3 :] *= 1e-3  # most runs settle
-    heading = np.cumsum(rng.normal(0.0, 1.0, (runs, n)), axis=1)  # unwrapped, many turns
-    steer = rng.normal(0.0, 0.3, (runs, n))
-    return lateral, heading, steer
+def _numpy_metrics(e, psi, delta, dt, band, lane):
+    """The formulas of RunMetrics transcribed in numpy (the independent reference)."""
+    abs_e = np.abs(e)
+    abs_psi = np.abs((psi + np.pi) % (2 * np.pi) - np.pi)
+    rate = np.diff(delta, axis=1) / dt
+    n = e.shape[1]
+    outside = abs_e >= band
+    last = np.where(outside.any(1), n - 1 - np.argmax(outside[:, ::-1], axis=1), -1)
+    settled = last < n - 1
+    return {
+        "rms_lateral": np.sqrt(np.mean(e * e, axis=1)),
+        "max_lateral": abs_e.max(axis=1),
+        "p95_lateral": np.percentile(abs_e, 95.0, axis=1),
+        "mean_heading_error": abs_psi.mean(axis=1),
+        "max_heading_error": abs_psi.max(axis=1),
+        "rms_steer": np.sqrt(np.mean(delta * delta, axis=1)),
+        "rms_steer_rate": np.sqrt(np.mean(rate * rate, axis=1)),
+        "settling_time": np.where(settled, last + 1, n - 1) * dt,
+        "settled": settled,
+        "time_outside_lane": np.count_nonzero(abs_e > lane, axis=1) / n,
+    }
 
 
-def _stream(
-    lateral: np.ndarray, heading: np.ndarray, steer: np.ndarray, dt: float, **kwargs: float
-) -> MetricsAccumulator:
-    acc = MetricsAccumulator(lateral.shape[0], dt, **kwargs)
-    for k in range(lateral.shape[1]):
-        acc.update(lateral[:, k], heading[:, k], steer[:, k])
-    return acc
-
-
-@pytest.mark.parametrize("n", [2, 3, 20, 21, 22, 57, 800])
-def test_accumulator_matches_batch(n: int) -> None:
+@pytest.mark.parametrize("n", [2, 3, 20, 21, 57, 800])
+def test_compiled_metrics_match_numpy(n: int) -> None:
     rng = np.random.default_rng(n)
-    lateral, heading, steer = _random_batch(rng, 6, n)
-    fallback = rng.integers(0, 5, 6)
-    dt, band, lane = 0.05, 0.1, 1.75
-    batch = run_metrics(
-        lateral, heading, steer, dt, fallback=fallback, settle_band=band, lane_half_width=lane
-    )
-    acc = _stream(lateral, heading, steer, dt, settle_band=band, lane_half_width=lane)
-    stream = acc.result(fallback=fallback)
-    for name in METRIC_NAMES:
-        if name == "p95_lateral":
-            continue
-        np.testing.assert_allclose(
-            getattr(stream, name), getattr(batch, name), rtol=1e-12, atol=1e-12, err_msg=name
-        )
-    np.testing.assert_array_equal(stream.settled, batch.settled)
-    assert stream.n_samples == batch.n_samples == n
-    # p95: within the documented bound, and inside the certified bracket.
-    exact = batch.p95_lateral
-    err = np.abs(stream.p95_lateral - exact)
-    assert np.all(err <= acc.p95_error_bound(exact) * (1 + 1e-9))
-    low, high = acc.p95_bounds()
-    assert np.all(low <= exact * (1 + 1e-12)) and np.all(exact <= high * (1 + 1e-12))
+    e = rng.normal(0, 0.2, (7, n)) * np.linspace(2, 0.1, n)
+    psi = rng.normal(0, 2.0, (7, n))
+    delta = rng.normal(0, 0.3, (7, n))
+    got = run_metrics(e, psi, delta, 0.05, settle_band=0.1, lane_half_width=0.3)
+    for name, want in _numpy_metrics(e, psi, delta, 0.05, 0.1, 0.3).items():
+        np.testing.assert_allclose(getattr(got, name), want, rtol=1e-13, atol=1e-15, err_msg=name)
 
 
-@settings(max_examples=60, deadline=None)
-@given(
-    n=st.integers(2, 60),
-    r=st.sampled_from([0.001, 0.01, 0.1, 0.5]),
-    seed=st.integers(0, 2**32 - 1),
-)
-def test_accumulator_p95_bound_property(n: int, r: float, seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    e = np.exp(rng.uniform(-12, 3, (4, n))) * rng.integers(0, 2, (4, n))  # zeros included
-    z = np.zeros_like(e)
-    exact = np.percentile(np.abs(e), 95, axis=1)
-    acc = _stream(e, z, z, 0.1, p95_relative_accuracy=r, p95_floor=1e-4, p95_ceiling=100.0)
-    est = acc.result().p95_lateral
-    assert np.all(np.abs(est - exact) <= (r * exact + 0.5e-4) * (1 + 1e-9))
-
-
-def test_accumulator_p95_above_ceiling_bracketed() -> None:
-    rng = np.random.default_rng(7)
-    e = rng.uniform(0.0, 5.0, (5, 300))
-    z = np.zeros_like(e)
-    acc = _stream(e, z, z, 0.1, p95_ceiling=0.5)  # most samples overflow the histogram
-    exact = np.percentile(e, 95, axis=1)
-    est = acc.result().p95_lateral
-    low, high = acc.p95_bounds()
-    assert np.all(low <= exact) and np.all(exact <= high)
-    assert np.all(low <= est) and np.all(est <= high)
-    assert np.all(est <= e.max(axis=1))
-
-
-def test_accumulator_memory_independent_of_steps() -> None:
-    rng = np.random.default_rng(3)
-    lateral, heading, steer = _random_batch(rng, 4, 1000)
-    acc = MetricsAccumulator(4, 0.01)
-    acc.update(lateral[:, 0], heading[:, 0], steer[:, 0])
-    before = acc.memory_bytes
-    for k in range(1, 1000):
-        acc.update(lateral[:, k], heading[:, k], steer[:, k])
-    assert acc.memory_bytes == before
-    # uint32 histogram + a few 8-byte arrays per run, plus the shared bin edges/representatives
-    assert before <= 4 * (acc.n_bins * 4 + 20 * 8) + 2 * acc.n_bins * 8
-    assert acc.n_samples == 1000
-
-
-def test_accumulator_bad_inputs() -> None:
-    with pytest.raises(ValueError, match="runs must be an integer >= 1; got 0"):
-        MetricsAccumulator(0, 0.1)
-    with pytest.raises(ValueError, match="dt must be a finite number > 0; got -1"):
-        MetricsAccumulator(3, -1)
-    with pytest.raises(ValueError, match="p95_ceiling"):
-        MetricsAccumulator(3, 0.1, p95_floor=1.0, p95_ceiling=0.5)
-    acc = MetricsAccumulator(3, 0.1)
-    with pytest.raises(ValueError, match=r"lateral_k has shape \(2,\); expected \(3,\)"):
-        acc.update(np.zeros(2), np.zeros(3), np.zeros(3))
-    with pytest.raises(ValueError, match=r"steer_k \(shape \(3,\)\) contains 1 NaN"):
-        acc.update(np.zeros(3), np.zeros(3), [0.0, np.nan, 0.0])
-    assert acc.n_samples == 0  # failed updates leave the state untouched
-    acc.update(np.zeros(3), np.zeros(3), np.zeros(3))
-    with pytest.raises(ValueError, match="need at least 2 time steps; got 1"):
-        acc.result()
-    acc.update(np.zeros(3), np.zeros(3), np.zeros(3))
-    with pytest.raises(ValueError, match=r"fallback has shape \(2,\); expected \(3,\)"):
-        acc.result(fallback=[1, 2])
-    assert acc.result().settled.all()
+def test_rows_ignore_the_tail_of_ended_runs() -> None:
+    rng = np.random.default_rng(4)
+    e, psi, delta = (rng.normal(0, 0.3, (3, 30)) for _ in range(3))
+    rows = np.array([30, 12, 2])
+    padded = [np.where(np.arange(30) < rows[:, None], a, np.nan) for a in (e, psi, delta)]
+    got = run_metrics(*padded, 0.1, rows=rows)
+    for i, n in enumerate(rows):
+        one = run_metrics(e[i : i + 1, :n], psi[i : i + 1, :n], delta[i : i + 1, :n], 0.1)
+        for name in METRIC_NAMES:
+            assert getattr(got, name)[i] == getattr(one, name)[0], name
+    with pytest.raises(ValueError, match="rows"):
+        run_metrics(e, psi, delta, 0.1, rows=np.array([30, 1, 2]))

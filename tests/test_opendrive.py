@@ -68,8 +68,8 @@ def test_reference_points_of_ex_line_spiral_arc() -> None:
 
 def test_all_data_files_are_found() -> None:
     names = {path.name for path in XODR_FILES}
-    assert len(XODR_FILES) == 7
-    assert {"curves.xodr", "e6mini.xodr", "parking_demo.xodr"} <= names
+    assert len(XODR_FILES) == 8  # two_plus_one.xodr added for lanes renumbered across sections
+    assert {"curves.xodr", "e6mini.xodr", "parking_demo.xodr", "two_plus_one.xodr"} <= names
 
 
 @pytest.mark.parametrize("path", XODR_FILES, ids=lambda path: path.name)
@@ -93,10 +93,13 @@ def test_every_file_parses_and_its_geometry_records_join(path: Path) -> None:
 
 @pytest.mark.parametrize("path", XODR_FILES, ids=lambda path: path.name)
 def test_every_lane_of_every_file_evaluates(path: Path) -> None:
+    # each lane of the first section followed by its links, over the stations it covers (a
+    # lane id need not exist in every section: two_plus_one.xodr renumbers and ends lanes)
     for road in read(path).roads:
-        s = np.linspace(0.0, road.length, 50)
         for lane_id in road.lane_sections[0].lane_ids:
-            x, y, heading, curvature = road.lane_center(s, lane_id)
+            chain = road.lane_chain(lane_id)
+            s = np.linspace(chain.s_start, chain.s_end, 50)
+            x, y, heading, curvature = road.lane_center(s, chain)
             assert np.all(np.isfinite(np.stack([x, y, heading, curvature])))
 
 

@@ -135,8 +135,10 @@ def test_csv_of_a_lane_parses_back_and_matches_lane_center(
     code, out, err = run(capsys, "roads", CURVES, "--road", "1", "--lane", "-1", "--csv")
     assert (code, err) == (0, "")
     header, table = parse_csv(out)
-    assert header == ["s", "x", "y", "heading", "curvature"]
-    s, x, y, heading, curvature = table.T
+    # lane_id: the lane's id in each row's lane section (lanes are followed by their links)
+    assert header == ["s", "x", "y", "heading", "curvature", "lane_id"]
+    s, x, y, heading, curvature, lane_ids = table.T
+    assert np.all(lane_ids == -1)  # one lane section
     length = float(xml_roads(CURVES)[0].get("length"))  # type: ignore[arg-type]
     assert s[0] == 0.0 and s[-1] == length
     np.testing.assert_allclose(np.diff(s[:-1]), 0.5, rtol=0, atol=1e-9)
@@ -148,7 +150,7 @@ def test_csv_of_a_lane_parses_back_and_matches_lane_center(
     np.testing.assert_allclose(y, cy, rtol=0, atol=1e-9)
     # 17 significant digits: the sampled values come back exactly
     lane = road.sample_lane(-1, 0.5)
-    sampled = (lane.s, lane.x, lane.y, lane.heading, lane.curvature)
+    sampled = (lane.s, lane.x, lane.y, lane.heading, lane.curvature, lane.lane_ids)
     for column, values in zip(table.T, sampled, strict=True):
         np.testing.assert_array_equal(column, values)
 
@@ -184,7 +186,11 @@ def test_lane_description(capsys: pytest.CaptureFixture[str]) -> None:
     assert code == 0 and "lane 0 (reference line)" in out
 
 
-def test_lanes_must_exist_on_the_whole_road(tmp_path: Path) -> None:
+def test_lanes_are_named_at_the_road_start(tmp_path: Path) -> None:
+    # A lane id names the lane at s = 0 (and the lane is then followed by its links), so a
+    # lane that only exists further on is refused; before lane links, a lane had to exist in
+    # every lane section instead. Lane -1 has no <link> in either section: it continues as
+    # lane -1 because both its borders join (the CARLA convention, see utpp.roads.opendrive).
     path = tmp_path / "two.xodr"
     path.write_text(TWO_SECTIONS)
     road = read_opendrive(path).road("s2")
@@ -193,7 +199,7 @@ def test_lanes_must_exist_on_the_whole_road(tmp_path: Path) -> None:
     with pytest.raises(roadtools.RoadToolError) as excinfo:
         roadtools.sample_lane(road, -2, 0.5)
     assert str(excinfo.value) == (
-        "road s2: no lane -2 in laneSection[0]; lane ids on the whole road: 0, -1 "
+        "road s2: no lane -2 at s = 0 (laneSection[0]); lane ids at s = 0: 0, -1 "
         "(laneSection[0] at s = 0 m: 0, -1; laneSection[1] at s = 60 m: 0, -1, -2)"
     )
     assert len(roadtools.sample_lane(road, -1, 0.5)) == 201

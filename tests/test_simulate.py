@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
+from utpp.kernels.rng import normals
 from utpp.noise import PaperNoise
 from utpp.roads import Circle, Line
-from utpp.simulate import run_normals, simulate
+from utpp.simulate import simulate
 from utpp.uncertainty import PoseCovariance
 from utpp.vehicle import Vehicle
 
@@ -40,10 +41,18 @@ def test_run_k_does_not_depend_on_batch_size():
     assert not np.array_equal(big.poses[0], big.poses[1])
 
 
-def test_run_normals_are_the_spawned_children():
-    z = run_normals(11, 3, 4)
-    children = np.random.SeedSequence(11).spawn(3)
-    np.testing.assert_array_equal(z[2], np.random.default_rng(children[2]).standard_normal((4, 3)))
+def test_noise_is_the_counter_based_stream_of_the_run():
+    # PP on a line, no lateral bound in effect: pose_{k+1} = step(pose_k) + S z_k with z the
+    # Philox normals of (seed, run, step k, stream 0)
+    cov = PoseCovariance.from_std(0.05, 0.1, 0.02)
+    road, vehicle = Line(0.0, 0.0, 0.0), Vehicle()
+    res = simulate(
+        road, PurePursuit(), vehicle, start=START, dt=0.1, steps=20, runs=3, seed=11,
+        first_run=4, noise=PaperNoise(cov, lateral_limit=100.0),
+    )  # fmt: skip
+    z = normals(11, 3, 20, 3, 0, first_run=4)
+    moved = vehicle.step(res.poses[:, :-1], res.steer[:, :-1], 0.1)
+    np.testing.assert_allclose(res.poses[:, 1:] - moved, z @ cov.factor.T, atol=1e-13)
 
 
 def test_rows_hold_pose_and_its_steering():

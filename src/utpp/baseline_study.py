@@ -310,7 +310,7 @@ def _document(
         lines += [
             f"## {sc.title}",
             "",
-            f"{c.runs} runs, engine {c.engine}. Figures: "
+            f"{c.runs} runs. Figures: "
             f"[mean |e| over time](baselines/{sc.key}/lateral_over_time.png), "
             f"[per-run RMS |e|](baselines/{sc.key}/rms_lateral_distribution.png), "
             f"[paths](baselines/{sc.key}/paths.png); all metrics in "

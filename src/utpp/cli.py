@@ -11,6 +11,7 @@ from pathlib import Path
 from utpp import __version__
 from utpp.config import ConfigError, load_config
 from utpp.experiments import reproduce_paper, run_config, write_simulation
+from utpp.output import OutputError, check_output, claim_output
 
 __all__ = ["main"]
 
@@ -117,13 +118,20 @@ def _parser() -> argparse.ArgumentParser:
         help="list the roads of an OpenDRIVE file, or describe / export one lane",
         description="One line per road (id, name, length, geometry records by type, lanes, "
         "junction); with --road, a description of one lane centre line, or with --csv its "
-        "samples s,x,y,heading,curvature [m, m, m, rad, 1/m].",
+        "samples s,x,y,heading,curvature,lane_id [m, m, m, rad, 1/m, -]; the lane is named at "
+        "s = 0 and followed by its lane links.",
     )
     rds.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
     rds.add_argument("--road", default=None, metavar="ID", help="road id")
     rds.add_argument("--lane", default=None, metavar="ID", help="lane id (0: reference line)")
     rds.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
     rds.add_argument("--csv", action="store_true", help="print the samples as CSV")
+    rds.add_argument(
+        "--strict",
+        action="store_true",
+        help="refuse a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg, "
+        "laneOffset or linked lane border jump > 1 mm): exit 2 instead of warning",
+    )
     prd = sub.add_parser("plot-road", help="figure of an OpenDRIVE road's lane centre lines")
     prd.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
     prd.add_argument("--road", required=True, metavar="ID", help="road id")
@@ -136,6 +144,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     prd.add_argument("--out", type=Path, required=True, help="figure file, e.g. road.png")
     prd.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
+    prd.add_argument(
+        "--strict",
+        action="store_true",
+        help="refuse a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg, "
+        "laneOffset or linked lane border jump > 1 mm): exit 2 instead of warning",
+    )
     return parser
 
 
@@ -150,10 +164,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``utpp`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
+        if getattr(args, "out", None) is not None:  # every command that writes: fail first
+            check_output(args.out, kind="file" if args.command == "plot-road" else "folder")
         if args.command == "simulate":
             config = load_config(args.config)
-            result = run_config(config)
-            written = write_simulation(args.out, config, result, args.trajectories)
+            with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
+                result = run_config(config)
+                written = write_simulation(args.out, config, result, args.trajectories)
             print(f"wrote {len(written)} files to {args.out}")
             return 0
         if args.command == "reproduce":
@@ -200,8 +217,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if value is not None and value < low:
                     raise ConfigError(f"{name} = {value}: must be >= {low}")
             config = load_config(args.config)
-            comparison = compare(config, args.controllers, runs=args.runs, seed=args.seed)
-            markdown, written = write_comparison(args.out, comparison)
+            with claim_output(args.out):
+                comparison = compare(config, args.controllers, runs=args.runs, seed=args.seed)
+                markdown, written = write_comparison(args.out, comparison)
             print(markdown)
             print(f"wrote {len(written)} files to {args.out}")
             return 0
@@ -234,20 +252,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 if args.command == "roads":
                     text = roadtools.roads_command(
-                        args.file, args.road, args.lane, args.step, csv=args.csv
+                        args.file, args.road, args.lane, args.step, csv=args.csv, strict=args.strict
                     )
                     sys.stdout.write(text)
                 else:
                     out = roadtools.plot_road_command(
-                        args.file, args.road, args.lane, args.out, args.step
+                        args.file, args.road, args.lane, args.out, args.step, strict=args.strict
                     )
                     print(f"wrote {out}")
             except (OpenDriveError, roadtools.RoadToolError) as exc:
                 raise ConfigError(str(exc)) from None
             return 0
-    except ConfigError as exc:
+    except (ConfigError, OutputError) as exc:
         print(f"utpp: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # staged outputs are removed on the way up; see utpp.output
+        print("utpp: interrupted", file=sys.stderr)
+        return 130
     raise AssertionError(f"unhandled command {args.command!r}")  # argparse prevents this
 
 

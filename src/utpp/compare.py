@@ -44,7 +44,7 @@ Outputs (:func:`write_comparison`)
 ``config_<label>.toml``
     The resolved configuration of each controller (re-runnable with ``utpp simulate``).
 ``comparison.json``
-    Labels, file names, runs, seed, steps, package versions, the simulation engine used.
+    Labels, file names, runs, seed, steps, package versions.
 ``lateral_over_time.png``, ``rms_lateral_distribution.png``, ``paths.png``
     Mean ``|e(t)|`` with a 95% t-band (below it, the paired difference of ``|e(t)|`` vs the
     first controller with its 95% paired band); the per-run RMS lateral offsets; up to 50
@@ -62,6 +62,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -322,14 +323,11 @@ class Comparison:
     runs : int
     seed : int
         Root seed shared by every controller.
-    engine : str
-        ``"simulate"`` (reference) or ``"simulate_fast"`` (used where it supports the case).
     """
 
     results: tuple[ControllerResult, ...]
     runs: int
     seed: int
-    engine: str = "simulate"
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -352,24 +350,12 @@ class Comparison:
         raise KeyError(label)
 
 
-def _simulate(kwargs: dict[str, Any], fast: bool) -> tuple[SimulationResult, str]:
-    if fast:
-        try:  # optional, written separately; never required
-            from utpp.engine import simulate_fast  # type: ignore[import-not-found]
-
-            return simulate_fast(**kwargs), "simulate_fast"
-        except (ImportError, ValueError, TypeError):
-            pass
-    return simulate(**kwargs), "simulate"
-
-
 def compare(
     config: ExperimentConfig,
     specs: str | Sequence[str],
     *,
     runs: int | None = None,
     seed: int | None = None,
-    fast: bool = True,
 ) -> Comparison:
     """Simulate every controller spec with common random numbers.
 
@@ -383,10 +369,6 @@ def compare(
         Monte Carlo runs per controller, >= 2 (default ``[simulation] runs``).
     seed : int, optional
         Root seed shared by all controllers (default ``[simulation] seed``).
-    fast : bool
-        Try ``utpp.engine.simulate_fast`` first when it is available, falling back to
-        :func:`utpp.simulate.simulate` on ImportError, ValueError (unsupported case) or
-        TypeError.
 
     Returns
     -------
@@ -399,25 +381,26 @@ def compare(
     """
     parsed = parse_specs(config, specs, runs=runs, seed=seed)
     results = []
-    engines = set()
     reference: SimulationResult | None = None
     for spec in parsed:
         experiment = build_experiment(spec.config)
-        result, engine = _simulate(experiment.simulate_kwargs(), fast)
-        engines.add(engine)
+        result = simulate(**experiment.simulate_kwargs())
+        # over time: the rows every run reached (runs on an open road end at its end)
+        n = int(result.row_counts.min())
         difference = None
         if reference is None:
             reference = result
-        elif np.array_equal(result.time, reference.time):
+            n_ref = n
+        elif np.array_equal(result.time[:n], reference.time[:n]) and n == n_ref:
             difference = paired_difference_ci(
-                np.abs(result.lateral), np.abs(reference.lateral), axis=0
+                np.abs(result.lateral[:, :n]), np.abs(reference.lateral[:, :n]), axis=0
             )
         results.append(
             ControllerResult(
                 spec=spec,
                 metrics=result_metrics(result),
-                time=result.time,
-                abs_lateral=mean_ci(np.abs(result.lateral), axis=0),
+                time=result.time[:n],
+                abs_lateral=mean_ci(np.abs(result.lateral[:, :n]), axis=0),
                 paths=result.poses[:MAX_PATHS, :, :2].copy(),
                 road=experiment.road,
                 fallback_steps=int(result.fallback.sum()),
@@ -429,7 +412,6 @@ def compare(
         results=tuple(results),
         runs=int(first["runs"]),
         seed=int(first["seed"]),
-        engine="+".join(sorted(engines)),
     )
 
 
@@ -620,7 +602,7 @@ def write_comparison(out_dir: str | Path, comparison: Comparison) -> tuple[str, 
                 "seed": comparison.seed,
                 "steps": len(r0.time) - 1,
                 "dt": float(r0.time[1] - r0.time[0]),
-                "engine": comparison.engine,
+                "numba": numba.__version__,
                 "common_random_numbers": True,
                 "controllers": [
                     {

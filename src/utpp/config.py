@@ -94,7 +94,11 @@ _S_START = _spec(s_start=_Field(float, 0.0, _non_negative))
 _OPENDRIVE = _spec(
     file=_Field(str, None),
     road_id=_Field(str, None),
-    lane_id=_Field(int, -1),
+    lane_id=_Field(int, -1),  # the lane's id at s_start, followed by its lane links
+    # strict = true refuses a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg,
+    # laneOffset or linked lane border jump > 1 mm; see utpp.roads.opendrive); absent: false,
+    # and each such jump is reported once as a ``warning:`` line on stderr.
+    strict=_Field(bool, None),
     **_S_START,
 )
 _WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START)
@@ -427,16 +431,34 @@ def _lookup(raw: Mapping[str, Any], dotted: str) -> Mapping[str, Any]:
 
 
 def load_config(path: str | Path) -> ExperimentConfig:
-    """Read and validate an experiment file."""
+    """Read and validate an experiment file.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file: it cannot be read, is not UTF-8 (the byte, its offset,
+        line and column), is not TOML (tomllib's line and column) or breaks the schema.
+    """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        data = p.read_bytes()
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
+        raise ConfigError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        at = exc.start
+        line = data.count(b"\n", 0, at) + 1
+        column = at - (data.rfind(b"\n", 0, at) + 1) + 1
+        raise ConfigError(
+            f"{p}: not UTF-8 text: byte 0x{data[at]:02x} at offset {at} "
+            f"(line {line}, column {column})"
+        ) from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+        message = " ".join(str(exc).split())
+        raise ConfigError(f"{p}: not valid TOML ({message})") from None
     return parse_config(raw, base_dir=p.resolve().parent)
 
 
@@ -526,12 +548,16 @@ def _start_pose(road: Road, table: Mapping[str, Any], sim: Mapping[str, Any]) ->
     if "start_x" in sim:
         return np.array([sim["start_x"], sim["start_y"], math.radians(sim["start_yaw_deg"])])
     assert isinstance(road, CurveRoad)
-    if table["s_start"] > road.length:
+    # opendrive: s_start is the road's reference-line station; the lane's curve starts at
+    # its chain's first station (``LaneCurve.start``, 0 unless the lane begins later)
+    start = float(getattr(road.curve, "start", 0.0))
+    if table["s_start"] > start + road.length:
         raise ConfigError(
-            f"[road] s_start = {table['s_start']!r}: beyond the road's length {road.length:.6g} m"
+            f"[road] s_start = {table['s_start']!r}: beyond the road's length "
+            f"{start + road.length:.6g} m"
         )
     return road.pose_at(
-        table["s_start"], sim["start_lateral"], math.radians(sim["start_heading_deg"])
+        table["s_start"] - start, sim["start_lateral"], math.radians(sim["start_heading_deg"])
     )
 
 

@@ -31,6 +31,7 @@ def result_metrics(result: SimulationResult) -> RunMetrics:
         result.steer,
         result.dt,
         fallback=result.fallback_count,
+        rows=result.rows,
     )
 
 

@@ -9,8 +9,15 @@ problems inside the file raise :class:`~utpp.roads.opendrive.OpenDriveError` (fr
 
 Lane ids follow ASAM OpenDRIVE (> 0 left, < 0 right of the centre lane); lane 0 denotes the
 reference line itself (``t = 0``), as in :meth:`~utpp.roads.opendrive.Road.lane_center`, and
-is available on every road. Any other lane must exist in every lane section of its road,
-because its centre line is sampled from ``s = 0`` to the road length.
+is available on every road. A lane id names the lane in the first lane section (at
+``s = 0``); the lane is then followed by its ``<link>`` successors across the lane sections
+(:meth:`~utpp.roads.opendrive.Road.lane_chain`), so its id may change from section to
+section (the CSV's ``lane_id`` column gives it per row). Where the lane ends before the road
+does (no successor), its samples stop there and a ``note:`` line on stderr says so.
+
+Discontinuities of the file (planView gaps and kinks, laneOffset and lane-border jumps beyond
+the tolerances of :mod:`utpp.roads.opendrive`) are written to stderr as one ``warning:`` line
+each; with ``strict`` the file is refused instead (:class:`~utpp.roads.opendrive.OpenDriveError`).
 """
 
 from __future__ import annotations
@@ -19,13 +26,21 @@ import contextlib
 import math
 import os
 import secrets
+import sys
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Final
 
 import numpy as np
 
-from utpp.roads.opendrive import OpenDriveNetwork, Road, SampledLane, read_opendrive
+from utpp.roads.opendrive import (
+    LaneChain,
+    OpenDriveNetwork,
+    Road,
+    SampledLane,
+    read_opendrive,
+    report_discontinuities,
+)
 
 __all__ = [
     "DEFAULT_STEP",
@@ -34,8 +49,10 @@ __all__ = [
     "check_lane",
     "default_plot_lanes",
     "find_road",
+    "lane_chain",
     "lane_csv",
     "lane_description",
+    "lane_end_notes",
     "lane_ids_on_road",
     "lane_type",
     "parse_lane_id",
@@ -55,7 +72,7 @@ RECORD_KINDS: Final[tuple[str, ...]] = ("line", "arc", "spiral", "poly3", "param
 DEFAULT_STEP: Final[float] = 0.5
 """Default station spacing of a sampled centre line [m]."""
 
-CSV_COLUMNS: Final[tuple[str, ...]] = ("s", "x", "y", "heading", "curvature")
+CSV_COLUMNS: Final[tuple[str, ...]] = ("s", "x", "y", "heading", "curvature", "lane_id")
 
 
 class RoadToolError(ValueError):
@@ -65,25 +82,40 @@ class RoadToolError(ValueError):
 # -- arguments ------------------------------------------------------------------------------
 
 
-def read_network(path: str | os.PathLike[str]) -> OpenDriveNetwork:
+def read_network(path: str | os.PathLike[str], *, strict: bool = False) -> OpenDriveNetwork:
     """Read an OpenDRIVE file; an unreadable path raises :class:`RoadToolError`.
+
+    Each discontinuity of the file is written to stderr as one line ``warning: FILE: road ID,
+    s = S m: ...`` (:func:`~utpp.roads.opendrive.report_discontinuities`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.xodr`` file.
+    strict : bool
+        Refuse a file with discontinuities: planView gaps over 1 mm or kinks over 0.5 deg,
+        laneOffset jumps over 1 mm (except at lane-section starts), lane-border jumps over
+        1 mm between linked lanes (see :func:`~utpp.roads.opendrive.read_opendrive`).
 
     Raises
     ------
     RoadToolError
         If the file does not exist or cannot be read.
     OpenDriveError
-        If the file is not a readable OpenDRIVE document.
+        If the file is not a readable OpenDRIVE document, or with ``strict`` has a
+        discontinuity.
     """
     path = Path(path)
     try:
-        return read_opendrive(path)
+        network = read_opendrive(path, strict=strict, warn=False)
     except FileNotFoundError:
         raise RoadToolError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise RoadToolError(f"{path}: is a folder, not an OpenDRIVE file") from None
     except OSError as exc:
         raise RoadToolError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    report_discontinuities(network)
+    return network
 
 
 def find_road(network: OpenDriveNetwork, road_id: str) -> Road:
@@ -117,9 +149,9 @@ def parse_lane_id(lane_id: str | int) -> int:
 
 
 def lane_ids_on_road(road: Road) -> tuple[int, ...]:
-    """Lane ids present in every lane section, leftmost first; always includes 0."""
-    common = set.intersection(*(set(section.lane_ids) for section in road.lane_sections))
-    return tuple(sorted(common | {0}, reverse=True))
+    """Lane ids a command accepts: those of the first lane section (at ``s = 0``), leftmost
+    first; always includes 0."""
+    return tuple(sorted(set(road.lane_sections[0].lane_ids) | {0}, reverse=True))
 
 
 def _available(road: Road) -> str:
@@ -131,40 +163,73 @@ def _available(road: Road) -> str:
         f"laneSection[{j}] at s = {section.s:g} m: {', '.join(map(str, section.lane_ids))}"
         for j, section in enumerate(road.lane_sections)
     )
-    return f"lane ids on the whole road: {ids} ({sections})"
+    return f"lane ids at s = 0: {ids} ({sections})"
 
 
 def check_lane(road: Road, lane_id: int) -> int:
-    """``lane_id`` if it exists in every lane section of ``road`` (0 always does)."""
-    if lane_id == 0:
-        return 0
-    missing = [j for j, section in enumerate(road.lane_sections) if section.lane(lane_id) is None]
-    if missing:
-        where = "" if len(road.lane_sections) == 1 else f" in laneSection{missing}"
+    """``lane_id`` if the first lane section of ``road`` has it (0 always does)."""
+    if lane_id != 0 and road.lane_sections[0].lane(lane_id) is None:
+        where = "" if len(road.lane_sections) == 1 else " at s = 0 (laneSection[0])"
         raise RoadToolError(f"road {road.id}: no lane {lane_id}{where}; {_available(road)}")
     return lane_id
 
 
-def sample_lane(road: Road, lane_id: int, step: float) -> SampledLane:
-    """The centre line of a checked lane every ``step`` metres, ending at the road length."""
+def lane_chain(road: Road, lane_id: int) -> LaneChain:
+    """The checked lane ``lane_id`` at ``s = 0``, followed by its links to where it ends."""
     check_lane(road, lane_id)
+    return road.lane_chain(lane_id, 0.0)
+
+
+def sample_lane(road: Road, lane_id: int, step: float) -> SampledLane:
+    """The centre line of a checked lane every ``step`` metres, along its links, from
+    ``s = 0`` to where the lane ends (the road length if it does not end earlier)."""
+    chain = lane_chain(road, lane_id)
     try:
-        return road.sample_lane(lane_id, step)
+        return road.sample_lane(chain, step)
     except ValueError as exc:  # no width records, past the centre of curvature, too many samples
         message = str(exc)
         prefix = "" if message.startswith(f"road {road.id}") else f"road {road.id}: "
         raise RoadToolError(prefix + message) from None
 
 
-def lane_type(road: Road, lane_id: int) -> str:
-    """The lane's type(s) over its lane sections (``driving``, ``driving/border``, ...)."""
-    if lane_id == 0:
+def lane_end_notes(road: Road, chain: LaneChain) -> list[str]:
+    """One line (without ``note:``) for each end of the chain that is not an end of the road,
+    e.g. ``road 1: lane 1 ends at s = 175 m of 500 m: laneSection[1] lane 1 has no successor
+    in laneSection[2]``."""
+    notes = []
+    (first, first_id), (last, last_id) = chain.sections[0], chain.sections[-1]
+    name = f"road {road.id}: lane {chain.sections[0][1]}"
+    if chain.s_start > 0.0:
+        notes.append(
+            f"{name} begins at s = {chain.s_start:g} m: laneSection[{first}] lane {first_id} "
+            f"has no predecessor in laneSection[{first - 1}]"
+        )
+    if chain.s_end < road.length:
+        notes.append(
+            f"{name} ends at s = {chain.s_end:g} m of {road.length:g} m: laneSection[{last}] "
+            f"lane {last_id} has no successor in laneSection[{last + 1}]"
+        )
+    return notes
+
+
+def _print_notes(road: Road, chain: LaneChain, file: str) -> None:
+    for note in lane_end_notes(road, chain):
+        sys.stderr.write(f"note: {file}: {note}; the samples stop there\n")
+
+
+def lane_type(road: Road, lane: int | LaneChain) -> str:
+    """The lane's type(s) over its lane sections (``driving``, ``driving/border``, ...): of
+    a chain's lane in each of its sections, or of the lanes with an ``int`` id."""
+    if lane == 0 or (isinstance(lane, LaneChain) and not any(lane.lane_ids)):
         return "reference line"
+    if isinstance(lane, LaneChain):
+        found = [road.lane_sections[j].lane(i) for j, i in lane.sections]
+    else:
+        found = [section.lane(lane) for section in road.lane_sections]
     types: list[str] = []
-    for section in road.lane_sections:
-        lane = section.lane(lane_id)
-        if lane is not None and lane.type not in types:
-            types.append(lane.type)
+    for item in found:
+        if item is not None and item.type not in types:
+            types.append(item.type)
     return "/".join(types)
 
 
@@ -211,13 +276,18 @@ def road_listing(network: OpenDriveNetwork) -> str:
 
 
 def lane_csv(lane: SampledLane) -> str:
-    """CSV text ``s,x,y,heading,curvature`` [m, m, m, rad, 1/m], header first, 17 digits.
+    """CSV text ``s,x,y,heading,curvature,lane_id`` [m, m, m, rad, 1/m, -], header first.
 
-    ``%.17g`` round-trips every float64 exactly, so ``float()`` of a cell gives back the
-    sampled value. Lines end with ``\\n``.
+    ``s`` is the road's reference-line station; ``lane_id`` is the lane's id in the lane
+    section of that row (it changes where the lane is renumbered). Floats have 17
+    significant digits: ``%.17g`` round-trips every float64 exactly, so ``float()`` of a cell
+    gives back the sampled value. Lines end with ``\\n``.
     """
     columns = np.column_stack([lane.s, lane.x, lane.y, lane.heading, lane.curvature])
-    rows = (",".join(f"{value:.17g}" for value in row) for row in columns.tolist())
+    rows = (
+        ",".join(f"{value:.17g}" for value in row) + f",{lane_id}"
+        for row, lane_id in zip(columns.tolist(), lane.lane_ids.tolist(), strict=True)
+    )
     return ",".join(CSV_COLUMNS) + "\n" + "".join(row + "\n" for row in rows)
 
 
@@ -225,20 +295,42 @@ def _radius(curvature: float) -> str:
     return "inf" if curvature == 0.0 else f"{1.0 / abs(curvature):.6g} m"
 
 
-def lane_description(road: Road, lane: SampledLane, file: str = "") -> str:
-    """A few lines on a sampled lane: stations, length, lateral offset, ends, curvature."""
+def lane_description(
+    road: Road, lane: SampledLane, file: str = "", chain: LaneChain | None = None
+) -> str:
+    """A few lines on a sampled lane: stations, lane ids, length, lateral offset, ends,
+    curvature. ``chain`` is the lane's chain (by default the one starting at ``lane.s[0]``)."""
     s, x, y = lane.s, lane.x, lane.y
+    if chain is None:
+        chain = road.lane_chain(lane.lane_id, float(s[0]))
     kappa = lane.curvature
-    step = float(s[1] - s[0]) if s.size > 1 else road.length
+    step = float(s[1] - s[0]) if s.size > 1 else chain.length
     length = float(np.hypot(np.diff(x), np.diff(y)).sum())
-    t = road.lane_lateral_offset(s, lane.lane_id)
+    t = road.lane_lateral_offset(s, chain)
     sharpest = int(np.argmax(np.abs(kappa)))
     source = f" ({file})" if file else ""
+    whole = chain.s_start == 0.0 and chain.s_end == road.length
+    span = "road length" if whole else f"the lane's chain; the road is {road.length:.6g} m"
+    lines = [
+        f"road {road.id} {road.name!r}{source}, lane {lane.lane_id} "
+        f"({lane_type(road, chain)}): {len(lane)} samples every {step:g} m",
+        f"  stations s      {chain.s_start:.6g} to {chain.s_end:.6g} m ({span})",
+    ]
+    if len(set(chain.lane_ids)) > 1:
+        runs: list[list[int]] = []  # [lane id, first section, last section]
+        for j, i in chain.sections:
+            if runs and runs[-1][0] == i:
+                runs[-1][2] = j
+            else:
+                runs.append([i, j, j])
+        ids = ", ".join(
+            f"{i} in laneSection[{a}]" if a == b else f"{i} in laneSection[{a}..{b}]"
+            for i, a, b in runs
+        )
+        lines.append(f"  lane ids        {ids} (by lane links)")
     return "\n".join(
         [
-            f"road {road.id} {road.name!r}{source}, lane {lane.lane_id} "
-            f"({lane_type(road, lane.lane_id)}): {len(lane)} samples every {step:g} m",
-            f"  stations s      0 to {road.length:.6g} m (road length)",
+            *lines,
             f"  length          {length:.6g} m along the centre line (polyline of the samples)",
             f"  lateral t       {t.min():.6g} to {t.max():.6g} m from the reference line",
             f"  start           x = {x[0]:.6f} m, y = {y[0]:.6f} m, "
@@ -259,16 +351,19 @@ def roads_command(
     step: str | float = DEFAULT_STEP,
     *,
     csv: bool = False,
+    strict: bool = False,
 ) -> str:
     """The text ``utpp roads`` prints.
 
     Without ``road_id`` the listing of every road (``lane_id`` and ``csv`` need a road);
-    with it the description of lane ``lane_id`` (default 0, the reference line), or its
-    sampled centre line as CSV if ``csv``.
+    with it the description of lane ``lane_id`` at ``s = 0`` (default 0, the reference line)
+    followed by its links, or its sampled centre line as CSV if ``csv``. Discontinuities of
+    the file and the early end of the lane are written to stderr (``warning:``, ``note:``);
+    ``strict`` refuses a file with discontinuities (:func:`read_network`).
     """
     step_value = parse_step(step)
     lane_value = None if lane_id is None else parse_lane_id(lane_id)
-    network = read_network(path)
+    network = read_network(path, strict=strict)
     if road_id is None:
         if lane_value is not None or csv:
             flag = "--csv" if csv else "--lane"
@@ -276,10 +371,12 @@ def roads_command(
         return road_listing(network)
     road = find_road(network, road_id)
     with _naming(network):
-        lane = sample_lane(road, 0 if lane_value is None else lane_value, step_value)
+        chain = lane_chain(road, 0 if lane_value is None else lane_value)
+        lane = sample_lane(road, chain.sections[0][1], step_value)
+    _print_notes(road, chain, network.path.name)
     if csv:
         return lane_csv(lane)
-    return lane_description(road, lane, network.path.name) + "\n"
+    return lane_description(road, lane, network.path.name, chain) + "\n"
 
 
 @contextlib.contextmanager
@@ -351,8 +448,12 @@ def write_road_figure(
     _check_figure_path(out)
     requested = default_plot_lanes(road) if lane_ids is None else [0, *lane_ids]
     ids = list(dict.fromkeys(requested))  # unique, in order
+    chains = [lane_chain(road, lane_id) for lane_id in ids]
     lanes = [sample_lane(road, lane_id, step) for lane_id in ids]
-    labels = [f"lane {lane_id} ({lane_type(road, lane_id)})" for lane_id in ids]
+    labels = [
+        f"lane {lane_id} ({lane_type(road, chain)})"
+        for lane_id, chain in zip(ids, chains, strict=True)
+    ]
 
     from utpp.plotting import road_lanes_figure, save_figure
 
@@ -382,13 +483,24 @@ def plot_road_command(
     lane_ids: Sequence[str | int] | None,
     out: str | os.PathLike[str],
     step: str | float = DEFAULT_STEP,
+    *,
+    strict: bool = False,
 ) -> Path:
-    """What ``utpp plot-road`` does: check every argument, then write the figure."""
+    """What ``utpp plot-road`` does: check every argument, then write the figure.
+
+    Lanes are named at ``s = 0`` and followed by their links; a lane that ends early gets a
+    ``note:`` line on stderr, and ``strict`` refuses a file with discontinuities
+    (:func:`read_network`).
+    """
     step_value = parse_step(step)
     lanes = None if not lane_ids else [parse_lane_id(lane_id) for lane_id in lane_ids]
     _check_figure_path(Path(out))
-    network = read_network(path)
+    network = read_network(path, strict=strict)
     road = find_road(network, road_id)
     title = f"{network.path.name}: road {road.id} {road.name}".strip()
     with _naming(network):
-        return write_road_figure(road, lanes, out, step_value, title=title)
+        written = write_road_figure(road, lanes, out, step_value, title=title)
+    requested = default_plot_lanes(road) if lanes is None else [0, *lanes]
+    for lane_id in dict.fromkeys(requested):
+        _print_notes(road, road.lane_chain(lane_id, 0.0), network.path.name)
+    return written

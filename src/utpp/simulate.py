@@ -1,70 +1,78 @@
-"""Batched closed-loop simulation: all Monte Carlo runs of an experiment at once.
+"""Batched closed-loop simulation: all Monte Carlo runs of an experiment, compiled.
 
-Random streams
---------------
-Every random number of run ``k`` comes from streams of that run only, so a run does not
-depend on how many runs are simulated together (nor on how they are split across processes):
+:func:`simulate` validates its arguments, turns the road, controller, vehicle and noise into
+the flat data of the compiled loop (:mod:`utpp.kernels.loop`) and runs it over the runs in
+chunks, on all cores. It returns the trajectories (:class:`SimulationResult`) or, with
+``trajectories=False``, only the per-run metrics (:class:`utpp.metrics.RunMetrics`), which
+keeps the memory independent of the number of steps.
 
-``SeedSequence(seed, spawn_key=(k,))``
-    ``(steps, 3)`` standard normals drawn up front (:func:`run_normals`): the pose redraw of
-    :class:`~utpp.noise.PaperNoise`, or the true-state process noise of
-    :class:`~utpp.noise.MeasurementNoise` (the same numbers: common random numbers across
-    controllers and noise models).
-``SeedSequence(seed, spawn_key=(k, 1))``
-    Controller sampling: the ``(K, 3)`` standard normals of
-    :class:`~utpp.controllers.baselines.MonteCarloPurePursuit` at each step, drawn in step
-    order. Independent of the noise, so the noise of run ``k`` is common to every controller.
-``SeedSequence(seed, spawn_key=(k, 2))``
-    Pose measurement normals ``(steps + 1, 3)`` of the measurement model.
-``SeedSequence(seed, spawn_key=(k, 3))``
-    Road detection error normals ``(blocks, 3)`` of the measurement model, one per block of
-    held steps.
+Reproducibility
+---------------
+Every random number of run ``k`` is a pure function of ``(seed, k, step, stream, index)``
+(Philox4x64-10, :mod:`utpp.kernels.rng`): the noise (stream 0, three normals per step: the
+paper's redraw, or the true pose's process noise, the same numbers, so controllers and noise
+models share common random numbers), MC-PP's samples (stream 1), the pose measurements
+(stream 2) and the road detection errors (stream 3, one triple per block of held steps).
+Run ``k``'s numbers, and so its trajectory, are the same bytes whatever the number of runs
+simulated with it, the chunk size, the number of threads or processes.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Literal, Protocol, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import Steering
-from utpp.controllers.baselines import MonteCarloPurePursuit
-from utpp.estimation import UkfParameters, UkfState, ukf_predict, ukf_update
-from utpp.frames import as_poses, wrap_angle
-from utpp.noise import MeasurementNoise, PaperNoise, perceived_pose
+from utpp.controllers.compiled import controller_vector
+from utpp.estimation import UkfParameters
+from utpp.frames import as_poses
+from utpp.kernels import loop as kl
+from utpp.kernels.road import RoadTable
+from utpp.metrics import RunMetrics, metrics_from_columns
+from utpp.noise import MeasurementNoise, PaperNoise
 from utpp.roads.base import Road
+from utpp.roads.table import build_table, start_stations
 from utpp.vehicle import Actuator, Vehicle
 
-__all__ = ["Controller", "SimulationResult", "run_normals", "run_stream", "simulate"]
+__all__ = ["Controller", "SimulationResult", "simulate"]
 
-CONTROLLER_STREAM, MEASUREMENT_STREAM, ROAD_ERROR_STREAM = 1, 2, 3
-"""Second spawn-key entries of the per-run streams (see the module docstring)."""
+SETTLE_BAND, LANE_HALF_WIDTH = 0.1, 1.75
+"""Default settling band [m] and lane half width [m] of the streamed metrics."""
 
 
 class Controller(Protocol):
-    """Anything that steers a batch of rear-axle poses: PurePursuit, UnscentedPurePursuit."""
+    """Anything that steers a batch of rear-axle poses."""
 
     def steer(
-        self, road: Road, poses: ArrayLike, speed: float, station: ArrayLike | None = None
+        self,
+        road: Road,
+        poses: ArrayLike,
+        speed: float,
+        station: ArrayLike | None = None,
+        factor: ArrayLike | None = None,
     ) -> Steering: ...
 
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Trajectories of ``runs`` Monte Carlo runs of ``steps`` periods each.
+    """Trajectories of ``runs`` Monte Carlo runs of up to ``steps`` periods each.
 
-    Row ``k`` of every array belongs to ``t = k dt``: the pose then (after the noise redraw,
-    when noise is on) and the steering computed from it, so there are ``steps + 1`` rows.
+    Row ``j`` of every array belongs to ``t = j dt``: the pose then (after the noise redraw,
+    when noise is on) and the steering computed from it. A run on an open road ends at the
+    first row whose station reaches the road's end; its later rows are NaN (False for
+    ``fallback``) and :attr:`rows` holds the number of valid rows of each run.
 
     Attributes
     ----------
     poses : ndarray, shape (runs, steps + 1, 3)
         Rear-axle poses ``(x, y, yaw)`` [m, m, rad]; yaw is not wrapped.
     steer : ndarray, shape (runs, steps + 1)
-        Steering angle [rad] computed from each pose.
+        Steering angle [rad] applied from each pose.
     lateral : ndarray, shape (runs, steps + 1)
         Signed lateral offset [m] of each pose from the road, left positive.
     heading_error : ndarray, shape (runs, steps + 1)
@@ -74,12 +82,11 @@ class SimulationResult:
     dt : float
         Period ``T`` [s].
     seed : int
-        Root seed; run ``k`` draws from ``SeedSequence(seed, spawn_key=(k,))``.
+        Root seed.
     first_run : int
         Index of the first run of this batch.
     command : ndarray, shape (runs, steps + 1), or None
-        The controller's steering command [rad] where an :class:`~utpp.vehicle.Actuator`
-        changed it into :attr:`steer` (the applied steering); None without an actuator.
+        The controller's command [rad] where an actuator changed it into :attr:`steer`.
     speed : ndarray, shape (runs, steps + 1), or None
         The regulated speed [m/s] applied after each row; None at constant speed.
     observed : ndarray, shape (runs, steps + 1, 3), or None
@@ -87,6 +94,10 @@ class SimulationResult:
         the filter's mean with an estimator); None when it saw the true pose.
     estimate_cov : ndarray, shape (runs, steps + 1, 3, 3), or None
         The filter's covariance [m^2, m^2, rad^2] with an estimator, else None.
+    station : ndarray, shape (runs, steps + 1), or None
+        Road station [m] of each pose.
+    rows : ndarray of int64, shape (runs,), or None
+        Valid rows of each run (None: all).
     """
 
     poses: NDArray[np.float64]
@@ -101,6 +112,8 @@ class SimulationResult:
     speed: NDArray[np.float64] | None = None
     observed: NDArray[np.float64] | None = None
     estimate_cov: NDArray[np.float64] | None = None
+    station: NDArray[np.float64] | None = None
+    rows: NDArray[np.int64] | None = None
 
     @property
     def runs(self) -> int:
@@ -109,82 +122,146 @@ class SimulationResult:
 
     @property
     def steps(self) -> int:
-        """Number of periods simulated."""
+        """Number of periods of the longest run."""
         return self.poses.shape[1] - 1
 
     @property
     def time(self) -> NDArray[np.float64]:
-        """Sample times ``k dt`` [s], shape (steps + 1,)."""
+        """Sample times ``j dt`` [s], shape (steps + 1,)."""
         return np.arange(self.steps + 1) * self.dt
 
     @property
+    def row_counts(self) -> NDArray[np.int64]:
+        """Valid rows of each run, shape (runs,)."""
+        if self.rows is None:
+            return np.full(self.runs, self.steps + 1, dtype=np.int64)
+        return self.rows
+
+    @property
     def fallback_count(self) -> NDArray[np.int64]:
-        """Number of steps per run that used the look-ahead fallback, shape (runs,)."""
+        """Number of rows per run that used the look-ahead fallback, shape (runs,)."""
         return self.fallback.sum(axis=1)
 
 
-def run_normals(seed: int, runs: int, steps: int, first_run: int = 0) -> NDArray[np.float64]:
-    """Standard normal draws ``(runs, steps, 3)`` for runs ``first_run ..``.
-
-    Run ``k`` has its own stream ``SeedSequence(seed, spawn_key=(k,))`` (the ``k``-th child
-    of ``SeedSequence(seed).spawn``), so its numbers do not depend on how many runs are
-    simulated together or on how runs are split across processes.
-    """
-    out = np.empty((runs, steps, 3))
-    for i in range(runs):
-        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(first_run + i,)))
-        out[i] = rng.standard_normal((steps, 3))
-    return out
+def _check(name: str, value: object, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
 
 
-def run_stream(seed: int, run: int, stream: int) -> np.random.Generator:
-    """The generator of run ``run``'s stream ``SeedSequence(seed, spawn_key=(run, stream))``."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(run, stream)))
+@dataclass(frozen=True)
+class LoopData:
+    """Everything the compiled loop needs, built once per simulation (see
+    :func:`loop_data`)."""
+
+    table: RoadTable
+    ctrl: NDArray[np.float64]
+    vehicle: NDArray[np.float64]
+    noise: NDArray[np.float64]
+    factors: NDArray[np.float64]
+    covs: NDArray[np.float64]
 
 
-def _streams(seed: int, runs: int, first_run: int, stream: int) -> list[np.random.Generator]:
-    return [run_stream(seed, first_run + i, stream) for i in range(runs)]
-
-
-def _road_end(road: Road) -> float | None:
-    """Station [m] at which runs stop: the end of an open road of finite length, else None."""
-    length = getattr(road, "length", None)
-    if length is None or getattr(road, "closed", True):
-        return None
-    return float(length) - 1e-9
-
-
-def _cholesky(cov: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Per-run Cholesky factors; a singular covariance (e.g. a prior with a zero variance)
-    gets a relative jitter of 1e-12 of its trace."""
-    try:
-        return np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        jitter = 1e-12 * np.trace(cov, axis1=-2, axis2=-1)[..., None, None] + 1e-300
-        return np.linalg.cholesky(cov + jitter * np.eye(3))
-
-
-def _command(
-    controller: Controller,
+def loop_data(
     road: Road,
-    pose: NDArray[np.float64],
-    speed: float,
-    station: NDArray[np.float64],
-    factor: NDArray[np.float64] | None,
-    sampler: list[np.random.Generator] | None,
-) -> Steering:
-    if isinstance(controller, MonteCarloPurePursuit):
-        assert sampler is not None
-        z = np.stack([g.standard_normal((controller.samples, 3)) for g in sampler])
-        return controller.steer(road, pose, speed, None, factor, station, normals=z)
-    if factor is None:
-        return controller.steer(road, pose, speed, station=station)
-    return controller.steer(road, pose, speed, station=station, factor=factor)  # type: ignore[call-arg]
+    controller: object,
+    vehicle: Vehicle,
+    dt: float,
+    noise: PaperNoise | MeasurementNoise | None = None,
+    actuator: Actuator | None = None,
+    estimator: UkfParameters | None = None,
+) -> LoopData:
+    """The flat arrays of the compiled loop for this road, controller, vehicle and noise."""
+    table = build_table(road)
+    ctrl, own = controller_vector(controller)
+    v = np.zeros(kl.V_SIZE)
+    v[kl.V_MODEL] = 0.0 if vehicle.model == "paper" else 1.0
+    v[kl.V_WHEELBASE], v[kl.V_SPEED], v[kl.V_DT] = vehicle.wheelbase, vehicle.speed, dt
+    v[kl.V_MAX_STEER] = v[kl.V_MAX_RATE] = math.inf
+    v[kl.V_MIN_SPEED] = 0.5
+    if actuator is not None:
+        v[kl.V_ACTUATOR] = 1.0
+        if actuator.max_steer is not None:
+            v[kl.V_MAX_STEER] = actuator.max_steer
+        if actuator.max_steer_rate is not None:
+            v[kl.V_MAX_RATE] = actuator.max_steer_rate
+        v[kl.V_MIN_RADIUS] = actuator.regulated_min_radius
+        v[kl.V_MIN_SPEED] = actuator.regulated_min_speed
+    n = np.zeros(kl.N_SIZE)
+    n[kl.N_HOLD] = 1.0
+    factors = np.zeros((4, 3, 3))
+    covs = np.zeros((3, 3, 3))
+    factors[0] = own
+    if isinstance(noise, PaperNoise):
+        n[kl.N_KIND] = kl.PAPER_NOISE
+        n[kl.N_LATERAL_LIMIT] = noise.lateral_limit
+        factors[1] = noise.covariance.factor
+    elif isinstance(noise, MeasurementNoise):
+        n[kl.N_KIND] = kl.MEASUREMENT_NOISE
+        n[kl.N_HOLD] = noise.hold_steps(dt)
+        factors[1] = noise.process.factor
+        factors[2] = noise.vehicle.factor
+        factors[3] = noise.road.factor
+    elif noise is not None:
+        raise ValueError(f"noise must be a PaperNoise or a MeasurementNoise, got {noise!r}")
+    if estimator is not None:
+        if not isinstance(noise, MeasurementNoise):
+            raise ValueError("an estimator needs noise=MeasurementNoise(...) (a measured pose)")
+        n[kl.N_UKF] = 1.0
+        sp = estimator.sigma_points
+        n[kl.N_UT_ALPHA], n[kl.N_UT_BETA], n[kl.N_UT_KAPPA] = sp.alpha, sp.beta, sp.kappa
+        obs = noise.vehicle.matrix + noise.road.matrix
+        covs[0] = estimator.process_cov
+        covs[1] = obs
+        covs[2] = obs + estimator.process_cov
+    return LoopData(table, ctrl, v, n, factors, covs)
+
+
+@overload
+def simulate(
+    road: Road,
+    controller: object,
+    vehicle: Vehicle,
+    *,
+    start: ArrayLike,
+    dt: float,
+    steps: int,
+    runs: int = ...,
+    seed: int = ...,
+    noise: PaperNoise | MeasurementNoise | None = ...,
+    first_run: int = ...,
+    actuator: Actuator | None = ...,
+    estimator: UkfParameters | None = ...,
+    trajectories: Literal[True] = ...,
+    settle_band: float = ...,
+    lane_half_width: float = ...,
+) -> SimulationResult: ...
+
+
+@overload
+def simulate(
+    road: Road,
+    controller: object,
+    vehicle: Vehicle,
+    *,
+    start: ArrayLike,
+    dt: float,
+    steps: int,
+    runs: int = ...,
+    seed: int = ...,
+    noise: PaperNoise | MeasurementNoise | None = ...,
+    first_run: int = ...,
+    actuator: Actuator | None = ...,
+    estimator: UkfParameters | None = ...,
+    trajectories: Literal[False],
+    settle_band: float = ...,
+    lane_half_width: float = ...,
+) -> RunMetrics: ...
 
 
 def simulate(
     road: Road,
-    controller: Controller,
+    controller: object,
     vehicle: Vehicle,
     *,
     start: ArrayLike,
@@ -196,38 +273,26 @@ def simulate(
     first_run: int = 0,
     actuator: Actuator | None = None,
     estimator: UkfParameters | None = None,
-) -> SimulationResult:
-    """Simulate the closed loop for a batch of runs.
+    trajectories: bool = True,
+    settle_band: float = SETTLE_BAND,
+    lane_half_width: float = LANE_HALF_WIDTH,
+) -> SimulationResult | RunMetrics:
+    """Simulate the closed loop for a batch of runs (compiled, parallel over runs).
 
-    Each period: steer from the pose, apply the actuator limits (``actuator``), move by the
-    vehicle model, then (with :class:`~utpp.noise.PaperNoise`) redraw the pose by eq. 46. The
-    road station of every run is tracked from step to step
-    (:meth:`utpp.roads.Road.project` warm-started at the previous station), so the search for
-    the nearest road point is local. On an open road of finite length (a ``length`` attribute
-    and ``closed`` false) the batch stops at the first step at which a run reaches the end of
-    the road: all runs keep the same number of rows (they drive at the same speed, so the
-    others are at most a few steps from the end then).
-
-    With :class:`~utpp.noise.MeasurementNoise` the true pose moves by the vehicle model plus
-    process noise, and the controller is given the perceived measurement (see that class)
-    or, with ``estimator``, the mean of a pose UKF (:mod:`utpp.estimation`) that predicts
-    with the applied steering and speed and updates with the perceived measurements
-    (measurement covariance ``Sigma_V + Sigma_R``, process covariance ``Q``; prior at step 0:
-    the first measurement with covariance ``Sigma_V + Sigma_R + Q``, ``Q`` added so that a
-    zero measurement variance, such as the paper's ``sigma_x = 0``, still gives a positive
-    definite prior). Controllers that take a
-    covariance factor (UTPP, MC-PP, CI-PP, the ``k_sigma`` look-ahead term) then get the
-    filter's per-run factor. The metrics (``lateral``, ``heading_error``) are always those of
-    the true pose. The controllers' look-ahead law uses the vehicle's constant speed even
-    when the speed is regulated.
+    Each period: steer from the pose (or, with :class:`~utpp.noise.MeasurementNoise`, from
+    the perceived measurement or the UKF's mean), apply the actuator limits, move by the
+    vehicle model, then redraw the pose by eq. 46 (:class:`~utpp.noise.PaperNoise`) or add
+    process noise to the true pose. The road station of every run is tracked from step to
+    step. A run on an open road ends at the road's end (the look-ahead runs on the road's
+    tangent extension up to there, so the steering stays continuous).
 
     Parameters
     ----------
     road : Road
-    controller : Controller
-        ``steer(road, poses, speed, station=...) -> Steering`` on a batch ``(runs, 3)``;
-        :class:`~utpp.controllers.baselines.MonteCarloPurePursuit` draws its samples from the
-        per-run stream ``(k, 1)`` (module docstring).
+        A :class:`~utpp.roads.Line`, :class:`~utpp.roads.Circle` or
+        :class:`~utpp.roads.curve.CurveRoad`.
+    controller : PurePursuit, UnscentedPurePursuit, MonteCarloPurePursuit,
+        ConfidencePurePursuit or Stanley
     vehicle : Vehicle
     start : array_like, shape (3,) or (runs, 3)
         Start rear-axle pose(s) ``(x, y, yaw)`` [m, m, rad].
@@ -238,119 +303,117 @@ def simulate(
     runs : int
         Number of Monte Carlo runs, >= 1.
     seed : int
-        Root seed, >= 0.
+        Root seed, ``0 <= seed < 2**63``.
     noise : PaperNoise or MeasurementNoise, optional
-        None: no noise (then all runs are identical, MC-PP aside).
     first_run : int
         Index of the first run (to simulate a slice of a larger experiment).
     actuator : Actuator, optional
         Steering, steering-rate and speed limits applied after the controller.
     estimator : UkfParameters, optional
-        A pose UKF in the loop; needs ``noise`` to be a MeasurementNoise.
+        A pose UKF in the loop; needs ``noise`` to be a MeasurementNoise. UTPP, MC-PP, CI-PP
+        and the adaptive look-ahead's ``k_sigma`` term then use its covariance.
+    trajectories : bool
+        False: return only the per-run metrics (memory independent of ``steps``).
+    settle_band, lane_half_width : float
+        [m], for the metrics (:func:`utpp.metrics.run_metrics`).
 
     Returns
     -------
-    SimulationResult
+    SimulationResult, or RunMetrics with ``trajectories=False``
     """
-    if not (math.isfinite(dt) and dt > 0.0):
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
-    for name, value, low in (("steps", steps, 1), ("runs", runs, 1), ("seed", seed, 0)):
-        if int(value) != value or value < low:
-            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    measured = isinstance(noise, MeasurementNoise)
-    if estimator is not None and not measured:
-        raise ValueError("an estimator needs noise=MeasurementNoise(...) (a measured pose)")
-    pose = np.broadcast_to(as_poses(start, "start"), (runs, 3)).copy()
-    normals = run_normals(seed, runs, steps, first_run) if noise is not None else None
-    sampler = None
-    if isinstance(controller, MonteCarloPurePursuit):
-        sampler = _streams(seed, runs, first_run, CONTROLLER_STREAM)
-    if measured:
-        assert isinstance(noise, MeasurementNoise)
-        hold = noise.hold_steps(dt)
-        blocks = steps // hold + 1
-        m_streams = _streams(seed, runs, first_run, MEASUREMENT_STREAM)
-        r_streams = _streams(seed, runs, first_run, ROAD_ERROR_STREAM)
-        m_draws = np.stack([g.standard_normal((steps + 1, 3)) for g in m_streams])
-        r_draws = np.stack([g.standard_normal((blocks, 3)) for g in r_streams])
-        meas_noise = m_draws @ noise.vehicle.factor.T  # (runs, steps + 1, 3)
-        road_error = r_draws @ noise.road.factor.T  # (runs, blocks, 3)
-        obs_cov = noise.vehicle.matrix + noise.road.matrix
-    regulated = actuator is not None and actuator.regulates_speed
+    steps = _check("steps", steps, 1)
+    runs = _check("runs", runs, 1)
+    seed = _check("seed", seed, 0)
+    first_run = _check("first_run", first_run, 0)
+    if seed >= 2**63:
+        raise ValueError(f"seed must be < 2**63, got {seed!r}")
+    for name, value in (("settle_band", settle_band), ("lane_half_width", lane_half_width)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be a finite number > 0 m, got {value!r}")
+    data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
+    q = as_poses(start, "start")
+    if q.ndim == 1:
+        starts = np.broadcast_to(q, (runs, 3))
+    elif q.shape == (runs, 3):
+        starts = q
+    else:
+        raise ValueError(f"start must have shape (3,) or (runs, 3) = ({runs}, 3), got {q.shape}")
+    s_starts = start_stations(data.table, starts)
+    rows = np.empty((runs, steps + 1, kl.R_SIZE)) if trajectories else np.empty((0, 0, 0))
+    n_rows = np.empty(runs, dtype=np.int64)
+    metrics = np.empty((runs, kl.N_METRICS))
+    params = np.array([float(dt), float(settle_band), float(lane_half_width)])
+    _run_chunks(data, seed, first_run, steps, starts, s_starts, rows, n_rows, metrics, params)
+    if not trajectories:
+        return metrics_from_columns(metrics, n_rows, float(dt), settle_band, lane_half_width)
+    return _result(rows, n_rows, data, float(dt), seed, first_run, noise, actuator)
 
-    poses = np.empty((runs, steps + 1, 3))
-    steer = np.empty((runs, steps + 1))
-    fallback = np.empty((runs, steps + 1), dtype=bool)
-    stations = np.empty((runs, steps + 1))
-    commands = np.empty((runs, steps + 1)) if actuator is not None else None
-    speeds = np.empty((runs, steps + 1)) if regulated else None
-    observed = np.empty((runs, steps + 1, 3)) if measured else None
-    covs = np.empty((runs, steps + 1, 3, 3)) if estimator is not None else None
-    end = _road_end(road)
-    station = road.project(pose[:, :2])
-    rows = steps + 1
-    applied = np.zeros(runs)
-    state: UkfState | None = None
-    obs_station = station
-    for k in range(steps + 1):
-        factor = None
-        if measured:
-            z = pose + meas_noise[:, k]
-            z_station = road.project(z[:, :2], hint=obs_station)
-            seen = perceived_pose(road, z, road_error[:, k // hold], z_station)
-            if estimator is not None:
-                if state is None:
-                    state = UkfState.from_prior(seen, obs_cov + estimator.process_cov, runs)
-                else:
-                    state = ukf_update(state, seen, estimator)
-                seen = np.array(state.mean)
-                factor = _cholesky(state.cov)
-                covs[:, k] = state.cov
-            obs_station = road.project(seen[:, :2], hint=z_station)
-            observed[:, k] = seen
-            command = _command(controller, road, seen, vehicle.speed, obs_station, factor, sampler)
-        else:
-            command = _command(controller, road, pose, vehicle.speed, station, None, sampler)
-        if actuator is not None:
-            commands[:, k] = command.angle
-            applied = actuator.steering(command.angle, applied, dt)
-        else:
-            applied = command.angle
-        poses[:, k], steer[:, k], fallback[:, k] = pose, applied, command.fallback
-        stations[:, k] = station
-        speed = None
-        if regulated:
-            speed = actuator.speed(applied, vehicle.speed, vehicle.wheelbase)
-            speeds[:, k] = speed
-        if k == steps or (end is not None and np.any(station >= end)):
-            rows = k + 1
-            break
-        pose = vehicle.step(pose, applied, dt, speed)
-        if measured:
-            pose = pose + normals[:, k] @ noise.process.factor.T
-            if state is not None:
-                v = vehicle.speed if speed is None else speed
-                state = ukf_predict(state, applied, v, vehicle.wheelbase, dt, estimator)
-        elif noise is not None:
-            pose = noise.apply(road, pose, normals[:, k], station=station)
-        station = road.project(pose[:, :2], hint=station)
-    poses, steer, fallback, stations = (a[:, :rows] for a in (poses, steer, fallback, stations))
-    commands, speeds, observed, covs = (
-        None if a is None else a[:, :rows] for a in (commands, speeds, observed, covs)
-    )
-    xy = poses[..., :2]
-    heading_error = wrap_angle(poses[..., 2] - road.heading_at(xy, stations))
+
+def _run_chunks(
+    data: LoopData,
+    seed: int,
+    first_run: int,
+    steps: int,
+    starts: NDArray[np.float64],
+    s_starts: NDArray[np.float64],
+    rows: NDArray[np.float64],
+    n_rows: NDArray[np.int64],
+    metrics: NDArray[np.float64],
+    params: NDArray[np.float64],
+) -> None:
+    """The compiled loop over chunks of runs of about half a second each, so that an
+    interrupt (Ctrl-C) is served within about a second."""
+    runs = n_rows.shape[0]
+    keep = rows.shape[0] > 0
+    chunk, done = 16, 0
+    while done < runs:
+        stop = min(runs, done + chunk)
+        began = time.perf_counter()
+        kl.simulate_runs(
+            data.table, data.ctrl, data.vehicle, data.noise, data.factors, data.covs,
+            seed, first_run + done, steps, np.array(starts[done:stop]),
+            np.array(s_starts[done:stop]), keep,
+            rows[done:stop] if keep else rows, n_rows[done:stop], metrics[done:stop], params,
+        )  # fmt: skip
+        elapsed = time.perf_counter() - began
+        done = stop
+        chunk = int(min(max(chunk * min(4.0, 0.5 / max(elapsed, 1e-6)), 16), 1 << 20))
+
+
+def _result(
+    rows: NDArray[np.float64],
+    n_rows: NDArray[np.int64],
+    data: LoopData,
+    dt: float,
+    seed: int,
+    first_run: int,
+    noise: PaperNoise | MeasurementNoise | None,
+    actuator: Actuator | None,
+) -> SimulationResult:
+    longest = int(n_rows.max())
+    r = rows[:, :longest]
+    valid = np.arange(longest)[None, :] < n_rows[:, None]
+    measured = isinstance(noise, MeasurementNoise)
+    regulated = actuator is not None and actuator.regulates_speed
     return SimulationResult(
-        poses=poses,
-        steer=steer,
-        lateral=road.lateral_offset(xy, stations),
-        heading_error=heading_error,
-        fallback=fallback,
-        dt=float(dt),
-        seed=int(seed),
-        first_run=int(first_run),
-        command=commands,
-        speed=speeds,
-        observed=observed,
-        estimate_cov=covs,
+        poses=np.ascontiguousarray(r[..., kl.R_X : kl.R_YAW + 1]),
+        steer=np.ascontiguousarray(r[..., kl.R_STEER]),
+        lateral=np.ascontiguousarray(r[..., kl.R_LATERAL]),
+        heading_error=np.ascontiguousarray(r[..., kl.R_HEADING]),
+        fallback=(r[..., kl.R_FALLBACK] == 1.0) & valid,
+        dt=dt,
+        seed=seed,
+        first_run=first_run,
+        command=np.ascontiguousarray(r[..., kl.R_COMMAND]) if actuator is not None else None,
+        speed=np.ascontiguousarray(r[..., kl.R_SPEED]) if regulated else None,
+        observed=np.ascontiguousarray(r[..., kl.R_OBS_X : kl.R_OBS_YAW + 1]) if measured else None,
+        estimate_cov=(
+            r[..., kl.R_COV : kl.R_COV + 9].reshape(*r.shape[:2], 3, 3).copy()
+            if data.noise[kl.N_UKF]
+            else None
+        ),
+        station=np.ascontiguousarray(r[..., kl.R_STATION]),
+        rows=n_rows.copy(),
     )

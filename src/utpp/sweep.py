@@ -44,12 +44,22 @@ Files in ``DIR`` (written incrementally, so not with :func:`utpp.output.atomic_o
 ---------------------------------------------------------------------------------------
 ``sweep.json``
     The manifest, written before the first cell runs: params and values, controllers, runs,
-    seed, the base config as a dict, cell count, package versions. ``--resume`` refuses when
-    params, controllers, runs or config differ from the command.
+    seed, the base config as a dict, cell count, package versions, and ``cell_checksums``:
+    for every finished cell file its sha256 and row count. ``--resume`` refuses when params,
+    controllers, runs or config differ from the command.
 ``cells/cell_<index>.csv`` (index zero-padded to 4 digits)
     The rows of one cell (columns as ``sweep.csv``), written as soon as the cell finishes, to
-    a temporary file then renamed, so a half-written cell file never exists. An interrupted
-    sweep keeps them; ``--resume`` runs only the missing cells.
+    a temporary file then renamed, so a half-written cell file never exists; then its
+    checksum is added to ``sweep.json`` (rewritten the same way). An interrupted sweep keeps
+    them; ``--resume`` reuses a cell only when its file matches its recorded checksum and row
+    count, its header and its cell values: any other cell (never run, cut, grown, edited,
+    without a checksum) is computed again, a damaged one with a line on stderr, so the
+    resumed ``sweep.csv`` is byte for byte the one of an uninterrupted sweep.
+
+The checksums live in the manifest rather than beside the cells so that ``cells/`` holds only
+the cell tables; a crash between a cell file and its checksum costs recomputing that cell.
+Stale temporary files of killed processes are removed on ``--resume``
+(:func:`utpp.output.remove_stale`).
 ``sweep.csv``
     All cells' rows in cell order: ``cell``, one column per swept key (by its dotted name;
     the resolved value, floats as their shortest round-trip ``repr``), then the columns of
@@ -73,15 +83,19 @@ Final files are each written to a temporary name and renamed at the end.
 from __future__ import annotations
 
 import csv
+import hashlib
+import io
 import itertools
 import json
 import math
 import multiprocessing
 import os
 import platform
+import signal
+import socket
 import sys
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Generator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -99,7 +113,15 @@ from utpp.compare import (
     summary_table,
 )
 from utpp.config import ConfigError, ExperimentConfig, apply_overrides, build_experiment
-from utpp.output import write_json, write_table
+from utpp.output import (
+    OutputError,
+    atomic_file,
+    check_output,
+    make_folder,
+    remove_stale,
+    write_json,
+    write_table,
+)
 
 __all__ = [
     "MANIFEST",
@@ -118,6 +140,10 @@ __all__ = [
 MANIFEST = "sweep.json"
 CELLS = "cells"
 TABLE = "sweep.csv"
+CHECKSUMS = "cell_checksums"
+DASK_CONNECT_TIMEOUT = 5.0
+"""Seconds to wait for a ``--dask`` scheduler before giving up."""
+_Results = Generator[tuple[int, dict[str, np.ndarray]], None, None]
 _RESERVED = {
     "controller.type": "given by --controllers",
     "simulation.runs": "given by --runs",
@@ -364,53 +390,108 @@ def _cell_path(out: Path, index: int) -> Path:
     return out / CELLS / f"cell_{index:04d}.csv"
 
 
-def _write_cell(out: Path, plan: SweepPlan, index: int, summary: Mapping[str, np.ndarray]) -> None:
+def _cell_columns(
+    plan: SweepPlan, index: int, summary: Mapping[str, np.ndarray]
+) -> dict[str, np.ndarray]:
     n = len(summary["kind"])
     columns: dict[str, np.ndarray] = {"cell": np.full(n, index, dtype=np.int64)}
     for key, value in zip(plan.keys, plan.cell_values(index), strict=True):
         columns[key] = np.asarray([_text(value)] * n, dtype=str)
     for name in SUMMARY_COLUMNS:
         columns[name] = np.asarray(summary[name])
-    path = _cell_path(out, index)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp")
-    write_table(tmp, columns)
-    os.replace(tmp, path)
+    return columns
 
 
-def _valid_cell(out: Path, plan: SweepPlan, index: int) -> bool:
-    """Whether a finished file of cell ``index`` of this plan exists."""
+def _write_cell(out: Path, plan: SweepPlan, index: int, summary: Mapping[str, np.ndarray]) -> bytes:
+    """Write the file of cell ``index`` atomically; return its bytes."""
+    with atomic_file(_cell_path(out, index), out=out) as tmp:
+        write_table(tmp, _cell_columns(plan, index, summary))
+        data = tmp.read_bytes()
+    return data
+
+
+def _rows(data: bytes) -> list[list[str]]:
+    """The CSV rows of a cell file, header first (UnicodeDecodeError, csv.Error)."""
+    return list(csv.reader(io.StringIO(data.decode("utf-8"), newline="")))
+
+
+def _checksum(data: bytes) -> dict[str, Any]:
+    """The record of a cell file kept in the manifest: sha256 and number of data rows."""
+    return {"rows": len(_rows(data)) - 1, "sha256": hashlib.sha256(data).hexdigest()}
+
+
+def _verify_cell(
+    out: Path, plan: SweepPlan, index: int, record: Any
+) -> tuple[bytes | None, str | None]:
+    """The bytes of cell ``index`` if its file can be trusted, else why not.
+
+    Returns ``(bytes, None)`` for a file that matches its recorded checksum and row count and
+    holds the plan's header and cell values in every row; ``(None, None)`` when there is no
+    file (a cell never run); ``(None, reason)`` for a file that must not be reused.
+    """
     path = _cell_path(out, index)
-    if not path.is_file():
-        return False
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, None)
-        first = next(reader, None)
-    if header != _columns(plan) or first is None:
-        return False
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None, None
+    except OSError as exc:
+        return None, f"unreadable: {exc.strerror or exc}"
+    if not isinstance(record, Mapping) or not {"rows", "sha256"} <= set(record):
+        return None, f"no checksum recorded in {MANIFEST}"
+    if hashlib.sha256(data).hexdigest() != record["sha256"]:
+        return None, "checksum mismatch"
+    try:
+        rows = _rows(data)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        return None, f"not a CSV table ({type(exc).__name__})"
+    header, body = (rows[0], rows[1:]) if rows else (None, [])
+    if header != _columns(plan):
+        return None, "columns differ from the sweep's"
+    if len(body) != record["rows"] or not body:
+        return None, f"{len(body)} rows, {record['rows']} recorded"
     expected = [str(index), *(_text(v) for v in plan.cell_values(index))]
-    return first[: len(expected)] == expected
+    for row in body:
+        if len(row) != len(header) or row[: len(expected)] != expected:
+            return None, "a row that is not of this cell"
+    return data, None
+
+
+def _where(plan: SweepPlan, index: int) -> str:
+    values = plan.cell_values(index)
+    return ", ".join(f"{k}={_text(v)}" for k, v in zip(plan.keys, values, strict=True))
 
 
 # --- execution backends ---------------------------------------------------------------------
 
 
-def _inline(tasks: Sequence[CellTask]) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+def _inline(tasks: Sequence[CellTask]) -> _Results:
     for task in tasks:
         yield task.index, run_cell(task)
 
 
-def _processes(
-    tasks: Sequence[CellTask], workers: int
-) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C (sent to the whole process group) is the parent's to
+    handle; it stops the workers itself, so they print no traceback of their own."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _processes(tasks: Sequence[CellTask], workers: int) -> _Results:
     context = multiprocessing.get_context("spawn")  # no fork of a threaded parent
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context)
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(tasks)), mp_context=context, initializer=_ignore_sigint
+    )
     try:
         futures = {pool.submit(run_cell, task): task.index for task in tasks}
         for future in as_completed(futures):
             yield futures[future], future.result()
     except BaseException:
+        # Stop at once: terminate the busy workers rather than wait for their cells.
+        processes = list((getattr(pool, "_processes", None) or {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(timeout=5)
         raise
     pool.shutdown(wait=True)
 
@@ -444,14 +525,9 @@ class _DaskBackend:
             )
             self.client = distributed.Client(self.cluster)
         else:
-            try:
-                self.client = distributed.Client(self.address, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise ConfigError(
-                    f"--dask {self.address}: cannot connect to the scheduler ({exc})"
-                ) from None
+            self.client = _connect(distributed, self.address, DASK_CONNECT_TIMEOUT)
 
-    def run(self, tasks: Sequence[CellTask]) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    def run(self, tasks: Sequence[CellTask]) -> _Results:
         distributed = _import_dask()
         token = f"{os.getpid()}-{time.time_ns()}"
         futures = [
@@ -470,6 +546,41 @@ class _DaskBackend:
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+
+def _connect(distributed: Any, address: str, timeout: float) -> Any:
+    """A Client of the scheduler at ``address``, or ConfigError in one line.
+
+    A TCP address is probed with a plain connection first, so an address where nothing
+    listens fails at once; anything else that does not answer as a scheduler within
+    ``timeout`` seconds (another server, a firewall) fails after it.
+    """
+
+    def fail(why: str) -> ConfigError:
+        return ConfigError(f"--dask {address}: {why}")
+
+    try:
+        scheme, location = distributed.comm.parse_address(address)
+        distributed.comm.registry.get_backend(scheme)  # a known scheme
+        if scheme == "tcp":
+            host, port = distributed.comm.parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise fail(f"not a scheduler address ({_one_line(exc)})") from None
+    if scheme == "tcp":
+        try:
+            socket.create_connection((host, port), timeout=timeout).close()
+        except OSError as exc:
+            raise fail(f"no scheduler there ({_one_line(exc)})") from None
+    try:
+        return distributed.Client(address, timeout=f"{timeout}s")
+    except Exception as exc:  # a server that is not a scheduler fails in many ways
+        why = "its reply is not Dask's protocol" if isinstance(exc, MemoryError) else exc
+        raise fail(f"not a Dask scheduler, or not answering ({_one_line(why)})") from None
+
+
+def _one_line(exc: BaseException | str, limit: int = 160) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # --- progress -------------------------------------------------------------------------------
@@ -515,6 +626,9 @@ class SweepResult:
     elapsed : float
         Wall time [s] of this call.
     backend : str
+    damaged : tuple of int
+        Cells whose file on disk failed verification (``resume=True``) and were computed
+        again (they are also in ``ran``).
     """
 
     out: Path
@@ -524,6 +638,7 @@ class SweepResult:
     files: list[Path] = field(default_factory=list)
     elapsed: float = 0.0
     backend: str = ""
+    damaged: tuple[int, ...] = ()
 
 
 def _normalize(obj: Any) -> Any:
@@ -540,14 +655,17 @@ def _flat(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _check_manifest(out: Path, plan: SweepPlan) -> None:
+def _check_manifest(out: Path, plan: SweepPlan) -> dict[str, Any]:
+    """The manifest in ``out``, after checking it describes ``plan``."""
     path = out / MANIFEST
     if not path.is_file():
         raise ConfigError(f"--resume: {path} not found (nothing to resume)")
     try:
         old = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise ConfigError(f"--resume: cannot read {path} ({exc})") from None
+        raise ConfigError(f"--resume: cannot read {path} ({_one_line(exc)})") from None
+    if not isinstance(old, dict):
+        raise ConfigError(f"--resume: {path} is not a sweep manifest")
     new = _normalize(plan.manifest())
     for name in ("params", "controllers", "runs"):
         if old.get(name) != new[name]:
@@ -562,6 +680,12 @@ def _check_manifest(out: Path, plan: SweepPlan) -> None:
         raise ConfigError(
             f"--resume: config {key} differs from {path}: {a.get(key)!r} there, {b.get(key)!r} now"
         )
+    return old
+
+
+def _write_manifest(out: Path, manifest: Mapping[str, Any]) -> None:
+    with atomic_file(out / MANIFEST, out=out) as tmp:
+        write_json(tmp, manifest)
 
 
 def run_sweep(
@@ -573,6 +697,7 @@ def run_sweep(
     resume: bool = False,
     progress: bool | None = None,
     figures: bool = True,
+    log: Callable[[str], None] | None = None,
 ) -> SweepResult:
     """Run (or resume) a planned sweep into ``out``; see the module docstring for the files.
 
@@ -591,23 +716,31 @@ def run_sweep(
         ``"local"`` for a LocalCluster of ``workers`` processes, or a scheduler address
         ``"tcp://HOST:PORT"``.
     resume : bool
-        Continue the sweep in ``out``: refuse if its manifest differs from ``plan``, run only
-        the cells without a finished file.
+        Continue the sweep in ``out``: refuse if its manifest differs from ``plan``, reuse
+        only the cell files that pass verification (checksum, row count, header, cell
+        values) and compute every other cell.
     progress : bool, optional
         Draw a progress bar on stderr; default: when stderr is a terminal.
     figures : bool
         Write the figures (``sweep.csv`` is always written).
+    log : callable, optional
+        Receives one line per damaged cell found by ``resume``, e.g. ``cell 3 (KEY=0.1):
+        damaged (checksum mismatch), recomputed``; default: print it on stderr.
 
     Raises
     ------
     ConfigError
-        Before anything is written: bad workers or dask address, dask not installed, an
-        existing sweep in ``out`` without ``resume``, a manifest that differs with ``resume``.
+        Before anything is written: bad workers or dask address (or no scheduler there),
+        dask not installed, an existing sweep in ``out`` without ``resume``, a manifest that
+        differs with ``resume``.
+    OutputError
+        ``out`` cannot be written (checked before anything runs).
     SweepInterrupted
         Ctrl-C, a lost worker or a failing cell; the finished cells are kept.
     """
     t0 = time.perf_counter()
     out = Path(out)
+    say = log if log is not None else _stderr_line
     workers = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"--workers = {workers!r}: must be an integer >= 1")
@@ -615,17 +748,31 @@ def run_sweep(
         raise ConfigError(
             f"--dask {dask!r}: must be 'local' or a scheduler address tcp://HOST:PORT"
         )
+    check_output(out)
+    cells: dict[int, bytes] = {}  # verified or written bytes of every finished cell
+    damaged: list[tuple[int, str]] = []
     if resume:
-        _check_manifest(out, plan)
-        done = [t.index for t in plan.tasks if _valid_cell(out, plan, t.index)]
+        manifest = _check_manifest(out, plan)
+        recorded = manifest.get(CHECKSUMS)
+        recorded = recorded if isinstance(recorded, Mapping) else {}
+        for t in plan.tasks:
+            name = _cell_path(out, t.index).name
+            data, problem = _verify_cell(out, plan, t.index, recorded.get(name))
+            if data is not None:
+                cells[t.index] = data
+            elif problem is not None:
+                damaged.append((t.index, problem))
     else:
         if (out / MANIFEST).exists() or (out / CELLS).exists():
             raise ConfigError(
                 f"--out {out}: already holds a sweep; use --resume to continue it, "
                 "or choose another folder"
             )
-        done = []
-    pending = [t for t in plan.tasks if t.index not in set(done)]
+        manifest = plan.manifest()
+    done = sorted(cells)
+    checksums = {_cell_path(out, i).name: _checksum(data) for i, data in cells.items()}
+    manifest = {**manifest, CHECKSUMS: checksums}
+    pending = [t for t in plan.tasks if t.index not in cells]
     backend_name = "in-process"
     backend: _DaskBackend | None = None
     if pending and dask is not None:
@@ -634,14 +781,20 @@ def run_sweep(
         backend.start()  # before writing anything: a bad address writes nothing
     elif pending and workers > 1:
         backend_name = f"{min(workers, len(pending))} processes"
+    for index, problem in damaged:
+        say(f"cell {index} ({_where(plan, index)}): damaged ({problem}), recomputed")
     show = sys.stderr.isatty() if progress is None else progress
     bar: _Progress | None = None
     ran: list[int] = []
     try:
-        (out / CELLS).mkdir(parents=True, exist_ok=True)
-        if not resume:
-            write_json(out / MANIFEST, plan.manifest())
+        make_folder(out / CELLS, out=out)
+        if resume:
+            remove_stale(out)
+            remove_stale(out / CELLS)
+        else:
+            _write_manifest(out, manifest)
         if pending:
+            results: _Results
             if backend is not None:
                 results = backend.run(pending)
             elif workers > 1:
@@ -652,7 +805,9 @@ def run_sweep(
                 bar = _Progress(sys.stderr, len(plan.tasks), len(done))
             try:
                 for index, summary in results:
-                    _write_cell(out, plan, index, summary)
+                    cells[index] = _write_cell(out, plan, index, summary)
+                    checksums[_cell_path(out, index).name] = _checksum(cells[index])
+                    _write_manifest(out, manifest)  # after the cell: a record means a file
                     ran.append(index)
                     if bar is not None:
                         bar.update(len(done) + len(ran))
@@ -663,20 +818,23 @@ def run_sweep(
                     total=len(plan.tasks),
                     keyboard=True,
                 ) from None
+            except OutputError:
+                raise
             except Exception as exc:
                 raise SweepInterrupted(
                     f"stopped after {len(done) + len(ran)} of {len(plan.tasks)} cells: "
-                    f"{type(exc).__name__}: {exc}",
+                    f"{type(exc).__name__}: {_one_line(exc)}",
                     done=len(done) + len(ran),
                     total=len(plan.tasks),
                 ) from exc
             finally:
+                results.close()  # stops the workers now, not when garbage collected
                 if bar is not None:
                     bar.close()
     finally:
         if backend is not None:
             backend.close()
-    files = [_write_table(out, plan)]
+    files = [_write_table(out, plan, cells)]
     if figures:
         files += _write_figures(out, plan)
     return SweepResult(
@@ -687,24 +845,28 @@ def run_sweep(
         files=files,
         elapsed=time.perf_counter() - t0,
         backend=backend_name,
+        damaged=tuple(index for index, _ in damaged),
     )
 
 
-def _replace_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8", newline="")
-    os.replace(tmp, path)
+def _stderr_line(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
 
 
-def _write_table(out: Path, plan: SweepPlan) -> Path:
-    """Concatenate the cell files (in cell order) into ``sweep.csv``."""
+def _write_table(out: Path, plan: SweepPlan, cells: Mapping[int, bytes]) -> Path:
+    """Concatenate the cells' verified bytes (in cell order) into ``sweep.csv``.
+
+    The cell files end their lines with ``\\r\\n`` (:func:`utpp.output.write_table`);
+    ``sweep.csv`` with ``\\n``.
+    """
     parts = []
     for i, task in enumerate(plan.tasks):
-        text = _cell_path(out, task.index).read_text(encoding="utf-8")
+        text = cells[task.index].decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
         _, _, body = text.partition("\n")
         parts.append(text if i == 0 else body)
     path = out / TABLE
-    _replace_text(path, "".join(parts))
+    with atomic_file(path, out=out) as tmp:
+        tmp.write_text("".join(parts), encoding="utf-8", newline="")
     return path
 
 
@@ -727,9 +889,8 @@ def _axis(values: Sequence[Any]) -> tuple[np.ndarray, list[str] | None]:
 def _save(fig: Any, path: Path) -> Path:
     from utpp.plotting import save_figure
 
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
-    save_figure(fig, str(tmp))
-    os.replace(tmp, path)
+    with atomic_file(path, out=path.parent) as tmp:  # the temporary name ends in .png
+        save_figure(fig, str(tmp))
     return path
 
 

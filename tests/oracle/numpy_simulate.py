@@ -1,4 +1,7 @@
-"""Batched closed-loop simulation: all Monte Carlo runs of an experiment at once.
+"""NumPy oracle of the closed loop (utpp's former reference simulator), on the oracle roads
+and controllers, with the compiled loop's random numbers (:mod:`utpp.kernels.rng`).
+
+Batched closed-loop simulation: all Monte Carlo runs of an experiment at once.
 
 Random streams
 --------------
@@ -30,12 +33,19 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from utpp.controllers import Steering
-from utpp.controllers.baselines import MonteCarloPurePursuit
+from oracle import numpy_baselines as ob
+from oracle import numpy_pure_pursuit as op
+from oracle import numpy_ut_pure_pursuit as out
+from oracle.numpy_baselines import MonteCarloPurePursuit
+from oracle.numpy_pure_pursuit import Steering
+from oracle.numpy_roads import oracle_road
+from utpp.controllers import baselines as lb
+from utpp.controllers import pure_pursuit as lp
+from utpp.controllers import ut_pure_pursuit as lu
 from utpp.estimation import UkfParameters, UkfState, ukf_predict, ukf_update
 from utpp.frames import as_poses, wrap_angle
-from utpp.noise import MeasurementNoise, PaperNoise, perceived_pose
 from utpp.kernels.rng import normals
+from utpp.noise import MeasurementNoise, PaperNoise, perceived_pose
 from utpp.roads.base import Road
 from utpp.vehicle import Actuator, Vehicle
 
@@ -186,6 +196,34 @@ def _command(
     return controller.steer(road, pose, speed, station=station, factor=factor)  # type: ignore[call-arg]
 
 
+def oracle_controller(c):
+    """The NumPy twin of a library controller (same dataclass fields)."""
+
+    def pursuit(p):
+        return op.PurePursuit(
+            p.wheelbase,
+            p.lookahead_gain,
+            p.min_lookahead,
+            p.max_steer,
+            p.lateral_gain,
+            p.sigma_gain,
+            p.curvature_gain,
+            p.max_lookahead,
+        )
+
+    if isinstance(c, lp.PurePursuit):
+        return pursuit(c)
+    if isinstance(c, lu.UnscentedPurePursuit):
+        return out.UnscentedPurePursuit(pursuit(c.pursuit), c.covariance, c.sigma_points)
+    if isinstance(c, lb.MonteCarloPurePursuit):
+        return ob.MonteCarloPurePursuit(pursuit(c.pursuit), c.covariance, c.samples)
+    if isinstance(c, lb.ConfidencePurePursuit):
+        return ob.ConfidencePurePursuit(pursuit(c.pursuit), c.covariance, c.confidence)
+    if isinstance(c, lb.Stanley):
+        return ob.Stanley(c.wheelbase, c.gain, c.softening, c.max_steer)
+    raise TypeError(c)
+
+
 def simulate(
     road: Road,
     controller: Controller,
@@ -256,6 +294,8 @@ def simulate(
     -------
     SimulationResult
     """
+    road = oracle_road(road)
+    controller = oracle_controller(controller)
     if not (math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
     for name, value, low in (("steps", steps, 1), ("runs", runs, 1), ("seed", seed, 0)):
@@ -269,7 +309,9 @@ def simulate(
     sampler = None
     if isinstance(controller, MonteCarloPurePursuit):
         ks = controller.samples
-        sampler = normals(seed, runs, steps + 1, 3 * ks, 1, first_run).reshape(runs, steps + 1, ks, 3)
+        sampler = normals(seed, runs, steps + 1, 3 * ks, 1, first_run).reshape(
+            runs, steps + 1, ks, 3
+        )
     if measured:
         assert isinstance(noise, MeasurementNoise)
         hold = noise.hold_steps(dt)
@@ -311,9 +353,25 @@ def simulate(
                 covs[:, k] = state.cov
             obs_station = road.project(seen[:, :2], hint=z_station)
             observed[:, k] = seen
-            command = _command(controller, road, seen, vehicle.speed, obs_station, factor, None if sampler is None else sampler[:, k])
+            command = _command(
+                controller,
+                road,
+                seen,
+                vehicle.speed,
+                obs_station,
+                factor,
+                None if sampler is None else sampler[:, k],
+            )
         else:
-            command = _command(controller, road, pose, vehicle.speed, station, None, None if sampler is None else sampler[:, k])
+            command = _command(
+                controller,
+                road,
+                pose,
+                vehicle.speed,
+                station,
+                None,
+                None if sampler is None else sampler[:, k],
+            )
         if actuator is not None:
             commands[:, k] = command.angle
             applied = actuator.steering(command.angle, applied, dt)

@@ -19,6 +19,7 @@ from utpp.controllers.pure_pursuit import (
     PHYSICAL_STEER_LIMIT,
     PurePursuit,
     Steering,
+    compiled_steer,
     pursuit_angle_around,
 )
 from utpp.frames import as_poses, wrap_angle
@@ -158,12 +159,17 @@ class MonteCarloPurePursuit:
             the look-ahead fallback (the rule of UTPP's sigma points; the fraction of samples
             is available from :meth:`sample_angles`).
         """
-        angles, fallback = self.sample_angles(road, poses, speed, rng, factor, station, normals)
-        # v_0 + mean(v - v_0): the plain mean, but exactly v_0 when every sample is equal
-        # (zero covariance), as UTPP's SigmaPoints.mean.
-        first = angles[..., :1]
-        mean = first[..., 0] + np.mean(angles - first, axis=-1)
-        return Steering(self.pursuit.limit(mean), np.any(fallback, axis=-1))
+        q = as_poses(poses)
+        shape = (*q.shape[:-1], self.samples, 3)
+        if normals is None:
+            if not isinstance(rng, np.random.Generator):
+                raise ValueError(f"rng must be a numpy.random.Generator, got {rng!r}")
+            z = rng.standard_normal(shape)
+        else:
+            z = np.asarray(normals, dtype=np.float64)
+            if z.shape != shape:
+                raise ValueError(f"normals must have shape {shape}, got {z.shape}")
+        return compiled_steer(self, road, q, speed, station, factor, own=True, normals=z)
 
 
 @dataclass(frozen=True)
@@ -316,8 +322,7 @@ class ConfidencePurePursuit:
         Steering
             ``fallback`` is True where either boundary used the look-ahead fallback.
         """
-        left, right, fallback = self.boundary_angles(road, poses, speed, factor, station)
-        return Steering(self.pursuit.limit(0.5 * (left + right)), fallback)
+        return compiled_steer(self, road, poses, speed, station, factor, own=True)
 
 
 @dataclass(frozen=True)
@@ -424,7 +429,4 @@ class Stanley:
             raise ValueError(
                 f"Stanley needs softening + speed > 0 m/s, got {self.softening} + {speed}"
             )
-        e_f, psi_e = self.errors(road, poses)
-        angle = psi_e + np.arctan(self.gain * -e_f / denominator)
-        lim = self.steer_limit
-        return Steering(np.clip(angle, -lim, lim), np.zeros(np.shape(angle), dtype=bool))
+        return compiled_steer(self, road, poses, speed, station, None)

@@ -97,18 +97,19 @@ def steer_batch(
     ``factors`` (3, 3) or (..., 3, 3), ``normals`` (..., K, 3) MC-PP's draws.
     """
     shape = poses.shape[:-1]
-    flat = np.ascontiguousarray(poses.reshape(-1, 3), dtype=np.float64)
+    flat = np.array(poses.reshape(-1, 3), dtype=np.float64)
     n = flat.shape[0]
     if stations is None:
         st = np.full(n, np.nan)
     else:
-        st = np.ascontiguousarray(np.broadcast_to(stations, shape).reshape(-1), dtype=np.float64)
-    f = np.ascontiguousarray(np.broadcast_to(factors, (*shape, 3, 3)).reshape(n, 3, 3))
+        st = np.array(np.broadcast_to(stations, shape).reshape(-1), dtype=np.float64)
+    # writeable copies throughout: one compiled specialization for every caller
+    f = np.array(np.broadcast_to(factors, (*shape, 3, 3)).reshape(n, 3, 3), dtype=np.float64)
     samples = max(int(ctrl[kc.C_SAMPLES]), 1)
     if normals is None:
         z = np.zeros((n, samples, 3))
     else:
-        z = np.ascontiguousarray(np.asarray(normals, dtype=np.float64).reshape(n, samples, 3))
+        z = np.array(np.asarray(normals, dtype=np.float64).reshape(n, samples, 3))
     angle = np.empty(n)
     fb = np.empty(n, dtype=np.bool_)
     _steer_many(table, ctrl, flat, st, float(speed), f, bool(has_factor), z, angle, fb)

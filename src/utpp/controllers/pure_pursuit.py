@@ -278,10 +278,48 @@ class PurePursuit:
         (a covariance factor per pose, e.g. from a filter) only feeds the ``k_sigma`` term of
         the adaptive look-ahead; plain pure pursuit otherwise ignores the uncertainty.
         """
-        q = as_poses(poses)
-        d = self.lookahead_distances(road, q, speed, station, factor)
-        angle, fallback = pursuit_angle(road, q, d, self.wheelbase, station)
-        return Steering(self.limit(angle), fallback)
+        return compiled_steer(self, road, poses, speed, station, factor)
+
+
+def compiled_steer(
+    controller: object,
+    road: Road,
+    poses: ArrayLike,
+    speed: float,
+    station: ArrayLike | None,
+    factor: ArrayLike | None,
+    own: bool = False,
+    normals: ArrayLike | None = None,
+) -> Steering:
+    """Steer a batch of poses with the compiled law of ``controller``
+    (:func:`utpp.kernels.control.steer`).
+
+    ``factor`` (3, 3) or (..., 3, 3) is the pose covariance factor; None: the controller's
+    own covariance when ``own`` (UTPP, MC-PP, CI-PP), else none (PP's ``k_sigma`` term then
+    sees no covariance).
+    """
+    from utpp.controllers.compiled import controller_vector, steer_batch
+    from utpp.kernels import control as kc
+    from utpp.roads.table import build_table
+
+    q = as_poses(poses)
+    if not (isinstance(speed, int | float | np.floating) and math.isfinite(speed)):
+        raise ValueError(f"speed must be a finite number [m/s], got {speed!r}")
+    ctrl, own_factor = controller_vector(controller)
+    if factor is None:
+        f, has = own_factor, own
+    else:
+        f = np.asarray(factor, dtype=np.float64)
+        if f.shape[-2:] != (3, 3) or not np.all(np.isfinite(f)):
+            raise ValueError(
+                f"factor must be finite with shape (3, 3) or (..., 3, 3), got {f.shape}"
+            )
+        has = True
+    if ctrl[kc.C_TYPE] != kc.STANLEY:
+        getattr(controller, "pursuit", controller).lookahead_distance(speed)  # d_l > 0
+    st = None if station is None else np.asarray(station, dtype=np.float64)
+    angle, fallback = steer_batch(build_table(road), ctrl, q, float(speed), st, f, has, normals)
+    return Steering(angle, fallback)
 
 
 def _check(owner: str, name: str, value: float, *, lower: float, strict: bool = False) -> None:

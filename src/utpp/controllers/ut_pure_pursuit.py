@@ -4,11 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
 from numpy.typing import ArrayLike
 
-from utpp.controllers.pure_pursuit import PurePursuit, Steering, pursuit_angle_around
-from utpp.frames import as_poses
+from utpp.controllers.pure_pursuit import PurePursuit, Steering, compiled_steer
 from utpp.roads.base import Road
 from utpp.uncertainty import PoseCovariance, SigmaPoints
 
@@ -95,11 +93,4 @@ class UnscentedPurePursuit:
         Steering
             ``fallback`` is True where any sigma point used the look-ahead fallback.
         """
-        q = as_poses(poses)
-        s = self.covariance.factor if factor is None else np.asarray(factor, dtype=np.float64)
-        points = self.sigma_points.points(q, s)  # (..., 7, 3)
-        if station is None:
-            station = road.project(q[..., :2])
-        angles, fallback = pursuit_angle_around(self.pursuit, road, q, points, speed, station, s)
-        mean = self.sigma_points.mean(angles)
-        return Steering(self.pursuit.limit(mean), np.any(fallback, axis=-1))
+        return compiled_steer(self, road, poses, speed, station, factor, own=True)

@@ -15,8 +15,15 @@ import math
 import numpy as np
 from numba import njit
 
-from utpp.kernels.road import MODEL_SIZE, frame_at, lateral_at, local_model, model_target
-from utpp.kernels.road import plain_target, project
+from utpp.kernels.road import (
+    MODEL_SIZE,
+    frame_at,
+    lateral_at,
+    local_model,
+    model_target,
+    plain_target,
+    project,
+)
 
 __all__ = ["PP", "STANLEY", "UTPP", "lookahead_distance", "steer"]
 
@@ -102,6 +109,7 @@ def mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z):
     wheelbase = ctrl[C_WHEELBASE]
     k_count = z.shape[0]
     total = 0.0
+    comp = 0.0  # Neumaier compensation: the mean of up to 1e6 samples to rounding
     first = 0.0
     any_fb = False
     for k in range(k_count):
@@ -115,9 +123,12 @@ def mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z):
         a = pursuit_angle(tx, ty, fb, d, wheelbase)
         if k == 0:
             first = a
-        total += a - first
+        v = a - first
+        t = total + v
+        comp += (total - t) + v if abs(total) >= abs(v) else (v - t) + total
+        total = t
         any_fb = any_fb or fb
-    return first + total / k_count, any_fb
+    return first + (total + comp) / k_count, any_fb
 
 
 @njit(cache=True)

@@ -40,7 +40,7 @@ V_MIN_RADIUS, V_MIN_SPEED, V_ACTUATOR, V_SIZE = 6, 7, 8, 9
 N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA, N_SIZE = range(8)
 # outputs per row (float), columns of ``rows_out``
 R_X, R_Y, R_YAW, R_STEER, R_COMMAND, R_SPEED, R_STATION, R_LATERAL, R_HEADING = range(9)
-R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_SIZE = 9, 10, 11, 12, 13
+R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_COV, R_SIZE = 9, 10, 11, 12, 13, 22
 
 
 @njit(cache=True)
@@ -93,9 +93,7 @@ def perceived_pose(tab, z, station, error, out):
 
 
 @njit(cache=True)
-def run_one(
-    tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s_start, keep, out
-):
+def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s_start, keep, out):
     """Simulate run ``run`` (module docstring); write ``keep`` rows into ``out`` (``(steps +
     1, R_SIZE)``) and return the number of rows.
 
@@ -183,6 +181,10 @@ def run_one(
             row[R_HEADING] = (pose[2] - psi_r + math.pi) % (2.0 * math.pi) - math.pi
             row[R_OBS_X], row[R_OBS_Y], row[R_OBS_YAW] = cx, cy, cyaw
             row[R_FALLBACK] = 1.0 if fb else 0.0
+            if use_ukf:
+                for i in range(3):
+                    for j in range(3):
+                        row[R_COV + 3 * i + j] = cov[i, j]
         if k == steps or (open_end and station >= end):
             rows = k + 1
             break

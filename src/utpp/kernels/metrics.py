@@ -69,7 +69,7 @@ def run_metrics_into(e, psi, steer, fallback, dt, settle_band, lane_half_width, 
     out[M_MAX_E] = max_e
     abs_e.sort()
     q = 0.95 * (n - 1)
-    i = int(math.floor(q))
+    i = math.floor(q)
     f = q - i
     if i + 1 < n:
         out[M_P95] = abs_e[i] + f * (abs_e[i + 1] - abs_e[i])

@@ -437,8 +437,11 @@ def _rtsafe(tab, a, b, x, y, d, lo, hi):
         target = s - newton
         if math.isfinite(newton) and abs(newton) <= tol:
             return target
-        if (not math.isfinite(target)) or target <= a or target >= b or (
-            abs(2.0 * newton) > abs(step_old)
+        if (
+            (not math.isfinite(target))
+            or target <= a
+            or target >= b
+            or (abs(2.0 * newton) > abs(step_old))
         ):
             half = 0.5 * (b - a)
             new_step = s - (a + half)

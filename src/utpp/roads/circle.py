@@ -4,50 +4,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.kernels.road import RoadTable
 from utpp.roads.base import Lookahead
+from utpp.roads.table import circle_table, lookahead_points
 
-__all__ = ["Circle", "circle_lookahead"]
-
-
-def circle_lookahead(
-    poses: ArrayLike,
-    distance: ArrayLike,
-    xc: ArrayLike,
-    yc: ArrayLike,
-    radius: ArrayLike,
-    sense: ArrayLike,
-) -> Lookahead:
-    """Look-ahead points on circles given by arrays of parameters (see
-    :meth:`Circle.lookahead`).
-
-    Centre ``xc, yc`` [m], ``radius`` [m] and ``sense`` (+1 ccw, -1 cw) broadcast against
-    ``poses[..., 0]``, so one call handles a different circle per pose (the osculating-circle
-    reduction of curved roads).
-    """
-    q = np.asarray(poses, dtype=np.float64)
-    d = np.asarray(distance, dtype=np.float64)
-    cos_y, sin_y = np.cos(q[..., 2]), np.sin(q[..., 2])
-    dx, dy = xc - q[..., 0], yc - q[..., 1]
-    cx, cy = cos_y * dx + sin_y * dy, -sin_y * dx + cos_y * dy
-    c = np.hypot(cx, cy)
-    r = np.asarray(radius, dtype=np.float64)
-    at_centre = c <= 1e-12 * r
-    safe_c = np.where(at_centre, 1.0, c)
-    ex = np.where(at_centre, -1.0, cx / safe_c)
-    ey = np.where(at_centre, 0.0, cy / safe_c)
-    a = (c * c + d * d - r * r) / (2.0 * safe_c)
-    h2 = d * d - a * a
-    fallback = (h2 < 0.0) | at_centre
-    a = np.where(fallback, np.where(d > c + r, c + r, c - r), a)
-    h = np.sqrt(np.where(fallback, 0.0, h2))
-    s = sense
-    point = np.stack((a * ex + s * h * ey, a * ey - s * h * ex), axis=-1)
-    return Lookahead(point, np.broadcast_to(fallback, point.shape[:-1]))
+__all__ = ["Circle"]
 
 
 @dataclass(frozen=True)
@@ -84,6 +51,11 @@ class Circle:
     def sense(self) -> float:
         """+1 for counter-clockwise travel, -1 for clockwise."""
         return 1.0 if self.direction == "ccw" else -1.0
+
+    @cached_property
+    def table(self) -> RoadTable:
+        """The compiled road model (:mod:`utpp.kernels.road`), built once."""
+        return circle_table(self.xc, self.yc, self.radius, self.sense)
 
     def lookahead(
         self, poses: ArrayLike, distance: ArrayLike, station: ArrayLike | None = None
@@ -124,7 +96,8 @@ class Circle:
         ----------
         Paper eq. 40-42, 45.
         """
-        return circle_lookahead(poses, distance, self.xc, self.yc, self.radius, self.sense)
+        point, fallback = lookahead_points(self.table, poses, distance, None)
+        return Lookahead(point, fallback)
 
     def _radial(self, points: ArrayLike) -> tuple[NDArray[np.float64], ...]:
         p = np.asarray(points, dtype=np.float64)

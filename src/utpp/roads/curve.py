@@ -11,15 +11,20 @@ makes any curve a :class:`utpp.roads.Road`, with two look-ahead methods:
     The first intersection of the look-ahead circle with the curve itself, ahead of the
     vehicle's projection in the direction of travel, solved to rounding (safeguarded Newton
     iterations on ``|p(s) - x|^2 = d_l^2``). The unscented transform with ``alpha = 0.001``
-    multiplies any error inside the steering function by about 1e6, so the root is converged
-    to the last bits, never to a loose tolerance.
+    multiplies any error inside the steering function by about 1e5, so the root is converged
+    to the last bits, never to a loose tolerance. UTPP evaluates its sigma points on the
+    smooth stretch of road that holds the mean pose's target (extended beyond its ends), so a
+    kink or gap of the road between two sigma points is not amplified.
 ``osculating``
     The paper's reduction (its introduction): waypoints of the road; the waypoint at the
-    look-ahead distance ahead of the vehicle's nearest waypoint (found with a k-d tree); the
-    Menger curvature of it and its two neighbours; the osculating circle through them (or a
-    straight line where the curvature is below a threshold); then the closed-form circle or
-    line look-ahead of eq. 40-42 and 24-26. The local model is built once per reference pose,
-    so all sigma points of UTPP see the same circle, as in the paper's workflow.
+    look-ahead distance ahead of the vehicle's station; the Menger curvature of it and its
+    two neighbours; the osculating circle through them (or a straight line where the
+    curvature is below a threshold); then the closed-form circle or line look-ahead of eq.
+    40-42 and 24-26. The local model is built once per mean pose, so all sigma points of UTPP
+    see the same circle, as in the paper's workflow.
+
+Both run in compiled code on the road's :class:`~utpp.kernels.road.RoadTable`
+(:mod:`utpp.kernels.road`).
 """
 
 from __future__ import annotations
@@ -31,13 +36,12 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
-from utpp.frames import to_vehicle, wrap_angle
+from utpp.frames import wrap_angle
+from utpp.kernels.road import RoadTable
 from utpp.roads.base import Lookahead
-from utpp.roads.circle import circle_lookahead
-from utpp.roads.line import line_lookahead
 from utpp.roads.segments import Segment
+from utpp.roads.table import curve_table, frames, lookahead_points, project_points
 
 __all__ = [
     "Curve",
@@ -80,6 +84,28 @@ class Curve(Protocol):
     def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``point, heading, curvature, speed`` in one evaluation."""
         ...
+
+    def derivatives(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The point ``c(s)`` and its first and second derivatives ``c'``, ``c''`` with
+        respect to the station, each ``(..., 2)`` [m, 1, 1/m]; at a breakpoint the values
+        of the record starting there."""
+        ...
+
+    def breakpoints(self) -> FloatArray:
+        """Sorted stations [m] in ``[0, length]`` between which the curve is analytic."""
+        ...
+
+
+def _derivatives_from_frame(
+    point: FloatArray, heading: FloatArray, curvature: FloatArray, speed: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``c, c', c''`` of a curve whose speed ``|c'|`` is constant along each record:
+    ``c' = v T`` and ``c'' = v^2 kappa N`` (``T``, ``N`` the unit tangent and left normal)."""
+    cos_h, sin_h = np.cos(heading), np.sin(heading)
+    d1 = np.stack((speed * cos_h, speed * sin_h), axis=-1)
+    bend = speed * speed * curvature
+    d2 = np.stack((-bend * sin_h, bend * cos_h), axis=-1)
+    return point, d1, d2
 
 
 def _normalize_stations(s: ArrayLike, length: float, closed: bool) -> FloatArray:
@@ -195,6 +221,14 @@ class Path:
         """``|dp/ds|``: 1, or the arc-length scale of inexact paramPoly3 records."""
         return self._evaluate(s, "speed")[0]
 
+    def derivatives(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``c, c', c''`` ``(..., 2)`` at stations ``s`` (each record's speed is constant)."""
+        return _derivatives_from_frame(*self.frame(s))
+
+    def breakpoints(self) -> FloatArray:
+        """Stations [m] of the segment joints, 0 and the length included."""
+        return self._starts.copy()
+
 
 # --- Polyline: waypoints --------------------------------------------------------------------
 
@@ -279,39 +313,79 @@ class Polyline:
         point = self.points[i] + u * np.stack((np.cos(h), np.sin(h)), axis=-1)
         return point, h, np.zeros(s.shape), np.ones(s.shape)
 
+    def derivatives(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``c, c', c''`` ``(..., 2)``: the piece's point, unit direction and zero."""
+        point, h, _, _ = self.frame(s)
+        d1 = np.stack((np.cos(h), np.sin(h)), axis=-1)
+        return point, d1, np.zeros_like(d1)
+
+    def breakpoints(self) -> FloatArray:
+        """Stations [m] of the waypoints."""
+        return self._s.copy()
+
 
 # --- LaneCurve: an OpenDRIVE lane -----------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class LaneCurve:
-    """The centre line of lane ``lane_id`` of an OpenDRIVE road (0: the reference line).
+    """The centre line of one lane of an OpenDRIVE road, followed along its lane links.
 
     Parameters
     ----------
     road : utpp.roads.opendrive.Road
     lane_id : int
+        Id of the lane in the lane section containing the road station ``station``
+        (0: the reference line).
     closed : bool or None
         Loop or not; None detects it (end within 1 mm and 1 mrad of the start).
+    station : float
+        Road station [m] where ``lane_id`` names the lane (the ``s_start`` of a run); 0 by
+        default.
+
+    Attributes
+    ----------
+    chain : utpp.roads.opendrive.LaneChain
+        The lane followed by its ``<link>`` predecessors and successors across the road's
+        lane sections (:meth:`utpp.roads.opendrive.Road.lane_chain`), one lane id per section.
 
     Notes
     -----
-    The station is the road's reference-line station ``s``, not the lane's own arc length;
-    :meth:`speed` gives ``|dc/ds|``.
+    Stations: the curve station is ``u = s - start`` [m] on ``[0, length]``, with ``s`` the
+    road's reference-line station, :attr:`start` the chain's ``s_start`` and :attr:`length`
+    ``s_end - s_start``. A lane on the whole road has ``start = 0``, so ``u = s``; a lane that
+    begins after ``s = 0`` (no predecessor) or ends before the road does (no successor) makes
+    a curve that begins or ends there. ``u`` is not the lane's own arc length: :meth:`speed`
+    gives ``|dc/du| = |dc/ds|``. A curve station in ``[b_k, b_k+1)`` between two
+    :meth:`breakpoints` maps to a road station in the same record interval even where
+    ``start + u`` rounds across its end, so one-sided limits (``b_k+1`` minus a few ulp) stay
+    on their side.
     """
 
     road: object
     lane_id: int = 0
     closed: bool | None = None
+    station: float = 0.0
+    chain: object = field(init=False, repr=False, compare=False)
+    _breaks: tuple[FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         from utpp.roads.opendrive import Road as OdrRoad
 
         if not isinstance(self.road, OdrRoad):
             raise ValueError(f"LaneCurve.road must be an OpenDRIVE Road, got {self.road!r}")
-        self.road.lane_lateral_offset(np.array([0.0, self.road.length]), self.lane_id)
+        chain = self.road.lane_chain(self.lane_id, self.station)
+        if not chain.length > 0.0:
+            raise ValueError(f"road {self.road.id}: {chain} covers no stations")
+        object.__setattr__(self, "chain", chain)
+        road_breaks = self.road.lane_breakpoints(chain)  # road stations, both ends included
+        local = road_breaks - chain.s_start
+        local[0], local[-1] = 0.0, chain.s_end - chain.s_start
+        object.__setattr__(self, "_breaks", (local, road_breaks))
+        ends = np.array([chain.s_start, chain.s_end])
+        self.road.lane_lateral_offset(ends, chain)
         if self.closed is None:
-            x, y, h, _ = self.road.lane_center(np.array([0.0, self.road.length]), self.lane_id)
+            x, y, h, _ = self.road.lane_center(ends, chain)
             closed = (
                 math.hypot(x[1] - x[0], y[1] - y[0]) < 1e-3
                 and abs(float(wrap_angle(h[1] - h[0]))) < 1e-3
@@ -319,13 +393,30 @@ class LaneCurve:
             object.__setattr__(self, "closed", bool(closed))
 
     @property
+    def start(self) -> float:
+        """Road station [m] of curve station 0 (the chain's ``s_start``)."""
+        return float(self.chain.s_start)
+
+    @property
     def length(self) -> float:
-        """Road length [m] (the station range)."""
-        return float(self.road.length)
+        """Length of the station range [m]: ``s_end - s_start`` of the chain."""
+        return float(self.chain.s_end - self.chain.s_start)
+
+    def _road_stations(self, s: ArrayLike) -> FloatArray:
+        """Road stations of curve stations ``s`` (wrapped or clipped to ``[0, length]``),
+        each in the record interval of its curve station (class notes)."""
+        u = _normalize_stations(s, self.length, bool(self.closed))
+        if self.chain.s_start == 0.0:
+            return u
+        local, road = self._breaks
+        k = np.clip(np.searchsorted(local, u, side="right") - 1, 0, len(local) - 2)
+        below_next = np.nextafter(road[k + 1], -np.inf)
+        return np.clip(
+            road[k] + (u - local[k]), road[k], np.where(k + 2 < len(local), below_next, road[-1])
+        )
 
     def _center(self, s: ArrayLike) -> tuple[FloatArray, ...]:
-        s = _normalize_stations(s, self.length, bool(self.closed))
-        return self.road.lane_center(s, self.lane_id)
+        return self.road.lane_center(self._road_stations(s), self.chain)
 
     def point(self, s: ArrayLike) -> FloatArray:
         """Points ``(..., 2)`` [m] at stations ``s``."""
@@ -346,9 +437,32 @@ class LaneCurve:
 
     def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``point, heading, curvature, speed`` at stations ``s``."""
-        s = _normalize_stations(s, self.length, bool(self.closed))
-        x, y, heading, curvature, speed = self.road.lane_frame(s, self.lane_id)
+        x, y, heading, curvature, speed = self.road.lane_frame(self._road_stations(s), self.chain)
         return np.stack((x, y), axis=-1), heading, curvature, speed
+
+    def derivatives(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Centre line ``c`` and its exact first and second derivatives at stations ``s``.
+
+        Returns
+        -------
+        point, d1, d2 : numpy.ndarray
+            ``c(s)`` [m], ``dc/ds`` [1] and ``d2c/ds2`` [1/m], each of shape ``(..., 2)``:
+            ``c' = A T + t' n``, ``c'' = (A' - sigma kappa t') T + (sigma kappa A + t'') n``
+            with ``A = sigma (1 - t kappa)``, ``A' = -sigma (t' kappa + t kappa')`` (see
+            :meth:`utpp.roads.opendrive.Road.lane_derivatives`), analytic. At a record start,
+            the one-sided values of the record starting there, as :meth:`frame`.
+        """
+        return self.road.lane_derivatives(self._road_stations(s), self.chain)
+
+    def breakpoints(self) -> FloatArray:
+        """Sorted curve stations [m] in ``[0, length]``, both included, where a record that
+        enters the centre line starts: planView geometry records, laneOffset records, lane
+        sections, and the width records of every lane between the centre lane and this one
+        (:meth:`utpp.roads.opendrive.Road.lane_breakpoints`; only geometry records for lane
+        0). Between two consecutive breakpoints the centre line is analytic."""
+        local = self._breaks[0]
+        inner = local[(local > 0.0) & (local < self.length)]
+        return np.unique(np.concatenate(([0.0], inner, [self.length])))
 
 
 # --- Menger curvature -----------------------------------------------------------------------
@@ -370,14 +484,16 @@ def menger_curvature(a: ArrayLike, b: ArrayLike, c: ArrayLike) -> FloatArray:
 
 # --- CurveRoad: a curve as a Road -----------------------------------------------------------
 
-_NEWTON_PROJECTION_ITERATIONS = 12
-_MARCH_CHUNK = 16  # look-ahead march steps per chunk, each d_l / 8 long
-_MARCH_CHUNKS = 4  # up to 8 d_l of road ahead of the projection
-
 
 @dataclass(frozen=True)
 class CurveRoad:
-    """Any :class:`Curve` as a :class:`utpp.roads.Road`.
+    """Any :class:`Curve` as a :class:`utpp.roads.Road`, evaluated by the compiled road model.
+
+    On construction the curve becomes a :class:`~utpp.kernels.road.RoadTable`
+    (:func:`utpp.roads.table.curve_table`: piecewise quintic Hermite polynomials within
+    :data:`utpp.roads.table.TOLERANCE` of the exact curve); every method below evaluates that
+    table in compiled code. An open road is extended along its end tangents for the
+    projection and the look-ahead (module docstring of :mod:`utpp.kernels.road`).
 
     Parameters
     ----------
@@ -385,8 +501,8 @@ class CurveRoad:
     lookahead_point : {"exact", "osculating"}
         The look-ahead method (module docstring).
     waypoint_spacing : float
-        Station spacing [m] of the waypoints: the k-d tree of the first projection and the
-        points of the osculating reduction. Polylines use their own waypoints.
+        Station spacing [m] of the waypoints of the osculating reduction. Polylines use their
+        own waypoints.
     straight_curvature : float
         Below this Menger curvature [1/m] the osculating reduction uses a straight line.
     """
@@ -395,9 +511,7 @@ class CurveRoad:
     lookahead_point: Literal["exact", "osculating"] = "exact"
     waypoint_spacing: float = 0.5
     straight_curvature: float = 1e-4
-    _ws: FloatArray = field(init=False, repr=False)
-    _wp: FloatArray = field(init=False, repr=False)
-    _tree: cKDTree = field(init=False, repr=False)
+    table: RoadTable = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.curve, Curve):
@@ -420,9 +534,8 @@ class CurveRoad:
         if self.curve.closed:
             ws = ws[:-1]
         wp = self.curve.point(ws)
-        object.__setattr__(self, "_ws", ws)
-        object.__setattr__(self, "_wp", wp)
-        object.__setattr__(self, "_tree", cKDTree(wp))
+        table = curve_table(self.curve, self.lookahead_point, (ws, wp), self.straight_curvature)
+        object.__setattr__(self, "table", table)
 
     # -- geometry ---------------------------------------------------------------------------
     @property
@@ -437,89 +550,63 @@ class CurveRoad:
 
     @property
     def waypoints(self) -> FloatArray:
-        """Waypoints ``(N, 2)`` [m] (k-d tree and osculating reduction)."""
-        return self._wp
-
-    def _wrap(self, s: FloatArray) -> FloatArray:
-        return _normalize_stations(s, self.length, self.closed)
-
-    def _frame(self, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Point, unit tangent, curvature and speed at stations ``s``."""
-        p, h, k, v = self.curve.frame(s)
-        return p, np.stack((np.cos(h), np.sin(h)), -1), k, v
+        """Waypoints ``(N, 2)`` [m] of the osculating reduction."""
+        return self.table.wp_xy
 
     def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> FloatArray:
         """Station [m] of the nearest road point of each global point ``(..., 2)``.
 
-        The first fix is the nearest waypoint (k-d tree); with ``hint`` (for instance the
-        station of the previous step) the search starts there instead, so its cost does not
-        depend on the number of waypoints. Newton iterations on ``(p(s) - x) . T(s) = 0``
-        then refine the station, each step bounded by four waypoint spacings. On a polyline
-        the foot point on the current piece is reached in one step; in the cone outside a
-        convex waypoint the iteration ends next to the waypoint.
+        Searched locally from ``hint`` (for instance the station of the previous step), so
+        its cost does not depend on the length of the road; without a hint, over the whole
+        road. On an open road a point beyond an end projects onto the end tangent (a station
+        below 0 or above :attr:`length`).
         """
-        x = np.asarray(points, dtype=np.float64)
-        shape = x.shape[:-1]
-        flat = x.reshape(-1, 2)
-        if hint is None:
-            _, index = self._tree.query(flat)
-            s = self._ws[index].astype(np.float64)
-        else:
-            s = np.broadcast_to(np.asarray(hint, dtype=np.float64), shape).reshape(-1).copy()
-        bound = 4.0 * self.waypoint_spacing
-        for _ in range(_NEWTON_PROJECTION_ITERATIONS):
-            p, t, kappa, speed = self._frame(s)
-            r = p - flat
-            g = np.sum(r * t, axis=-1)
-            along_normal = r[:, 1] * t[:, 0] - r[:, 0] * t[:, 1]
-            slope = speed * (1.0 + kappa * along_normal)
-            slope = np.where(slope > 1e-6, slope, 1.0)
-            step = np.clip(-g / slope, -bound, bound)
-            s = self._wrap(s + step)
-            if np.all(np.abs(step) <= 1e-12):
-                break
-        return s.reshape(shape)
+        return project_points(self.table, points, hint)
 
-    def _station(self, points: ArrayLike, station: ArrayLike | None) -> FloatArray:
-        return self.project(points, hint=station)
+    def _frames(self, points: ArrayLike, station: ArrayLike | None) -> FloatArray:
+        return frames(self.table, self.project(points, station))
 
     def lateral_offset(self, points: ArrayLike, station: ArrayLike | None = None) -> FloatArray:
         """Signed distance [m] from the road, positive left of the direction of travel."""
         x = np.asarray(points, dtype=np.float64)
-        p, t, _, _ = self._frame(self._station(x, station))
-        r = x - p
-        return t[..., 0] * r[..., 1] - t[..., 1] * r[..., 0]
+        f = self._frames(x, station)
+        return f[..., 2] * (x[..., 1] - f[..., 1]) - f[..., 3] * (x[..., 0] - f[..., 0])
 
     def nearest_point(self, points: ArrayLike, station: ArrayLike | None = None) -> FloatArray:
         """The road point [m] nearest to each global point."""
-        return self.curve.point(self._station(points, station))
+        return self._frames(points, station)[..., :2]
 
     def heading_at(self, points: ArrayLike, station: ArrayLike | None = None) -> FloatArray:
         """Road heading [rad] at the road point nearest to each point."""
-        return self.curve.heading(self._station(points, station))
+        f = self._frames(points, station)
+        return np.arctan2(f[..., 3], f[..., 2])
+
+    def curvature_at(self, station: ArrayLike) -> FloatArray:
+        """Road curvature [1/m] at stations [m] (0 on the end tangents of an open road)."""
+        return frames(self.table, station)[..., 4]
 
     def with_offset(
         self, points: ArrayLike, offset: ArrayLike, station: ArrayLike | None = None
     ) -> FloatArray:
         """Move each point along the road normal to the signed lateral ``offset`` [m]."""
-        p, t, _, _ = self._frame(self._station(points, station))
-        e = np.asarray(offset, dtype=np.float64)[..., None]
-        return p + e * np.stack((-t[..., 1], t[..., 0]), axis=-1)
+        f = self._frames(points, station)
+        e = np.asarray(offset, dtype=np.float64)
+        return np.stack((f[..., 0] - e * f[..., 3], f[..., 1] + e * f[..., 2]), axis=-1)
 
     def pose_at(
         self, station: float, lateral: float = 0.0, heading_error: float = 0.0
     ) -> FloatArray:
         """Rear-axle pose ``(3,)`` at ``station`` [m], ``lateral`` offset [m] (left positive)
         and ``heading_error`` [rad] relative to the road."""
-        s = self._wrap(np.array([float(station)]))
-        p, t, _, _ = self._frame(s)
-        h = self.curve.heading(s)
-        xy = p[0] + lateral * np.array([-t[0, 1], t[0, 0]])
+        s = _normalize_stations(np.array([float(station)]), self.length, self.closed)
+        p, h, _, _ = self.curve.frame(s)
+        xy = p[0] + lateral * np.array([-math.sin(h[0]), math.cos(h[0])])
         return np.array([xy[0], xy[1], float(h[0]) + heading_error])
 
     def outline(self, bounds: tuple[float, float, float, float]) -> FloatArray:
         """The waypoints [m] (closed loops repeat the first at the end)."""
-        return np.vstack((self._wp, self._wp[:1])) if self.closed else self._wp
+        wp = self.waypoints
+        return np.vstack((wp, wp[:1])) if self.closed else wp
 
     # -- look-ahead -------------------------------------------------------------------------
     def lookahead(
@@ -534,168 +621,13 @@ class CurveRoad:
         distance : array_like
             ``d_l`` [m], > 0, broadcast against ``poses[..., 0]``.
         station : array_like, optional
-            Station [m] of a reference pose per pose (broadcast): the exact method starts each
-            pose's projection there; the osculating method builds its local circle there.
+            Station [m] where each pose's projection is searched from (broadcast).
 
         Returns
         -------
         Lookahead
-            ``fallback`` where the look-ahead circle does not meet the road ahead: the road
-            farther than ``d_l`` (target: the nearest road point) or the end of an open road
-            within ``d_l`` (target: the road point ahead whose distance is closest to ``d_l``).
+            ``fallback`` where the road is farther than ``d_l`` (target: the nearest road
+            point).
         """
-        q = np.asarray(poses, dtype=np.float64)
-        d = np.broadcast_to(np.asarray(distance, dtype=np.float64), q.shape[:-1])
-        if self.lookahead_point == "osculating":
-            return self._osculating(q, d, station)
-        return self._exact(q, d, station)
-
-    def _exact(self, q: FloatArray, d: FloatArray, station: ArrayLike | None) -> Lookahead:
-        shape = q.shape[:-1]
-        flat = q.reshape(-1, 3)
-        x = flat[:, :2]
-        dd = d.reshape(-1)
-        hint = None if station is None else np.broadcast_to(station, shape).reshape(-1)
-        s0 = self.project(x, hint=hint)
-
-        def excess(s: FloatArray, rows: NDArray[np.intp]) -> FloatArray:
-            """``|p(s) - x|^2 - d^2`` for stations ``(rows,)`` or ``(rows, k)``."""
-            extra = (slice(None),) + (None,) * (s.ndim - 1)
-            r = self.curve.point(s) - x[rows][extra]
-            return np.sum(r * r, axis=-1) - dd[rows][extra] ** 2
-
-        n = len(flat)
-        target_s = s0.copy()
-        fallback = np.zeros(n, dtype=bool)
-        far = excess(s0, np.arange(n)) >= 0.0  # the road is farther than d_l
-        fallback |= far
-        lo = np.full(n, np.nan)
-        hi = np.full(n, np.nan)
-        best_s, best_gap = s0.copy(), np.full(n, np.inf)
-        todo = np.nonzero(~far)[0]
-        delta = dd / 8.0
-        for chunk in range(_MARCH_CHUNKS):
-            if todo.size == 0:
-                break
-            j = np.arange(chunk * _MARCH_CHUNK, (chunk + 1) * _MARCH_CHUNK + 1)
-            raw = s0[todo, None] + delta[todo, None] * j
-            grid = raw if self.closed else np.clip(raw, 0.0, self.length)
-            h = excess(grid, todo)
-            gap = np.abs(h)
-            k = np.argmin(gap, axis=1)
-            better = gap[np.arange(todo.size), k] < best_gap[todo]
-            best_gap[todo[better]] = gap[better, k[better]]
-            best_s[todo[better]] = grid[better, k[better]]
-            crossed = (h[:, :-1] < 0.0) & (h[:, 1:] >= 0.0)
-            found = crossed.any(axis=1)
-            first = np.argmax(crossed, axis=1)
-            rows = todo[found]
-            lo[rows] = raw[found, first[found]]
-            hi[rows] = raw[found, first[found] + 1]
-            todo = todo[~found]
-        # No crossing ahead. On an open road that ends within the march, the end itself: the
-        # road point ahead whose distance is closest to d_l (the distance grows towards it),
-        # and a smooth function of the pose, which the UT's finite differences need. Else the
-        # road point examined whose distance is closest to d_l.
-        reaches_end = np.zeros(todo.size, dtype=bool)
-        if not self.closed:
-            span = _MARCH_CHUNKS * _MARCH_CHUNK * delta[todo]
-            reaches_end = s0[todo] + span >= self.length
-        target_s[todo] = np.where(reaches_end, self.length, best_s[todo])
-        fallback[todo] = True
-        rows = np.nonzero(np.isfinite(lo))[0]
-        if rows.size:
-            target_s[rows] = self._refine(lo[rows], hi[rows], x[rows], dd[rows])
-        point = to_vehicle(self.curve.point(self._wrap(target_s)), flat)
-        return Lookahead(point.reshape(*shape, 2), fallback.reshape(shape))
-
-    def _refine(self, a: FloatArray, b: FloatArray, x: FloatArray, d: FloatArray) -> FloatArray:
-        """Root of ``h(s) = |p(s) - x|^2 - d^2`` in ``[a, b]`` (``h(a) < 0 <= h(b)``).
-
-        Newton steps safeguarded by bisection ("rtsafe", Press et al., Numerical Recipes,
-        section 9.4): a Newton step that leaves the bracket or does not halve the previous step
-        is replaced by bisection, so the iteration converges even across the millimetre-sized
-        joints of real road files. Converged when the step is below 4 ulp of the station.
-        """
-        s = 0.5 * (a + b)
-        step_old = b - a
-        step = step_old.copy()
-        active = np.ones(len(s), dtype=bool)
-        for _ in range(200):
-            idx = np.nonzero(active)[0]
-            if idx.size == 0:
-                break
-            si = s[idx]
-            p, t, _, speed = self._frame(self._wrap(si))
-            r = p - x[idx]
-            h = np.sum(r * r, axis=-1) - d[idx] ** 2
-            slope = 2.0 * np.sum(r * t, axis=-1) * speed
-            neg = h < 0.0
-            a[idx] = np.where(neg, si, a[idx])
-            b[idx] = np.where(neg, b[idx], si)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                newton = h / slope
-            target = si - newton
-            bisect = ~(np.isfinite(target) & (target > a[idx]) & (target < b[idx]))
-            bisect |= np.abs(2.0 * newton) > np.abs(step_old[idx])
-            tol = 4.0 * np.finfo(float).eps * np.maximum(np.abs(si), 1.0)
-            converged = np.isfinite(newton) & (np.abs(newton) <= tol)  # at rounding level
-            bisect &= ~converged
-            half = 0.5 * (b[idx] - a[idx])
-            new_step = np.where(bisect, si - (a[idx] + half), newton)
-            step_old[idx] = step[idx]
-            step[idx] = new_step
-            s[idx] = np.where(h == 0.0, si, si - new_step)
-            done = converged | (np.abs(new_step) <= tol) | (h == 0.0) | (2.0 * half <= tol)
-            active[idx[done]] = False
-        return s
-
-    def _waypoint_near(self, station: FloatArray) -> NDArray[np.intp]:
-        """Index of the waypoint nearest to each station (interior ones on open roads)."""
-        ws, n = self._ws, len(self._ws)
-        if self.closed:
-            st = np.mod(station, self.length)
-            ext = np.append(ws, self.length)
-            j = np.clip(np.searchsorted(ext, st), 1, n)
-            nearer_prev = st - ext[j - 1] <= ext[j] - st
-            return np.where(nearer_prev, j - 1, j) % n
-        st = np.clip(station, 0.0, self.length)
-        j = np.clip(np.searchsorted(ws, st), 1, n - 1)
-        nearer_prev = st - ws[j - 1] <= ws[j] - st
-        return np.clip(np.where(nearer_prev, j - 1, j), 1, n - 2)
-
-    def _osculating(self, q: FloatArray, d: FloatArray, station: ArrayLike | None) -> Lookahead:
-        shape = q.shape[:-1]
-        if station is None:
-            anchor = self.project(q[..., :2])
-        else:
-            anchor = np.broadcast_to(np.asarray(station, dtype=np.float64), shape)
-        i = self._waypoint_near(anchor + d)  # the waypoint near the look-ahead distance
-        n = len(self._ws)
-        a, b, c = self._wp[(i - 1) % n], self._wp[i], self._wp[(i + 1) % n]
-        kappa = menger_curvature(a, b, c)
-        straight = np.abs(kappa) < self.straight_curvature
-        # straight: the line through b along the chord a -> c (eq. 24-26)
-        chord = c - a
-        norm = np.hypot(chord[..., 0], chord[..., 1])
-        line = line_lookahead(
-            q, d, b[..., 0], b[..., 1], chord[..., 0] / norm, chord[..., 1] / norm
-        )
-        # curved: the circle through a, b, c (eq. 40-42), its centre computed relative to b
-        u, v = a - b, c - b
-        den = 2.0 * (u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
-        den = np.where(straight, 1.0, den)
-        uu, vv = np.sum(u * u, axis=-1), np.sum(v * v, axis=-1)
-        cx = (v[..., 1] * uu - u[..., 1] * vv) / den
-        cy = (u[..., 0] * vv - v[..., 0] * uu) / den
-        circle = circle_lookahead(
-            q,
-            d,
-            b[..., 0] + cx,
-            b[..., 1] + cy,
-            np.where(straight, 1.0, np.hypot(cx, cy)),
-            np.where(kappa > 0.0, 1.0, -1.0),
-        )
-        point = np.where(straight[..., None], line.point, circle.point)
-        fallback = np.where(straight, line.fallback, circle.fallback)
+        point, fallback = lookahead_points(self.table, poses, distance, station)
         return Lookahead(point, fallback)

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from utpp.roads.curve import Curve, LaneCurve, Path, Polyline
-from utpp.roads.opendrive import read_opendrive
+from utpp.roads.opendrive import read_opendrive, report_discontinuities
 from utpp.roads.segments import ArcSegment, LineSegment, Segment, SpiralSegment
 
 __all__ = ["chain_segments", "curve_from_table", "read_waypoints"]
@@ -74,10 +74,18 @@ def chain_segments(
 
 
 def curve_from_table(table: Mapping[str, Any]) -> Curve:
-    """The curve of a resolved ``[road]`` table of type opendrive, waypoints or path."""
+    """The curve of a resolved ``[road]`` table of type opendrive, waypoints or path.
+
+    opendrive: the lane ``lane_id`` of the lane section at the road station ``s_start``,
+    followed by its lane links (:class:`~utpp.roads.curve.LaneCurve`, whose curve station is
+    ``s - start``). Discontinuities of the file are written to stderr once per process as
+    ``warning:`` lines; with ``strict = true`` the file is refused instead
+    (:class:`~utpp.roads.opendrive.OpenDriveError`, a ValueError).
+    """
     kind = table["type"]
     if kind == "opendrive":
-        network = read_opendrive(table["file"])
+        network = read_opendrive(table["file"], strict=bool(table.get("strict")), warn=False)
+        report_discontinuities(network, once=True)
         road_id = table.get("road_id")
         if road_id is None:
             if len(network.roads) != 1:
@@ -90,7 +98,9 @@ def curve_from_table(table: Mapping[str, Any]) -> Curve:
             raise ValueError(f"has no road {road_id!r}; roads: {', '.join(network.road_ids)}")
         else:
             road = network.road(road_id)
-        return LaneCurve(road, table["lane_id"])
+        # the lane is named at s_start (clipped: an s_start beyond the end is reported later)
+        station = min(float(table.get("s_start", 0.0)), road.length)
+        return LaneCurve(road, table["lane_id"], station=station)
     if kind == "waypoints":
         return Polyline(read_waypoints(table["file"]), closed=table["closed"])
     if kind == "path":

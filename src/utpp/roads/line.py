@@ -4,41 +4,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.kernels.road import RoadTable
 from utpp.roads.base import Lookahead
+from utpp.roads.table import line_table, lookahead_points
 
-__all__ = ["Line", "line_lookahead"]
-
-
-def line_lookahead(
-    poses: ArrayLike,
-    distance: ArrayLike,
-    x0: ArrayLike,
-    y0: ArrayLike,
-    cos_heading: ArrayLike,
-    sin_heading: ArrayLike,
-) -> Lookahead:
-    """Look-ahead points on lines given by arrays of parameters (see :meth:`Line.lookahead`).
-
-    ``x0, y0`` [m] and the heading's cosine and sine broadcast against ``poses[..., 0]``, so
-    one call handles a different line per pose (the osculating-line reduction of curved roads).
-    """
-    q = np.asarray(poses, dtype=np.float64)
-    d = np.asarray(distance, dtype=np.float64)
-    c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
-    dx, dy = x0 - q[..., 0], y0 - q[..., 1]
-    px, py = c * dx + s * dy, -s * dx + c * dy
-    ch, sh = cos_heading, sin_heading
-    ux, uy = ch * c + sh * s, sh * c - ch * s
-    offset = ux * py - uy * px  # signed distance of the road, left of the vehicle's u
-    disc = d * d - offset * offset
-    fallback = disc < 0.0
-    root = np.sqrt(np.maximum(disc, 0.0))
-    point = np.stack((-offset * uy + root * ux, offset * ux + root * uy), axis=-1)
-    return Lookahead(point, np.broadcast_to(fallback, point.shape[:-1]))
+__all__ = ["Line"]
 
 
 def _finite(name: str, value: float) -> float:
@@ -86,6 +61,11 @@ class Line:
         """Unit vector of the direction of travel, shape (2,)."""
         return np.array([math.cos(self.heading), math.sin(self.heading)])
 
+    @cached_property
+    def table(self) -> RoadTable:
+        """The compiled road model (:mod:`utpp.kernels.road`), built once."""
+        return line_table(self.x0, self.y0, self.heading)
+
     def lookahead(
         self, poses: ArrayLike, distance: ArrayLike, station: ArrayLike | None = None
     ) -> Lookahead:
@@ -119,9 +99,8 @@ class Line:
         ----------
         Paper eq. 11, 17, 18, 24-26.
         """
-        return line_lookahead(
-            poses, distance, self.x0, self.y0, math.cos(self.heading), math.sin(self.heading)
-        )
+        point, fallback = lookahead_points(self.table, poses, distance, None)
+        return Lookahead(point, fallback)
 
     def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> NDArray[np.float64]:
         """Station [m] of the foot point of each point (:meth:`station`; ``hint`` unused)."""

@@ -4,8 +4,8 @@ The reader parses with :mod:`defusedxml` (no DTD, no entity expansion, no extern
 access) and keeps the records a path tracker needs: the planView of each road (ASAM OpenDRIVE
 1.8 section "Reference line", geometry records of :mod:`utpp.roads.segments`), its road links
 ("Road linkage"), its laneOffset records ("Lane offset") and its lane sections with the lane
-widths ("Lane sections", "Lane width"). Everything else (elevation, objects, signals,
-junction definitions, road marks, user data) is ignored.
+widths ("Lane sections", "Lane width") and lane links ("Lane linkage"). Everything else
+(elevation, objects, signals, junction definitions, road marks, user data) is ignored.
 
 Any problem with a file (not well-formed XML, a DTD or entity, a missing or malformed required
 record or attribute) raises :class:`OpenDriveError` with a one-line message naming the file, the
@@ -15,6 +15,50 @@ Record indices in messages count from 0 in file order.
 
 Coordinates: x, y [m] in the file's inertial frame; the road frame has the station ``s`` [m]
 along the reference line and the lateral coordinate ``t`` [m], positive to the left.
+
+Lanes by link
+-------------
+A lane keeps its id only within one lane section: across sections it is renumbered where lanes
+appear or end, and the ``<link>`` of each ``<lane>`` names its ``<predecessor>`` and
+``<successor>`` in the neighbouring sections of the same road. A :class:`LaneChain` is one lane
+followed by these links, one lane id per lane section (:meth:`Road.lane_chain`, which names the
+lane by its id in the section containing a given station). Between sections ``j`` and ``j + 1``:
+
+* a lane's ``<successor id>`` or the next lane's ``<predecessor id>`` connects the two (either
+  side suffices; of several candidates, the one whose centre line is nearest at the section
+  start is followed, so a split or merge continues straight on);
+* a lane without any link information at that section start (it names no successor, and no
+  lane of the next section names it as predecessor) continues as the lane with the same id in
+  the next section only if that lane has no link information either and both borders of the
+  two lanes meet within :data:`JOIN_TOLERANCE`. This is how the CARLA towns are written: their
+  lanes of type ``none`` carry no ``<link>`` (220 such section starts in Town03: 198 join
+  within 1 mm and continue, 22 jump by 0.1-2.9 m and end), while esmini treats an absent link
+  as no connection (esmini's two_plus_one.xodr links every lane);
+* otherwise the lane ends at the section start (or begins there, seen backwards), and so does
+  its chain: a chain covers the road stations ``[s_start, s_end]`` of its sections only.
+
+Lane ids given as a plain ``int`` to the evaluation methods (:meth:`Road.lane_center`,
+:meth:`Road.lane_frame`, ...) mean the lane numbered so in the lane section of each station,
+without following links; pass a :class:`LaneChain` to evaluate a lane that is renumbered.
+
+Discontinuities
+---------------
+Reading checks the joints that make a centre line jump and reports each finding once, as an
+:class:`OpenDriveWarning` (``read_opendrive(..., strict=True)`` refuses the file instead):
+
+* planView: the end of each geometry record (at the start station of the next one) must meet
+  the start of the next record within :data:`JOIN_TOLERANCE` = 1 mm in position and
+  :data:`KINK_TOLERANCE_DEG` = 0.5 deg in heading;
+* laneOffset: the offset at a record start must equal the preceding record's value there (0
+  before the first record) within 1 mm. A jump at the start of a lane section is not reported
+  by itself: CARLA shifts the lane offset there by the width of a lane it inserts next to the
+  centre lane (61 times in Town03), and the lanes that continue are checked by the next rule;
+* lane links: both borders of a lane and of the lane it continues as in the next lane section
+  (as followed by :meth:`Road.lane_chain`) must meet within 1 mm at the section start.
+
+Gaps in the station ``s`` between planView records (more than
+:data:`utpp.roads.segments.S_TOLERANCE`) remain errors (:class:`OpenDriveError`): stations in
+such a gap would belong to no record.
 """
 
 from __future__ import annotations
@@ -23,11 +67,13 @@ import math
 import operator
 import os
 import re
+import sys
+import warnings
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Final
+from typing import TYPE_CHECKING, Final, TextIO
 
 import defusedxml.ElementTree as SafeET
 import numpy as np
@@ -49,19 +95,25 @@ if TYPE_CHECKING:
     from xml.etree.ElementTree import Element
 
 __all__ = [
+    "JOIN_TOLERANCE",
+    "KINK_TOLERANCE_DEG",
+    "Discontinuity",
     "GeometryRecord",
     "Lane",
+    "LaneChain",
     "LaneOffset",
     "LaneSection",
     "LaneWidth",
     "OpenDriveError",
     "OpenDriveNetwork",
+    "OpenDriveWarning",
     "Road",
     "RoadLink",
     "RoadSummary",
     "SampledLane",
     "follow_successors",
     "read_opendrive",
+    "report_discontinuities",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -70,12 +122,24 @@ Terms = tuple[FloatArray, FloatArray, FloatArray]
 _MAX_SAMPLES: Final[int] = 10_000_000
 _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
+_SAME_STATION: Final[float] = 1e-6  # [m] a laneOffset record this close starts with a section
 _GEOMETRY_KINDS: Final[tuple[str, ...]] = ("line", "arc", "spiral", "poly3", "paramPoly3")
 _NON_SHAPE_CHILDREN: Final[frozenset[str]] = frozenset({"userData", "include", "dataQuality"})
 
 
+JOIN_TOLERANCE: Final[float] = 1e-3
+"""Largest jump [m] of a planView joint, the lane offset or a lane border that is not reported."""
+
+KINK_TOLERANCE_DEG: Final[float] = 0.5
+"""Largest heading change [deg] at a planView joint that is not reported."""
+
+
 class OpenDriveError(ValueError):
     """A file is not a readable ASAM OpenDRIVE road network; the message names where."""
+
+
+class OpenDriveWarning(UserWarning):
+    """A readable file whose geometry jumps somewhere (a :class:`Discontinuity`)."""
 
 
 # -- data model -----------------------------------------------------------------------------
@@ -173,11 +237,17 @@ class Lane:
         Lane type (``driving``, ``border``, ``sidewalk``, ...; ``none`` if absent on lane 0).
     widths : tuple of LaneWidth
         Width records in increasing ``s_offset`` (empty for the centre lane).
+    predecessors, successors : tuple of int
+        Ids named by the lane's ``<link>`` ``<predecessor>`` / ``<successor>`` elements, in file
+        order (lanes of the previous / next lane section, or of the linked road at the first /
+        last section); empty without a link.
     """
 
     id: int
     type: str
     widths: tuple[LaneWidth, ...]
+    predecessors: tuple[int, ...] = ()
+    successors: tuple[int, ...] = ()
 
     _offsets: FloatArray = field(init=False, repr=False, compare=False)
     _coefs: FloatArray = field(init=False, repr=False, compare=False)
@@ -202,6 +272,15 @@ class Lane:
             raise ValueError(f"lane {self.id} has no <width> records")
         k = np.maximum(_last_at_or_before(self._offsets, ds), 0)
         return _cubic_terms(self._coefs[k], ds - self._offsets[k])
+
+    def _width_limit(self, ds: float, *, before: bool) -> float | None:
+        """Width [m] at ``ds``: of the record ending there if ``before``, else of the record
+        starting there (as :meth:`width`); ``None`` without width records."""
+        if not self.widths:
+            return None
+        side = "left" if before else "right"
+        k = max(int(np.searchsorted(self._offsets, ds, side=side)) - 1, 0)
+        return float(_cubic_terms(self._coefs[k], np.asarray(ds - self._offsets[k]))[0])
 
 
 @dataclass(frozen=True)
@@ -295,6 +374,132 @@ class RoadSummary:
         )
 
 
+@dataclass(frozen=True)
+class LaneChain:
+    """One lane of a road followed by its lane links: one lane id per lane section.
+
+    Built by :meth:`Road.lane_chain` (see the module docstring for the rules); the evaluation
+    methods of :class:`Road` accept it wherever they accept a lane id.
+
+    Parameters
+    ----------
+    road_id : str
+        Id of the road.
+    sections : tuple of (int, int)
+        ``(section_index, lane_id)`` for consecutive lane sections of the road, in increasing
+        ``s``: the lane is numbered ``lane_id`` in ``road.lane_sections[section_index]``.
+    s_start, s_end : float
+        Road stations [m] the chain covers: the start of its first section (0 for the road's
+        first section) and the start of the section after its last one (the road length for
+        the road's last section).
+    """
+
+    road_id: str
+    sections: tuple[tuple[int, int], ...]
+    s_start: float
+    s_end: float
+
+    def __post_init__(self) -> None:
+        sections = tuple((operator.index(j), operator.index(i)) for j, i in self.sections)
+        if not sections:
+            raise ValueError(f"road {self.road_id}: LaneChain.sections must not be empty")
+        indices = [j for j, _ in sections]
+        if indices != list(range(indices[0], indices[0] + len(indices))) or indices[0] < 0:
+            raise ValueError(
+                f"road {self.road_id}: LaneChain.sections must name consecutive lane sections, "
+                f"got indices {indices}"
+            )
+        if not (math.isfinite(self.s_start) and self.s_end >= self.s_start):
+            raise ValueError(
+                f"road {self.road_id}: LaneChain needs finite s_start <= s_end, got "
+                f"s_start = {self.s_start!r} m, s_end = {self.s_end!r} m"
+            )
+        object.__setattr__(self, "sections", sections)
+
+    @property
+    def lane_ids(self) -> tuple[int, ...]:
+        """The lane id in each section of the chain, in increasing ``s``."""
+        return tuple(lane_id for _, lane_id in self.sections)
+
+    @property
+    def section_indices(self) -> tuple[int, ...]:
+        """Indices of the chain's lane sections in ``Road.lane_sections``."""
+        return tuple(j for j, _ in self.sections)
+
+    @property
+    def length(self) -> float:
+        """``s_end - s_start`` [m] (stations of the reference line, not the lane's arc length)."""
+        return self.s_end - self.s_start
+
+    def lane_id_in(self, section_index: int) -> int:
+        """The lane id in lane section ``section_index``; ValueError if not in the chain."""
+        first = self.sections[0][0]
+        k = operator.index(section_index) - first
+        if not 0 <= k < len(self.sections):
+            raise ValueError(
+                f"road {self.road_id}: laneSection[{section_index}] is not in the lane chain "
+                f"(laneSection[{first}] to laneSection[{self.sections[-1][0]}])"
+            )
+        return self.sections[k][1]
+
+    def __str__(self) -> str:
+        ids = " -> ".join(str(i) for i in self.lane_ids)
+        first, last = self.sections[0][0], self.sections[-1][0]
+        where = f"laneSection[{first}]" if first == last else f"laneSection[{first}..{last}]"
+        return (
+            f"lane {ids} of road {self.road_id} ({where}, s = {self.s_start:g} to {self.s_end:g} m)"
+        )
+
+
+@dataclass(frozen=True)
+class Discontinuity:
+    """A jump of a road's geometry found on reading (module docstring, "Discontinuities").
+
+    ``str()`` gives one line, e.g.
+    ``road 7, s = 12.300 m: planView gap 1.000 m between records 2 and 3``.
+
+    Parameters
+    ----------
+    road_id : str
+        Id of the road.
+    s : float
+        Road station of the jump [m].
+    kind : str
+        ``planView gap``, ``planView kink``, ``laneOffset jump`` or ``lane border jump``.
+    size : float
+        Size of the jump: [m], or [deg] for a kink.
+    where : str
+        The records involved, e.g. ``between records 2 and 3``.
+    """
+
+    road_id: str
+    s: float
+    kind: str
+    size: float
+    where: str
+
+    def __str__(self) -> str:
+        size = f"{self.size:.3f} deg" if self.kind == "planView kink" else _metres(self.size)
+        return f"road {self.road_id}, s = {self.s:.3f} m: {self.kind} {size} {self.where}"
+
+
+def _border_jump(a: tuple[float, float] | None, b: tuple[float, float] | None) -> float:
+    """Largest difference [m] of the inner and outer borders ``a``, ``b`` (inf if unknown)."""
+    if a is None or b is None:
+        return math.inf
+    return max(abs(a[0] - b[0]), abs(a[1] - b[1]))
+
+
+def _centre_gap(a: tuple[float, float] | None, b: tuple[float, float] | None) -> float:
+    """Distance [m] between the centres of the borders ``a``, ``b`` (inf if unknown)."""
+    return math.inf if a is None or b is None else 0.5 * abs(sum(a) - sum(b))
+
+
+def _metres(value: float) -> str:
+    """A length with 3 decimals, in mm below 1 cm."""
+    return f"{value:.3f} m" if abs(value) >= 0.01 else f"{value * 1e3:.3f} mm"
+
+
 @dataclass(frozen=True, eq=False)
 class SampledLane:
     """A lane centre line sampled along its road (read-only arrays of equal length).
@@ -304,15 +509,19 @@ class SampledLane:
     road_id : str
         Id of the road.
     lane_id : int
-        Lane id (0: the reference line).
+        Lane id at the first sample (0: the reference line).
     s : numpy.ndarray
-        Road stations [m], from 0 to the road length inclusive.
+        Road stations [m], from the start to the end of the lane's chain inclusive
+        (:class:`LaneChain`; 0 to the road length for a lane on the whole road).
     x, y : numpy.ndarray
         Position [m].
     heading : numpy.ndarray
         Heading of the centre line [rad].
     curvature : numpy.ndarray
         Signed curvature of the centre line [1/m].
+    lane_ids : numpy.ndarray of int, optional
+        The lane's id in the lane section of each sample (it changes where the lane is
+        renumbered); ``lane_id`` everywhere if not given.
     """
 
     road_id: str
@@ -322,9 +531,12 @@ class SampledLane:
     y: FloatArray
     heading: FloatArray
     curvature: FloatArray
+    lane_ids: NDArray[np.int64] | None = None
 
     def __post_init__(self) -> None:
-        for name in ("s", "x", "y", "heading", "curvature"):
+        if self.lane_ids is None:
+            object.__setattr__(self, "lane_ids", np.full(self.s.shape, self.lane_id, np.int64))
+        for name in ("s", "x", "y", "heading", "curvature", "lane_ids"):
             getattr(self, name).setflags(write=False)
 
     @property
@@ -379,6 +591,9 @@ class Road:
     _section_starts: FloatArray = field(init=False, repr=False, compare=False)
     _offset_starts: FloatArray = field(init=False, repr=False, compare=False)
     _offset_coefs: FloatArray = field(init=False, repr=False, compare=False)
+    _forward: tuple[dict[int, int], ...] = field(init=False, repr=False, compare=False)
+    _backward: tuple[dict[int, int], ...] = field(init=False, repr=False, compare=False)
+    _discontinuities: tuple[Discontinuity, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.length) and self.length > 0.0):
@@ -399,6 +614,216 @@ class Road:
             object.__setattr__(self, attribute, array)
         coefs = np.array([[o.a, o.b, o.c, o.d] for o in self.lane_offsets], dtype=np.float64)
         object.__setattr__(self, "_offset_coefs", coefs.reshape(-1, 4))
+        forward, backward, border_jumps = self._link_sections()
+        object.__setattr__(self, "_forward", forward)
+        object.__setattr__(self, "_backward", backward)
+        found = [*self._plan_view_jumps(), *self._lane_offset_jumps(), *border_jumps]
+        object.__setattr__(self, "_discontinuities", tuple(sorted(found, key=lambda d: d.s)))
+
+    @property
+    def discontinuities(self) -> tuple[Discontinuity, ...]:
+        """The jumps of this road's geometry beyond the tolerances, in increasing ``s``.
+
+        See the module docstring ("Discontinuities"): planView gaps over
+        :data:`JOIN_TOLERANCE` and kinks over :data:`KINK_TOLERANCE_DEG`, laneOffset jumps
+        over :data:`JOIN_TOLERANCE` (except at lane-section starts) and lane-border jumps over
+        :data:`JOIN_TOLERANCE` between lanes linked across lane sections.
+        """
+        return self._discontinuities
+
+    # -- checks and lane links --------------------------------------------------------------
+    def _plan_view_jumps(self) -> list[Discontinuity]:
+        """Position gaps and heading kinks where a planView record meets the next one."""
+        found = []
+        for i in range(len(self.geometries) - 1):
+            record, following = self.geometries[i], self.geometries[i + 1]
+            ds = np.asarray(following.s - record.s)  # the joint as stations see it
+            end = record.segment._point(ds)
+            start = following.segment._point(np.asarray(0.0))
+            gap = float(np.hypot(*(end - start)))
+            turn = float(following.segment._heading(np.asarray(0.0)) - record.segment._heading(ds))
+            kink = math.degrees(abs((turn + math.pi) % (2.0 * math.pi) - math.pi))
+            where = f"between records {i} and {i + 1}"
+            if gap > JOIN_TOLERANCE:
+                found.append(Discontinuity(self.id, following.s, "planView gap", gap, where))
+            if kink > KINK_TOLERANCE_DEG:
+                found.append(Discontinuity(self.id, following.s, "planView kink", kink, where))
+        return found
+
+    def _lane_offset_jumps(self) -> list[Discontinuity]:
+        """laneOffset records that do not start at the value the previous one reaches."""
+        found = []
+        for k, record in enumerate(self.lane_offsets):
+            if k == 0:
+                if record.s <= 0.0:
+                    continue
+                before, where = 0.0, "at laneOffset[0] (the offset is 0 before it)"
+            else:
+                previous = self.lane_offsets[k - 1]
+                coef = self._offset_coefs[k - 1]
+                before = float(_cubic_terms(coef, np.asarray(record.s - previous.s))[0])
+                where = f"between laneOffset records {k - 1} and {k}"
+            jump = abs(record.a - before)
+            at_section = np.any(np.abs(self._section_starts - record.s) <= _SAME_STATION)
+            if jump > JOIN_TOLERANCE and not at_section:
+                found.append(Discontinuity(self.id, record.s, "laneOffset jump", jump, where))
+        return found
+
+    def _offset_limit(self, s: float, *, before: bool) -> float:
+        """Lane offset [m] at ``s``: of the record ending there if ``before``."""
+        side = "left" if before else "right"
+        k = int(np.searchsorted(self._offset_starts, s, side=side)) - 1
+        if k < 0:
+            return 0.0
+        return float(_cubic_terms(self._offset_coefs[k], np.asarray(s - self._offset_starts[k]))[0])
+
+    def _borders(self, j: int, s: float, *, before: bool) -> dict[int, tuple[float, float]]:
+        """Inner and outer border ``t`` [m] of the lanes of section ``j`` at station ``s``
+        (of the records ending at ``s`` if ``before``); lanes from one without width records
+        outwards are left out."""
+        section = self.lane_sections[j]
+        offset = self._offset_limit(s, before=before)
+        borders: dict[int, tuple[float, float]] = {}
+        for lanes, sign in ((section.left, 1.0), (section.right, -1.0)):
+            t = offset
+            for lane in lanes:
+                width = lane._width_limit(s - section.s, before=before)
+                if width is None:
+                    break
+                borders[lane.id] = (t, t + sign * width)
+                t += sign * width
+        return borders
+
+    def _link_sections(
+        self,
+    ) -> tuple[tuple[dict[int, int], ...], tuple[dict[int, int], ...], list[Discontinuity]]:
+        """Per section start: the lane each lane continues as (forward) and came from
+        (backward), by the rules of the module docstring, and the lane-border jumps."""
+        forward: list[dict[int, int]] = []
+        backward: list[dict[int, int]] = []
+        found: list[Discontinuity] = []
+        for j in range(len(self.lane_sections) - 1):
+            here, there = self.lane_sections[j], self.lane_sections[j + 1]
+            s = float(there.s)
+            end = self._borders(j, s, before=True)
+            start = self._borders(j + 1, s, before=False)
+
+            pairs = {
+                (lane.id, k)
+                for lane in here.lanes
+                for k in lane.successors
+                if lane.id and k and there.lane(k) is not None
+            }
+            pairs |= {
+                (i, lane.id)
+                for lane in there.lanes
+                for i in lane.predecessors
+                if lane.id and i and here.lane(i) is not None
+            }
+            ahead: dict[int, int] = {}
+            behind: dict[int, int] = {}
+            for i in sorted({i for i, _ in pairs}):
+                candidates = sorted(k for i2, k in pairs if i2 == i)
+                ahead[i] = min(candidates, key=lambda k: _centre_gap(end.get(i), start.get(k)))
+            for k in sorted({k for _, k in pairs}):
+                candidates = sorted(i for i, k2 in pairs if k2 == k)
+                behind[k] = min(candidates, key=lambda i: _centre_gap(end.get(i), start.get(k)))
+            linked = {i for i, _ in pairs}, {k for _, k in pairs}
+            for lane in here.lanes:
+                i = lane.id
+                if i == 0 or i in linked[0] or i in linked[1] or there.lane(i) is None:
+                    continue
+                # no links either way: the same id continues if both borders join
+                if _border_jump(end.get(i), start.get(i)) <= JOIN_TOLERANCE:
+                    ahead[i] = behind[i] = i
+            followed = set(ahead.items()) | {(i, k) for k, i in behind.items()}
+            for i, k in sorted(followed, key=lambda pair: (-pair[0], -pair[1])):
+                size = _border_jump(end.get(i), start.get(k))
+                if JOIN_TOLERANCE < size < math.inf:
+                    where = f"from laneSection[{j}] lane {i} to laneSection[{j + 1}] lane {k}"
+                    found.append(Discontinuity(self.id, s, "lane border jump", size, where))
+            forward.append(ahead)
+            backward.append(behind)
+        return tuple(forward), tuple(backward), found
+
+    def lane_chain(self, lane_id: int, s: float = 0.0) -> LaneChain:
+        """Lane ``lane_id`` of the lane section containing station ``s``, followed by links.
+
+        The chain extends backwards through predecessors and forwards through successors
+        across the road's lane sections (module docstring, "Lanes by link") and ends where
+        the lane begins or ends. Lane 0 is the reference line on the whole road.
+
+        Parameters
+        ----------
+        lane_id : int
+            Id of the lane in the lane section containing ``s``.
+        s : float
+            Road station [m] where the lane is named, in ``[0, length]``.
+
+        Returns
+        -------
+        LaneChain
+
+        Raises
+        ------
+        ValueError
+            If ``s`` is out of range or that lane section has no lane ``lane_id``.
+        """
+        lane_id = operator.index(lane_id)
+        station = float(self._stations(s))
+        n = len(self.lane_sections)
+        named = max(int(np.searchsorted(self._section_starts, station, side="right")) - 1, 0)
+        if lane_id == 0:
+            return LaneChain(self.id, tuple((j, 0) for j in range(n)), 0.0, self.length)
+        section = self.lane_sections[named]
+        if section.lane(lane_id) is None:
+            raise ValueError(
+                f"road {self.id}: lane_id {lane_id} is not in laneSection[{named}] "
+                f"(s = {section.s:g} m), whose lanes are {list(section.lane_ids)}"
+            )
+        sections = [(named, lane_id)]
+        j, i = named, lane_id
+        while j > 0 and (k := self._backward[j - 1].get(i)) is not None:
+            j, i = j - 1, k
+            sections.insert(0, (j, i))
+        j, i = named, lane_id
+        while j < n - 1 and (k := self._forward[j].get(i)) is not None:
+            j, i = j + 1, k
+            sections.append((j, i))
+        first, last = sections[0][0], sections[-1][0]
+        s_start = 0.0 if first == 0 else float(self._section_starts[first])
+        s_end = self.length if last == n - 1 else float(self._section_starts[last + 1])
+        return LaneChain(self.id, tuple(sections), s_start, s_end)
+
+    def _as_chain(self, lane: int | LaneChain) -> LaneChain:
+        """A chain as given (checked against this road), or for an ``int`` the lane of that
+        id in every lane section (no link following)."""
+        if isinstance(lane, LaneChain):
+            last = lane.sections[-1][0]
+            if lane.road_id != self.id or last >= len(self.lane_sections):
+                raise ValueError(
+                    f"road {self.id}: the lane chain {lane} does not belong to this road "
+                    f"({len(self.lane_sections)} lane sections)"
+                )
+            return lane
+        lane_id = operator.index(lane)
+        sections = tuple((j, lane_id) for j in range(len(self.lane_sections)))
+        return LaneChain(self.id, sections, 0.0, self.length)
+
+    def _chain_sections(self, s: FloatArray, chain: LaneChain) -> NDArray[np.intp]:
+        """Index of the lane section of each flat station, within the chain's sections."""
+        first, last = chain.sections[0][0], chain.sections[-1][0]
+        return np.clip(_last_at_or_before(self._section_starts, s), first, last)
+
+    def _chain_stations(self, s: ArrayLike, chain: LaneChain) -> FloatArray:
+        """Checked road stations within the chain's range (up to S_TOLERANCE outside)."""
+        s = self._stations(s)
+        if chain.s_start > 0.0 or chain.s_end < self.length:
+            outside = (s < chain.s_start - S_TOLERANCE) | (s > chain.s_end + S_TOLERANCE)
+            if np.any(outside):
+                bad = float(s.reshape(-1)[np.argmax(outside.reshape(-1))])
+                raise ValueError(f"road {self.id}: s = {bad!r} m is outside {chain}")
+        return s
 
     # -- reference line ---------------------------------------------------------------------
     def _stations(self, s: ArrayLike) -> FloatArray:
@@ -462,17 +887,21 @@ class Road:
         s = self._stations(s)
         return self._lane_offset_terms(s.reshape(-1))[0].reshape(s.shape)
 
-    def _lateral_terms(self, s: FloatArray, lane_id: int) -> Terms:
-        """``t``, ``dt/ds``, ``d2t/ds2`` of the centre line of lane ``lane_id`` at flat ``s``."""
+    def _lateral_terms(self, s: FloatArray, chain: LaneChain) -> Terms:
+        """``t``, ``dt/ds``, ``d2t/ds2`` of the centre line of the chain's lane at flat ``s``:
+        in each lane section, of the lane id the chain has there."""
         t = np.zeros_like(s)
         dt = np.zeros_like(s)
         ddt = np.zeros_like(s)
-        if lane_id == 0:
+        if not any(chain.lane_ids):
             return t, dt, ddt
         offset = self._lane_offset_terms(s)
-        step = 1 if lane_id > 0 else -1
-        index = np.clip(_last_at_or_before(self._section_starts, s), 0, None)
+        index = self._chain_sections(s, chain)
         for j in np.unique(index):
+            lane_id = chain.lane_id_in(int(j))
+            if lane_id == 0:
+                continue
+            step = 1 if lane_id > 0 else -1
             mask = index == j
             section = self.lane_sections[j]
             ds = s[mask] - section.s
@@ -494,32 +923,35 @@ class Road:
             t[mask], dt[mask], ddt[mask] = total
         return t, dt, ddt
 
-    def lane_lateral_offset(self, s: ArrayLike, lane_id: int) -> FloatArray:
-        """Lateral coordinate ``t`` [m] of the centre line of lane ``lane_id`` at station ``s``.
+    def lane_lateral_offset(self, s: ArrayLike, lane: int | LaneChain) -> FloatArray:
+        """Lateral coordinate ``t`` [m] of the centre line of a lane at station ``s``.
 
         For ``k > 0``: ``t = offset + w_1 + ... + w_(k-1) + w_k / 2``; for ``k < 0``:
         ``t = offset - (w_-1 + ... + w_(k+1) + w_k / 2)``, with the lane offset of
-        :meth:`lane_offset` and the widths ``w`` of the lane section containing ``s``.
-        ``lane_id = 0`` denotes the reference line itself: ``t = 0`` (not shifted by the lane
-        offset).
+        :meth:`lane_offset` and the widths ``w`` of the lane section containing ``s``, and
+        ``k`` the lane id there: ``lane`` itself if an ``int``, the chain's id in that section
+        for a :class:`LaneChain` (whose stations must lie within its ``[s_start, s_end]``).
+        Lane 0 denotes the reference line itself: ``t = 0`` (not shifted by the lane offset).
         """
-        lane_id = operator.index(lane_id)
-        s = self._stations(s)
-        return self._lateral_terms(s.reshape(-1), lane_id)[0].reshape(s.shape)
+        chain = self._as_chain(lane)
+        s = self._chain_stations(s, chain)
+        return self._lateral_terms(s.reshape(-1), chain)[0].reshape(s.shape)
 
     # -- lane centre lines ------------------------------------------------------------------
     def lane_center(
-        self, s: ArrayLike, lane_id: int
+        self, s: ArrayLike, lane: int | LaneChain
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        r"""Centre line of lane ``lane_id`` at road station ``s``.
+        r"""Centre line of a lane at road station ``s``.
 
         Parameters
         ----------
         s : array_like
-            Road stations [m], any shape.
-        lane_id : int
-            Lane id; 0 denotes the reference line itself (``t = 0``, see
-            :meth:`lane_lateral_offset`).
+            Road stations [m], any shape (within the chain's ``[s_start, s_end]`` for a
+            :class:`LaneChain`).
+        lane : int or LaneChain
+            A lane followed by its links (:meth:`lane_chain`), or a lane id: the lane with
+            that id in the lane section of each station; 0 denotes the reference line itself
+            (``t = 0``, see :meth:`lane_lateral_offset`).
 
         Returns
         -------
@@ -544,7 +976,7 @@ class Road:
         :math:`n' = -\sigma\kappa T` (primes: d/ds). The offset curve :math:`c = p + t n` has
         :math:`c' = A T + B n` with :math:`A = \sigma (1 - t\kappa)`, :math:`B = t'`, and
         :math:`c'' = (A' - \sigma\kappa B) T + (\sigma\kappa A + B') n` with
-        :math:`A' = -\sigma (t'\kappa + t\kappa')`. Its curvature
+        :math:`A' = -\sigma (t'\kappa + t\kappa')` (:meth:`lane_derivatives`). Its curvature
         :math:`(c' \times c'') / |c'|^3` is
 
         .. math::
@@ -557,32 +989,37 @@ class Road:
         laneOffset and width polynomials; :math:`\kappa' = d\kappa/ds` is analytic for every
         geometry type (:meth:`reference_curvature_rate`). At the start of a width, laneOffset,
         lane-section or geometry record the one-sided values of the record starting there
-        are used.
+        are used (at the end of a chain, those of its last lane section).
         """
-        return self.lane_frame(s, lane_id)[:4]
+        return self.lane_frame(s, lane)[:4]
+
+    def _lane_terms(self, s: FloatArray, chain: LaneChain) -> tuple[FloatArray, ...]:
+        """``point, theta, kappa, dkappa, sigma, t, dt, ddt, A`` at flat stations ``s``."""
+        point = self.reference_point(s)
+        theta = self.reference_heading(s)
+        kappa = self.reference_curvature(s)
+        dkappa = self.reference_curvature_rate(s)
+        sigma = self.reference_speed(s)
+        t, dt, ddt = self._lateral_terms(s, chain)
+        shrink = 1.0 - t * kappa
+        if np.any(shrink <= 0.0):
+            bad = int(np.argmax(shrink <= 0.0))
+            lane_id = chain.lane_id_in(int(self._chain_sections(s[bad : bad + 1], chain)[0]))
+            raise ValueError(
+                f"road {self.id}: lane_id {lane_id} passes the centre of curvature of the "
+                f"reference line at s = {float(s[bad])!r} m (1 - t kappa <= 0)"
+            )
+        return point, theta, kappa, dkappa, sigma, t, dt, ddt, sigma * shrink
 
     def lane_frame(
-        self, s: ArrayLike, lane_id: int
+        self, s: ArrayLike, lane: int | LaneChain
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """:meth:`lane_center` and :meth:`lane_speed` in one evaluation:
         ``x, y, heading, curvature, speed``."""
-        lane_id = operator.index(lane_id)
-        s = self._stations(s)
+        chain = self._as_chain(lane)
+        s = self._chain_stations(s, chain)
         flat = s.reshape(-1)
-        point = self.reference_point(flat)
-        theta = self.reference_heading(flat)
-        kappa = self.reference_curvature(flat)
-        dkappa = self.reference_curvature_rate(flat)
-        sigma = self.reference_speed(flat)
-        t, dt, ddt = self._lateral_terms(flat, lane_id)
-        shrink = 1.0 - t * kappa
-        if np.any(shrink <= 0.0):
-            bad = float(flat[np.argmax(shrink <= 0.0)])
-            raise ValueError(
-                f"road {self.id}: lane_id {lane_id} passes the centre of curvature of the "
-                f"reference line at s = {bad!r} m (1 - t kappa <= 0)"
-            )
-        a = sigma * shrink
+        point, theta, kappa, dkappa, sigma, t, dt, ddt, a = self._lane_terms(flat, chain)
         x = point[:, 0] - t * np.sin(theta)
         y = point[:, 1] + t * np.cos(theta)
         heading = theta + np.arctan2(dt, a)
@@ -593,41 +1030,112 @@ class Road:
         speed = np.sqrt(speed2)
         return tuple(v.reshape(shape) for v in (x, y, heading, curvature, speed))  # type: ignore[return-value]
 
-    def lane_speed(self, s: ArrayLike, lane_id: int) -> FloatArray:
-        """``|dc/ds|`` [1]: arc length of the centre line of ``lane_id`` per metre of station.
+    def lane_derivatives(
+        self, s: ArrayLike, lane: int | LaneChain
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        r"""Centre line ``c(s)`` of a lane and its first two derivatives along ``s``, exact.
+
+        Parameters
+        ----------
+        s : array_like
+            Road stations [m], any shape (as :meth:`lane_center`).
+        lane : int or LaneChain
+            As :meth:`lane_center`.
+
+        Returns
+        -------
+        point, d1, d2 : numpy.ndarray
+            ``c`` [m], ``dc/ds`` [1] and ``d2c/ds2`` [1/m], each of shape ``s.shape + (2,)``:
+            :math:`c' = A T + t' n` and
+            :math:`c'' = (A' - \sigma\kappa t') T + (\sigma\kappa A + t'') n` in the notation of
+            :meth:`lane_center`, from the analytic terms of the records (no finite
+            differences). At a record start, the one-sided values of the record starting
+            there.
+        """
+        chain = self._as_chain(lane)
+        s = self._chain_stations(s, chain)
+        flat = s.reshape(-1)
+        point, theta, kappa, dkappa, sigma, t, dt, ddt, a = self._lane_terms(flat, chain)
+        cos, sin = np.cos(theta), np.sin(theta)
+        along = -sigma * (dt * kappa + t * dkappa) - sigma * kappa * dt
+        across = sigma * kappa * a + ddt
+        centre = np.column_stack([point[:, 0] - t * sin, point[:, 1] + t * cos])
+        d1 = np.column_stack([a * cos - dt * sin, a * sin + dt * cos])
+        d2 = np.column_stack([along * cos - across * sin, along * sin + across * cos])
+        shape = (*s.shape, 2)
+        return centre.reshape(shape), d1.reshape(shape), d2.reshape(shape)
+
+    def lane_breakpoints(self, lane: int | LaneChain) -> FloatArray:
+        """Road stations [m] where a record entering the lane's centre line starts.
+
+        Sorted and unique, within the chain's ``[s_start, s_end]`` and including both: the
+        planView geometry records, and unless the lane is the reference line (id 0), the
+        laneOffset records, the lane sections and the width records of every lane from the
+        centre lane to the lane (in each lane section, with its id there). Between two
+        consecutive breakpoints the centre line is analytic.
+        """
+        chain = self._as_chain(lane)
+        points = [chain.s_start, chain.s_end, *self._geometry_starts.tolist()]
+        if any(chain.lane_ids):
+            points += self._offset_starts.tolist()
+            n = len(self.lane_sections)
+            for j, lane_id in chain.sections:
+                section = self.lane_sections[j]
+                end = math.inf if j == n - 1 else float(self._section_starts[j + 1])
+                points.append(section.s)
+                step = 1 if lane_id > 0 else -1
+                for k in range(step, lane_id + step, step) if lane_id else ():
+                    inner = section.lane(k)
+                    starts = [] if inner is None else [section.s + w.s_offset for w in inner.widths]
+                    points += [p for p in starts if p < end]
+        stations = np.unique(np.asarray(points, dtype=np.float64))
+        inside = (stations >= chain.s_start) & (stations <= chain.s_end)
+        return stations[inside]
+
+    def lane_speed(self, s: ArrayLike, lane: int | LaneChain) -> FloatArray:
+        """``|dc/ds|`` [1]: arc length of the centre line of a lane per metre of station.
 
         ``sqrt(A^2 + t'^2)`` with ``A = sigma (1 - t kappa)`` in the notation of
         :meth:`lane_center`; 1 on the reference line of exact records.
         """
-        return self.lane_frame(s, lane_id)[4]
+        return self.lane_frame(s, lane)[4]
 
-    def sample_lane(self, lane_id: int, step: float) -> SampledLane:
-        """Sample the centre line of lane ``lane_id`` every ``step`` metres.
+    def sample_lane(self, lane: int | LaneChain, step: float) -> SampledLane:
+        """Sample the centre line of a lane every ``step`` metres, along its links.
 
-        Stations are ``0, step, 2 step, ...`` below the road length, and the road length
-        itself (a grid station within ``1e-6 * step`` of the length is replaced by it).
+        An ``int`` lane id names the lane at ``s = 0`` and follows it by its links
+        (:meth:`lane_chain`); the samples cover the chain's stations: ``s_start``,
+        ``s_start + step``, ... below ``s_end``, and ``s_end`` itself (a grid station within
+        ``1e-6 * step`` of it is replaced by it). ``s_start = 0`` and ``s_end`` the road
+        length for a lane on the whole road.
 
         Parameters
         ----------
-        lane_id : int
-            Lane id (0: the reference line).
+        lane : int or LaneChain
+            Lane id at ``s = 0`` (0: the reference line), or a chain.
         step : float
             Station spacing [m], > 0.
 
         Returns
         -------
         SampledLane
+            With the lane's id in the section of each sample in ``lane_ids``.
         """
         if not (math.isfinite(step) and step > 0.0):
             raise ValueError(f"step must be a finite number > 0 m, got {step!r}")
-        count = math.floor(self.length / step) + 1
+        chain = self._as_chain(lane) if isinstance(lane, LaneChain) else self.lane_chain(lane)
+        count = math.floor(chain.length / step) + 1
         if count > _MAX_SAMPLES:
             raise ValueError(f"step = {step!r} m gives {count} samples, more than {_MAX_SAMPLES}")
         grid = step * np.arange(count, dtype=np.float64)
-        grid = grid[grid < self.length - 1e-6 * step]
-        s = np.append(grid, self.length)
-        x, y, heading, curvature = self.lane_center(s, lane_id)
-        return SampledLane(self.id, operator.index(lane_id), s, x, y, heading, curvature)
+        if chain.s_start != 0.0:
+            grid = chain.s_start + grid
+        grid = grid[grid < chain.s_end - 1e-6 * step]
+        s = np.append(grid, chain.s_end)
+        x, y, heading, curvature = self.lane_center(s, chain)
+        ids = np.asarray(chain.lane_ids, dtype=np.int64)
+        lane_ids = ids[self._chain_sections(s, chain) - chain.sections[0][0]]
+        return SampledLane(self.id, chain.lane_ids[0], s, x, y, heading, curvature, lane_ids)
 
     # -- listing ----------------------------------------------------------------------------
     def summary(self) -> RoadSummary:
@@ -681,6 +1189,15 @@ class OpenDriveNetwork:
     def road_ids(self) -> tuple[str, ...]:
         """Road ids in file order."""
         return tuple(self._index)
+
+    @property
+    def discontinuities(self) -> tuple[Discontinuity, ...]:
+        """:attr:`Road.discontinuities` of every road, in file order."""
+        return tuple(d for road in self.roads for d in road.discontinuities)
+
+    def warning_lines(self) -> list[str]:
+        """One line per discontinuity: ``FILE: road ID, s = S m: KIND SIZE WHERE``."""
+        return [f"{self.path.name}: {d}" for d in self.discontinuities]
 
     def __contains__(self, road_id: object) -> bool:
         return road_id in self._index
@@ -740,13 +1257,24 @@ def follow_successors(network: OpenDriveNetwork, road_id: str) -> list[str]:
 # -- reader ---------------------------------------------------------------------------------
 
 
-def read_opendrive(path: str | os.PathLike[str]) -> OpenDriveNetwork:
+def read_opendrive(
+    path: str | os.PathLike[str], *, strict: bool = False, warn: bool = True
+) -> OpenDriveNetwork:
     """Read an ASAM OpenDRIVE file.
 
     Parameters
     ----------
     path : str or os.PathLike
         The ``.xodr`` file.
+    strict : bool
+        Refuse a file with discontinuities (module docstring, "Discontinuities"): planView
+        gaps over :data:`JOIN_TOLERANCE` = 1 mm or kinks over :data:`KINK_TOLERANCE_DEG` =
+        0.5 deg, laneOffset jumps over 1 mm (except at lane-section starts), lane-border jumps
+        over 1 mm between linked lanes of consecutive lane sections.
+    warn : bool
+        Without ``strict``, issue one :class:`OpenDriveWarning` per discontinuity (the
+        message is :meth:`OpenDriveNetwork.warning_lines`); they are always available as
+        :attr:`OpenDriveNetwork.discontinuities`.
 
     Returns
     -------
@@ -756,7 +1284,8 @@ def read_opendrive(path: str | os.PathLike[str]) -> OpenDriveNetwork:
     ------
     OpenDriveError
         If the file is not well-formed XML, has a DTD or entities, is not an OpenDRIVE
-        document or misses or malforms a record or attribute that is read.
+        document or misses or malforms a record or attribute that is read; with ``strict``,
+        also if it has a discontinuity (the message names the first one and the count).
     OSError
         If the file cannot be read.
     """
@@ -774,7 +1303,51 @@ def read_opendrive(path: str | os.PathLike[str]) -> OpenDriveNetwork:
         if any(other.id == road.id for other in roads):
             raise OpenDriveError(f"{name}: road {road.id}: duplicate road id")
         roads.append(road)
-    return OpenDriveNetwork(path, tuple(roads))
+    network = OpenDriveNetwork(path, tuple(roads))
+    lines = network.warning_lines()
+    if strict and lines:
+        more = f" (and {len(lines) - 1} more)" if len(lines) > 1 else ""
+        raise OpenDriveError(f"{lines[0]}{more}; refused by strict mode")
+    if warn:
+        for line in lines:
+            warnings.warn(line, OpenDriveWarning, stacklevel=2)
+    return network
+
+
+_REPORTED: set[tuple[str, str]] = set()
+
+
+def report_discontinuities(
+    network: OpenDriveNetwork, stream: TextIO | None = None, *, once: bool = False
+) -> int:
+    """Write ``warning: LINE`` for each of :meth:`OpenDriveNetwork.warning_lines`.
+
+    Parameters
+    ----------
+    network : OpenDriveNetwork
+        A network read with ``warn=False``.
+    stream : text stream, optional
+        Where to write; ``sys.stderr`` by default.
+    once : bool
+        Skip lines already reported with ``once`` by this process for the same file (for
+        roads built repeatedly, e.g. once per run of a comparison).
+
+    Returns
+    -------
+    int
+        Number of lines written.
+    """
+    stream = sys.stderr if stream is None else stream
+    key = str(network.path.resolve())
+    written = 0
+    for line in network.warning_lines():
+        if once:
+            if (key, line) in _REPORTED:
+                continue
+            _REPORTED.add((key, line))
+        stream.write(f"warning: {line}\n")
+        written += 1
+    return written
 
 
 def _parse_xml(data: bytes, name: str) -> Element:
@@ -1015,8 +1588,16 @@ def _parse_side(section: Element, side: str, where: str) -> list[Lane]:
             )
             for k, record in enumerate(_children(element, "width"))
         )
+        link = _child(element, "link")
+        links = {
+            kind: tuple(
+                _integer(item, "id", f"{lane_where}: link <{kind}>[{m}]")
+                for m, item in enumerate(_children(link, kind) if link is not None else ())
+            )
+            for kind in ("predecessor", "successor")
+        }
         try:
-            lanes.append(Lane(lane_id, lane_type, widths))
+            lanes.append(Lane(lane_id, lane_type, widths, links["predecessor"], links["successor"]))
         except ValueError as exc:
             raise OpenDriveError(f"{where}: {exc}") from None
     return lanes

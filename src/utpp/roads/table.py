@@ -12,15 +12,25 @@ piece (the error of a quintic Hermite piece of length ``h`` is ``O(h^6)``).
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Final
 
 import numpy as np
-from numpy.typing import NDArray
-
 from numba import njit, prange
+from numpy.typing import ArrayLike, NDArray
 
-from utpp.kernels.road import CIRCLE, CURVE, EXACT, LINE, OSCULATING, RoadTable, project
+from utpp.kernels.road import (
+    CIRCLE,
+    CURVE,
+    EXACT,
+    LINE,
+    OSCULATING,
+    RoadTable,
+    frame_at,
+    plain_target,
+    project,
+)
 
 __all__ = [
     "MAX_PIECE",
@@ -28,8 +38,11 @@ __all__ = [
     "build_table",
     "circle_table",
     "curve_table",
+    "frames",
     "hermite_coefficients",
     "line_table",
+    "lookahead_points",
+    "project_points",
     "start_stations",
 ]
 
@@ -170,7 +183,7 @@ def curve_table(
     all_knots: list[FloatArray] = []
     rows: list[FloatArray] = []
     worst = 0.0
-    for a, b in zip(breaks[:-1], breaks[1:], strict=True):
+    for a, b in itertools.pairwise(breaks):
         if b - a <= 0.0:
             continue
         lo, piece_rows, error = _stretch(curve, float(a), float(b))
@@ -259,3 +272,74 @@ def build_table(road: object) -> RoadTable:
     if isinstance(table, RoadTable):
         return table
     raise ValueError(f"no compiled road model for {type(road).__name__}")
+
+
+# --- batch evaluation for the public road objects -------------------------------------------
+
+
+@njit(cache=True, parallel=True)
+def _project_many(tab: RoadTable, xy: FloatArray, hint: FloatArray, out: FloatArray) -> None:
+    for i in prange(xy.shape[0]):
+        out[i] = project(tab, xy[i, 0], xy[i, 1], hint[i])
+
+
+@njit(cache=True, parallel=True)
+def _frame_many(tab: RoadTable, s: FloatArray, out: FloatArray) -> None:
+    for i in prange(s.shape[0]):
+        x, y, tx, ty, kappa = frame_at(tab, s[i])
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4] = x, y, tx, ty, kappa
+
+
+@njit(cache=True, parallel=True)
+def _lookahead_many(
+    tab: RoadTable, q: FloatArray, d: FloatArray, s0: FloatArray, out: FloatArray
+) -> None:
+    for i in prange(q.shape[0]):
+        s = s0[i]
+        if np.isnan(s):
+            s = project(tab, q[i, 0], q[i, 1], np.nan)
+        else:
+            s = project(tab, q[i, 0], q[i, 1], s)
+        tx, ty, fb, _ = plain_target(tab, q[i, 0], q[i, 1], q[i, 2], d[i], s)
+        out[i, 0], out[i, 1], out[i, 2] = tx, ty, 1.0 if fb else 0.0
+
+
+def _flat(values: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(values, dtype=np.float64), shape))
+
+
+def project_points(table: RoadTable, points: ArrayLike, hint: ArrayLike | None) -> FloatArray:
+    """Stations [m] of the nearest road points of ``points`` ``(..., 2)``, searched from
+    ``hint`` (broadcast; None or NaN: a global search)."""
+    p = np.asarray(points, dtype=np.float64)
+    shape = p.shape[:-1]
+    xy = np.ascontiguousarray(p.reshape(-1, 2))
+    h = _flat(np.nan if hint is None else hint, shape).reshape(-1)
+    out = np.empty(xy.shape[0])
+    _project_many(table, xy, np.ascontiguousarray(h), out)
+    return out.reshape(shape)
+
+
+def frames(table: RoadTable, stations: ArrayLike) -> FloatArray:
+    """``(..., 5)``: road point ``x, y`` [m], unit tangent ``tx, ty`` and curvature [1/m] at
+    the stations (open roads: on the tangent extensions beyond the ends)."""
+    s = np.asarray(stations, dtype=np.float64)
+    out = np.empty((s.size, 5))
+    _frame_many(table, np.ascontiguousarray(s.reshape(-1)), out)
+    return out.reshape(*s.shape, 5)
+
+
+def lookahead_points(
+    table: RoadTable, poses: ArrayLike, distance: ArrayLike, station: ArrayLike | None
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Look-ahead points ``(..., 2)`` (vehicle frames) and fallback flags of poses
+    ``(..., 3)`` at distances ``d_l`` [m] (broadcast), the projection searched from
+    ``station`` (broadcast; None: a global search)."""
+    q = np.asarray(poses, dtype=np.float64)
+    shape = q.shape[:-1]
+    flat = np.ascontiguousarray(q.reshape(-1, 3))
+    d = _flat(distance, shape).reshape(-1)
+    s0 = _flat(np.nan if station is None else station, shape).reshape(-1)
+    out = np.empty((flat.shape[0], 3))
+    _lookahead_many(table, flat, np.ascontiguousarray(d), np.ascontiguousarray(s0), out)
+    return out[:, :2].reshape(*shape, 2), (out[:, 2] == 1.0).reshape(shape)

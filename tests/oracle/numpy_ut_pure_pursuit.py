@@ -1,0 +1,107 @@
+"""NumPy oracle: utpp's former implementation, kept to test the compiled kernels.
+
+Unscented-transform pure pursuit, UTPP (paper, sections A-D)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from oracle.numpy_pure_pursuit import PurePursuit, Steering, pursuit_angle_around
+from utpp.frames import as_poses
+from utpp.roads.base import Road
+from utpp.uncertainty import PoseCovariance, SigmaPoints
+
+__all__ = ["UnscentedPurePursuit"]
+
+
+@dataclass(frozen=True)
+class UnscentedPurePursuit:
+    """UTPP: the unscented-transform mean of the pure-pursuit steering over the pose.
+
+    For each pose, 7 sigma points are drawn from ``N(pose, Sigma)`` (eq. 4-5), the unlimited
+    pure-pursuit steering ``delta_i = g(X_i)`` is computed at each (eq. 23), and the weighted
+    steering ``delta = W_0 delta_0 + W_i sum delta_i`` (eq. 38-39) is limited afterwards, never
+    per sigma point (a clipped sigma point would bias the mean by ~1e6 times its clip).
+
+    With an adaptive look-ahead law (:attr:`PurePursuit.adaptive`), the look-ahead distance
+    is computed once per pose from the *mean* pose (its lateral offset, its lateral standard
+    deviation from the covariance used, the curvature at its station) and shared by all
+    7 sigma points. A distance evaluated per sigma point would differ between them (their
+    lateral offsets differ by ``+-sqrt(L + lambda)`` sigma), and the weights ``W_i ~ 1e5..1e6``
+    of the paper's ``alpha = 1e-3`` would amplify that variation into the mean steering.
+
+    Parameters
+    ----------
+    pursuit : PurePursuit
+        Wheelbase, look-ahead law and steering limit.
+    covariance : PoseCovariance
+        ``Sigma = Sigma_V + Sigma_R`` (eq. 3).
+    sigma_points : SigmaPoints
+        The scaled UT rule (alpha, kappa, beta).
+
+    References
+    ----------
+    Paper eq. 3-5, 23, 38-39.
+    """
+
+    pursuit: PurePursuit = field(default_factory=PurePursuit)
+    covariance: PoseCovariance = field(default_factory=PoseCovariance.zero)
+    sigma_points: SigmaPoints = field(default_factory=SigmaPoints)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.pursuit, PurePursuit):
+            raise ValueError(
+                f"UnscentedPurePursuit.pursuit must be a PurePursuit, got {self.pursuit!r}"
+            )
+        if not isinstance(self.covariance, PoseCovariance):
+            raise ValueError(
+                f"UnscentedPurePursuit.covariance must be a PoseCovariance, got {self.covariance!r}"
+            )
+        if not isinstance(self.sigma_points, SigmaPoints):
+            raise ValueError(
+                "UnscentedPurePursuit.sigma_points must be a SigmaPoints, "
+                f"got {self.sigma_points!r}"
+            )
+
+    def steer(
+        self,
+        road: Road,
+        poses: ArrayLike,
+        speed: float,
+        station: ArrayLike | None = None,
+        factor: ArrayLike | None = None,
+    ) -> Steering:
+        """Weighted steering for each rear-axle pose.
+
+        Parameters
+        ----------
+        road : Road
+        poses : array_like, shape (..., 3)
+            Mean rear-axle poses ``(x, y, yaw)`` [m, m, rad].
+        speed : float
+            Vehicle speed [m/s] for the look-ahead law.
+        station : array_like, optional
+            Road station [m] of each mean pose. Every sigma point's road search starts there,
+            and a road that reduces itself to a local model (the osculating circle) builds
+            that model once per mean pose, as in the paper's workflow. Computed from the mean
+            poses (:meth:`utpp.roads.Road.project`) when omitted.
+        factor : array_like, shape (3, 3) or (..., 3, 3), optional
+            Lower-triangular covariance factor per pose (for instance from a filter); default
+            the controller's own :attr:`covariance`.
+
+        Returns
+        -------
+        Steering
+            ``fallback`` is True where any sigma point used the look-ahead fallback.
+        """
+        q = as_poses(poses)
+        s = self.covariance.factor if factor is None else np.asarray(factor, dtype=np.float64)
+        points = self.sigma_points.points(q, s)  # (..., 7, 3)
+        if station is None:
+            station = road.project(q[..., :2])
+        angles, fallback = pursuit_angle_around(self.pursuit, road, q, points, speed, station, s)
+        mean = self.sigma_points.mean(angles)
+        return Steering(self.pursuit.limit(mean), np.any(fallback, axis=-1))

@@ -1,0 +1,215 @@
+"""The compiled closed loop against the readable NumPy oracle (``tests/oracle``).
+
+The oracle is utpp's former NumPy implementation of the roads' look-ahead, the controllers
+and the simulator, fed with the same random numbers. Tolerances: steering to 1e-9 rad open
+loop, trajectories to 1e-6 m over 300 closed-loop steps. UTPP is compared at ``alpha = 1``:
+at the paper's ``alpha = 1e-3`` the UT's weights (``1 / (6 alpha^2)``, about 1.7e5) multiply
+the rounding of each sigma point's steering (1e-16 rad) into about 1e-11 rad of steering, and
+the closed loop carries such differences on; that case is checked at a looser bound.
+
+Curves are compared on smooth roads (a clothoid path, whose joints are G1, and the lanes of
+curves.xodr for PP): UTPP evaluates its sigma points on the smooth stretch that holds the
+mean pose's target, while the oracle solves each sigma point on the whole road, so the two
+differ (by design) where sigma points straddle a gap or kink of the road.
+"""
+
+import math
+from pathlib import Path as FsPath
+
+import numba
+import numpy as np
+import pytest
+
+from oracle.numpy_roads import oracle_road
+from oracle.numpy_simulate import oracle_controller
+from oracle.numpy_simulate import simulate as oracle_simulate
+from test_curve_roads import CLOTHOID
+from utpp.controllers import PurePursuit, UnscentedPurePursuit
+from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
+from utpp.estimation import UkfParameters
+from utpp.noise import MeasurementNoise, PaperNoise
+from utpp.roads import Circle, Line
+from utpp.roads.curve import CurveRoad, LaneCurve, Path, Polyline
+from utpp.roads.opendrive import read_opendrive
+from utpp.simulate import simulate
+from utpp.uncertainty import PoseCovariance, SigmaPoints
+from utpp.vehicle import Actuator, Vehicle
+
+DATA = FsPath(__file__).resolve().parents[1] / "data" / "opendrive" / "esmini"
+COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
+PP = PurePursuit(wheelbase=1.0, lookahead_gain=1.0)
+UT1 = UnscentedPurePursuit(PP, COV, SigmaPoints(alpha=1.0))
+
+
+def lane_road(mode="exact"):
+    net = read_opendrive(DATA / "curves.xodr", warn=False)
+    return CurveRoad(LaneCurve(net.road("1"), -1), mode)
+
+
+ROADS = {
+    "line": lambda: Line(0.0, 0.0, 0.3),
+    "circle": lambda: Circle(0.0, 5.0, 5.0, "ccw"),
+    "clothoid": lambda: CurveRoad(Path(CLOTHOID)),
+    "clothoid osculating": lambda: CurveRoad(Path(CLOTHOID), "osculating"),
+    "polyline": lambda: CurveRoad(
+        Polyline(np.column_stack([np.linspace(0, 60, 121), 3 * np.sin(np.linspace(0, 6, 121))]))
+    ),
+    "lane": lane_road,
+}
+
+
+def start_of(road):
+    if isinstance(road, CurveRoad):
+        return road.pose_at(3.0, 0.4, 0.05)
+    if isinstance(road, Line):
+        return np.array([0.0, 0.5, 0.3])
+    return np.array([0.0, 0.5, 0.0])
+
+
+CONTROLLERS = {
+    "pp": PP,
+    "utpp": UT1,
+    "mc-pp": MonteCarloPurePursuit(PP, COV, samples=20),
+    "ci-pp": ConfidencePurePursuit(PP, COV, 0.9),
+    "stanley": Stanley(1.0, 0.8, 1.0),
+    "pp adaptive": PurePursuit(1.0, 1.0, 0.5, None, 0.5, 0.0, 0.4, 5.0),
+}
+
+
+@pytest.mark.parametrize("road_name", list(ROADS))
+@pytest.mark.parametrize("ctrl_name", list(CONTROLLERS))
+def test_open_loop_steering_matches_the_oracle(road_name, ctrl_name):
+    if road_name == "polyline" and ctrl_name == "utpp":
+        pytest.skip("sigma points straddle polyline vertices by design: test_ut_at_a_kink")
+    road, controller = ROADS[road_name](), CONTROLLERS[ctrl_name]
+    o_road, o_ctrl = oracle_road(road), oracle_controller(controller)
+    rng = np.random.default_rng(7)
+    base = start_of(road)
+    poses = base + rng.normal(0.0, [0.3, 0.3, 0.15], (40, 3))
+    station = road.project(poses[:, :2], hint=np.full(40, road.project(base[:2])))
+    if isinstance(controller, MonteCarloPurePursuit):
+        z = rng.standard_normal((40, controller.samples, 3))
+        got = controller.steer(road, poses, 1.0, None, station=station, normals=z)
+        want = o_ctrl.steer(o_road, poses, 1.0, None, station=station, normals=z)
+    else:
+        got = controller.steer(road, poses, 1.0, station=station)
+        want = o_ctrl.steer(o_road, poses, 1.0, station=station)
+    np.testing.assert_allclose(got.angle, want.angle, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(got.fallback, want.fallback)
+
+
+def _both(road, controller, **kwargs):
+    kw = dict(start=start_of(road), dt=0.1, steps=300, runs=3, seed=5) | kwargs
+    runs = kw.pop("runs")
+    got = simulate(road, controller, Vehicle(1.0, 1.0, kw.pop("model", "paper")), runs=runs, **kw)
+    want = []
+    for k in range(runs):  # one run at a time: each run ends at its own road end
+        want.append(
+            oracle_simulate(
+                road, controller, got_vehicle(kwargs), runs=1, first_run=k, **_oracle_kw(kw)
+            )
+        )
+    return got, want
+
+
+def got_vehicle(kwargs):
+    return Vehicle(1.0, 1.0, kwargs.get("model", "paper"))
+
+
+def _oracle_kw(kw):
+    return {k: v for k, v in kw.items() if k != "model"}
+
+
+CLOSED_LOOP = [
+    ("circle", "pp", {}),
+    ("circle", "utpp", {}),
+    ("line", "utpp", {"model": "exact"}),
+    ("clothoid", "pp", {}),
+    ("clothoid", "utpp", {}),
+    ("clothoid osculating", "utpp", {}),
+    ("polyline", "pp", {}),
+    ("lane", "pp", {}),
+    ("circle", "mc-pp", {"steps": 60}),
+    ("circle", "ci-pp", {}),
+    ("circle", "stanley", {}),
+    ("clothoid", "pp adaptive", {}),
+    ("circle", "utpp", {"actuator": Actuator(0.6, 1.0, 3.0, 0.4)}),
+]
+
+
+@pytest.mark.parametrize(("road_name", "ctrl_name", "extra"), CLOSED_LOOP)
+def test_closed_loop_matches_the_oracle(road_name, ctrl_name, extra):
+    road, controller = ROADS[road_name](), CONTROLLERS[ctrl_name]
+    got, want = _both(road, controller, noise=PaperNoise(COV, 0.5), **extra)
+    for k, w in enumerate(want):
+        n = int(got.rows[k])
+        assert n == w.poses.shape[1]
+        np.testing.assert_allclose(got.poses[k, :n], w.poses[0], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(got.steer[k, :n], w.steer[0], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(got.lateral[k, :n], w.lateral[0], rtol=0, atol=1e-6)
+
+
+def test_closed_loop_with_measurements_and_a_ukf_matches_the_oracle():
+    noise = MeasurementNoise(
+        PoseCovariance.from_std(0.01, 0.01, 0.003),
+        PoseCovariance.from_std(0.05, 0.05, 0.02),
+        PoseCovariance.from_std(0.02, 0.05, 0.01),
+        1.0,
+    )
+    ukf = UkfParameters(np.diag([1e-4, 1e-4, 9e-6]), np.diag([0.0025, 0.0025, 4e-4]))
+    road = ROADS["circle"]()
+    got, want = _both(road, UT1, noise=noise, estimator=ukf, steps=200)
+    for k, w in enumerate(want):
+        np.testing.assert_allclose(got.poses[k], w.poses[0], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(got.observed[k], w.observed[0], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(got.estimate_cov[k], w.estimate_cov[0], rtol=1e-6, atol=1e-12)
+
+
+def test_paper_alpha_agrees_to_the_amplified_rounding():
+    ut = UnscentedPurePursuit(PP, COV, SigmaPoints(alpha=1e-3))
+    got, want = _both(ROADS["circle"](), ut, noise=PaperNoise(COV, 0.5))
+    for k, w in enumerate(want):
+        np.testing.assert_allclose(got.poses[k], w.poses[0], rtol=0, atol=1e-7)
+
+
+# --- reproducibility ----------------------------------------------------------------------
+
+
+def test_run_k_is_the_same_bytes_for_any_batch_slice_or_thread_count():
+    road = ROADS["clothoid"]()
+    kw = dict(start=start_of(road), dt=0.1, steps=120, seed=42, noise=PaperNoise(COV, 0.5))
+    vehicle = Vehicle()
+    big = simulate(road, UT1, vehicle, runs=40, **kw)
+    part = simulate(road, UT1, vehicle, runs=5, first_run=17, **kw)
+    np.testing.assert_array_equal(big.poses[17:22], part.poses)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single = simulate(road, UT1, vehicle, runs=40, **kw)
+    finally:
+        numba.set_num_threads(threads)
+    np.testing.assert_array_equal(big.poses, single.poses)
+    metrics = simulate(road, UT1, vehicle, runs=40, trajectories=False, **kw)
+    np.testing.assert_array_equal(metrics.rms_lateral, np.sqrt(np.nanmean(big.lateral**2, 1)))
+
+
+# --- UTPP at a kink -----------------------------------------------------------------------
+
+
+def test_ut_at_a_kink_uses_the_smooth_stretch_of_the_mean_target():
+    # a polyline with one vertex: sigma points whose own targets fall past the vertex are
+    # evaluated on the mean target's piece, extended: exactly UTPP on that piece's line
+    corner = CurveRoad(Polyline(np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 3.0]])))
+    ut = UnscentedPurePursuit(PP, COV, SigmaPoints(alpha=1e-3))
+    before = Line(0.0, 0.0, 0.0)
+    after = Line(10.0, 0.0, math.atan2(3.0, 10.0))
+    for x in np.linspace(8.5, 9.5, 41):  # the target (d = 1) sweeps across the vertex
+        pose = np.array([x, 0.05, 0.02])
+        got = float(ut.steer(corner, pose, 1.0).angle)
+        target = corner.lookahead(pose, 1.0)
+        from utpp.frames import to_global
+
+        tx = to_global(target.point, pose)[0]
+        piece = before if tx < 10.0 else after
+        want = float(ut.steer(piece, pose, 1.0).angle)
+        assert got == pytest.approx(want, abs=1e-9)
