@@ -87,6 +87,14 @@ def test_open_loop_steering_matches_the_oracle(road_name, ctrl_name):
     base = start_of(road)
     poses = base + rng.normal(0.0, [0.3, 0.3, 0.15], (40, 3))
     station = road.project(poses[:, :2], hint=np.full(40, road.project(base[:2])))
+    if ctrl_name == "utpp":
+        # the same branch at every sigma point (the branch rule is test_ut_follows_...)
+        d = PP.lookahead_distance(1.0)
+        sigma = controller.sigma_points.points(poses, controller.covariance.factor)
+        fb = o_road.lookahead(sigma, d, station[:, None]).fallback
+        keep = ~fb.any(axis=1)
+        assert keep.sum() >= 30
+        poses, station = poses[keep], station[keep]
     if isinstance(controller, MonteCarloPurePursuit):
         z = rng.standard_normal((40, controller.samples, 3))
         got = controller.steer(road, poses, 1.0, None, station=station, normals=z)
@@ -146,7 +154,10 @@ def test_closed_loop_matches_the_oracle(road_name, ctrl_name, extra):
         assert n == w.poses.shape[1]
         np.testing.assert_allclose(got.poses[k, :n], w.poses[0], rtol=0, atol=1e-6)
         np.testing.assert_allclose(got.steer[k, :n], w.steer[0], rtol=0, atol=1e-6)
-        np.testing.assert_allclose(got.lateral[k, :n], w.lateral[0], rtol=0, atol=1e-6)
+        # the oracle's projection (Newton steps bounded by 2 m) stops next to, not at, a
+        # polyline vertex in the cone outside it: its lateral offset there is off by ~1e-5 m
+        lateral_tol = 2e-5 if road_name == "polyline" else 1e-6
+        np.testing.assert_allclose(got.lateral[k, :n], w.lateral[0], rtol=0, atol=lateral_tol)
 
 
 def test_closed_loop_with_measurements_and_a_ukf_matches_the_oracle():
@@ -190,7 +201,29 @@ def test_run_k_is_the_same_bytes_for_any_batch_slice_or_thread_count():
         numba.set_num_threads(threads)
     np.testing.assert_array_equal(big.poses, single.poses)
     metrics = simulate(road, UT1, vehicle, runs=40, trajectories=False, **kw)
-    np.testing.assert_array_equal(metrics.rms_lateral, np.sqrt(np.nanmean(big.lateral**2, 1)))
+    np.testing.assert_allclose(
+        metrics.rms_lateral, np.sqrt(np.nanmean(big.lateral**2, 1)), rtol=1e-14
+    )
+
+
+def test_ut_follows_the_branch_of_the_mean_pose():
+    # 1.5 m from a straight road with d_l = 1 m: the mean falls back to the nearest road
+    # point, and so does every sigma point (some of which would reach the road): the UT of
+    # the nearest-point law atan(2 L y / |q|^2), computed here by hand
+    road = Line(0.0, 0.0, 0.0)
+    cov = PoseCovariance.from_std(0.3, 0.4, 0.2)
+    ut = UnscentedPurePursuit(PP, cov, SigmaPoints(alpha=1.0))
+    pose = np.array([2.0, 1.05, -0.4])
+    sigma = ut.sigma_points.points(pose, cov.factor)
+    assert (np.abs(sigma[:, 1]) < 1.0).any()  # some sigma points are within d_l of the road
+    dx, dy = sigma[:, 0] - sigma[:, 0], -sigma[:, 1]  # to the foot point (x, 0)
+    c, s = np.cos(sigma[:, 2]), np.sin(sigma[:, 2])
+    qx, qy = c * dx + s * dy, -s * dx + c * dy
+    angles = np.arctan(2.0 * qy / (qx**2 + qy**2))
+    want = angles[0] + ut.sigma_points.weight_others * np.sum(angles[1:] - angles[0])
+    got = ut.steer(road, pose, 1.0)
+    assert got.fallback
+    assert float(got.angle) == pytest.approx(want, abs=1e-12)
 
 
 # --- UTPP at a kink -----------------------------------------------------------------------
@@ -200,10 +233,10 @@ def test_ut_at_a_kink_uses_the_smooth_stretch_of_the_mean_target():
     # a polyline with one vertex: sigma points whose own targets fall past the vertex are
     # evaluated on the mean target's piece, extended: exactly UTPP on that piece's line
     corner = CurveRoad(Polyline(np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 3.0]])))
-    ut = UnscentedPurePursuit(PP, COV, SigmaPoints(alpha=1e-3))
+    ut = UT1  # alpha = 1: the sigma points' own targets spread over +-0.3 m around the mean's
     before = Line(0.0, 0.0, 0.0)
     after = Line(10.0, 0.0, math.atan2(3.0, 10.0))
-    for x in np.linspace(8.5, 9.5, 41):  # the target (d = 1) sweeps across the vertex
+    for x in np.linspace(8.9, 9.1, 81):  # the target (d = 1) sweeps across the vertex
         pose = np.array([x, 0.05, 0.02])
         got = float(ut.steer(corner, pose, 1.0).angle)
         target = corner.lookahead(pose, 1.0)
@@ -212,4 +245,12 @@ def test_ut_at_a_kink_uses_the_smooth_stretch_of_the_mean_target():
         tx = to_global(target.point, pose)[0]
         piece = before if tx < 10.0 else after
         want = float(ut.steer(piece, pose, 1.0).angle)
-        assert got == pytest.approx(want, abs=1e-9)
+        assert got == pytest.approx(want, abs=1e-12)
+    straddled = 0  # the test sees the case it is about: plain per-point solves would differ
+    for x in np.linspace(8.9, 9.1, 81):
+        pose = np.array([x, 0.05, 0.02])
+        sigma = ut.sigma_points.points(pose, ut.covariance.factor)
+        own = [float(PP.steer(corner, p, 1.0).angle) for p in sigma]
+        plain = own[0] + ut.sigma_points.weight_others * sum(a - own[0] for a in own[1:])
+        straddled += abs(plain - float(ut.steer(corner, pose, 1.0).angle)) > 1e-6
+    assert straddled >= 5

@@ -109,7 +109,8 @@ def test_projection_is_the_nearest_point_nearby(name):
         near = np.abs(dense - hint) < 10.0
         best = np.min(np.hypot(*(pts[near] - x).T))
         assert np.hypot(*(q - x)) <= best + 1e-9
-        assert np.hypot(*(q - x)) >= best - 1e-4  # the samples are 6 mm apart at most
+        spacing = dense[1] - dense[0]
+        assert np.hypot(*(q - x)) >= best - 0.51 * spacing  # the samples' own error
 
 
 @pytest.mark.parametrize("name", list(CURVES))

@@ -210,10 +210,11 @@ def loop_data(
         n[kl.N_UKF] = 1.0
         sp = estimator.sigma_points
         n[kl.N_UT_ALPHA], n[kl.N_UT_BETA], n[kl.N_UT_KAPPA] = sp.alpha, sp.beta, sp.kappa
-        obs = noise.vehicle.matrix + noise.road.matrix
         covs[0] = estimator.process_cov
-        covs[1] = obs
-        covs[2] = obs + estimator.process_cov
+        covs[1] = estimator.measurement_cov
+        # prior at row 0: the first measurement, with Sigma_V + Sigma_R + Q (Q keeps it
+        # positive definite when a measurement variance is 0, as the paper's sigma_x)
+        covs[2] = noise.vehicle.matrix + noise.road.matrix + estimator.process_cov
     return LoopData(table, ctrl, v, n, factors, covs)
 
 

@@ -44,7 +44,7 @@ from utpp.controllers import pure_pursuit as lp
 from utpp.controllers import ut_pure_pursuit as lu
 from utpp.estimation import UkfParameters, UkfState, ukf_predict, ukf_update
 from utpp.frames import as_poses, wrap_angle
-from utpp.kernels.rng import normals
+from utpp.kernels.rng import normals as philox_normals
 from utpp.noise import MeasurementNoise, PaperNoise, perceived_pose
 from utpp.roads.base import Road
 from utpp.vehicle import Actuator, Vehicle
@@ -135,7 +135,7 @@ class SimulationResult:
 
 
 def run_normals(seed: int, runs: int, steps: int, first_run: int = 0) -> NDArray[np.float64]:
-    return normals(seed, runs, steps, 3, 0, first_run)
+    return philox_normals(seed, runs, steps, 3, 0, first_run)
 
 
 def _old_run_normals(seed: int, runs: int, steps: int, first_run: int = 0) -> NDArray[np.float64]:
@@ -309,15 +309,15 @@ def simulate(
     sampler = None
     if isinstance(controller, MonteCarloPurePursuit):
         ks = controller.samples
-        sampler = normals(seed, runs, steps + 1, 3 * ks, 1, first_run).reshape(
+        sampler = philox_normals(seed, runs, steps + 1, 3 * ks, 1, first_run).reshape(
             runs, steps + 1, ks, 3
         )
     if measured:
         assert isinstance(noise, MeasurementNoise)
         hold = noise.hold_steps(dt)
         blocks = steps // hold + 1
-        m_draws = normals(seed, runs, steps + 1, 3, 2, first_run)
-        r_draws = normals(seed, runs, blocks, 3, 3, first_run)
+        m_draws = philox_normals(seed, runs, steps + 1, 3, 2, first_run)
+        r_draws = philox_normals(seed, runs, blocks, 3, 3, first_run)
         meas_noise = m_draws @ noise.vehicle.factor.T  # (runs, steps + 1, 3)
         road_error = r_draws @ noise.road.factor.T  # (runs, blocks, 3)
         obs_cov = noise.vehicle.matrix + noise.road.matrix
