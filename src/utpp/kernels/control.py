@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from utpp.kernels.road import (
+    CURVE,
     MODEL_SIZE,
     frame_at,
     lateral_at,
@@ -35,7 +36,7 @@ C_SAMPLES, C_QUANTILE, C_ST_GAIN, C_ST_SOFT, C_ADAPTIVE = 10, 11, 12, 13, 14
 C_SIZE = 15
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lookahead_distance(tab, ctrl, x, y, s0, speed, factor, has_factor):
     """``d_l`` [m]: the paper's ``min(max(K_d v, d_min), d_max)`` (eq. 22), or the adaptive
     law ``clip(K_d v + k_e |e| + k_sigma sigma_lat + k_kappa |kappa|, d_min, d_max)`` with
@@ -60,7 +61,7 @@ def lookahead_distance(tab, ctrl, x, y, s0, speed, factor, has_factor):
     return min(max(d, ctrl[C_DMIN]), ctrl[C_DMAX])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pursuit_angle(tx, ty, fallback, d, wheelbase):
     """``arctan(2 L_V y_e / d_l^2)`` (paper eq. 18-23); with the fallback target, ``d_l^2``
     is its squared distance ``|q|^2`` (the arc through the target)."""
@@ -68,18 +69,18 @@ def pursuit_angle(tx, ty, fallback, d, wheelbase):
     return math.atan(2.0 * wheelbase * ty / r2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clip(angle, limit):
     return min(max(angle, -limit), limit)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pp(tab, ctrl, x, y, yaw, s0, d):
     tx, ty, fb, _ = plain_target(tab, x, y, yaw, d, s0)
     return pursuit_angle(tx, ty, fb, d, ctrl[C_WHEELBASE]), fb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     """The unlimited UT mean of the sigma points' pursuit angles (paper eq. 3-5, 38-39):
     ``delta_0 + W_i sum_i (delta_i - delta_0)`` with ``W_i = 1 / (2 (L + lambda))``, every
@@ -92,17 +93,22 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     root = math.sqrt(ctrl[C_UT_SCALE])
     total = 0.0
     any_fb = fb
+    c0, s0_ = math.cos(yaw), math.sin(yaw)
     for j in range(3):
         dx, dy, dyaw = root * factor[0, j], root * factor[1, j], root * factor[2, j]
+        # cos and sin of yaw +- dyaw by the addition theorems (exact for dyaw = 0)
+        cd, sd = (1.0, 0.0) if dyaw == 0.0 else (math.cos(dyaw), math.sin(dyaw))
         for sign in (1.0, -1.0):
-            px, py, pyaw = x + sign * dx, y + sign * dy, yaw + sign * dyaw
-            tx, ty, fbi = model_target(tab, model, px, py, pyaw, d)
+            px, py = x + sign * dx, y + sign * dy
+            cy, sy = c0 * cd - sign * s0_ * sd, s0_ * cd + sign * c0 * sd
+            tx, ty, fbi = model_target(tab, model, px, py, cy, sy, d)
             total += pursuit_angle(tx, ty, fbi, d, wheelbase) - a0
-            any_fb = any_fb or fbi
+            if fbi:
+                any_fb = True
     return a0 + total / (2.0 * ctrl[C_UT_SCALE]), any_fb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z):
     """Monte Carlo PP: ``v_0 + mean(v_k - v_0)`` over the PP angles of the samples
     ``X + S z_k`` (rows of ``z``), each projected from the mean's station."""
@@ -118,7 +124,7 @@ def mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z):
             px += factor[0, j] * z[k, j]
             py += factor[1, j] * z[k, j]
             pyaw += factor[2, j] * z[k, j]
-        sk = project(tab, px, py, s0)
+        sk = project(tab, px, py, s0) if tab.kind == CURVE else s0  # closed forms need none
         tx, ty, fb, _ = plain_target(tab, px, py, pyaw, d, sk)
         a = pursuit_angle(tx, ty, fb, d, wheelbase)
         if k == 0:
@@ -127,11 +133,12 @@ def mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z):
         t = total + v
         comp += (total - t) + v if abs(total) >= abs(v) else (v - t) + total
         total = t
-        any_fb = any_fb or fb
+        if fb:
+            any_fb = True
     return first + (total + comp) / k_count, any_fb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cipp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     """Confidence-band PP (Kim et al. 2023): the mean of the PP angles toward the road
     shifted to ``+-h``, ``h = z_{(1+c)/2} sigma_lat``, along the road normal at the pose."""
@@ -147,14 +154,15 @@ def cipp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     any_fb = False
     for sign in (-1.0, 1.0):  # -: the left boundary (vehicle moved right), +: the right
         px, py = x + sign * mx, y + sign * my
-        sk = project(tab, px, py, s0)
+        sk = project(tab, px, py, s0) if tab.kind == CURVE else s0
         tx2, ty2, fb, _ = plain_target(tab, px, py, yaw, d, sk)
         total += pursuit_angle(tx2, ty2, fb, d, ctrl[C_WHEELBASE])
-        any_fb = any_fb or fb
+        if fb:
+            any_fb = True
     return 0.5 * total, any_fb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stanley_angle(tab, ctrl, x, y, yaw, s0, speed):
     """Stanley (Thrun et al. 2006) on the front axle ``p + L_V (cos psi, sin psi)``:
     ``wrap(psi_r - psi) + arctan(k (-e_f) / (k_s + v))``, the front axle projected from the
@@ -167,7 +175,7 @@ def stanley_angle(tab, ctrl, x, y, yaw, s0, speed):
     return psi_e + math.atan(ctrl[C_ST_GAIN] * -e_f / (ctrl[C_ST_SOFT] + speed)), False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
     """Limited steering [rad] and fallback flag of the controller ``ctrl`` for one pose.
 

@@ -203,8 +203,9 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
             station = project(tab, pose[0], pose[1], station)
         elif kind == PAPER_NOISE:
             _normals3(seed, run, k, NOISE, z3)
+            # the drawn pose's station (a pose moved back to the lateral bound moves along the
+            # road normal there, so its nearest road point stays the same)
             station = paper_redraw(tab, new, factors[1], z3, noise[N_LATERAL_LIMIT], station, pose)
-            station = project(tab, pose[0], pose[1], station)
         else:
             pose[:] = new
             station = project(tab, pose[0], pose[1], station)

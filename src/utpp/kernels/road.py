@@ -76,7 +76,11 @@ _EPS = 2.220446049250313e-16
 
 
 class RoadTable(NamedTuple):
-    """A road as flat arrays (see the module docstring).
+    """A road as one flat float64 array and a few scalars (see the module docstring).
+
+    One array, not one per field: every compiled call that takes the table then costs one
+    reference-count update instead of a dozen (numba counts references of the arrays passed
+    to functions it does not inline).
 
     Attributes
     ----------
@@ -88,95 +92,185 @@ class RoadTable(NamedTuple):
         Station range [m] (``inf`` for a line; ``2 pi R`` for a circle).
     mode : int
         Look-ahead method on curves: EXACT or OSCULATING.
-    geo : ndarray, shape (4,)
-        Line or circle parameters.
-    knots : ndarray, shape (n + 1,)
-        Piece boundaries [m], ascending, ``knots[0] = 0``, ``knots[n] = length``.
-    coef : ndarray, shape (n, 12)
-        Quintic coefficients of x (0-5) and y (6-11) [m] in ``t = (s - knots[i]) / h_i``.
-    inv_h : ndarray, shape (n,)
-        ``1 / h_i`` [1/m].
-    arc : ndarray, shape (n,)
-        Upper bound of each piece's arc length [m] (for the local projection search).
-    span_lo, span_hi : ndarray of int64, shape (n,)
-        First and last piece of the smooth span holding each piece.
-    wp_s : ndarray, shape (m,)
-        Stations [m] of the waypoints of the osculating reduction.
-    wp_xy : ndarray, shape (m, 2)
-        Waypoints [m].
     straight : float
         Menger curvature [1/m] below which the osculating reduction uses a line.
     error : float
         Largest distance [m] of the polynomials from the exact curve found when building
         the table (0 for lines and circles).
+    speed_max : float
+        An upper bound of ``|dc/ds|`` (arc length per metre of station).
+    n, m : int
+        Number of pieces and of waypoints.
+    o_knots, o_coef, o_inv_h, o_arc, o_span_lo, o_span_hi, o_wp_s, o_wp_xy : int
+        Offsets into ``data`` of: the piece boundaries ``(n + 1,)`` [m] (ascending, from 0 to
+        ``length``); the quintic coefficients ``(n, 12)`` of x (0-5) and y (6-11) [m] in
+        ``t = (s - knot_i) / h_i``; ``1 / h_i`` [1/m]; an upper bound of each piece's arc
+        length [m] (for the local projection search); the first and last piece of the smooth
+        span holding each piece; the waypoint stations ``(m,)`` [m] and points ``(m, 2)`` [m]
+        of the osculating reduction.
+    data : ndarray
+        ``geo`` (4 values: a line's ``(x0, y0, cos h, sin h)`` or a circle's
+        ``(xc, yc, R, sense)``) followed by the arrays above.
     """
 
     kind: int
     closed: bool
     length: float
     mode: int
-    geo: np.ndarray
-    knots: np.ndarray
-    coef: np.ndarray
-    inv_h: np.ndarray
-    arc: np.ndarray
-    span_lo: np.ndarray
-    span_hi: np.ndarray
-    wp_s: np.ndarray
-    wp_xy: np.ndarray
     straight: float
     error: float
+    speed_max: float
+    n: int
+    m: int
+    o_knots: int
+    o_coef: int
+    o_inv_h: int
+    o_arc: int
+    o_span_lo: int
+    o_span_hi: int
+    o_wp_s: int
+    o_wp_xy: int
+    data: np.ndarray
+
+    # Python-side views (for building and testing; compiled code indexes ``data``)
+    @property
+    def geo(self) -> np.ndarray:
+        return self.data[:4]
+
+    @property
+    def knots(self) -> np.ndarray:
+        return self.data[self.o_knots : self.o_knots + self.n + 1]
+
+    @property
+    def coef(self) -> np.ndarray:
+        return self.data[self.o_coef : self.o_coef + 12 * self.n].reshape(self.n, 12)
+
+    @property
+    def inv_h(self) -> np.ndarray:
+        return self.data[self.o_inv_h : self.o_inv_h + self.n]
+
+    @property
+    def span_lo(self) -> np.ndarray:
+        return self.data[self.o_span_lo : self.o_span_lo + self.n].astype(np.int64)
+
+    @property
+    def span_hi(self) -> np.ndarray:
+        return self.data[self.o_span_hi : self.o_span_hi + self.n].astype(np.int64)
+
+    @property
+    def wp_s(self) -> np.ndarray:
+        return self.data[self.o_wp_s : self.o_wp_s + self.m]
+
+    @property
+    def wp_xy(self) -> np.ndarray:
+        return self.data[self.o_wp_xy : self.o_wp_xy + 2 * self.m].reshape(self.m, 2)
+
+
+def pack_table(
+    kind: int,
+    closed: bool,
+    length: float,
+    mode: int,
+    straight: float,
+    error: float,
+    speed_max: float,
+    geo: np.ndarray,
+    knots: np.ndarray,
+    coef: np.ndarray,
+    inv_h: np.ndarray,
+    arc: np.ndarray,
+    span_lo: np.ndarray,
+    span_hi: np.ndarray,
+    wp_s: np.ndarray,
+    wp_xy: np.ndarray,
+) -> RoadTable:
+    """Lay the arrays of a road out in one :class:`RoadTable`."""
+    parts = [geo, knots, coef.reshape(-1), inv_h, arc, span_lo, span_hi, wp_s, wp_xy.reshape(-1)]
+    parts = [np.asarray(p, dtype=np.float64).reshape(-1) for p in parts]
+    offsets = np.concatenate(([0], np.cumsum([p.size for p in parts])))
+    data = np.concatenate(parts)
+    o = [int(v) for v in offsets[1:-1]]
+    return RoadTable(
+        int(kind), bool(closed), float(length), int(mode), float(straight), float(error),
+        float(speed_max), len(inv_h), len(wp_s), *o, data,
+    )  # fmt: skip
 
 
 # ------------------------------------------------------------------------- pieces
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _knot(tab, i):
+    return tab.data[tab.o_knots + i]
+
+
+@njit(cache=True, inline="always")
 def piece_of(tab, s):
-    """Index of the piece holding station ``s`` (clamped to the first and last piece)."""
-    n = tab.knots.size - 1
-    i = np.searchsorted(tab.knots, s, side="right") - 1
-    if i < 0:
+    """Index of the piece holding station ``s`` (clamped to the first and last piece): the
+    last knot at or below ``s``. The knots are nearly uniform (pieces of at most
+    ``MAX_PIECE``), so a guess by interpolation and a short walk find it; bisection only
+    where the walk is long."""
+    n = tab.n
+    if s < _knot(tab, 1):
         return 0
-    if i > n - 1:
+    if s >= _knot(tab, n - 1):
         return n - 1
-    return i
+    i = int(s / tab.length * n)
+    i = min(max(i, 1), n - 2)
+    for _ in range(8):
+        if s < _knot(tab, i):
+            i -= 1
+        elif s >= _knot(tab, i + 1):
+            i += 1
+        else:
+            return i
+    lo, hi = 0, n - 1
+    while hi - lo > 1:  # knot[lo] <= s < knot[hi]
+        mid = (lo + hi) // 2
+        if _knot(tab, mid) <= s:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def piece_eval(tab, i, u):
     """Point, first and second derivative (d/ds) of piece ``i`` at ``u = s - knots[i]``.
 
     ``u`` may lie outside ``[0, h_i]``: the polynomial is then extrapolated.
     """
-    ih = tab.inv_h[i]
+    d = tab.data
+    ih = d[tab.o_inv_h + i]
     t = u * ih
-    c = tab.coef[i]
-    x = ((((c[5] * t + c[4]) * t + c[3]) * t + c[2]) * t + c[1]) * t + c[0]
-    dx = (((5.0 * c[5] * t + 4.0 * c[4]) * t + 3.0 * c[3]) * t + 2.0 * c[2]) * t + c[1]
-    ddx = ((20.0 * c[5] * t + 12.0 * c[4]) * t + 6.0 * c[3]) * t + 2.0 * c[2]
-    y = ((((c[11] * t + c[10]) * t + c[9]) * t + c[8]) * t + c[7]) * t + c[6]
-    dy = (((5.0 * c[11] * t + 4.0 * c[10]) * t + 3.0 * c[9]) * t + 2.0 * c[8]) * t + c[7]
-    ddy = ((20.0 * c[11] * t + 12.0 * c[10]) * t + 6.0 * c[9]) * t + 2.0 * c[8]
+    b = tab.o_coef + 12 * i
+    c0, c1, c2, c3, c4, c5 = d[b], d[b + 1], d[b + 2], d[b + 3], d[b + 4], d[b + 5]
+    e0, e1, e2, e3, e4, e5 = d[b + 6], d[b + 7], d[b + 8], d[b + 9], d[b + 10], d[b + 11]
+    x = ((((c5 * t + c4) * t + c3) * t + c2) * t + c1) * t + c0
+    dx = (((5.0 * c5 * t + 4.0 * c4) * t + 3.0 * c3) * t + 2.0 * c2) * t + c1
+    ddx = ((20.0 * c5 * t + 12.0 * c4) * t + 6.0 * c3) * t + 2.0 * c2
+    y = ((((e5 * t + e4) * t + e3) * t + e2) * t + e1) * t + e0
+    dy = (((5.0 * e5 * t + 4.0 * e4) * t + 3.0 * e3) * t + 2.0 * e2) * t + e1
+    ddy = ((20.0 * e5 * t + 12.0 * e4) * t + 6.0 * e3) * t + 2.0 * e2
     return x, y, dx * ih, dy * ih, ddx * ih * ih, ddy * ih * ih
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _end_extension(tab, s, at_end):
     """The tangent line beyond the end (``at_end``) or before the start of an open curve."""
-    n = tab.knots.size - 1
+    n = tab.n
     if at_end:
         i = n - 1
-        s_edge = tab.knots[n]
+        s_edge = _knot(tab, n)
     else:
         i = 0
-        s_edge = tab.knots[0]
-    x, y, dx, dy, _, _ = piece_eval(tab, i, s_edge - tab.knots[i])
+        s_edge = _knot(tab, 0)
+    x, y, dx, dy, _, _ = piece_eval(tab, i, s_edge - _knot(tab, i))
     u = s - s_edge
     return x + u * dx, y + u * dy, dx, dy, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def curve_eval(tab, s):
     """``x, y, x', y', x'', y''`` of a CURVE at station ``s`` [m] (wrapped on loops,
     extended along the end tangents of open roads)."""
@@ -188,35 +282,35 @@ def curve_eval(tab, s):
     elif s < 0.0:
         return _end_extension(tab, s, False)
     i = piece_of(tab, s)
-    return piece_eval(tab, i, s - tab.knots[i])
+    return piece_eval(tab, i, s - _knot(tab, i))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def span_eval(tab, s, lo, hi):
     """Like :func:`curve_eval`, on the smooth span of pieces ``lo..hi`` only: beyond the span
     the span's end polynomial is extrapolated (or, at the ends of an open road, its tangent
     line). ``s`` is not wrapped: on a loop it is unwrapped around the span."""
-    n = tab.knots.size - 1
-    if s > tab.knots[hi + 1]:
+    n = tab.n
+    if s > _knot(tab, hi + 1):
         if hi == n - 1 and not tab.closed:
             return _end_extension(tab, s, True)
-        return piece_eval(tab, hi, s - tab.knots[hi])
-    if s < tab.knots[lo]:
+        return piece_eval(tab, hi, s - _knot(tab, hi))
+    if s < _knot(tab, lo):
         if lo == 0 and not tab.closed:
             return _end_extension(tab, s, False)
-        return piece_eval(tab, lo, s - tab.knots[lo])
+        return piece_eval(tab, lo, s - _knot(tab, lo))
     i = piece_of(tab, s)
     if i < lo:
         i = lo
     elif i > hi:
         i = hi
-    return piece_eval(tab, i, s - tab.knots[i])
+    return piece_eval(tab, i, s - _knot(tab, i))
 
 
 # ------------------------------------------------------------------------- road frame
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wrap_station(tab, s):
     """``s`` wrapped into ``[0, length)`` on loops, unchanged otherwise."""
     if tab.closed:
@@ -224,14 +318,14 @@ def wrap_station(tab, s):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def frame_at(tab, s):
     """Road point, unit tangent and curvature at station ``s``: ``x, y, tx, ty, kappa``."""
     if tab.kind == LINE:
-        g = tab.geo
+        g = tab.data
         return g[0] + s * g[2], g[1] + s * g[3], g[2], g[3], 0.0
     if tab.kind == CIRCLE:
-        g = tab.geo
+        g = tab.data
         r, sense = g[2], g[3]
         a = sense * (s / r)
         ux, uy = math.cos(a), math.sin(a)
@@ -241,7 +335,7 @@ def frame_at(tab, s):
     return x, y, dx / v, dy / v, (dx * ddy - dy * ddx) / (v * v * v)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lateral_at(tab, x, y, s):
     """Signed lateral offset [m] of ``(x, y)`` from the road point at station ``s`` (left
     positive), and the road heading [rad] there."""
@@ -255,7 +349,7 @@ def lateral_at(tab, x, y, s):
 @njit(cache=True)
 def _piece_foot(tab, i, x, y):
     """Nearest point of piece ``i`` (within the piece) to ``(x, y)``: ``(u, distance^2)``."""
-    h = 1.0 / tab.inv_h[i]
+    h = 1.0 / tab.data[tab.o_inv_h + i]
     x0, y0, _, _, _, _ = piece_eval(tab, i, 0.0)
     x1, y1, _, _, _, _ = piece_eval(tab, i, h)
     cx, cy = x1 - x0, y1 - y0
@@ -271,7 +365,7 @@ def _piece_foot(tab, i, x, y):
             dg = dx * dx + dy * dy
         step = -g / dg
         new = min(max(u + step, 0.0), h)
-        if abs(new - u) <= 4.0 * _EPS * (h + abs(tab.knots[i])):
+        if abs(new - u) <= 4.0 * _EPS * (h + abs(_knot(tab, i))):
             u = new
             break
         u = new
@@ -284,16 +378,18 @@ def _piece_foot(tab, i, x, y):
     return best_u, best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _lower_bound(tab, i, x, y):
-    """A lower bound of the distance from ``(x, y)`` to piece ``i``."""
-    px, py, _, _, _, _ = piece_eval(tab, i, 0.0)
-    return math.hypot(px - x, py - y) - tab.arc[i]
+    """A lower bound of the distance from ``(x, y)`` to piece ``i``: to the piece's bounding
+    circle (centre and radius stored in the table)."""
+    b = tab.o_arc + 3 * i
+    d = tab.data
+    return math.hypot(d[b] - x, d[b + 1] - y) - d[b + 2]
 
 
 @njit(cache=True)
 def _curve_project(tab, x, y, hint):
-    n = tab.knots.size - 1
+    n = tab.n
     if math.isnan(hint):  # global search, pruned by the lower bounds
         best_i, best_u, best = 0, 0.0, np.inf
         for i in range(n):
@@ -325,9 +421,9 @@ def _curve_project(tab, x, y, hint):
                 u, d2 = _piece_foot(tab, i, x, y)
                 if d2 < best:
                     best_i, best_u, best = i, u, d2
-    s = tab.knots[best_i] + best_u
+    s = _knot(tab, best_i) + best_u
     if not tab.closed:  # the tangent extensions beyond the ends
-        h = 1.0 / tab.inv_h[best_i]
+        h = 1.0 / tab.data[tab.o_inv_h + best_i]
         if best_i == n - 1 and best_u >= h:
             px, py, dx, dy, _, _ = piece_eval(tab, n - 1, h)
             t = ((x - px) * dx + (y - py) * dy) / (dx * dx + dy * dy)
@@ -349,7 +445,7 @@ def project(tab, x, y, hint):
     (NaN: a global search). Lines: signed distance along the line from its point; circles:
     arc length in the travel direction from the point east of the centre, in ``[0, 2 pi R)``;
     curves: the local nearest point (open roads: on the tangent extensions past the ends)."""
-    g = tab.geo
+    g = tab.data
     if tab.kind == LINE:
         return (x - g[0]) * g[2] + (y - g[1]) * g[3]
     if tab.kind == CIRCLE:
@@ -364,12 +460,12 @@ def project(tab, x, y, hint):
 # ------------------------------------------------------------------------- closed forms
 
 
-@njit(cache=True)
-def line_target(x, y, yaw, d, x0, y0, ux, uy, fallback_branch):
+@njit(cache=True, inline="always")
+def line_target(x, y, cyaw, syaw, d, x0, y0, ux, uy, fallback_branch):
     """Look-ahead point on the line through ``(x0, y0)`` along ``(ux, uy)`` in the vehicle
     frame of the pose (paper eq. 11, 17, 24-26): ``(tx, ty, fallback)``. Where ``|n| > d``
     (or when the ``fallback_branch`` is forced), the foot point ``n``."""
-    c, s = math.cos(yaw), math.sin(yaw)
+    c, s = cyaw, syaw
     dx, dy = x0 - x, y0 - y
     px, py = c * dx + s * dy, -s * dx + c * dy
     vx, vy = ux * c + uy * s, uy * c - ux * s
@@ -381,13 +477,13 @@ def line_target(x, y, yaw, d, x0, y0, ux, uy, fallback_branch):
     return -offset * vy + root * vx, offset * vx + root * vy, False
 
 
-@njit(cache=True)
-def circle_target(x, y, yaw, d, xc, yc, r, sense, fallback_branch):
+@njit(cache=True, inline="always")
+def circle_target(x, y, cyaw, syaw, d, xc, yc, r, sense, fallback_branch):
     """Look-ahead point on the circle (paper eq. 40-42, 45, without inverse trigonometry) in
     the vehicle frame: ``(tx, ty, fallback)``. The root ahead in the travel direction; where
     the circles do not meet (or with ``fallback_branch``), the road point on the line through
     the centre whose distance is closest to ``d``."""
-    cy_, sy_ = math.cos(yaw), math.sin(yaw)
+    cy_, sy_ = cyaw, syaw
     dx, dy = xc - x, yc - y
     cx, cy = cy_ * dx + sy_ * dy, -sy_ * dx + cy_ * dy
     c = math.hypot(cx, cy)
@@ -406,7 +502,7 @@ def circle_target(x, y, yaw, d, xc, yc, r, sense, fallback_branch):
 # ------------------------------------------------------------------------- curves, exact
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _excess(tab, s, x, y, d, lo, hi):
     if lo < 0:
         px, py, dx, dy, _, _ = curve_eval(tab, s)
@@ -417,11 +513,10 @@ def _excess(tab, s, x, y, d, lo, hi):
 
 
 @njit(cache=True)
-def _rtsafe(tab, a, b, x, y, d, lo, hi):
-    """Root of ``|c(s) - (x, y)|^2 - d^2`` in ``[a, b]`` (negative at a, >= 0 at b): Newton
-    steps safeguarded by bisection (Press et al., Numerical Recipes, section 9.4), converged
-    to rounding (the step below 4 ulp of the station)."""
-    s = 0.5 * (a + b)
+def _rtsafe(tab, a, b, s, x, y, d, lo, hi):
+    """Root of ``|c(s) - (x, y)|^2 - d^2`` in ``[a, b]`` (negative at a, >= 0 at b) from the
+    first guess ``s``: Newton steps safeguarded by bisection (Press et al., Numerical Recipes,
+    section 9.4), converged to rounding (the step below 4 ulp of the station)."""
     step_old = b - a
     step = step_old
     for _ in range(200):
@@ -455,15 +550,14 @@ def _rtsafe(tab, a, b, x, y, d, lo, hi):
     return s
 
 
-@njit(cache=True)
-def _to_vehicle(px, py, x, y, yaw):
-    c, s = math.cos(yaw), math.sin(yaw)
+@njit(cache=True, inline="always")
+def _to_vehicle(px, py, x, y, c, s):
     dx, dy = px - x, py - y
     return c * dx + s * dy, -s * dx + c * dy
 
 
 @njit(cache=True)
-def curve_exact(tab, x, y, yaw, d, s0):
+def curve_exact(tab, x, y, cyaw, syaw, d, s0):
     """Exact look-ahead on a CURVE from the pose's station ``s0``:
     ``(tx, ty, fallback, s_target)`` with the target in the vehicle frame.
 
@@ -474,24 +568,30 @@ def curve_exact(tab, x, y, yaw, d, s0):
     """
     h0, _, px, py = _excess(tab, s0, x, y, d, -1, -1)
     if h0 >= 0.0:
-        tx, ty = _to_vehicle(px, py, x, y, yaw)
+        tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True, s0
+    # No road point is farther than e0 + v_max (s - s0) from x (e0 = |c(s0) - x|, v_max the
+    # largest |c'|): the march starts where the circle can first be reached.
+    e0 = math.sqrt(max(h0 + d * d, 0.0))
+    start = s0 + (d - e0) / tab.speed_max
+    h_prev, _, _, _ = _excess(tab, start, x, y, d, -1, -1)
     step = d / 8.0
-    prev = s0
+    prev = start
     best_s, best_gap = s0, abs(h0)
     for j in range(1, _MARCH_STEPS + 1):
-        s = s0 + j * step
+        s = start + j * step
         h, _, _, _ = _excess(tab, s, x, y, d, -1, -1)
         if h >= 0.0:
-            root = _rtsafe(tab, prev, s, x, y, d, -1, -1)
+            guess = prev + (s - prev) * (-h_prev / (h - h_prev))  # regula falsi
+            root = _rtsafe(tab, prev, s, guess, x, y, d, -1, -1)
             px, py, _, _, _, _ = curve_eval(tab, root)
-            tx, ty = _to_vehicle(px, py, x, y, yaw)
+            tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
             return tx, ty, False, root
         if abs(h) < best_gap:
             best_s, best_gap = s, abs(h)
-        prev = s
+        prev, h_prev = s, h
     px, py, _, _, _, _ = curve_eval(tab, best_s)
-    tx, ty = _to_vehicle(px, py, x, y, yaw)
+    tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
     return tx, ty, True, best_s
 
 
@@ -513,7 +613,7 @@ def _span_foot(tab, x, y, s, lo, hi):
 
 
 @njit(cache=True)
-def span_exact(tab, x, y, yaw, d, s_star, lo, hi, s_foot, fallback_branch):
+def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch):
     """The look-ahead point of a pose on the span model ``lo..hi`` (the local model of a
     mean pose whose target is at ``s_star`` and whose nearest road point is at ``s_foot``).
 
@@ -523,9 +623,29 @@ def span_exact(tab, x, y, yaw, d, s_star, lo, hi, s_foot, fallback_branch):
     if fallback_branch:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
         px, py, _, _, _, _ = span_eval(tab, s, lo, hi)
-        tx, ty = _to_vehicle(px, py, x, y, yaw)
+        tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True
     h, _, _, _ = _excess(tab, s_star, x, y, d, lo, hi)
+    if h == 0.0:
+        px, py, _, _, _, _ = span_eval(tab, s_star, lo, hi)
+        tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
+        return tx, ty, False
+    # Newton from s_star: a sigma point near the mean converges in two or three steps; the
+    # bracketed search below is the safeguard
+    sn = s_star
+    hn = h
+    for _ in range(4):
+        hn, slope, _, _ = _excess(tab, sn, x, y, d, lo, hi)
+        if slope <= 0.0:
+            break
+        newton = hn / slope
+        sn -= newton
+        if abs(newton) <= 4.0 * _EPS * max(abs(sn), 1.0):
+            if abs(sn - s_star) <= d / 8.0:
+                px, py, _, _, _, _ = span_eval(tab, sn, lo, hi)
+                tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
+                return tx, ty, False
+            break
     step = d / 64.0
     found = False
     if h < 0.0:
@@ -551,40 +671,58 @@ def span_exact(tab, x, y, yaw, d, s_star, lo, hi, s_foot, fallback_branch):
     if not found:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
         px, py, _, _, _, _ = span_eval(tab, s, lo, hi)
-        tx, ty = _to_vehicle(px, py, x, y, yaw)
+        tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True
-    root = _rtsafe(tab, a, b, x, y, d, lo, hi)
+    # Newton from the end of the bracket next to s_star: a few steps for nearby sigma points
+    root = _rtsafe(tab, a, b, s_star if h < 0.0 else b, x, y, d, lo, hi)
     px, py, _, _, _, _ = span_eval(tab, root, lo, hi)
-    tx, ty = _to_vehicle(px, py, x, y, yaw)
+    tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
     return tx, ty, False
 
 
 # ------------------------------------------------------------------------- osculating
 
 
+@njit(cache=True, inline="always")
+def _wp_s(tab, j):
+    return tab.data[tab.o_wp_s + j]
+
+
+@njit(cache=True)
+def _first_at_or_above(tab, st):
+    """``np.searchsorted(wp_s, st)``: the first waypoint index with station >= ``st``."""
+    lo, hi = 0, tab.m
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _wp_s(tab, mid) < st:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
 @njit(cache=True)
 def _waypoint_near(tab, station):
     """Index of the waypoint nearest to ``station`` (interior ones on open roads)."""
-    ws = tab.wp_s
-    n = ws.size
+    n = tab.m
     if tab.closed:
         st = station % tab.length
-        j = np.searchsorted(ws, st)
+        j = _first_at_or_above(tab, st)
         if j < 1:
             j = 1
         if j > n:
             j = n
-        upper = tab.length if j == n else ws[j]
-        if st - ws[j - 1] <= upper - st:
+        upper = tab.length if j == n else _wp_s(tab, j)
+        if st - _wp_s(tab, j - 1) <= upper - st:
             return j - 1
         return j % n
     st = min(max(station, 0.0), tab.length)
-    j = np.searchsorted(ws, st)
+    j = _first_at_or_above(tab, st)
     if j < 1:
         j = 1
     if j > n - 1:
         j = n - 1
-    i = j - 1 if st - ws[j - 1] <= ws[j] - st else j
+    i = j - 1 if st - _wp_s(tab, j - 1) <= _wp_s(tab, j) - st else j
     return min(max(i, 1), n - 2)
 
 
@@ -593,11 +731,12 @@ def osculating_model(tab, d, anchor, out):
     """The paper's reduction at ``anchor + d``: the Menger line or circle through the
     waypoint nearest to that station and its neighbours, written into ``out`` as a local
     model (line ``(x0, y0, ux, uy)`` or circle ``(xc, yc, R, sense)``)."""
-    n = tab.wp_s.size
+    n = tab.m
     i = _waypoint_near(tab, anchor + d)
-    ax, ay = tab.wp_xy[(i - 1) % n, 0], tab.wp_xy[(i - 1) % n, 1]
-    bx, by = tab.wp_xy[i, 0], tab.wp_xy[i, 1]
-    cx, cy = tab.wp_xy[(i + 1) % n, 0], tab.wp_xy[(i + 1) % n, 1]
+    w, o = tab.data, tab.o_wp_xy
+    ax, ay = w[o + 2 * ((i - 1) % n)], w[o + 2 * ((i - 1) % n) + 1]
+    bx, by = w[o + 2 * i], w[o + 2 * i + 1]
+    cx, cy = w[o + 2 * ((i + 1) % n)], w[o + 2 * ((i + 1) % n) + 1]
     abx, aby, bcx, bcy, cax, cay = bx - ax, by - ay, cx - bx, cy - by, ax - cx, ay - cy
     cross = abx * bcy - aby * bcx
     norms = math.hypot(abx, aby) * math.hypot(bcx, bcy) * math.hypot(cax, cay)
@@ -624,22 +763,23 @@ def osculating_model(tab, d, anchor, out):
 def plain_target(tab, x, y, yaw, d, s0):
     """Look-ahead point of one pose with station ``s0`` on the road itself:
     ``(tx, ty, fallback, s_target)`` (vehicle frame, [m])."""
-    g = tab.geo
+    g = tab.data
+    cyaw, syaw = math.cos(yaw), math.sin(yaw)
     if tab.kind == LINE:
-        tx, ty, fb = line_target(x, y, yaw, d, g[0], g[1], g[2], g[3], False)
+        tx, ty, fb = line_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         return tx, ty, fb, s0
     if tab.kind == CIRCLE:
-        tx, ty, fb = circle_target(x, y, yaw, d, g[0], g[1], g[2], g[3], False)
+        tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         return tx, ty, fb, s0
     if tab.mode == OSCULATING:
         m = np.empty(MODEL_SIZE)
         osculating_model(tab, d, s0, m)
         if m[0] == M_LINE:
-            tx, ty, fb = line_target(x, y, yaw, d, m[1], m[2], m[3], m[4], False)
+            tx, ty, fb = line_target(x, y, cyaw, syaw, d, m[1], m[2], m[3], m[4], False)
         else:
-            tx, ty, fb = circle_target(x, y, yaw, d, m[1], m[2], m[3], m[4], False)
+            tx, ty, fb = circle_target(x, y, cyaw, syaw, d, m[1], m[2], m[3], m[4], False)
         return tx, ty, fb, s0
-    return curve_exact(tab, x, y, yaw, d, s0)
+    return curve_exact(tab, x, y, cyaw, syaw, d, s0)
 
 
 @njit(cache=True)
@@ -651,26 +791,27 @@ def local_model(tab, x, y, yaw, d, s0, out):
     branch; a line ``out[1:5] = (x0, y0, ux, uy)``, a circle ``(xc, yc, R, sense)``, a span
     ``(s_target, lo, hi, s_foot)``.
     """
-    g = tab.geo
+    g = tab.data
+    cyaw, syaw = math.cos(yaw), math.sin(yaw)
     if tab.kind == LINE:
-        tx, ty, fb = line_target(x, y, yaw, d, g[0], g[1], g[2], g[3], False)
+        tx, ty, fb = line_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         out[0], out[1], out[2], out[3], out[4] = M_LINE, g[0], g[1], g[2], g[3]
     elif tab.kind == CIRCLE:
-        tx, ty, fb = circle_target(x, y, yaw, d, g[0], g[1], g[2], g[3], False)
+        tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         out[0], out[1], out[2], out[3], out[4] = M_CIRCLE, g[0], g[1], g[2], g[3]
     elif tab.mode == OSCULATING:
         osculating_model(tab, d, s0, out)
         if out[0] == M_LINE:
-            tx, ty, fb = line_target(x, y, yaw, d, out[1], out[2], out[3], out[4], False)
+            tx, ty, fb = line_target(x, y, cyaw, syaw, d, out[1], out[2], out[3], out[4], False)
         else:
-            tx, ty, fb = circle_target(x, y, yaw, d, out[1], out[2], out[3], out[4], False)
+            tx, ty, fb = circle_target(x, y, cyaw, syaw, d, out[1], out[2], out[3], out[4], False)
     else:
-        tx, ty, fb, st = curve_exact(tab, x, y, yaw, d, s0)
+        tx, ty, fb, st = curve_exact(tab, x, y, cyaw, syaw, d, s0)
         if tab.closed:
             st = st % tab.length
         i = piece_of(tab, min(max(st, 0.0), tab.length))
         out[0], out[1] = M_SPAN, st
-        out[2], out[3] = float(tab.span_lo[i]), float(tab.span_hi[i])
+        out[2], out[3] = tab.data[tab.o_span_lo + i], tab.data[tab.o_span_hi + i]
         s_foot = s0
         if tab.closed:  # unwrap the foot station next to the target
             s_foot = st - ((st - s0) % tab.length)
@@ -680,14 +821,15 @@ def local_model(tab, x, y, yaw, d, s0, out):
 
 
 @njit(cache=True)
-def model_target(tab, model, x, y, yaw, d):
+def model_target(tab, model, x, y, cyaw, syaw, d):
     """Look-ahead point ``(tx, ty, fallback)`` of a pose near the mean pose that chose
-    ``model`` (:func:`local_model`), evaluated on that model and branch."""
+    ``model`` (:func:`local_model`), evaluated on that model and branch; the pose's yaw is
+    given by its cosine and sine."""
     branch = model[5] != 0.0
     kind = model[0]
     if kind == M_LINE:
-        return line_target(x, y, yaw, d, model[1], model[2], model[3], model[4], branch)
+        return line_target(x, y, cyaw, syaw, d, model[1], model[2], model[3], model[4], branch)
     if kind == M_CIRCLE:
-        return circle_target(x, y, yaw, d, model[1], model[2], model[3], model[4], branch)
+        return circle_target(x, y, cyaw, syaw, d, model[1], model[2], model[3], model[4], branch)
     lo, hi = int(model[2]), int(model[3])
-    return span_exact(tab, x, y, yaw, d, model[1], lo, hi, model[4], branch)
+    return span_exact(tab, x, y, cyaw, syaw, d, model[1], lo, hi, model[4], branch)

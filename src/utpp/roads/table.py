@@ -28,6 +28,7 @@ from utpp.kernels.road import (
     OSCULATING,
     RoadTable,
     frame_at,
+    pack_table,
     plain_target,
     project,
 )
@@ -97,32 +98,24 @@ def _left_limit(s: FloatArray) -> FloatArray:
     return s - 4.0 * np.spacing(np.maximum(np.abs(s), 1.0))
 
 
-def _empty_curve_fields() -> dict[str, object]:
-    zero = np.zeros(1)
-    return dict(
-        knots=np.array([0.0, 1.0]),
-        coef=np.zeros((1, 12)),
-        inv_h=np.ones(1),
-        arc=np.zeros(1),
-        span_lo=np.zeros(1, dtype=np.int64),
-        span_hi=np.zeros(1, dtype=np.int64),
-        wp_s=zero,
-        wp_xy=np.zeros((1, 2)),
-        straight=0.0,
-        error=0.0,
-    )
+def _closed_form(kind: int, closed: bool, length: float, geo: FloatArray) -> RoadTable:
+    one = np.zeros(1)
+    return pack_table(
+        kind, closed, length, EXACT, 0.0, 0.0, 1.0, geo, np.array([0.0, 1.0]), np.zeros((1, 12)),
+        np.ones(1), one, one, one, one, np.zeros((1, 2)),
+    )  # fmt: skip
 
 
 def line_table(x0: float, y0: float, heading: float) -> RoadTable:
     """The table of a straight road through ``(x0, y0)`` along ``heading`` [rad]."""
     geo = np.array([x0, y0, math.cos(heading), math.sin(heading)])
-    return RoadTable(LINE, False, math.inf, EXACT, geo, **_empty_curve_fields())
+    return _closed_form(LINE, False, math.inf, geo)
 
 
 def circle_table(xc: float, yc: float, radius: float, sense: float) -> RoadTable:
     """The table of a circular road (``sense`` +1 ccw, -1 cw)."""
     geo = np.array([xc, yc, radius, sense])
-    return RoadTable(CIRCLE, True, 2.0 * math.pi * radius, EXACT, geo, **_empty_curve_fields())
+    return _closed_form(CIRCLE, True, 2.0 * math.pi * radius, geo)
 
 
 def _pieces(curve: object, lo: FloatArray, hi: FloatArray, b: float) -> FloatArray:
@@ -194,12 +187,18 @@ def curve_table(
     coef = np.ascontiguousarray(np.concatenate(rows))
     h = np.diff(knots)
     n = len(h)
-    # arc-length bound of each piece: the polyline through 9 points times a margin
-    t = np.linspace(0.0, 1.0, 9)
+    # bounding circle of each piece (for the local projection search): the centre of the
+    # polyline through 17 points of the piece, the radius the farthest of them plus the
+    # polyline's largest deviation from the curve (bounded by a quarter of the longest chord)
+    t = np.linspace(0.0, 1.0, 17)
     px = _horner(coef[:, None, 0:6], t)
     py = _horner(coef[:, None, 6:12], t)
-    chord = np.sum(np.hypot(np.diff(px, axis=1), np.diff(py, axis=1)), axis=1)
-    arc = 1.01 * chord + 1e-9
+    cx, cy = 0.5 * (px.min(axis=1) + px.max(axis=1)), 0.5 * (py.min(axis=1) + py.max(axis=1))
+    reach = np.max(np.hypot(px - cx[:, None], py - cy[:, None]), axis=1)
+    chord = np.max(np.hypot(np.diff(px, axis=1), np.diff(py, axis=1)), axis=1)
+    arc = np.column_stack((cx, cy, reach + 0.25 * chord + 1e-9))
+    # |dc/ds| bound: the largest chord per station over the samples, with a margin
+    speed_max = float(np.max(chord * (len(t) - 1) / h)) * 1.05 + 1e-9
     # smooth spans: a new span where the end of piece i and the start of piece i + 1 differ
     end_x = np.sum(coef[:, 0:6], axis=1)
     end_y = np.sum(coef[:, 6:12], axis=1)
@@ -223,23 +222,12 @@ def curve_table(
     else:
         wp_s = np.ascontiguousarray(waypoints[0], dtype=np.float64)
         wp_xy = np.ascontiguousarray(waypoints[1], dtype=np.float64)
-    return RoadTable(
-        CURVE,
-        bool(curve.closed),
-        length,
-        OSCULATING if mode == "osculating" else EXACT,
-        np.zeros(4),
-        knots,
-        coef,
-        1.0 / h,
-        arc,
+    return pack_table(
+        CURVE, bool(curve.closed), length, OSCULATING if mode == "osculating" else EXACT,
+        float(straight_curvature), worst, speed_max, np.zeros(4), knots, coef, 1.0 / h, arc,
         span_lo,
-        span_hi,
-        wp_s,
-        wp_xy,
-        float(straight_curvature),
-        worst,
-    )
+        span_hi, wp_s, wp_xy,
+    )  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
