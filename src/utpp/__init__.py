@@ -16,6 +16,7 @@ from utpp.frames import to_global, to_vehicle, wrap_angle
 from utpp.noise import PaperNoise
 from utpp.roads import Circle, Line, Lookahead, Road
 from utpp.simulate import SimulationResult, simulate
+from utpp.tracker import Tracker
 from utpp.uncertainty import PoseCovariance, SigmaPoints
 from utpp.vehicle import Vehicle, exact_arc_update, paper_update
 
@@ -32,6 +33,7 @@ __all__ = [
     "SigmaPoints",
     "SimulationResult",
     "Steering",
+    "Tracker",
     "UnscentedPurePursuit",
     "Vehicle",
     "__version__",

@@ -1,0 +1,93 @@
+"""utpp.Tracker: one steering command per call, the same law as the closed loop."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from utpp import Tracker
+from utpp.config import apply_overrides, build_experiment, load_config
+from utpp.controllers import PurePursuit, UnscentedPurePursuit
+from utpp.roads import Circle
+from utpp.simulate import simulate
+from utpp.uncertainty import PoseCovariance
+from utpp.vehicle import Actuator, Vehicle
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("curves_utpp.toml", {}),
+        ("curves_utpp.toml", {"controller.type": "pp", "vehicle.max_steer_rate_deg": 40.0}),
+        ("paper_circle_utpp.toml", {"controller.type": "mc-pp", "controller.samples": 7}),
+        ("paper_circle_utpp.toml", {"controller.type": "stanley"}),
+    ],
+)
+def test_a_tracker_loop_reproduces_the_noise_free_simulation(name, overrides):
+    overrides = {"noise.enabled": False, "simulation.steps": 150, **overrides}
+    config = apply_overrides(load_config(EXAMPLES / name), overrides)
+    result = simulate(**build_experiment(config).simulate_kwargs())
+    tracker = Tracker.from_config(EXAMPLES / name, overrides)
+    vehicle = build_experiment(config).vehicle
+    pose = np.array(tracker.start_pose)
+    np.testing.assert_array_equal(pose, result.poses[0, 0])
+    for k in range(result.steps + 1):
+        delta = tracker.steer(pose)
+        assert delta == pytest.approx(result.steer[0, k], abs=1e-12)
+        pose = vehicle.step(pose, delta, config.simulation["dt"])
+    assert tracker.station == pytest.approx(result.station[0, -1], abs=1e-9)
+
+
+def test_rate_limit_and_reset():
+    road = Circle(0.0, 5.0, 5.0)
+    tracker = Tracker(road, PurePursuit(), dt=0.1, actuator=Actuator(max_steer_rate=1.0))
+    first = tracker.steer([0.0, 0.5, 0.0])
+    assert first == pytest.approx(-0.1)  # from straight wheels, 1 rad/s for 0.1 s
+    assert tracker.last_command < -0.1
+    assert tracker.steer([0.0, 0.5, 0.0]) == pytest.approx(-0.2)
+    tracker.reset()
+    assert math.isnan(tracker.station)
+    assert tracker.steer([0.0, 0.5, 0.0]) == pytest.approx(-0.1)
+
+
+def test_covariance_per_call_is_the_filter_covariance():
+    road = Circle(0.0, 5.0, 5.0)
+    cov = PoseCovariance.from_std(0.05, 0.1, 0.2)
+    ut = UnscentedPurePursuit(PurePursuit(), PoseCovariance.zero())
+    pose = np.array([0.3, 0.4, 0.1])
+    with_cov = Tracker(road, ut).steer(pose, covariance=cov.matrix)
+    want = float(UnscentedPurePursuit(PurePursuit(), cov).steer(road, pose, 1.0).angle)
+    assert with_cov == pytest.approx(want, abs=1e-12)
+    assert Tracker(road, ut).steer(pose) == pytest.approx(
+        float(PurePursuit().steer(road, pose, 1.0).angle), abs=1e-15
+    )
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda t: t.steer([0.0, 0.5]), "pose must be three numbers"),
+        (lambda t: t.steer([0.0, math.nan, 0.0]), "pose must be finite"),
+        (lambda t: t.steer([0.0, 0.5, 0.0], speed=-1.0), "speed must be a finite number > 0"),
+        (lambda t: t.steer([0.0, 0.5, 0.0], covariance=np.eye(2)), "covariance must have"),
+        (lambda t: t.steer([0.0, 0.5, 0.0], covariance=-np.eye(3)), "non-negative variances"),
+    ],
+)
+def test_bad_calls_are_refused_with_the_field(call, match):
+    tracker = Tracker(Circle(0.0, 5.0, 5.0), PurePursuit())
+    with pytest.raises(ValueError, match=match):
+        call(tracker)
+
+
+def test_bad_construction_is_refused():
+    road = Circle(0.0, 5.0, 5.0)
+    with pytest.raises(ValueError, match="Tracker.dt"):
+        Tracker(road, PurePursuit(), dt=0.0)
+    with pytest.raises(ValueError, match="not a utpp controller"):
+        Tracker(road, object())
+    with pytest.raises(ValueError, match="start_pose"):
+        _ = Tracker(road, PurePursuit()).start_pose
+    assert Vehicle().speed == Tracker(road, PurePursuit()).speed
