@@ -20,7 +20,8 @@ from utpp.roads.opendrive import (
 from utpp.roads.segments import ArcSegment
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "opendrive"
-XODR_FILES = sorted(DATA.rglob("*.xodr"))
+# the small reference files; the CARLA town is exercised in tests/test_opendrive_links.py
+XODR_FILES = sorted(p for p in DATA.rglob("*.xodr") if p.parent.name != "carla")
 CURVES = DATA / "esmini" / "curves.xodr"
 E6MINI = DATA / "esmini" / "e6mini.xodr"
 PARKING = DATA / "esmini" / "parking_demo.xodr"

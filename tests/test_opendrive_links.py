@@ -33,10 +33,7 @@ CURVES = DATA / "esmini" / "curves.xodr"
 E6MINI = DATA / "esmini" / "e6mini.xodr"
 PARKING = DATA / "esmini" / "parking_demo.xodr"
 EX_LINE_SPIRAL_ARC = DATA / "asam" / "Ex_Line-Spiral-Arc.xodr"
-# CARLA's Town03 (MIT) is not copied into data/ (2.2 MB); the shared copy is used if present.
-TOWN03 = Path(__file__).resolve().parents[2] / "shared" / "data" / "opendrive" / "carla"
-TOWN03 = TOWN03 / "Town03.xodr"
-needs_town03 = pytest.mark.skipif(not TOWN03.is_file(), reason=f"{TOWN03} not available")
+TOWN03 = DATA / "carla" / "Town03.xodr"  # CARLA (MIT), copied with its licence
 STEP = 0.5
 
 
@@ -142,7 +139,6 @@ def test_two_plus_one_csv_has_the_lane_id_of_each_row(capsys: pytest.CaptureFixt
     np.testing.assert_allclose(table[:, 3], 0.0, rtol=0, atol=1e-12)
 
 
-@needs_town03
 def test_a_carla_lane_renumbered_across_sections_is_continuous(
     capsys: pytest.CaptureFixture[str],
 ) -> None:

@@ -84,7 +84,7 @@ def test_bad_calls_are_refused_with_the_field(call, match):
 
 def test_bad_construction_is_refused():
     road = Circle(0.0, 5.0, 5.0)
-    with pytest.raises(ValueError, match="Tracker.dt"):
+    with pytest.raises(ValueError, match=r"Tracker\.dt"):
         Tracker(road, PurePursuit(), dt=0.0)
     with pytest.raises(ValueError, match="not a utpp controller"):
         Tracker(road, object())
