@@ -76,11 +76,13 @@ CONTROLLERS = {
 }
 
 
-@pytest.mark.parametrize("road_name", list(ROADS))
-@pytest.mark.parametrize("ctrl_name", list(CONTROLLERS))
+# UTPP on the polyline is not here: its sigma points straddle the vertices, where the
+# compiled loop evaluates them on one piece by design (test_ut_at_a_kink_...)
+OPEN_LOOP = [(r, c) for r in ROADS for c in CONTROLLERS if not (r == "polyline" and c == "utpp")]
+
+
+@pytest.mark.parametrize(("road_name", "ctrl_name"), OPEN_LOOP)
 def test_open_loop_steering_matches_the_oracle(road_name, ctrl_name):
-    if road_name == "polyline" and ctrl_name == "utpp":
-        pytest.skip("sigma points straddle polyline vertices by design: test_ut_at_a_kink")
     road, controller = ROADS[road_name](), CONTROLLERS[ctrl_name]
     o_road, o_ctrl = oracle_road(road), oracle_controller(controller)
     rng = np.random.default_rng(7)

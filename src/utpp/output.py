@@ -513,9 +513,11 @@ def atomic_file(
 
 
 def trajectory_table(result: SimulationResult) -> dict[str, np.ndarray]:
-    """The long-format trajectory columns ``run, step, t, x, y, yaw, steer, lateral``."""
+    """The long-format trajectory columns ``run, step, t, x, y, yaw, steer, lateral``: the
+    valid rows of each run only (a run on an open road ends at the road's end)."""
     runs, rows = result.runs, result.steps + 1
-    return {
+    valid = (np.arange(rows)[None, :] < result.row_counts[:, None]).ravel()
+    columns = {
         "run": np.repeat(np.arange(result.first_run, result.first_run + runs), rows),
         "step": np.tile(np.arange(rows), runs),
         "t": np.tile(result.time, runs),
@@ -525,6 +527,7 @@ def trajectory_table(result: SimulationResult) -> dict[str, np.ndarray]:
         "steer": result.steer.ravel(),
         "lateral": result.lateral.ravel(),
     }
+    return {name: column[valid] for name, column in columns.items()}
 
 
 def write_table(path: Path, columns: Mapping[str, Sequence[Any] | np.ndarray]) -> None:
@@ -559,6 +562,7 @@ def write_trajectories(path: Path, result: SimulationResult, fmt: str) -> Path |
             fallback=result.fallback,
             time=result.time,
             first_run=result.first_run,
+            rows=result.row_counts,
         )
         return target
     raise ValueError(f"trajectory format must be 'csv', 'npz' or 'none', got {fmt!r}")

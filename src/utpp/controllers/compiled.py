@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from utpp.kernels import control as kc
 from utpp.kernels.road import RoadTable, project
 
-__all__ = ["controller_vector", "steer_batch"]
+__all__ = ["controller_vector", "lookahead_batch", "steer_batch"]
 
 
 def controller_vector(controller: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -114,3 +114,42 @@ def steer_batch(
     fb = np.empty(n, dtype=np.bool_)
     _steer_many(table, ctrl, flat, st, float(speed), f, bool(has_factor), z, angle, fb)
     return angle.reshape(shape), fb.reshape(shape)
+
+
+@njit(cache=True, parallel=True)
+def _distances_many(tab, ctrl, poses, stations, speed, factors, has_factor, out):
+    for i in prange(poses.shape[0]):
+        s0 = stations[i]
+        if np.isnan(s0):
+            s0 = project(tab, poses[i, 0], poses[i, 1], np.nan)
+        else:
+            s0 = project(tab, poses[i, 0], poses[i, 1], s0)
+        out[i] = kc.lookahead_distance(
+            tab, ctrl, poses[i, 0], poses[i, 1], s0, speed, factors[i], has_factor
+        )
+
+
+def lookahead_batch(
+    table: RoadTable,
+    ctrl: NDArray[np.float64],
+    poses: NDArray[np.float64],
+    speed: float,
+    stations: NDArray[np.float64] | None,
+    factors: NDArray[np.float64],
+    has_factor: bool,
+) -> NDArray[np.float64]:
+    """Look-ahead distances ``d_l`` [m] of a batch of poses ``(..., 3)`` by the compiled law
+    (:func:`utpp.kernels.control.lookahead_distance`); each pose projected from its station
+    (None or NaN: a global search)."""
+    shape = poses.shape[:-1]
+    flat = np.array(poses.reshape(-1, 3), dtype=np.float64)
+    n = flat.shape[0]
+    st = (
+        np.full(n, np.nan)
+        if stations is None
+        else np.array(np.broadcast_to(stations, shape).reshape(-1), dtype=np.float64)
+    )
+    f = np.array(np.broadcast_to(factors, (*shape, 3, 3)).reshape(n, 3, 3), dtype=np.float64)
+    out = np.empty(n)
+    _distances_many(table, ctrl, flat, st, float(speed), f, bool(has_factor), out)
+    return out.reshape(shape)

@@ -15,9 +15,7 @@ __all__ = [
     "PHYSICAL_STEER_LIMIT",
     "PurePursuit",
     "Steering",
-    "lateral_std",
     "pursuit_angle",
-    "road_curvature",
 ]
 
 PHYSICAL_STEER_LIMIT = math.radians(89.0)
@@ -86,39 +84,6 @@ def pursuit_angle(
     return np.arctan(2.0 * wheelbase * y / r2), look.fallback
 
 
-def road_curvature(road: Road, station: ArrayLike) -> NDArray[np.float64]:
-    """Signed road curvature [1/m] at the stations ``station`` [m] (left turns positive).
-
-    Lines: 0; circles: ``+-1 / R`` by their sense; roads with a ``curve`` attribute (the
-    :class:`utpp.roads.curve.CurveRoad` family): ``curve.curvature(s)``, with the station
-    wrapped into ``[0, length)`` on closed curves.
-    """
-    s = np.asarray(station, dtype=np.float64)
-    curve = getattr(road, "curve", None)
-    if curve is not None:
-        if getattr(curve, "closed", False):
-            s = np.mod(s, float(curve.length))
-        return np.asarray(curve.curvature(s), dtype=np.float64)
-    radius = getattr(road, "radius", None)
-    if radius is not None:
-        return np.full(s.shape, float(getattr(road, "sense", 1.0)) / float(radius))
-    return np.zeros(s.shape)
-
-
-def lateral_std(
-    road: Road, poses: ArrayLike, factor: ArrayLike, station: ArrayLike | None = None
-) -> NDArray[np.float64]:
-    """``sigma_lat = sqrt(n^T P_xy n)`` [m] per pose: the position covariance ``P_xy`` (from
-    the factor ``S``, ``P = S S^T``, shape (3, 3) or (..., 3, 3)) projected on the road's left
-    normal ``n = (-sin psi_r, cos psi_r)`` at the road point nearest to the pose."""
-    q = as_poses(poses)
-    psi = road.heading_at(q[..., :2], station)
-    n = np.stack((-np.sin(psi), np.cos(psi)), axis=-1)
-    s = np.asarray(factor, dtype=np.float64)
-    proj = np.einsum("...ij,...i->...j", s[..., :2, :], n)
-    return np.sqrt(np.sum(proj * proj, axis=-1))
-
-
 def pursuit_angle_around(
     pursuit: PurePursuit,
     road: Road,
@@ -152,11 +117,12 @@ class PurePursuit:
     ``d_l = clip(K_d v + k_e |e| + k_sigma sigma_lat + k_kappa |kappa|, d_min, d_max)``
 
     with ``e`` [m] the lateral offset of the pose from the road, ``sigma_lat`` [m] its lateral
-    standard deviation (the pose covariance projected on the road normal, see
-    :func:`lateral_std`; 0 when no covariance is given) and ``kappa`` [1/m] the road curvature
-    at the road point *nearest to the pose* (the station the simulator tracks), so that
-    ``k_kappa [m^2] |kappa| [1/m]`` is a length. With the default gains (all 0) the law is the
-    paper's ``max(K_d v, d_min)`` (``d_max`` only caps it), computed exactly as before.
+    standard deviation (the pose covariance projected on the road normal,
+    ``sqrt(n^T P_xy n)`` with ``n`` the road's left normal; 0 when no covariance is given) and
+    ``kappa`` [1/m] the road curvature at the road point *nearest to the pose* (the station
+    the simulator tracks), so that ``k_kappa [m^2] |kappa| [1/m]`` is a length. With the
+    default gains (all 0) the law is the paper's ``max(K_d v, d_min)`` (``d_max`` only caps
+    it), computed exactly as before.
 
     Parameters
     ----------
@@ -246,17 +212,14 @@ class PurePursuit:
         if not self.adaptive:
             return self.lookahead_distance(speed)
         self.lookahead_distance(speed)  # the same validation of the base law
+        from utpp.controllers.compiled import controller_vector, lookahead_batch
+        from utpp.roads.table import build_table
+
         q = as_poses(poses)
-        if station is None:
-            station = road.project(q[..., :2])
-        d = np.full(q.shape[:-1], self.lookahead_gain * float(speed))
-        if self.lateral_gain:
-            d = d + self.lateral_gain * np.abs(road.lateral_offset(q[..., :2], station))
-        if self.sigma_gain and factor is not None:
-            d = d + self.sigma_gain * lateral_std(road, q, factor, station)
-        if self.curvature_gain:
-            d = d + self.curvature_gain * np.abs(road_curvature(road, station))
-        return np.clip(d, self.min_lookahead, self.max_lookahead)
+        ctrl, _ = controller_vector(self)
+        f = np.zeros((3, 3)) if factor is None else np.asarray(factor, dtype=np.float64)
+        st = None if station is None else np.asarray(station, dtype=np.float64)
+        return lookahead_batch(build_table(road), ctrl, q, float(speed), st, f, factor is not None)
 
     def limit(self, angle: ArrayLike) -> NDArray[np.float64]:
         """Clip steering angles [rad] to :attr:`steer_limit`."""

@@ -12,6 +12,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.kernels.road import RoadTable
+
 __all__ = ["Lookahead", "Road"]
 
 
@@ -46,6 +48,25 @@ class Road(Protocol):
     station may belong to a reference pose (UTPP passes the station of the mean pose to all
     of its sigma points).
     """
+
+    @property
+    def table(self) -> RoadTable:
+        """The compiled road model (:mod:`utpp.kernels.road`) every kernel evaluates."""
+        ...
+
+    @property
+    def length(self) -> float:
+        """Station range [m] (``inf`` for an unbounded line)."""
+        ...
+
+    @property
+    def closed(self) -> bool:
+        """Whether the station wraps (a loop)."""
+        ...
+
+    def curvature_at(self, station: ArrayLike) -> NDArray[np.float64]:
+        """Signed road curvature [1/m] (left turns positive) at stations [m]."""
+        ...
 
     def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> NDArray[np.float64]:
         """Station [m] of the road point nearest to each global point ``(..., 2)``, searched

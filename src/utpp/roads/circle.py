@@ -107,6 +107,20 @@ class Circle:
         safe = np.where(rho > 0.0, rho, 1.0)
         return np.where(rho > 0.0, rx / safe, 1.0), np.where(rho > 0.0, ry / safe, 0.0), rho
 
+    @property
+    def length(self) -> float:
+        """Circumference ``2 pi R`` [m]."""
+        return 2.0 * math.pi * self.radius
+
+    @property
+    def closed(self) -> bool:
+        """True: the station wraps at :attr:`length`."""
+        return True
+
+    def curvature_at(self, station: ArrayLike) -> NDArray[np.float64]:
+        """``+-1 / R`` [1/m] by the sense of travel."""
+        return np.full(np.shape(station), self.sense / self.radius)
+
     def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> NDArray[np.float64]:
         """Station [m] of the nearest road point: arc length in the travel direction from the
         point at angle 0 (east of the centre), in ``[0, 2 pi R)``; ``hint`` is unused."""

@@ -102,6 +102,20 @@ class Line:
         point, fallback = lookahead_points(self.table, poses, distance, None)
         return Lookahead(point, fallback)
 
+    @property
+    def length(self) -> float:
+        """``inf``: a line has no end."""
+        return math.inf
+
+    @property
+    def closed(self) -> bool:
+        """False."""
+        return False
+
+    def curvature_at(self, station: ArrayLike) -> NDArray[np.float64]:
+        """0 [1/m] everywhere."""
+        return np.zeros(np.shape(station))
+
     def project(self, points: ArrayLike, hint: ArrayLike | None = None) -> NDArray[np.float64]:
         """Station [m] of the foot point of each point (:meth:`station`; ``hint`` unused)."""
         return self.station(points)

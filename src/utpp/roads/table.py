@@ -247,19 +247,18 @@ def start_stations(table: RoadTable, starts: FloatArray) -> FloatArray:
 
 
 def build_table(road: object) -> RoadTable:
-    """The :class:`RoadTable` of a :class:`~utpp.roads.Line`, :class:`~utpp.roads.Circle` or
-    :class:`~utpp.roads.curve.CurveRoad` (or anything with a ``table`` attribute)."""
-    from utpp.roads.circle import Circle
-    from utpp.roads.line import Line
-
-    if isinstance(road, Line):
-        return line_table(road.x0, road.y0, road.heading)
-    if isinstance(road, Circle):
-        return circle_table(road.xc, road.yc, road.radius, road.sense)
-    table = getattr(road, "table", None)
+    """The :class:`RoadTable` of a :class:`~utpp.roads.Road` (its ``table``), with a clear
+    error for anything else."""
+    try:
+        table = road.table  # type: ignore[attr-defined]
+    except AttributeError:
+        table = None
     if isinstance(table, RoadTable):
         return table
-    raise ValueError(f"no compiled road model for {type(road).__name__}")
+    raise ValueError(
+        f"road must be a Line, Circle or CurveRoad (a Road with a compiled table), got "
+        f"{type(road).__name__}"
+    )
 
 
 # --- batch evaluation for the public road objects -------------------------------------------
