@@ -1,9 +1,9 @@
 """How far apart are the two look-ahead methods on real roads?
 
-For every road of every OpenDRIVE file in ``data/opendrive``, on its lane -1 centre line (lane
-1 where the road has no lane -1), poses are placed every metre with a lateral offset in
-[-0.5, 0.5] m and a heading error in [-10, 10] deg (seeded), and the steering of PP and of
-UTPP (the paper's alpha = 0.001 and sigma = (0, 0.1 m, 10 deg)) is computed with the
+For every road of every OpenDRIVE file in ``data/opendrive/asam`` and ``esmini``, on its lane
+-1 centre line (lane 1 where the road has no lane -1), poses are placed every metre with a
+lateral offset in [-0.5, 0.5] m and a heading error in [-10, 10] deg (seeded), and the steering
+of PP and of UTPP (the paper's alpha = 0.001 and sigma = (0, 0.1 m, 10 deg)) is computed with the
 ``exact`` look-ahead point and with the paper's ``osculating`` reduction, at d_l = 5 m and
 10 m. Writes ``docs/osculating_vs_exact.md``.
 
@@ -70,7 +70,8 @@ def main() -> None:
         "| UTPP, d_l = 10 m |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for path in sorted(DATA.rglob("*.xodr")):
+    # the single-road reference files (the CARLA town's 1000 roads are exercised elsewhere)
+    for path in sorted(p for p in DATA.rglob("*.xodr") if p.parent.name != "carla"):
         network = read_opendrive(path)
         for odr in network.roads:
             lane = lane_of(odr)
@@ -79,6 +80,8 @@ def main() -> None:
             curve = LaneCurve(odr, lane)
             exact = CurveRoad(curve, "exact")
             osc = CurveRoad(curve, "osculating")
+            if exact.length < 25.0:  # the lane, followed by link, may end early
+                continue
             poses = poses_along(exact, rng, margin=12.0)
             cells = []
             for controller in ("pp", "utpp"):

@@ -256,3 +256,21 @@ def test_ut_at_a_kink_uses_the_smooth_stretch_of_the_mean_target():
         plain = own[0] + ut.sigma_points.weight_others * sum(a - own[0] for a in own[1:])
         straddled += abs(plain - float(ut.steer(corner, pose, 1.0).angle)) > 1e-6
     assert straddled >= 5
+
+
+def test_the_ukf_keeps_tracking_with_the_papers_zero_x_variance():
+    # the baseline study's measurement scenario: sigma_x = 0 makes the posterior x variance
+    # collapse towards 0; the filter must go on updating (not freeze) and track the truth
+    from utpp.config import apply_overrides, build_experiment
+    from utpp.scenarios import paper_config
+
+    config = apply_overrides(
+        paper_config("circle", "utpp_with_noise", steps=300, runs=20),
+        {"noise.model": "measurement", "estimator.type": "ukf"},
+    )
+    result = simulate(**build_experiment(config).simulate_kwargs())
+    error = np.hypot(*(result.observed[..., :2] - result.poses[..., :2]).T)
+    assert np.mean(error) < 0.1
+    moves = np.abs(np.diff(result.observed[..., 0], axis=1))
+    assert np.all(moves.max(axis=1) > 0.0) and np.mean(moves == 0.0) < 0.01
+    assert np.sqrt(np.mean(result.lateral**2)) < 0.3

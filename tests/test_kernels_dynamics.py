@@ -219,11 +219,19 @@ def test_cholesky3_matches_numpy_and_works_in_place():
         np.full((3, 3), math.nan),
     ],
 )
-def test_cholesky3_fails_where_estimation_raises(matrix):
+def test_cholesky3_fails_where_estimation_jitters_or_raises(matrix):
     out = np.zeros((3, 3))
     assert not kukf.cholesky3(matrix, out)
     assert np.all(np.isnan(out))
-    if np.all(np.isfinite(matrix)):
+    if not np.all(np.isfinite(matrix)):
+        return
+    ok, *_ = kukf._jittered_cholesky(*matrix[np.tril_indices(3)][[0, 1, 2, 3, 4, 5]])
+    if np.linalg.eigvalsh(matrix).min() >= 0.0:  # semidefinite: both jitter and succeed
+        assert ok
+        factor = estimation._cholesky(matrix, "m")
+        np.testing.assert_allclose(factor @ factor.T, matrix, atol=1e-11)
+    else:
+        assert not ok
         with pytest.raises(ValueError, match="not positive definite"):
             estimation._cholesky(matrix, "m")
 
@@ -346,9 +354,28 @@ def test_ukf_predict_in_place_and_across_the_yaw_seam():
         assert abs(m[2] - yaw) < 1.0  # the yaw is not wrapped
 
 
+def test_ukf_with_a_zero_variance_jitters_like_estimation():
+    # the paper's sigma_x = 0 can round a posterior variance to exactly 0: both
+    # implementations then factor P + (1e-12 trace + 1e-300) I and go on
+    params = UkfParameters(np.diag([0.0, 0.01, 0.001]), np.diag([0.0, 0.25, 0.04]))
+    mean, cov = np.array([0.0, 0.0, 0.3]), np.diag([0.0, 0.25, 0.04])
+    want = estimation.ukf_predict(UkfState(mean[None], cov[None]), 0.1, 5.0, 2.5, 0.1, params)
+    out_mean, out_cov = np.empty(3), np.empty((3, 3))
+    assert kukf.ukf_predict(
+        mean, cov, 0.1, 5.0, 2.5, 0.1, kveh.EXACT, params.process_cov, 1.0, 2.0, 0.0,
+        out_mean, out_cov,
+    )  # fmt: skip
+    np.testing.assert_allclose(out_mean, want.mean[0], atol=1e-12)
+    np.testing.assert_allclose(out_cov, want.cov[0], atol=1e-12)
+    z = np.array([0.1, 0.2, 0.3])
+    want = estimation.ukf_update(UkfState(mean[None], cov[None]), z[None], params)
+    assert kukf.ukf_update(mean, cov, z, params.measurement_cov, 1.0, 2.0, 0.0, out_mean, out_cov)
+    np.testing.assert_allclose(out_mean, want.mean[0], atol=1e-9)
+
+
 @pytest.mark.parametrize(
     "cov",
-    [np.diag([0.0, 0.25, 0.04]), np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]])],
+    [np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), -np.eye(3)],
 )
 def test_ukf_predict_reports_a_covariance_that_is_not_positive_definite(cov):
     params = UkfParameters(np.diag([0.01, 0.01, 0.001]), np.diag([0.25, 0.25, 0.04]))
@@ -395,8 +422,8 @@ def test_ukf_update_matches_estimation_on_random_inputs():
 
 
 def test_ukf_update_reports_an_innovation_covariance_that_is_not_positive_definite():
-    p = np.diag([0.0, 0.25, 0.04])
-    r = np.diag([0.0, 0.25, 0.04])  # positive semidefinite, but P + R is singular
+    p = np.diag([-1.0, 0.25, 0.04])
+    r = np.diag([0.0, 0.25, 0.04])  # P + R is indefinite
     mean, z = np.zeros(3), np.array([0.1, 0.2, 0.3])
     params = UkfParameters(np.eye(3) * 0.01, r)
     with pytest.raises(ValueError, match="not positive definite"):

@@ -251,7 +251,7 @@ def _document(
         "Controllers: `pp` pure pursuit; `utpp` UTPP with the paper's alpha = 0.001; "
         "`utpp:ut.alpha=1`; `mc-pp` Monte Carlo PP (the mean PP steering over K sampled "
         "poses: K = 1000 on the paper's roads, 200 on curves.xodr for run time; its samples "
-        "come from the run's own stream `SeedSequence(seed, spawn_key=(k, 1))`); `ci-pp` "
+        "come from the run's own Philox stream 1, independent of the noise); `ci-pp` "
         "confidence-band PP (95% band); `stanley` Stanley (k = 0.5, softening 1 m/s).",
         "",
         f"Roads: the paper's straight and circular roads (section 3.1 settings, {runs} runs of "

@@ -11,17 +11,16 @@ controller's label.
 Common random numbers
 ---------------------
 Every controller is simulated with the same root seed, so run ``k`` of every controller draws
-the same standard normals ``z`` (stream ``SeedSequence(seed, spawn_key=(k,))``, see
-:func:`utpp.simulate.run_normals`). The paper's noise model (eq. 46) draws the noise
-independently of the controller's actions: ``z`` is drawn up front and the noise added at
-step ``k`` is ``S z_k`` for the covariance factor ``S``. Paired differences of per-run metrics
+the same standard normals ``z`` (Philox stream 0 of ``(seed, k)``, see :mod:`utpp.simulate`).
+The paper's noise model (eq. 46) draws the noise independently of the controller's actions:
+the noise added at step ``j`` is ``S z_j`` for the covariance factor ``S``, ``z_j`` a pure
+function of ``(seed, k, j)``. Paired differences of per-run metrics
 (:func:`utpp.stats.paired_difference_ci`) therefore remove the run-to-run variation common to
 both controllers and are much narrower than two independent intervals.
 
-Controllers that sample (``mc-pp``) draw from a separate per-run stream
-``SeedSequence(seed, spawn_key=(k, 1))``, and the measurement model's measurement and road
-error draws come from streams ``(k, 2)`` and ``(k, 3)`` (see :mod:`utpp.simulate`), so the
-noise of run ``k`` stays common to every controller.
+Controllers that sample (``mc-pp``) draw from a separate stream (1), and the measurement
+model's measurement and road error draws come from streams 2 and 3 (see
+:mod:`utpp.simulate`), so the noise of run ``k`` stays common to every controller.
 
 The *realized* noise is not exactly common, though: the lateral bound of
 :class:`utpp.noise.PaperNoise` clamps a redrawn pose to a band around the road, and whether
@@ -323,11 +322,14 @@ class Comparison:
     runs : int
     seed : int
         Root seed shared by every controller.
+    steps : int
+        Configured steps per run (a run on an open road ends earlier, at the road's end).
     """
 
     results: tuple[ControllerResult, ...]
     runs: int
     seed: int
+    steps: int = 0
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -412,6 +414,7 @@ def compare(
         results=tuple(results),
         runs=int(first["runs"]),
         seed=int(first["seed"]),
+        steps=int(first["steps"]),
     )
 
 
@@ -497,12 +500,12 @@ def summary_markdown(comparison: Comparison) -> str:
     labels = comparison.labels
     ref = labels[0]
     r0 = comparison.reference
-    steps = len(r0.time) - 1
+    steps = comparison.steps or len(r0.time) - 1
     by_key = {(r.kind, r.controller, r.metric): r for r in rows}
     lines = [
         f"# Comparison: {_md(', '.join(labels))}",
         "",
-        f"{comparison.runs} runs per controller, {steps} steps of "
+        f"{comparison.runs} runs per controller, up to {steps} steps of "
         f"{float(r0.time[1] - r0.time[0]):g} s, seed {comparison.seed}. Common random "
         "numbers: run k of every controller draws the same standard normals (the noise is "
         "drawn independently of the controller; only the lateral clamp, which depends on the "
@@ -600,7 +603,7 @@ def write_comparison(out_dir: str | Path, comparison: Comparison) -> tuple[str, 
                 "reference": r0.label,
                 "runs": comparison.runs,
                 "seed": comparison.seed,
-                "steps": len(r0.time) - 1,
+                "steps": comparison.steps or len(r0.time) - 1,
                 "dt": float(r0.time[1] - r0.time[0]),
                 "numba": numba.__version__,
                 "common_random_numbers": True,

@@ -127,8 +127,16 @@ class UkfState:
 
 
 def _cholesky(matrix: NDArray[np.float64], what: str) -> NDArray[np.float64]:
+    """Lower Cholesky factors; where one fails (a variance that rounded to 0, as the x
+    variance of a filter measuring with the paper's sigma_x = 0), the factor of the matrix
+    plus ``(1e-12 trace + 1e-300) I``; ValueError naming ``what`` if that fails too."""
     try:
         return np.linalg.cholesky(matrix)
+    except np.linalg.LinAlgError:
+        pass
+    jitter = 1e-12 * np.trace(matrix, axis1=-2, axis2=-1)[..., None, None] + 1e-300
+    try:
+        return np.linalg.cholesky(matrix + jitter * np.eye(matrix.shape[-1]))
     except np.linalg.LinAlgError:
         eig = np.linalg.eigvalsh(matrix).min(axis=-1)
         bad = np.flatnonzero(np.ravel(eig <= 0.0))

@@ -37,7 +37,7 @@ ROAD_COLOR = "tab:green"
 
 def _bounds(results: Mapping[str, SimulationResult], margin: float = 1.0) -> tuple[float, ...]:
     xy = np.concatenate([r.poses[..., :2].reshape(-1, 2) for r in results.values()])
-    lo, hi = xy.min(axis=0) - margin, xy.max(axis=0) + margin
+    lo, hi = np.nanmin(xy, axis=0) - margin, np.nanmax(xy, axis=0) + margin  # NaN: ended runs
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
@@ -224,7 +224,7 @@ def comparison_paths_figure(
         rows, cols, figsize=(4.6 * cols, 4.4 * rows), sharex=True, sharey=True, squeeze=False
     )
     xy = np.concatenate([paths.reshape(-1, 2) for _, paths in panels.values()])
-    lo, hi = xy.min(axis=0) - 0.5, xy.max(axis=0) + 0.5
+    lo, hi = np.nanmin(xy, axis=0) - 0.5, np.nanmax(xy, axis=0) + 0.5  # NaN: ended runs
     bounds = (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
     for i, (label, (road, paths)) in enumerate(panels.items()):
         ax = axes.flat[i]

@@ -347,6 +347,13 @@ def simulate(
     metrics = np.empty((runs, kl.N_METRICS))
     params = np.array([float(dt), float(settle_band), float(lane_half_width)])
     _run_chunks(data, seed, first_run, steps, starts, s_starts, rows, n_rows, metrics, params)
+    if np.any(n_rows < 1):
+        k = int(np.argmax(n_rows < 1))
+        raise ValueError(
+            f"run {first_run + k}: the UKF's covariance is not positive definite at step "
+            f"{-int(n_rows[k]) - 1} (even with a jitter of 1e-12 of its trace); check "
+            "[estimator] and the measurement covariances"
+        )
     if not trajectories:
         return metrics_from_columns(metrics, n_rows, float(dt), settle_band, lane_half_width)
     return _result(rows, n_rows, data, float(dt), seed, first_run, noise, actuator)

@@ -19,8 +19,8 @@ Seeding: common random numbers across cells
 -------------------------------------------
 Every cell uses the same root seed (``--seed``, default ``[simulation] seed``), exactly as
 every controller within a cell does. The paper's noise is drawn independently of the
-controller and of the covariance: run ``k`` draws the standard normals ``z`` of stream
-``SeedSequence(seed, spawn_key=(k,))`` and the noise is ``S z`` for the cell's covariance
+controller and of the covariance: run ``k`` draws the standard normals ``z`` of its noise
+stream (Philox, :mod:`utpp.simulate`) and the noise is ``S z`` for the cell's covariance
 factor ``S``. Sweeping a sigma therefore rescales the *same* disturbances, so the curves over
 a parameter are smooth and differences between cells reflect the parameter, not a new draw
 of the noise (the lateral clamp, which depends on the pose, is the only exception). The

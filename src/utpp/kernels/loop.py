@@ -95,7 +95,8 @@ def perceived_pose(tab, z, station, error, out):
 @njit(cache=True)
 def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s_start, keep, out):
     """Simulate run ``run`` (module docstring); write ``keep`` rows into ``out`` (``(steps +
-    1, R_SIZE)``) and return the number of rows.
+    1, R_SIZE)``) and return the number of rows, or ``-(j + 1)`` if the UKF's covariance
+    stopped being positive definite at row ``j``.
 
     ``factors``: ``(4, 3, 3)`` lower-triangular factors: 0 the controller's covariance, 1 the
     paper noise or process noise, 2 the measurement noise ``Sigma_V``, 3 the road detection
@@ -143,7 +144,8 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
                     mean[:] = seen
                     cov[:, :] = covs[2]
                 else:
-                    ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean2, cov2)
+                    if not ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean2, cov2):
+                        return -(k + 1)  # not positive definite: the caller raises
                     mean[:] = mean2
                     cov[:, :] = cov2
                 seen[:] = mean
@@ -194,10 +196,11 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
             _normals3(seed, run, k, NOISE, z3)
             _add_factor(new, factors[1], z3, pose)
             if use_ukf:
-                ukf_predict(
+                if not ukf_predict(
                     mean, cov, applied, speed, wheelbase, dt, veh.EXACT, covs[0],
                     alpha, beta, kappa, mean2, cov2,
-                )  # fmt: skip
+                ):  # fmt: skip
+                    return -(k + 2)
                 mean[:] = mean2
                 cov[:, :] = cov2
             station = project(tab, pose[0], pose[1], station)
@@ -233,6 +236,8 @@ def simulate_runs(
             starts[i], s_starts[i], True, buf,
         )  # fmt: skip
         n_rows[i] = n
+        if n < 1:  # the filter failed at row -n - 1
+            continue
         run_metrics_into(
             buf[:n, R_LATERAL], buf[:n, R_HEADING], buf[:n, R_STEER], buf[:n, R_FALLBACK],
             metric_params[0], metric_params[1], metric_params[2], metrics_out[i],

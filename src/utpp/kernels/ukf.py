@@ -126,6 +126,20 @@ def cholesky3(a: np.ndarray, out: np.ndarray) -> bool:
 
 
 @njit(cache=True, fastmath=False)
+def _jittered_cholesky(a00, a10, a11, a20, a21, a22):
+    """The lower Cholesky factor, or where that fails (a variance that rounded to 0, as the
+    x variance of a filter measuring with the paper's sigma_x = 0), the factor of the matrix
+    plus ``(1e-12 trace + 1e-300) I`` (the rule of :func:`utpp.estimation.ukf_predict`)."""
+    ok, l00, l10, l11, l20, l21, l22 = _cholesky_lower(a00, a10, a11, a20, a21, a22)
+    if not ok:
+        jitter = 1e-12 * (a00 + a11 + a22) + 1e-300
+        ok, l00, l10, l11, l20, l21, l22 = _cholesky_lower(
+            a00 + jitter, a10, a11 + jitter, a20, a21, a22 + jitter
+        )
+    return ok, l00, l10, l11, l20, l21, l22
+
+
+@njit(cache=True, fastmath=False)
 def cholesky_factor(cov: np.ndarray, out: np.ndarray) -> bool:
     """Covariance factor handed to the controllers, as ``simulate._cholesky`` for one run.
 
@@ -221,7 +235,7 @@ def ukf_predict(
     Paper eq. 4, 5, 38, 39; E. A. Wan and R. van der Merwe, "The unscented Kalman filter for
     nonlinear estimation", 2000.
     """
-    ok, l00, l10, l11, l20, l21, l22 = _cholesky_lower(
+    ok, l00, l10, l11, l20, l21, l22 = _jittered_cholesky(
         cov[0, 0], cov[1, 0], cov[1, 1], cov[2, 0], cov[2, 1], cov[2, 2]
     )
     if not ok:
@@ -334,7 +348,7 @@ def ukf_update(
     s20 = 0.5 * ((p[2, 0] + r[2, 0]) + (p[0, 2] + r[0, 2]))
     s21 = 0.5 * ((p[2, 1] + r[2, 1]) + (p[1, 2] + r[1, 2]))
     s22 = 0.5 * ((p[2, 2] + r[2, 2]) + (p[2, 2] + r[2, 2]))
-    ok, c00, c10, c11, c20, c21, c22 = _cholesky_lower(s00, s10, s11, s20, s21, s22)
+    ok, c00, c10, c11, c20, c21, c22 = _jittered_cholesky(s00, s10, s11, s20, s21, s22)
     if not ok:
         return False
     # C^-1 (lower triangular) by forward substitution.
