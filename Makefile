@@ -29,7 +29,13 @@ format: $(STAMP)
 	$(BIN)/ruff format $(LINTED)
 
 bench: $(STAMP)
+	$(BIN)/python bench/reference.py
 	$(BIN)/python bench/throughput.py
+	$(BIN)/python bench/tracker.py
+	$(BIN)/python bench/memory.py
+	$(BIN)/python bench/opendrive_read.py
+	$(BIN)/python bench/polyline_step.py --points 10000
 
 clean:
 	rm -rf $(VENV) results build dist .pytest_cache
+	find src tests -name __pycache__ -prune -exec rm -rf {} +  # numba's compiled caches too
