@@ -14,10 +14,11 @@ from __future__ import annotations
 import argparse
 import math
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-from utpp.roads.opendrive import Road, read_opendrive
+from utpp.roads.opendrive import OpenDriveWarning, Road, read_opendrive
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "opendrive"
 TARGET_FILE = DATA / "esmini" / "curves.xodr"
@@ -68,16 +69,25 @@ def main() -> None:
     )
     print(header)
     print("-" * len(header))
+    warned: dict[str, int] = {}
     for path in sorted(DATA.rglob("*.xodr")):
-        roads = len(read_opendrive(path).roads)
-        samples = read_and_sample(path)
-        read = best_time(lambda path=path: read_opendrive(path), repeat)
-        total = best_time(lambda path=path: read_and_sample(path), repeat)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", OpenDriveWarning)
+            roads = len(read_opendrive(path).roads)
+        if caught:
+            warned[str(path.relative_to(DATA))] = len(caught)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", OpenDriveWarning)
+            samples = read_and_sample(path)
+            read = best_time(lambda path=path: read_opendrive(path), repeat)
+            total = best_time(lambda path=path: read_and_sample(path), repeat)
         print(
             f"{path.relative_to(DATA)!s:32s} {path.stat().st_size:7d} {roads:5d} "
             f"{samples:8d} {read * 1e3:10.2f} {total * 1e3:16.2f}"
         )
     print()
+    for name, count in warned.items():
+        print(f"{name}: the reader warned {count} times (OpenDriveWarning; not repeated above)")
     print(f"lane {LANE} on every road that has it in every lane section, else the reference line")
 
 

@@ -1,245 +1,180 @@
-"""Throughput of utpp.engine on the paper's circle, against the targets.
+"""Closed-loop throughput of ``utpp.simulate``, as ratios to the scalar-Python reference.
 
-Run with ``python bench/throughput.py [--quick]``. Prints one table: run-steps per second of
-PP and UTPP (10,000 runs x 300 steps, metrics only, noise on, with and without the random
-numbers), the reference numpy simulator for comparison, the time of one single-pose UTPP
-steering call, and the peak memory of a 100,000-run UTPP batch (measured in a fresh
-subprocess). JIT compilation is excluded: every measured call is warmed up first. Timings
-are the best of a few repetitions, because other processes may share the two cores.
+Run with ``python bench/throughput.py [--repeat N]``. Each case is an experiment file with
+dotted overrides (as ``utpp compare``'s specs), run as
+``simulate(**build_experiment(config).simulate_kwargs(), trajectories=False)`` with
+2000 runs x 300 steps: metrics only, on all cores. One small call (16 runs x 3 steps) warms
+up each case first, so numba's compilation or cache load is excluded; the figure is the best
+of ``--repeat`` timed calls. It is divided by the run-steps per second of the plain scalar
+Python transcription of UTPP on the paper's circle (``bench/reference.py``), measured in the
+same process before and after the table (their mean), because the two cores are shared and
+absolute numbers are noisy. The bars are those of the issue "One compiled closed loop".
+
+The first case is also timed end to end through the command line, ``utpp simulate FILE
+--out DIR --trajectories none``, in-process (``utpp.cli.main``, warm: a first call is not
+timed) on a copy of the case's resolved configuration with the same runs and steps. That
+figure includes reading the OpenDRIVE file, the trajectories the command keeps in memory,
+its metrics, ``summary.json`` and the figure ``simulation.png``; it has no bar.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
-import resource
-import subprocess
 import sys
-import textwrap
+import tempfile
 import time
+from pathlib import Path
+from typing import Any
 
 import numba
-import numpy as np
 
-from utpp import engine
-from utpp.controllers import PurePursuit, UnscentedPurePursuit
-from utpp.noise import PaperNoise
-from utpp.roads import Circle
-from utpp.simulate import run_normals, simulate
-from utpp.uncertainty import PoseCovariance, SigmaPoints
-from utpp.vehicle import Vehicle
+from utpp.cli import main as utpp_main
+from utpp.config import apply_overrides, build_experiment, dump_config, load_config
+from utpp.simulate import simulate
 
-ROAD = Circle(0.0, 5.0, 5.0, "ccw")
-START = (0.0, 0.5, 0.0)
-DT = 0.1
-COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
-NOISE = PaperNoise(COV, lateral_limit=0.5)
-VEHICLE = Vehicle(wheelbase=1.0, speed=1.0)
-PP = PurePursuit(wheelbase=1.0, lookahead_gain=1.0)
-UTPP = UnscentedPurePursuit(PP, COV, SigmaPoints(alpha=0.001))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import reference  # bench/reference.py, beside this file
 
-TARGET_UTPP = 5_000_000
-TARGET_PP = 10_000_000
-TARGET_STEER_US = 10.0
-TARGET_MEMORY = 2 * 1024**3
+ROOT = Path(__file__).resolve().parents[1]
+CURVES = ROOT / "examples" / "curves_utpp.toml"
+CIRCLE = ROOT / "examples" / "paper_circle_utpp.toml"
+RUNS, STEPS = 2000, 300
+UKF = {
+    "noise.model": "measurement",
+    "estimator.type": "ukf",
+    "uncertainty.vehicle.sigma_x": 0.1,  # as tests/test_beyond.py's in-loop UKF test
+}
+CASES: list[tuple[str, Path, dict[str, Any], float]] = [
+    ("curves.xodr lane -1, UTPP, exact look-ahead", CURVES, {}, 40.0),
+    (
+        "curves.xodr lane -1, UTPP, osculating",
+        CURVES,
+        {"controller.lookahead_point": "osculating"},
+        40.0,
+    ),
+    ("curves.xodr lane -1, PP", CURVES, {"controller.type": "pp"}, 100.0),
+    ("paper circle, Stanley", CIRCLE, {"controller.type": "stanley"}, 100.0),
+    ("paper circle, UTPP, measurement model + UKF", CIRCLE, UKF, 15.0),
+    (
+        "paper circle, mc-pp, 100 samples",
+        CIRCLE,
+        {"controller.type": "mc-pp", "controller.samples": 100},
+        3.0,
+    ),
+    ("paper circle, UTPP", CIRCLE, {}, 75.0),
+]
 
 
-def best_time(func, repeat: int) -> float:
+def case_kwargs(path: Path, overrides: dict[str, Any]) -> dict[str, Any]:
+    """``simulate`` keyword arguments of an experiment file with overrides."""
+    config = load_config(path)
+    if overrides:
+        config = apply_overrides(config, overrides)
+    return build_experiment(config).simulate_kwargs()
+
+
+def best_time(func: Any, repeat: int) -> float:
     """Smallest wall time [s] of ``repeat`` calls of ``func``."""
     best = math.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        began = time.perf_counter()
         func()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.perf_counter() - began)
     return best
 
 
-def fast_call(controller, runs: int, steps: int, normals=None):
-    return lambda: engine.simulate_fast(
-        ROAD,
-        controller,
-        VEHICLE,
-        start=START,
-        dt=DT,
-        steps=steps,
-        runs=runs,
-        seed=1,
-        noise=NOISE,
-        keep_trajectories=False,
-        normals=normals,
+def simulate_rate(kwargs: dict[str, Any], repeat: int) -> float:
+    """Run-steps per second of ``RUNS`` x ``STEPS`` metrics-only runs, after a warm-up."""
+    simulate(**{**kwargs, "runs": 16, "steps": 3}, trajectories=False)
+    big = {**kwargs, "runs": RUNS, "steps": STEPS}
+    return RUNS * STEPS / best_time(lambda: simulate(**big, trajectories=False), repeat)
+
+
+def cli_rate(path: Path, repeat: int) -> tuple[float, float]:
+    """``utpp simulate`` end to end on ``path`` resized to ``RUNS`` x ``STEPS``: (wall [s],
+    run-steps/s), best of ``repeat`` after one untimed call."""
+    config = apply_overrides(
+        load_config(path), {"simulation.runs": RUNS, "simulation.steps": STEPS}
     )
+    with tempfile.TemporaryDirectory(prefix="utpp-bench-") as tmp:
+        toml = Path(tmp) / "case.toml"
+        toml.write_text(dump_config(config), encoding="utf-8")
+        calls = iter(range(repeat + 1))
 
+        def call() -> None:
+            argv = ["simulate", str(toml), "--out", f"{tmp}/out{next(calls)}"]
+            with contextlib.redirect_stdout(io.StringIO()):
+                code = utpp_main([*argv, "--trajectories", "none"])
+            if code != 0:
+                raise RuntimeError(f"utpp {' '.join(argv)} exited with {code}")
 
-def reference_call(controller, runs: int, steps: int):
-    return lambda: simulate(
-        ROAD, controller, VEHICLE, start=START, dt=DT, steps=steps, runs=runs, seed=1, noise=NOISE
-    )
-
-
-@numba.njit(cache=True)
-def _steer_many(args, poses, reps):
-    total = 0.0
-    for r in range(reps):
-        p = poses[r % poses.shape[0]]
-        angle, _ = engine.utpp_steer_one(args[0], args[1], args[2], p[0], p[1], p[2])
-        total += angle
-    return total
-
-
-MEMORY_SCRIPT = textwrap.dedent(
-    """
-    import math, resource, time
-    from utpp import engine
-    from utpp.controllers import PurePursuit, UnscentedPurePursuit
-    from utpp.noise import PaperNoise
-    from utpp.roads import Circle
-    from utpp.uncertainty import PoseCovariance, SigmaPoints
-    from utpp.vehicle import Vehicle
-
-    def peak():
-        # VmHWM belongs to this address space (reset at exec); ru_maxrss is not (Linux keeps
-        # the parent's high-water mark across fork + exec).
-        try:
-            with open("/proc/self/status") as f:
-                for line in f:
-                    if line.startswith("VmHWM:"):
-                        return int(line.split()[1]) * 1024
-        except OSError:
-            pass
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-
-    cov = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
-    ctrl = UnscentedPurePursuit(PurePursuit(1.0, 1.0), cov, SigmaPoints(alpha=0.001))
-    kw = dict(start=(0.0, 0.5, 0.0), dt=0.1, seed=1, noise=PaperNoise(cov, 0.5),
-              keep_trajectories=False)
-    road, vehicle = Circle(0.0, 5.0, 5.0, "ccw"), Vehicle(1.0, 1.0)
-    engine.simulate_fast(road, ctrl, vehicle, steps=3, runs=200, **kw)  # warm up (JIT cache)
-    before = peak()
-    t0 = time.perf_counter()
-    m = engine.simulate_fast(road, ctrl, vehicle, steps={steps}, runs={runs}, **kw)
-    elapsed = time.perf_counter() - t0
-    print(before, peak(), elapsed, m.runs)
-    """
-)
+        call()
+        wall = best_time(call, repeat)
+    return wall, RUNS * STEPS / wall
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke run")
-    opts = parser.parse_args()
-    runs, steps, big_runs, repeat = 10_000, 300, 100_000, 3
-    ref_runs = 10_000
-    if opts.quick:
-        runs, steps, big_runs, repeat, ref_runs = 1_000, 100, 5_000, 1, 500
-    run_steps = runs * steps
+    parser.add_argument("--repeat", type=int, default=3, help="timed calls per case (best of)")
+    parser.add_argument("--seconds", type=float, default=1.0, help="reference timing [s]")
+    args = parser.parse_args()
+    repeat = max(1, args.repeat)
 
-    backend = engine.math_backend()
     print(
-        f"utpp.engine on {numba.get_num_threads()} threads; numpy {np.__version__}, "
-        f"numba {numba.__version__}"
+        f"throughput: {RUNS} runs x {STEPS} steps, metrics only, {numba.get_num_threads()} threads"
     )
+    ref_before = reference.steps_per_second(args.seconds)
+    rows = []
+    for name, path, overrides, bar in CASES:
+        try:
+            rate = simulate_rate(case_kwargs(path, overrides), repeat)
+        except Exception as exc:  # report and go on: the other cases still mean something
+            rows.append((name, None, bar, f"{type(exc).__name__}: {exc}"))
+            continue
+        rows.append((name, rate, bar, ""))
+    try:
+        cli_wall, cli = cli_rate(CURVES, repeat)
+        cli_error = ""
+    except Exception as exc:
+        cli_wall, cli, cli_error = math.nan, math.nan, f"{type(exc).__name__}: {exc}"
+    ref_after = reference.steps_per_second(args.seconds)
+    ref = 0.5 * (ref_before + ref_after)
+
     print(
-        "elementary functions: " + ", ".join(f"{k}: {v.split(' (')[0]}" for k, v in backend.items())
+        f"reference (bench/reference.py, scalar Python UTPP on the paper's circle): "
+        f"{ref_before:,.0f} before, {ref_after:,.0f} after, mean {ref:,.0f} run-steps/s"
     )
-    print(f"paper circle, noise on, alpha = 0.001, {runs:,} runs x {steps} steps, metrics only")
     print()
-
-    rows: list[tuple[str, str, str, str]] = []
-
-    def row(name: str, value: str, target: str = "", ok: bool | None = None) -> None:
-        rows.append((name, value, target, "" if ok is None else ("OK" if ok else "MISS")))
-
-    # --- peak memory of a big batch, in a fresh process (started first, while this one is small)
-    code = MEMORY_SCRIPT.format(runs=big_runs, steps=steps)
-    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    mem_out, _ = child.communicate()
-    if child.returncode:
-        raise SystemExit(f"memory subprocess failed with exit code {child.returncode}")
-    before, peak, elapsed, _ = mem_out.split()
-
-    # --- run-steps per second
-    normals = engine.run_normals_fast(1, runs, steps)
-    t_rng = best_time(lambda: engine.run_normals_fast(1, runs, steps, out=normals), repeat)
-    for name, ctrl, target in (("PP", PP, TARGET_PP), ("UTPP", UTPP, TARGET_UTPP)):
-        fast_call(ctrl, 64, 3)()  # warm-up: JIT compilation or cache load
-        fast_call(ctrl, 64, 3, normals[:64, :3])()
-        t_all = best_time(fast_call(ctrl, runs, steps), repeat)
-        t_given = best_time(fast_call(ctrl, runs, steps, normals), repeat)
-        rate = run_steps / t_all
-        row(
-            f"{name} run-steps/s, incl. random numbers",
-            f"{rate:,.0f}",
-            f">= {target:,}",
-            rate >= target,
-        )
-        row(f"{name} run-steps/s, excl. random numbers (*)", f"{run_steps / (t_all - t_rng):,.0f}")
-        row(f"{name} run-steps/s, normals pre-drawn (**)", f"{run_steps / t_given:,.0f}")
-        ref = reference_call(ctrl, ref_runs, steps)
-        t_ref = best_time(ref, 1)
-        row(f"{name} reference numpy simulate, run-steps/s", f"{ref_runs * steps / t_ref:,.0f}")
-    row("random numbers alone (engine), normals/s", f"{3 * run_steps / t_rng:,.0f}")
-    t_ref_rng = best_time(lambda: run_normals(1, ref_runs, steps), 1)
-    row("random numbers alone (run_normals), normals/s", f"{3 * ref_runs * steps / t_ref_rng:,.0f}")
-
-    # --- one single-pose UTPP steering call
-    args = engine.steer_one_args(ROAD, UTPP, VEHICLE.speed)
-    pose = np.array(START)
-    engine.utpp_steer_one(*args, *START)
-    reps = 20_000 if not opts.quick else 2_000
-    x, y, yaw = START
-    t_py = (
-        best_time(lambda: [engine.utpp_steer_one(*args, x, y, yaw) for _ in range(reps)], repeat)
-        / reps
-    )
-    poses = np.array([START, (0.1, 0.4, 0.05), (-0.2, 0.6, -0.1)])
-    _steer_many(args, poses, 10)
-    reps_jit = 1_000_000 if not opts.quick else 100_000
-    t_jit = best_time(lambda: _steer_many(args, poses, reps_jit), repeat) / reps_jit
-    UTPP.steer(ROAD, pose, 1.0)
-    reps_ref = 2_000 if not opts.quick else 200
-    t_ref = best_time(lambda: [UTPP.steer(ROAD, pose, 1.0) for _ in range(reps_ref)], 1) / reps_ref
-    row(
-        "UTPP single-pose steer, call from Python [us]",
-        f"{t_py * 1e6:.2f}",
-        f"<= {TARGET_STEER_US:g}",
-        t_py * 1e6 <= TARGET_STEER_US,
-    )
-    row(
-        "UTPP single-pose steer, from compiled code [us]",
-        f"{t_jit * 1e6:.3f}",
-        f"<= {TARGET_STEER_US:g}",
-        t_jit * 1e6 <= TARGET_STEER_US,
-    )
-    row("UTPP single-pose steer, reference .steer [us]", f"{t_ref * 1e6:.1f}")
-
-    row(
-        f"{big_runs:,}-run x {steps} UTPP batch, peak RSS [MiB]",
-        f"{int(peak) / 2**20:,.0f}",
-        f"< {TARGET_MEMORY / 2**30:g} GiB",
-        int(peak) < TARGET_MEMORY,
-    )
-    row("  of which before the batch (imports, JIT) [MiB]", f"{int(before) / 2**20:,.0f}")
-    row(f"  {big_runs:,}-run batch, run-steps/s", f"{big_runs * steps / float(elapsed):,.0f}")
-    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-
-    widths = [max(len(r[i]) for r in rows) for i in range(4)]
-    head = ("measurement", "value", "target", "")
-    widths = [max(w, len(h)) for w, h in zip(widths, head, strict=True)]
-    line = "  ".join(
-        [head[0].ljust(widths[0]), head[1].rjust(widths[1]), head[2].ljust(widths[2]), head[3]]
-    )
-    print(line)
-    print("-" * len(line))
-    for name, value, target, status in rows:
+    print("| case | run-steps/s | ratio | bar | result |")
+    print("|---|---:|---:|---:|---|")
+    failed = 0
+    for name, rate, bar, error in rows:
+        if rate is None:
+            failed += 1
+            print(f"| {name} | - | - | >= {bar:g}x | FAIL (error: {error}) |")
+            continue
+        ratio = rate / ref
+        ok = ratio >= bar
+        failed += not ok
+        print(f"| {name} | {rate:,.0f} | {ratio:.1f}x | >= {bar:g}x | {'pass' if ok else 'FAIL'} |")
+    if cli_error:
+        print(f"| `utpp simulate` end to end, case 1 | - | - | (none) | error: {cli_error} |")
+    else:
         print(
-            "  ".join(
-                [name.ljust(widths[0]), value.rjust(widths[1]), target.ljust(widths[2]), status]
-            )
+            f"| `utpp simulate` end to end, case 1 ({cli_wall:.2f} s) | {cli:,.0f} | "
+            f"{cli / ref:.1f}x | (none) | - |"
         )
     print()
-    print("(*)  total time minus the time of drawing the same normals alone (run_normals_fast)")
-    print("(**) normals passed in as a (runs, steps, 3) array, read with a stride of steps*24 B")
-    print(f"this process's own peak RSS: {own / 2**20:,.0f} MiB")
+    print(
+        "`utpp simulate ... --trajectories none` on curves_utpp.toml resized to "
+        f"{RUNS} x {STEPS}, in-process, warm: it also reads the OpenDRIVE file, keeps the "
+        "trajectories, computes the metrics from them and writes summary.json, metrics.csv "
+        "and simulation.png"
+    )
+    print(f"{failed} of {len(rows)} bars failed" if failed else f"all {len(rows)} bars passed")
 
 
 if __name__ == "__main__":

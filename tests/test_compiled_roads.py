@@ -59,12 +59,14 @@ def test_hermite_pieces_meet_their_end_conditions():
 def test_table_follows_the_exact_curve(name):
     curve = CURVES[name]
     tab = curve_table(curve)
-    assert tab.error <= TOLERANCE
+    scale = np.abs(curve.point(np.linspace(0, curve.length, 100))).max()
+    bound = max(TOLERANCE, 16 * np.finfo(float).eps * scale)  # or the coordinates' rounding
+    assert tab.error <= bound
     rng = np.random.default_rng(1)
     s = np.sort(rng.uniform(0.0, curve.length, 3000))
     exact, d1, d2 = curve.derivatives(s)
     got = np.array([kr.curve_eval(tab, si) for si in s])
-    np.testing.assert_allclose(got[:, :2], exact, rtol=0, atol=5 * TOLERANCE)
+    np.testing.assert_allclose(got[:, :2], exact, rtol=0, atol=5 * bound)
     heading = np.arctan2(got[:, 3], got[:, 2])
     want = np.arctan2(d1[:, 1], d1[:, 0])
     assert np.abs(np.angle(np.exp(1j * (heading - want)))).max() < 1e-8

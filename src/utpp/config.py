@@ -1,9 +1,37 @@
 """Experiment files: a strict TOML schema, parsed into frozen dataclasses.
 
 Every key has a type, a default and an allowed range. Unknown keys, wrong types and values
-out of range raise :class:`ConfigError` with a one-line message naming the key, e.g.
-``[vehicle] speed = -1.0: must be > 0``. The resolved configuration (defaults filled in) is
-written back with :func:`dump_config`, so any output can be re-run from its ``config.toml``.
+out of range raise :class:`ConfigError` with a one-line message naming the key, the value and
+what was expected, e.g. ``[vehicle] speed = -1.0: must be in (0, 1000] m/s (...)``. The
+resolved configuration (defaults filled in) is written back with :func:`dump_config`, so any
+output can be re-run from its ``config.toml``.
+
+Ranges
+------
+Besides its sign, every number that can make the closed loop overflow or produce NaN is
+bounded where it is read, so that a run either starts or is refused with the reason:
+
+* positions (``start_x``, ``start_y``, ``start_lateral``, circle centres, line and path
+  points, line intercepts): ``|v| <= 1e7`` m (:data:`MAX_COORDINATE`, a continent; UTM
+  eastings and northings fit). At 1e7 m the spacing of float64 is 2e-9 m, about the
+  resolution the road projection and the look-ahead root are solved to;
+* lengths (circle ``radius``, path segment ``length``, ``[noise] lateral_limit``, the
+  ``sigma_x``, ``sigma_y`` and ``process_sigma_x/y`` standard deviations): at most 1e7 m;
+* ``[vehicle] speed`` in (0, 1000] m/s (about three times the land speed record),
+  ``wheelbase`` in (0, 1000] m;
+* ``[simulation] dt`` in [1e-6, 10] s (1 us is faster than any steering controller, and a
+  tiny period made the steering-rate metric ``d delta / dt`` overflow: 1e-300 s gave NaN;
+  above 10 s a step drives blind for ``10 speed`` metres);
+* yaw standard deviations (``sigma_yaw_deg``, ``process_sigma_yaw_deg``): at most 360 deg
+  (one turn), and ``covariance`` variances at most 1e14 m^2 and (2 pi)^2 rad^2;
+* ``[ut] alpha`` in [1e-4, 1e4] and ``alpha^2 (3 + kappa)`` in [3e-8, 3e8]: the UT weights
+  ``1 / (2 alpha^2 (3 + kappa))`` stay finite (1e-300 made them divide by zero, 1e200
+  overflow) and amplify the rounding of the steering angles by at most about 1e7 (1e-9 rad),
+  and the sigma-point spread ``alpha sqrt(3 + kappa) sigma`` stays representable.
+
+Road ends: on an open road the start (``[road] s_start``, or the station the start pose
+projects to) must leave at least one step ``speed * dt`` of road before the end of the road,
+or of the lane for an OpenDRIVE lane that ends early (:func:`build_experiment`).
 """
 
 from __future__ import annotations
@@ -69,51 +97,98 @@ def _one_of(*choices: str) -> Check:
     return lambda v: None if v in choices else "must be one of " + ", ".join(map(repr, choices))
 
 
+MAX_COORDINATE = 1e7
+"""Largest ``|x|``, ``|y|`` [m] of a position in an experiment file (module docstring)."""
+
+MAX_LENGTH = 1e7
+"""Largest length or positional standard deviation [m] in an experiment file."""
+
+_WHERE_FLOATS = "at 1e7 m float64 resolves 2e-9 m, the accuracy the road projection needs"
+
+
+def _within(low: float, high: float, unit: str, reason: str, *, open_low: bool = False) -> Check:
+    """``low <= v <= high`` (``low < v`` if ``open_low``); the message names the bounds,
+    the unit and why."""
+    bracket = "(" if open_low else "["
+
+    def check(v: float) -> str | None:
+        ok = (v > low if open_low else v >= low) and v <= high
+        return None if ok else f"must be in {bracket}{low:g}, {high:g}] {unit} ({reason})"
+
+    return check
+
+
+def _coordinate(v: float) -> str | None:
+    """A position [m]: ``|v| <= MAX_COORDINATE``."""
+    if abs(v) <= MAX_COORDINATE:
+        return None
+    return f"must be in [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m (a continent; {_WHERE_FLOATS})"
+
+
+_LENGTH = _within(0.0, MAX_LENGTH, "m", _WHERE_FLOATS, open_low=True)
+_SIGMA_XY = _within(0.0, MAX_LENGTH, "m", "a standard deviation within the 1e7 m of positions")
+_SIGMA_YAW = _within(0.0, 360.0, "deg", "a standard deviation of at most one turn")
+_UT_ALPHA = _within(
+    1e-4,
+    1e4,
+    "",
+    "the UT weights 1/(2 alpha^2 (3 + kappa)) must stay finite and amplify rounding by at "
+    "most ~1e7, and the spread alpha sqrt(3 + kappa) sigma must be representable",
+)
+_UT_SCALE = (3e-8, 3e8)  # alpha^2 (3 + kappa): the range of alpha in [1e-4, 1e4] at kappa = 0
+
+
 @dataclass(frozen=True)
 class _Field:
     kind: type
     default: Any
     check: Check | None = None
+    also: tuple[str, ...] = ()  # strings accepted besides values of ``kind`` (int only)
 
 
 def _spec(**entries: _Field) -> dict[str, _Field]:
     return entries
 
 
-_LINE_SLOPE = _spec(slope=_Field(float, 0.0), intercept=_Field(float, 0.0))
+_LINE_SLOPE = _spec(slope=_Field(float, 0.0), intercept=_Field(float, 0.0, _coordinate))
 _LINE_POINT = _spec(
-    point_x=_Field(float, 0.0), point_y=_Field(float, 0.0), heading_deg=_Field(float, 0.0)
+    point_x=_Field(float, 0.0, _coordinate),
+    point_y=_Field(float, 0.0, _coordinate),
+    heading_deg=_Field(float, 0.0),
 )
 _CIRCLE = _spec(
-    center_x=_Field(float, 0.0),
-    center_y=_Field(float, 5.0),
-    radius=_Field(float, 5.0, _positive),
+    center_x=_Field(float, 0.0, _coordinate),
+    center_y=_Field(float, 5.0, _coordinate),
+    radius=_Field(float, 5.0, _LENGTH),
     direction=_Field(str, "ccw", _one_of("ccw", "cw")),
 )
 _S_START = _spec(s_start=_Field(float, 0.0, _non_negative))
 _OPENDRIVE = _spec(
     file=_Field(str, None),
     road_id=_Field(str, None),
-    lane_id=_Field(int, -1),  # the lane's id at s_start, followed by its lane links
+    # the lane's id at s_start, followed by its lane links; 0 is the centre lane (the
+    # reference line shifted by the laneOffset), "reference" the reference line itself
+    lane_id=_Field(int, -1, also=("reference",)),
     # strict = true refuses a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg,
-    # laneOffset or linked lane border jump > 1 mm; see utpp.roads.opendrive); absent: false,
-    # and each such jump is reported once as a ``warning:`` line on stderr.
+    # laneOffset or linked lane border jump > 1 mm) or whose road length differs from the end
+    # of its planView by 1 um to max(1 mm, 1e-6 length) (see utpp.roads.opendrive); absent:
+    # false, and each such finding is reported once as a ``warning:`` line on stderr.
     strict=_Field(bool, None),
     **_S_START,
 )
 _WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START)
 _PATH = _spec(
-    point_x=_Field(float, 0.0),
-    point_y=_Field(float, 0.0),
+    point_x=_Field(float, 0.0, _coordinate),
+    point_y=_Field(float, 0.0, _coordinate),
     heading_deg=_Field(float, 0.0),
     closed=_Field(bool, None),
     **_S_START,
 )
 _SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
-    "line": _spec(length=_Field(float, None, _positive)),
-    "arc": _spec(length=_Field(float, None, _positive), curvature=_Field(float, None)),
+    "line": _spec(length=_Field(float, None, _LENGTH)),
+    "arc": _spec(length=_Field(float, None, _LENGTH), curvature=_Field(float, None)),
     "spiral": _spec(
-        length=_Field(float, None, _positive),
+        length=_Field(float, None, _LENGTH),
         curv_start=_Field(float, None),
         curv_end=_Field(float, None),
     ),
@@ -126,8 +201,14 @@ CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path")
 
 _SECTIONS: dict[str, dict[str, _Field]] = {
     "vehicle": _spec(
-        wheelbase=_Field(float, 1.0, _positive),
-        speed=_Field(float, 1.0, _positive),
+        wheelbase=_Field(
+            float, 1.0, _within(0.0, 1e3, "m", "far above any vehicle", open_low=True)
+        ),
+        speed=_Field(
+            float,
+            1.0,
+            _within(0.0, 1e3, "m/s", "about three times the land speed record", open_low=True),
+        ),
         model=_Field(str, "paper", _one_of("paper", "exact")),
         max_steer_deg=_Field(float, None, _open_interval(0.0, 90.0)),
         max_steer_rate_deg=_Field(float, None, _positive),
@@ -149,39 +230,48 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         max_lookahead=_Field(float, 1e9, _positive),
     ),
     "ut": _spec(
-        alpha=_Field(float, 1e-3, _positive),
+        alpha=_Field(float, 1e-3, _UT_ALPHA),
         kappa=_Field(float, 0.0, lambda v: None if v > -3 else "must be > -3 (L + kappa > 0)"),
         beta=_Field(float, 2.0),
     ),
     "uncertainty.vehicle": _spec(
-        sigma_x=_Field(float, 0.0, _non_negative),
-        sigma_y=_Field(float, 0.1, _non_negative),
-        sigma_yaw_deg=_Field(float, 10.0, _non_negative),
+        sigma_x=_Field(float, 0.0, _SIGMA_XY),
+        sigma_y=_Field(float, 0.1, _SIGMA_XY),
+        sigma_yaw_deg=_Field(float, 10.0, _SIGMA_YAW),
     ),
     "uncertainty.road": _spec(
-        sigma_x=_Field(float, 0.0, _non_negative),
-        sigma_y=_Field(float, 0.0, _non_negative),
-        sigma_yaw_deg=_Field(float, 0.0, _non_negative),
+        sigma_x=_Field(float, 0.0, _SIGMA_XY),
+        sigma_y=_Field(float, 0.0, _SIGMA_XY),
+        sigma_yaw_deg=_Field(float, 0.0, _SIGMA_YAW),
     ),
     "noise": _spec(
         enabled=_Field(bool, True),
-        lateral_limit=_Field(float, 0.5, _positive),
+        lateral_limit=_Field(float, 0.5, _LENGTH),
         model=_Field(str, "paper", _one_of("paper", "measurement")),
-        process_sigma_x=_Field(float, 0.01, _non_negative),
-        process_sigma_y=_Field(float, 0.01, _non_negative),
-        process_sigma_yaw_deg=_Field(float, 0.2, _non_negative),
+        process_sigma_x=_Field(float, 0.01, _SIGMA_XY),
+        process_sigma_y=_Field(float, 0.01, _SIGMA_XY),
+        process_sigma_yaw_deg=_Field(float, 0.2, _SIGMA_YAW),
         road_correlation_time=_Field(float, 2.0, _non_negative),
     ),
     "estimator": _spec(type=_Field(str, "none", _one_of("none", "ukf"))),
     "simulation": _spec(
-        dt=_Field(float, 0.1, _positive),
+        dt=_Field(
+            float,
+            0.1,
+            _within(
+                1e-6,
+                10.0,
+                "s",
+                "a control period from 1 us, where steering rates stay finite, to 10 s",
+            ),
+        ),
         steps=_Field(int, 300, _at_least(1)),
         runs=_Field(int, 1, _at_least(1)),
         seed=_Field(int, 0, _at_least(0)),
-        start_x=_Field(float, None),
-        start_y=_Field(float, None),
+        start_x=_Field(float, None, _coordinate),
+        start_y=_Field(float, None, _coordinate),
         start_yaw_deg=_Field(float, None),
-        start_lateral=_Field(float, None),
+        start_lateral=_Field(float, None, _coordinate),
         start_heading_deg=_Field(float, None),
     ),
 }
@@ -198,9 +288,13 @@ def _value(section: str, key: str, field: _Field, raw: Any) -> Any:
         if not math.isfinite(value):
             raise ConfigError(f"{where}: must be finite")
     elif field.kind is int:
-        if isinstance(raw, bool) or not isinstance(raw, int):
-            raise ConfigError(f"{where}: must be an integer")
-        value = raw
+        if isinstance(raw, str) and raw in field.also:
+            value = raw
+        elif isinstance(raw, bool) or not isinstance(raw, int):
+            alternatives = "".join(f" or {word!r}" for word in field.also)
+            raise ConfigError(f"{where}: must be an integer{alternatives}")
+        else:
+            value = raw
     elif field.kind is bool:
         if not isinstance(raw, bool):
             raise ConfigError(f"{where}: must be true or false")
@@ -249,6 +343,14 @@ def _covariance_value(name: str, raw: Any) -> list[list[float]]:
         raise ConfigError(f"{where}: must be symmetric")
     if float(np.linalg.eigvalsh(m).min()) < -1e-12 * max(1.0, float(np.abs(m).max())):
         raise ConfigError(f"{where}: must be positive semidefinite")
+    limits = (MAX_LENGTH**2, MAX_LENGTH**2, (2.0 * math.pi) ** 2)
+    for i, (variance, limit) in enumerate(zip(np.diag(m), limits, strict=True)):
+        if variance > limit:
+            raise ConfigError(
+                f"{where}: variance [{i}][{i}] = {variance:g} must be <= {limit:g} "
+                f"{'rad^2' if i == 2 else 'm^2'} (standard deviations of at most "
+                f"{MAX_LENGTH:g} m in x, y and one turn in yaw)"
+            )
     try:
         PoseCovariance.from_matrix(m)
     except ValueError as exc:
@@ -418,9 +520,23 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
         )
         for name, spec in _SECTIONS.items()
     }
+    _check_ut_scale(parsed["ut"])
     road = _road(raw.get("road", {}), None if base_dir is None else Path(base_dir))
     _start(parsed["simulation"], road["type"])
     return ExperimentConfig(road=road, **parsed)
+
+
+def _check_ut_scale(ut: Mapping[str, Any]) -> None:
+    """``alpha^2 (3 + kappa)`` in :data:`_UT_SCALE` (module docstring, "Ranges")."""
+    scale = ut["alpha"] ** 2 * (3.0 + ut["kappa"])
+    low, high = _UT_SCALE
+    if not low <= scale <= high:
+        raise ConfigError(
+            f"[ut] kappa = {ut['kappa']!r}: with alpha = {ut['alpha']!r}, alpha^2 (3 + kappa) "
+            f"= {scale:.3g} must be in [{low:g}, {high:g}] (the UT weights "
+            "1/(2 alpha^2 (3 + kappa)) must stay finite and the spread alpha sqrt(3 + kappa) "
+            "sigma representable)"
+        )
 
 
 def _lookup(raw: Mapping[str, Any], dotted: str) -> Mapping[str, Any]:
@@ -544,21 +660,64 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
         raise ConfigError(f"[road] {what}: {exc}") from None
 
 
-def _start_pose(road: Road, table: Mapping[str, Any], sim: Mapping[str, Any]) -> np.ndarray:
+def _start_pose(
+    road: Road, table: Mapping[str, Any], sim: Mapping[str, Any], step: float
+) -> np.ndarray:
+    """The start pose; on an open curve road it must leave one ``step = speed * dt`` [m] of
+    road (of the lane, for an OpenDRIVE lane that ends early) ahead of it."""
     if "start_x" in sim:
-        return np.array([sim["start_x"], sim["start_y"], math.radians(sim["start_yaw_deg"])])
-    assert isinstance(road, CurveRoad)
-    # opendrive: s_start is the road's reference-line station; the lane's curve starts at
-    # its chain's first station (``LaneCurve.start``, 0 unless the lane begins later)
-    start = float(getattr(road.curve, "start", 0.0))
-    if table["s_start"] > start + road.length:
-        raise ConfigError(
-            f"[road] s_start = {table['s_start']!r}: beyond the road's length "
-            f"{start + road.length:.6g} m"
+        pose = np.array([sim["start_x"], sim["start_y"], math.radians(sim["start_yaw_deg"])])
+        where = f"[simulation] start_x = {sim['start_x']!r}, start_y = {sim['start_y']!r}"
+    else:
+        assert isinstance(road, CurveRoad)
+        pose = road.pose_at(
+            _checked_s_start(road, table["s_start"], step),
+            sim["start_lateral"],
+            math.radians(sim["start_heading_deg"]),
         )
-    return road.pose_at(
-        table["s_start"] - start, sim["start_lateral"], math.radians(sim["start_heading_deg"])
-    )
+        where = f"[simulation] start_lateral = {sim['start_lateral']!r}"
+    if isinstance(road, CurveRoad) and not road.closed:
+        # the station the closed loop starts from (a global projection, as utpp.simulate's)
+        station = float(road.project(pose[:2]))
+        if station > road.length - step:
+            start = float(getattr(road.curve, "start", 0.0))
+            raise ConfigError(
+                f"{where}: the start projects onto the road at s = {start + station:.6g} m, "
+                + _end_problem(road, start + station, step)
+            )
+    return pose
+
+
+def _end_problem(road: CurveRoad, s: float, step: float) -> str:
+    """Why road station ``s`` [m] leaves less than one ``step`` [m] of the open ``road``."""
+    start = float(getattr(road.curve, "start", 0.0))
+    end = start + road.length
+    length = float(getattr(getattr(road.curve, "road", None), "length", end))
+    if s >= length:
+        return f"at or beyond the end of the road (length {length:.6g} m)"
+    one_step = f"less than one step (speed * dt = {step:.6g} m) before the end of the"
+    if end < length:  # an OpenDRIVE lane that ends before its road does (no successor)
+        lane = (
+            f"{road.curve.chain}, which ends at s = {end:.6g} m (the road is {length:.6g} m long)"
+        )
+        return f"at or beyond the end of the lane {lane}" if s >= end else f"{one_step} lane {lane}"
+    return f"{one_step} road at s = {end:.6g} m"
+
+
+def _checked_s_start(road: CurveRoad, s_start: float, step: float) -> float:
+    """The curve station of ``[road] s_start`` (a road station: an OpenDRIVE lane's curve
+    starts at its chain's first station, ``LaneCurve.start``, 0 unless the lane begins
+    later), refused at or within one ``step`` of the end of an open road or lane."""
+    start = float(getattr(road.curve, "start", 0.0))
+    where = f"[road] s_start = {s_start!r}"
+    if road.closed:
+        if s_start > start + road.length:
+            raise ConfigError(
+                f"{where}: beyond the end of the loop (length {start + road.length:.6g} m)"
+            )
+    elif s_start > start + road.length - step:
+        raise ConfigError(f"{where}: {_end_problem(road, s_start, step)}")
+    return s_start - start
 
 
 def build_experiment(config: ExperimentConfig) -> Experiment:
@@ -662,7 +821,7 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
         controller=controller,
         vehicle=Vehicle(v["wheelbase"], v["speed"], v["model"]),
         noise=noise,
-        start=_start_pose(road, config.road, s),
+        start=_start_pose(road, config.road, s, v["speed"] * s["dt"]),
         dt=s["dt"],
         steps=s["steps"],
         runs=s["runs"],

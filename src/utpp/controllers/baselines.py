@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import norm
+from scipy.special import ndtri  # the standard normal quantile (light to import)
 
 from utpp.controllers.pure_pursuit import (
     PHYSICAL_STEER_LIMIT,
@@ -237,7 +237,7 @@ class ConfidencePurePursuit:
     @property
     def quantile(self) -> float:
         """``z_{(1+c)/2}``, the two-sided standard normal quantile of the confidence."""
-        return float(norm.ppf(0.5 * (1.0 + self.confidence)))
+        return float(ndtri(0.5 * (1.0 + self.confidence)))
 
     @staticmethod
     def _normal(

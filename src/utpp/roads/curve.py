@@ -32,7 +32,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Literal, Protocol, runtime_checkable
+from typing import ClassVar, Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +49,7 @@ __all__ = [
     "LaneCurve",
     "Path",
     "Polyline",
+    "PolylineError",
     "menger_curvature",
 ]
 
@@ -233,6 +234,21 @@ class Path:
 # --- Polyline: waypoints --------------------------------------------------------------------
 
 
+class PolylineError(ValueError):
+    """Waypoints that make no road.
+
+    ``reason`` says what is wrong and ``index`` names the waypoint at fault (its row in the
+    points given to :class:`Polyline`), or is None when no single waypoint is; the message
+    is ``Polyline.points: waypoint INDEX: REASON``.
+    """
+
+    def __init__(self, reason: str, index: int | None = None) -> None:
+        where = "" if index is None else f"waypoint {index}: "
+        super().__init__(f"Polyline.points: {where}{reason}")
+        self.reason = reason
+        self.index = index
+
+
 @dataclass(frozen=True)
 class Polyline:
     """Straight pieces through waypoints, parameterized by arc length.
@@ -243,7 +259,19 @@ class Polyline:
         Waypoints [m] in the order of travel; consecutive duplicates are dropped.
     closed : bool
         Whether the last waypoint joins the first (a loop, with no seam in the station).
+
+    Raises
+    ------
+    PolylineError
+        A ValueError, for fewer than 2 distinct waypoints (3 for a closed loop: a loop of
+        two doubles back on itself), and for a cusp: a waypoint where the path turns by more
+        than :attr:`CUSP_TURN_DEG` (consecutive pieces pointing back the way they came, where
+        the road has no direction to follow), including the seam of a closed loop. The
+        message and ``index`` name the waypoint (its row in ``points``).
     """
+
+    CUSP_TURN_DEG: ClassVar[float] = 179.0
+    """Largest turn [deg] of the path at a waypoint; beyond it the path doubles back."""
 
     points: FloatArray
     closed: bool = False
@@ -253,23 +281,51 @@ class Polyline:
     def __post_init__(self) -> None:
         p = np.asarray(self.points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 2:
-            raise ValueError(f"Polyline.points must have shape (N, 2), got {p.shape}")
+            raise PolylineError(f"must have shape (N, 2), got {p.shape}")
         if not np.all(np.isfinite(p)):
-            raise ValueError("Polyline.points must be finite")
-        keep = np.concatenate(([True], np.any(np.diff(p, axis=0) != 0.0, axis=1)))
-        p = p[keep]
-        if self.closed and np.array_equal(p[0], p[-1]):
-            p = p[:-1]
+            bad = int(np.argmax(~np.all(np.isfinite(p), axis=1)))
+            raise PolylineError("x, y must be finite", bad)
+        rows = np.arange(len(p))  # the row of each kept waypoint in the points given
+        keep = np.concatenate(([True], np.any(np.diff(p, axis=0) != 0.0, axis=1)))[: len(p)]
+        p, rows = p[keep], rows[keep]
+        if self.closed and len(p) > 1 and np.array_equal(p[0], p[-1]):
+            p, rows = p[:-1], rows[:-1]
         if len(p) < 2:
-            raise ValueError(f"Polyline.points needs at least 2 distinct waypoints, got {len(p)}")
+            got = "none" if len(p) == 0 else "1"
+            raise PolylineError(
+                f"needs at least 2 distinct waypoints, got {got}", int(rows[0]) if len(p) else None
+            )
+        if self.closed and len(p) < 3:
+            raise PolylineError(
+                "a closed loop needs at least 3 distinct waypoints, got 2 (a loop of two "
+                "doubles back on itself)",
+                int(rows[1]),
+            )
         if self.closed:
             p = np.vstack((p, p[:1]))
+            rows = np.append(rows, rows[0])
         step = np.diff(p, axis=0)
+        heading = np.arctan2(step[:, 1], step[:, 0])
+        turn = np.abs(wrap_angle(np.diff(heading)))  # at the waypoints rows[1:-1]
+        corners = rows[1:-1]
+        if self.closed:  # and at the seam
+            turn = np.append(turn, abs(float(wrap_angle(heading[0] - heading[-1]))))
+            corners = np.append(corners, rows[0])
+        cusp = np.flatnonzero(turn > math.radians(self.CUSP_TURN_DEG))
+        if cusp.size:
+            k, row = int(cusp[0]), int(corners[cusp[0]])
+            x, y = np.asarray(self.points, dtype=np.float64)[row]
+            raise PolylineError(
+                f"({x:.6g}, {y:.6g}) is a cusp: the path turns by "
+                f"{math.degrees(float(turn[k])):.3f} deg there, more than "
+                f"{self.CUSP_TURN_DEG:g} deg (the road doubles back on itself)",
+                row,
+            )
         s = np.concatenate(([0.0], np.cumsum(np.hypot(step[:, 0], step[:, 1]))))
         p.setflags(write=False)
         object.__setattr__(self, "points", p)
         object.__setattr__(self, "_s", s)
-        object.__setattr__(self, "_heading", np.arctan2(step[:, 1], step[:, 0]))
+        object.__setattr__(self, "_heading", heading)
 
     @property
     def length(self) -> float:

@@ -12,7 +12,6 @@ piece (the error of a quintic Hermite piece of length ``h`` is ``O(h^6)``).
 
 from __future__ import annotations
 
-import itertools
 import math
 from typing import Final
 
@@ -49,7 +48,8 @@ __all__ = [
 
 TOLERANCE: Final[float] = 1e-12
 """Largest distance [m] between the compiled polynomial and the exact curve, checked at the
-quarter points of every piece."""
+quarter points of every piece (or 16 ulp of the coordinates where they exceed about 280 m:
+the rounding of the evaluation itself)."""
 MAX_PIECE: Final[float] = 2.0
 """Longest piece [m] of station."""
 _MIN_PIECE: Final[float] = 1e-6
@@ -118,10 +118,10 @@ def circle_table(xc: float, yc: float, radius: float, sense: float) -> RoadTable
     return _closed_form(CIRCLE, True, 2.0 * math.pi * radius, geo)
 
 
-def _pieces(curve: object, lo: FloatArray, hi: FloatArray, b: float) -> FloatArray:
-    """Coefficient rows ``(n, 12)`` of the pieces ``[lo, hi]`` of a stretch ending at ``b``."""
-    ends = hi.copy()
-    ends[-1] = _left_limit(np.array([b]))[0]
+def _pieces(curve: object, lo: FloatArray, hi: FloatArray, last: NDArray[np.bool_]) -> FloatArray:
+    """Coefficient rows ``(n, 12)`` of the pieces ``[lo, hi]``; where ``last`` (the piece
+    ends a stretch at a breakpoint) the end values are the one-sided limits from below."""
+    ends = np.where(last, _left_limit(hi), hi)
     p0, d0, a0 = curve.derivatives(lo)
     p1, d1, a1 = curve.derivatives(ends)
     h = hi - lo
@@ -130,25 +130,51 @@ def _pieces(curve: object, lo: FloatArray, hi: FloatArray, b: float) -> FloatArr
     return np.concatenate((cx, cy), axis=1)
 
 
-def _stretch(curve: object, a: float, b: float) -> tuple[FloatArray, FloatArray, float]:
-    """Knot starts, coefficient rows and largest error of the analytic stretch ``[a, b]``,
-    halving every piece whose quarter points miss the exact curve by more than TOLERANCE."""
-    n = max(1, math.ceil((b - a) / MAX_PIECE))
-    knots = np.linspace(a, b, n + 1)
+def _subdivide(
+    curve: object, breaks: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+    """Pieces of every analytic stretch between consecutive ``breaks``, all stretches at
+    once: at most :data:`MAX_PIECE` long, each halved while its quarter points miss the exact
+    curve by more than :data:`TOLERANCE` (or 16 ulp of the coordinates where they are large:
+    the rounding of the evaluation itself). Returns the piece starts, ends, coefficient rows
+    and the largest error."""
+    a, b = breaks[:-1], breaks[1:]
+    keep = b > a
+    a, b = a[keep], b[keep]
+    counts = np.maximum(1, np.ceil((b - a) / MAX_PIECE).astype(np.int64))
+    stretch = np.repeat(np.arange(len(a)), counts)
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    k = np.arange(len(stretch)) - first[stretch]
+    width = (b - a)[stretch] / counts[stretch]
+    lo = a[stretch] + k * width
+    hi = np.where(k == counts[stretch] - 1, b[stretch], lo + width)
+    last = k == counts[stretch] - 1
     t = np.array([0.25, 0.5, 0.75])
+    eps = np.finfo(np.float64).eps
     for _ in range(40):
-        lo, hi = knots[:-1], knots[1:]
-        rows = _pieces(curve, lo, hi, b)
+        rows = _pieces(curve, lo, hi, last)
         h = hi - lo
         exact = curve.derivatives((lo[:, None] + t * h[:, None]).reshape(-1))[0]
         exact = exact.reshape(len(lo), 3, 2)
         approx = np.stack((_horner(rows[:, None, 0:6], t), _horner(rows[:, None, 6:12], t)), -1)
         err = np.max(np.hypot(*np.moveaxis(exact - approx, -1, 0)), axis=1)
-        bad = (err > TOLERANCE) & (h > 2.0 * _MIN_PIECE)
+        tol = np.maximum(TOLERANCE, 16.0 * eps * np.max(np.abs(exact), axis=(1, 2)))
+        bad = (err > tol) & (h > 2.0 * _MIN_PIECE)
         if not np.any(bad):
             break
-        knots = np.sort(np.concatenate((knots, 0.5 * (lo[bad] + hi[bad]))))
-    return lo, rows, float(np.max(err))
+        mid = 0.5 * (lo[bad] + hi[bad])
+        # split each bad piece [lo, hi] into [lo, mid] and [mid, hi], keeping the order
+        reps = np.where(bad, 2, 1)
+        new_lo = np.repeat(lo, reps)
+        new_hi = np.repeat(hi, reps)
+        new_last = np.repeat(last, reps)
+        at = np.cumsum(reps) - 1  # index of the second half (or the piece itself)
+        second = at[bad]
+        new_lo[second] = mid
+        new_hi[second - 1] = mid
+        new_last[second - 1] = False
+        lo, hi, last = new_lo, new_hi, new_last
+    return lo, hi, rows, float(np.max(err))
 
 
 def curve_table(
@@ -173,18 +199,9 @@ def curve_table(
     length = float(curve.length)
     breaks = np.unique(np.clip(np.asarray(curve.breakpoints(), dtype=np.float64), 0.0, length))
     breaks = np.union1d(breaks, [0.0, length])
-    all_knots: list[FloatArray] = []
-    rows: list[FloatArray] = []
-    worst = 0.0
-    for a, b in itertools.pairwise(breaks):
-        if b - a <= 0.0:
-            continue
-        lo, piece_rows, error = _stretch(curve, float(a), float(b))
-        worst = max(worst, error)
-        all_knots.append(lo)
-        rows.append(piece_rows)
-    knots = np.concatenate([*all_knots, [length]])
-    coef = np.ascontiguousarray(np.concatenate(rows))
+    lo, _, coef, worst = _subdivide(curve, breaks)
+    knots = np.concatenate([lo, [length]])
+    coef = np.ascontiguousarray(coef)
     h = np.diff(knots)
     n = len(h)
     # bounding circle of each piece (for the local projection search): the centre of the
