@@ -255,7 +255,7 @@ def piece_eval(tab, i, u):
     return x, y, dx * ih, dy * ih, ddx * ih * ih, ddy * ih * ih
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _end_extension(tab, s, at_end):
     """The tangent line beyond the end (``at_end``) or before the start of an open curve."""
     n = tab.n
@@ -270,7 +270,7 @@ def _end_extension(tab, s, at_end):
     return x + u * dx, y + u * dy, dx, dy, 0.0, 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def curve_eval(tab, s):
     """``x, y, x', y', x'', y''`` of a CURVE at station ``s`` [m] (wrapped on loops,
     extended along the end tangents of open roads)."""
@@ -285,7 +285,7 @@ def curve_eval(tab, s):
     return piece_eval(tab, i, s - _knot(tab, i))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def span_eval(tab, s, lo, hi):
     """Like :func:`curve_eval`, on the smooth span of pieces ``lo..hi`` only: beyond the span
     the span's end polynomial is extrapolated (or, at the ends of an open road, its tangent
@@ -310,7 +310,7 @@ def span_eval(tab, s, lo, hi):
 # ------------------------------------------------------------------------- road frame
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def wrap_station(tab, s):
     """``s`` wrapped into ``[0, length)`` on loops, unchanged otherwise."""
     if tab.closed:
@@ -318,7 +318,7 @@ def wrap_station(tab, s):
     return s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def frame_at(tab, s):
     """Road point, unit tangent and curvature at station ``s``: ``x, y, tx, ty, kappa``."""
     if tab.kind == LINE:
@@ -335,7 +335,7 @@ def frame_at(tab, s):
     return x, y, dx / v, dy / v, (dx * ddy - dy * ddx) / (v * v * v)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def lateral_at(tab, x, y, s):
     """Signed lateral offset [m] of ``(x, y)`` from the road point at station ``s`` (left
     positive), and the road heading [rad] there."""
@@ -460,7 +460,7 @@ def project(tab, x, y, hint):
 # ------------------------------------------------------------------------- closed forms
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def line_target(x, y, cyaw, syaw, d, x0, y0, ux, uy, fallback_branch):
     """Look-ahead point on the line through ``(x0, y0)`` along ``(ux, uy)`` in the vehicle
     frame of the pose (paper eq. 11, 17, 24-26): ``(tx, ty, fallback)``. Where ``|n| > d``
@@ -477,7 +477,7 @@ def line_target(x, y, cyaw, syaw, d, x0, y0, ux, uy, fallback_branch):
     return -offset * vy + root * vx, offset * vx + root * vy, False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def circle_target(x, y, cyaw, syaw, d, xc, yc, r, sense, fallback_branch):
     """Look-ahead point on the circle (paper eq. 40-42, 45, without inverse trigonometry) in
     the vehicle frame: ``(tx, ty, fallback)``. The root ahead in the travel direction; where
