@@ -34,7 +34,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/tracker.py
 	$(BIN)/python bench/memory.py
 	$(BIN)/python bench/opendrive_read.py
-	$(BIN)/python bench/polyline_step.py --points 10000
+	$(BIN)/python bench/polyline_step.py
 
 clean:
 	rm -rf $(VENV) results build dist .pytest_cache

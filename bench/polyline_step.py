@@ -8,8 +8,7 @@ waypoints) is excluded from the step time: it is done once per road, and printed
 Target: the big polyline's step within 2x of the 100-point step.
 
 Run: ``.venv/bin/python bench/polyline_step.py [--points N]`` (``--points``: the big
-polyline's waypoints, default 1,000,000; building its road takes minutes, so ``make bench``
-passes a smaller number).
+polyline's waypoints, default 1,000,000; building its road table takes a few seconds).
 """
 
 from __future__ import annotations
