@@ -348,11 +348,12 @@ CURVES_TO_CHECK = [
     (TWO_PLUS_ONE, "1", -1, 0.0),  # renumbered, cubic laneOffset and widths
     (TWO_PLUS_ONE, "1", 2, 0.0),
     (TWO_PLUS_ONE, "1", -1, 150.0),  # begins at 125 m
-    (TWO_PLUS_ONE, "1", 0, 0.0),
+    (TWO_PLUS_ONE, "1", 0, 0.0),  # the centre lane: follows the cubic laneOffset
+    (TWO_PLUS_ONE, "1", "reference", 0.0),  # the reference line itself
 ]
 
 
-def lane_curve(path: Path, road_id: str, lane_id: int, station: float) -> LaneCurve:
+def lane_curve(path: Path, road_id: str, lane_id: int | str, station: float) -> LaneCurve:
     return LaneCurve(read_quietly(path).road(road_id), lane_id, station=station)
 
 
@@ -367,7 +368,7 @@ def away_from(breakpoints: np.ndarray, length: float, margin: float) -> np.ndarr
     ids=lambda v: v.name if isinstance(v, Path) else str(v),
 )
 def test_derivatives_match_finite_differences_and_the_frame(
-    path: Path, road_id: str, lane_id: int, station: float
+    path: Path, road_id: str, lane_id: int | str, station: float
 ) -> None:
     curve = lane_curve(path, road_id, lane_id, station)
     h = 1e-3
@@ -400,7 +401,7 @@ def test_derivatives_match_finite_differences_and_the_frame(
     ids=lambda v: v.name if isinstance(v, Path) else str(v),
 )
 def test_breakpoints_cover_every_record_start(
-    path: Path, road_id: str, lane_id: int, station: float
+    path: Path, road_id: str, lane_id: int | str, station: float
 ) -> None:
     curve = lane_curve(path, road_id, lane_id, station)
     road: Road = curve.road  # type: ignore[assignment]
@@ -410,8 +411,11 @@ def test_breakpoints_cover_every_record_start(
     s0, s1 = curve.chain.s_start, curve.chain.s_end
     inside = lambda values: [v - s0 for v in values if s0 <= v <= s1]  # noqa: E731
     expected = set(inside(record.s for record in road.geometries))
-    if lane_id:
+    # lane 0 is the centre lane (the reference line shifted by the laneOffset), so its
+    # laneOffset records are breakpoints too; only the reference line has none
+    if lane_id != "reference":
         expected |= set(inside(record.s for record in road.lane_offsets))
+    if lane_id not in (0, "reference"):
         for j, i in curve.chain.sections:
             sec = road.lane_sections[j]
             expected |= set(inside([sec.s]))
@@ -430,7 +434,12 @@ def test_breakpoints_of_two_plus_one() -> None:
     np.testing.assert_array_equal(
         LaneCurve(road, -1).breakpoints(), [0.0, 125.0, 175.0, 325.0, 375.0, 500.0]
     )
-    np.testing.assert_array_equal(LaneCurve(road, 0).breakpoints(), [0.0, 500.0])
+    # lane 0 is the centre lane: it follows the laneOffset records (at 125, 175, 325, 375 m
+    # on this road); the reference line (lane 0 before) has only the planView's ends
+    np.testing.assert_array_equal(
+        LaneCurve(road, 0).breakpoints(), [0.0, 125.0, 175.0, 325.0, 375.0, 500.0]
+    )
+    np.testing.assert_array_equal(LaneCurve(road, "reference").breakpoints(), [0.0, 500.0])
     np.testing.assert_array_equal(LaneCurve(road, 1).breakpoints(), [0.0, 125.0, 175.0])
     np.testing.assert_array_equal(
         LaneCurve(road, -1, station=150.0).breakpoints(), [0.0, 50.0, 200.0, 250.0]

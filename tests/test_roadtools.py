@@ -183,7 +183,11 @@ def test_lane_description(capsys: pytest.CaptureFixture[str]) -> None:
     assert "lateral t       -1.535 to -1.535 m" in out
     assert len(out.splitlines()) < 12
     code, out, _ = run(capsys, "roads", CURVES, "--road", "1")
-    assert code == 0 and "lane 0 (reference line)" in out
+    # the default lane 0 is now the centre lane (the reference line shifted by the
+    # laneOffset, none on this road); the reference line itself is --reference-line
+    assert code == 0 and "lane 0 (centre lane)" in out
+    code, out, _ = run(capsys, "roads", CURVES, "--road", "1", "--reference-line")
+    assert code == 0 and "road 1 'unknown' (curves.xodr), reference line: " in out
 
 
 def test_lanes_are_named_at_the_road_start(tmp_path: Path) -> None:

@@ -123,7 +123,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     rds.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
     rds.add_argument("--road", default=None, metavar="ID", help="road id")
-    rds.add_argument("--lane", default=None, metavar="ID", help="lane id (0: reference line)")
+    rds.add_argument(
+        "--lane", default=None, metavar="ID", help="lane id (default 0: the centre lane)"
+    )
+    rds.add_argument(
+        "--reference-line",
+        action="store_true",
+        help="the reference line itself (t = 0) instead of a lane; lane 0, the centre lane, "
+        "is the reference line shifted by the laneOffset",
+    )
     rds.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
     rds.add_argument("--csv", action="store_true", help="print the samples as CSV")
     rds.add_argument(
@@ -140,7 +148,13 @@ def _parser() -> argparse.ArgumentParser:
         action="extend",
         nargs="+",
         metavar="ID",
-        help="lane ids besides the reference line (default: the driving lanes)",
+        help="lane ids besides the centre lane 0 (default: the driving lanes)",
+    )
+    prd.add_argument(
+        "--reference-line",
+        action="store_true",
+        help="also draw the reference line itself (t = 0, dashed); lane 0, the centre lane, "
+        "is the reference line shifted by the laneOffset",
     )
     prd.add_argument("--out", type=Path, required=True, help="figure file, e.g. road.png")
     prd.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
@@ -252,12 +266,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 if args.command == "roads":
                     text = roadtools.roads_command(
-                        args.file, args.road, args.lane, args.step, csv=args.csv, strict=args.strict
+                        args.file,
+                        args.road,
+                        args.lane,
+                        args.step,
+                        csv=args.csv,
+                        strict=args.strict,
+                        reference_line=args.reference_line,
                     )
                     sys.stdout.write(text)
                 else:
                     out = roadtools.plot_road_command(
-                        args.file, args.road, args.lane, args.out, args.step, strict=args.strict
+                        args.file,
+                        args.road,
+                        args.lane,
+                        args.out,
+                        args.step,
+                        strict=args.strict,
+                        reference_line=args.reference_line,
                     )
                     print(f"wrote {out}")
             except (OpenDriveError, roadtools.RoadToolError) as exc:

@@ -18,7 +18,9 @@ bounded where it is read, so that a run either starts or is refused with the rea
 * lengths (circle ``radius``, path segment ``length``, ``[noise] lateral_limit``, the
   ``sigma_x``, ``sigma_y`` and ``process_sigma_x/y`` standard deviations): at most 1e7 m;
 * ``[vehicle] speed`` in (0, 1000] m/s (about three times the land speed record),
-  ``wheelbase`` in (0, 1000] m;
+  ``wheelbase`` in [1e-3, 1000] m (Stanley and the yaw rate divide by it; 5e-324 gave NaN),
+  ``max_steer_deg`` in [1e-6, 90) deg and ``max_steer_rate_deg`` >= 1e-6 deg/s (smaller
+  limits round to 0 rad, which the controllers refuse);
 * ``[simulation] dt`` in [1e-6, 10] s (1 us is faster than any steering controller, and a
   tiny period made the steering-rate metric ``d delta / dt`` overflow: 1e-300 s gave NaN;
   above 10 s a step drives blind for ``10 speed`` metres);
@@ -89,10 +91,6 @@ def _at_least(low: int) -> Check:
     return lambda v: None if v >= low else f"must be >= {low}"
 
 
-def _open_interval(low: float, high: float) -> Check:
-    return lambda v: None if low < v < high else f"must be in ({low:g}, {high:g})"
-
-
 def _one_of(*choices: str) -> Check:
     return lambda v: None if v in choices else "must be one of " + ", ".join(map(repr, choices))
 
@@ -113,7 +111,8 @@ def _within(low: float, high: float, unit: str, reason: str, *, open_low: bool =
 
     def check(v: float) -> str | None:
         ok = (v > low if open_low else v >= low) and v <= high
-        return None if ok else f"must be in {bracket}{low:g}, {high:g}] {unit} ({reason})"
+        bounds = f"{bracket}{low:g}, {high:g}]" + (f" {unit}" if unit else "")
+        return None if ok else f"must be in {bounds} ({reason})"
 
     return check
 
@@ -202,7 +201,9 @@ CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path")
 _SECTIONS: dict[str, dict[str, _Field]] = {
     "vehicle": _spec(
         wheelbase=_Field(
-            float, 1.0, _within(0.0, 1e3, "m", "far above any vehicle", open_low=True)
+            float,
+            1.0,
+            _within(1e-3, 1e3, "m", "1 mm to 1 km; Stanley and the yaw rate divide by it"),
         ),
         speed=_Field(
             float,
@@ -210,8 +211,26 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
             _within(0.0, 1e3, "m/s", "about three times the land speed record", open_low=True),
         ),
         model=_Field(str, "paper", _one_of("paper", "exact")),
-        max_steer_deg=_Field(float, None, _open_interval(0.0, 90.0)),
-        max_steer_rate_deg=_Field(float, None, _positive),
+        max_steer_deg=_Field(
+            float,
+            None,
+            lambda v: (
+                None
+                if 1e-6 <= v < 90.0
+                else "must be in [1e-06, 90) deg (a smaller limit is no steering at all and "
+                "rounds to 0 rad)"
+            ),
+        ),
+        max_steer_rate_deg=_Field(
+            float,
+            None,
+            lambda v: (
+                None
+                if v >= 1e-6
+                else "must be >= 1e-06 deg/s (a smaller limit is no steering at all and rounds "
+                "to 0 rad/s)"
+            ),
+        ),
         regulated_min_radius=_Field(float, 0.0, _non_negative),
         regulated_min_speed=_Field(float, 0.5, _positive),
     ),
@@ -677,9 +696,10 @@ def _start_pose(
         )
         where = f"[simulation] start_lateral = {sim['start_lateral']!r}"
     if isinstance(road, CurveRoad) and not road.closed:
-        # the station the closed loop starts from (a global projection, as utpp.simulate's)
+        # the station the closed loop starts from (a global projection, as utpp.simulate's);
+        # 1 um of slack for its rounding, so that s_start one step before the end still runs
         station = float(road.project(pose[:2]))
-        if station > road.length - step:
+        if station > road.length - step + 1e-6:
             start = float(getattr(road.curve, "start", 0.0))
             raise ConfigError(
                 f"{where}: the start projects onto the road at s = {start + station:.6g} m, "
@@ -698,9 +718,10 @@ def _end_problem(road: CurveRoad, s: float, step: float) -> str:
     one_step = f"less than one step (speed * dt = {step:.6g} m) before the end of the"
     if end < length:  # an OpenDRIVE lane that ends before its road does (no successor)
         lane = (
-            f"{road.curve.chain}, which ends at s = {end:.6g} m (the road is {length:.6g} m long)"
+            f"lane: {road.curve.chain} ends at s = {end:.6g} m, before the road's end at "
+            f"{length:.6g} m"
         )
-        return f"at or beyond the end of the lane {lane}" if s >= end else f"{one_step} lane {lane}"
+        return f"at or beyond the end of the {lane}" if s >= end else f"{one_step} {lane}"
     return f"{one_step} road at s = {end:.6g} m"
 
 

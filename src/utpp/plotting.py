@@ -446,7 +446,7 @@ def road_lanes_figure(
 ) -> Figure:
     """Sampled lane centre lines: the x-y plan view (equal aspect) with a start marker and
     ``arrows`` direction arrows per line, and the curvature [1/m] against the station s [m].
-    A lane with ``lane_id`` 0 (the reference line) is drawn in black. The figure is not
+    The reference line (``lane_id`` ``"reference"``) is drawn in black, dashed. The figure is not
     registered with pyplot (no ``plt.close`` needed if it is not saved)."""
     labels = list(labels) if labels is not None else [f"lane {lane.lane_id}" for lane in lanes]
     fig = Figure(figsize=(12.0, 5.2))

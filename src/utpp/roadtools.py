@@ -7,9 +7,11 @@ user's arguments (a missing file, road or lane, a bad step or output path) raise
 :class:`RoadToolError` with a one-line message naming the value and what exists instead;
 problems inside the file raise :class:`~utpp.roads.opendrive.OpenDriveError` (from the reader).
 
-Lane ids follow ASAM OpenDRIVE (> 0 left, < 0 right of the centre lane); lane 0 denotes the
-reference line itself (``t = 0``), as in :meth:`~utpp.roads.opendrive.Road.lane_center`, and
-is available on every road. A lane id names the lane in the first lane section (at
+Lane ids follow ASAM OpenDRIVE (> 0 left, < 0 right of the centre lane); lane 0 is the centre
+lane, the reference line shifted by the laneOffset, as in
+:meth:`~utpp.roads.opendrive.Road.lane_center`, and is available on every road. The reference
+line itself (``t = 0``) is :data:`~utpp.roads.opendrive.REFERENCE_LINE` (``--reference-line``
+on the command line). A lane id names the lane in the first lane section (at
 ``s = 0``); the lane is then followed by its ``<link>`` successors across the lane sections
 (:meth:`~utpp.roads.opendrive.Road.lane_chain`), so its id may change from section to
 section (the CSV's ``lane_id`` column gives it per row). Where the lane ends before the road
@@ -34,6 +36,7 @@ from typing import Final
 import numpy as np
 
 from utpp.roads.opendrive import (
+    REFERENCE_LINE,
     LaneChain,
     OpenDriveNetwork,
     Road,
@@ -174,13 +177,16 @@ def check_lane(road: Road, lane_id: int) -> int:
     return lane_id
 
 
-def lane_chain(road: Road, lane_id: int) -> LaneChain:
-    """The checked lane ``lane_id`` at ``s = 0``, followed by its links to where it ends."""
+def lane_chain(road: Road, lane_id: int | str) -> LaneChain:
+    """The checked lane ``lane_id`` at ``s = 0``, followed by its links to where it ends
+    (:data:`~utpp.roads.opendrive.REFERENCE_LINE`: the reference line)."""
+    if lane_id == REFERENCE_LINE:
+        return road.lane_chain(REFERENCE_LINE)
     check_lane(road, lane_id)
     return road.lane_chain(lane_id, 0.0)
 
 
-def sample_lane(road: Road, lane_id: int, step: float) -> SampledLane:
+def sample_lane(road: Road, lane_id: int | str, step: float) -> SampledLane:
     """The centre line of a checked lane every ``step`` metres, along its links, from
     ``s = 0`` to where the lane ends (the road length if it does not end earlier)."""
     chain = lane_chain(road, lane_id)
@@ -200,15 +206,20 @@ def lane_end_notes(road: Road, chain: LaneChain) -> list[str]:
     (first, first_id), (last, last_id) = chain.sections[0], chain.sections[-1]
     name = f"road {road.id}: lane {chain.sections[0][1]}"
     if chain.s_start > 0.0:
-        notes.append(
-            f"{name} begins at s = {chain.s_start:g} m: laneSection[{first}] lane {first_id} "
-            f"has no predecessor in laneSection[{first - 1}]"
+        why = (
+            "the lane offset jumps there (the centre lane has no links)"
+            if first_id == 0
+            else f"laneSection[{first}] lane {first_id} has no predecessor in "
+            f"laneSection[{first - 1}]"
         )
+        notes.append(f"{name} begins at s = {chain.s_start:g} m: {why}")
     if chain.s_end < road.length:
-        notes.append(
-            f"{name} ends at s = {chain.s_end:g} m of {road.length:g} m: laneSection[{last}] "
-            f"lane {last_id} has no successor in laneSection[{last + 1}]"
+        why = (
+            "the lane offset jumps there (the centre lane has no links)"
+            if last_id == 0
+            else f"laneSection[{last}] lane {last_id} has no successor in laneSection[{last + 1}]"
         )
+        notes.append(f"{name} ends at s = {chain.s_end:g} m of {road.length:g} m: {why}")
     return notes
 
 
@@ -217,11 +228,14 @@ def _print_notes(road: Road, chain: LaneChain, file: str) -> None:
         sys.stderr.write(f"note: {file}: {note}; the samples stop there\n")
 
 
-def lane_type(road: Road, lane: int | LaneChain) -> str:
+def lane_type(road: Road, lane: int | str | LaneChain) -> str:
     """The lane's type(s) over its lane sections (``driving``, ``driving/border``, ...): of
-    a chain's lane in each of its sections, or of the lanes with an ``int`` id."""
-    if lane == 0 or (isinstance(lane, LaneChain) and not any(lane.lane_ids)):
+    a chain's lane in each of its sections, or of the lanes with an ``int`` id;
+    ``centre lane`` for lane 0 and ``reference line`` for the reference line."""
+    if lane == REFERENCE_LINE or (isinstance(lane, LaneChain) and lane.reference):
         return "reference line"
+    if lane == 0 or (isinstance(lane, LaneChain) and not any(lane.lane_ids)):
+        return "centre lane"
     if isinstance(lane, LaneChain):
         found = [road.lane_sections[j].lane(i) for j, i in lane.sections]
     else:
@@ -311,9 +325,11 @@ def lane_description(
     source = f" ({file})" if file else ""
     whole = chain.s_start == 0.0 and chain.s_end == road.length
     span = "road length" if whole else f"the lane's chain; the road is {road.length:.6g} m"
+    what = (
+        "reference line" if chain.reference else f"lane {lane.lane_id} ({lane_type(road, chain)})"
+    )
     lines = [
-        f"road {road.id} {road.name!r}{source}, lane {lane.lane_id} "
-        f"({lane_type(road, chain)}): {len(lane)} samples every {step:g} m",
+        f"road {road.id} {road.name!r}{source}, {what}: {len(lane)} samples every {step:g} m",
         f"  stations s      {chain.s_start:.6g} to {chain.s_end:.6g} m ({span})",
     ]
     if len(set(chain.lane_ids)) > 1:
@@ -352,27 +368,36 @@ def roads_command(
     *,
     csv: bool = False,
     strict: bool = False,
+    reference_line: bool = False,
 ) -> str:
     """The text ``utpp roads`` prints.
 
-    Without ``road_id`` the listing of every road (``lane_id`` and ``csv`` need a road);
-    with it the description of lane ``lane_id`` at ``s = 0`` (default 0, the reference line)
-    followed by its links, or its sampled centre line as CSV if ``csv``. Discontinuities of
-    the file and the early end of the lane are written to stderr (``warning:``, ``note:``);
-    ``strict`` refuses a file with discontinuities (:func:`read_network`).
+    Without ``road_id`` the listing of every road (``lane_id``, ``csv`` and
+    ``reference_line`` need a road); with it the description of lane ``lane_id`` at ``s = 0``
+    (default 0, the centre lane) followed by its links, or with ``reference_line`` of the
+    reference line itself (``t = 0``), or its sampled centre line as CSV if ``csv`` (the
+    reference line's ``lane_id`` column holds 0). Discontinuities of the file and the early
+    end of the lane are written to stderr (``warning:``, ``note:``); ``strict`` refuses a
+    file with discontinuities (:func:`read_network`).
     """
     step_value = parse_step(step)
     lane_value = None if lane_id is None else parse_lane_id(lane_id)
+    if reference_line and lane_value is not None:
+        raise RoadToolError(
+            f"--reference-line and --lane {lane_id}: give one of them (lane 0 is the centre "
+            "lane, the reference line shifted by the laneOffset)"
+        )
     network = read_network(path, strict=strict)
     if road_id is None:
-        if lane_value is not None or csv:
-            flag = "--csv" if csv else "--lane"
+        if lane_value is not None or csv or reference_line:
+            flag = "--csv" if csv else "--lane" if lane_value is not None else "--reference-line"
             raise RoadToolError(f"{flag} needs --road ID; road ids: {', '.join(network.road_ids)}")
         return road_listing(network)
     road = find_road(network, road_id)
+    name: int | str = REFERENCE_LINE if reference_line else lane_value or 0
     with _naming(network):
-        chain = lane_chain(road, 0 if lane_value is None else lane_value)
-        lane = sample_lane(road, chain.sections[0][1], step_value)
+        chain = lane_chain(road, name)
+        lane = sample_lane(road, name, step_value)
     _print_notes(road, chain, network.path.name)
     if csv:
         return lane_csv(lane)
@@ -395,7 +420,7 @@ def _naming(network: OpenDriveNetwork) -> Iterator[None]:
 
 
 def default_plot_lanes(road: Road) -> list[int]:
-    """The reference line and the driving lanes of the first lane section (on the whole road)."""
+    """The centre lane 0 and the driving lanes of the first lane section."""
     whole = set(lane_ids_on_road(road))
     driving = [
         lane.id
@@ -423,11 +448,13 @@ def write_road_figure(
     step: float = DEFAULT_STEP,
     *,
     title: str = "",
+    reference_line: bool = False,
 ) -> Path:
     """Write :func:`utpp.plotting.road_lanes_figure` of the road's lanes to ``out``.
 
-    The reference line is always drawn; ``lane_ids`` adds lane centre lines (``None``: the
-    driving lanes of :func:`default_plot_lanes`). Every lane is checked and sampled before
+    The centre lane 0 is always drawn; ``lane_ids`` adds lane centre lines (``None``: the
+    driving lanes of :func:`default_plot_lanes`) and ``reference_line`` the reference line
+    itself (``t = 0``, black and dashed). Every lane is checked and sampled before
     anything is written; the figure is saved to a temporary file in the target folder and
     moved over ``out`` with :func:`os.replace`, so ``out`` is either the complete new figure
     or unchanged (and no temporary file is left). Missing parent folders are created.
@@ -447,17 +474,27 @@ def write_road_figure(
     out = Path(out)
     _check_figure_path(out)
     requested = default_plot_lanes(road) if lane_ids is None else [0, *lane_ids]
-    ids = list(dict.fromkeys(requested))  # unique, in order
+    ids: list[int | str] = [
+        *([REFERENCE_LINE] if reference_line else []),
+        *dict.fromkeys(requested),  # unique, in order
+    ]
     chains = [lane_chain(road, lane_id) for lane_id in ids]
     lanes = [sample_lane(road, lane_id, step) for lane_id in ids]
     labels = [
-        f"lane {lane_id} ({lane_type(road, chain)})"
+        "reference line" if chain.reference else f"lane {lane_id} ({lane_type(road, chain)})"
         for lane_id, chain in zip(ids, chains, strict=True)
     ]
 
     from utpp.plotting import road_lanes_figure, save_figure
 
     fig = road_lanes_figure(lanes, labels, title=title or f"road {road.id} {road.name}".strip())
+    if reference_line:  # black like lane 0 (both have lane_id 0): dashed, legends redrawn
+        for axes in fig.axes:
+            for line in axes.get_lines():
+                if line.get_label() == "reference line":
+                    line.set_linestyle("--")
+            if axes.get_legend() is not None:
+                axes.legend(fontsize=7, loc="best")
     formats = fig.canvas.get_supported_filetypes()
     if out.suffix.lower().lstrip(".") not in formats:
         raise RoadToolError(
@@ -485,12 +522,14 @@ def plot_road_command(
     step: str | float = DEFAULT_STEP,
     *,
     strict: bool = False,
+    reference_line: bool = False,
 ) -> Path:
     """What ``utpp plot-road`` does: check every argument, then write the figure.
 
     Lanes are named at ``s = 0`` and followed by their links; a lane that ends early gets a
     ``note:`` line on stderr, and ``strict`` refuses a file with discontinuities
-    (:func:`read_network`).
+    (:func:`read_network`). The centre lane 0 is always drawn, the reference line itself with
+    ``reference_line``.
     """
     step_value = parse_step(step)
     lanes = None if not lane_ids else [parse_lane_id(lane_id) for lane_id in lane_ids]
@@ -499,7 +538,9 @@ def plot_road_command(
     road = find_road(network, road_id)
     title = f"{network.path.name}: road {road.id} {road.name}".strip()
     with _naming(network):
-        written = write_road_figure(road, lanes, out, step_value, title=title)
+        written = write_road_figure(
+            road, lanes, out, step_value, title=title, reference_line=reference_line
+        )
     requested = default_plot_lanes(road) if lanes is None else [0, *lanes]
     for lane_id in dict.fromkeys(requested):
         _print_notes(road, road.lane_chain(lane_id, 0.0), network.path.name)

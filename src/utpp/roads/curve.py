@@ -390,9 +390,10 @@ class LaneCurve:
     Parameters
     ----------
     road : utpp.roads.opendrive.Road
-    lane_id : int
+    lane_id : int or "reference"
         Id of the lane in the lane section containing the road station ``station``
-        (0: the reference line).
+        (0: the centre lane, on the reference line shifted by laneOffset; ``"reference"``:
+        the reference line itself).
     closed : bool or None
         Loop or not; None detects it (end within 1 mm and 1 mrad of the start).
     station : float

@@ -11,11 +11,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from utpp.roads.curve import Curve, LaneCurve, Path, Polyline
+from utpp.roads.curve import Curve, LaneCurve, Path, Polyline, PolylineError
 from utpp.roads.opendrive import read_opendrive, report_discontinuities
 from utpp.roads.segments import ArcSegment, LineSegment, Segment, SpiralSegment
 
-__all__ = ["chain_segments", "curve_from_table", "read_waypoints"]
+__all__ = ["chain_segments", "curve_from_table", "read_waypoints", "waypoint_polyline"]
+
+
+MAX_COORDINATE = 1e7
+"""Largest ``|x|``, ``|y|`` [m] of a waypoint (as :data:`utpp.config.MAX_COORDINATE`: a
+continent, UTM coordinates fit; at 1e7 m float64 resolves 2e-9 m)."""
 
 
 def read_waypoints(path: str | FsPath) -> NDArray[np.float64]:
@@ -25,17 +30,22 @@ def read_waypoints(path: str | FsPath) -> NDArray[np.float64]:
     ------
     ValueError
         Naming the file and the line for a missing column or a value that is not a finite
-        number.
+        number within ``[-1e7, 1e7]`` m (:data:`MAX_COORDINATE`).
     """
-    p = FsPath(path)
+    return _waypoint_rows(FsPath(path))[0]
+
+
+def _waypoint_rows(p: FsPath) -> tuple[NDArray[np.float64], list[int]]:
+    """The waypoints of :func:`read_waypoints` and the file line of each."""
     with p.open(newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
         names = [n.strip() for n in (reader.fieldnames or [])]
         if "x" not in names or "y" not in names:
             raise ValueError(f"{p.name}: needs a header with columns x and y, got {names}")
         reader.fieldnames = names
-        rows = []
-        for line, row in enumerate(reader, start=2):
+        rows, lines = [], []
+        for row in reader:
+            line = reader.line_num  # the file line the row ends on (blank lines are skipped)
             try:
                 x, y = float(row["x"]), float(row["y"])
             except (TypeError, ValueError):
@@ -44,8 +54,39 @@ def read_waypoints(path: str | FsPath) -> NDArray[np.float64]:
                 ) from None
             if not (math.isfinite(x) and math.isfinite(y)):
                 raise ValueError(f"{p.name}: line {line}: x, y must be finite")
+            if max(abs(x), abs(y)) > MAX_COORDINATE:
+                raise ValueError(
+                    f"{p.name}: line {line}: x = {x!r}, y = {y!r} must be in "
+                    f"[-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m (a continent; at 1e7 m "
+                    "float64 resolves 2e-9 m, the accuracy the road projection needs)"
+                )
             rows.append((x, y))
-    return np.array(rows, dtype=np.float64).reshape(-1, 2)
+            lines.append(line)
+    return np.array(rows, dtype=np.float64).reshape(-1, 2), lines
+
+
+def waypoint_polyline(path: str | FsPath, closed: bool = False) -> Polyline:
+    """The :class:`~utpp.roads.curve.Polyline` of a waypoint file (:func:`read_waypoints`).
+
+    Raises
+    ------
+    ValueError
+        One line naming the file and the line of the waypoint at fault: besides the errors
+        of :func:`read_waypoints`, a file with a header and fewer than 2 distinct waypoints
+        (3 for a closed loop), or a cusp (the path turns by more than
+        :attr:`~utpp.roads.curve.Polyline.CUSP_TURN_DEG` = 179 deg at a waypoint: it doubles
+        back on itself).
+    """
+    p = FsPath(path)
+    points, lines = _waypoint_rows(p)
+    try:
+        return Polyline(points, closed=closed)
+    except PolylineError as exc:
+        if exc.index is not None:
+            raise ValueError(f"{p.name}: line {lines[exc.index]}: {exc.reason}") from None
+        if not lines:
+            raise ValueError(f"{p.name}: line 1: a header and no waypoint ({exc.reason})") from None
+        raise ValueError(f"{p.name}: {exc.reason}") from None
 
 
 def chain_segments(
@@ -78,9 +119,11 @@ def curve_from_table(table: Mapping[str, Any]) -> Curve:
 
     opendrive: the lane ``lane_id`` of the lane section at the road station ``s_start``,
     followed by its lane links (:class:`~utpp.roads.curve.LaneCurve`, whose curve station is
-    ``s - start``). Discontinuities of the file are written to stderr once per process as
-    ``warning:`` lines; with ``strict = true`` the file is refused instead
-    (:class:`~utpp.roads.opendrive.OpenDriveError`, a ValueError).
+    ``s - start``); lane 0 is the centre lane (the reference line shifted by the laneOffset)
+    and ``"reference"`` the reference line itself. Discontinuities of the file are written to
+    stderr once per process as ``warning:`` lines; with ``strict = true`` the file is refused
+    instead (:class:`~utpp.roads.opendrive.OpenDriveError`, a ValueError). waypoints:
+    :func:`waypoint_polyline` (degenerate files refused naming the line).
     """
     kind = table["type"]
     if kind == "opendrive":
@@ -102,7 +145,7 @@ def curve_from_table(table: Mapping[str, Any]) -> Curve:
         station = min(float(table.get("s_start", 0.0)), road.length)
         return LaneCurve(road, table["lane_id"], station=station)
     if kind == "waypoints":
-        return Polyline(read_waypoints(table["file"]), closed=table["closed"])
+        return waypoint_polyline(table["file"], closed=table["closed"])
     if kind == "path":
         start = (table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
         return Path(chain_segments(start, table["segments"]), closed=table.get("closed"))

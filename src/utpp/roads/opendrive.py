@@ -41,6 +41,29 @@ Lane ids given as a plain ``int`` to the evaluation methods (:meth:`Road.lane_ce
 :meth:`Road.lane_frame`, ...) mean the lane numbered so in the lane section of each station,
 without following links; pass a :class:`LaneChain` to evaluate a lane that is renumbered.
 
+Lane 0 is the centre lane, as in ASAM OpenDRIVE: the reference line shifted by the lane offset
+(``t = laneOffset(s)``), with no width. It has no ``<link>`` either, so its chain continues
+into the next lane section only where the lane offset does not jump there by more than
+:data:`JOIN_TOLERANCE` (CARLA shifts it at some section starts, see "Discontinuities"). The
+reference line itself (``t = 0``) is :data:`REFERENCE_LINE` (``"reference"``), accepted
+wherever a lane id is (:meth:`Road.lane_chain`, the evaluation methods).
+
+Validation
+----------
+Besides the record syntax, reading checks two things that would make the lanes wrong:
+
+* lane widths: each ``<width>`` polynomial must stay ``>= -``:data:`JOIN_TOLERANCE` over the
+  stations it covers (its minimum found analytically, at the ends of the interval or where
+  the derivative of the cubic vanishes); a negative width puts the lane's outer border on the
+  other side of its inner one, and :class:`OpenDriveError` names the road, lane section,
+  lane, record, the station and the width there;
+* the road length: the ``length`` attribute must equal the end of the planView (the sum of
+  its record lengths) within :func:`length_tolerance` = max(:data:`JOIN_TOLERANCE`, 1e-6 of
+  the length), else :class:`OpenDriveError` (before, a longer planView was silently cut at
+  ``length``). A mismatch within the tolerance but over :data:`LENGTH_ROUNDING` = 1 um is
+  reported once as a ``length mismatch`` (below) and the planView's end is used as the
+  road's length, as esmini does.
+
 Discontinuities
 ---------------
 Reading checks the joints that make a centre line jump and reports each finding once, as an
@@ -54,7 +77,11 @@ Reading checks the joints that make a centre line jump and reports each finding 
   by itself: CARLA shifts the lane offset there by the width of a lane it inserts next to the
   centre lane (61 times in Town03), and the lanes that continue are checked by the next rule;
 * lane links: both borders of a lane and of the lane it continues as in the next lane section
-  (as followed by :meth:`Road.lane_chain`) must meet within 1 mm at the section start.
+  (as followed by :meth:`Road.lane_chain`) must meet within 1 mm at the section start;
+* road length: a ``length`` attribute that differs from the end of the planView by more than
+  :data:`LENGTH_ROUNDING` (and at most the tolerance of "Validation" above); the planView's
+  end is used. Not a jump of the geometry, but strict mode refuses it too: the file's own
+  length is replaced.
 
 Gaps in the station ``s`` between planView records (more than
 :data:`utpp.roads.segments.S_TOLERANCE`) remain errors (:class:`OpenDriveError`): stations in
@@ -97,6 +124,8 @@ if TYPE_CHECKING:
 __all__ = [
     "JOIN_TOLERANCE",
     "KINK_TOLERANCE_DEG",
+    "LENGTH_ROUNDING",
+    "REFERENCE_LINE",
     "Discontinuity",
     "GeometryRecord",
     "Lane",
@@ -112,6 +141,7 @@ __all__ = [
     "RoadSummary",
     "SampledLane",
     "follow_successors",
+    "length_tolerance",
     "read_opendrive",
     "report_discontinuities",
 ]
@@ -133,6 +163,20 @@ JOIN_TOLERANCE: Final[float] = 1e-3
 KINK_TOLERANCE_DEG: Final[float] = 0.5
 """Largest heading change [deg] at a planView joint that is not reported."""
 
+LENGTH_ROUNDING: Final[float] = 1e-6
+"""Largest difference [m] between a road's ``length`` attribute and the end of its planView
+that is taken for rounding: silent, and the attribute is kept."""
+
+REFERENCE_LINE: Final[str] = "reference"
+"""The lane id of the reference line itself (``t = 0``); lane 0 is the centre lane, which
+the lane offset shifts (module docstring, "Lanes by link")."""
+
+
+def length_tolerance(length: float) -> float:
+    """Largest difference [m] between a road's ``length`` attribute and the end of its
+    planView that is accepted: max(:data:`JOIN_TOLERANCE` = 1 mm, 1e-6 ``length``)."""
+    return max(JOIN_TOLERANCE, 1e-6 * abs(length))
+
 
 class OpenDriveError(ValueError):
     """A file is not a readable ASAM OpenDRIVE road network; the message names where."""
@@ -152,6 +196,27 @@ def _cubic_terms(coef: NDArray[np.float64], ds: FloatArray) -> Terms:
     slope = b + ds * (2.0 * c + 3.0 * d * ds)
     bend = 2.0 * c + 6.0 * d * ds
     return value, slope, bend
+
+
+def _cubic_minimum(
+    a: float, b: float, c: float, d: float, low: float, high: float
+) -> tuple[float, float]:
+    """``(ds, value)`` of the minimum of ``a + b ds + c ds^2 + d ds^3`` on ``[low, high]``:
+    at an end of the interval or at a root of the derivative ``b + 2 c ds + 3 d ds^2``."""
+    candidates = [low, high]
+    if d != 0.0:
+        disc = c * c - 3.0 * b * d  # of 3 d x^2 + 2 c x + b, divided by 4
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            # the two roots without cancellation: q = -(c + sign(c) root), x = q / 3d, b / q
+            q = -(c + math.copysign(root, c))
+            candidates += [q / (3.0 * d)] + ([b / q] if q != 0.0 else [])
+    elif c != 0.0:
+        candidates.append(-b / (2.0 * c))
+    inside = [x for x in candidates if low <= x <= high]
+    values = [a + x * (b + x * (c + x * d)) for x in inside]
+    k = int(np.argmin(values))
+    return inside[k], values[k]
 
 
 def _last_at_or_before(starts: FloatArray, s: FloatArray) -> NDArray[np.intp]:
@@ -392,12 +457,17 @@ class LaneChain:
         Road stations [m] the chain covers: the start of its first section (0 for the road's
         first section) and the start of the section after its last one (the road length for
         the road's last section).
+    reference : bool
+        The reference line itself (:data:`REFERENCE_LINE`, ``t = 0``) rather than the lanes
+        of ``sections`` (then all 0, on the whole road); False for lanes, the centre lane 0
+        included.
     """
 
     road_id: str
     sections: tuple[tuple[int, int], ...]
     s_start: float
     s_end: float
+    reference: bool = False
 
     def __post_init__(self) -> None:
         sections = tuple((operator.index(j), operator.index(i)) for j, i in self.sections)
@@ -413,6 +483,11 @@ class LaneChain:
             raise ValueError(
                 f"road {self.road_id}: LaneChain needs finite s_start <= s_end, got "
                 f"s_start = {self.s_start!r} m, s_end = {self.s_end!r} m"
+            )
+        if self.reference and any(i for _, i in sections):
+            raise ValueError(
+                f"road {self.road_id}: a reference-line LaneChain has lane id 0 in every "
+                f"section, got {sections}"
             )
         object.__setattr__(self, "sections", sections)
 
@@ -443,6 +518,10 @@ class LaneChain:
         return self.sections[k][1]
 
     def __str__(self) -> str:
+        if self.reference:
+            return (
+                f"reference line of road {self.road_id} (s = {self.s_start:g} to {self.s_end:g} m)"
+            )
         ids = " -> ".join(str(i) for i in self.lane_ids)
         first, last = self.sections[0][0], self.sections[-1][0]
         where = f"laneSection[{first}]" if first == last else f"laneSection[{first}..{last}]"
@@ -465,7 +544,9 @@ class Discontinuity:
     s : float
         Road station of the jump [m].
     kind : str
-        ``planView gap``, ``planView kink``, ``laneOffset jump`` or ``lane border jump``.
+        ``planView gap``, ``planView kink``, ``laneOffset jump``, ``lane border jump`` or
+        ``length mismatch`` (the road's ``length`` attribute against the end of its planView,
+        at ``s``; the planView's end is used).
     size : float
         Size of the jump: [m], or [deg] for a kink.
     where : str
@@ -509,7 +590,8 @@ class SampledLane:
     road_id : str
         Id of the road.
     lane_id : int
-        Lane id at the first sample (0: the reference line).
+        Lane id at the first sample (0: the centre lane, or the reference line for a chain of
+        :data:`REFERENCE_LINE`).
     s : numpy.ndarray
         Road stations [m], from the start to the end of the lane's chain inclusive
         (:class:`LaneChain`; 0 to the road length for a lane on the whole road).
@@ -569,6 +651,15 @@ class Road:
         Lane sections in increasing ``s`` (the first one also covers stations before it).
     predecessor, successor : RoadLink or None
         Road links.
+    declared_length : float or None
+        The file's ``length`` attribute [m] where it differs from ``length`` (the end of the
+        planView, used instead; reported as a ``length mismatch``); None otherwise.
+
+    Raises
+    ------
+    ValueError
+        Besides malformed records, for a lane width below ``-JOIN_TOLERANCE`` anywhere on the
+        stations its ``<width>`` record covers (module docstring, "Validation").
 
     Notes
     -----
@@ -586,6 +677,7 @@ class Road:
     lane_sections: tuple[LaneSection, ...]
     predecessor: RoadLink | None
     successor: RoadLink | None
+    declared_length: float | None = None
 
     _geometry_starts: FloatArray = field(init=False, repr=False, compare=False)
     _section_starts: FloatArray = field(init=False, repr=False, compare=False)
@@ -614,11 +706,46 @@ class Road:
             object.__setattr__(self, attribute, array)
         coefs = np.array([[o.a, o.b, o.c, o.d] for o in self.lane_offsets], dtype=np.float64)
         object.__setattr__(self, "_offset_coefs", coefs.reshape(-1, 4))
+        self._check_widths()
         forward, backward, border_jumps = self._link_sections()
         object.__setattr__(self, "_forward", forward)
         object.__setattr__(self, "_backward", backward)
         found = [*self._plan_view_jumps(), *self._lane_offset_jumps(), *border_jumps]
+        declared = self.declared_length
+        if declared is not None and declared != self.length:
+            where = (
+                f"between attribute 'length' = {declared!r} m and the end of the planView "
+                "(used as the length)"
+            )
+            size = abs(declared - self.length)
+            found.append(Discontinuity(self.id, self.length, "length mismatch", size, where))
         object.__setattr__(self, "_discontinuities", tuple(sorted(found, key=lambda d: d.s)))
+
+    def _check_widths(self) -> None:
+        """Every width record ``>= -JOIN_TOLERANCE`` where it is used (class docstring)."""
+        for j, section in enumerate(self.lane_sections):
+            end = self.length if j + 1 == len(self.lane_sections) else self.lane_sections[j + 1].s
+            span = max(end - section.s, 0.0)
+            for lane in section.lanes:
+                offsets = [w.s_offset for w in lane.widths]
+                for k, w in enumerate(lane.widths):
+                    # the first record also covers the stations before its sOffset
+                    low = -w.s_offset if k == 0 else 0.0
+                    high = min(offsets[k + 1] if k + 1 < len(offsets) else span, span) - w.s_offset
+                    if high <= low:
+                        continue  # a record the section never reaches (or only at a point)
+                    ds, width = _cubic_minimum(w.a, w.b, w.c, w.d, low, high)
+                    if width < -JOIN_TOLERANCE:
+                        at = section.s + w.s_offset + ds
+                        raise ValueError(
+                            f"laneSection[{j}] lane {lane.id}: width[{k}] (sOffset = "
+                            f"{w.s_offset!r}, a = {w.a!r}, b = {w.b!r}, c = {w.c!r}, d = "
+                            f"{w.d!r}) is {width:.6g} m at s = {at:.6g} m (ds = {ds:.6g} m): "
+                            f"a lane width must be >= 0 on the stations its record covers, "
+                            f"s = {section.s + w.s_offset + low:.6g} to "
+                            f"{section.s + w.s_offset + high:.6g} m (a negative width puts "
+                            "the lane's outer border on the other side of its inner one)"
+                        )
 
     @property
     def discontinuities(self) -> tuple[Discontinuity, ...]:
@@ -736,6 +863,10 @@ class Road:
                 # no links either way: the same id continues if both borders join
                 if _border_jump(end.get(i), start.get(i)) <= JOIN_TOLERANCE:
                     ahead[i] = behind[i] = i
+            # the centre lane has no link either: it continues where the lane offset joins
+            offset_jump = self._offset_limit(s, before=True) - self._offset_limit(s, before=False)
+            if abs(offset_jump) <= JOIN_TOLERANCE:
+                ahead[0] = behind[0] = 0
             followed = set(ahead.items()) | {(i, k) for k, i in behind.items()}
             for i, k in sorted(followed, key=lambda pair: (-pair[0], -pair[1])):
                 size = _border_jump(end.get(i), start.get(k))
@@ -746,17 +877,20 @@ class Road:
             backward.append(behind)
         return tuple(forward), tuple(backward), found
 
-    def lane_chain(self, lane_id: int, s: float = 0.0) -> LaneChain:
+    def lane_chain(self, lane_id: int | str, s: float = 0.0) -> LaneChain:
         """Lane ``lane_id`` of the lane section containing station ``s``, followed by links.
 
         The chain extends backwards through predecessors and forwards through successors
         across the road's lane sections (module docstring, "Lanes by link") and ends where
-        the lane begins or ends. Lane 0 is the reference line on the whole road.
+        the lane begins or ends. Lane 0 is the centre lane (the reference line shifted by the
+        lane offset), which ends where the lane offset jumps by more than
+        :data:`JOIN_TOLERANCE` at a lane-section start; :data:`REFERENCE_LINE` is the
+        reference line itself, on the whole road.
 
         Parameters
         ----------
-        lane_id : int
-            Id of the lane in the lane section containing ``s``.
+        lane_id : int or str
+            Id of the lane in the lane section containing ``s``, or :data:`REFERENCE_LINE`.
         s : float
             Road station [m] where the lane is named, in ``[0, length]``.
 
@@ -769,14 +903,14 @@ class Road:
         ValueError
             If ``s`` is out of range or that lane section has no lane ``lane_id``.
         """
-        lane_id = operator.index(lane_id)
         station = float(self._stations(s))
         n = len(self.lane_sections)
+        if isinstance(lane_id, str):
+            return self._reference_chain(lane_id)
+        lane_id = operator.index(lane_id)
         named = max(int(np.searchsorted(self._section_starts, station, side="right")) - 1, 0)
-        if lane_id == 0:
-            return LaneChain(self.id, tuple((j, 0) for j in range(n)), 0.0, self.length)
         section = self.lane_sections[named]
-        if section.lane(lane_id) is None:
+        if lane_id != 0 and section.lane(lane_id) is None:
             raise ValueError(
                 f"road {self.id}: lane_id {lane_id} is not in laneSection[{named}] "
                 f"(s = {section.s:g} m), whose lanes are {list(section.lane_ids)}"
@@ -795,9 +929,22 @@ class Road:
         s_end = self.length if last == n - 1 else float(self._section_starts[last + 1])
         return LaneChain(self.id, tuple(sections), s_start, s_end)
 
-    def _as_chain(self, lane: int | LaneChain) -> LaneChain:
-        """A chain as given (checked against this road), or for an ``int`` the lane of that
-        id in every lane section (no link following)."""
+    def _reference_chain(self, name: str) -> LaneChain:
+        """The chain of :data:`REFERENCE_LINE` (``name`` must be it)."""
+        if name != REFERENCE_LINE:
+            raise ValueError(
+                f"road {self.id}: lane_id {name!r} must be an integer lane id or "
+                f"{REFERENCE_LINE!r} (the reference line)"
+            )
+        sections = tuple((j, 0) for j in range(len(self.lane_sections)))
+        return LaneChain(self.id, sections, 0.0, self.length, reference=True)
+
+    def _as_chain(self, lane: int | str | LaneChain) -> LaneChain:
+        """A chain as given (checked against this road), for :data:`REFERENCE_LINE` the
+        reference line, or for an ``int`` the lane of that id in every lane section (no
+        link following)."""
+        if isinstance(lane, str):
+            return self._reference_chain(lane)
         if isinstance(lane, LaneChain):
             last = lane.sections[-1][0]
             if lane.road_id != self.id or last >= len(self.lane_sections):
@@ -889,18 +1036,19 @@ class Road:
 
     def _lateral_terms(self, s: FloatArray, chain: LaneChain) -> Terms:
         """``t``, ``dt/ds``, ``d2t/ds2`` of the centre line of the chain's lane at flat ``s``:
-        in each lane section, of the lane id the chain has there."""
-        t = np.zeros_like(s)
-        dt = np.zeros_like(s)
-        ddt = np.zeros_like(s)
+        in each lane section, of the lane id the chain has there (the lane offset for the
+        centre lane 0, zero for the reference line)."""
+        if chain.reference:
+            return np.zeros_like(s), np.zeros_like(s), np.zeros_like(s)
+        t, dt, ddt = (np.array(term, dtype=np.float64) for term in self._lane_offset_terms(s))
         if not any(chain.lane_ids):
             return t, dt, ddt
-        offset = self._lane_offset_terms(s)
+        offset = (t.copy(), dt.copy(), ddt.copy())
         index = self._chain_sections(s, chain)
         for j in np.unique(index):
             lane_id = chain.lane_id_in(int(j))
             if lane_id == 0:
-                continue
+                continue  # the centre lane: the lane offset
             step = 1 if lane_id > 0 else -1
             mask = index == j
             section = self.lane_sections[j]
@@ -923,7 +1071,7 @@ class Road:
             t[mask], dt[mask], ddt[mask] = total
         return t, dt, ddt
 
-    def lane_lateral_offset(self, s: ArrayLike, lane: int | LaneChain) -> FloatArray:
+    def lane_lateral_offset(self, s: ArrayLike, lane: int | str | LaneChain) -> FloatArray:
         """Lateral coordinate ``t`` [m] of the centre line of a lane at station ``s``.
 
         For ``k > 0``: ``t = offset + w_1 + ... + w_(k-1) + w_k / 2``; for ``k < 0``:
@@ -931,7 +1079,8 @@ class Road:
         :meth:`lane_offset` and the widths ``w`` of the lane section containing ``s``, and
         ``k`` the lane id there: ``lane`` itself if an ``int``, the chain's id in that section
         for a :class:`LaneChain` (whose stations must lie within its ``[s_start, s_end]``).
-        Lane 0 denotes the reference line itself: ``t = 0`` (not shifted by the lane offset).
+        Lane 0 is the centre lane: ``t = offset``; :data:`REFERENCE_LINE` the reference line
+        itself: ``t = 0``.
         """
         chain = self._as_chain(lane)
         s = self._chain_stations(s, chain)
@@ -939,7 +1088,7 @@ class Road:
 
     # -- lane centre lines ------------------------------------------------------------------
     def lane_center(
-        self, s: ArrayLike, lane: int | LaneChain
+        self, s: ArrayLike, lane: int | str | LaneChain
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         r"""Centre line of a lane at road station ``s``.
 
@@ -948,10 +1097,11 @@ class Road:
         s : array_like
             Road stations [m], any shape (within the chain's ``[s_start, s_end]`` for a
             :class:`LaneChain`).
-        lane : int or LaneChain
+        lane : int, str or LaneChain
             A lane followed by its links (:meth:`lane_chain`), or a lane id: the lane with
-            that id in the lane section of each station; 0 denotes the reference line itself
-            (``t = 0``, see :meth:`lane_lateral_offset`).
+            that id in the lane section of each station; 0 is the centre lane (``t`` the lane
+            offset) and :data:`REFERENCE_LINE` the reference line itself (``t = 0``, see
+            :meth:`lane_lateral_offset`).
 
         Returns
         -------
@@ -1012,7 +1162,7 @@ class Road:
         return point, theta, kappa, dkappa, sigma, t, dt, ddt, sigma * shrink
 
     def lane_frame(
-        self, s: ArrayLike, lane: int | LaneChain
+        self, s: ArrayLike, lane: int | str | LaneChain
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """:meth:`lane_center` and :meth:`lane_speed` in one evaluation:
         ``x, y, heading, curvature, speed``."""
@@ -1031,7 +1181,7 @@ class Road:
         return tuple(v.reshape(shape) for v in (x, y, heading, curvature, speed))  # type: ignore[return-value]
 
     def lane_derivatives(
-        self, s: ArrayLike, lane: int | LaneChain
+        self, s: ArrayLike, lane: int | str | LaneChain
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         r"""Centre line ``c(s)`` of a lane and its first two derivatives along ``s``, exact.
 
@@ -1065,19 +1215,21 @@ class Road:
         shape = (*s.shape, 2)
         return centre.reshape(shape), d1.reshape(shape), d2.reshape(shape)
 
-    def lane_breakpoints(self, lane: int | LaneChain) -> FloatArray:
+    def lane_breakpoints(self, lane: int | str | LaneChain) -> FloatArray:
         """Road stations [m] where a record entering the lane's centre line starts.
 
         Sorted and unique, within the chain's ``[s_start, s_end]`` and including both: the
-        planView geometry records, and unless the lane is the reference line (id 0), the
-        laneOffset records, the lane sections and the width records of every lane from the
-        centre lane to the lane (in each lane section, with its id there). Between two
-        consecutive breakpoints the centre line is analytic.
+        planView geometry records; unless the lane is the reference line
+        (:data:`REFERENCE_LINE`), the laneOffset records; and for lanes other than the centre
+        lane 0, the lane sections and the width records of every lane from the centre lane to
+        the lane (in each lane section, with its id there). Between two consecutive
+        breakpoints the centre line is analytic.
         """
         chain = self._as_chain(lane)
         points = [chain.s_start, chain.s_end, *self._geometry_starts.tolist()]
-        if any(chain.lane_ids):
+        if not chain.reference:
             points += self._offset_starts.tolist()
+        if any(chain.lane_ids):
             n = len(self.lane_sections)
             for j, lane_id in chain.sections:
                 section = self.lane_sections[j]
@@ -1092,7 +1244,7 @@ class Road:
         inside = (stations >= chain.s_start) & (stations <= chain.s_end)
         return stations[inside]
 
-    def lane_speed(self, s: ArrayLike, lane: int | LaneChain) -> FloatArray:
+    def lane_speed(self, s: ArrayLike, lane: int | str | LaneChain) -> FloatArray:
         """``|dc/ds|`` [1]: arc length of the centre line of a lane per metre of station.
 
         ``sqrt(A^2 + t'^2)`` with ``A = sigma (1 - t kappa)`` in the notation of
@@ -1100,7 +1252,7 @@ class Road:
         """
         return self.lane_frame(s, lane)[4]
 
-    def sample_lane(self, lane: int | LaneChain, step: float) -> SampledLane:
+    def sample_lane(self, lane: int | str | LaneChain, step: float) -> SampledLane:
         """Sample the centre line of a lane every ``step`` metres, along its links.
 
         An ``int`` lane id names the lane at ``s = 0`` and follows it by its links
@@ -1111,8 +1263,9 @@ class Road:
 
         Parameters
         ----------
-        lane : int or LaneChain
-            Lane id at ``s = 0`` (0: the reference line), or a chain.
+        lane : int, str or LaneChain
+            Lane id at ``s = 0`` (0: the centre lane; :data:`REFERENCE_LINE`: the reference
+            line), or a chain.
         step : float
             Station spacing [m], > 0.
 
@@ -1270,7 +1423,8 @@ def read_opendrive(
         Refuse a file with discontinuities (module docstring, "Discontinuities"): planView
         gaps over :data:`JOIN_TOLERANCE` = 1 mm or kinks over :data:`KINK_TOLERANCE_DEG` =
         0.5 deg, laneOffset jumps over 1 mm (except at lane-section starts), lane-border jumps
-        over 1 mm between linked lanes of consecutive lane sections.
+        over 1 mm between linked lanes of consecutive lane sections, and road lengths that
+        differ from the end of their planView by more than :data:`LENGTH_ROUNDING` = 1 um.
     warn : bool
         Without ``strict``, issue one :class:`OpenDriveWarning` per discontinuity (the
         message is :meth:`OpenDriveNetwork.warning_lines`); they are always available as
@@ -1284,8 +1438,10 @@ def read_opendrive(
     ------
     OpenDriveError
         If the file is not well-formed XML, has a DTD or entities, is not an OpenDRIVE
-        document or misses or malforms a record or attribute that is read; with ``strict``,
-        also if it has a discontinuity (the message names the first one and the count).
+        document or misses or malforms a record or attribute that is read, has a negative
+        lane width or a road length that disagrees with its planView (module docstring,
+        "Validation"); with ``strict``, also if it has a discontinuity (the message names the
+        first one and the count).
     OSError
         If the file cannot be read.
     """
@@ -1420,6 +1576,9 @@ def _parse_road(element: Element, index: int, file: str) -> Road:
     where = f"{file}: road {road_id}"
     length = _number(element, "length", where, positive=True)
     geometries = _parse_plan_view(element, where, length)
+    declared = None
+    if abs(geometries[-1].end_s - length) > LENGTH_ROUNDING:  # within length_tolerance
+        declared, length = length, geometries[-1].end_s
     lane_offsets, lane_sections = _parse_lanes(element, where)
     link = _child(element, "link")
     try:
@@ -1427,6 +1586,7 @@ def _parse_road(element: Element, index: int, file: str) -> Road:
             id=road_id,
             name=element.get("name", ""),
             length=length,
+            declared_length=declared,
             junction=element.get("junction", "-1"),
             geometries=geometries,
             lane_offsets=lane_offsets,
@@ -1511,7 +1671,8 @@ def _make_segment(
 
 
 def _check_stations(records: tuple[GeometryRecord, ...], length: float, where: str) -> None:
-    """The records must tile ``[0, length]`` in s up to S_TOLERANCE."""
+    """The records must tile ``[0, length]`` in s up to S_TOLERANCE, and end at ``length``
+    within :func:`length_tolerance`."""
     if abs(records[0].s) > S_TOLERANCE:
         raise OpenDriveError(
             f"{where}: planView geometry[0]: attribute 's' must be 0, got {records[0].s!r}"
@@ -1524,11 +1685,15 @@ def _check_stations(records: tuple[GeometryRecord, ...], length: float, where: s
                 f"{where}: planView geometry[{i}]: attribute 's' = {record.s!r} does not follow "
                 f"geometry[{i - 1}] (s + length = {previous.end_s!r})"
             )
-    overshoot = length - records[-1].end_s
-    if overshoot > S_TOLERANCE:
+    end = records[-1].end_s
+    tolerance = length_tolerance(length)
+    if abs(length - end) > tolerance:
+        longer = "exceeds" if length > end else "falls short of"
         raise OpenDriveError(
-            f"{where}: attribute 'length' = {length!r} exceeds the end of the planView "
-            f"({records[-1].end_s!r}) by {overshoot:.6g} m"
+            f"{where}: attribute 'length' = {length!r} m {longer} the end of the planView at "
+            f"s = {end!r} m (geometry[{len(records) - 1}] s + length) by "
+            f"{abs(length - end):.6g} m; must agree within {_metres(tolerance)} (max(1 mm, "
+            "1e-6 of the length))"
         )
 
 
