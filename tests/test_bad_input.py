@@ -555,3 +555,22 @@ def test_plot_road_draws_the_reference_line_dashed(
     code, _, _ = run(capsys, *args)
     labels = [line.get_label() for line in figures[-1].axes[0].get_lines()]
     assert code == 0 and "reference line" not in labels and "lane 0 (centre lane)" in labels
+
+
+def test_a_batch_beyond_memory_is_refused_before_allocating(tmp_path, capsys):
+    from utpp.controllers import PurePursuit
+    from utpp.roads import Circle
+    from utpp.simulate import TooLargeError, simulate
+    from utpp.vehicle import Vehicle
+
+    with pytest.raises(TooLargeError, match=r"runs = 1000000000, steps = 300: .* GiB"):
+        simulate(
+            Circle(0.0, 5.0, 5.0), PurePursuit(), Vehicle(), start=[0, 0.5, 0], dt=0.1,
+            steps=300, runs=10**9,
+        )  # fmt: skip
+    config = tmp_path / "big.toml"
+    config.write_text("[road]\ntype = 'circle'\n[simulation]\nruns = 1000000000\n")
+    assert main(["simulate", str(config), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "GiB are available" in err[0]
+    assert not (tmp_path / "out").exists()

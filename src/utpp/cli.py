@@ -12,6 +12,7 @@ from utpp import __version__
 from utpp.config import ConfigError, load_config
 from utpp.experiments import reproduce_paper, run_config, write_simulation
 from utpp.output import OutputError, check_output, claim_output
+from utpp.simulate import TooLargeError
 
 __all__ = ["main"]
 
@@ -289,7 +290,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             except (OpenDriveError, roadtools.RoadToolError) as exc:
                 raise ConfigError(str(exc)) from None
             return 0
-    except (ConfigError, OutputError) as exc:
+    except (ConfigError, OutputError, TooLargeError) as exc:
         print(f"utpp: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # staged outputs are removed on the way up; see utpp.output

@@ -31,6 +31,7 @@ from utpp.controllers import Steering
 from utpp.controllers.compiled import controller_vector
 from utpp.estimation import UkfParameters
 from utpp.frames import as_poses
+from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
 from utpp.kernels.road import RoadTable
 from utpp.metrics import RunMetrics, metrics_from_columns
@@ -39,7 +40,7 @@ from utpp.roads.base import Road
 from utpp.roads.table import build_table, start_stations
 from utpp.vehicle import Actuator, Vehicle
 
-__all__ = ["Controller", "SimulationResult", "simulate"]
+__all__ = ["Controller", "SimulationResult", "TooLargeError", "available_memory", "simulate"]
 
 SETTLE_BAND, LANE_HALF_WIDTH = 0.1, 1.75
 """Default settling band [m] and lane half width [m] of the streamed metrics."""
@@ -141,6 +142,46 @@ class SimulationResult:
     def fallback_count(self) -> NDArray[np.int64]:
         """Number of rows per run that used the look-ahead fallback, shape (runs,)."""
         return self.fallback.sum(axis=1)
+
+
+class TooLargeError(ValueError):
+    """A simulation that would need more memory than the machine has available."""
+
+
+def available_memory() -> int:
+    """Bytes of memory available to new allocations (``MemAvailable`` of /proc/meminfo, or
+    the free physical pages where that file does not exist)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import os
+
+    return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+
+
+def _check_memory(runs: int, steps: int, trajectories: bool, samples: int) -> None:
+    """Refuse, before allocating, a batch whose arrays would not fit in the available memory
+    (the trajectories twice: the loop's rows and the result's arrays)."""
+    import numba
+
+    need = runs * (kl.N_METRICS + 8) * 8
+    if trajectories:
+        need += 2 * runs * (steps + 1) * kl.R_SIZE * 8
+    need += numba.get_num_threads() * ((steps + 1) * kl.R_SIZE + 3 * samples) * 8
+    have = available_memory()
+    if need > 0.8 * have:
+        what = "with trajectories" if trajectories else "metrics only"
+        raise TooLargeError(
+            f"runs = {runs}, steps = {steps}"
+            + (f", mc-pp samples = {samples}" if samples else "")
+            + f": the simulation ({what}) needs about {need / 2**30:.1f} GiB, and "
+            f"{have / 2**30:.1f} GiB are available; use fewer runs or steps"
+            + (" or no trajectories (--trajectories none)" if trajectories else "")
+        )
 
 
 def _check(name: str, value: object, low: int) -> int:
@@ -334,6 +375,7 @@ def simulate(
         if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} must be a finite number > 0 m, got {value!r}")
     data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
+    _check_memory(runs, steps, trajectories, int(data.ctrl[kc.C_SAMPLES]))
     q = as_poses(start, "start")
     if q.ndim == 1:
         starts = np.broadcast_to(q, (runs, 3))
