@@ -12,12 +12,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from utpp.kernels.road import (
     CURVE,
-    MODEL_SIZE,
     frame_at,
     lateral_at,
     local_model,
@@ -87,8 +85,7 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     sigma point ``X_0 +- sqrt(L + lambda) S_j`` evaluated on the mean pose's local road model
     (:func:`utpp.kernels.road.local_model`)."""
     wheelbase = ctrl[C_WHEELBASE]
-    model = np.empty(MODEL_SIZE)
-    tx, ty, fb = local_model(tab, x, y, yaw, d, s0, model)
+    tx, ty, fb, model = local_model(tab, x, y, yaw, d, s0)
     a0 = pursuit_angle(tx, ty, fb, d, wheelbase)
     root = math.sqrt(ctrl[C_UT_SCALE])
     total = 0.0

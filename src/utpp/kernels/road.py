@@ -67,9 +67,8 @@ __all__ = [
 
 LINE, CIRCLE, CURVE = 0, 1, 2
 EXACT, OSCULATING = 0, 1
-# model kinds (local_model row 0)
+# model kinds (the first entry of a local model, see local_model)
 M_LINE, M_CIRCLE, M_SPAN = 0.0, 1.0, 2.0
-MODEL_SIZE = 8
 
 _MARCH_STEPS = 64  # look-ahead march: d_l / 8 per step, up to 8 d_l ahead of the station
 _EPS = 2.220446049250313e-16
@@ -331,7 +330,7 @@ def frame_at(tab, s):
         ux, uy = math.cos(a), math.sin(a)
         return g[0] + r * ux, g[1] + r * uy, -sense * uy, sense * ux, sense / r
     x, y, dx, dy, ddx, ddy = curve_eval(tab, s)
-    v = math.hypot(dx, dy)
+    v = math.sqrt(dx * dx + dy * dy)
     return x, y, dx / v, dy / v, (dx * ddy - dy * ddx) / (v * v * v)
 
 
@@ -384,7 +383,8 @@ def _lower_bound(tab, i, x, y):
     circle (centre and radius stored in the table)."""
     b = tab.o_arc + 3 * i
     d = tab.data
-    return math.hypot(d[b] - x, d[b + 1] - y) - d[b + 2]
+    ex, ey = d[b] - x, d[b + 1] - y
+    return math.sqrt(ex * ex + ey * ey) - d[b + 2]
 
 
 @njit(cache=True)
@@ -486,7 +486,7 @@ def circle_target(x, y, cyaw, syaw, d, xc, yc, r, sense, fallback_branch):
     cy_, sy_ = cyaw, syaw
     dx, dy = xc - x, yc - y
     cx, cy = cy_ * dx + sy_ * dy, -sy_ * dx + cy_ * dy
-    c = math.hypot(cx, cy)
+    c = math.sqrt(cx * cx + cy * cy)  # coordinates are bounded (1e7 m): no overflow
     if c <= 1e-12 * r:
         return -(c - r), 0.0, True  # at the centre: the road point straight ahead
     ex, ey = cx / c, cy / c
@@ -727,10 +727,10 @@ def _waypoint_near(tab, station):
 
 
 @njit(cache=True)
-def osculating_model(tab, d, anchor, out):
+def osculating_model(tab, d, anchor):
     """The paper's reduction at ``anchor + d``: the Menger line or circle through the
-    waypoint nearest to that station and its neighbours, written into ``out`` as a local
-    model (line ``(x0, y0, ux, uy)`` or circle ``(xc, yc, R, sense)``)."""
+    waypoint nearest to that station and its neighbours, as ``(kind, p1, p2, p3, p4)``: a
+    line ``(M_LINE, x0, y0, ux, uy)`` or a circle ``(M_CIRCLE, xc, yc, R, sense)``."""
     n = tab.m
     i = _waypoint_near(tab, anchor + d)
     w, o = tab.data, tab.o_wp_xy
@@ -744,16 +744,13 @@ def osculating_model(tab, d, anchor, out):
     if abs(kappa) < tab.straight:
         chx, chy = cx - ax, cy - ay
         norm = math.hypot(chx, chy)
-        out[0], out[1], out[2], out[3], out[4] = M_LINE, bx, by, chx / norm, chy / norm
-        return
+        return M_LINE, bx, by, chx / norm, chy / norm
     ux, uy, vx, vy = ax - bx, ay - by, cx - bx, cy - by
     den = 2.0 * (ux * vy - uy * vx)
     uu, vv = ux * ux + uy * uy, vx * vx + vy * vy
     ox = (vy * uu - uy * vv) / den
     oy = (ux * vv - vx * uu) / den
-    out[0], out[1], out[2] = M_CIRCLE, bx + ox, by + oy
-    out[3] = math.hypot(ox, oy)
-    out[4] = 1.0 if kappa > 0.0 else -1.0
+    return M_CIRCLE, bx + ox, by + oy, math.sqrt(ox * ox + oy * oy), 1.0 if kappa > 0.0 else -1.0
 
 
 # ------------------------------------------------------------------------- public kernels
@@ -772,52 +769,48 @@ def plain_target(tab, x, y, yaw, d, s0):
         tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         return tx, ty, fb, s0
     if tab.mode == OSCULATING:
-        m = np.empty(MODEL_SIZE)
-        osculating_model(tab, d, s0, m)
-        if m[0] == M_LINE:
-            tx, ty, fb = line_target(x, y, cyaw, syaw, d, m[1], m[2], m[3], m[4], False)
+        kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
+        if kind == M_LINE:
+            tx, ty, fb = line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
         else:
-            tx, ty, fb = circle_target(x, y, cyaw, syaw, d, m[1], m[2], m[3], m[4], False)
+            tx, ty, fb = circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
         return tx, ty, fb, s0
     return curve_exact(tab, x, y, cyaw, syaw, d, s0)
 
 
 @njit(cache=True)
-def local_model(tab, x, y, yaw, d, s0, out):
-    """Choose the local road model of a mean pose (module docstring) into ``out``
-    (``MODEL_SIZE`` floats) and return the mean pose's own target ``(tx, ty, fallback)``.
-
-    Layout: ``out[0]`` kind (M_LINE, M_CIRCLE, M_SPAN), ``out[5]`` 1.0 on the fallback
-    branch; a line ``out[1:5] = (x0, y0, ux, uy)``, a circle ``(xc, yc, R, sense)``, a span
-    ``(s_target, lo, hi, s_foot)``.
+def local_model(tab, x, y, yaw, d, s0):
+    """Choose the local road model of a mean pose (module docstring): returns the mean
+    pose's own target and the model, ``(tx, ty, fallback, model)`` with ``model`` the tuple
+    ``(kind, p1, p2, p3, p4, branch)``: kind M_LINE with ``(x0, y0, ux, uy)``, M_CIRCLE with
+    ``(xc, yc, R, sense)`` or M_SPAN with ``(s_target, lo, hi, s_foot)``; ``branch`` 1.0 on
+    the fallback branch. A tuple, not an array: no allocation per call.
     """
     g = tab.data
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
     if tab.kind == LINE:
         tx, ty, fb = line_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
-        out[0], out[1], out[2], out[3], out[4] = M_LINE, g[0], g[1], g[2], g[3]
+        kind, p1, p2, p3, p4 = M_LINE, g[0], g[1], g[2], g[3]
     elif tab.kind == CIRCLE:
         tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
-        out[0], out[1], out[2], out[3], out[4] = M_CIRCLE, g[0], g[1], g[2], g[3]
+        kind, p1, p2, p3, p4 = M_CIRCLE, g[0], g[1], g[2], g[3]
     elif tab.mode == OSCULATING:
-        osculating_model(tab, d, s0, out)
-        if out[0] == M_LINE:
-            tx, ty, fb = line_target(x, y, cyaw, syaw, d, out[1], out[2], out[3], out[4], False)
+        kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
+        if kind == M_LINE:
+            tx, ty, fb = line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
         else:
-            tx, ty, fb = circle_target(x, y, cyaw, syaw, d, out[1], out[2], out[3], out[4], False)
+            tx, ty, fb = circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
     else:
         tx, ty, fb, st = curve_exact(tab, x, y, cyaw, syaw, d, s0)
         if tab.closed:
             st = st % tab.length
         i = piece_of(tab, min(max(st, 0.0), tab.length))
-        out[0], out[1] = M_SPAN, st
-        out[2], out[3] = tab.data[tab.o_span_lo + i], tab.data[tab.o_span_hi + i]
         s_foot = s0
         if tab.closed:  # unwrap the foot station next to the target
             s_foot = st - ((st - s0) % tab.length)
-        out[4] = s_foot
-    out[5] = 1.0 if fb else 0.0
-    return tx, ty, fb
+        kind, p1 = M_SPAN, st
+        p2, p3, p4 = tab.data[tab.o_span_lo + i], tab.data[tab.o_span_hi + i], s_foot
+    return tx, ty, fb, (kind, p1, p2, p3, p4, 1.0 if fb else 0.0)
 
 
 @njit(cache=True)
@@ -825,11 +818,10 @@ def model_target(tab, model, x, y, cyaw, syaw, d):
     """Look-ahead point ``(tx, ty, fallback)`` of a pose near the mean pose that chose
     ``model`` (:func:`local_model`), evaluated on that model and branch; the pose's yaw is
     given by its cosine and sine."""
-    branch = model[5] != 0.0
-    kind = model[0]
+    kind, p1, p2, p3, p4, b = model
+    branch = b != 0.0
     if kind == M_LINE:
-        return line_target(x, y, cyaw, syaw, d, model[1], model[2], model[3], model[4], branch)
+        return line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, branch)
     if kind == M_CIRCLE:
-        return circle_target(x, y, cyaw, syaw, d, model[1], model[2], model[3], model[4], branch)
-    lo, hi = int(model[2]), int(model[3])
-    return span_exact(tab, x, y, cyaw, syaw, d, model[1], lo, hi, model[4], branch)
+        return circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, branch)
+    return span_exact(tab, x, y, cyaw, syaw, d, p1, int(p2), int(p3), p4, branch)
