@@ -220,7 +220,7 @@ def test_bad_param_exits_2_naming_the_key(small, tmp_path, capsys, param, needle
 
 
 def test_negative_value_names_key_and_value(small):
-    with pytest.raises(ConfigError, match=r"sigma_y=-0\.1.*must be >= 0"):
+    with pytest.raises(ConfigError, match=r"sigma_y=-0\.1.*must be in \[0, "):
         plan_sweep(load_config(small), [f"{SY}=0.1,-0.1"], "pp,utpp", runs=4)
 
 
