@@ -20,8 +20,8 @@ import numba
 import numpy as np
 import pytest
 
+from oracle.numpy_controllers import oracle_controller
 from oracle.numpy_roads import oracle_road
-from oracle.numpy_simulate import oracle_controller
 from oracle.numpy_simulate import simulate as oracle_simulate
 from test_curve_roads import CLOTHOID
 from utpp.controllers import PurePursuit, UnscentedPurePursuit

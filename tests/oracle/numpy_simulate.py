@@ -33,15 +33,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from oracle import numpy_baselines as ob
-from oracle import numpy_pure_pursuit as op
-from oracle import numpy_ut_pure_pursuit as out
-from oracle.numpy_baselines import MonteCarloPurePursuit
-from oracle.numpy_pure_pursuit import Steering
+from oracle.numpy_controllers import Steering, is_monte_carlo, oracle_controller, samples_of
 from oracle.numpy_roads import oracle_road
-from utpp.controllers import baselines as lb
-from utpp.controllers import pure_pursuit as lp
-from utpp.controllers import ut_pure_pursuit as lu
 from utpp.estimation import UkfParameters, UkfState, ukf_predict, ukf_update
 from utpp.frames import as_poses, wrap_angle
 from utpp.kernels.rng import normals as philox_normals
@@ -188,40 +181,12 @@ def _command(
     factor: NDArray[np.float64] | None,
     sampler: list[np.random.Generator] | None,
 ) -> Steering:
-    if isinstance(controller, MonteCarloPurePursuit):
+    if is_monte_carlo(controller):
         assert sampler is not None
         return controller.steer(road, pose, speed, None, factor, station, normals=sampler)
     if factor is None:
         return controller.steer(road, pose, speed, station=station)
     return controller.steer(road, pose, speed, station=station, factor=factor)  # type: ignore[call-arg]
-
-
-def oracle_controller(c):
-    """The NumPy twin of a library controller (same dataclass fields)."""
-
-    def pursuit(p):
-        return op.PurePursuit(
-            p.wheelbase,
-            p.lookahead_gain,
-            p.min_lookahead,
-            p.max_steer,
-            p.lateral_gain,
-            p.sigma_gain,
-            p.curvature_gain,
-            p.max_lookahead,
-        )
-
-    if isinstance(c, lp.PurePursuit):
-        return pursuit(c)
-    if isinstance(c, lu.UnscentedPurePursuit):
-        return out.UnscentedPurePursuit(pursuit(c.pursuit), c.covariance, c.sigma_points)
-    if isinstance(c, lb.MonteCarloPurePursuit):
-        return ob.MonteCarloPurePursuit(pursuit(c.pursuit), c.covariance, c.samples)
-    if isinstance(c, lb.ConfidencePurePursuit):
-        return ob.ConfidencePurePursuit(pursuit(c.pursuit), c.covariance, c.confidence)
-    if isinstance(c, lb.Stanley):
-        return ob.Stanley(c.wheelbase, c.gain, c.softening, c.max_steer)
-    raise TypeError(c)
 
 
 def simulate(
@@ -307,8 +272,8 @@ def simulate(
     pose = np.broadcast_to(as_poses(start, "start"), (runs, 3)).copy()
     normals = run_normals(seed, runs, steps, first_run) if noise is not None else None
     sampler = None
-    if isinstance(controller, MonteCarloPurePursuit):
-        ks = controller.samples
+    if is_monte_carlo(controller):
+        ks = samples_of(controller)
         sampler = philox_normals(seed, runs, steps + 1, 3 * ks, 1, first_run).reshape(
             runs, steps + 1, ks, 3
         )
