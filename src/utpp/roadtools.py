@@ -38,11 +38,13 @@ import numpy as np
 from utpp.roads.opendrive import (
     REFERENCE_LINE,
     LaneChain,
+    OpenDriveError,
     OpenDriveNetwork,
     Road,
     SampledLane,
     read_opendrive,
     report_discontinuities,
+    stream_roads,
 )
 
 __all__ = [
@@ -66,6 +68,7 @@ __all__ = [
     "road_listing",
     "roads_command",
     "sample_lane",
+    "stream_listing",
     "write_road_figure",
 ]
 
@@ -109,16 +112,23 @@ def read_network(path: str | os.PathLike[str], *, strict: bool = False) -> OpenD
         discontinuity.
     """
     path = Path(path)
-    try:
+    with _file_errors(path):
         network = read_opendrive(path, strict=strict, warn=False)
+    report_discontinuities(network)
+    return network
+
+
+@contextlib.contextmanager
+def _file_errors(path: Path) -> Iterator[None]:
+    """Turn a file that cannot be read into :class:`RoadToolError`."""
+    try:
+        yield
     except FileNotFoundError:
         raise RoadToolError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise RoadToolError(f"{path}: is a folder, not an OpenDRIVE file") from None
     except OSError as exc:
         raise RoadToolError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    report_discontinuities(network)
-    return network
 
 
 def find_road(network: OpenDriveNetwork, road_id: str) -> Road:
@@ -286,6 +296,29 @@ def road_listing(network: OpenDriveNetwork) -> str:
     return "".join(road_line(road) + "\n" for road in network.roads)
 
 
+def stream_listing(path: str | os.PathLike[str], *, strict: bool = False) -> str:
+    """:func:`road_listing` of the file ``path``, read one road at a time.
+
+    The same text, warnings and errors as ``road_listing(read_network(path, strict=strict))``
+    (each discontinuity written to stderr as a ``warning:`` line, ``strict`` refusing the file),
+    but each road is parsed, checked, listed and dropped in turn
+    (:func:`~utpp.roads.opendrive.stream_roads`), so a big map is never held in memory.
+    """
+    path = Path(path)
+    lines: list[str] = []
+    found: list[str] = []
+    with _file_errors(path):
+        for road in stream_roads(path):
+            lines.append(road_line(road) + "\n")
+            found.extend(f"{path.name}: {d}" for d in road.discontinuities)
+    if strict and found:
+        more = f" (and {len(found) - 1} more)" if len(found) > 1 else ""
+        raise OpenDriveError(f"{found[0]}{more}; refused by strict mode")
+    for line in found:
+        sys.stderr.write(f"warning: {line}\n")
+    return "".join(lines)
+
+
 # -- one lane -------------------------------------------------------------------------------
 
 
@@ -387,6 +420,8 @@ def roads_command(
             f"--reference-line and --lane {lane_id}: give one of them (lane 0 is the centre "
             "lane, the reference line shifted by the laneOffset)"
         )
+    if road_id is None and lane_value is None and not (csv or reference_line):
+        return stream_listing(path, strict=strict)
     network = read_network(path, strict=strict)
     if road_id is None:
         if lane_value is not None or csv or reference_line:

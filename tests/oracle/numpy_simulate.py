@@ -27,7 +27,6 @@ depend on how many runs are simulated together (nor on how they are split across
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -40,6 +39,7 @@ from utpp.frames import as_poses, wrap_angle
 from utpp.kernels.rng import normals as philox_normals
 from utpp.noise import MeasurementNoise, PaperNoise, perceived_pose
 from utpp.roads.base import Road
+from utpp.simulate import SimulationResult
 from utpp.vehicle import Actuator, Vehicle
 
 __all__ = ["Controller", "SimulationResult", "run_normals", "run_stream", "simulate"]
@@ -54,77 +54,6 @@ class Controller(Protocol):
     def steer(
         self, road: Road, poses: ArrayLike, speed: float, station: ArrayLike | None = None
     ) -> Steering: ...
-
-
-@dataclass(frozen=True)
-class SimulationResult:
-    """Trajectories of ``runs`` Monte Carlo runs of ``steps`` periods each.
-
-    Row ``k`` of every array belongs to ``t = k dt``: the pose then (after the noise redraw,
-    when noise is on) and the steering computed from it, so there are ``steps + 1`` rows.
-
-    Attributes
-    ----------
-    poses : ndarray, shape (runs, steps + 1, 3)
-        Rear-axle poses ``(x, y, yaw)`` [m, m, rad]; yaw is not wrapped.
-    steer : ndarray, shape (runs, steps + 1)
-        Steering angle [rad] computed from each pose.
-    lateral : ndarray, shape (runs, steps + 1)
-        Signed lateral offset [m] of each pose from the road, left positive.
-    heading_error : ndarray, shape (runs, steps + 1)
-        Yaw minus the road heading at the nearest road point, wrapped to [-pi, pi) [rad].
-    fallback : ndarray of bool, shape (runs, steps + 1)
-        Where the controller used the look-ahead fallback.
-    dt : float
-        Period ``T`` [s].
-    seed : int
-        Root seed; run ``k`` draws from ``SeedSequence(seed, spawn_key=(k,))``.
-    first_run : int
-        Index of the first run of this batch.
-    command : ndarray, shape (runs, steps + 1), or None
-        The controller's steering command [rad] where an :class:`~utpp.vehicle.Actuator`
-        changed it into :attr:`steer` (the applied steering); None without an actuator.
-    speed : ndarray, shape (runs, steps + 1), or None
-        The regulated speed [m/s] applied after each row; None at constant speed.
-    observed : ndarray, shape (runs, steps + 1, 3), or None
-        The pose the controller was given (measurement model: the perceived measurement, or
-        the filter's mean with an estimator); None when it saw the true pose.
-    estimate_cov : ndarray, shape (runs, steps + 1, 3, 3), or None
-        The filter's covariance [m^2, m^2, rad^2] with an estimator, else None.
-    """
-
-    poses: NDArray[np.float64]
-    steer: NDArray[np.float64]
-    lateral: NDArray[np.float64]
-    heading_error: NDArray[np.float64]
-    fallback: NDArray[np.bool_]
-    dt: float
-    seed: int
-    first_run: int = 0
-    command: NDArray[np.float64] | None = None
-    speed: NDArray[np.float64] | None = None
-    observed: NDArray[np.float64] | None = None
-    estimate_cov: NDArray[np.float64] | None = None
-
-    @property
-    def runs(self) -> int:
-        """Number of runs."""
-        return self.poses.shape[0]
-
-    @property
-    def steps(self) -> int:
-        """Number of periods simulated."""
-        return self.poses.shape[1] - 1
-
-    @property
-    def time(self) -> NDArray[np.float64]:
-        """Sample times ``k dt`` [s], shape (steps + 1,)."""
-        return np.arange(self.steps + 1) * self.dt
-
-    @property
-    def fallback_count(self) -> NDArray[np.int64]:
-        """Number of steps per run that used the look-ahead fallback, shape (runs,)."""
-        return self.fallback.sum(axis=1)
 
 
 def run_normals(seed: int, runs: int, steps: int, first_run: int = 0) -> NDArray[np.float64]:

@@ -81,6 +81,24 @@ def _steer_many(tab, ctrl, poses, stations, speed, factors, has_factor, normals,
         fb[i] = f
 
 
+def _flat_batch(
+    poses: NDArray[np.float64],
+    stations: NDArray[np.float64] | None,
+    factors: NDArray[np.float64],
+) -> tuple[tuple[int, ...], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The batch shape and writeable flat copies of poses ``(n, 3)``, stations ``(n,)`` (NaN:
+    none) and factors ``(n, 3, 3)``: one compiled specialization for every caller."""
+    shape = poses.shape[:-1]
+    flat = np.array(poses.reshape(-1, 3), dtype=np.float64)
+    n = flat.shape[0]
+    if stations is None:
+        st = np.full(n, np.nan)
+    else:
+        st = np.array(np.broadcast_to(stations, shape).reshape(-1), dtype=np.float64)
+    f = np.array(np.broadcast_to(factors, (*shape, 3, 3)).reshape(n, 3, 3), dtype=np.float64)
+    return shape, flat, st, f
+
+
 def steer_batch(
     table: RoadTable,
     ctrl: NDArray[np.float64],
@@ -96,15 +114,8 @@ def steer_batch(
     ``stations`` (broadcast against the batch; NaN or None: projected globally),
     ``factors`` (3, 3) or (..., 3, 3), ``normals`` (..., K, 3) MC-PP's draws.
     """
-    shape = poses.shape[:-1]
-    flat = np.array(poses.reshape(-1, 3), dtype=np.float64)
+    shape, flat, st, f = _flat_batch(poses, stations, factors)
     n = flat.shape[0]
-    if stations is None:
-        st = np.full(n, np.nan)
-    else:
-        st = np.array(np.broadcast_to(stations, shape).reshape(-1), dtype=np.float64)
-    # writeable copies throughout: one compiled specialization for every caller
-    f = np.array(np.broadcast_to(factors, (*shape, 3, 3)).reshape(n, 3, 3), dtype=np.float64)
     samples = max(int(ctrl[kc.C_SAMPLES]), 1)
     if normals is None:
         z = np.zeros((n, samples, 3))
@@ -141,15 +152,8 @@ def lookahead_batch(
     """Look-ahead distances ``d_l`` [m] of a batch of poses ``(..., 3)`` by the compiled law
     (:func:`utpp.kernels.control.lookahead_distance`); each pose projected from its station
     (None or NaN: a global search)."""
-    shape = poses.shape[:-1]
-    flat = np.array(poses.reshape(-1, 3), dtype=np.float64)
+    shape, flat, st, f = _flat_batch(poses, stations, factors)
     n = flat.shape[0]
-    st = (
-        np.full(n, np.nan)
-        if stations is None
-        else np.array(np.broadcast_to(stations, shape).reshape(-1), dtype=np.float64)
-    )
-    f = np.array(np.broadcast_to(factors, (*shape, 3, 3)).reshape(n, 3, 3), dtype=np.float64)
     out = np.empty(n)
     _distances_many(table, ctrl, flat, st, float(speed), f, bool(has_factor), out)
     return out.reshape(shape)

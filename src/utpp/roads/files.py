@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import math
 from collections.abc import Mapping
 from pathlib import Path as FsPath
@@ -12,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from utpp.roads.curve import Curve, LaneCurve, Path, Polyline, PolylineError
-from utpp.roads.opendrive import read_opendrive, report_discontinuities
+from utpp.roads.opendrive import Road, report_discontinuities, scan_opendrive
 from utpp.roads.segments import ArcSegment, LineSegment, Segment, SpiralSegment
 
 __all__ = ["chain_segments", "curve_from_table", "read_waypoints", "waypoint_polyline"]
@@ -114,33 +115,73 @@ def chain_segments(
     return out
 
 
+_ROAD_CACHE: dict[tuple[object, ...], Road] = {}
+_ROAD_CACHE_SIZE = 4
+
+
+def _file_key(path: FsPath) -> tuple[object, ...]:
+    """The resolved path, size and content digest of a file (a rewritten file differs)."""
+    digest = hashlib.blake2b(digest_size=16)
+    with path.open("rb") as fh:
+        while chunk := fh.read(1 << 20):
+            digest.update(chunk)
+    return (str(path.resolve()), path.stat().st_size, digest.hexdigest())
+
+
+def _opendrive_road(file: str | FsPath, road_id: str | None, strict: bool) -> Road:
+    """The road ``road_id`` (the only road if None) of an OpenDRIVE file, built alone.
+
+    One streaming pass reads the road ids and builds only that road
+    (:func:`~utpp.roads.opendrive.scan_opendrive`); its discontinuities are reported once
+    per process. The road is kept for the next calls with the same file content (a run
+    builds the road of its experiment more than once).
+    """
+    path = FsPath(file)
+    key = (*_file_key(path), road_id, strict)
+    cached = _ROAD_CACHE.get(key)
+    if cached is not None:
+        return cached
+    network = scan_opendrive(
+        path,
+        build=() if road_id is None else (road_id,),
+        first=road_id is None,
+        strict=strict,
+        warn=False,
+    )
+    report_discontinuities(network, once=True)
+    if road_id is None:
+        if len(network.road_ids) != 1:
+            raise ValueError(
+                f"holds {len(network.road_ids)} roads: give road_id, one of "
+                + ", ".join(network.road_ids)
+            )
+        road = network.road(network.road_ids[0])
+    elif road_id not in network:
+        raise ValueError(f"has no road {road_id!r}; roads: {', '.join(network.road_ids)}")
+    else:
+        road = network.road(road_id)
+    while len(_ROAD_CACHE) >= _ROAD_CACHE_SIZE:
+        del _ROAD_CACHE[next(iter(_ROAD_CACHE))]
+    _ROAD_CACHE[key] = road
+    return road
+
+
 def curve_from_table(table: Mapping[str, Any]) -> Curve:
     """The curve of a resolved ``[road]`` table of type opendrive, waypoints or path.
 
     opendrive: the lane ``lane_id`` of the lane section at the road station ``s_start``,
     followed by its lane links (:class:`~utpp.roads.curve.LaneCurve`, whose curve station is
     ``s - start``); lane 0 is the centre lane (the reference line shifted by the laneOffset)
-    and ``"reference"`` the reference line itself. Discontinuities of the file are written to
-    stderr once per process as ``warning:`` lines; with ``strict = true`` the file is refused
-    instead (:class:`~utpp.roads.opendrive.OpenDriveError`, a ValueError). waypoints:
-    :func:`waypoint_polyline` (degenerate files refused naming the line).
+    and ``"reference"`` the reference line itself. The file is read streaming and only that
+    road is built (:func:`~utpp.roads.opendrive.scan_opendrive`; kept for the next calls
+    on the same file content). Discontinuities of the road are written to stderr once per
+    process as ``warning:`` lines; with ``strict = true`` the file is refused instead
+    (:class:`~utpp.roads.opendrive.OpenDriveError`, a ValueError).
+    waypoints: :func:`waypoint_polyline` (degenerate files refused naming the line).
     """
     kind = table["type"]
     if kind == "opendrive":
-        network = read_opendrive(table["file"], strict=bool(table.get("strict")), warn=False)
-        report_discontinuities(network, once=True)
-        road_id = table.get("road_id")
-        if road_id is None:
-            if len(network.roads) != 1:
-                raise ValueError(
-                    f"holds {len(network.roads)} roads: give road_id, one of "
-                    + ", ".join(network.road_ids)
-                )
-            road = network.roads[0]
-        elif road_id not in network:
-            raise ValueError(f"has no road {road_id!r}; roads: {', '.join(network.road_ids)}")
-        else:
-            road = network.road(road_id)
+        road = _opendrive_road(table["file"], table.get("road_id"), bool(table.get("strict")))
         # the lane is named at s_start (clipped: an s_start beyond the end is reported later)
         station = min(float(table.get("s_start", 0.0)), road.length)
         return LaneCurve(road, table["lane_id"], station=station)

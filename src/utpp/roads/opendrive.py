@@ -86,6 +86,15 @@ Reading checks the joints that make a centre line jump and reports each finding 
 Gaps in the station ``s`` between planView records (more than
 :data:`utpp.roads.segments.S_TOLERANCE`) remain errors (:class:`OpenDriveError`): stations in
 such a gap would belong to no record.
+
+Big maps
+--------
+:func:`read_opendrive` parses the whole file and builds every road. For big maps,
+:func:`stream_roads` yields the roads one at a time (the XML of each ``<road>`` dropped once
+it is built) and :func:`scan_opendrive` reads only the road ids in one streaming pass and
+builds the roads asked for (:class:`LazyOpenDriveNetwork`); both use the same safe parser
+(``defusedxml.ElementTree.iterparse``) and run the validation and the discontinuity checks
+above on each road they build, and only on those.
 """
 
 from __future__ import annotations
@@ -97,10 +106,10 @@ import re
 import sys
 import warnings
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Final, TextIO
+from typing import TYPE_CHECKING, BinaryIO, Final, TextIO
 
 import defusedxml.ElementTree as SafeET
 import numpy as np
@@ -133,6 +142,7 @@ __all__ = [
     "LaneOffset",
     "LaneSection",
     "LaneWidth",
+    "LazyOpenDriveNetwork",
     "OpenDriveError",
     "OpenDriveNetwork",
     "OpenDriveWarning",
@@ -144,6 +154,8 @@ __all__ = [
     "length_tolerance",
     "read_opendrive",
     "report_discontinuities",
+    "scan_opendrive",
+    "stream_roads",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -1470,18 +1482,253 @@ def read_opendrive(
     return network
 
 
+# -- streaming reader (big maps) ------------------------------------------------------------
+
+
+def stream_roads(path: str | os.PathLike[str]) -> Iterator[Road]:
+    """The roads of an OpenDRIVE file in file order, parsed one ``<road>`` at a time.
+
+    The file is read with the safe streaming parser (``defusedxml.ElementTree.iterparse``: no
+    DTD, no entities, no external access) and each ``<road>`` element is dropped once its
+    :class:`Road` is built, so memory stays that of one road (plus the caller's). Each road is
+    validated as by :func:`read_opendrive`, which raises the same :class:`OpenDriveError`;
+    discontinuities are not reported here (see :attr:`Road.discontinuities`). As the file is
+    not parsed first, a road error is raised before a syntax error later in the file.
+    """
+    path = Path(path)
+    seen: set[str] = set()
+    for index, element in _iter_road_elements(path):
+        road = _parse_road(element, index, path.name)
+        if road.id in seen:
+            raise OpenDriveError(f"{path.name}: road {road.id}: duplicate road id")
+        seen.add(road.id)
+        yield road
+
+
+class LazyOpenDriveNetwork:
+    """The road ids of one OpenDRIVE file, with each :class:`Road` built when first asked for.
+
+    Made by :func:`scan_opendrive`. It answers as :class:`OpenDriveNetwork` does
+    (:attr:`road_ids`, ``in``, :meth:`road`), but only the roads built so far
+    (:attr:`built_ids`) are parsed, validated and checked for discontinuities: those of a road
+    are checked (``strict`` refuses it, ``warn`` issues its warnings) when it is built, and
+    :attr:`discontinuities` and :meth:`warning_lines` cover the built roads only. Building a
+    road not built during the scan reads the file again (streaming) up to that road.
+    """
+
+    def __init__(
+        self, path: Path, road_ids: tuple[str, ...], *, strict: bool = False, warn: bool = True
+    ) -> None:
+        self.path = path
+        self._ids = road_ids
+        self._index = {road_id: i for i, road_id in enumerate(road_ids)}
+        self._built: dict[str, Road] = {}
+        self._strict = strict
+        self._warn = warn
+
+    @property
+    def road_ids(self) -> tuple[str, ...]:
+        """Road ids in file order."""
+        return self._ids
+
+    @property
+    def built_ids(self) -> tuple[str, ...]:
+        """Ids of the roads built so far, in file order."""
+        return tuple(i for i in self._ids if i in self._built)
+
+    @property
+    def roads(self) -> tuple[Road, ...]:
+        """Every road in file order (builds the roads not built yet)."""
+        missing = [i for i in self._ids if i not in self._built]
+        if missing:
+            self._build(set(missing))
+        return tuple(self._built[i] for i in self._ids)
+
+    @property
+    def discontinuities(self) -> tuple[Discontinuity, ...]:
+        """:attr:`Road.discontinuities` of the built roads, in file order."""
+        return tuple(d for i in self.built_ids for d in self._built[i].discontinuities)
+
+    def warning_lines(self) -> list[str]:
+        """One line per discontinuity of the built roads, as
+        :meth:`OpenDriveNetwork.warning_lines`."""
+        return [f"{self.path.name}: {d}" for d in self.discontinuities]
+
+    def __contains__(self, road_id: object) -> bool:
+        return road_id in self._index
+
+    def road(self, road_id: str) -> Road:
+        """The road with id ``road_id``, built (and kept) on first use.
+
+        Raises
+        ------
+        KeyError
+            If there is no such road; the message lists the available ids.
+        OpenDriveError
+            If the road is malformed, or with ``strict`` has a discontinuity.
+        """
+        if road_id not in self._index:
+            available = ", ".join(self._ids)
+            raise KeyError(
+                f"road_id {road_id!r} not in {self.path.name}; available road ids: {available}"
+            )
+        if road_id not in self._built:
+            self._build({road_id})
+        return self._built[road_id]
+
+    def _build(self, wanted: set[str]) -> None:
+        found: list[Road] = []
+        for index, element in _iter_road_elements(self.path):
+            road_id = _road_id(element, index, self.path.name)
+            if road_id in wanted:
+                found.append(_parse_road(element, index, self.path.name))
+                wanted.discard(road_id)
+                if not wanted:
+                    break
+        self._add(found)
+
+    def _add(self, roads: Sequence[Road]) -> None:
+        """Check the new roads (strict, warn) and keep them."""
+        lines = [f"{self.path.name}: {d}" for road in roads for d in road.discontinuities]
+        if self._strict and lines:
+            more = f" (and {len(lines) - 1} more)" if len(lines) > 1 else ""
+            raise OpenDriveError(f"{lines[0]}{more}; refused by strict mode")
+        for road in roads:
+            self._built[road.id] = road
+        if self._warn:
+            for line in lines:
+                warnings.warn(line, OpenDriveWarning, stacklevel=4)
+
+
+def scan_opendrive(
+    path: str | os.PathLike[str],
+    build: Collection[str] = (),
+    *,
+    first: bool = False,
+    strict: bool = False,
+    warn: bool = True,
+) -> LazyOpenDriveNetwork:
+    """Read the road ids of an OpenDRIVE file in one streaming pass, building only some roads.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.xodr`` file.
+    build : collection of str
+        Ids of the roads to build during the pass (ids not in the file are ignored).
+    first : bool
+        Also build the first road of the file.
+    strict, warn : bool
+        As for :func:`read_opendrive`, for each road when it is built.
+
+    Returns
+    -------
+    LazyOpenDriveNetwork
+
+    Raises
+    ------
+    OpenDriveError
+        As :func:`read_opendrive` for the file (syntax, DTD or entities, root element, no
+        roads, a road without id, duplicate ids) and for the roads built; the other roads are
+        not validated.
+    OSError
+        If the file cannot be read.
+    """
+    path = Path(path)
+    name = path.name
+    wanted = set(build)
+    ids: list[str] = []
+    seen: set[str] = set()
+    built: list[Road] = []
+    for index, element in _iter_road_elements(path):
+        road_id = _road_id(element, index, name)
+        if road_id in seen:
+            raise OpenDriveError(f"{name}: road {road_id}: duplicate road id")
+        seen.add(road_id)
+        ids.append(road_id)
+        if road_id in wanted or (first and index == 0):
+            built.append(_parse_road(element, index, name))
+    network = LazyOpenDriveNetwork(path, tuple(ids), strict=strict, warn=warn)
+    network._add(built)
+    return network
+
+
+def _road_id(element: Element, index: int, file: str) -> str:
+    road_id = element.get("id")
+    if road_id is None or not road_id.strip():
+        raise OpenDriveError(f"{file}: road[{index}] (no id): attribute 'id' missing")
+    return road_id
+
+
+def _iter_road_elements(path: Path) -> Iterator[tuple[int, Element]]:
+    """``(index, element)`` of each ``<road>`` child of the root, parsed safely and streaming;
+    each element is cleared once the consumer moves on."""
+    name = path.name
+    with path.open("rb") as source:
+        yield from _road_events(source, name)
+
+
+def _road_events(source: BinaryIO, name: str) -> Iterator[tuple[int, Element]]:
+    index = 0
+    depth = 0
+    root: Element | None = None
+    try:
+        events = SafeET.iterparse(
+            source,
+            events=("start", "end"),
+            forbid_dtd=True,
+            forbid_entities=True,
+            forbid_external=True,
+        )
+        for event, element in events:
+            if event == "start":
+                depth += 1
+                if depth == 1:
+                    root = element
+                    if _local(root.tag) != "OpenDRIVE":
+                        raise OpenDriveError(
+                            f"{name}: root element is <{_local(root.tag)}>, not <OpenDRIVE>"
+                        )
+                continue
+            depth -= 1
+            if depth != 1:
+                continue
+            if _local(element.tag) == "road":
+                yield index, element
+                index += 1
+            element.clear()
+            if root is not None:
+                root.clear()
+    except DTDForbidden:
+        raise OpenDriveError(
+            f"{name}: XML document type declaration (DTD) rejected: DTDs and entities are not "
+            "allowed"
+        ) from None
+    except EntitiesForbidden as exc:
+        raise OpenDriveError(f"{name}: XML entity {exc.name!r} rejected: not allowed") from None
+    except DefusedXmlException as exc:
+        raise OpenDriveError(f"{name}: unsafe XML rejected: {exc}") from None
+    except SafeET.ParseError as exc:
+        raise OpenDriveError(f"{name}: not well-formed XML: {exc}") from None
+    if index == 0:
+        raise OpenDriveError(f"{name}: no <road> records")
+
+
 _REPORTED: set[tuple[str, str]] = set()
 
 
 def report_discontinuities(
-    network: OpenDriveNetwork, stream: TextIO | None = None, *, once: bool = False
+    network: OpenDriveNetwork | LazyOpenDriveNetwork,
+    stream: TextIO | None = None,
+    *,
+    once: bool = False,
 ) -> int:
     """Write ``warning: LINE`` for each of :meth:`OpenDriveNetwork.warning_lines`.
 
     Parameters
     ----------
-    network : OpenDriveNetwork
-        A network read with ``warn=False``.
+    network : OpenDriveNetwork or LazyOpenDriveNetwork
+        A network read with ``warn=False`` (of a lazy one, the roads built so far).
     stream : text stream, optional
         Where to write; ``sys.stderr`` by default.
     once : bool
@@ -1570,9 +1817,7 @@ def _numbers(element: Element, attributes: Sequence[str], where: str) -> list[fl
 
 
 def _parse_road(element: Element, index: int, file: str) -> Road:
-    road_id = element.get("id")
-    if road_id is None or not road_id.strip():
-        raise OpenDriveError(f"{file}: road[{index}] (no id): attribute 'id' missing")
+    road_id = _road_id(element, index, file)
     where = f"{file}: road {road_id}"
     length = _number(element, "length", where, positive=True)
     geometries = _parse_plan_view(element, where, length)
