@@ -28,7 +28,8 @@ from numpy.typing import ArrayLike
 from utpp.controllers.compiled import controller_vector
 from utpp.kernels import control as kc
 from utpp.kernels import vehicle as kv
-from utpp.kernels.rng import normal4
+from utpp.kernels.loop import CONTROLLER
+from utpp.kernels.rng import fill_row
 from utpp.kernels.road import RoadTable, project
 from utpp.roads.base import Road
 from utpp.roads.table import build_table
@@ -49,17 +50,6 @@ def _tracker_step(tab, ctrl, x, y, yaw, hint, speed, factor, has_factor, z, limi
         applied = kv.actuator_steering(command, state[1], limits[3], limits[1], limits[2])
     state[0], state[1], state[2], state[3] = s0, applied, command, 1.0 if fb else 0.0
     return applied
-
-
-@njit(cache=True)
-def _fill_normals(seed, step, z):
-    flat = z.reshape(-1)
-    n = flat.size
-    for blk in range((n + 3) // 4):
-        a0, a1, a2, a3 = normal4(seed, 0, step, 1, blk)
-        for r, value in enumerate((a0, a1, a2, a3)):
-            if 4 * blk + r < n:
-                flat[4 * blk + r] = value
 
 
 class Tracker:
@@ -113,7 +103,8 @@ class Tracker:
         self._ctrl, self._own = controller_vector(controller)
         self._has_own = self._ctrl[kc.C_TYPE] in (kc.UTPP, kc.MCPP, kc.CIPP)
         samples = max(int(self._ctrl[kc.C_SAMPLES]), 1)
-        self._z = np.zeros((samples, 3))
+        self._z_flat = np.zeros(3 * samples)
+        self._z = self._z_flat.reshape(samples, 3)
         limits = np.zeros(4)
         if actuator is not None:
             limits[0] = 1.0
@@ -198,7 +189,7 @@ class Tracker:
         else:
             factor, has = sqrt_covariance(covariance, "covariance"), True
         if self._ctrl[kc.C_SAMPLES] > 0:
-            _fill_normals(self.seed, self._calls, self._z)
+            fill_row(self.seed, 0, self._calls, CONTROLLER, self._z_flat)
         self._calls += 1
         return _tracker_step(
             self._table, self._ctrl, x, y, yaw, self._state[0], float(v), factor, has,

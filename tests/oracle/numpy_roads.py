@@ -20,11 +20,7 @@ from scipy.spatial import cKDTree
 from utpp.frames import to_vehicle
 from utpp.roads.base import Lookahead
 from utpp.roads.circle import Circle
-from utpp.roads.curve import (
-    Curve,
-    Polyline,
-    _normalize_stations,  # noqa: F401
-)
+from utpp.roads.curve import Curve, Polyline
 from utpp.roads.line import Line
 
 FloatArray = NDArray[np.float64]

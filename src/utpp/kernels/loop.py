@@ -24,7 +24,7 @@ from numba import njit, prange
 from utpp.kernels import vehicle as veh
 from utpp.kernels.control import C_SAMPLES, steer
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
-from utpp.kernels.rng import normal4
+from utpp.kernels.rng import fill_row
 from utpp.kernels.road import frame_at, lateral_at, project
 from utpp.kernels.ukf import cholesky_factor, ukf_predict, ukf_update
 
@@ -41,12 +41,6 @@ N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA, N_SIZ
 # outputs per row (float), columns of ``rows_out``
 R_X, R_Y, R_YAW, R_STEER, R_COMMAND, R_SPEED, R_STATION, R_LATERAL, R_HEADING = range(9)
 R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_COV, R_SIZE = 9, 10, 11, 12, 13, 22
-
-
-@njit(cache=True)
-def _normals3(seed, run, step, stream, out):
-    z0, z1, z2, _ = normal4(seed, run, step, stream, 0)
-    out[0], out[1], out[2] = z0, z1, z2
 
 
 @njit(cache=True)
@@ -100,8 +94,8 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
 
     ``factors``: ``(4, 3, 3)`` lower-triangular factors: 0 the controller's covariance, 1 the
     paper noise or process noise, 2 the measurement noise ``Sigma_V``, 3 the road detection
-    error ``Sigma_R``. ``covs``: ``(3, 3, 3)`` the UKF's process covariance ``Q``, measurement
-    covariance ``Sigma_V + Sigma_R`` and prior covariance.
+    error ``Sigma_R``. ``covs``: ``(3, 3, 3)`` the UKF's process covariance ``Q``, its
+    measurement covariance and the prior covariance of row 0.
     """
     kind = int(noise[N_KIND])
     use_ukf = noise[N_UKF] != 0.0
@@ -115,10 +109,9 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
     seen = np.empty(3)
     zmeas = np.empty(3)
     road_err = np.empty(3)
+    origin = np.zeros(3)
     mean = np.empty(3)
     cov = np.empty((3, 3))
-    mean2 = np.empty(3)
-    cov2 = np.empty((3, 3))
     factor = factors[0].copy()
     station = s_start
     obs_station = s_start
@@ -132,22 +125,18 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
     rows = steps + 1
     for k in range(steps + 1):
         if kind == MEASUREMENT_NOISE:
-            _normals3(seed, run, k, MEASUREMENT, z3)
+            fill_row(seed, run, k, MEASUREMENT, z3)
             _add_factor(pose, factors[2], z3, zmeas)
             z_station = project(tab, zmeas[0], zmeas[1], obs_station)
-            _normals3(seed, run, k // hold, ROAD_ERROR, z3)
-            zero = np.zeros(3)
-            _add_factor(zero, factors[3], z3, road_err)
+            fill_row(seed, run, k // hold, ROAD_ERROR, z3)
+            _add_factor(origin, factors[3], z3, road_err)
             perceived_pose(tab, zmeas, z_station, road_err, seen)
             if use_ukf:
                 if k == 0:
                     mean[:] = seen
                     cov[:, :] = covs[2]
-                else:
-                    if not ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean2, cov2):
-                        return -(k + 1)  # not positive definite: the caller raises
-                    mean[:] = mean2
-                    cov[:, :] = cov2
+                elif not ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean, cov):
+                    return -(k + 1)  # not positive definite: the caller raises
                 seen[:] = mean
                 cholesky_factor(cov, factor)
             obs_station = project(tab, seen[0], seen[1], z_station)
@@ -155,12 +144,7 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
         else:
             cx, cy, cyaw, cs = pose[0], pose[1], pose[2], station
         if samples > 0:
-            for blk in range((3 * samples + 3) // 4):
-                a0, a1, a2, a3 = normal4(seed, run, k, CONTROLLER, blk)
-                for r, value in enumerate((a0, a1, a2, a3)):
-                    idx = 4 * blk + r
-                    if idx < 3 * samples:
-                        z_flat[idx] = value
+            fill_row(seed, run, k, CONTROLLER, z_flat)
         command, fb = steer(tab, ctrl, cx, cy, cyaw, cs, v0, factor, has_factor, z_mc)
         if vehicle[V_ACTUATOR] != 0.0:
             applied = veh.actuator_steering(
@@ -193,19 +177,16 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
         nx, ny, nyaw = veh.step(model, pose[0], pose[1], pose[2], applied, speed, wheelbase, dt)
         new[0], new[1], new[2] = nx, ny, nyaw
         if kind == MEASUREMENT_NOISE:
-            _normals3(seed, run, k, NOISE, z3)
+            fill_row(seed, run, k, NOISE, z3)
             _add_factor(new, factors[1], z3, pose)
-            if use_ukf:
-                if not ukf_predict(
-                    mean, cov, applied, speed, wheelbase, dt, veh.EXACT, covs[0],
-                    alpha, beta, kappa, mean2, cov2,
-                ):  # fmt: skip
-                    return -(k + 2)
-                mean[:] = mean2
-                cov[:, :] = cov2
+            if use_ukf and not ukf_predict(
+                mean, cov, applied, speed, wheelbase, dt, veh.EXACT, covs[0],
+                alpha, beta, kappa, mean, cov,
+            ):  # fmt: skip
+                return -(k + 2)
             station = project(tab, pose[0], pose[1], station)
         elif kind == PAPER_NOISE:
-            _normals3(seed, run, k, NOISE, z3)
+            fill_row(seed, run, k, NOISE, z3)
             # the drawn pose's station (a pose moved back to the lateral bound moves along the
             # road normal there, so its nearest road point stays the same)
             station = paper_redraw(tab, new, factors[1], z3, noise[N_LATERAL_LIMIT], station, pose)

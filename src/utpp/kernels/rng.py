@@ -260,19 +260,25 @@ def normal(seed: int, run: int, step: int, stream: int, index: int) -> float:
     return z[index % 4]
 
 
+@njit(cache=True)
+def fill_row(seed: int, run: int, step: int, stream: int, out: NDArray[np.float64]) -> None:
+    """``out[j] = normal(seed, run, step, stream, j)`` for a 1-D ``out``, one
+    :func:`normal4` call per four entries."""
+    width = out.shape[0]
+    for b in range((width + 3) // 4):
+        z = normal4(seed, run, step, stream, b)
+        j0 = 4 * b
+        for c in range(min(4, width - j0)):
+            out[j0 + c] = z[c]
+
+
 @njit(cache=True, parallel=True)
 def _fill_normals(out: NDArray[np.float64], seed: int, first_run: int, stream: int) -> None:
     """``out[i, k, j] = normal(seed, first_run + i, k, stream, j)``, in parallel over runs."""
-    runs, steps, width = out.shape
-    blocks = (width + 3) // 4
+    runs, steps, _ = out.shape
     for i in prange(runs):
-        run = first_run + i
         for k in range(steps):
-            for b in range(blocks):
-                z = normal4(seed, run, k, stream, b)
-                j0 = 4 * b
-                for c in range(min(4, width - j0)):
-                    out[i, k, j0 + c] = z[c]
+            fill_row(seed, first_run + i, k, stream, out[i, k])
 
 
 def _check_int(name: str, value: object, low: int, high: int) -> int:

@@ -345,6 +345,19 @@ def lateral_at(tab, x, y, s):
 # ------------------------------------------------------------------------- projection
 
 
+@njit(cache=True, inline="always")
+def _foot_step(x, y, px, py, dx, dy, ddx, ddy):
+    """Newton step towards the foot point of ``(x, y)`` on a curve with point, first and
+    second derivative ``p, d, dd``: the root of ``g = (p - x) . d``, ``g' = |d|^2 +
+    (p - x) . dd`` (Gauss-Newton's ``|d|^2`` where that is not positive)."""
+    rx, ry = px - x, py - y
+    g = rx * dx + ry * dy
+    dg = dx * dx + dy * dy + rx * ddx + ry * ddy
+    if dg <= 0.0:
+        dg = dx * dx + dy * dy
+    return -g / dg
+
+
 @njit(cache=True)
 def _piece_foot(tab, i, x, y):
     """Nearest point of piece ``i`` (within the piece) to ``(x, y)``: ``(u, distance^2)``."""
@@ -357,12 +370,7 @@ def _piece_foot(tab, i, x, y):
     u = min(max(t, 0.0), 1.0) * h
     for _ in range(30):
         px, py, dx, dy, ddx, ddy = piece_eval(tab, i, u)
-        rx, ry = px - x, py - y
-        g = rx * dx + ry * dy
-        dg = dx * dx + dy * dy + rx * ddx + ry * ddy
-        if dg <= 0.0:
-            dg = dx * dx + dy * dy
-        step = -g / dg
+        step = _foot_step(x, y, px, py, dx, dy, ddx, ddy)
         new = min(max(u + step, 0.0), h)
         if abs(new - u) <= 4.0 * _EPS * (h + abs(_knot(tab, i))):
             u = new
@@ -600,12 +608,7 @@ def _span_foot(tab, x, y, s, lo, hi):
     """Nearest point of the span model to ``(x, y)`` by Newton iterations from ``s``."""
     for _ in range(30):
         px, py, dx, dy, ddx, ddy = span_eval(tab, s, lo, hi)
-        rx, ry = px - x, py - y
-        g = rx * dx + ry * dy
-        dg = dx * dx + dy * dy + rx * ddx + ry * ddy
-        if dg <= 0.0:
-            dg = dx * dx + dy * dy
-        step = -g / dg
+        step = _foot_step(x, y, px, py, dx, dy, ddx, ddy)
         s += step
         if abs(step) <= 4.0 * _EPS * max(abs(s), 1.0):
             break
