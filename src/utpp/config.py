@@ -175,6 +175,19 @@ _OPENDRIVE = _spec(
     strict=_Field(bool, None),
     **_S_START,
 )
+# lanelet maps (utpp.roads.commonroad, utpp.roads.lanelet2): ``lanelet_id`` or ``route`` (a
+# list of ids, consecutive successors; both read by _map_ids); ``smoothing`` [m], a cubic
+# spline through the centre-line vertices within that distance of the polyline
+_LANELET_COMMON = _spec(
+    file=_Field(str, None), smoothing=_Field(float, None, _positive), **_S_START
+)
+_COMMONROAD = _spec(**_LANELET_COMMON)
+_LANELET2 = _spec(
+    origin_lat=_Field(float, None, _within(-84.0, 84.0, "deg", "the latitudes UTM covers")),
+    origin_lon=_Field(float, None, _within(-180.0, 180.0, "deg", "a longitude")),
+    **_LANELET_COMMON,
+)
+_ROUTE_KEYS = ("route", "lanelet_id", "route_to")
 _WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START)
 _PATH = _spec(
     point_x=_Field(float, 0.0, _coordinate),
@@ -194,8 +207,8 @@ _SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
 }
 CONTROLLER_TYPES = ("pp", "utpp", "mc-pp", "ci-pp", "stanley")
 """``[controller] type``: pure pursuit, UTPP, Monte Carlo PP, confidence-band PP, Stanley."""
-ROAD_TYPES = ("line", "circle", "opendrive", "waypoints", "path")
-CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path")
+ROAD_TYPES = ("line", "circle", "opendrive", "waypoints", "path", "commonroad", "lanelet2")
+CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path", "commonroad", "lanelet2")
 """Road types given by stations: the start may be given relative to the road at ``s_start``."""
 
 _SECTIONS: dict[str, dict[str, _Field]] = {
@@ -437,8 +450,18 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
     rest = {k: v for k, v in raw.items() if k != "type"}
     if kind == "circle":
         return {"type": kind, **_section("road", rest, _CIRCLE)}
+    if kind in ("commonroad", "lanelet2"):
+        ids = _map_ids(kind, rest)
+        table = _section("road", rest, _COMMONROAD if kind == "commonroad" else _LANELET2)
+        _required(
+            table, "road", "file", *(("origin_lat", "origin_lon") if kind == "lanelet2" else ())
+        )
+        table["file"] = _resolve_file(table["file"], base_dir)
+        return {"type": kind, **table, **ids}
     if kind in ("opendrive", "waypoints"):
+        ids = _map_ids(kind, rest) if kind == "opendrive" else {}
         table = _section("road", rest, _OPENDRIVE if kind == "opendrive" else _WAYPOINTS)
+        table.update(ids)
         _required(table, "road", "file")
         table["file"] = _resolve_file(table["file"], base_dir)
         return {"type": kind, **table}
@@ -456,6 +479,43 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
         allowed = ", ".join(sorted(_LINE_SLOPE) + sorted(_LINE_POINT))
         raise ConfigError(f"[road] {extra[0]}: unknown key for type 'line' (allowed: {allowed})")
     return {"type": kind, **_section("road", rest, spec)}
+
+
+def _id(key: str, value: Any) -> str:
+    if isinstance(value, bool) or not isinstance(value, str | int) or value == "":
+        raise ConfigError(f"[road] {key} = {value!r}: must be an id (a string or an integer)")
+    return str(value)
+
+
+def _map_ids(kind: str, rest: dict[str, Any]) -> dict[str, Any]:
+    """Pop and check ``route`` (a non-empty list of ids), ``lanelet_id`` and ``route_to``
+    from a ``[road]`` table of a map type; exactly one of ``lanelet_id`` / ``route`` for the
+    lanelet maps, at most one of ``route`` / ``route_to`` for OpenDRIVE."""
+    given = {k: rest.pop(k) for k in _ROUTE_KEYS if k in rest}
+    allowed = ("route", "route_to") if kind == "opendrive" else ("route", "lanelet_id")
+    for key in given:
+        if key not in allowed:
+            raise ConfigError(
+                f"[road] {key}: unknown key for type {kind!r} (a route is given by "
+                + " or ".join(allowed)
+                + ")"
+            )
+    out: dict[str, Any] = {}
+    if "route" in given:
+        route = given["route"]
+        if not isinstance(route, list) or not route:
+            raise ConfigError(
+                f'[road] route = {route!r}: must be a non-empty array of ids, e.g. ["1", "5"]'
+            )
+        out["route"] = [_id(f"route[{i}]", r) for i, r in enumerate(route)]
+    for key in ("lanelet_id", "route_to"):
+        if key in given:
+            out[key] = _id(key, given[key])
+    if len(out) > 1:
+        raise ConfigError(f"[road] {' and '.join(out)}: give only one of them")
+    if kind != "opendrive" and not out:
+        raise ConfigError(f"[road] lanelet_id: missing (type {kind!r} needs lanelet_id or route)")
+    return out
 
 
 def _start(simulation: dict[str, Any], road_type: str) -> None:
@@ -670,9 +730,11 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
             return Line.from_slope_intercept(table["slope"], table["intercept"])
         return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
     from utpp.roads.files import curve_from_table
+    from utpp.roads.routes import route_curve_from_table
 
     try:
-        curve = curve_from_table(table)
+        routed = kind in ("commonroad", "lanelet2") or "route" in table or "route_to" in table
+        curve = route_curve_from_table(table) if routed else curve_from_table(table)
         return CurveRoad(curve, lookahead_point)
     except ValueError as exc:  # OpenDriveError included
         what = f"file = {table['file']!r}" if "file" in table else "segments"
