@@ -119,7 +119,8 @@ def test_geometric_gap_is_refused(tmp_path):
     rng = np.random.default_rng(3)
     lanes = _random_lanes(rng, 2)
     i, left, right, succ = lanes[1]
-    lanes[1] = (i, left + [0.0, 0.5], right + [0.0, 0.5], succ)
+    shift = np.array([0.0, 0.5])
+    lanes[1] = (i, left + shift, right + shift, succ)
     path = tmp_path / "gap.xml"
     _write_scenario(path, lanes)
     with pytest.raises(RouteError, match=r"breaks between lanelet 1 and lanelet 2: .* 0\.5 m"):

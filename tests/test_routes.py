@@ -112,7 +112,7 @@ def test_route_breaks_are_named(town):
 
 
 def test_route_to_is_the_shortest(town):
-    network, routes = town
+    _, routes = town
     best = routes.shortest_route("76", -1, "36")
     assert [leg.road_id for leg in best] == ["76", "97", "36"]
     cost = sum(leg.chain.length for leg in best[:-1])

@@ -12,33 +12,47 @@ few metres apart, with a kink at every vertex. Pure pursuit on a polyline, at a 
   distance and its two neighbours; the triple changes when the target passes a vertex, so the
   circle, and with it the steering angle, jumps from one vertex to the next.
 
-:func:`smooth_polyline` replaces the polyline by a natural cubic spline through its vertices
-(C2: position, tangent and curvature continuous), parameterized by the polyline's arc length
-at the knots. Between two vertices a cubic spline bulges away from the straight piece; where
-it leaves the polyline by more than ``max_deviation`` the midpoint of that piece (a point of
-the polyline) is added as a knot, and the spline is refitted, until every piece is within the
-bound (measured at :data:`SAMPLES` points per knot interval against the nearest of the
-polyline's pieces nearby). :func:`steering_jitter` measures the effect on a run.
+:func:`smooth_polyline` replaces the polyline by a cubic smoothing spline (C2: position,
+tangent and curvature continuous; ``scipy.interpolate.make_smoothing_spline``, the minimiser
+of ``sum |c(u_i) - p_i|^2 + lam * integral |c''|^2``, each coordinate in the polyline's arc
+length ``u``) through points ``p_i`` of the polyline every :data:`SPACING` m and at every
+vertex. The penalty ``lam`` is the largest (the smoothest curve) whose distance from the
+polyline stays within ``max_deviation``, found by bisection in ``log lam``; the distance is
+measured at :data:`SAMPLES` points per data interval against the nearest of the polyline's
+pieces nearby. (A spline *interpolating* the vertices is no answer: between vertices a few
+metres apart it bulges away from the straight pieces by up to the sagitta ``h^2 kappa / 8``,
+and forcing it back by added points makes it ring at every vertex.) :func:`steering_jitter`
+measures the effect on a run.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import BSpline, make_smoothing_spline
 
-__all__ = ["MAX_ROUNDS", "SAMPLES", "SmoothedCurve", "smooth_polyline", "steering_jitter"]
+__all__ = [
+    "MAX_ROUNDS",
+    "SAMPLES",
+    "SPACING",
+    "SmoothedCurve",
+    "smooth_polyline",
+    "steering_jitter",
+]
 
 FloatArray = NDArray[np.float64]
 
-SAMPLES: Final[int] = 32
-"""Points per knot interval where the deviation from the polyline is measured."""
-MAX_ROUNDS: Final[int] = 40
-"""Most refits (each adds knots where the spline leaves the polyline by too much)."""
+SAMPLES: Final[int] = 8
+"""Points per data interval where the deviation from the polyline is measured."""
+SPACING: Final[float] = 0.5
+"""Largest spacing [m] of the polyline points the spline is fitted to."""
+MAX_ROUNDS: Final[int] = 60
+"""Bisection steps on ``log lam``."""
 
 
 def _segment_distance(q: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
@@ -52,31 +66,30 @@ def _segment_distance(q: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray
 
 @dataclass(frozen=True)
 class SmoothedCurve:
-    """A natural cubic spline through points of a polyline, as a
-    :class:`~utpp.roads.curve.Curve`.
+    """A cubic smoothing spline of a polyline, as a :class:`~utpp.roads.curve.Curve`.
 
     Parameters
     ----------
-    knots : ndarray, shape (m,)
-        Stations [m] of the knots: the polyline's arc length at each of them.
-    points : ndarray, shape (m, 2)
-        The knots [m] (the polyline's vertices and the points added on it).
+    spline : scipy.interpolate.BSpline
+        The spline ``(x, y)`` in the station ``u`` [m] (the polyline's arc length at the
+        data points).
+    length : float
+        Station range [m] (the polyline's length).
     deviation : float
         Largest measured distance [m] of the spline from the polyline.
+    lam : float
+        The smoothing penalty used.
     """
 
-    knots: FloatArray
-    points: FloatArray
+    spline: BSpline
+    length_: float
     deviation: float
-    _spline: CubicSpline = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_spline", CubicSpline(self.knots, self.points, bc_type="natural"))
+    lam: float
 
     @property
     def length(self) -> float:
         """Station range [m] (the polyline's length)."""
-        return float(self.knots[-1])
+        return float(self.length_)
 
     @property
     def closed(self) -> bool:
@@ -88,7 +101,7 @@ class SmoothedCurve:
     def derivatives(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``c, c', c''`` [m, 1, 1/m] of the spline at stations ``s``."""
         u = self._s(s)
-        return self._spline(u), self._spline(u, 1), self._spline(u, 2)
+        return self.spline(u), self.spline(u, 1), self.spline(u, 2)
 
     def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``point, heading, curvature, speed``: heading ``atan2(c'_y, c'_x)``, curvature
@@ -99,7 +112,7 @@ class SmoothedCurve:
         return p, np.arctan2(d1[..., 1], d1[..., 0]), cross / speed**3, speed
 
     def point(self, s: ArrayLike) -> FloatArray:
-        return self._spline(self._s(s))
+        return self.spline(self._s(s))
 
     def heading(self, s: ArrayLike) -> FloatArray:
         return self.frame(s)[1]
@@ -111,26 +124,33 @@ class SmoothedCurve:
         return self.frame(s)[3]
 
     def breakpoints(self) -> FloatArray:
-        """The knots (the spline's third derivative jumps there)."""
-        return self.knots.copy()
+        """The spline's distinct knots in ``[0, length]`` (its third derivative jumps)."""
+        t = np.unique(np.clip(self.spline.t, 0.0, self.length))
+        return t
 
 
-def _deviation(spline: CubicSpline, knots: FloatArray, vertices: FloatArray, sv: FloatArray):
-    """Per knot interval: the largest distance of the spline from the polyline."""
-    t = np.linspace(0.0, 1.0, SAMPLES + 1)[1:-1]
-    u = knots[:-1, None] + t * np.diff(knots)[:, None]
-    q = spline(u)  # (m-1, SAMPLES-1, 2)
-    # the polyline piece holding each sample's station, and its neighbours
-    k = np.clip(np.searchsorted(sv, u, side="right") - 1, 0, len(sv) - 2)
-    best = np.full(u.shape, np.inf)
-    for off in (-1, 0, 1):
+def _deviation(spline: BSpline, u: FloatArray, vertices: FloatArray, sv: FloatArray) -> float:
+    """Largest distance [m] of the spline from the polyline, at SAMPLES points per data
+    interval (against the piece holding each sample's station and its neighbours)."""
+    t = np.linspace(0.0, 1.0, SAMPLES + 1)[:-1]
+    w = np.append((u[:-1, None] + t * np.diff(u)[:, None]).reshape(-1), u[-1])
+    q = spline(w)
+    k = np.clip(np.searchsorted(sv, w, side="right") - 1, 0, len(sv) - 2)
+    best = np.full(w.shape, np.inf)
+    for off in (-2, -1, 0, 1, 2):
         j = np.clip(k + off, 0, len(sv) - 2)
         best = np.minimum(best, _segment_distance(q, vertices[j], vertices[j + 1]))
-    return best.max(axis=1)
+    return float(best.max())
+
+
+def _fit(u: FloatArray, p: FloatArray, lam: float) -> BSpline:
+    sx = make_smoothing_spline(u, p[:, 0], lam=lam)
+    sy = make_smoothing_spline(u, p[:, 1], lam=lam)
+    return BSpline(sx.t, np.column_stack((sx.c, sy.c)), sx.k, extrapolate=True)
 
 
 def smooth_polyline(vertices: ArrayLike, max_deviation: float) -> SmoothedCurve:
-    """A natural cubic spline through the vertices of a polyline, within ``max_deviation``.
+    """The smoothest cubic smoothing spline of a polyline within ``max_deviation``.
 
     Parameters
     ----------
@@ -142,10 +162,11 @@ def smooth_polyline(vertices: ArrayLike, max_deviation: float) -> SmoothedCurve:
     Raises
     ------
     ValueError
-        For a ``max_deviation`` that is not a finite number > 0, fewer than 2 vertices, or a
-        polyline the bound cannot be met on within :data:`MAX_ROUNDS` refits.
+        For a ``max_deviation`` that is not a finite number > 0, or fewer than 2 vertices.
     """
-    if not (isinstance(max_deviation, int | float) and math.isfinite(max_deviation)):
+    if isinstance(max_deviation, bool) or not (
+        isinstance(max_deviation, int | float) and math.isfinite(max_deviation)
+    ):
         raise ValueError(f"smoothing = {max_deviation!r}: must be a finite number of metres > 0")
     if max_deviation <= 0.0:
         raise ValueError(f"smoothing = {max_deviation!r}: must be > 0 m")
@@ -153,26 +174,42 @@ def smooth_polyline(vertices: ArrayLike, max_deviation: float) -> SmoothedCurve:
     if len(v) < 2:
         raise ValueError(f"smoothing needs at least 2 vertices, got {len(v)}")
     sv = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(v, axis=0).T))))
-    knots, points = sv.copy(), v.copy()
+    # data: every vertex, and points of each piece every SPACING m at most
+    parts = [
+        np.linspace(a, b, max(2, math.ceil((b - a) / SPACING) + 1))[:-1]
+        for a, b in itertools.pairwise(sv)
+    ]
+    u = np.append(np.concatenate(parts), sv[-1])
+    k = np.clip(np.searchsorted(sv, u, side="right") - 1, 0, len(sv) - 2)
+    f = ((u - sv[k]) / (sv[k + 1] - sv[k]))[:, None]
+    p = v[k] + f * (v[k + 1] - v[k])
+    if len(u) < 5:  # too few points to smooth: the polyline's own points (a line)
+        u = np.linspace(0.0, sv[-1], 5)
+        k = np.clip(np.searchsorted(sv, u, side="right") - 1, 0, len(sv) - 2)
+        f = ((u - sv[k]) / (sv[k + 1] - sv[k]))[:, None]
+        p = v[k] + f * (v[k + 1] - v[k])
+    lo, hi = -12.0, 12.0  # log10 lam: lo (almost interpolating) always meets the bound
+    best = None
     for _ in range(MAX_ROUNDS):
-        spline = CubicSpline(knots, points, bc_type="natural")
-        dev = _deviation(spline, knots, v, sv)
-        bad = np.flatnonzero(dev > max_deviation)
-        if not bad.size:
-            return SmoothedCurve(knots, points, float(dev.max()))
-        # halve each knot interval that leaves the polyline by too much (a point of the
-        # polyline at the mid station)
-        mid = 0.5 * (knots[bad] + knots[bad + 1])
-        k = np.clip(np.searchsorted(sv, mid, side="right") - 1, 0, len(sv) - 2)
-        f = ((mid - sv[k]) / (sv[k + 1] - sv[k]))[:, None]
-        new = v[k] + f * (v[k + 1] - v[k])
-        order = np.argsort(np.concatenate((knots, mid)), kind="stable")
-        knots = np.concatenate((knots, mid))[order]
-        points = np.concatenate((points, new))[order]
-    raise ValueError(
-        f"smoothing = {max_deviation!r} m: the spline still leaves the polyline by "
-        f"{float(dev.max()):.3g} m after {MAX_ROUNDS} refits"
-    )
+        mid = 0.5 * (lo + hi)
+        spline = _fit(u, p, 10.0**mid)
+        dev = _deviation(spline, u, v, sv)
+        if dev <= max_deviation:
+            lo, best = mid, (spline, dev, 10.0**mid)
+        else:
+            hi = mid
+        if hi - lo < 0.05:
+            break
+    if best is None:
+        spline = _fit(u, p, 10.0**lo)
+        dev = _deviation(spline, u, v, sv)
+        if dev > max_deviation:
+            raise ValueError(
+                f"smoothing = {max_deviation!r} m: even the least smoothed spline leaves the "
+                f"polyline by {dev:.3g} m"
+            )
+        best = (spline, dev, 10.0**lo)
+    return SmoothedCurve(best[0], float(sv[-1]), best[1], best[2])
 
 
 def steering_jitter(steer: ArrayLike, dt: float) -> dict[str, float]:
