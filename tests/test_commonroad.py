@@ -186,3 +186,22 @@ def test_config_errors(tmp_path):
     path.write_text(base + 'route = ["1", "2"]\n')
     with pytest.raises(ConfigError, match="breaks after lanelet 1"):
         build_experiment(load_config(path))
+
+
+def test_cli_lists_and_exports(capsys):
+    from utpp.cli import main
+
+    path = DATA / "DEU_Starnberg-1_1_T-1.xml"
+    assert main(["roads", str(path)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 91
+    assert any(line.startswith("lanelet 4: ") and "successors: 74" in line for line in lines)
+    assert main(["roads", str(path), "--road", "4", "--step", "0.5", "--csv"]) == 0
+    rows = capsys.readouterr().out.splitlines()
+    assert rows[0] == "s,x,y,heading,curvature"
+    data = np.array([[float(v) for v in row.split(",")] for row in rows[1:]])
+    lanelet = read_commonroad(path).lanelet("4")
+    assert data[-1, 0] == pytest.approx(lanelet.length)
+    np.testing.assert_allclose(data[[0, -1], 1:3], lanelet.center[[0, -1]], atol=1e-9)
+    assert main(["roads", str(path), "--road", "nope"]) == 2
+    assert "has no lanelet 'nope'" in capsys.readouterr().err

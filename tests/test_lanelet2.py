@@ -156,3 +156,19 @@ def test_config_errors(tmp_path):
         path.write_text(base + extra)
         with pytest.raises(ConfigError, match=match):
             build_experiment(load_config(path))
+
+
+def test_cli_lists_and_exports(capsys):
+    from utpp.cli import main
+
+    assert main(["roads", str(MAP), "--origin", "49,8.4"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 371
+    assert "lanelet 45214: " in "\n".join(lines)
+    assert main(["roads", str(MAP), "--origin", "49,8.4", "--road", "45214", "--csv"]) == 0
+    rows = capsys.readouterr().out.splitlines()
+    ref = _library_centerline(MAP, 49.0, 8.4, 45214)
+    first = [float(v) for v in rows[1].split(",")]
+    np.testing.assert_allclose(first[1:3], ref[0], atol=1e-9)
+    assert main(["roads", str(MAP)]) == 2
+    assert "needs --origin LAT,LON" in capsys.readouterr().err

@@ -122,7 +122,15 @@ def _parser() -> argparse.ArgumentParser:
         "samples s,x,y,heading,curvature,lane_id [m, m, m, rad, 1/m, -]; the lane is named at "
         "s = 0 and followed by its lane links.",
     )
-    rds.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
+    rds.add_argument(
+        "file", type=Path, help="OpenDRIVE (.xodr), CommonRoad (.xml) or Lanelet2 (.osm) file"
+    )
+    rds.add_argument(
+        "--origin",
+        default=None,
+        metavar="LAT,LON",
+        help="projection origin [deg] of a Lanelet2 map (UtmProjector(Origin(LAT, LON)))",
+    )
     rds.add_argument("--road", default=None, metavar="ID", help="road id")
     rds.add_argument(
         "--lane", default=None, metavar="ID", help="lane id (default 0: the centre lane)"
@@ -265,7 +273,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             from utpp.roads.opendrive import OpenDriveError
 
             try:
-                if args.command == "roads":
+                if args.command == "roads" and args.file.suffix.lower() in (".xml", ".osm"):
+                    from utpp.roads.routes import map_roads_command
+
+                    try:
+                        step = roadtools.parse_step(args.step)
+                        text = map_roads_command(args.file, args.road, step, args.csv, args.origin)
+                    except ValueError as exc:
+                        raise ConfigError(str(exc)) from None
+                    sys.stdout.write(text)
+                elif args.command == "roads":
                     text = roadtools.roads_command(
                         args.file,
                         args.road,
