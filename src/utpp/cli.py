@@ -184,8 +184,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "simulate":
             config = load_config(args.config)
             with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
-                result = run_config(config)
-                written = write_simulation(args.out, config, result, args.trajectories)
+                if config.road["type"] == "maneuver":  # cusps: segment by segment
+                    from utpp.maneuver import run_maneuver, write_maneuver
+
+                    moves = run_maneuver(config)
+                    written = write_maneuver(args.out, config, moves, args.trajectories)
+                else:
+                    result = run_config(config)
+                    written = write_simulation(args.out, config, result, args.trajectories)
             print(f"wrote {len(written)} files to {args.out}")
             return 0
         if args.command == "reproduce":

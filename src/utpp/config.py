@@ -176,6 +176,16 @@ _OPENDRIVE = _spec(
     **_S_START,
 )
 _WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START)
+# a waypoint file with cusps, driven forward and reversing segment by segment (utpp.maneuver):
+# optional column direction (1 | -1, the direction from a waypoint to the next); without it,
+# a cusp is a waypoint where the path turns back by more than cusp_deg, the first segment
+# forward
+_MANEUVER = _spec(
+    file=_Field(str, None),
+    cusp_deg=_Field(
+        float, 120.0, _within(90.0, 179.0, "deg", "a turn back: between a right angle and 179")
+    ),
+)
 _PATH = _spec(
     point_x=_Field(float, 0.0, _coordinate),
     point_y=_Field(float, 0.0, _coordinate),
@@ -194,7 +204,7 @@ _SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
 }
 CONTROLLER_TYPES = ("pp", "utpp", "mc-pp", "ci-pp", "stanley")
 """``[controller] type``: pure pursuit, UTPP, Monte Carlo PP, confidence-band PP, Stanley."""
-ROAD_TYPES = ("line", "circle", "opendrive", "waypoints", "path")
+ROAD_TYPES = ("line", "circle", "opendrive", "waypoints", "path", "maneuver")
 CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path")
 """Road types given by stations: the start may be given relative to the road at ``s_start``."""
 
@@ -437,8 +447,9 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
     rest = {k: v for k, v in raw.items() if k != "type"}
     if kind == "circle":
         return {"type": kind, **_section("road", rest, _CIRCLE)}
-    if kind in ("opendrive", "waypoints"):
-        table = _section("road", rest, _OPENDRIVE if kind == "opendrive" else _WAYPOINTS)
+    if kind in ("opendrive", "waypoints", "maneuver"):
+        spec = {"opendrive": _OPENDRIVE, "waypoints": _WAYPOINTS, "maneuver": _MANEUVER}[kind]
+        table = _section("road", rest, spec)
         _required(table, "road", "file")
         table["file"] = _resolve_file(table["file"], base_dir)
         return {"type": kind, **table}
@@ -462,6 +473,8 @@ def _start(simulation: dict[str, Any], road_type: str) -> None:
     """Resolve the start pose keys: absolute, or relative to the road at ``s_start``."""
     absolute = [k for k in _START_XY if k in simulation]
     relative = [k for k in _START_ON_ROAD if k in simulation]
+    if road_type == "maneuver":  # relative to the start of its first segment (utpp.maneuver)
+        road_type = "waypoints"
     if absolute and relative:
         raise ConfigError(
             f"[simulation] {relative[0]}: give the start either as start_x/start_y/start_yaw_deg "
@@ -663,6 +676,11 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
     stations (opendrive, waypoints, path); lines and circles always use their closed forms.
     """
     kind = table["type"]
+    if kind == "maneuver":
+        raise ConfigError(
+            "[road] type = 'maneuver': a path with cusps is driven segment by segment; run it "
+            "with `utpp simulate` (utpp.maneuver.run_maneuver), which takes this type"
+        )
     if kind == "circle":
         return Circle(table["center_x"], table["center_y"], table["radius"], table["direction"])
     if kind == "line":

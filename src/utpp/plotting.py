@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -14,13 +15,18 @@ from utpp.roads.opendrive import SampledLane
 from utpp.simulate import SimulationResult
 from utpp.stats import Interval
 
+if TYPE_CHECKING:
+    from utpp.maneuver import ManeuverResult
+
 __all__ = [
     "CASE_COLORS",
     "comparison_paths_figure",
     "lateral_bands_figure",
+    "maneuver_figure",
     "metric_distribution_figure",
     "paper_figure",
     "plot_lateral_bands",
+    "plot_maneuver",
     "plot_metric_distribution",
     "plot_paths",
     "plot_steering",
@@ -496,5 +502,82 @@ def road_lanes_figure(
     curv.grid(alpha=0.3)
     if title:
         fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+# --- manoeuvres with cusps (``utpp.maneuver``) ----------------------------------------------
+
+MANEUVER_COLORS = ("tab:blue", "m", "tab:orange", "tab:red", "tab:cyan")
+
+
+def plot_maneuver(
+    ax: Axes, results: Mapping[str, ManeuverResult], *, run: int = 0, arrows: int = 3
+) -> Axes:
+    """Plan view of a manoeuvre: its path (forward segments solid, reversing ones dashed,
+    ``arrows`` arrows per segment in the direction of travel, cusps as black crosses) and
+    run ``run``'s rear-axle track per result (colours of :data:`CASE_COLORS` for its labels),
+    with the body heading at the end of each segment."""
+    first = next(iter(results.values()))
+    for j, seg in enumerate(first.segments):
+        p = seg.points
+        style = "-" if seg.direction > 0 else "--"
+        what = "forward" if seg.direction > 0 else "reversing"
+        shown = {ln.get_label() for ln in ax.get_lines()}
+        label = f"path, {what}" if f"path, {what}" not in shown else None
+        ax.plot(p[:, 0], p[:, 1], style, color=ROAD_COLOR, lw=2.5, alpha=0.7, label=label)
+        at = np.unique(np.linspace(0, len(p) - 1, arrows + 2).round().astype(int)[1:-1])
+        nxt = np.minimum(at + 1, len(p) - 1)
+        d = p[nxt] - p[nxt - 1]
+        d /= np.hypot(d[:, 0], d[:, 1])[:, None]
+        ax.quiver(
+            p[at, 0], p[at, 1], d[:, 0], d[:, 1], color=ROAD_COLOR, angles="xy",
+            scale_units="inches", scale=4.0, width=0.006, pivot="mid", zorder=3,
+        )  # fmt: skip
+        if j > 0:
+            ax.plot(*p[0], "kx", ms=9, mew=2, zorder=5, label="cusp" if j == 1 else None)
+    for i, (label, result) in enumerate(results.items()):
+        color = CASE_COLORS.get(label, MANEUVER_COLORS[i % len(MANEUVER_COLORS)])
+        track = result.track(run)
+        ax.plot(track["x"], track["y"], color=color, lw=1.2, label=label)
+        for j in range(len(result.segments)):
+            x, y, yaw = result.final_poses(j)[run]
+            ax.quiver(
+                x, y, np.cos(yaw), np.sin(yaw), color=color, angles="xy", scale_units="inches",
+                scale=3.0, width=0.004, zorder=4,
+            )  # fmt: skip
+    ax.plot(*first.results[0].poses[run, 0, :2], "ko", ms=4, label="start")
+    ax.set_xlabel("$x^G$ [m]")
+    ax.set_ylabel("$y^G$ [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def maneuver_figure(
+    results: Mapping[str, ManeuverResult], *, run: int = 0, title: str = ""
+) -> Figure:
+    """A manoeuvre: the plan view (:func:`plot_maneuver`), then run ``run``'s lateral offset
+    [m] (left of the vehicle positive) and steering [deg] over time per result; the cusps of
+    the first result's run are dotted vertical lines."""
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 10.0), height_ratios=(1.5, 1.0, 1.0))
+    plot_maneuver(axes[0], results, run=run)
+    first = next(iter(results.values()))
+    for i, (label, result) in enumerate(results.items()):
+        color = CASE_COLORS.get(label, MANEUVER_COLORS[i % len(MANEUVER_COLORS)])
+        track = result.track(run)
+        axes[1].plot(track["t"], track["lateral"], color=color, lw=1.0, label=label)
+        axes[2].plot(track["t"], np.degrees(track["steer"]), color=color, lw=1.0, label=label)
+    for ax, ylabel in zip(axes[1:], ("lateral offset [m]", r"$\delta$ [deg]"), strict=True):
+        for t in first.start_times[run, 1:]:
+            ax.axvline(t, color="k", ls=":", lw=0.8)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    if title:
+        axes[0].set_title(title)
     fig.tight_layout()
     return fig

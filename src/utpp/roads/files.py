@@ -16,7 +16,13 @@ from utpp.roads.curve import Curve, LaneCurve, Path, Polyline, PolylineError
 from utpp.roads.opendrive import Road, report_discontinuities, scan_opendrive
 from utpp.roads.segments import ArcSegment, LineSegment, Segment, SpiralSegment
 
-__all__ = ["chain_segments", "curve_from_table", "read_waypoints", "waypoint_polyline"]
+__all__ = [
+    "chain_segments",
+    "curve_from_table",
+    "read_directed_waypoints",
+    "read_waypoints",
+    "waypoint_polyline",
+]
 
 
 MAX_COORDINATE = 1e7
@@ -36,15 +42,51 @@ def read_waypoints(path: str | FsPath) -> NDArray[np.float64]:
     return _waypoint_rows(FsPath(path))[0]
 
 
-def _waypoint_rows(p: FsPath) -> tuple[NDArray[np.float64], list[int]]:
-    """The waypoints of :func:`read_waypoints` and the file line of each."""
+def read_directed_waypoints(
+    path: str | FsPath,
+) -> tuple[NDArray[np.float64], NDArray[np.int64] | None, list[int]]:
+    """Waypoints ``(N, 2)`` [m], their directions of travel and the file line of each.
+
+    As :func:`read_waypoints`, with an optional column ``direction``: ``1`` (forward) or
+    ``-1`` (reversing), the direction in which the vehicle drives from that waypoint to the
+    next one (:mod:`utpp.maneuver`). Returns ``None`` for the directions of a file without
+    that column.
+
+    Raises
+    ------
+    ValueError
+        As :func:`read_waypoints`, and naming the file and the line of a direction that is not
+        1 or -1.
+    """
+    return _waypoint_rows(FsPath(path))
+
+
+def _direction(p: FsPath, line: int, raw: str | None) -> int:
+    """A ``direction`` cell: 1 or -1 (``+1``, ``1.0`` and ``-1.0`` accepted)."""
+    try:
+        value = float(raw) if raw is not None else math.nan
+    except ValueError:
+        value = math.nan
+    if value not in (1.0, -1.0):
+        raise ValueError(
+            f"{p.name}: line {line}: direction = {raw!r}: must be 1 (forward) or -1 (reversing)"
+        )
+    return int(value)
+
+
+def _waypoint_rows(
+    p: FsPath,
+) -> tuple[NDArray[np.float64], NDArray[np.int64] | None, list[int]]:
+    """The waypoints of :func:`read_waypoints`, the directions of an optional ``direction``
+    column (None without one) and the file line of each waypoint."""
     with p.open(newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
         names = [n.strip() for n in (reader.fieldnames or [])]
         if "x" not in names or "y" not in names:
             raise ValueError(f"{p.name}: needs a header with columns x and y, got {names}")
         reader.fieldnames = names
-        rows, lines = [], []
+        directed = "direction" in names
+        rows, lines, directions = [], [], []
         for row in reader:
             line = reader.line_num  # the file line the row ends on (blank lines are skipped)
             try:
@@ -61,9 +103,12 @@ def _waypoint_rows(p: FsPath) -> tuple[NDArray[np.float64], list[int]]:
                     f"[-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m (a continent; at 1e7 m "
                     "float64 resolves 2e-9 m, the accuracy the road projection needs)"
                 )
+            if directed:
+                directions.append(_direction(p, line, row["direction"]))
             rows.append((x, y))
             lines.append(line)
-    return np.array(rows, dtype=np.float64).reshape(-1, 2), lines
+    points = np.array(rows, dtype=np.float64).reshape(-1, 2)
+    return points, np.array(directions, dtype=np.int64) if directed else None, lines
 
 
 def waypoint_polyline(path: str | FsPath, closed: bool = False) -> Polyline:
@@ -76,10 +121,17 @@ def waypoint_polyline(path: str | FsPath, closed: bool = False) -> Polyline:
         of :func:`read_waypoints`, a file with a header and fewer than 2 distinct waypoints
         (3 for a closed loop), or a cusp (the path turns by more than
         :attr:`~utpp.roads.curve.Polyline.CUSP_TURN_DEG` = 179 deg at a waypoint: it doubles
-        back on itself).
+        back on itself). A ``direction`` column with a reversing row (-1) is refused too: such
+        a path is a manoeuvre (``[road] type = "maneuver"``, :mod:`utpp.maneuver`).
     """
     p = FsPath(path)
-    points, lines = _waypoint_rows(p)
+    points, directions, lines = _waypoint_rows(p)
+    if directions is not None and np.any(directions < 0):
+        line = lines[int(np.argmax(directions < 0))]
+        raise ValueError(
+            f"{p.name}: line {line}: direction = -1 (reversing): a path with reversing "
+            'stretches is a manoeuvre; use [road] type = "maneuver"'
+        )
     try:
         return Polyline(points, closed=closed)
     except PolylineError as exc:
