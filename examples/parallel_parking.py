@@ -37,17 +37,22 @@ def write_waypoints(path: Path) -> None:
         write_table(Path(tmp), columns)
 
 
+def _cell(values: np.ndarray) -> str:
+    """Mean and 95% t-interval, or the value of a single (noise-free) run."""
+    return f"{float(values[0]):.4f}" if len(values) == 1 else mean_ci(values).format(4)
+
+
 def figure(out: Path) -> str:
     base = load_config(HERE / "parallel_parking.toml")
     cases = {
-        "PP w/o noise": {"controller.type": "pp", "noise.enabled": False},
+        "PP w/o noise": {"controller.type": "pp", "noise.enabled": False, "simulation.runs": 1},
         "PP w/ noise": {"controller.type": "pp"},
         "UTPP w/ noise": {"controller.type": "utpp"},
     }
     results = {label: run_maneuver(apply_overrides(base, o)) for label, o in cases.items()}
     runs = base.simulation["runs"]
     lines = [
-        f"Per segment, mean over {runs} runs with 95% t-interval "
+        f"Per segment, mean over {runs} runs with 95% t-interval (noise-free: one run) "
         f"(`examples/parallel_parking.toml`, seed {base.simulation['seed']}).",
         "",
         "| controller | segment | direction | length [m] | reached cusp | "
@@ -60,8 +65,19 @@ def figure(out: Path) -> str:
         for j, (seg, m) in enumerate(zip(result.segments, result.metrics(), strict=True)):
             cells = [label, str(j), "forward" if seg.direction > 0 else "reversing"]
             cells += [f"{seg.length:.3f}", f"{int(reached[j])}/{result.runs}"]
-            cells += [mean_ci(getattr(m, name)).format(4) for name in METRICS]
+            cells += [_cell(getattr(m, name)) for name in METRICS]
             lines.append("| " + " | ".join(cells) + " |")
+    pp, ut = results["PP w/ noise"].metrics(), results["UTPP w/ noise"].metrics()
+    lines += [
+        "",
+        "UTPP minus PP, paired run by run (the same noise), mean and 95% t-interval:",
+        "",
+        "| segment | " + " | ".join(f"d {m}" for m in METRICS) + " |",
+        "|" + "---|" * (1 + len(METRICS)),
+    ]
+    for j, (a, b) in enumerate(zip(pp, ut, strict=True)):
+        diffs = [mean_ci(getattr(b, m) - getattr(a, m)).format(5) for m in METRICS]
+        lines.append(f"| {j} | " + " | ".join(diffs) + " |")
     out.mkdir(parents=True, exist_ok=True)
     fig = maneuver_figure(
         results,

@@ -193,6 +193,9 @@ def test_compiled_reverse_segment_matches_an_independent_reversing_loop():
     np.testing.assert_allclose(result.steer[0, :n], steers, rtol=0, atol=1e-9)
     # body convention: the lateral offset is left of the vehicle (+y here, facing +x)
     np.testing.assert_allclose(result.lateral[0, :n], np.array(rows)[:, 1], atol=1e-9)
+    # the heading error is the body yaw minus the body reference heading (0 here)
+    wrapped = (np.array(rows)[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    np.testing.assert_allclose(result.heading_error[0, :n], wrapped, atol=1e-9)
     assert abs(rows[-1][1]) < 0.01  # converged onto the path while reversing
 
 
@@ -381,6 +384,7 @@ def test_cli_simulate_writes_per_segment_metrics(tmp_path, capsys):
     text = PARKING_TOML.read_text().replace('"parallel_parking.csv"', f'"{PARKING_CSV}"')
     config.write_text(text.replace("runs = 20", "runs = 2"))
     assert main(["simulate", str(config), "--out", str(tmp_path / "out")]) == 0
+    assert "segment 1: reversing, 7.227 m, 2/2 runs reached its end" in capsys.readouterr().out
     out = tmp_path / "out"
     assert {p.name for p in out.iterdir()} == {
         "config.toml", "maneuver.png", "metrics.csv", "summary.json", "trajectories.csv",

@@ -185,10 +185,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             config = load_config(args.config)
             with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
                 if config.road["type"] == "maneuver":  # cusps: segment by segment
-                    from utpp.maneuver import run_maneuver, write_maneuver
+                    from utpp.maneuver import describe, run_maneuver, write_maneuver
 
                     moves = run_maneuver(config)
                     written = write_maneuver(args.out, config, moves, args.trajectories)
+                    print(describe(moves))
                 else:
                     result = run_config(config)
                     written = write_simulation(args.out, config, result, args.trajectories)

@@ -116,6 +116,7 @@ __all__ = [
     "ManeuverResult",
     "PathSegment",
     "body_poses",
+    "describe",
     "parallel_parking_waypoints",
     "reversing_steer",
     "run_maneuver",
@@ -388,13 +389,13 @@ class ManeuverResult:
 
     @property
     def reached_end(self) -> NDArray[np.bool_]:
-        """``(runs, segments)``: whether each run reached the end of each segment (else the
-        segment ran out of ``steps``)."""
+        """``(runs, segments)``: whether each run reached the end of each segment, to within
+        1 um of its length (else the segment ran out of ``steps``)."""
         out = np.empty((self.runs, len(self.segments)), dtype=bool)
         for j, (seg, r) in enumerate(zip(self.segments, self.results, strict=True)):
             assert r.station is not None
             last = r.station[np.arange(r.runs), r.row_counts - 1]
-            out[:, j] = last >= seg.length - 1e-9
+            out[:, j] = last >= seg.length - 1e-6
         return out
 
     @property
@@ -708,6 +709,17 @@ def run_maneuver(config: Any) -> ManeuverResult:
         actuator=parts.actuator,
         estimator=parts.estimator,
         lookahead_point=config.controller["lookahead_point"],
+    )
+
+
+def describe(result: ManeuverResult) -> str:
+    """One line per segment: its direction, length and how many runs reached its end."""
+    reached = result.reached_end.sum(axis=0)
+    return "\n".join(
+        f"segment {j}: {'forward' if seg.direction > 0 else 'reversing'}, {seg.length:.3f} m, "
+        f"{int(reached[j])}/{result.runs} runs reached its end"
+        + ("" if reached[j] == result.runs else " (the others ran out of [simulation] steps)")
+        for j, seg in enumerate(result.segments)
     )
 
 
