@@ -55,7 +55,7 @@ def figure(out: Path) -> str:
         f"Per segment, mean over {runs} runs with 95% t-interval (noise-free: one run) "
         f"(`examples/parallel_parking.toml`, seed {base.simulation['seed']}).",
         "",
-        "| controller | segment | direction | length [m] | reached cusp | "
+        "| controller | segment | direction | length [m] | reached its end | "
         + " | ".join(f"{m} [m]" if "lateral" in m else f"{m} [rad]" for m in METRICS)
         + " |",
         "|" + "---|" * (5 + len(METRICS)),

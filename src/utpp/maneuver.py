@@ -70,13 +70,16 @@ steering is the physical ``delta``, the lateral offset is positive to the *left 
 vehicle* (of the path's direction of travel on forward segments, of its right on reversing
 ones: continuous across a cusp), and the heading error is ``theta`` minus the body reference
 heading (the path heading, plus ``pi`` when reversing; the same number as in the loop). The
-stations are along each segment in its order of travel.
+stations are along each segment in its order of travel, and a regulated ``speed`` is the
+speed's magnitude (the segment's ``direction`` gives its sign).
 
 Stops and streams
 -----------------
 A run ends a segment at the first row whose station reaches the segment's end (its
 look-ahead runs on the end tangent until then), so it stops within one step ``u T`` past the
-cusp; the next segment starts from that pose at the same time, with no dwell. The steering
+cusp; the next segment starts from that pose at the same time, with no dwell. A run that
+does not reach a segment's end within ``steps`` periods starts the next segment from where it
+stopped (:attr:`ManeuverResult.reached_end`). The steering
 angle and the steering-rate limit restart from 0 at each segment (the loop's actuator state),
 and a UKF restarts from its first measurement. Segment ``j`` of run ``k`` draws its random
 numbers from the loop's Philox streams with the seed of :func:`segment_seed`: the root seed
