@@ -183,11 +183,7 @@ def test_compiled_reverse_segment_matches_an_independent_reversing_loop():
         steers.append(delta)
         if -q[0] >= 20.0 - 1e-9:
             break
-        th1 = q[2] - u * dt * math.tan(delta) / wheelbase
-        r = wheelbase / math.tan(delta)
-        dx = r * (math.sin(th1) - math.sin(q[2]))
-        dy = -r * (math.cos(th1) - math.cos(q[2]))
-        q = np.array([q[0] + dx, q[1] + dy, th1])
+        q = _reversing_arc(q, delta, u, wheelbase, dt)
     assert n == len(rows)
     np.testing.assert_allclose(result.poses[0, :n], rows, rtol=0, atol=1e-9)
     np.testing.assert_allclose(result.steer[0, :n], steers, rtol=0, atol=1e-9)
@@ -197,6 +193,49 @@ def test_compiled_reverse_segment_matches_an_independent_reversing_loop():
     wrapped = (np.array(rows)[:, 2] + math.pi) % (2 * math.pi) - math.pi
     np.testing.assert_allclose(result.heading_error[0, :n], wrapped, atol=1e-9)
     assert abs(rows[-1][1]) < 0.01  # converged onto the path while reversing
+
+
+def _reversing_arc(q, delta, u, wheelbase, dt):
+    """The physical exact arc at v = -u: th1 = th + v T tan(delta) / L and, for delta != 0,
+    x1 = x + R (sin th1 - sin th), y1 = y - R (cos th1 - cos th) with R = L / tan(delta)."""
+    th1 = q[2] - u * dt * math.tan(delta) / wheelbase
+    r = wheelbase / math.tan(delta)
+    dx = r * (math.sin(th1) - math.sin(q[2]))
+    dy = -r * (math.cos(th1) - math.cos(q[2]))
+    return np.array([q[0] + dx, q[1] + dy, th1])
+
+
+def test_compiled_reverse_on_a_curve_with_noise_matches_the_physical_vehicle():
+    # a reversing quarter circle (R = 6 m, clockwise in the direction of travel) with the
+    # paper's redraw: the physical vehicle moves by the exact arc at v = -u, steered by
+    # reversing_steer, and is redrawn by S z in global (x, y, theta) with the loop's own
+    # normals (stream 0): the covariance needs no change for the reversed heading
+    from utpp.kernels.loop import NOISE
+    from utpp.kernels.rng import fill_row
+
+    wheelbase, u, dt, radius = 2.7, 1.0, 0.1, 6.0
+    h = np.linspace(0.0, math.pi / 2.0, 200)
+    points = np.column_stack((radius * np.sin(h), radius * np.cos(h) - radius))  # from (0, 0)
+    seg = PathSegment(points, -1, (0, 199))
+    cov = PoseCovariance.from_matrix([[4e-4, 1e-4, 2e-4], [1e-4, 9e-4, -3e-4], [2e-4, -3e-4, 1e-3]])
+    ut = UnscentedPurePursuit(
+        PurePursuit(wheelbase=wheelbase, lookahead_gain=2.0), cov, SigmaPoints()
+    )
+    noise = PaperNoise(cov, 1e6)  # the lateral bound never acts
+    start = np.array([0.0, 0.1, math.pi])  # body facing -x, travelling +x
+    got = simulate_maneuver(
+        [seg], ut, Vehicle(wheelbase, u, "exact"), start=start, dt=dt, steps=40, seed=3,
+        noise=noise, first_run=4,
+    ).results[0]  # fmt: skip
+    road = seg.road()
+    q, z = start.copy(), np.empty(3)
+    for k in range(40):
+        np.testing.assert_allclose(got.poses[0, k], q, rtol=0, atol=1e-9)
+        delta = float(reversing_steer(ut, road, q, speed=u).angle)
+        assert got.steer[0, k] == pytest.approx(delta, abs=1e-9)
+        fill_row(3, 4, k, NOISE, z)
+        q = _reversing_arc(q, delta, u, wheelbase, dt) + cov.factor @ z
+    assert int(got.row_counts[0]) == 41  # 4 m of a 9.4 m arc: steps ran out first
 
 
 def test_one_forward_segment_is_the_plain_simulation():
@@ -428,7 +467,7 @@ def test_reversing_rows_in_a_waypoints_road_are_refused(tmp_path):
 def test_maneuver_only_in_simulate_and_without_stanley(tmp_path):
     path = _write(tmp_path, "x,y\n0,0\n5,0\n10,0\n5,0.1\n0,0.2\n", controller='type = "stanley"')
     config = load_config(path)
-    with pytest.raises(ConfigError, match="Stanley's front-axle reference"):
+    with pytest.raises(ConfigError, match="front-axle reference would be a point one wheelbase"):
         run_maneuver(config)
     with pytest.raises(ConfigError, match="driven segment by segment; run it with `utpp simulate`"):
         build_experiment(config)

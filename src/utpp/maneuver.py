@@ -19,7 +19,7 @@ heading is continuous while its direction of travel reverses, so the path must t
 there, and a path that turns back without a change of direction would need the heading to
 jump by about 180 deg. A smooth path sampled every ``h`` metres turns by about ``h kappa`` at
 a waypoint, so 120 deg is no cusp unless the waypoints are more than about 2 turning radii
-apart; a cusp of a sampled path turns by 180 deg less that.
+apart; a cusp of a sampled path turns by nearly 180 deg (less about ``h kappa``).
 
 The reversal transform
 ----------------------
@@ -79,14 +79,18 @@ A run ends a segment at the first row whose station reaches the segment's end (i
 look-ahead runs on the end tangent until then), so it stops within one step ``u T`` past the
 cusp; the next segment starts from that pose at the same time, with no dwell. A run that
 does not reach a segment's end within ``steps`` periods starts the next segment from where it
-stopped (:attr:`ManeuverResult.reached_end`). The steering
-angle and the steering-rate limit restart from 0 at each segment (the loop's actuator state),
-and a UKF restarts from its first measurement. Segment ``j`` of run ``k`` draws its random
+stopped (:attr:`ManeuverResult.reached_end`). The steering angle and the steering-rate
+limit restart from 0 at each segment (the loop's actuator state), and a UKF restarts from
+its first measurement. Segment ``j`` of run ``k`` draws its random
 numbers from the loop's Philox streams with the seed of :func:`segment_seed`: the root seed
 for segment 0 (a one-segment manoeuvre is the plain simulation of its road), for ``j >= 1``
 the first 63 bits of ``numpy.random.SeedSequence(seed, spawn_key=(j,))``. Run ``k``'s
 manoeuvre therefore depends only on ``(seed, k)`` and the configuration, as a single road's
-does, and the segments of a run draw independent numbers.
+does, and the segments of a run draw from distinct streams.
+
+Stanley is refused on a reversing segment: under the transform its front-axle reference
+would become a point one wheelbase *behind* the rear axle, which is no axle of the vehicle
+and does not move along the steered wheel as Stanley's law assumes.
 """
 
 from __future__ import annotations
@@ -335,8 +339,9 @@ def reversing_steer(
 def _check_controller(controller: object, direction: int) -> None:
     if direction < 0 and isinstance(controller, Stanley):
         raise ValueError(
-            "Stanley cannot reverse here: its front-axle reference has no counterpart in the "
-            "reversal transform; use a pure-pursuit controller (pp, utpp, mc-pp, ci-pp)"
+            "Stanley cannot reverse here: under the reversal transform its front-axle reference "
+            "would be a point one wheelbase behind the rear axle (no axle of the vehicle); use "
+            "a pure-pursuit controller (pp, utpp, mc-pp, ci-pp)"
         )
 
 
@@ -687,9 +692,9 @@ def run_maneuver(config: Any) -> ManeuverResult:
     parts = build_experiment(dataclasses.replace(config, road=line, simulation=sim))
     if any(seg.direction < 0 for seg in segments) and isinstance(parts.controller, Stanley):
         raise ConfigError(
-            "[controller] type = 'stanley': the manoeuvre reverses, and Stanley's front-axle "
-            "reference has no counterpart in the reversal transform; use pp, utpp, mc-pp or "
-            "ci-pp"
+            "[controller] type = 'stanley': the manoeuvre reverses, and under the reversal "
+            "transform Stanley's front-axle reference would be a point one wheelbase behind the "
+            "rear axle (no axle of the vehicle); use pp, utpp, mc-pp or ci-pp"
         )
     step = parts.vehicle.speed * parts.dt
     for j, seg in enumerate(segments):
