@@ -4,12 +4,15 @@ example, the experiment file and the command line."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from utpp.cli import main
 from utpp.config import ConfigError, build_experiment, load_config, parse_config
@@ -295,6 +298,42 @@ def test_direction_column_in_conflict_with_the_geometry():
     assert info.value.index == 1
     with pytest.raises(ManeuverError, match="at least 2 distinct"):
         split_at_cusps([(1, 1), (1, 1)])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    data=st.data(),
+    pieces=st.integers(1, 5),
+    start_reversing=st.booleans(),
+)
+def test_cusps_found_on_random_manoeuvres(data, pieces, start_reversing):
+    # pieces of 2..12 stretches of 0.05..2 m turning by at most 40 deg at a waypoint, each
+    # next piece leaving its start turned back by 180 deg minus at most 40 deg
+    turn = st.floats(-math.radians(40), math.radians(40))
+    heading, xy, points, cusp_rows, directions = 0.0, np.zeros(2), [np.zeros(2)], [], []
+    sense = -1 if start_reversing else 1
+    for k in range(pieces):
+        if k:
+            heading += math.pi - data.draw(turn)
+            cusp_rows.append(len(points) - 1)
+            sense = -sense
+        for i in range(data.draw(st.integers(2, 12))):
+            if i:
+                heading += data.draw(turn)
+            xy = xy + data.draw(st.floats(0.05, 2.0)) * np.array(
+                [math.cos(heading), math.sin(heading)]
+            )
+            points.append(xy)
+            directions.append(sense)
+    directions.append(sense)  # the last row's (not used)
+    given_column = split_at_cusps(points, directions)
+    geometric = split_at_cusps(points)
+    bounds = [0, *cusp_rows, len(points) - 1]
+    assert [g.rows for g in given_column] == list(itertools.pairwise(bounds))
+    assert [g.rows for g in geometric] == [g.rows for g in given_column]
+    want = [(-1 if start_reversing else 1) * (-1) ** k for k in range(pieces)]
+    assert [g.direction for g in given_column] == want
+    assert [g.direction for g in geometric] == [(-1) ** k for k in range(pieces)]  # forward first
 
 
 # -- 5. the parking example ---------------------------------------------------------------
