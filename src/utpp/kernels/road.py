@@ -372,7 +372,7 @@ def _piece_foot(tab, i, x, y):
         px, py, dx, dy, ddx, ddy = piece_eval(tab, i, u)
         step = _foot_step(x, y, px, py, dx, dy, ddx, ddy)
         new = min(max(u + step, 0.0), h)
-        if abs(new - u) <= 4.0 * _EPS * (h + abs(_knot(tab, i))):
+        if abs(new - u) <= 4.0 * _EPS * (h + abs(_knot(tab, i)) + abs(x) + abs(y)):
             u = new
             break
         u = new
@@ -535,7 +535,7 @@ def _rtsafe(tab, a, b, s, x, y, d, lo, hi):
             a = s
         else:
             b = s
-        tol = 4.0 * _EPS * max(abs(s), 1.0)
+        tol = 4.0 * _EPS * max(abs(s), 1.0, abs(x) + abs(y))
         newton = h / slope if slope != 0.0 else np.inf
         target = s - newton
         if math.isfinite(newton) and abs(newton) <= tol:
@@ -610,7 +610,7 @@ def _span_foot(tab, x, y, s, lo, hi):
         px, py, dx, dy, ddx, ddy = span_eval(tab, s, lo, hi)
         step = _foot_step(x, y, px, py, dx, dy, ddx, ddy)
         s += step
-        if abs(step) <= 4.0 * _EPS * max(abs(s), 1.0):
+        if abs(step) <= 4.0 * _EPS * max(abs(s), 1.0, abs(x) + abs(y)):
             break
     return s
 
@@ -643,7 +643,7 @@ def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch
             break
         newton = hn / slope
         sn -= newton
-        if abs(newton) <= 4.0 * _EPS * max(abs(sn), 1.0):
+        if abs(newton) <= 4.0 * _EPS * max(abs(sn), 1.0, abs(x) + abs(y)):
             if abs(sn - s_star) <= d / 8.0:
                 px, py, _, _, _, _ = span_eval(tab, sn, lo, hi)
                 tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
