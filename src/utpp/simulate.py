@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, Protocol, overload
 
@@ -37,6 +38,7 @@ from utpp.kernels import loop as kl
 from utpp.kernels.road import RoadTable
 from utpp.metrics import RunMetrics, metrics_from_columns
 from utpp.noise import MeasurementNoise, PaperNoise
+from utpp.progress import runs_done
 from utpp.roads.base import Road
 from utpp.roads.table import build_table, start_stations
 from utpp.vehicle import Actuator, Vehicle
@@ -276,6 +278,7 @@ def simulate(
     trajectories: Literal[True] = ...,
     settle_band: float = ...,
     lane_half_width: float = ...,
+    progress: Callable[[int, int], None] | None = ...,
 ) -> SimulationResult: ...
 
 
@@ -297,6 +300,7 @@ def simulate(
     trajectories: Literal[False],
     settle_band: float = ...,
     lane_half_width: float = ...,
+    progress: Callable[[int, int], None] | None = ...,
 ) -> RunMetrics: ...
 
 
@@ -317,6 +321,7 @@ def simulate(
     trajectories: bool = True,
     settle_band: float = SETTLE_BAND,
     lane_half_width: float = LANE_HALF_WIDTH,
+    progress: Callable[[int, int], None] | None = None,
 ) -> SimulationResult | RunMetrics:
     """Simulate the closed loop for a batch of runs (compiled, parallel over runs).
 
@@ -357,6 +362,10 @@ def simulate(
         False: return only the per-run metrics (memory independent of ``steps``).
     settle_band, lane_half_width : float
         [m], for the metrics (:func:`utpp.metrics.run_metrics`).
+    progress : callable, optional
+        Called as ``progress(new_runs, runs)`` after each chunk of runs (about 0.5 s);
+        default :func:`utpp.progress.runs_done` (a terminal's progress line, if one is
+        active).
 
     Returns
     -------
@@ -387,7 +396,10 @@ def simulate(
     n_rows = np.empty(runs, dtype=np.int64)
     metrics = np.empty((runs, kl.N_METRICS))
     params = np.array([float(dt), float(settle_band), float(lane_half_width)])
-    _run_chunks(data, seed, first_run, steps, starts, s_starts, rows, n_rows, metrics, params)
+    _run_chunks(
+        data, seed, first_run, steps, starts, s_starts, rows, n_rows, metrics, params,
+        runs_done if progress is None else progress,
+    )  # fmt: skip
     if np.any(n_rows < 1):
         k = int(np.argmax(n_rows < 1))
         raise ValueError(
@@ -411,6 +423,7 @@ def _run_chunks(
     n_rows: NDArray[np.int64],
     metrics: NDArray[np.float64],
     params: NDArray[np.float64],
+    progress: Callable[[int, int], None],
 ) -> None:
     """The compiled loop over chunks of runs of about half a second each, so that an
     interrupt (Ctrl-C) is served within about a second."""
@@ -427,6 +440,7 @@ def _run_chunks(
             rows[done:stop] if keep else rows, n_rows[done:stop], metrics[done:stop], params,
         )  # fmt: skip
         elapsed = time.perf_counter() - began
+        progress(stop - done, runs)
         done = stop
         chunk = int(min(max(chunk * min(4.0, 0.5 / max(elapsed, 1e-6)), 16), 1 << 20))
 

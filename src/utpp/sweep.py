@@ -99,7 +99,7 @@ from collections.abc import Callable, Generator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
@@ -122,6 +122,7 @@ from utpp.output import (
     write_json,
     write_table,
 )
+from utpp.progress import Progress
 
 __all__ = [
     "MANIFEST",
@@ -583,29 +584,6 @@ def _one_line(exc: BaseException | str, limit: int = 160) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-# --- progress -------------------------------------------------------------------------------
-
-
-class _Progress:
-    """A one-line text bar, redrawn with ``\\r``; only on a terminal."""
-
-    def __init__(self, stream: IO[str], total: int, done: int, width: int = 30):
-        self.stream, self.total, self.width = stream, total, width
-        self.start = time.perf_counter()
-        self.update(done)
-
-    def update(self, done: int) -> None:
-        filled = round(self.width * done / max(self.total, 1))
-        bar = "#" * filled + "-" * (self.width - filled)
-        elapsed = time.perf_counter() - self.start
-        self.stream.write(f"\rsweep [{bar}] {done}/{self.total} cells {elapsed:6.1f} s")
-        self.stream.flush()
-
-    def close(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
-
-
 # --- the sweep ------------------------------------------------------------------------------
 
 
@@ -784,7 +762,7 @@ def run_sweep(
     for index, problem in damaged:
         say(f"cell {index} ({_where(plan, index)}): damaged ({problem}), recomputed")
     show = sys.stderr.isatty() if progress is None else progress
-    bar: _Progress | None = None
+    bar: Progress | None = None
     ran: list[int] = []
     try:
         make_folder(out / CELLS, out=out)
@@ -802,7 +780,8 @@ def run_sweep(
             else:
                 results = _inline(pending)
             if show:
-                bar = _Progress(sys.stderr, len(plan.tasks), len(done))
+                bar = Progress("sweep", len(plan.tasks), "cells", show=True, delay=0.0)
+                bar.update(len(done))
             try:
                 for index, summary in results:
                     cells[index] = _write_cell(out, plan, index, summary)
