@@ -1,5 +1,5 @@
-"""Command line: ``utpp simulate``, ``reproduce``, ``compare``, ``sweep``, ``study`` and
-``baselines``. Wiring only."""
+"""Command line: ``utpp simulate``, ``reproduce``, ``compare``, ``sweep``, ``study``,
+``baselines``, ``roads``, ``plot-road``, ``report`` and ``animate``. Wiring only."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from utpp import __version__
 from utpp.config import ConfigError, load_config
 from utpp.experiments import reproduce_paper, run_config, write_simulation
 from utpp.output import OutputError, check_output, claim_output
+from utpp.progress import set_quiet, tracker
 from utpp.simulate import TooLargeError
 
 __all__ = ["main"]
@@ -165,7 +166,73 @@ def _parser() -> argparse.ArgumentParser:
         help="refuse a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg, "
         "laneOffset or linked lane border jump > 1 mm): exit 2 instead of warning",
     )
+    _report_parsers(sub)
+    for name, command in sub.choices.items():
+        if name not in ("roads", "plot-road"):
+            command.add_argument(
+                "--quiet", action="store_true", help="no progress line on the terminal"
+            )
     return parser
+
+
+def _report_parsers(sub: argparse._SubParsersAction) -> None:
+    """``utpp report`` and ``utpp animate``."""
+    rpt = sub.add_parser(
+        "report",
+        help="an interactive HTML page of a simulate, compare or sweep result folder",
+        description="Write DIR/report.html: one self-contained page (no network) with the "
+        "road and a replay of every controller's runs (look-ahead points, UTPP's sigma-point "
+        "targets), steering and lateral offset over time, the sortable summary tables and, "
+        "for a sweep, a clickable heat map. The runs are re-simulated from the folder's "
+        "experiment files and checked against its metrics.csv.",
+    )
+    rpt.add_argument("folder", type=Path, help="result folder")
+    rpt.add_argument("--out", type=Path, default=None, help="page (default DIR/report.html)")
+    rpt.add_argument("--runs", default=None, help="runs to replay, e.g. 0,3 or 0-9 (default all)")
+    ani = sub.add_parser(
+        "animate",
+        help="an animated replay (GIF or MP4) of a simulate or compare result folder",
+        description="Animate the replay of 'utpp report' with matplotlib: one panel per run, "
+        "every controller side by side; .gif through Pillow, .mp4 through ffmpeg.",
+    )
+    ani.add_argument("folder", type=Path, help="result folder")
+    ani.add_argument("--out", type=Path, required=True, help="FILE.gif or FILE.mp4")
+    ani.add_argument("--runs", default="0", help="runs, one panel each (default 0)")
+    ani.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
+    ani.add_argument("--follow", action="store_true", help="camera following the vehicle")
+    ani.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        help="simulated seconds per second (default real time, faster to keep <= "
+        "--max-frames frames)",
+    )
+    ani.add_argument("--max-frames", type=int, default=200, help="frame budget (default 200)")
+
+
+def _report_command(args: argparse.Namespace) -> int:
+    """Run ``utpp report`` or ``utpp animate``."""
+    from utpp.progress import tracker
+
+    with tracker(args.command):  # the re-simulated runs
+        if args.command == "report":
+            from utpp.report import write_report
+
+            path = write_report(args.folder, args.out, args.runs)
+        else:
+            from utpp.animate import animate
+
+            path = animate(
+                args.folder,
+                args.out,
+                runs=args.runs,
+                fps=args.fps,
+                follow=args.follow,
+                speed=args.speed,
+                max_frames=args.max_frames,
+            )
+    print(f"wrote {path}")
+    return 0
 
 
 def _at_least(*checks: tuple[str, int, int]) -> None:
@@ -178,13 +245,17 @@ def _at_least(*checks: tuple[str, int, int]) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``utpp`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
+    set_quiet(getattr(args, "quiet", False))
     try:
         if getattr(args, "out", None) is not None:  # every command that writes: fail first
-            check_output(args.out, kind="file" if args.command == "plot-road" else "folder")
+            files = ("plot-road", "report", "animate")
+            check_output(args.out, kind="file" if args.command in files else "folder")
+        if args.command in ("report", "animate"):
+            return _report_command(args)
         if args.command == "simulate":
             config = load_config(args.config)
-            with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
-                result = run_config(config)
+            with claim_output(args.out), tracker("simulate", config.simulation["runs"]):
+                result = run_config(config)  # staged: an interrupt leaves --out as it was
                 written = write_simulation(args.out, config, result, args.trajectories)
             print(f"wrote {len(written)} files to {args.out}")
             return 0
@@ -192,7 +263,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             _at_least(
                 ("--runs", args.runs, 2), ("--steps", args.steps, 1), ("--seed", args.seed, 0)
             )
-            table = reproduce_paper(args.out, runs=args.runs, steps=args.steps, seed=args.seed)
+            from utpp.scenarios import PAPER_CASES, PAPER_ROADS
+
+            with tracker("reproduce", len(PAPER_ROADS) * len(PAPER_CASES) * args.runs):
+                table = reproduce_paper(args.out, runs=args.runs, steps=args.steps, seed=args.seed)
             print(table)
             print(f"wrote figures and tables to {args.out}")
             return 0
@@ -204,7 +278,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 ("--sweep-runs", args.sweep_runs, 2),
                 ("--seed", args.seed, 0),
             )
-            path = run_study(args.out, runs=args.runs, sweep_runs=args.sweep_runs, seed=args.seed)
+            with tracker("study"):
+                path = run_study(
+                    args.out, runs=args.runs, sweep_runs=args.sweep_runs, seed=args.seed
+                )
             print(f"wrote {path}")
             return 0
         if args.command == "baselines":
@@ -216,13 +293,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 ("--curve-steps", args.curve_steps, 101),
                 ("--seed", args.seed, 0),
             )
-            path = run_baselines(
-                args.out,
-                runs=args.runs,
-                curve_runs=args.curve_runs,
-                curve_steps=args.curve_steps,
-                seed=args.seed,
-            )
+            with tracker("baselines"):
+                path = run_baselines(
+                    args.out,
+                    runs=args.runs,
+                    curve_runs=args.curve_runs,
+                    curve_steps=args.curve_steps,
+                    seed=args.seed,
+                )
             print(f"wrote {path}")
             return 0
         if args.command == "compare":
@@ -232,7 +310,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if value is not None and value < low:
                     raise ConfigError(f"{name} = {value}: must be >= {low}")
             config = load_config(args.config)
-            with claim_output(args.out):
+            runs = args.runs if args.runs is not None else config.simulation["runs"]
+            total = len(args.controllers.split(",")) * runs
+            with claim_output(args.out), tracker("compare", total):
                 comparison = compare(config, args.controllers, runs=args.runs, seed=args.seed)
                 markdown, written = write_comparison(args.out, comparison)
             print(markdown)

@@ -327,19 +327,27 @@
       draw();
     }
     let last = null;
+    // the next frame: at the display's refresh, or after 50 ms where the page is not
+    // rendered (a hidden or headless page gets no animation frames)
+    function schedule() {
+      let done = false;
+      const f = () => { if (!done) { done = true; tick(performance.now()); } };
+      requestAnimationFrame(f);
+      setTimeout(f, 50);
+    }
     function tick(now) {
       if (!state.playing) return;
       if (last !== null) state.pos = Math.min(state.pos + (now - last) / 1000 * state.speed / D.dt, maxN() - 1);
       last = now;
       draw();
       if (state.pos >= maxN() - 1) { pause(); return; }
-      requestAnimationFrame(tick);
+      schedule();
     }
     function play() {
       if (state.playing) return;
       if (state.pos >= maxN() - 1) state.pos = 0;
       state.playing = true; last = null; playBtn.textContent = "Pause";
-      requestAnimationFrame(tick);
+      schedule();
     }
     function pause() { state.playing = false; playBtn.textContent = "Play"; }
     playBtn.addEventListener("click", () => (state.playing ? pause() : play()));
@@ -373,11 +381,11 @@
       if (!state.playing) draw();
     }, { passive: false });
     window.addEventListener("resize", () => { if (!state.playing) draw(); });
-    Object.assign(api, {
-      play, pause, seek, selectRun,
-      get step() { return Math.floor(state.pos); },
-      get playing() { return state.playing; },
-      get run() { return state.run; },
+    Object.assign(api, { play, pause, seek, selectRun });
+    Object.defineProperties(api, {  // live values (Object.assign would copy them once)
+      step: { get: () => Math.floor(state.pos) },
+      playing: { get: () => state.playing },
+      run: { get: () => state.run },
     });
     fit();
     selectRun(0);

@@ -39,7 +39,7 @@ from utpp.report.replay import (
 )
 from utpp.simulate import LANE_HALF_WIDTH
 
-__all__ = ["folder_kind", "parse_runs", "report_data", "write_report"]
+__all__ = ["folder_kind", "folder_replays", "parse_runs", "report_data", "write_report"]
 
 COLORS = (
     "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
@@ -238,55 +238,90 @@ def _per_run(rows: list[dict[str, str]], label: str | None) -> dict[str, Any]:
 # --- the folders ----------------------------------------------------------------------------
 
 
-def _simulate_data(folder: Path, runs: str | None) -> dict[str, Any]:
-    config = load_config_file(folder / "config.toml")
-    summary = _read_json(folder / "summary.json")
+def folder_replays(
+    folder: str | Path, runs: str | None = None
+) -> tuple[list[ControllerReplay], list[int]]:
+    """The controllers' replays of a ``simulate`` or ``compare`` folder.
+
+    Re-simulates runs ``min(runs) .. max(runs)`` of every controller from the folder's
+    experiment files and checks them against its ``metrics.csv``
+    (:func:`utpp.report.replay.check_reproduced`).
+
+    Returns
+    -------
+    replays : list of ControllerReplay
+        In the folder's controller order.
+    keep : list of int
+        Indices of the wanted runs within each replay's runs.
+
+    Raises
+    ------
+    ReportError
+        A sweep folder (it keeps no runs), a missing file, bad ``runs``, a run that does
+        not reproduce.
+    """
+    folder = Path(folder)
+    kind = folder_kind(folder)
+    if kind == "sweep":
+        raise ReportError(
+            f"{folder}: a sweep keeps no runs to replay; replay one of its cells with "
+            "utpp compare and its configuration"
+        )
     metrics = read_metrics(folder / "metrics.csv")
-    label = str(config.controller["type"])
-    selected = parse_runs(runs, int(config.simulation["runs"]))
-    replay = replay_controller(label, config, (selected[0], selected[-1] + 1))
-    check_reproduced(replay, metrics, folder / "metrics.csv")
+    if kind == "simulate":
+        config = load_config_file(folder / "config.toml")
+        entries = [(str(config.controller["type"]), config)]
+        available = int(config.simulation["runs"])
+    else:
+        manifest = _read_json(folder / "comparison.json")
+        entries = []
+        for entry in manifest["controllers"]:
+            label = entry["label"]
+            name = entry.get("config_file", f"config_{sanitize_label(label)}.toml")
+            entries.append((label, load_config_file(folder / name)))
+        available = int(manifest["runs"])
+    selected = parse_runs(runs, available)
+    replays = []
+    for label, config in entries:
+        replay = replay_controller(label, config, (selected[0], selected[-1] + 1))
+        rows = metrics if kind == "simulate" else [r for r in metrics if r["controller"] == label]
+        check_reproduced(replay, rows, folder / "metrics.csv")
+        replays.append(replay)
+    return replays, [i - selected[0] for i in selected]
+
+
+def _simulate_data(folder: Path, runs: str | None) -> dict[str, Any]:
+    summary = _read_json(folder / "summary.json")
+    replays, keep = folder_replays(folder, runs)
+    label = replays[0].label
     rows = []
     stored = summary.get("metrics", {})
     for name in (n for n in METRIC_NAMES if n in stored):
         entry = stored[name]
         lo, hi = entry.get("ci95", [None, None])
         rows.append(["mean", label, "", name, int(summary["runs"]), entry["mean"], lo, hi, ""])
-    keep = [i - selected[0] for i in selected]
     return {
         "title": f"utpp simulate: {label}, {summary['runs']} runs of {summary['steps']} steps",
         "dt": float(summary["dt"]),
-        "replays": [replay],
+        "replays": replays,
         "keep": keep,
         "summary": rows,
-        "perrun": _per_run(metrics, label),
+        "perrun": _per_run(read_metrics(folder / "metrics.csv"), label),
     }
 
 
 def _compare_data(folder: Path, runs: str | None) -> dict[str, Any]:
     manifest = _read_json(folder / "comparison.json")
-    metrics = read_metrics(folder / "metrics.csv")
-    selected = parse_runs(runs, int(manifest["runs"]))
-    replays = []
-    for entry in manifest["controllers"]:
-        label = entry["label"]
-        config = load_config_file(
-            folder / entry.get("config_file", f"config_{sanitize_label(label)}.toml")
-        )
-        replay = replay_controller(label, config, (selected[0], selected[-1] + 1))
-        check_reproduced(
-            replay, [r for r in metrics if r["controller"] == label], folder / "metrics.csv"
-        )
-        replays.append(replay)
+    replays, keep = folder_replays(folder, runs)
     labels = ", ".join(manifest["labels"])
     return {
         "title": f"utpp compare: {labels}, {manifest['runs']} runs of up to "
         f"{manifest['steps']} steps",
         "dt": float(manifest["dt"]),
         "replays": replays,
-        "keep": [i - selected[0] for i in selected],
+        "keep": keep,
         "summary": _summary_rows(_read_csv(folder / "summary.csv")),
-        "perrun": _per_run(metrics, None),
+        "perrun": _per_run(read_metrics(folder / "metrics.csv"), None),
     }
 
 
