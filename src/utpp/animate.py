@@ -36,7 +36,7 @@ FORMATS = (".gif", ".mp4")
 def frame_steps(
     rows: int, dt: float, fps: float, speed: float | None, max_frames: int
 ) -> np.ndarray:
-    """The simulation row shown in each frame: ``round(k speed / (fps dt))`` for frames
+    """The simulation row shown in each frame: ``floor(k speed / (fps dt))`` for frames
     ``k = 0, 1, ...`` up to the last row (always included).
 
     Parameters
@@ -58,7 +58,7 @@ def frame_steps(
         speed = max(1.0, duration * fps / max_frames)
     per_frame = speed / (fps * dt)  # rows per frame
     count = math.floor((rows - 1) / per_frame) + 1
-    steps = np.minimum(np.rint(np.arange(count) * per_frame).astype(np.int64), rows - 1)
+    steps = np.minimum(np.floor(np.arange(count) * per_frame + 1e-9).astype(np.int64), rows - 1)
     if steps[-1] != rows - 1:
         steps = np.append(steps, rows - 1)
     return steps
