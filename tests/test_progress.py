@@ -54,7 +54,7 @@ def test_draws_on_a_terminal_and_obeys_quiet():
         bar.update(k)
     bar.close()
     text = tty.getvalue()
-    assert text.count("\r") == 5 and "4/4 cells" in text and text.endswith("\n")
+    assert text.count("\r") == 4 and "4/4 cells" in text and text.endswith("\n")
     set_quiet(True)
     tty = Tty()
     bar = Progress("x", 4, stream=tty, delay=0.0, interval=0.0, show=True)

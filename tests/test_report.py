@@ -42,28 +42,53 @@ def _vehicle_frame(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
 # --- the replay data ------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("example", [CIRCLE, CURVES])
-def test_utpp_steering_is_the_ut_mean_of_the_sigma_targets(example, tmp_path):
+@pytest.mark.parametrize(
+    ("example", "extra"),
+    [
+        (CIRCLE, {}),
+        (CURVES, {}),
+        (CURVES, {"controller.lookahead_point": "osculating"}),
+        (
+            CURVES,
+            {
+                "noise.model": "measurement",
+                "estimator.type": "ukf",
+                "uncertainty.vehicle.sigma_x": 0.05,  # a positive definite filter
+            },
+        ),
+    ],
+    ids=["circle", "curves", "curves-osculating", "curves-measured-ukf"],
+)
+def test_utpp_steering_is_the_ut_mean_of_the_sigma_targets(example, extra):
     """The steering the simulator applied is the UT mean (paper eq. 3-5) of the pursuit
     angles ``arctan(2 L y / d^2)`` (eq. 23) toward the 7 recomputed targets, each in its own
-    sigma point's frame: the targets are the ones the controller used. alpha = 1 spreads the
-    sigma points, so a wrong sigma target changes the mean."""
+    sigma point's frame (sigma points of the pose the controller saw: with the UKF its
+    filtered mean and the Cholesky factor of its covariance): the targets are the ones the
+    controller used. alpha = 1 spreads the sigma points, so a wrong sigma target changes the
+    mean."""
     config = apply_overrides(
         load_config(example),
-        {"ut.alpha": 1.0, "simulation.runs": 2, "simulation.steps": 120},
+        {"ut.alpha": 1.0, "simulation.runs": 2, "simulation.steps": 120, **extra},
     )
     replay = replay_controller("utpp", config)
     r = replay.result
     ut = config.ut
     scale = ut["alpha"] ** 2 * (3 + ut["kappa"])  # L + lambda
-    factor = build_experiment(config).controller.covariance.factor  # P = S S^T
+    n = int(r.row_counts.min())
+    if r.estimate_cov is None:
+        assert r.observed is None
+        factor = np.broadcast_to(build_experiment(config).controller.covariance.factor, (3, 3))
+        factor = np.broadcast_to(factor, (r.runs, n, 3, 3))
+        seen = r.poses[:, :n]
+    else:
+        factor = np.linalg.cholesky(r.estimate_cov[:, :n])  # P = S S^T, positive definite
+        seen = r.observed[:, :n]
     root = factor * math.sqrt(scale)
     # sigma poses in the order of the targets: +S_1, -S_1, +S_2, -S_2, +S_3, -S_3
-    offsets = np.zeros((7, 3))
+    offsets = np.zeros((r.runs, n, 7, 3))
     for j in range(3):
-        offsets[1 + 2 * j], offsets[2 + 2 * j] = root[:, j], -root[:, j]
-    n = int(r.row_counts.min())
-    poses = r.poses[:, :n, None, :] + offsets[None, None, :, :]
+        offsets[:, :, 1 + 2 * j], offsets[:, :, 2 + 2 * j] = root[..., j], -root[..., j]
+    poses = seen[:, :, None, :] + offsets
     local = _vehicle_frame(poses, replay.targets[:, :n])
     d = replay.distance[:, :n, None]
     angles = np.arctan(2.0 * replay.wheelbase * local[..., 1] / d**2)
@@ -72,11 +97,12 @@ def test_utpp_steering_is_the_ut_mean_of_the_sigma_targets(example, tmp_path):
     mean = angles @ weights
     assert np.isfinite(mean).all()
     np.testing.assert_allclose(mean, r.steer[:, :n], rtol=0, atol=1e-9)
-    # every target lies on the road's look-ahead circle of its sigma pose
-    np.testing.assert_allclose(np.hypot(local[..., 0], local[..., 1]), d.repeat(7, -1), atol=1e-6)
+    if "controller.lookahead_point" not in extra:  # exact: on the look-ahead circle
+        ring = np.hypot(local[..., 0], local[..., 1])
+        np.testing.assert_allclose(ring, d.repeat(7, -1), atol=1e-6)
 
 
-def test_pp_steering_points_at_the_lookahead_point(tmp_path):
+def test_pp_steering_points_at_the_lookahead_point():
     config = apply_overrides(
         load_config(CURVES),
         {"controller.type": "pp", "simulation.runs": 2, "simulation.steps": 150},
@@ -127,6 +153,7 @@ def test_encoding_round_trips_to_its_rounding():
 
 def test_parse_runs():
     assert parse_runs(None, 3) == [0, 1, 2]
+    assert parse_runs(None, 1000) == list(range(20))  # the default: the first 20
     assert parse_runs("2,0-1", 5) == [0, 1, 2]
     for bad in ("5", "x", "3-1", ""):
         with pytest.raises(ReportError, match="--runs"):

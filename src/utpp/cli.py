@@ -188,7 +188,9 @@ def _report_parsers(sub: argparse._SubParsersAction) -> None:
     )
     rpt.add_argument("folder", type=Path, help="result folder")
     rpt.add_argument("--out", type=Path, default=None, help="page (default DIR/report.html)")
-    rpt.add_argument("--runs", default=None, help="runs to replay, e.g. 0,3 or 0-9 (default all)")
+    rpt.add_argument(
+        "--runs", default=None, help="runs to replay, e.g. 0,3 or 0-49 (default the first 20)"
+    )
     ani = sub.add_parser(
         "animate",
         help="an animated replay (GIF or MP4) of a simulate or compare result folder",

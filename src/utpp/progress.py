@@ -104,6 +104,7 @@ class Progress:
         self.done = 0
         self._drawn = 0.0  # time of the last redraw; 0: never drawn
         self._width = 0
+        self._drawn_done = -1
 
     def add(self, n: int = 1) -> None:
         """``n`` more units are done."""
@@ -126,11 +127,14 @@ class Progress:
         self.stream.flush()
         self._width = len(line)
         self._drawn = now
+        self._drawn_done = self.done
 
     def close(self) -> None:
-        """Draw the final state (if anything was drawn) and end the line."""
+        """Draw the final count (if a line was drawn and the count changed since) and end
+        the line."""
         if self.show and self._drawn:
-            self._draw(time.perf_counter())
+            if self._drawn_done != self.done:
+                self._draw(time.perf_counter())
             self.stream.write("\n")
             self.stream.flush()
 

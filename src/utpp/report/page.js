@@ -399,8 +399,12 @@
     const cols = ["rms_lateral", "max_lateral", "rms_steer", "time_outside_lane"];
     const sec = el("section", { id: "runs" });
     sec.append(el("h2", {}, "Per-run metrics"));
-    sec.append(el("p", { class: "note" },
-      replay ? "Click a run to replay it." : ""));
+    const all = D.perrun[labels[0]].run.length;
+    sec.append(el("p", { class: "note" }, replay
+      ? "Click a run to replay it" + (replay.runs.length < all
+        ? ` (this page replays ${replay.runs.length} of the ${all} runs; utpp report --runs ` +
+          "chooses them)." : ".")
+      : ""));
     const columns = [{ name: "run" }];
     for (const l of labels) for (const m of cols) {
       columns.push({ name: `${l}: ${metricName(m)}`, show: ((mm) => (v) => fmt(v, mm))(m) });

@@ -67,10 +67,16 @@ def folder_kind(folder: Path) -> str:
     )
 
 
+DEFAULT_REPLAYS = 20
+"""Runs replayed without ``--runs``: the first 20 (a 20-run compare on a 1 km road is ~3 MB)."""
+
+
 def parse_runs(text: str | None, available: int) -> list[int]:
-    """The run indices of ``--runs`` (``"0,3,5"`` or ``"0-4"`` ranges), default all."""
+    """The run indices of ``--runs`` (``"0,3,5"`` or ``"0-4"`` ranges), default the first
+    :data:`DEFAULT_REPLAYS`. The runs from the first to the last wanted one are
+    re-simulated (``"0,999"`` simulates 1000 runs)."""
     if text is None:
-        return list(range(available))
+        return list(range(min(available, DEFAULT_REPLAYS)))
     runs: list[int] = []
     for part in text.split(","):
         part = part.strip()
