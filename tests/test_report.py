@@ -228,6 +228,16 @@ def test_sweep_page_has_every_cell(sweep_folder):
     assert sw["cells"][3]["values"] == ["0.1", "1.0"]  # resolved (sweep.csv)
 
 
+def test_interrupted_sweep_shows_its_finished_cells(sweep_folder, tmp_path):
+    copy = tmp_path / "cut"
+    shutil.copytree(sweep_folder, copy)
+    (copy / "sweep.csv").unlink()
+    (copy / "cells" / "cell_0001.csv").unlink()
+    data = report_data(copy)
+    assert [c["cell"] for c in data["sweep"]["cells"]] == [0, 2, 3]
+    assert "(3 of 4 cells" in data["title"]
+
+
 def test_cli_errors(tmp_path, capsys, sweep_folder):
     assert main(["report", str(tmp_path)]) == 2
     assert "not a utpp result folder" in capsys.readouterr().err

@@ -9,7 +9,7 @@ so the file opens from disk, offline.
 Data are inline JSON, rounded to what can be seen and delta-encoded (each array holds its
 first rounded value and then the differences, small integers): positions and lengths in mm,
 angles in 1e-4 rad (steering) or mrad (yaw). A 20-run comparison of two controllers on the
-1.15 km ``curves.xodr`` road is about 2 MB.
+1.15 km ``curves.xodr`` road is about 3 MB.
 """
 
 from __future__ import annotations
@@ -333,7 +333,12 @@ def _compare_data(folder: Path, runs: str | None) -> dict[str, Any]:
 
 def _sweep_data(folder: Path) -> dict[str, Any]:
     manifest = _read_json(folder / "sweep.json")
-    rows = _read_csv(folder / "sweep.csv")
+    if (folder / "sweep.csv").is_file():
+        rows = _read_csv(folder / "sweep.csv")
+    else:  # an interrupted sweep: the finished cells
+        rows = [
+            r for path in sorted((folder / "cells").glob("cell_*.csv")) for r in _read_csv(path)
+        ]
     params = manifest.get("params", [])
     keys = [p["key"] for p in params]
     cells: dict[int, dict[str, Any]] = {}
