@@ -271,8 +271,10 @@ def _chromium() -> str | None:
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
     """A headless Chromium driven by playwright. Skipped only where none is installed and
-    UTPP_REQUIRE_BROWSER is not set (.ci/run sets it and installs chromium)."""
-    required = os.environ.get("UTPP_REQUIRE_BROWSER") == "1"
+    neither UTPP_REQUIRE_BROWSER=1 nor CI is set (.ci/run sets the first and installs
+    chromium); a failure there."""
+    ci = os.environ.get("CI", "").lower() not in ("", "0", "false", "no")
+    required = os.environ.get("UTPP_REQUIRE_BROWSER") == "1" or ci
     exe = _chromium()
     try:
         from playwright.sync_api import sync_playwright
@@ -285,7 +287,7 @@ def browser(tmp_path_factory):
             else "the playwright package is not installed (pip install -e '.[test]')"
         )
         if required:
-            pytest.fail(f"UTPP_REQUIRE_BROWSER=1 but {why}")
+            pytest.fail(f"browser test required (UTPP_REQUIRE_BROWSER=1 or CI) but {why}")
         pytest.skip(f"browser test: {why}")
     with sync_playwright() as p:
         context = p.chromium.launch_persistent_context(
@@ -344,6 +346,17 @@ def test_compare_page_in_chromium(browser, compare_folder):
     page.click("#play")  # pause
     step = page.evaluate("utppReport.step")
     assert int(page.input_value("#slider")) == step > 5
+    # the page decodes the values the simulator gave, to their rounding (mm, 1e-4 rad)
+    replays, _ = folder_replays(compare_folder, "0")
+    r = replays[1].result
+    for key, want, tol in (
+        ("x", r.poses[0, 700, 0], 5e-4),
+        ("lat", r.lateral[0, 700], 5e-4),
+        ("steer", r.steer[0, 700], 5e-5),
+        ("tx", replays[1].targets[0, 700, 0, 0], 5e-4),
+    ):
+        got = page.evaluate(f"utppReport.sample(1, 0, '{key}', 700)")
+        assert abs(got - want) <= tol + 1e-9, key
     # another run, then the sortable table: click a header twice, the order reverses
     page.select_option("#run", "2")
     assert page.evaluate("utppReport.run") == 2

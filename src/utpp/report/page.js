@@ -381,7 +381,8 @@
       if (!state.playing) draw();
     }, { passive: false });
     window.addEventListener("resize", () => { if (!state.playing) draw(); });
-    Object.assign(api, { play, pause, seek, selectRun });
+    const sample = (ci, ri, key, j) => run(ci, ri)[key][j];  // a decoded value, for tests
+    Object.assign(api, { play, pause, seek, selectRun, sample });
     Object.defineProperties(api, {  // live values (Object.assign would copy them once)
       step: { get: () => Math.floor(state.pos) },
       playing: { get: () => state.playing },
