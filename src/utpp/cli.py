@@ -12,7 +12,7 @@ from utpp import __version__
 from utpp.config import ConfigError, load_config
 from utpp.experiments import reproduce_paper, run_config, write_simulation
 from utpp.output import OutputError, check_output, claim_output
-from utpp.progress import set_quiet, tracker
+from utpp.progress import begin, track, tracker
 from utpp.simulate import TooLargeError
 
 __all__ = ["main"]
@@ -247,7 +247,7 @@ def _at_least(*checks: tuple[str, int, int]) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``utpp`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
-    set_quiet(getattr(args, "quiet", False))
+    begin(quiet=getattr(args, "quiet", False))
     try:
         if getattr(args, "out", None) is not None:  # every command that writes: fail first
             files = ("plot-road", "report", "animate")
@@ -256,8 +256,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _report_command(args)
         if args.command == "simulate":
             config = load_config(args.config)
-            with claim_output(args.out), tracker("simulate", config.simulation["runs"]):
-                result = run_config(config)  # staged: an interrupt leaves --out as it was
+            track("simulate", config.simulation["runs"])  # ends when the runs are done
+            with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
+                result = run_config(config)
                 written = write_simulation(args.out, config, result, args.trajectories)
             print(f"wrote {len(written)} files to {args.out}")
             return 0

@@ -19,7 +19,7 @@ import time
 from collections.abc import Iterator
 from typing import IO
 
-__all__ = ["Progress", "format_line", "runs_done", "set_quiet", "tracker"]
+__all__ = ["Progress", "begin", "format_line", "runs_done", "set_quiet", "track", "tracker"]
 
 _QUIET = False
 _ACTIVE: list[Progress] = []
@@ -105,6 +105,7 @@ class Progress:
         self._drawn = 0.0  # time of the last redraw; 0: never drawn
         self._width = 0
         self._drawn_done = -1
+        self.auto = False  # started by track(): ends itself at its total
 
     def add(self, n: int = 1) -> None:
         """``n`` more units are done."""
@@ -160,6 +161,25 @@ def tracker(
         bar.close()
 
 
+def track(label: str, total: int, unit: str = "runs") -> Progress:
+    """Start a run tracker without a ``with``: it counts the simulator's runs like
+    :func:`tracker` and ends itself once ``total`` runs are done (or at the next
+    :func:`begin`)."""
+    bar = Progress(label, total, unit)
+    bar.auto = True
+    _ACTIVE.append(bar)
+    return bar
+
+
+def begin(*, quiet: bool) -> None:
+    """Start of a command: set :func:`set_quiet` and drop the trackers of :func:`track`
+    left by an earlier command that failed before its runs were done."""
+    set_quiet(quiet)
+    for bar in [b for b in _ACTIVE if b.auto]:
+        _ACTIVE.remove(bar)
+        bar.close()
+
+
 def runs_done(new: int, total: int) -> None:
     """Callback of :func:`utpp.simulate.simulate`: ``new`` more of the ``total`` runs of one
     simulation are finished; counted by the innermost active run tracker, if any."""
@@ -167,4 +187,7 @@ def runs_done(new: int, total: int) -> None:
     for bar in reversed(_ACTIVE):
         if bar.unit == "runs":
             bar.add(new)
+            if bar.auto and bar.total is not None and bar.done >= bar.total:
+                _ACTIVE.remove(bar)
+                bar.close()
             return
