@@ -89,3 +89,16 @@ def test_cli_quiet(tmp_path, monkeypatch):
     assert "\r" not in tty.getvalue()  # the sweep's bar (drawn at once on a terminal) is off
     assert main([*args[:-1], "--out", str(tmp_path / "s2")]) == 0
     assert "\r" in tty.getvalue() and "2/2 cells" in tty.getvalue()
+
+
+def test_track_ends_itself_at_its_total_and_at_the_next_command():
+    bar = progress.track("simulate", 10)
+    runs_done(6, 10)
+    assert bar in progress._ACTIVE and bar.done == 6
+    runs_done(4, 10)
+    assert bar not in progress._ACTIVE and bar.done == 10
+    stale = progress.track("simulate", 10)  # a command that failed before its runs were done
+    with tracker("outer", None, stream=io.StringIO()) as outer:
+        progress.begin(quiet=False)
+        assert stale not in progress._ACTIVE and outer in progress._ACTIVE
+    assert progress._ACTIVE == []
