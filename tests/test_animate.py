@@ -56,9 +56,9 @@ def test_frame_steps():
 
 
 def test_gif_of_two_runs(folder, tmp_path):
-    out = animate(folder, tmp_path / "circle.gif", runs="0,1", fps=10)
+    out = animate(folder, tmp_path / "circle.gif", runs="0,1", fps=10, max_frames=30)
     frames = _frames(out)
-    assert len(frames) == len(frame_steps(61, 0.1, 10.0, None, 200)) >= 20
+    assert len(frames) == len(frame_steps(61, 0.1, 10.0, None, 30)) == 31
     # the vehicle moves: the first and last frames differ, consecutive ones little
     first, last = frames[0].astype(int), frames[-1].astype(int)
     assert np.abs(first - last).max(axis=-1).astype(bool).sum() > 500
@@ -68,7 +68,8 @@ def test_gif_of_two_runs(folder, tmp_path):
 
 def test_follow_camera_and_cli(folder, tmp_path, capsys):
     out = tmp_path / "follow.gif"
-    code = main(["animate", str(folder), "--out", str(out), "--follow", "--fps", "20"])
+    args = ["--follow", "--fps", "20", "--max-frames", "25"]
+    code = main(["animate", str(folder), "--out", str(out), *args])
     assert code == 0 and f"wrote {out}" in capsys.readouterr().out
     frames = _frames(out)
     assert len(frames) >= 20
