@@ -220,6 +220,16 @@ def test_page_is_self_contained_and_small(compare_folder):
     assert kinds == {"mean", "proportion", "difference"}
 
 
+def test_no_text_in_the_data_can_end_the_script():
+    from utpp.report.page import render
+
+    html = render({"title": "a </script><b>", "kind": "sweep", "note": "</script><script>x"})
+    assert html.count("</script>") == 2  # the data's and the page script's own
+    assert "<title>a &lt;/script&gt;&lt;b&gt;</title>" in html
+    blob = re.search(r'id="utpp-data">(.*?)</script>', html, re.S).group(1)
+    assert json.loads(blob)["note"] == "</script><script>x"
+
+
 def test_sweep_page_has_every_cell(sweep_folder):
     data = report_data(sweep_folder)
     assert data["kind"] == "sweep" and "controllers" not in data

@@ -34,8 +34,8 @@
   }
 
   document.getElementById("info").textContent =
-    `${D.kind} folder ${D.folder}, utpp ${D.version}. Drag to pan, wheel to zoom; ` +
-    "click a table header to sort.";
+    `${D.kind} folder ${D.folder}, utpp ${D.version}. ` +
+    (D.controllers ? "Drag to pan, wheel to zoom; " : "") + "click a table header to sort.";
 
   // --- sortable tables ------------------------------------------------------------------
   // columns: [{name, text, show(v)}]; rows: arrays of raw values (sorted on the raw value)
@@ -134,6 +134,7 @@
         n: r.n, run: r.run, x: decode(r.x, S.mm), y: decode(r.y, S.mm), yaw: decode(r.yaw, S.yaw),
         steer: decode(r.steer, S.steer), lat: decode(r.lat, S.mm),
         tx: r.tx ? decode(r.tx, S.mm) : null, ty: r.ty ? decode(r.ty, S.mm) : null,
+        ox: r.ox ? decode(r.ox, S.mm) : null, oy: r.oy ? decode(r.oy, S.mm) : null,
         sig: r.sig ? r.sig.map((c) => (c.length ? decode(c, S.mm) : null)) : null,
       };
       cache.set(key, o);
@@ -183,6 +184,7 @@
     legend.append(el("span", { class: "note" },
       "box: vehicle footprint (wheelbase long, illustrative width); ring: look-ahead point" +
       (ctrls.some((c) => c.kind === "utpp") ? "; dots: the 7 sigma points' look-ahead targets (UTPP)" : "") +
+      (ctrls.some((c) => c.runs[0].ox) ? "; cross: the pose the controller saw (measurement model)" : "") +
       (R.lx ? "; grey lines: lane edges" : R.band ? `; dashed: +-${R.band} m band of the lane metric` : "")));
     sec.append(el("div", { class: "controls" }, runSel, playBtn, slider, tLabel,
       el("label", {}, "speed ", speedSel), el("label", {}, follow, " follow vehicle"), fitBtn));
@@ -259,9 +261,16 @@
         g.moveTo(sx(fx - w * Math.cos(a)), sy(fy - w * Math.sin(a)));
         g.lineTo(sx(fx + w * Math.cos(a)), sy(fy + w * Math.sin(a)));
         g.lineWidth = 3.5 * k; g.stroke(); g.lineWidth = 2.2 * k;
+        // the pose the controller saw (measurement model): a cross, the look-ahead from it
+        const ax = r.ox ? r.ox[j] : r.x[j], ay = r.oy ? r.oy[j] : r.y[j];
+        if (r.ox) {
+          const X = sx(ax), Y = sy(ay), h = 5 * k;
+          g.beginPath(); g.moveTo(X - h, Y - h); g.lineTo(X + h, Y + h);
+          g.moveTo(X - h, Y + h); g.lineTo(X + h, Y - h); g.lineWidth = 1.5 * k; g.stroke();
+        }
         if (r.tx) {
           const X = sx(r.tx[j]), Y = sy(r.ty[j]);
-          g.beginPath(); g.moveTo(sx(r.x[j]), sy(r.y[j])); g.lineTo(X, Y);
+          g.beginPath(); g.moveTo(sx(ax), sy(ay)); g.lineTo(X, Y);
           g.setLineDash([3 * k, 3 * k]); g.lineWidth = 1 * k; g.stroke(); g.setLineDash([]);
           g.beginPath(); g.arc(X, Y, 5 * k, 0, 2 * Math.PI); g.lineWidth = 2 * k; g.stroke();
           if (r.sig) {

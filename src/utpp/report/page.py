@@ -150,6 +150,9 @@ def _run_payload(replay: ControllerReplay, i: int) -> dict[str, Any]:
         "steer": encode(r.steer[i, :n], STEER),
         "lat": encode(r.lateral[i, :n], MM),
     }
+    if r.observed is not None:  # the pose the controller saw (measurement model)
+        out["ox"] = encode(_finite_or(replay.seen[i, :n, 0], xy[:, 0]), MM)
+        out["oy"] = encode(_finite_or(replay.seen[i, :n, 1], xy[:, 1]), MM)
     if replay.kind != "stanley":
         t0 = replay.targets[i, :n, 0]
         out["tx"] = encode(_finite_or(t0[:, 0], xy[:, 0]), MM)
