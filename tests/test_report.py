@@ -220,6 +220,33 @@ def test_page_is_self_contained_and_small(compare_folder):
     assert kinds == {"mean", "proportion", "difference"}
 
 
+def test_simulate_folder_under_the_measurement_model(tmp_path):
+    """A simulate folder without trajectories: the runs come back from config.toml, with
+    the filtered pose the controller saw (ox, oy) where it differs from the true one."""
+    cfg = _short(
+        CIRCLE,
+        tmp_path,
+        "measured",
+        **{
+            "noise.model": "measurement",
+            "estimator.type": "ukf",
+            "uncertainty.vehicle.sigma_x": 0.05,
+            "simulation.runs": 3,
+            "simulation.steps": 50,
+        },
+    )
+    out = tmp_path / "sim"
+    assert main(["simulate", str(cfg), "--out", str(out), "--trajectories", "none"]) == 0
+    data = report_data(out, "1-2")
+    (ctrl,) = data["controllers"]
+    assert [r["run"] for r in ctrl["runs"]] == [1, 2]
+    replays, _ = folder_replays(out, "1-2")
+    seen = decode(ctrl["runs"][0]["ox"], MM)
+    np.testing.assert_allclose(seen, replays[0].result.observed[0, :, 0], atol=5e-4 + 1e-12)
+    assert np.abs(seen - replays[0].result.poses[0, :, 0]).max() > 1e-3
+    assert data["summary"][0][3] == "rms_lateral"  # in METRIC_NAMES order
+
+
 def test_no_text_in_the_data_can_end_the_script():
     from utpp.report.page import render
 
