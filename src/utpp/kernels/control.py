@@ -14,6 +14,7 @@ import math
 
 from numba import njit
 
+from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import (
     CURVE,
     frame_at,
@@ -34,7 +35,7 @@ C_SAMPLES, C_QUANTILE, C_ST_GAIN, C_ST_SOFT, C_ADAPTIVE = 10, 11, 12, 13, 14
 C_SIZE = 15
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def lookahead_distance(tab, ctrl, x, y, s0, speed, factor, has_factor):
     """``d_l`` [m]: the paper's ``min(max(K_d v, d_min), d_max)`` (eq. 22), or the adaptive
     law ``clip(K_d v + k_e |e| + k_sigma sigma_lat + k_kappa |kappa|, d_min, d_max)`` with
@@ -59,7 +60,7 @@ def lookahead_distance(tab, ctrl, x, y, s0, speed, factor, has_factor):
     return min(max(d, ctrl[C_DMIN]), ctrl[C_DMAX])
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def pursuit_angle(tx, ty, fallback, d, wheelbase):
     """``arctan(2 L_V y_e / d_l^2)`` (paper eq. 18-23); with the fallback target, ``d_l^2``
     is its squared distance ``|q|^2`` (the arc through the target)."""
@@ -67,18 +68,18 @@ def pursuit_angle(tx, ty, fallback, d, wheelbase):
     return math.atan(2.0 * wheelbase * ty / r2)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _clip(angle, limit):
     return min(max(angle, -limit), limit)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _pp(tab, ctrl, x, y, yaw, s0, d):
     tx, ty, fb, _ = plain_target(tab, x, y, yaw, d, s0)
     return pursuit_angle(tx, ty, fb, d, ctrl[C_WHEELBASE]), fb
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     """The unlimited UT mean of the sigma points' pursuit angles (paper eq. 3-5, 38-39):
     ``delta_0 + W_i sum_i (delta_i - delta_0)`` with ``W_i = 1 / (2 (L + lambda))``, every
@@ -105,7 +106,7 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     return a0 + total / (2.0 * ctrl[C_UT_SCALE]), any_fb
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z):
     """Monte Carlo PP: ``v_0 + mean(v_k - v_0)`` over the PP angles of the samples
     ``X + S z_k`` (rows of ``z``), each projected from the mean's station."""
@@ -135,7 +136,7 @@ def mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z):
     return first + (total + comp) / k_count, any_fb
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def cipp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     """Confidence-band PP (Kim et al. 2023): the mean of the PP angles toward the road
     shifted to ``+-h``, ``h = z_{(1+c)/2} sigma_lat``, along the road normal at the pose."""
@@ -159,7 +160,7 @@ def cipp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     return 0.5 * total, any_fb
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def stanley_angle(tab, ctrl, x, y, yaw, s0, speed):
     """Stanley (Thrun et al. 2006) on the front axle ``p + L_V (cos psi, sin psi)``:
     ``wrap(psi_r - psi) + arctan(k (-e_f) / (k_s + v))``, the front axle projected from the
@@ -172,7 +173,7 @@ def stanley_angle(tab, ctrl, x, y, yaw, s0, speed):
     return psi_e + math.atan(ctrl[C_ST_GAIN] * -e_f / (ctrl[C_ST_SOFT] + speed)), False
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
     """Limited steering [rad] and fallback flag of the controller ``ctrl`` for one pose.
 

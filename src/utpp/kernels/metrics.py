@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numba import njit
 
+from utpp.kernels.jit import KERNEL
+
 __all__ = ["N_METRICS", "run_metrics_into"]
 
 N_METRICS = 11
@@ -19,12 +21,12 @@ N_METRICS = 11
  M_OUTSIDE, M_FALLBACK) = range(N_METRICS)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _wrap(a):
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _neumaier(total, compensation, value):
     """One step of Neumaier's compensated sum: ``(total, compensation)``."""
     t = total + value

@@ -51,6 +51,8 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from utpp.kernels.jit import KERNEL
+
 __all__ = [
     "KEY1",
     "box_muller",
@@ -79,7 +81,7 @@ _TWO_PI = 2.0 * math.pi
 _INT64_LIMIT = 2**63
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _mulhilo(a: np.uint64, b: np.uint64) -> tuple[np.uint64, np.uint64]:
     """Low and high 64-bit words of the 128-bit product ``a * b`` (uint64 in, uint64 out)."""
     a_lo = a & _LO32
@@ -97,7 +99,7 @@ def _mulhilo(a: np.uint64, b: np.uint64) -> tuple[np.uint64, np.uint64]:
     return lo, hi
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def philox4x64(
     c0: np.uint64,
     c1: np.uint64,
@@ -145,7 +147,7 @@ def philox4x64(
     return x0, x1, x2, x3
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def uniform_open(r: np.uint64) -> float:
     """Uniform float64 in the open interval (0, 1) from the 53 high bits of a 64-bit word.
 
@@ -167,7 +169,7 @@ def uniform_open(r: np.uint64) -> float:
     return min(u, _U_MAX)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def box_muller(u0: float, u1: float) -> tuple[float, float]:
     """Two independent standard normals from two uniforms in (0, 1) (Box-Muller).
 
@@ -188,7 +190,7 @@ def box_muller(u0: float, u1: float) -> tuple[float, float]:
     return radius * math.cos(angle), radius * math.sin(angle)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def normal4(
     seed: int, run: int, step: int, stream: int, block: int
 ) -> tuple[float, float, float, float]:
@@ -230,7 +232,7 @@ def normal4(
     return z0, z1, z2, z3
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def normal(seed: int, run: int, step: int, stream: int, index: int) -> float:
     """The ``index``-th standard normal of the ``(seed, run, step, stream)`` sequence.
 
@@ -260,7 +262,7 @@ def normal(seed: int, run: int, step: int, stream: int, index: int) -> float:
     return z[index % 4]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def fill_row(seed: int, run: int, step: int, stream: int, out: NDArray[np.float64]) -> None:
     """``out[j] = normal(seed, run, step, stream, j)`` for a 1-D ``out``, one
     :func:`normal4` call per four entries."""

@@ -51,6 +51,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from utpp.kernels.jit import KERNEL
+
 __all__ = [
     "CIRCLE",
     "CURVE",
@@ -198,12 +200,12 @@ def pack_table(
 # ------------------------------------------------------------------------- pieces
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL, inline="always")
 def _knot(tab, i):
     return tab.data[tab.o_knots + i]
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL, inline="always")
 def piece_of(tab, s):
     """Index of the piece holding station ``s`` (clamped to the first and last piece): the
     last knot at or below ``s``. The knots are nearly uniform (pieces of at most
@@ -233,7 +235,7 @@ def piece_of(tab, s):
     return lo
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL, inline="always")
 def piece_eval(tab, i, u):
     """Point, first and second derivative (d/ds) of piece ``i`` at ``u = s - knots[i]``.
 
@@ -254,7 +256,7 @@ def piece_eval(tab, i, u):
     return x, y, dx * ih, dy * ih, ddx * ih * ih, ddy * ih * ih
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _end_extension(tab, s, at_end):
     """The tangent line beyond the end (``at_end``) or before the start of an open curve."""
     n = tab.n
@@ -269,7 +271,7 @@ def _end_extension(tab, s, at_end):
     return x + u * dx, y + u * dy, dx, dy, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def curve_eval(tab, s):
     """``x, y, x', y', x'', y''`` of a CURVE at station ``s`` [m] (wrapped on loops,
     extended along the end tangents of open roads)."""
@@ -284,7 +286,7 @@ def curve_eval(tab, s):
     return piece_eval(tab, i, s - _knot(tab, i))
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def span_eval(tab, s, lo, hi):
     """Like :func:`curve_eval`, on the smooth span of pieces ``lo..hi`` only: beyond the span
     the span's end polynomial is extrapolated (or, at the ends of an open road, its tangent
@@ -309,7 +311,7 @@ def span_eval(tab, s, lo, hi):
 # ------------------------------------------------------------------------- road frame
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def wrap_station(tab, s):
     """``s`` wrapped into ``[0, length)`` on loops, unchanged otherwise."""
     if tab.closed:
@@ -317,7 +319,7 @@ def wrap_station(tab, s):
     return s
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def frame_at(tab, s):
     """Road point, unit tangent and curvature at station ``s``: ``x, y, tx, ty, kappa``."""
     if tab.kind == LINE:
@@ -334,7 +336,7 @@ def frame_at(tab, s):
     return x, y, dx / v, dy / v, (dx * ddy - dy * ddx) / (v * v * v)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def lateral_at(tab, x, y, s):
     """Signed lateral offset [m] of ``(x, y)`` from the road point at station ``s`` (left
     positive), and the road heading [rad] there."""
@@ -345,7 +347,7 @@ def lateral_at(tab, x, y, s):
 # ------------------------------------------------------------------------- projection
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL, inline="always")
 def _foot_step(x, y, px, py, dx, dy, ddx, ddy):
     """Newton step towards the foot point of ``(x, y)`` on a curve with point, first and
     second derivative ``p, d, dd``: the root of ``g = (p - x) . d``, ``g' = |d|^2 +
@@ -358,7 +360,7 @@ def _foot_step(x, y, px, py, dx, dy, ddx, ddy):
     return -g / dg
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _piece_foot(tab, i, x, y):
     """Nearest point of piece ``i`` (within the piece) to ``(x, y)``: ``(u, distance^2)``."""
     h = 1.0 / tab.data[tab.o_inv_h + i]
@@ -385,7 +387,7 @@ def _piece_foot(tab, i, x, y):
     return best_u, best
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL, inline="always")
 def _lower_bound(tab, i, x, y):
     """A lower bound of the distance from ``(x, y)`` to piece ``i``: to the piece's bounding
     circle (centre and radius stored in the table)."""
@@ -395,7 +397,7 @@ def _lower_bound(tab, i, x, y):
     return math.sqrt(ex * ex + ey * ey) - d[b + 2]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _curve_project(tab, x, y, hint):
     n = tab.n
     if math.isnan(hint):  # global search, pruned by the lower bounds
@@ -447,7 +449,7 @@ def _curve_project(tab, x, y, hint):
     return s
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def project(tab, x, y, hint):
     """Station [m] of the road point nearest to ``(x, y)``, searched locally from ``hint``
     (NaN: a global search). Lines: signed distance along the line from its point; circles:
@@ -468,7 +470,7 @@ def project(tab, x, y, hint):
 # ------------------------------------------------------------------------- closed forms
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def line_target(x, y, cyaw, syaw, d, x0, y0, ux, uy, fallback_branch):
     """Look-ahead point on the line through ``(x0, y0)`` along ``(ux, uy)`` in the vehicle
     frame of the pose (paper eq. 11, 17, 24-26): ``(tx, ty, fallback)``. Where ``|n| > d``
@@ -485,7 +487,7 @@ def line_target(x, y, cyaw, syaw, d, x0, y0, ux, uy, fallback_branch):
     return -offset * vy + root * vx, offset * vx + root * vy, False
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def circle_target(x, y, cyaw, syaw, d, xc, yc, r, sense, fallback_branch):
     """Look-ahead point on the circle (paper eq. 40-42, 45, without inverse trigonometry) in
     the vehicle frame: ``(tx, ty, fallback)``. The root ahead in the travel direction; where
@@ -510,7 +512,7 @@ def circle_target(x, y, cyaw, syaw, d, xc, yc, r, sense, fallback_branch):
 # ------------------------------------------------------------------------- curves, exact
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL, inline="always")
 def _excess(tab, s, x, y, d, lo, hi):
     if lo < 0:
         px, py, dx, dy, _, _ = curve_eval(tab, s)
@@ -520,7 +522,7 @@ def _excess(tab, s, x, y, d, lo, hi):
     return rx * rx + ry * ry - d * d, 2.0 * (rx * dx + ry * dy), px, py
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _rtsafe(tab, a, b, s, x, y, d, lo, hi):
     """Root of ``|c(s) - (x, y)|^2 - d^2`` in ``[a, b]`` (negative at a, >= 0 at b) from the
     first guess ``s``: Newton steps safeguarded by bisection (Press et al., Numerical Recipes,
@@ -558,13 +560,13 @@ def _rtsafe(tab, a, b, s, x, y, d, lo, hi):
     return s
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL, inline="always")
 def _to_vehicle(px, py, x, y, c, s):
     dx, dy = px - x, py - y
     return c * dx + s * dy, -s * dx + c * dy
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def curve_exact(tab, x, y, cyaw, syaw, d, s0):
     """Exact look-ahead on a CURVE from the pose's station ``s0``:
     ``(tx, ty, fallback, s_target)`` with the target in the vehicle frame.
@@ -603,7 +605,7 @@ def curve_exact(tab, x, y, cyaw, syaw, d, s0):
     return tx, ty, True, best_s
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _span_foot(tab, x, y, s, lo, hi):
     """Nearest point of the span model to ``(x, y)`` by Newton iterations from ``s``."""
     for _ in range(30):
@@ -615,7 +617,7 @@ def _span_foot(tab, x, y, s, lo, hi):
     return s
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch):
     """The look-ahead point of a pose on the span model ``lo..hi`` (the local model of a
     mean pose whose target is at ``s_star`` and whose nearest road point is at ``s_foot``).
@@ -686,12 +688,12 @@ def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch
 # ------------------------------------------------------------------------- osculating
 
 
-@njit(cache=True, inline="always")
+@njit(**KERNEL, inline="always")
 def _wp_s(tab, j):
     return tab.data[tab.o_wp_s + j]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _first_at_or_above(tab, st):
     """``np.searchsorted(wp_s, st)``: the first waypoint index with station >= ``st``."""
     lo, hi = 0, tab.m
@@ -704,7 +706,7 @@ def _first_at_or_above(tab, st):
     return lo
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _waypoint_near(tab, station):
     """Index of the waypoint nearest to ``station`` (interior ones on open roads)."""
     n = tab.m
@@ -729,7 +731,7 @@ def _waypoint_near(tab, station):
     return min(max(i, 1), n - 2)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def osculating_model(tab, d, anchor):
     """The paper's reduction at ``anchor + d``: the Menger line or circle through the
     waypoint nearest to that station and its neighbours, as ``(kind, p1, p2, p3, p4)``: a
@@ -759,7 +761,7 @@ def osculating_model(tab, d, anchor):
 # ------------------------------------------------------------------------- public kernels
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def plain_target(tab, x, y, yaw, d, s0):
     """Look-ahead point of one pose with station ``s0`` on the road itself:
     ``(tx, ty, fallback, s_target)`` (vehicle frame, [m])."""
@@ -781,7 +783,7 @@ def plain_target(tab, x, y, yaw, d, s0):
     return curve_exact(tab, x, y, cyaw, syaw, d, s0)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def local_model(tab, x, y, yaw, d, s0):
     """Choose the local road model of a mean pose (module docstring): returns the mean
     pose's own target and the model, ``(tx, ty, fallback, model)`` with ``model`` the tuple
@@ -816,7 +818,7 @@ def local_model(tab, x, y, yaw, d, s0):
     return tx, ty, fb, (kind, p1, p2, p3, p4, 1.0 if fb else 0.0)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def model_target(tab, model, x, y, cyaw, syaw, d):
     """Look-ahead point ``(tx, ty, fallback)`` of a pose near the mean pose that chose
     ``model`` (:func:`local_model`), evaluated on that model and branch; the pose's yaw is

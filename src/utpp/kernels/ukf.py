@@ -24,6 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
+from utpp.kernels.jit import KERNEL
 from utpp.kernels.vehicle import step
 
 __all__ = ["cholesky3", "cholesky_factor", "ukf_predict", "ukf_update", "wrap_angle"]
@@ -32,7 +33,7 @@ _DIM = 3  # pose dimension L
 _POINTS = 2 * _DIM + 1  # sigma points
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def wrap_angle(angle: float) -> float:
     """Wrap an angle to ``[-pi, pi)`` [rad] as :func:`utpp.frames.wrap_angle`.
 
@@ -42,7 +43,7 @@ def wrap_angle(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def _cholesky_lower(
     a00: float, a10: float, a11: float, a20: float, a21: float, a22: float
 ) -> tuple[bool, float, float, float, float, float, float]:
@@ -74,7 +75,7 @@ def _cholesky_lower(
     return True, l00, l10, l11, l20, l21, l22
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def _store_lower(
     out: np.ndarray,
     ok: bool,
@@ -95,7 +96,7 @@ def _store_lower(
     out[2, 0], out[2, 1], out[2, 2] = l20, l21, l22
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def cholesky3(a: np.ndarray, out: np.ndarray) -> bool:
     """Lower Cholesky factor ``L`` (``a = L L^T``) of a 3 x 3 matrix, as
     ``estimation._cholesky``.
@@ -125,7 +126,7 @@ def cholesky3(a: np.ndarray, out: np.ndarray) -> bool:
     return ok
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def _jittered_cholesky(a00, a10, a11, a20, a21, a22):
     """The lower Cholesky factor, or where that fails (a variance that rounded to 0, as the
     x variance of a filter measuring with the paper's sigma_x = 0), the factor of the matrix
@@ -139,7 +140,7 @@ def _jittered_cholesky(a00, a10, a11, a20, a21, a22):
     return ok, l00, l10, l11, l20, l21, l22
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def cholesky_factor(cov: np.ndarray, out: np.ndarray) -> bool:
     """Covariance factor handed to the controllers, as ``simulate._cholesky`` for one run.
 

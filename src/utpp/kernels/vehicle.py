@@ -14,6 +14,8 @@ import math
 
 from numba import njit
 
+from utpp.kernels.jit import KERNEL
+
 __all__ = [
     "EXACT",
     "PAPER",
@@ -33,7 +35,7 @@ EXACT = 1
 _EPS = 2.220446049250313e-16  # np.finfo(np.float64).eps, the 0 substitute of np.sinc
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def sinc(x: float) -> float:
     """Normalized sinc ``sin(pi x) / (pi x)``, exactly as :func:`numpy.sinc` (NumPy >= 2).
 
@@ -55,7 +57,7 @@ def sinc(x: float) -> float:
     return math.sin(y) / y
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def paper_update(
     x: float, y: float, yaw: float, steer: float, speed: float, wheelbase: float, dt: float
 ) -> tuple[float, float, float]:
@@ -89,7 +91,7 @@ def paper_update(
     return x + move * math.cos(heading), y + move * math.sin(heading), heading
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def exact_arc_update(
     x: float, y: float, yaw: float, steer: float, speed: float, wheelbase: float, dt: float
 ) -> tuple[float, float, float]:
@@ -112,7 +114,7 @@ def exact_arc_update(
     return x + c * forward - s * left, y + s * forward + c * left, yaw + beta
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def step(
     model: int,
     x: float,
@@ -147,7 +149,7 @@ def step(
     return math.nan, math.nan, math.nan
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def _clip(value: float, low: float, high: float) -> float:
     """``np.clip`` of a scalar for ``low <= high``: a NaN value propagates."""
     if value < low:
@@ -157,7 +159,7 @@ def _clip(value: float, low: float, high: float) -> float:
     return value
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def actuator_steering(
     command: float, previous: float, dt: float, max_steer: float, max_rate: float
 ) -> float:
@@ -196,7 +198,7 @@ def actuator_steering(
     return delta
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def _maximum(a: float, b: float) -> float:
     """``np.maximum`` of two scalars: NaN if either is NaN."""
     if a != a or b != b:
@@ -204,7 +206,7 @@ def _maximum(a: float, b: float) -> float:
     return a if a >= b else b
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def _minimum(a: float, b: float) -> float:
     """``np.minimum`` of two scalars: NaN if either is NaN."""
     if a != a or b != b:
@@ -212,7 +214,7 @@ def _minimum(a: float, b: float) -> float:
     return a if a <= b else b
 
 
-@njit(cache=True, fastmath=False)
+@njit(**KERNEL)
 def regulated_speed(
     steer: float, speed: float, wheelbase: float, min_radius: float, min_speed: float
 ) -> float:
