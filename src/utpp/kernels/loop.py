@@ -7,6 +7,12 @@ redraw with its lateral bound, or process noise on the true pose). Row ``j`` of 
 the pose at ``t = j dt`` and the steering computed from it; a run on an open road ends at the
 first row whose station reaches the road's end (its own end: runs are independent).
 
+One compiled function, :func:`run_periods`, runs any span of periods of a run from a state
+kept in arrays, and may pause right after a decision: :func:`run_one` runs a whole run with
+it, and the Gymnasium environment (:mod:`utpp.envs`) one period per call for each of its
+environments, with the agent's action in place of (or added to) the controller's command
+before the actuator limits. There is no second copy of the closed loop.
+
 Random numbers are :func:`utpp.kernels.rng.normal` of ``(seed, run, step, stream, index)``:
 stream :data:`NOISE` (the redraw or the process noise, 3 per step), :data:`CONTROLLER`
 (MC-PP's ``K x 3`` per step), :data:`MEASUREMENT` (3 per row) and :data:`ROAD_ERROR` (3 per
@@ -41,6 +47,15 @@ N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA, N_SIZ
 # outputs per row (float), columns of ``rows_out``
 R_X, R_Y, R_YAW, R_STEER, R_COMMAND, R_SPEED, R_STATION, R_LATERAL, R_HEADING = range(9)
 R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_COV, R_SIZE = 9, 10, 11, 12, 13, 22
+# scalar state of a run between calls of run_periods: stations of the true and the observed
+# pose, applied steering and speed of the last period, the last view and its command and
+# fallback flag, the command given to the actuator in the last period
+S_STATION, S_OBS_STATION, S_APPLIED, S_SPEED, S_CX, S_CY, S_CYAW, S_CS = range(8)
+S_COMMAND, S_FALLBACK, S_USED, S_SIZE = 8, 9, 10, 11
+# rows of the scratch array ``work`` (W_ORIGIN stays zero)
+W_Z, W_NEW, W_SEEN, W_MEAS, W_ROAD, W_ORIGIN, W_SIZE = range(7)
+# what the action does to the command of a resumed period
+ACT_NONE, ACT_STEER, ACT_RESIDUAL = 0, 1, 2
 
 
 @njit(cache=True)
@@ -87,71 +102,102 @@ def perceived_pose(tab, z, station, error, out):
 
 
 @njit(cache=True)
-def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s_start, keep, out):
-    """Simulate run ``run`` (module docstring); write ``keep`` rows into ``out`` (``(steps +
-    1, R_SIZE)``) and return the number of rows, or ``-(j + 1)`` if the UKF's covariance
-    stopped being positive definite at row ``j``.
+def run_periods(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, first, last, pause,
+                resume, mode, action, pose, mean, cov, factor, sv, z_flat, work, keep, out):  # fmt: skip
+    """Periods ``first .. last`` of run ``run``: the closed loop of the module docstring.
 
-    ``factors``: ``(4, 3, 3)`` lower-triangular factors: 0 the controller's covariance, 1 the
-    paper noise or process noise, 2 the measurement noise ``Sigma_V``, 3 the road detection
-    error ``Sigma_R``. ``covs``: ``(3, 3, 3)`` the UKF's process covariance ``Q``, its
-    measurement covariance and the prior covariance of row 0.
+    Each period ``k``: the controller's view of ``pose`` and its steering command (the
+    *decision*), the action, the actuator limits and regulated speed, the row ``k`` (into
+    ``out[k]`` if ``keep``), and unless the run ends at row ``k`` the vehicle model and the
+    noise. :func:`run_one` runs ``0 .. steps`` in one call; the Gymnasium environment
+    (:mod:`utpp.envs`) runs one period per call, pausing after the next decision.
+
+    Parameters
+    ----------
+    first, last : int
+        The periods to run.
+    pause : int
+        Stop right after the decision of period ``pause`` (-1: never).
+    resume : bool
+        Period ``first`` was decided by the previous call (its view and command are in
+        ``sv``): start at its action.
+    mode : int
+        What the command of period ``first`` becomes when resuming: :data:`ACT_NONE` the
+        controller's, :data:`ACT_STEER` ``action`` [rad], :data:`ACT_RESIDUAL` the
+        controller's plus ``action``.
+    pose, mean, cov, factor : ndarray
+        The true pose (3,), the UKF's mean (3,) and covariance (3, 3), and the steering law's
+        covariance factor (3, 3): the run's state, updated in place.
+    sv : ndarray, shape (S_SIZE,)
+        The run's scalar state (``S_*``), read at the start and written at the end.
+    z_flat, work : ndarray
+        Scratch: MC-PP's normals ``(3 max(K, 1),)`` and ``(W_SIZE, 3)`` (row W_ORIGIN zeros).
+
+    Returns
+    -------
+    int
+        The number of rows of the run if it ended (at row ``steps`` or the road's end), 0 if
+        it did not, or ``-(j + 1)`` if the UKF's covariance stopped being positive definite at
+        row ``j``.
     """
     kind = int(noise[N_KIND])
     use_ukf = noise[N_UKF] != 0.0
     has_factor = ctrl[0] != 0.0 or use_ukf  # PP (type 0) sees no covariance without a filter
     samples = int(ctrl[C_SAMPLES])
-    z_flat = np.zeros(3 * max(samples, 1))
     z_mc = z_flat.reshape((max(samples, 1), 3))
-    z3 = np.empty(3)
-    pose = start.copy()
-    new = np.empty(3)
-    seen = np.empty(3)
-    zmeas = np.empty(3)
-    road_err = np.empty(3)
-    origin = np.zeros(3)
-    mean = np.empty(3)
-    cov = np.empty((3, 3))
-    factor = factors[0].copy()
-    station = s_start
-    obs_station = s_start
+    z3, new, seen, zmeas, road_err, origin = (
+        work[W_Z], work[W_NEW], work[W_SEEN], work[W_MEAS], work[W_ROAD], work[W_ORIGIN]
+    )
     hold = int(noise[N_HOLD])
     open_end = (not tab.closed) and math.isfinite(tab.length)
     end = tab.length - 1e-9
-    applied = 0.0
     model = int(vehicle[V_MODEL])
     wheelbase, v0, dt = vehicle[V_WHEELBASE], vehicle[V_SPEED], vehicle[V_DT]
     alpha, beta, kappa = noise[N_UT_ALPHA], noise[N_UT_BETA], noise[N_UT_KAPPA]
-    rows = steps + 1
-    for k in range(steps + 1):
-        if kind == MEASUREMENT_NOISE:
-            fill_row(seed, run, k, MEASUREMENT, z3)
-            _add_factor(pose, factors[2], z3, zmeas)
-            z_station = project(tab, zmeas[0], zmeas[1], obs_station)
-            fill_row(seed, run, k // hold, ROAD_ERROR, z3)
-            _add_factor(origin, factors[3], z3, road_err)
-            perceived_pose(tab, zmeas, z_station, road_err, seen)
-            if use_ukf:
-                if k == 0:
-                    mean[:] = seen
-                    cov[:, :] = covs[2]
-                elif not ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean, cov):
-                    return -(k + 1)  # not positive definite: the caller raises
-                seen[:] = mean
-                cholesky_factor(cov, factor)
-            obs_station = project(tab, seen[0], seen[1], z_station)
-            cx, cy, cyaw, cs = seen[0], seen[1], seen[2], obs_station
-        else:
-            cx, cy, cyaw, cs = pose[0], pose[1], pose[2], station
-        if samples > 0:
-            fill_row(seed, run, k, CONTROLLER, z_flat)
-        command, fb = steer(tab, ctrl, cx, cy, cyaw, cs, v0, factor, has_factor, z_mc)
+    station, obs_station = sv[S_STATION], sv[S_OBS_STATION]
+    applied, speed = sv[S_APPLIED], sv[S_SPEED]
+    cx, cy, cyaw, cs = sv[S_CX], sv[S_CY], sv[S_CYAW], sv[S_CS]
+    command, fb, used = sv[S_COMMAND], sv[S_FALLBACK] != 0.0, sv[S_USED]
+    rows = 0
+    for k in range(first, last + 1):
+        if k > first or not resume:
+            if kind == MEASUREMENT_NOISE:
+                fill_row(seed, run, k, MEASUREMENT, z3)
+                _add_factor(pose, factors[2], z3, zmeas)
+                z_station = project(tab, zmeas[0], zmeas[1], obs_station)
+                fill_row(seed, run, k // hold, ROAD_ERROR, z3)
+                _add_factor(origin, factors[3], z3, road_err)
+                perceived_pose(tab, zmeas, z_station, road_err, seen)
+                if use_ukf:
+                    if k == 0:
+                        mean[:] = seen
+                        cov[:, :] = covs[2]
+                    elif not ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean, cov):
+                        rows = -(k + 1)  # not positive definite: the caller raises
+                        break
+                    seen[:] = mean
+                    cholesky_factor(cov, factor)
+                obs_station = project(tab, seen[0], seen[1], z_station)
+                cx, cy, cyaw, cs = seen[0], seen[1], seen[2], obs_station
+            else:
+                cx, cy, cyaw, cs = pose[0], pose[1], pose[2], station
+            if samples > 0:
+                fill_row(seed, run, k, CONTROLLER, z_flat)
+            command, fb = steer(tab, ctrl, cx, cy, cyaw, cs, v0, factor, has_factor, z_mc)
+            if k == pause:
+                break
+        used = command
+        if k == first and resume:
+            if mode == ACT_STEER:
+                used = action
+            elif mode == ACT_RESIDUAL:
+                used = command + action
         if vehicle[V_ACTUATOR] != 0.0:
             applied = veh.actuator_steering(
-                command, applied, dt, vehicle[V_MAX_STEER], vehicle[V_MAX_RATE]
+                used, applied, dt, vehicle[V_MAX_STEER], vehicle[V_MAX_RATE]
             )
         else:
-            applied = command
+            applied = used
         speed = v0
         if vehicle[V_MIN_RADIUS] > 0.0:
             speed = veh.regulated_speed(
@@ -160,7 +206,7 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
         if keep:
             row = out[k]
             row[R_X], row[R_Y], row[R_YAW] = pose[0], pose[1], pose[2]
-            row[R_STEER], row[R_COMMAND], row[R_SPEED] = applied, command, speed
+            row[R_STEER], row[R_COMMAND], row[R_SPEED] = applied, used, speed
             row[R_STATION] = station
             e, psi_r = lateral_at(tab, pose[0], pose[1], station)
             row[R_LATERAL] = e
@@ -183,7 +229,8 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
                 mean, cov, applied, speed, wheelbase, dt, veh.EXACT, covs[0],
                 alpha, beta, kappa, mean, cov,
             ):  # fmt: skip
-                return -(k + 2)
+                rows = -(k + 2)
+                break
             station = project(tab, pose[0], pose[1], station)
         elif kind == PAPER_NOISE:
             fill_row(seed, run, k, NOISE, z3)
@@ -193,7 +240,49 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
         else:
             pose[:] = new
             station = project(tab, pose[0], pose[1], station)
+    sv[S_STATION], sv[S_OBS_STATION] = station, obs_station
+    sv[S_APPLIED], sv[S_SPEED] = applied, speed
+    sv[S_CX], sv[S_CY], sv[S_CYAW], sv[S_CS] = cx, cy, cyaw, cs
+    sv[S_COMMAND], sv[S_FALLBACK], sv[S_USED] = command, 1.0 if fb else 0.0, used
     return rows
+
+
+@njit(cache=True)
+def start_state(vehicle, factors, start, s_start, pose, factor, sv):
+    """The state of a run at its start: the pose ``start`` at station ``s_start`` [m], the
+    wheels straight, the speed of the vehicle, the controller's own covariance factor."""
+    pose[:] = start
+    factor[:, :] = factors[0]
+    sv[:] = 0.0
+    sv[S_STATION] = s_start
+    sv[S_OBS_STATION] = s_start
+    sv[S_SPEED] = vehicle[V_SPEED]
+
+
+@njit(cache=True)
+def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s_start, keep, out):
+    """Simulate run ``run`` (module docstring); write ``keep`` rows into ``out`` (``(steps +
+    1, R_SIZE)``) and return the number of rows, or ``-(j + 1)`` if the UKF's covariance
+    stopped being positive definite at row ``j``.
+
+    ``factors``: ``(4, 3, 3)`` lower-triangular factors: 0 the controller's covariance, 1 the
+    paper noise or process noise, 2 the measurement noise ``Sigma_V``, 3 the road detection
+    error ``Sigma_R``. ``covs``: ``(3, 3, 3)`` the UKF's process covariance ``Q``, its
+    measurement covariance and the prior covariance of row 0.
+    """
+    samples = int(ctrl[C_SAMPLES])
+    z_flat = np.zeros(3 * max(samples, 1))
+    work = np.zeros((W_SIZE, 3))
+    pose = np.empty(3)
+    mean = np.empty(3)
+    cov = np.empty((3, 3))
+    factor = np.empty((3, 3))
+    sv = np.empty(S_SIZE)
+    start_state(vehicle, factors, start, s_start, pose, factor, sv)
+    return run_periods(
+        tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, 0, steps, -1, False,
+        ACT_NONE, 0.0, pose, mean, cov, factor, sv, z_flat, work, keep, out,
+    )  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
@@ -229,4 +318,4 @@ def simulate_runs(
                     buf[j, c] = np.nan
 
 
-__all__ += ["N_METRICS", "R_SIZE", "run_one"]
+__all__ += ["N_METRICS", "R_SIZE", "run_one", "run_periods", "start_state"]
