@@ -102,8 +102,10 @@ def perceived_pose(tab, z, station, error, out):
 
 
 @njit(cache=True)
-def run_periods(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, first, last, pause,
-                resume, mode, action, pose, mean, cov, factor, sv, z_flat, work, keep, out):  # fmt: skip
+def run_periods(
+    tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, first, last, pause, resume,
+    mode, action, pose, mean, cov, factor, sv, z_flat, work, keep, out,
+):  # fmt: skip
     """Periods ``first .. last`` of run ``run``: the closed loop of the module docstring.
 
     Each period ``k``: the controller's view of ``pose`` and its steering command (the
@@ -145,9 +147,8 @@ def run_periods(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, firs
     has_factor = ctrl[0] != 0.0 or use_ukf  # PP (type 0) sees no covariance without a filter
     samples = int(ctrl[C_SAMPLES])
     z_mc = z_flat.reshape((max(samples, 1), 3))
-    z3, new, seen, zmeas, road_err, origin = (
-        work[W_Z], work[W_NEW], work[W_SEEN], work[W_MEAS], work[W_ROAD], work[W_ORIGIN]
-    )
+    z3, new, seen = work[W_Z], work[W_NEW], work[W_SEEN]
+    zmeas, road_err, origin = work[W_MEAS], work[W_ROAD], work[W_ORIGIN]
     hold = int(noise[N_HOLD])
     open_end = (not tab.closed) and math.isfinite(tab.length)
     end = tab.length - 1e-9
