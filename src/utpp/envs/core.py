@@ -1,0 +1,224 @@
+"""The state of N path-tracking environments and their spaces, built from an experiment.
+
+:class:`EnvBatch` turns an experiment configuration (any file ``utpp simulate`` runs) into
+the flat arrays of the compiled loop (:func:`utpp.simulate.loop_data`, the same ones
+``simulate`` builds) and keeps the per-environment state between calls of
+:func:`utpp.envs.batch.step_parallel`. The scalar and the vector environment of
+:mod:`utpp.envs.path_tracking` are thin Gymnasium front ends over it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from utpp.config import (
+    ConfigError,
+    Experiment,
+    ExperimentConfig,
+    apply_overrides,
+    build_experiment,
+    load_config,
+)
+from utpp.envs import batch as kb
+from utpp.kernels import control as kc
+from utpp.kernels import loop as kl
+from utpp.roads.table import start_stations
+from utpp.simulate import LANE_HALF_WIDTH, LoopData, loop_data
+
+__all__ = ["ACTIONS", "EnvBatch", "EnvOptions", "UkfFailedError", "resolve_config"]
+
+ACTIONS = ("steer", "residual")
+"""``action``: the steering angle itself, or a correction added to the controller's."""
+
+DEFAULT_AHEAD = (0.0, 2.0, 5.0, 10.0)
+"""Default stations [m] ahead of the observed pose where the road curvature is observed."""
+
+DEFAULT_RATE_WEIGHT = 0.01
+"""Default ``w_rate`` [m^2 s^2 / rad^2] of the steering-rate term of the reward."""
+
+PARALLEL_FROM = 64
+"""Smallest number of environments stepped on all cores (fewer: one core, no thread
+start-up per call)."""
+
+
+class UkfFailedError(ValueError):
+    """The in-loop UKF's covariance stopped being positive definite."""
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """Options of the environment (besides the experiment file).
+
+    Attributes
+    ----------
+    action : str
+        ``"steer"``: the action is the steering command [rad]; ``"residual"``: it is added
+        to the configured controller's command. The actuator limits of the experiment apply
+        after it either way.
+    rate_weight : float
+        ``w_rate`` [m^2 s^2 / rad^2] >= 0 of the reward ``-(e^2 + w_rate rate^2)``.
+    lane_half_width : float
+        [m] > 0: an episode terminates when the true ``|e|`` exceeds it.
+    curvature_ahead : tuple of float
+        Distances [m] >= 0 ahead of the observed pose's station where the road curvature
+        [1/m] is observed (may be empty).
+    """
+
+    action: str = "steer"
+    rate_weight: float = DEFAULT_RATE_WEIGHT
+    lane_half_width: float = LANE_HALF_WIDTH
+    curvature_ahead: tuple[float, ...] = DEFAULT_AHEAD
+
+    def __post_init__(self) -> None:
+        if self.action not in ACTIONS:
+            raise ConfigError(
+                f"action = {self.action!r}: must be one of " + ", ".join(map(repr, ACTIONS))
+            )
+        for name in ("rate_weight", "lane_half_width"):
+            value = getattr(self, name)
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            ok = (
+                ok and math.isfinite(value) and (value >= 0 if name == "rate_weight" else value > 0)
+            )
+            if not ok:
+                bound = ">= 0" if name == "rate_weight" else "> 0 m"
+                raise ConfigError(f"{name} = {value!r}: must be a finite number {bound}")
+        ahead = self.curvature_ahead
+        good = isinstance(ahead, Sequence) and not isinstance(ahead, str)
+        good = good and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+            for v in ahead
+        )
+        if not good:
+            raise ConfigError(
+                f"curvature_ahead = {ahead!r}: must be a sequence of finite distances >= 0 m"
+            )
+        object.__setattr__(self, "curvature_ahead", tuple(float(v) for v in ahead))
+
+
+def resolve_config(
+    config: str | Path | ExperimentConfig | None, overrides: Mapping[str, Any]
+) -> ExperimentConfig:
+    """The experiment: a file, a parsed configuration or (None) the paper's circle with
+    UTPP and its noise; ``overrides`` are dotted keys (``{"ut.alpha": 1.0}``)."""
+    if config is None:
+        from utpp.scenarios import paper_config
+
+        resolved = paper_config("circle", "utpp_with_noise")
+    elif isinstance(config, ExperimentConfig):
+        resolved = config
+    elif isinstance(config, str | Path):
+        resolved = load_config(config)
+    else:
+        raise ConfigError(
+            f"config = {config!r}: must be an experiment file path or an ExperimentConfig"
+        )
+    return apply_overrides(resolved, dict(overrides)) if overrides else resolved
+
+
+class EnvBatch:
+    """N environments of one experiment, stepped together by one compiled call.
+
+    Environment ``i`` plays run ``runs[i]`` of seed ``seeds[i]`` of the experiment: with the
+    controller's own steering it reproduces that run of :func:`utpp.simulate`.
+    """
+
+    def __init__(self, config: ExperimentConfig, options: EnvOptions, num_envs: int) -> None:
+        self.config = config
+        self.options = options
+        self.experiment: Experiment = build_experiment(config)
+        e = self.experiment
+        self.data: LoopData = loop_data(
+            e.road, e.controller, e.vehicle, e.dt, e.noise, e.actuator, e.estimator
+        )
+        self.num_envs = int(num_envs)
+        n = self.num_envs
+        self.start = np.ascontiguousarray(e.start, dtype=np.float64)
+        self.s_start = float(start_stations(self.data.table, self.start[None, :])[0])
+        self.std0 = np.sqrt(np.diag(e.covariance.matrix)).astype(np.float64)
+        self.ahead = np.array(options.curvature_ahead, dtype=np.float64)
+        self.params = np.zeros(kb.P_SIZE)
+        self.params[kb.P_STEPS] = e.steps
+        self.params[kb.P_LANE] = options.lane_half_width
+        self.params[kb.P_RATE_WEIGHT] = options.rate_weight
+        self.params[kb.P_MODE] = kl.ACT_RESIDUAL if options.action == "residual" else kl.ACT_STEER
+        samples = max(int(self.data.ctrl[kc.C_SAMPLES]), 1)
+        self.seeds = np.zeros(n, dtype=np.int64)
+        self.runs = np.zeros(n, dtype=np.int64)
+        self.pose = np.zeros((n, 3))
+        self.sv = np.zeros((n, kl.S_SIZE))
+        self.extra = np.zeros((n, kb.X_SIZE))
+        self.mean = np.zeros((n, 3))
+        self.cov = np.zeros((n, 3, 3))
+        self.factor = np.zeros((n, 3, 3))
+        self.z = np.zeros((n, 3 * samples))
+        self.work = np.zeros((n, kl.W_SIZE, 3))
+        self.obs_size = kb.OBS_FIXED + self.ahead.size
+        self.obs = np.zeros((n, self.obs_size))
+        self.reward = np.zeros(n)
+        self.terminated = np.zeros(n, dtype=np.bool_)
+        self.truncated = np.zeros(n, dtype=np.bool_)
+        self.lateral = np.zeros(n)
+        self.code = np.zeros(n, dtype=np.int64)
+        self._kernel = kb.step_parallel if n >= PARALLEL_FROM else kb.step_serial
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return self.experiment.dt
+
+    @property
+    def steer_limit(self) -> float:
+        """Bound [rad] of the action space: the controllers' steering bound, the vehicle's
+        ``max_steer_deg`` or else 89 deg (``utpp.controllers.pure_pursuit``)."""
+        return float(self.data.ctrl[kc.C_LIMIT])
+
+    def call(
+        self,
+        reset: NDArray[np.bool_],
+        actions: NDArray[np.float64],
+        hold: NDArray[np.bool_] | None = None,
+    ) -> None:
+        """Reset the environments where ``reset``, leave those where ``hold``, step the
+        others by ``actions`` [rad]."""
+        d = self.data
+        what = np.where(reset, kb.RESET, kb.STEP).astype(np.int8)
+        if hold is not None:
+            what[hold & ~reset] = kb.HOLD
+        self._kernel(
+            d.table, d.ctrl, d.vehicle, d.noise, d.factors, d.covs, self.seeds, self.runs,
+            what, actions, self.params, self.start, self.s_start, self.std0, self.ahead,
+            self.pose, self.sv, self.extra, self.mean, self.cov, self.factor, self.z, self.work,
+            self.obs, self.reward, self.terminated, self.truncated, self.lateral, self.code,
+        )  # fmt: skip
+        if np.any(self.code != kb.OK):
+            i = int(np.argmax(self.code != kb.OK))
+            raise UkfFailedError(
+                f"environment {i} (seed {int(self.seeds[i])}, run {int(self.runs[i])}): the "
+                f"UKF's covariance is not positive definite at step {int(self.extra[i, kb.X_STEP])}"
+                " (even with a jitter of 1e-12 of its trace); check [estimator] and the "
+                "measurement covariances"
+            )
+
+    def info(self) -> dict[str, NDArray[Any]]:
+        """Per-environment truth and diagnostics (copies): see :mod:`utpp.envs`."""
+        s = self.sv
+        return {
+            "pose": self.pose.copy(),
+            "lateral_true": self.lateral.copy(),
+            "station": s[:, kl.S_STATION].copy(),
+            "reference_steer": s[:, kl.S_COMMAND].copy(),
+            "steer": s[:, kl.S_APPLIED].copy(),
+            "command": s[:, kl.S_USED].copy(),
+            "fallback": s[:, kl.S_FALLBACK] != 0.0,
+            "step": self.extra[:, kb.X_STEP].astype(np.int64),
+            "seed": self.seeds.copy(),
+            "run": self.runs.copy(),
+        }
