@@ -16,6 +16,7 @@ from gymnasium.utils.env_checker import check_env
 import utpp.envs
 from utpp.config import ConfigError, apply_overrides, build_experiment, load_config
 from utpp.envs import PathTrackingEnv, PathTrackingVectorEnv, observation_names
+from utpp.envs import batch as kb
 from utpp.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -242,8 +243,9 @@ def test_vector_env_sub_environments_are_the_runs_and_autoreset_next_step():
 
 def test_vector_env_large_batch_parallel_kernel_matches_the_serial_one():
     over = {"simulation.steps": 8}
-    big = PathTrackingVectorEnv(80, CIRCLE, action="residual", **over)  # parallel kernel
-    small = PathTrackingVectorEnv(1, CIRCLE, action="residual", **over)  # serial kernel
+    big = PathTrackingVectorEnv(80, CIRCLE, action="residual", **over)
+    big.core._choose = lambda: kb.step_parallel  # always the parallel kernel
+    small = PathTrackingVectorEnv(1, CIRCLE, action="residual", **over)  # the serial one
     actions = np.random.default_rng(0).uniform(-0.1, 0.1, size=(8, 80, 1))
     big.reset(seed=[100 + i for i in range(80)])
     trace = [big.step(actions[k])[:2] for k in range(8)]

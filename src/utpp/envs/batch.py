@@ -10,18 +10,19 @@ index)`` exactly as in :func:`utpp.simulate`.
 
 State of environment ``i`` (arrays with a leading axis of N): the run's state of
 :func:`~utpp.kernels.loop.run_periods` (true pose, scalars ``S_*``, the UKF's mean and
-covariance, the steering law's covariance factor, scratch) and ``extra[i, X_*]``.
+covariance, the steering law's covariance factor) and ``extra[i, X_*]``.
 """
 
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
 
 from utpp.kernels import loop as kl
-from utpp.kernels.road import frame_at, lateral_at
+from utpp.kernels.road import CIRCLE, LINE, frame_at, lateral_at
 
 __all__ = ["OBS_FIXED", "X_SIZE", "step_parallel", "step_serial"]
 
@@ -36,6 +37,9 @@ P_STEPS, P_LANE, P_RATE_WEIGHT, P_MODE, P_SIZE = range(5)
 OK, UKF_FAILED = 0, 1
 # what a call does to each environment
 STEP, RESET, HOLD = 0, 1, 2
+CHUNKS = 64
+"""Largest number of chunks of environments per call (each chunk: one task of the thread
+pool, with its own state and scratch arrays)."""
 
 
 @njit(cache=True)
@@ -44,26 +48,70 @@ def _wrap(a):
 
 
 @njit(cache=True)
-def _observe(tab, noise, sv_i, cov_i, std0, ahead, obs_i):
-    """The observation of one environment from its last view (``S_CX .. S_CS``)."""
+def _curvature(tab, s):
+    """Road curvature [1/m] at station ``s`` (closed forms for lines and circles)."""
+    if tab.kind == LINE:
+        return 0.0
+    if tab.kind == CIRCLE:
+        return tab.data[3] / tab.data[2]  # sense / R
+    return frame_at(tab, s)[4]
+
+
+@njit(cache=True)
+def _observe(tab, noise, sv_i, cov_i, std0, ahead, e_true, psi_true, obs, i):
+    """Row ``i`` of ``obs``: the observation of one environment from its last view
+    (``S_CX .. S_CS`` of ``sv_i``) and the UKF's covariance ``cov_i``; without the
+    measurement model the view is the true pose, whose offset ``e_true`` [m] and road
+    heading ``psi_true`` [rad] are given."""
     cs = sv_i[kl.S_CS]
-    e, psi_r = lateral_at(tab, sv_i[kl.S_CX], sv_i[kl.S_CY], cs)
-    obs_i[O_LATERAL] = e
-    obs_i[O_HEADING] = _wrap(sv_i[kl.S_CYAW] - psi_r)
-    obs_i[O_SPEED] = sv_i[kl.S_SPEED]
+    if int(noise[kl.N_KIND]) == kl.MEASUREMENT_NOISE:
+        e, psi_r = lateral_at(tab, sv_i[kl.S_CX], sv_i[kl.S_CY], cs)
+    else:
+        e, psi_r = e_true, psi_true
+    obs[i, O_LATERAL] = e
+    obs[i, O_HEADING] = _wrap(sv_i[kl.S_CYAW] - psi_r)
+    obs[i, O_SPEED] = sv_i[kl.S_SPEED]
     if noise[kl.N_UKF] != 0.0:
         for j in range(3):
-            obs_i[O_STD + j] = math.sqrt(max(cov_i[j, j], 0.0))
+            obs[i, O_STD + j] = math.sqrt(max(cov_i[j, j], 0.0))
     else:
         for j in range(3):
-            obs_i[O_STD + j] = std0[j]
+            obs[i, O_STD + j] = std0[j]
     for j in range(ahead.shape[0]):
-        obs_i[OBS_FIXED + j] = frame_at(tab, cs + ahead[j])[4]
+        obs[i, OBS_FIXED + j] = _curvature(tab, cs + ahead[j])
+
+
+@njit(cache=True)
+def _load(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l):
+    """Copy environment ``i``'s state into the chunk's own arrays (element by element: a
+    view of the shared arrays would cost an atomic reference count per use, contended
+    between the threads)."""
+    for j in range(3):
+        pose_l[j] = pose[i, j]
+        mean_l[j] = mean[i, j]
+        for m in range(3):
+            cov_l[j, m] = cov[i, j, m]
+            factor_l[j, m] = factor[i, j, m]
+    for j in range(sv_l.shape[0]):
+        sv_l[j] = sv[i, j]
+
+
+@njit(cache=True)
+def _store(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l):
+    """Copy the chunk's arrays back into environment ``i``'s state."""
+    for j in range(3):
+        pose[i, j] = pose_l[j]
+        mean[i, j] = mean_l[j]
+        for m in range(3):
+            cov[i, j, m] = cov_l[j, m]
+            factor[i, j, m] = factor_l[j, m]
+    for j in range(sv_l.shape[0]):
+        sv[i, j] = sv_l[j]
 
 
 def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, actions, params,
-               start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor, z, work, obs,
-               reward, terminated, truncated, lateral, code):  # fmt: skip
+               start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor, obs, reward,
+               terminated, truncated, lateral, code):  # fmt: skip
     """Step environment ``i`` by ``actions[i]`` [rad] where ``what[i]`` is STEP, reset it
     where RESET, leave it (all its outputs too) where HOLD.
 
@@ -76,7 +124,7 @@ def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, acti
     pose (0 on a reset), ``terminated`` (``|e|`` beyond the lane half width, or the road's
     end reached), ``truncated`` (row ``steps`` reached), the true lateral offset and
     ``code`` (OK, or UKF_FAILED when the filter's covariance stopped being positive
-    definite).
+    definite). The environments are processed in chunks, each with its own state arrays.
     """
     n = pose.shape[0]
     steps = int(params[P_STEPS])
@@ -84,47 +132,69 @@ def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, acti
     dt = vehicle[kl.V_DT]
     open_end = (not tab.closed) and math.isfinite(tab.length)
     end = tab.length - 1e-9
-    no_rows = np.empty((1, kl.R_SIZE))
-    for i in prange(n):
-        if what[i] == HOLD:
-            continue
-        reset = what[i] == RESET
-        pose_i, sv_i, x_i = pose[i], sv[i], extra[i]
-        code[i] = OK
-        if reset:
-            kl.start_state(vehicle, factors, start, s_start, pose_i, factor[i], sv_i)
-            x_i[X_STEP], x_i[X_PREV_APPLIED] = 0.0, 0.0
-            first, resume = 0, False
-        else:
-            first, resume = int(x_i[X_STEP]), True
-            x_i[X_PREV_APPLIED] = sv_i[kl.S_APPLIED]
-            x_i[X_STEP] = first + 1
-        pause = first + 1 if resume else 0
-        r = kl.run_periods(
-            tab, ctrl, vehicle, noise, factors, covs, seeds[i], runs[i], steps, first, pause,
-            pause, resume, mode, actions[i], pose_i, mean[i], cov[i], factor[i], sv_i, z[i],
-            work[i], False, no_rows,
-        )  # fmt: skip
-        if r < 0:
-            code[i] = UKF_FAILED
-            continue
-        station = sv_i[kl.S_STATION]
-        e = lateral_at(tab, pose_i[0], pose_i[1], station)[0]
-        lateral[i] = e
-        if reset:
-            reward[i] = 0.0
-            terminated[i] = False
-            truncated[i] = False
-        else:
-            rate = (sv_i[kl.S_APPLIED] - x_i[X_PREV_APPLIED]) / dt
-            reward[i] = -(e * e + params[P_RATE_WEIGHT] * rate * rate)
-            term = abs(e) > params[P_LANE] or (open_end and station >= end)
-            terminated[i] = term
-            truncated[i] = (not term) and first + 1 >= steps
-        _observe(tab, noise, sv_i, cov[i], std0, ahead, obs[i])
+    samples = max(int(ctrl[kl.C_SAMPLES]), 1)
+    chunks = min(n, CHUNKS)
+    for c in prange(chunks):
+        z = np.zeros(3 * samples)
+        work = np.zeros((kl.W_SIZE, 3))
+        no_rows = np.empty((1, kl.R_SIZE))
+        pose_l, sv_l, mean_l = np.empty(3), np.empty(kl.S_SIZE), np.empty(3)
+        cov_l, factor_l = np.empty((3, 3)), np.empty((3, 3))
+        for i in range(c * n // chunks, (c + 1) * n // chunks):
+            if what[i] == HOLD:
+                continue
+            reset = what[i] == RESET
+            code[i] = OK
+            prev = 0.0
+            if reset:
+                kl.start_state(vehicle, factors, start, s_start, pose_l, factor_l, sv_l)
+                extra[i, X_STEP] = 0.0
+                first, resume = 0, False
+            else:
+                _load(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l)
+                first, resume = int(extra[i, X_STEP]), True
+                prev = sv_l[kl.S_APPLIED]
+                extra[i, X_STEP] = first + 1
+            extra[i, X_PREV_APPLIED] = prev
+            pause = first + 1 if resume else 0
+            r = kl.run_periods(
+                tab, ctrl, vehicle, noise, factors, covs, seeds[i], runs[i], steps, first,
+                pause, pause, resume, mode, actions[i], pose_l, mean_l, cov_l, factor_l, sv_l,
+                z, work, False, no_rows,
+            )  # fmt: skip
+            _store(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l)
+            if r < 0:
+                code[i] = UKF_FAILED
+                continue
+            station = sv_l[kl.S_STATION]
+            e, psi_r = lateral_at(tab, pose_l[0], pose_l[1], station)
+            lateral[i] = e
+            if reset:
+                reward[i] = 0.0
+                terminated[i] = False
+                truncated[i] = False
+            else:
+                rate = (sv_l[kl.S_APPLIED] - prev) / dt
+                reward[i] = -(e * e + params[P_RATE_WEIGHT] * rate * rate)
+                term = abs(e) > params[P_LANE] or (open_end and station >= end)
+                terminated[i] = term
+                truncated[i] = (not term) and first + 1 >= steps
+            _observe(tab, noise, sv_l, cov_l, std0, ahead, e, psi_r, obs, i)
 
 
-step_parallel = njit(cache=True, parallel=True)(_step_envs)
-""":func:`_step_envs` spread over the cores (``prange`` over the environments)."""
-step_serial = njit(cache=True)(_step_envs)
+def _named(function, name):
+    """A copy of ``function`` under another name: numba's on-disk cache is keyed by the
+    function's name and line, so two compilations of one function (serial and parallel)
+    need two names, or one would load the other's machine code."""
+    copy = types.FunctionType(
+        function.__code__, function.__globals__, name, function.__defaults__, function.__closure__
+    )
+    copy.__qualname__ = name
+    copy.__doc__ = function.__doc__
+    return copy
+
+
+step_parallel = njit(cache=True, parallel=True)(_named(_step_envs, "_step_envs_parallel"))
+""":func:`_step_envs` spread over the cores (``prange`` over chunks of environments)."""
+step_serial = njit(cache=True)(_named(_step_envs, "_step_envs_serial"))
 """:func:`_step_envs` on one core, for small batches."""

@@ -10,6 +10,7 @@ the flat arrays of the compiled loop (:func:`utpp.simulate.loop_data`, the same 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,8 +45,13 @@ DEFAULT_RATE_WEIGHT = 0.01
 """Default ``w_rate`` [m^2 s^2 / rad^2] of the steering-rate term of the reward."""
 
 PARALLEL_FROM = 64
-"""Smallest number of environments stepped on all cores (fewer: one core, no thread
-start-up per call)."""
+"""Smallest number of environments that may be stepped on all cores (fewer: one core)."""
+
+PROBE_EVERY = 2048
+"""From :data:`PARALLEL_FROM` environments on, both compiled kernels (one core, all cores)
+are timed on a few calls every this many calls and the faster is used until the next probe:
+on shared cores the parallel kernel can be slower (its threads wait for a core), and which
+one pays depends on the load. Both give the same bytes."""
 
 
 class UkfFailedError(ValueError):
@@ -149,7 +155,6 @@ class EnvBatch:
         self.params[kb.P_LANE] = options.lane_half_width
         self.params[kb.P_RATE_WEIGHT] = options.rate_weight
         self.params[kb.P_MODE] = kl.ACT_RESIDUAL if options.action == "residual" else kl.ACT_STEER
-        samples = max(int(self.data.ctrl[kc.C_SAMPLES]), 1)
         self.seeds = np.zeros(n, dtype=np.int64)
         self.runs = np.zeros(n, dtype=np.int64)
         self.pose = np.zeros((n, 3))
@@ -158,8 +163,6 @@ class EnvBatch:
         self.mean = np.zeros((n, 3))
         self.cov = np.zeros((n, 3, 3))
         self.factor = np.zeros((n, 3, 3))
-        self.z = np.zeros((n, 3 * samples))
-        self.work = np.zeros((n, kl.W_SIZE, 3))
         self.obs_size = kb.OBS_FIXED + self.ahead.size
         self.obs = np.zeros((n, self.obs_size))
         self.reward = np.zeros(n)
@@ -167,7 +170,9 @@ class EnvBatch:
         self.truncated = np.zeros(n, dtype=np.bool_)
         self.lateral = np.zeros(n)
         self.code = np.zeros(n, dtype=np.int64)
-        self._kernel = kb.step_parallel if n >= PARALLEL_FROM else kb.step_serial
+        self._kernel = kb.step_serial
+        self._calls = 0
+        self._times = {kb.step_serial: math.inf, kb.step_parallel: math.inf}
 
     @property
     def dt(self) -> float:
@@ -192,12 +197,16 @@ class EnvBatch:
         what = np.where(reset, kb.RESET, kb.STEP).astype(np.int8)
         if hold is not None:
             what[hold & ~reset] = kb.HOLD
-        self._kernel(
+        kernel = self._choose()
+        began = time.perf_counter()
+        kernel(
             d.table, d.ctrl, d.vehicle, d.noise, d.factors, d.covs, self.seeds, self.runs,
             what, actions, self.params, self.start, self.s_start, self.std0, self.ahead,
-            self.pose, self.sv, self.extra, self.mean, self.cov, self.factor, self.z, self.work,
+            self.pose, self.sv, self.extra, self.mean, self.cov, self.factor,
             self.obs, self.reward, self.terminated, self.truncated, self.lateral, self.code,
         )  # fmt: skip
+        if self._probing:
+            self._times[kernel] = min(self._times[kernel], time.perf_counter() - began)
         if np.any(self.code != kb.OK):
             i = int(np.argmax(self.code != kb.OK))
             raise UkfFailedError(
@@ -206,6 +215,22 @@ class EnvBatch:
                 " (even with a jitter of 1e-12 of its trace); check [estimator] and the "
                 "measurement covariances"
             )
+
+    def _choose(self) -> Any:
+        """The kernel of this call (:data:`PROBE_EVERY`): calls 1-6 of every probe alternate
+        the two (call 0 of the first probe may compile or load them), then the faster."""
+        phase = self._calls % PROBE_EVERY
+        self._calls += 1
+        self._probing = self.num_envs >= PARALLEL_FROM and phase < 7
+        if not self._probing:
+            return self._kernel
+        if phase == 0:
+            self._times = {kb.step_serial: math.inf, kb.step_parallel: math.inf}
+        if phase == 6:
+            self._probing = False
+            self._kernel = min(self._times, key=self._times.__getitem__)
+            return self._kernel
+        return kb.step_parallel if phase % 2 else kb.step_serial
 
     def info(self) -> dict[str, NDArray[Any]]:
         """Per-environment truth and diagnostics (copies): see :mod:`utpp.envs`."""
