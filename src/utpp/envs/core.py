@@ -172,6 +172,7 @@ class EnvBatch:
         self.code = np.zeros(n, dtype=np.int64)
         self._kernel = kb.step_serial
         self._calls = 0
+        self._probing = False
         self._times = {kb.step_serial: math.inf, kb.step_parallel: math.inf}
 
     @property
