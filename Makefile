@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/memory.py
 	$(BIN)/python bench/opendrive_read.py
 	$(BIN)/python bench/polyline_step.py
+	$(BIN)/python bench/gym_throughput.py
 
 clean:
 	rm -rf $(VENV) results build dist .pytest_cache

@@ -340,3 +340,15 @@ def test_registered_id_and_observation_names():
     names = observation_names((0.0, 2.5))
     assert names[:3] == ("lateral [m]", "heading_error [rad]", "speed [m/s]")
     assert names[-1] == "curvature_at_2.5m [1/m]"
+
+
+def test_readme_gym_example_runs(monkeypatch):
+    import re
+
+    monkeypatch.chdir(ROOT)  # the example's file is relative to the repository root
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    block = next(b for b in blocks if "utpp/PathTracking-v0" in b)
+    scope: dict = {}
+    exec(compile(block, "README.md", "exec"), scope)
+    assert scope["obs"].shape == (10,) and isinstance(scope["reward"], float)
+    assert scope["info"]["run"] == 0 and scope["info"]["step"] == 1
