@@ -252,6 +252,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         alpha=_Field(float, 1e-3, _UT_ALPHA),
         kappa=_Field(float, 0.0, lambda v: None if v > -3 else "must be > -3 (L + kappa > 0)"),
         beta=_Field(float, 2.0),
+        method=_Field(str, "sigma_points", _one_of("sigma_points", "second_order")),
     ),
     "uncertainty.vehicle": _spec(
         sigma_x=_Field(float, 0.0, _SIGMA_XY),
@@ -783,7 +784,7 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
     controller: Any
     if kind == "utpp":
         sigma = SigmaPoints(config.ut["alpha"], config.ut["kappa"], config.ut["beta"])
-        controller = UnscentedPurePursuit(pursuit, covariance, sigma)
+        controller = UnscentedPurePursuit(pursuit, covariance, sigma, config.ut["method"])
     elif kind == "mc-pp":
         controller = MonteCarloPurePursuit(pursuit, covariance, c["samples"])
     elif kind == "ci-pp":

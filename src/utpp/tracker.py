@@ -101,7 +101,7 @@ class Tracker:
         self.seed = int(seed)
         self._table: RoadTable = build_table(road)
         self._ctrl, self._own = controller_vector(controller)
-        self._has_own = self._ctrl[kc.C_TYPE] in (kc.UTPP, kc.MCPP, kc.CIPP)
+        self._has_own = self._ctrl[kc.C_TYPE] in (kc.UTPP, kc.UTPP2, kc.MCPP, kc.CIPP)
         samples = max(int(self._ctrl[kc.C_SAMPLES]), 1)
         self._z_flat = np.zeros(3 * samples)
         self._z = self._z_flat.reshape(samples, 3)

@@ -40,7 +40,7 @@ def controller_vector(controller: object) -> tuple[NDArray[np.float64], NDArray[
         v[kc.C_TYPE] = kc.PP
     elif isinstance(controller, UnscentedPurePursuit):
         pursuit = controller.pursuit
-        v[kc.C_TYPE] = kc.UTPP
+        v[kc.C_TYPE] = kc.UTPP2 if controller.method == "second_order" else kc.UTPP
         v[kc.C_UT_SCALE] = controller.sigma_points.scale
         factor = controller.covariance.factor
     elif isinstance(controller, MonteCarloPurePursuit):

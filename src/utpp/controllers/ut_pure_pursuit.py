@@ -10,7 +10,10 @@ from utpp.controllers.pure_pursuit import PurePursuit, Steering, compiled_steer
 from utpp.roads.base import Road
 from utpp.uncertainty import PoseCovariance, SigmaPoints
 
-__all__ = ["UnscentedPurePursuit"]
+__all__ = ["UT_METHODS", "UnscentedPurePursuit"]
+
+UT_METHODS = ("sigma_points", "second_order")
+"""How UTPP computes its mean: the paper's sigma points, or their ``alpha -> 0`` limit."""
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,13 @@ class UnscentedPurePursuit:
         ``Sigma = Sigma_V + Sigma_R`` (eq. 3).
     sigma_points : SigmaPoints
         The scaled UT rule (alpha, kappa, beta).
+    method : {"sigma_points", "second_order"}
+        ``"sigma_points"``: the paper's 7-point UT mean. ``"second_order"``: its limit for
+        ``alpha -> 0``, ``delta(X) + 1/2 tr(Sigma H)`` with ``H`` the exact Hessian of the
+        pursuit angle in the pose (implicit differentiation of the look-ahead intersection, or
+        of the foot point on the fallback branch, on the same local road model as the sigma
+        points; :func:`utpp.kernels.control.second_order_angle`). ``sigma_points`` is then
+        unused.
 
     References
     ----------
@@ -46,8 +56,14 @@ class UnscentedPurePursuit:
     pursuit: PurePursuit = field(default_factory=PurePursuit)
     covariance: PoseCovariance = field(default_factory=PoseCovariance.zero)
     sigma_points: SigmaPoints = field(default_factory=SigmaPoints)
+    method: str = "sigma_points"
 
     def __post_init__(self) -> None:
+        if self.method not in UT_METHODS:
+            raise ValueError(
+                f"UnscentedPurePursuit.method must be one of {', '.join(UT_METHODS)}, "
+                f"got {self.method!r}"
+            )
         if not isinstance(self.pursuit, PurePursuit):
             raise ValueError(
                 f"UnscentedPurePursuit.pursuit must be a PurePursuit, got {self.pursuit!r}"

@@ -1,4 +1,5 @@
-"""Steering laws as compiled scalar code: PP, UTPP, MC-PP, CI-PP and Stanley.
+"""Steering laws as compiled scalar code: PP, UTPP (and its second-order limit), MC-PP, CI-PP
+and Stanley.
 
 A controller is a flat parameter vector (:func:`controller_vector` in
 :mod:`utpp.controllers`; the layout is the ``C_*`` indices below), so one compiled loop
@@ -16,17 +17,22 @@ from numba import njit
 
 from utpp.kernels.road import (
     CURVE,
+    M_CIRCLE,
+    M_LINE,
     frame_at,
     lateral_at,
     local_model,
     model_target,
+    piece_of,
     plain_target,
     project,
+    span_eval,
 )
 
-__all__ = ["PP", "STANLEY", "UTPP", "lookahead_distance", "steer"]
+__all__ = ["PP", "STANLEY", "UTPP", "UTPP2", "lookahead_distance", "steer"]
 
 PP, UTPP, MCPP, CIPP, STANLEY = 0, 1, 2, 3, 4
+UTPP2 = 5  # UTPP's alpha -> 0 limit, delta + 1/2 tr(Sigma H): second_order_angle
 # parameter vector layout
 C_TYPE, C_WHEELBASE, C_GAIN, C_DMIN, C_DMAX = 0, 1, 2, 3, 4
 C_KE, C_KSIGMA, C_KKAPPA, C_LIMIT, C_UT_SCALE = 5, 6, 7, 8, 9
@@ -192,6 +198,195 @@ def steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
         a, fb = utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor)
     elif kind == MCPP:
         a, fb = mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z)
+    elif kind == UTPP2:
+        a, fb = second_order_angle(tab, ctrl, x, y, yaw, s0, d, factor)
     else:
         a, fb = cipp_angle(tab, ctrl, x, y, yaw, s0, d, factor)
     return _clip(a, limit), fb
+
+
+# ------------------------------------------------------------------------- second order
+
+
+@njit(cache=True)
+def _span_third(tab, s, lo, hi):
+    """``x''', y'''`` (d^3/ds^3) of the span model ``lo..hi`` at ``s``, selecting the piece
+    as :func:`utpp.kernels.road.span_eval` does (0 on the tangent lines beyond an open road's
+    ends)."""
+    n = tab.n
+    knots = tab.o_knots
+    if s > tab.data[knots + hi + 1]:
+        if hi == n - 1 and not tab.closed:
+            return 0.0, 0.0
+        i = hi
+    elif s < tab.data[knots + lo]:
+        if lo == 0 and not tab.closed:
+            return 0.0, 0.0
+        i = lo
+    else:
+        i = min(max(piece_of(tab, s), lo), hi)
+    d = tab.data
+    ih = d[tab.o_inv_h + i]
+    t = (s - d[knots + i]) * ih
+    b = tab.o_coef + 12 * i
+    x3 = (60.0 * d[b + 5] * t + 24.0 * d[b + 4]) * t + 6.0 * d[b + 3]
+    y3 = (60.0 * d[b + 11] * t + 24.0 * d[b + 10]) * t + 6.0 * d[b + 9]
+    h3 = ih * ih * ih
+    return x3 * h3, y3 * h3
+
+
+@njit(cache=True)
+def steering_hessian(qx, qy, c1x, c1y, c2x, c2y, c3x, c3y, cyaw, syaw, d, wheelbase, fallback):
+    """Exact value, gradient and Hessian of the pursuit angle in the pose ``(x, y, yaw)``.
+
+    The target is the road point ``c(s*)``, ``q = c(s*) - (x, y)`` (world frame, [m]), with
+    the road's first three derivatives ``c', c'', c'''`` at ``s*`` (d/ds). ``s*`` is a
+    function of the position ``r = (x, y)``, defined implicitly:
+
+    * intersection branch: ``F = q.q - d^2 = 0``, so ``ds/dr_j = q_j / D``, ``D = q.c'``, and
+      ``d2s/dr_i dr_j = (c'_i q_j + q_i c'_j - delta_ij D - q_i q_j A / D) / D^2`` with
+      ``A = c'.c' + q.c''``;
+    * fallback branch (the nearest road point; on a circle also the farthest point of the
+      line through the centre): ``G = q.c' = 0``, so ``ds/dr_j = c'_j / A`` and
+      ``d2s/dr_i dr_j = (c''_i s_j + c''_j s_i - s_i s_j (3 c'.c'' + q.c''')) / A``.
+
+    Then ``dq/dr_j = c' s_j - e_j`` and ``d2q/dr_i dr_j = c'' s_i s_j + c' s_ij``; the
+    vehicle-frame target ``T = (u.q, n.q)``, ``u = (cos yaw, sin yaw)``, ``n = (-sin yaw,
+    cos yaw)``, has ``dT/dyaw = (T_y, -T_x)`` and ``d2T/dyaw2 = -T``; the angle is
+    ``atan(f(T))`` with ``f = 2 L T_y / d^2`` (intersection; ``d`` fixed at the mean pose)
+    or ``f = 2 L T_y / |T|^2`` (fallback), and ``d2 atan(f) = (d2f - 2 f df df^T / (1 + f^2))
+    / (1 + f^2)``.
+
+    Returns
+    -------
+    delta : float
+        The angle [rad].
+    gx, gy, gyaw : float
+        Its gradient [rad/m, rad/m, rad/rad].
+    h : tuple of 6 floats
+        The Hessian's entries xx, xy, xyaw, yy, yyaw, yawyaw (a tuple: no allocation).
+    """
+    tx = cyaw * qx + syaw * qy
+    ty = -syaw * qx + cyaw * qy
+    big_a = c1x * c1x + c1y * c1y + qx * c2x + qy * c2y
+    if fallback:
+        sx, sy = c1x / big_a, c1y / big_a
+        b3 = 3.0 * (c1x * c2x + c1y * c2y) + qx * c3x + qy * c3y
+        sxx = (2.0 * c2x * sx - sx * sx * b3) / big_a
+        syy = (2.0 * c2y * sy - sy * sy * b3) / big_a
+        sxy = (c2x * sy + c2y * sx - sx * sy * b3) / big_a
+    else:
+        big_d = qx * c1x + qy * c1y
+        sx, sy = qx / big_d, qy / big_d
+        d2 = big_d * big_d
+        sxx = (2.0 * c1x * qx - big_d - qx * qx * big_a / big_d) / d2
+        syy = (2.0 * c1y * qy - big_d - qy * qy * big_a / big_d) / d2
+        sxy = (c1x * qy + qx * c1y - qx * qy * big_a / big_d) / d2
+    # world-frame derivatives of q in x and y
+    qx_x, qy_x = c1x * sx - 1.0, c1y * sx
+    qx_y, qy_y = c1x * sy, c1y * sy - 1.0
+    qx_xx, qy_xx = c2x * sx * sx + c1x * sxx, c2y * sx * sx + c1y * sxx
+    qx_xy, qy_xy = c2x * sx * sy + c1x * sxy, c2y * sx * sy + c1y * sxy
+    qx_yy, qy_yy = c2x * sy * sy + c1x * syy, c2y * sy * sy + c1y * syy
+    # the vehicle-frame target T: first derivatives in x, y, yaw ...
+    ax, ay = cyaw * qx_x + syaw * qy_x, -syaw * qx_x + cyaw * qy_x
+    bx, by = cyaw * qx_y + syaw * qy_y, -syaw * qx_y + cyaw * qy_y
+    wx, wy = ty, -tx
+    # ... and second derivatives in xx, xy, yy (those with yaw follow from dT/dyaw = (T_y, -T_x))
+    xx_x, xx_y = cyaw * qx_xx + syaw * qy_xx, -syaw * qx_xx + cyaw * qy_xx
+    xy_x, xy_y = cyaw * qx_xy + syaw * qy_xy, -syaw * qx_xy + cyaw * qy_xy
+    yy_x, yy_y = cyaw * qx_yy + syaw * qy_yy, -syaw * qx_yy + cyaw * qy_yy
+    # f(T) and its derivatives in T
+    if fallback:
+        m = tx * tx + ty * ty
+        f = 2.0 * wheelbase * ty / m
+        m2, m3 = m * m, m * m * m
+        f_x = -4.0 * wheelbase * tx * ty / m2
+        f_y = 2.0 * wheelbase * (tx * tx - ty * ty) / m2
+        f_xx = -4.0 * wheelbase * ty * (m - 4.0 * tx * tx) / m3
+        f_xy = -4.0 * wheelbase * tx * (tx * tx - 3.0 * ty * ty) / m3
+        f_yy = -4.0 * wheelbase * ty * (3.0 * tx * tx - ty * ty) / m3
+    else:
+        k = 2.0 * wheelbase / (d * d)
+        f = k * ty
+        f_x, f_y, f_xx, f_xy, f_yy = 0.0, k, 0.0, 0.0, 0.0
+    w = 1.0 / (1.0 + f * f)
+    g = (f_x * ax + f_y * ay, f_x * bx + f_y * by, f_x * wx + f_y * wy)  # df in x, y, yaw
+    h_xx = _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, g[0], g[0], ax, ay, ax, ay, xx_x, xx_y)
+    h_xy = _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, g[0], g[1], ax, ay, bx, by, xy_x, xy_y)
+    h_xw = _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, g[0], g[2], ax, ay, wx, wy, ay, -ax)
+    h_yy = _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, g[1], g[1], bx, by, bx, by, yy_x, yy_y)
+    h_yw = _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, g[1], g[2], bx, by, wx, wy, by, -bx)
+    h_ww = _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, g[2], g[2], wx, wy, wx, wy, -tx, -ty)
+    return (math.atan(f), g[0] * w, g[1] * w, g[2] * w, (h_xx, h_xy, h_xw, h_yy, h_yw, h_ww))
+
+
+@njit(cache=True, inline="always")
+def _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, ga, gb, tax, tay, tbx, tby, tabx, taby):
+    """``d2 atan(f(T)) / da db`` from ``T``'s derivatives ``T_a``, ``T_b``, ``T_ab`` and
+    ``f``'s in ``T`` (``w = 1 / (1 + f^2)``, ``ga = df/da``)."""
+    fab = (
+        f_xx * tax * tbx + f_xy * (tax * tby + tay * tbx) + f_yy * tay * tby
+        + f_x * tabx + f_y * taby
+    )  # fmt: skip
+    return fab * w - 2.0 * f * ga * gb * w * w
+
+
+@njit(cache=True)
+def model_hessian(tab, model, fb, x, y, cyaw, syaw, tx, ty, s0, d, wheelbase):
+    """:func:`steering_hessian` of a pose whose target ``(tx, ty)`` (vehicle frame) and
+    branch ``fb`` were found on the local road ``model`` (:func:`utpp.kernels.road.local_model`):
+    the road's derivatives at the target from the model's closed form (line, circle) or from
+    the span's polynomial (curves)."""
+    kind, p1, p2, p3, p4, _ = model
+    qx, qy = cyaw * tx - syaw * ty, syaw * tx + cyaw * ty
+    if kind == M_LINE:
+        c1x, c1y, c2x, c2y, c3x, c3y = p3, p4, 0.0, 0.0, 0.0, 0.0
+    elif kind == M_CIRCLE:
+        rx, ry = x + qx - p1, y + qy - p2  # target minus centre (length R)
+        r, sense = p3, p4
+        c1x, c1y = -sense * ry / r, sense * rx / r  # arc-length parameter, travel direction
+        c2x, c2y = -rx / (r * r), -ry / (r * r)
+        c3x, c3y = -c1x / (r * r), -c1y / (r * r)
+    else:  # the smooth span holding the target, at the target's station
+        lo, hi = int(p2), int(p3)
+        st = p1  # the root, or on the fallback branch the mean pose's foot station
+        cx, cy, c1x, c1y, c2x, c2y = span_eval(tab, st, lo, hi)
+        c3x, c3y = _span_third(tab, st, lo, hi)
+        qx, qy = cx - x, cy - y
+    return steering_hessian(qx, qy, c1x, c1y, c2x, c2y, c3x, c3y, cyaw, syaw, d, wheelbase, fb)
+
+
+@njit(cache=True)
+def second_order_angle(tab, ctrl, x, y, yaw, s0, d, factor):
+    """UTPP's ``alpha -> 0`` limit, computed directly: ``delta(X) + 1/2 tr(Sigma H)`` with
+    ``Sigma = S S^T`` and ``H`` the exact Hessian of the pursuit angle in the pose
+    (:func:`model_hessian`), on the same local road model and branch as UTPP's sigma points.
+    Unlimited, with the mean pose's fallback flag.
+
+    For a steering law with four continuous derivatives the UT mean is ``delta_0 + 1/2
+    sum_j S_j^T H S_j + O(alpha^2 (3 + kappa))``; this is the limit, without the
+    ``1/(2 alpha^2 (3 + kappa))`` weights that turn rounding into about 1e-11 rad and a kink
+    between the sigma points into a jump of the command.
+    """
+    wheelbase = ctrl[C_WHEELBASE]
+    tx, ty, fb, model = local_model(tab, x, y, yaw, d, s0)
+    a0 = pursuit_angle(tx, ty, fb, d, wheelbase)
+    if model[0] == M_CIRCLE:
+        cyaw, syaw = math.cos(yaw), math.sin(yaw)
+        rx = x + cyaw * tx - syaw * ty - model[1]
+        ry = y + syaw * tx + cyaw * ty - model[2]
+        if rx * rx + ry * ry == 0.0 or (fb and tx * tx + ty * ty == 0.0):
+            return a0, fb  # at the centre or on the road (fallback): no curvature defined
+    elif fb and tx * tx + ty * ty == 0.0:
+        return a0, fb
+    cyaw, syaw = math.cos(yaw), math.sin(yaw)
+    _, _, _, _, h = model_hessian(tab, model, fb, x, y, cyaw, syaw, tx, ty, s0, d, wheelbase)
+    corr = 0.0  # 1/2 tr(S^T H S) = 1/2 sum_j S_j^T H S_j
+    for j in range(3):
+        u0, u1, u2 = factor[0, j], factor[1, j], factor[2, j]
+        corr += (
+            h[0] * u0 * u0 + h[3] * u1 * u1 + h[5] * u2 * u2
+            + 2.0 * (h[1] * u0 * u1 + h[2] * u0 * u2 + h[4] * u1 * u2)
+        )  # fmt: skip
+    return a0 + 0.5 * corr, fb
