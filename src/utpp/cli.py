@@ -7,6 +7,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from utpp import __version__
 from utpp.config import ConfigError, load_config
@@ -95,11 +96,27 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument(
         "--resume", action="store_true", help="continue the sweep in --out: missing cells only"
     )
+    swp.add_argument(
+        "--frontier",
+        default=None,
+        metavar="METRIC_X,METRIC_Y",
+        help="also write frontier.csv / frontier.png (Pareto fronts, smaller is better) and, "
+        "when controller.lookahead_gain is swept, the matched-gain check frontier_check.csv",
+    )
     study = sub.add_parser("study", help="the quantitative PP vs UTPP study (docs/results.md)")
     study.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
-    study.add_argument("--runs", type=int, default=1000, help="runs per comparison")
+    study.add_argument("--runs", type=int, default=None, help="runs per comparison (default 1000)")
     study.add_argument("--sweep-runs", type=int, default=300, help="runs per sweep cell")
     study.add_argument("--seed", type=int, default=0, help="root seed")
+    study.add_argument(
+        "--regimes",
+        action="store_true",
+        help="the regime search instead (docs/regimes.md): where does using the pose "
+        "uncertainty pay? --runs is then the runs per cell (default 10000)",
+    )
+    study.add_argument(
+        "--quick", action="store_true", help="with --regimes: a small, fast version (tests)"
+    )
 
     bas = sub.add_parser(
         "baselines",
@@ -175,6 +192,19 @@ def _at_least(*checks: tuple[str, int, int]) -> None:
             raise ConfigError(f"{name} = {value}: must be >= {low}")
 
 
+def _matched_line(check: object) -> str:
+    """One line of the matched-gain check (:class:`utpp.frontier.MatchedGain`)."""
+    c: Any = check
+    where = f" [{c.slice}]" if c.slice else ""
+    if c.pp_gain is None:
+        return f"frontier{where}: {c.verdict} ({c.utpp_rate:.4g} rad/s)"
+    return (
+        f"frontier{where}: {c.utpp} at K_d = {c.utpp_gain:g} s vs {c.pp} at K_d = "
+        f"{c.pp_gain:.4g} s (steering rates matched: difference {c.rate.format(5)} rad/s): "
+        f"RMS lateral difference {c.lateral.format(5)} m, {c.verdict}"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``utpp`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
@@ -196,15 +226,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(table)
             print(f"wrote figures and tables to {args.out}")
             return 0
+        if args.command == "study" and args.regimes:
+            from utpp.regimes import run_regimes
+
+            _at_least(("--seed", args.seed, 0))
+            if args.runs is not None:
+                _at_least(("--runs", args.runs, 2))
+            path = run_regimes(args.out, runs=args.runs, seed=args.seed, quick=args.quick)
+            print(f"wrote {path}")
+            return 0
         if args.command == "study":
             from utpp.study import run_study
 
+            runs = 1000 if args.runs is None else args.runs
             _at_least(
-                ("--runs", args.runs, 2),
+                ("--runs", runs, 2),
                 ("--sweep-runs", args.sweep_runs, 2),
                 ("--seed", args.seed, 0),
             )
-            path = run_study(args.out, runs=args.runs, sweep_runs=args.sweep_runs, seed=args.seed)
+            path = run_study(args.out, runs=runs, sweep_runs=args.sweep_runs, seed=args.seed)
             print(f"wrote {path}")
             return 0
         if args.command == "baselines":
@@ -243,6 +283,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             config = load_config(args.config)
             plan = plan_sweep(config, args.param, args.controllers, runs=args.runs, seed=args.seed)
+            frontier = None
+            if args.frontier is not None:
+                from utpp.frontier import parse_frontier
+
+                frontier = parse_frontier(args.frontier)  # before anything runs
             try:
                 result = run_sweep(
                     plan, args.out, workers=args.workers, dask=args.dask, resume=args.resume
@@ -258,7 +303,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"sweep: {len(plan.tasks)} cells ({len(result.ran)} run, "
                 f"{len(result.resumed)} resumed) on {result.backend} in {result.elapsed:.1f} s"
             )
-            print(f"wrote {len(result.files)} files to {args.out}")
+            files = list(result.files)
+            if frontier is not None:
+                from utpp.frontier import write_frontier
+
+                written, checks = write_frontier(args.out, plan, *frontier)
+                files += written
+                for c in checks:
+                    print(_matched_line(c))
+            print(f"wrote {len(files)} files to {args.out}")
             return 0
         if args.command in ("roads", "plot-road"):
             from utpp import roadtools

@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from utpp.metrics import METRIC_UNITS
 from utpp.roads.base import Road
 from utpp.roads.opendrive import SampledLane
 from utpp.simulate import SimulationResult
@@ -17,6 +18,7 @@ from utpp.stats import Interval
 __all__ = [
     "CASE_COLORS",
     "comparison_paths_figure",
+    "frontier_figure",
     "lateral_bands_figure",
     "metric_distribution_figure",
     "paper_figure",
@@ -431,6 +433,71 @@ def sweep_heatmap_figure(
     fig.colorbar(image, ax=ax, label=cbar_label)
     fig.text(0.01, 0.01, "* and outline: 95% paired interval excludes 0", fontsize=7, va="bottom")
     fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return fig
+
+
+# --- Pareto fronts (``utpp sweep --frontier``) ----------------------------------------------
+
+
+def frontier_figure(
+    table: Mapping[str, np.ndarray],
+    metric_x: str,
+    metric_y: str,
+    labels: Sequence[str],
+    *,
+    matched: Sequence[float] = (),
+    title: str = "",
+) -> Figure:
+    """Every (controller, cell) point of a ``frontier.csv`` table (:mod:`utpp.frontier`)
+    with its 95% interval bars in both metrics; each controller's non-dominated front as a
+    line through its front points (sorted by ``metric_x``); points dominated within their
+    controller hollow. ``matched``: PP gains [s] of the matched-gain check, named in the x
+    axis label. Angles are drawn in degrees."""
+    deg = 180.0 / np.pi
+
+    def scale(metric: str) -> tuple[float, str]:
+        unit = METRIC_UNITS[metric]
+        if unit.startswith("rad"):
+            return deg, unit.replace("rad", "deg")
+        return 1.0, unit
+
+    sx, ux = scale(metric_x)
+    sy, uy = scale(metric_y)
+    fig, ax = plt.subplots(figsize=(7.4, 5.4))
+    ctrl = np.asarray(table["controller"])
+    own = np.asarray(table["dominated_in_controller"]) == "yes"
+    for i, label in enumerate(labels):
+        sel = ctrl == label
+        if not np.any(sel):
+            continue
+        color = f"C{i % 10}"
+        x = np.asarray(table[f"{metric_x}_mean"])[sel] * sx
+        y = np.asarray(table[f"{metric_y}_mean"])[sel] * sy
+        xerr = np.abs(
+            np.vstack(
+                [x - table[f"{metric_x}_low"][sel] * sx, table[f"{metric_x}_high"][sel] * sx - x]
+            )
+        )
+        yerr = np.abs(
+            np.vstack(
+                [y - table[f"{metric_y}_low"][sel] * sy, table[f"{metric_y}_high"][sel] * sy - y]
+            )
+        )
+        ax.errorbar(x, y, xerr=xerr, yerr=yerr, fmt="none", ecolor=color, alpha=0.5, lw=0.8)
+        dom = own[sel]
+        ax.scatter(x[~dom], y[~dom], color=color, s=24, zorder=3, label=label)
+        ax.scatter(x[dom], y[dom], facecolors="none", edgecolors=color, s=24, zorder=3)
+        order = np.argsort(x[~dom])
+        ax.plot(x[~dom][order], y[~dom][order], color=color, lw=1.2)
+    note = ""
+    if matched:
+        note = "; matched PP gain K* = " + ", ".join(f"{g:.3g} s" for g in matched)
+    ax.set_xlabel(f"{metric_x} [{ux}]{note}")
+    ax.set_ylabel(f"{metric_y} [{uy}]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8, title="line: front; hollow: dominated", title_fontsize=7)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
     return fig
 
 

@@ -1,0 +1,80 @@
+"""The regime search ``utpp study --regimes``: Holm by intervals, the quick study."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from scipy import stats as sstats
+
+from utpp.cli import main
+from utpp.regimes import REGIMES, holm_levels, holm_verdicts, regime_config
+from utpp.stats import mean_ci
+
+
+def _classic_holm(p, alpha=0.05):
+    """Holm (1979) by adjusted p-values: p_adj(i) = max_{j <= i} (m - j) p_(j)."""
+    p = np.asarray(p)
+    m = p.size
+    order = np.argsort(p, kind="stable")
+    adj = np.maximum.accumulate((m - np.arange(m)) * p[order])
+    out = np.empty(m, dtype=bool)
+    out[order] = adj <= alpha
+    return out
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_holm_by_intervals_is_holm(seed):
+    rng = np.random.default_rng(seed)
+    samples = [rng.normal(rng.choice([0.0, 0.05, 0.1, 0.3, -0.2]), 1.0, 400) for _ in range(25)]
+    p = [float(sstats.ttest_1samp(s, 0.0).pvalue) for s in samples]
+    levels, ranks = holm_levels(p)
+    intervals = [mean_ci(s, level=float(lv)) for s, lv in zip(samples, levels, strict=True)]
+    verdicts = holm_verdicts(intervals, ranks)
+    rejected = np.array([v != "not distinguishable" for v in verdicts])
+    np.testing.assert_array_equal(rejected, _classic_holm(p))
+    for s, v in zip(samples, verdicts, strict=True):
+        if v == "smaller":
+            assert np.mean(s) < 0
+        elif v == "larger":
+            assert np.mean(s) > 0
+
+
+def test_holm_levels_by_rank():
+    levels, ranks = holm_levels([0.04, 0.001, 0.5])
+    np.testing.assert_array_equal(ranks, [1, 0, 2])
+    np.testing.assert_allclose(levels, [1 - 0.05 / 2, 1 - 0.05 / 3, 1 - 0.05 / 1])
+
+
+def test_every_regime_builds():
+    for r in REGIMES:
+        cfg = regime_config(r, runs=2, steps=5, seed=0)
+        assert cfg.simulation["runs"] == 2
+
+
+def test_quick_study(tmp_path):
+    code = main(["study", "--regimes", "--quick", "--runs", "40", "--out", str(tmp_path)])
+    assert code == 0
+    text = (tmp_path / "regimes.md").read_text(encoding="utf-8")
+    heads = [line for line in text.splitlines() if line.startswith("## ")]
+    assert heads[0] == "## Short answer"
+    assert "Holm" in text and "## Is UTPP just a smoother PP?" in text
+    with open(tmp_path / "regimes" / "cells.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["metric"] for r in rows} == {"rms_lateral", "rms_steer_rate"}
+    for r in rows:  # every verdict follows from its Holm interval
+        low, high = float(r["holm_low"]), float(r["holm_high"])
+        if r["verdict"] == "larger":
+            assert low > 0
+        elif r["verdict"] == "smaller":
+            assert high < 0
+        assert low <= float(r["difference"]) <= high
+        assert float(r["low95"]) >= low - 1e-15 and float(r["high95"]) <= high + 1e-15
+    # the second-order limit equals UTPP at alpha = 0.001 to far below the intervals
+    by = {(r["cell"], r["controller"], r["metric"]): float(r["mean"]) for r in rows}
+    for cell in {r["cell"] for r in rows}:
+        a = by[(cell, "UTPP alpha 0.001", "rms_lateral")]
+        b = by[(cell, "UTPP second order", "rms_lateral")]
+        assert abs(a - b) < 1e-6
+    assert (tmp_path / "regimes" / "frontier-circle" / "frontier.csv").exists()
