@@ -78,3 +78,14 @@ def test_quick_study(tmp_path):
         b = by[(cell, "UTPP second order", "rms_lateral")]
         assert abs(a - b) < 1e-6
     assert (tmp_path / "regimes" / "frontier-circle" / "frontier.csv").exists()
+
+
+def test_tangency_probe_shows_the_kink_amplified():
+    from utpp.regimes import tangency_probe
+
+    rows = {r["gap_m"]: r for r in tangency_probe()}
+    for gap in (1e-1, 1e-2, 1e-3):  # sigma points all on the intersection branch: O(alpha^2)
+        assert abs(rows[gap]["difference_deg"]) < 1e-6
+    for gap in (1e-4, 1e-5):  # one sigma point beyond tangency: the kink times ~1.7e5
+        assert rows[gap]["utpp_deg"] == pytest.approx(89.0)
+        assert abs(rows[gap]["second_order_deg"] - rows[gap]["pp_deg"]) < 1.0

@@ -39,8 +39,8 @@ stopping at the first interval that contains 0, as Holm does.
 
 Files: ``DIR/regimes.md``; under ``DIR/regimes/``: ``cells.csv`` (every cell, controller and
 metric: mean, paired difference, Holm level, Holm interval, verdict), the two frontier sweeps
-(:mod:`utpp.frontier`) and ``parting.csv`` (where the second-order limit and UTPP at
-alpha = 0.001 differ).
+(:mod:`utpp.frontier`), ``parting.csv`` (where the second-order limit and UTPP at
+alpha = 0.001 differ along closed-loop paths) and ``tangency.csv`` (:func:`tangency_probe`).
 """
 
 from __future__ import annotations
@@ -393,14 +393,16 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
     from utpp.kernels import road as kr
     from utpp.roads.table import build_table
 
+    far = next(r for r in REGIMES if r.key == "far")
     cases = [
         ("paper circle", regime_config(REGIMES[1], runs=runs, steps=150, seed=seed)),
+        ("circle, far (fallback)", regime_config(far, runs=runs, steps=150, seed=seed)),
         ("S-curve path", _path_config(runs, 400, seed)),
         ("curves.xodr to its end", apply_overrides(
             _curves_config(runs, 400, seed), {"road.s_start": 1080.0})),
     ]  # fmt: skip
     if quick:
-        cases = cases[:2]
+        cases = cases[:3:2]
     rows = []
     for name, base in cases:
         ut_cfg = apply_overrides(base, {"controller.type": "utpp"})
@@ -452,6 +454,35 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
     return rows
 
 
+TANGENCY_GAPS = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5)
+"""``d - e`` [m] of the tangency probe (:func:`tangency_probe`)."""
+
+
+def tangency_probe() -> list[dict[str, float]]:
+    """UTPP (alpha = 0.001) and its second-order limit as the look-ahead circle nears
+    tangency: on the paper's straight road, heading along it, at offset ``e = d - gap`` from
+    it (d = 1 m, the paper's sigma). The exact Hessian grows like ``(d^2 - e^2)^(-3/2)``;
+    the sigma points (``+-sqrt(3) 0.001 sigma_y = +-1.7e-4 m`` in y) cross tangency once the
+    gap is smaller, and fall back there."""
+    from utpp import PoseCovariance, PurePursuit, SigmaPoints, UnscentedPurePursuit
+    from utpp.roads import Line
+
+    road = Line(0.0, 0.0, 0.0)
+    cov = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
+    pursuit = PurePursuit(wheelbase=1.0, lookahead_gain=1.0)
+    ut = UnscentedPurePursuit(pursuit, cov, SigmaPoints(1e-3))
+    so = UnscentedPurePursuit(pursuit, cov, SigmaPoints(1e-3), "second_order")
+    poses = np.array([[0.0, 1.0 - g, 0.0] for g in TANGENCY_GAPS])
+    a_pp = pursuit.steer(road, poses, 1.0).angle
+    a_ut = ut.steer(road, poses, 1.0).angle
+    a_so = so.steer(road, poses, 1.0).angle
+    return [
+        {"gap_m": g, "pp_deg": math.degrees(p), "utpp_deg": math.degrees(u),
+         "second_order_deg": math.degrees(s), "difference_deg": math.degrees(u - s)}
+        for g, p, u, s in zip(TANGENCY_GAPS, a_pp, a_ut, a_so, strict=True)
+    ]  # fmt: skip
+
+
 def _curvature_jumps(table: Any) -> NDArray[np.float64]:
     """Stations [m] of the knots of a curve road where the curvature jumps by more than
     1e-6 1/m (joints of records without a clothoid between them); none for lines/circles."""
@@ -499,8 +530,13 @@ STEPS = 150
 """Steps per run (15 s at dt = 0.1 s: the start transient of about 5 s and 10 s on track)."""
 
 
+def _sig(x: float) -> str:
+    """Signed, 3 significant digits (at least 2 decimals for values above 1)."""
+    return f"{x:+.2f}" if abs(x) >= 1.0 else f"{x:+.3g}"
+
+
 def _mm(x: float) -> str:
-    return f"{1000.0 * x:+.2f}"
+    return _sig(1000.0 * x)
 
 
 def _ci_mm(ci: Interval) -> str:
@@ -508,7 +544,7 @@ def _ci_mm(ci: Interval) -> str:
 
 
 def _deg(x: float) -> str:
-    return f"{math.degrees(x):+.2f}"
+    return _sig(math.degrees(x))
 
 
 def _ci_deg(ci: Interval) -> str:
@@ -547,6 +583,18 @@ def _short_answer(lat: list[Judged], rate: list[Judged], cells: Sequence[CellRes
             f"have a significantly smaller RMS lateral offset than PP (Holm, family-wise 5% "
             f"over {len(lat)} comparisons)."
         )
+    others = [j for j in wins if j.controller not in aware]
+    if others:
+        cells_o = sorted({j.cell for j in others})
+        lines.append(
+            "A controller that ignores the uncertainty beats PP in "
+            + ", ".join(f"`{c}`" for c in cells_o)
+            + " ("
+            + "; ".join(
+                f"{j.controller} in `{j.cell}`: {_mm(float(j.holm.mean))} mm" for j in others
+            )
+            + ")."
+        )
     ut_loss = [j for j in losses if j.controller == "UTPP alpha 0.001"]
     ut_win = [j for j in wins if j.controller == "UTPP alpha 0.001"]
     lines.append(
@@ -556,6 +604,17 @@ def _short_answer(lat: list[Judged], rate: list[Judged], cells: Sequence[CellRes
         + "; its steering rate is lower in "
         f"{sum(1 for j in rate if j.controller == 'UTPP alpha 0.001' and j.verdict == 'smaller')}"
         f" of {n}."
+    )
+    gap = max(
+        abs(float(np.mean(c.metrics["UTPP alpha 0.001"].rms_lateral))
+            - float(np.mean(c.metrics["UTPP second order"].rms_lateral)))
+        for c in cells
+    )  # fmt: skip
+    lines.append(
+        'The second-order limit `[ut] method = "second_order"` and UTPP at alpha = 0.001 '
+        f"have mean RMS lateral offsets within {1000.0 * gap:.2g} mm of each other in every "
+        "regime: on these roads the paper's alpha is its second-order limit, and its "
+        "numerical hazard sits next to the look-ahead fallback switch (below)."
     )
     for road, (_, check) in frontier.items():
         if check.lateral is None:
@@ -579,6 +638,15 @@ def _check_words(check: Any) -> str:
     return "UTPP lies on PP's front: it buys nothing a longer look-ahead does not"
 
 
+def _samples_text(cells: Sequence[CellResult]) -> str:
+    """``"32 samples in `a`, `b`; 16 samples in `c`"``: MC-PP's sample counts by cell."""
+    parts = []
+    for k in sorted({c.regime.samples for c in cells}, reverse=True):
+        keys = ", ".join(f"`{c.regime.key}`" for c in cells if c.regime.samples == k)
+        parts.append(f"{k} samples in {keys}")
+    return "; ".join(parts)
+
+
 def _table(head: list[str], body: list[list[str]]) -> list[str]:
     out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     out += ["| " + " | ".join(r) + " |" for r in body]
@@ -591,6 +659,7 @@ def _document(
     rate: list[Judged],
     frontier: Mapping[str, Any],
     parts: list[dict[str, Any]],
+    probe: list[dict[str, float]],
     *,
     runs: int,
     seed: int,
@@ -616,10 +685,11 @@ def _document(
         "all controllers on common random numbers (run k of every controller draws the same "
         "noise). Controllers: "
         + ", ".join(f"`{s}` ({n})" for s, n in CONTROLLERS)
-        + "; MC-PP with 32 samples on lines and circles and 16 on curve roads (a cheap MC-PP: "
-        "its own sampling noise is part of its result). Not covered: the UKF's covariance "
-        "growing between measurements (the loop measures every period); the closest cell is "
-        "`noisy-ukf`.",
+        + "; MC-PP with "
+        + _samples_text(cells)
+        + " (a cheap MC-PP: its own sampling noise is part of its result). Not covered: the "
+        "UKF's covariance growing between measurements (the loop measures every period); the "
+        "closest cell is `noisy-ukf`.",
         "",
     ]
     lines += _table(
@@ -697,8 +767,8 @@ def _document(
         "PP and UTPP (alpha = 0.001) over the look-ahead gain "
         f"`{FRONTIER_GAINS.split('=')[1]}` s on the paper's roads and noise, {runs} runs per "
         "cell (`utpp sweep ... --frontier rms_lateral,rms_steer_rate`; files under "
-        "`regimes/frontier-*`). Both fall with the gain: PP's steering rate "
-        "falls strictly with its look-ahead gain in both sweeps ("
+        "`regimes/frontier-*`). The physics check: PP's mean steering rate "
+        "falls strictly with its look-ahead gain ("
         + ", ".join(
             f"{road}: {'yes' if ch.pp_rate_falls else 'NO'}" for road, (_, ch) in frontier.items()
         )
@@ -749,6 +819,23 @@ def _document(
         ["road", "where", "poses", "median [deg]", "99th percentile [deg]", "max [deg]"],
         [[r["case"], r["where"], str(r["poses"]), f"{r['median_deg']:.2e}",
           f"{r['p99_deg']:.2e}", f"{r['max_deg']:.2e}"] for r in parts],
+    )  # fmt: skip
+    lines += [
+        "",
+        "Next to the fallback switch the two part. On the paper's straight road, heading "
+        "along it, d = 1 m, the paper's sigma, at lateral offset e = d - gap (`utpp.regimes."
+        "tangency_probe`): once the gap is smaller than the sigma points' spread in y "
+        "(sqrt(3) 0.001 sigma_y = 1.7e-4 m), one sigma point has no intersection and falls "
+        "back to the nearest road point; the steering is continuous there but has a kink, and "
+        "the weights of about 1.7e5 turn the kink into a command at the +-89 degree guard. "
+        "The second-order limit differentiates the mean pose's own branch and stays smooth.",
+        "",
+    ]
+    lines += _table(
+        ["gap [m]", "PP [deg]", "UTPP alpha 0.001 [deg]", "second order [deg]",
+         "difference [deg]"],
+        [[f"{r['gap_m']:.0e}", f"{r['pp_deg']:.4f}", f"{r['utpp_deg']:.4f}",
+          f"{r['second_order_deg']:.4f}", f"{r['difference_deg']:.3g}"] for r in probe],
     )  # fmt: skip
     lines += [
         "",
@@ -832,7 +919,11 @@ def run_regimes(
     path = folder / "parting.csv"
     with atomic_file(path, out=folder) as tmp:
         write_table(tmp, {k: np.asarray([p[k] for p in parts]) for k in parts[0]})
-    text = _document(cells, lat, rate, frontier, parts, runs=runs, seed=seed,
+    probe = tangency_probe()
+    path = folder / "tangency.csv"
+    with atomic_file(path, out=folder) as tmp:
+        write_table(tmp, {k: np.asarray([p[k] for p in probe]) for k in probe[0]})
+    text = _document(cells, lat, rate, frontier, parts, probe, runs=runs, seed=seed,
                      seconds=time.perf_counter() - t0, quick=quick)  # fmt: skip
     target = out / "regimes.md"
     with atomic_file(target, out=out) as tmp:
