@@ -802,6 +802,10 @@ def _document(
         lines += _table(["controller", "K_d [s]", "RMS lateral [mm]", "RMS steering rate [deg/s]",
                          "dominated"], rows)  # fmt: skip
         lines.append("")
+    tangent = [r for r in parts if r["where"] == "near tangency"]
+    near = (
+        (sum(r["poses"] for r in tangent), max(r["max_deg"] for r in tangent)) if tangent else None
+    )
     lines += ["## Second order against UTPP at alpha = 0.001: where they part", ""]
     lines.append(
         '`[ut] method = "second_order"` computes UTPP\'s alpha -> 0 limit '
@@ -827,8 +831,19 @@ def _document(
         "tangency_probe`): once the gap is smaller than the sigma points' spread in y "
         "(sqrt(3) 0.001 sigma_y = 1.7e-4 m), one sigma point has no intersection and falls "
         "back to the nearest road point; the steering is continuous there but has a kink, and "
-        "the weights of about 1.7e5 turn the kink into a command at the +-89 degree guard. "
-        "The second-order limit differentiates the mean pose's own branch and stays smooth.",
+        "the weights of about 1.7e5 turn the kink into a command at the +-89 degree guard, "
+        "while the second-order limit differentiates the mean pose's own branch and stays "
+        "next to PP. That holds in this probe because, heading along the road, the terms of "
+        "the Hessian that diverge at tangency (like 1/D^3, D = q.c' -> 0) meet the zero "
+        "covariance between y and yaw. With a heading error they do not vanish, so near "
+        "tangency neither law is reliable"
+        + (
+            f": along the closed-loop paths above, the {near[0]} 'near tangency' poses differ "
+            f"by up to {near[1]:.0f} degrees (the two at the guard, on opposite sides, when "
+            "that is near 178)."
+            if near is not None
+            else "."
+        ),
         "",
     ]
     lines += _table(
