@@ -31,7 +31,7 @@ WHEELBASE = 1.0
 PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
-def _path_road():
+def _path_road(mode="exact"):
     """A clothoid-line-arc path (a CURVE road of quintic pieces)."""
     config = parse_config(
         {
@@ -47,7 +47,7 @@ def _path_road():
                     {"type": "line", "length": 10.0},
                 ],
             },
-            "controller": {"type": "utpp", "lookahead_gain": 1.0},
+            "controller": {"type": "utpp", "lookahead_gain": 1.0, "lookahead_point": mode},
             "simulation": {"start_lateral": 0.2},
         }
     )
@@ -291,14 +291,19 @@ def test_second_order_is_the_small_alpha_limit_of_utpp(road):
         assert gaps[alpha] < 1e-9 + 30.0 * 2.2e-16 / alpha**2
 
 
-def test_second_order_on_a_curve_matches_utpp_at_small_alpha():
-    road = _path_road()
+@pytest.mark.parametrize("mode", ["exact", "osculating"])
+def test_second_order_on_a_curve_matches_utpp_at_small_alpha(mode):
+    """On the span model (exact) and on the osculating line or circle; at 1e-4 the weights
+    (1.7e7) amplify the root finder's rounding to about 1e-7 rad."""
+    road = _path_road(mode)
     poses = np.array([_road_pose(road.table, *where) for where in CURVE_POSES])
     std = (0.05, 0.1, math.radians(10.0))
     limit = _pair(1e-3, std, "second_order").steer(road, poses, 3.0).angle
-    for alpha in (1e-3, 1e-4):
+    pp = PurePursuit(wheelbase=WHEELBASE, lookahead_gain=1.0).steer(road, poses, 3.0).angle
+    assert np.max(np.abs(limit - pp)) > 1e-3
+    for alpha, tol in ((1e-2, 5e-6), (1e-3, 5e-8), (1e-4, 2e-6)):
         ut = _pair(alpha, std).steer(road, poses, 3.0).angle
-        np.testing.assert_allclose(ut, limit, rtol=0, atol=5e-7 if alpha == 1e-3 else 1e-7)
+        np.testing.assert_allclose(ut, limit, rtol=0, atol=tol)
 
 
 def test_zero_covariance_is_pp():
