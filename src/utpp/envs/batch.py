@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from utpp.kernels import loop as kl
+from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import CIRCLE, LINE, frame_at, lateral_at
 
 __all__ = ["OBS_FIXED", "X_SIZE", "step_parallel", "step_serial"]
@@ -42,12 +43,12 @@ CHUNKS = 64
 pool, with its own state and scratch arrays)."""
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _wrap(a):
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _curvature(tab, s):
     """Road curvature [1/m] at station ``s`` (closed forms for lines and circles)."""
     if tab.kind == LINE:
@@ -57,7 +58,7 @@ def _curvature(tab, s):
     return frame_at(tab, s)[4]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _observe(tab, noise, sv_i, cov_i, std0, ahead, e_true, psi_true, obs, i):
     """Row ``i`` of ``obs``: the observation of one environment from its last view
     (``S_CX .. S_CS`` of ``sv_i``) and the UKF's covariance ``cov_i``; without the
@@ -81,7 +82,7 @@ def _observe(tab, noise, sv_i, cov_i, std0, ahead, e_true, psi_true, obs, i):
         obs[i, OBS_FIXED + j] = _curvature(tab, cs + ahead[j])
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _load(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l):
     """Copy environment ``i``'s state into the chunk's own arrays (element by element: a
     view of the shared arrays would cost an atomic reference count per use, contended
@@ -96,7 +97,7 @@ def _load(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l)
         sv_l[j] = sv[i, j]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _store(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l):
     """Copy the chunk's arrays back into environment ``i``'s state."""
     for j in range(3):

@@ -209,7 +209,7 @@ def steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
 # ------------------------------------------------------------------------- second order
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _span_third(tab, s, lo, hi):
     """``x''', y'''`` (d^3/ds^3) of the span model ``lo..hi`` at ``s``, selecting the piece
     as :func:`utpp.kernels.road.span_eval` does (0 on the tangent lines beyond an open road's
@@ -236,7 +236,7 @@ def _span_third(tab, s, lo, hi):
     return x3 * h3, y3 * h3
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def steering_hessian(qx, qy, c1x, c1y, c2x, c2y, c3x, c3y, cyaw, syaw, d, wheelbase, fallback):
     """Exact value, gradient and Hessian of the pursuit angle in the pose ``(x, y, yaw)``.
 
@@ -333,7 +333,7 @@ def _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, ga, gb, tax, tay, tbx, tby, tabx, 
     return fab * w - 2.0 * f * ga * gb * w * w
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def model_hessian(tab, model, fb, x, y, cyaw, syaw, tx, ty, s0, d, wheelbase):
     """:func:`steering_hessian` of a pose whose target ``(tx, ty)`` (vehicle frame) and
     branch ``fb`` were found on the local road ``model`` (:func:`utpp.kernels.road.local_model`):
@@ -358,7 +358,7 @@ def model_hessian(tab, model, fb, x, y, cyaw, syaw, tx, ty, s0, d, wheelbase):
     return steering_hessian(qx, qy, c1x, c1y, c2x, c2y, c3x, c3y, cyaw, syaw, d, wheelbase, fb)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def second_order_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     """UTPP's ``alpha -> 0`` limit, computed directly: ``delta(X) + 1/2 tr(Sigma H)`` with
     ``Sigma = S S^T`` and ``H`` the exact Hessian of the pursuit angle in the pose

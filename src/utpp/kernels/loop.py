@@ -29,6 +29,7 @@ from numba import njit, prange
 
 from utpp.kernels import vehicle as veh
 from utpp.kernels.control import C_SAMPLES, steer
+from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
 from utpp.kernels.rng import fill_row
 from utpp.kernels.road import frame_at, lateral_at, project
@@ -58,7 +59,7 @@ W_Z, W_NEW, W_SEEN, W_MEAS, W_ROAD, W_ORIGIN, W_SIZE = range(7)
 ACT_NONE, ACT_STEER, ACT_RESIDUAL = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def _add_factor(x, factor, z, out):
     for i in range(3):
         acc = x[i]
@@ -67,7 +68,20 @@ def _add_factor(x, factor, z, out):
         out[i] = acc
 
 
-@njit(cache=True)
+@njit(**KERNEL, inline="always")
+def _copy3(src, dst):
+    for i in range(3):
+        dst[i] = src[i]
+
+
+@njit(**KERNEL, inline="always")
+def _copy33(src, dst):
+    for i in range(3):
+        for j in range(3):
+            dst[i, j] = src[i, j]
+
+
+@njit(**KERNEL)
 def paper_redraw(tab, mean, factor, z, lateral_limit, station, out):
     """The paper's eq. 46 redraw ``X ~ N(X', Sigma)`` with the lateral bound: a drawn pose
     farther from the road than ``max(lateral_limit, |e'|)`` (``e'``: offset of the undrawn
@@ -85,7 +99,7 @@ def paper_redraw(tab, mean, factor, z, lateral_limit, station, out):
     return s_drawn
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def perceived_pose(tab, z, station, error, out):
     """The measured pose ``z`` moved by the inverse of the road detection error
     ``(a, b, phi)``: ``p' = P + R(-phi) (z - P - a t - b n)``, ``psi' = psi - phi`` with
@@ -171,12 +185,12 @@ def run_periods(
                 perceived_pose(tab, zmeas, z_station, road_err, seen)
                 if use_ukf:
                     if k == 0:
-                        mean[:] = seen
-                        cov[:, :] = covs[2]
+                        _copy3(seen, mean)
+                        _copy33(covs[2], cov)
                     elif not ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean, cov):
                         rows = -(k + 1)  # not positive definite: the caller raises
                         break
-                    seen[:] = mean
+                    _copy3(mean, seen)
                     cholesky_factor(cov, factor)
                 obs_station = project(tab, seen[0], seen[1], z_station)
                 cx, cy, cyaw, cs = seen[0], seen[1], seen[2], obs_station
@@ -239,7 +253,7 @@ def run_periods(
             # road normal there, so its nearest road point stays the same)
             station = paper_redraw(tab, new, factors[1], z3, noise[N_LATERAL_LIMIT], station, pose)
         else:
-            pose[:] = new
+            _copy3(new, pose)
             station = project(tab, pose[0], pose[1], station)
     sv[S_STATION], sv[S_OBS_STATION] = station, obs_station
     sv[S_APPLIED], sv[S_SPEED] = applied, speed
