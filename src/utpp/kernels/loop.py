@@ -33,7 +33,7 @@ from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
 from utpp.kernels.rng import fill_row
 from utpp.kernels.road import frame_at, lateral_at, project
-from utpp.kernels.ukf import cholesky_factor, ukf_predict, ukf_update
+from utpp.kernels.ukf import SCRATCH_ROWS, cholesky_factor, ukf_predict_into, ukf_update_into
 
 __all__ = ["CONTROLLER", "MEASUREMENT", "NOISE", "ROAD_ERROR", "simulate_runs"]
 
@@ -54,7 +54,8 @@ R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_COV, R_SIZE = 9, 10, 11, 12, 13, 22
 S_STATION, S_OBS_STATION, S_APPLIED, S_SPEED, S_CX, S_CY, S_CYAW, S_CS = range(8)
 S_COMMAND, S_FALLBACK, S_USED, S_SIZE = 8, 9, 10, 11
 # rows of the scratch array ``work`` (W_ORIGIN stays zero)
-W_Z, W_NEW, W_SEEN, W_MEAS, W_ROAD, W_ORIGIN, W_SIZE = range(7)
+W_Z, W_NEW, W_SEEN, W_MEAS, W_ROAD, W_ORIGIN, W_UKF = range(7)
+W_SIZE = W_UKF + SCRATCH_ROWS
 # what the action does to the command of a resumed period
 ACT_NONE, ACT_STEER, ACT_RESIDUAL = 0, 1, 2
 
@@ -115,7 +116,7 @@ def perceived_pose(tab, z, station, error, out):
     out[2] = z[2] - phi
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def run_periods(
     tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, first, last, pause, resume,
     mode, action, pose, mean, cov, factor, sv, z_flat, work, keep, out,
@@ -147,7 +148,8 @@ def run_periods(
     sv : ndarray, shape (S_SIZE,)
         The run's scalar state (``S_*``), read at the start and written at the end.
     z_flat, work : ndarray
-        Scratch: MC-PP's normals ``(3 max(K, 1),)`` and ``(W_SIZE, 3)`` (row W_ORIGIN zeros).
+        Scratch: MC-PP's normals ``(3 max(K, 1),)`` and ``(W_SIZE, 3)`` (row W_ORIGIN zeros;
+        rows W_UKF on the UKF's).
 
     Returns
     -------
@@ -163,6 +165,7 @@ def run_periods(
     z_mc = z_flat.reshape((max(samples, 1), 3))
     z3, new, seen = work[W_Z], work[W_NEW], work[W_SEEN]
     zmeas, road_err, origin = work[W_MEAS], work[W_ROAD], work[W_ORIGIN]
+    ukf_work = work[W_UKF:]
     hold = int(noise[N_HOLD])
     open_end = (not tab.closed) and math.isfinite(tab.length)
     end = tab.length - 1e-9
@@ -187,7 +190,9 @@ def run_periods(
                     if k == 0:
                         _copy3(seen, mean)
                         _copy33(covs[2], cov)
-                    elif not ukf_update(mean, cov, seen, covs[1], alpha, beta, kappa, mean, cov):
+                    elif not ukf_update_into(
+                        mean, cov, seen, covs[1], alpha, beta, kappa, mean, cov, ukf_work
+                    ):
                         rows = -(k + 1)  # not positive definite: the caller raises
                         break
                     _copy3(mean, seen)
@@ -240,9 +245,9 @@ def run_periods(
         if kind == MEASUREMENT_NOISE:
             fill_row(seed, run, k, NOISE, z3)
             _add_factor(new, factors[1], z3, pose)
-            if use_ukf and not ukf_predict(
+            if use_ukf and not ukf_predict_into(
                 mean, cov, applied, speed, wheelbase, dt, veh.EXACT, covs[0],
-                alpha, beta, kappa, mean, cov,
+                alpha, beta, kappa, mean, cov, ukf_work,
             ):  # fmt: skip
                 rows = -(k + 2)
                 break

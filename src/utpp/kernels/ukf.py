@@ -27,10 +27,22 @@ from numba import njit
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.vehicle import step
 
-__all__ = ["cholesky3", "cholesky_factor", "ukf_predict", "ukf_update", "wrap_angle"]
+__all__ = [
+    "SCRATCH_ROWS",
+    "cholesky3",
+    "cholesky_factor",
+    "ukf_predict",
+    "ukf_predict_into",
+    "ukf_update",
+    "ukf_update_into",
+    "wrap_angle",
+]
 
 _DIM = 3  # pose dimension L
 _POINTS = 2 * _DIM + 1  # sigma points
+SCRATCH_ROWS = 4 * _DIM
+"""Rows (of 3) of the scratch array of the ``_into`` kernels: the sigma points' 7, or the
+update's four 3 x 3 matrices."""
 
 
 @njit(**KERNEL)
@@ -177,8 +189,8 @@ def cholesky_factor(cov: np.ndarray, out: np.ndarray) -> bool:
     return ok
 
 
-@njit(cache=True, fastmath=False)
-def ukf_predict(
+@njit(**KERNEL)
+def ukf_predict_into(
     mean: np.ndarray,
     cov: np.ndarray,
     steer: float,
@@ -192,6 +204,7 @@ def ukf_predict(
     kappa: float,
     out_mean: np.ndarray,
     out_cov: np.ndarray,
+    scratch: np.ndarray,
 ) -> bool:
     """Propagate one run's pose estimate over one period (``estimation.ukf_predict``).
 
@@ -224,6 +237,8 @@ def ukf_predict(
         Receives the mean at ``t + T``; may be ``mean``.
     out_cov : ndarray, shape (3, 3)
         Receives the covariance at ``t + T``; may be ``cov``.
+    scratch : ndarray, shape (>= SCRATCH_ROWS, 3)
+        Work space (the moved sigma points), so that the step loop allocates nothing.
 
     Returns
     -------
@@ -251,7 +266,7 @@ def ukf_predict(
     c00, c10, c20 = root * l00, root * l10, root * l20
     c11, c21 = root * l11, root * l21
     c22 = root * l22
-    moved = np.empty((_POINTS, _DIM))
+    moved = scratch[:_POINTS]
     for i in range(_POINTS):
         if i == 0:
             dx, dy, dyaw = 0.0, 0.0, 0.0
@@ -297,8 +312,8 @@ def ukf_predict(
     return True
 
 
-@njit(cache=True, fastmath=False)
-def ukf_update(
+@njit(**KERNEL)
+def ukf_update_into(
     mean: np.ndarray,
     cov: np.ndarray,
     z: np.ndarray,
@@ -308,6 +323,7 @@ def ukf_update(
     kappa: float,
     out_mean: np.ndarray,
     out_cov: np.ndarray,
+    scratch: np.ndarray,
 ) -> bool:
     """Correct one run's estimate with a direct pose measurement (``estimation.ukf_update``).
 
@@ -353,8 +369,7 @@ def ukf_update(
     if not ok:
         return False
     # C^-1 (lower triangular) by forward substitution.
-    work = np.empty((4, _DIM, _DIM))
-    ci = work[0]
+    ci = scratch[0:3]
     ci[0, 0] = 1.0 / c00
     ci[1, 1] = 1.0 / c11
     ci[2, 2] = 1.0 / c22
@@ -363,14 +378,14 @@ def ukf_update(
     ci[2, 0] = -(c20 * ci[0, 0] + c21 * ci[1, 0]) / c22
     ci[0, 1], ci[0, 2], ci[1, 2] = 0.0, 0.0, 0.0
     # W = C^-1 P, then K^T = C^-T W (C^-1 is lower, C^-T upper).
-    wp = work[1]
+    wp = scratch[3:6]
     for i in range(_DIM):
         for j in range(_DIM):
             acc = 0.0
             for k in range(i + 1):
                 acc += ci[i, k] * p[k, j]
             wp[i, j] = acc
-    gain = work[2]  # gain[i, j] = K[i, j] = (C^-T W)[j, i]
+    gain = scratch[6:9]  # gain[i, j] = K[i, j] = (C^-T W)[j, i]
     for j in range(_DIM):
         for i in range(_DIM):
             acc = 0.0
@@ -384,8 +399,8 @@ def ukf_update(
     n1 = mean[1] + (gain[1, 0] * nu0 + gain[1, 1] * nu1 + gain[1, 2] * nu2)
     n2 = mean[2] + (gain[2, 0] * nu0 + gain[2, 1] * nu1 + gain[2, 2] * nu2)
     # Joseph form: (I - K) P (I - K)^T + K R K^T; rows of (I - K) P and K R first.
-    ap = work[1]  # W is no longer needed
-    kr = work[3]
+    ap = scratch[3:6]  # W is no longer needed
+    kr = scratch[9:12]
     for i in range(_DIM):
         for j in range(_DIM):
             acc_ap = 0.0
@@ -396,7 +411,7 @@ def ukf_update(
                 acc_kr += gain[i, k] * r[k, j]
             ap[i, j] = acc_ap
             kr[i, j] = acc_kr
-    new = work[0]  # C^-1 is no longer needed
+    new = scratch[0:3]  # C^-1 is no longer needed
     for i in range(_DIM):
         for j in range(_DIM):
             acc_apa = 0.0
@@ -413,3 +428,23 @@ def ukf_update(
             out_cov[i, j] = v
             out_cov[j, i] = v
     return True
+
+
+@njit(cache=True)
+def ukf_predict(
+    mean, cov, steer, speed, wheelbase, dt, model, process_cov, alpha, beta, kappa,
+    out_mean, out_cov,
+):  # fmt: skip
+    """:func:`ukf_predict_into` with its own scratch array."""
+    scratch = np.empty((SCRATCH_ROWS, _DIM))
+    return ukf_predict_into(
+        mean, cov, steer, speed, wheelbase, dt, model, process_cov, alpha, beta, kappa,
+        out_mean, out_cov, scratch,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def ukf_update(mean, cov, z, meas_cov, alpha, beta, kappa, out_mean, out_cov):
+    """:func:`ukf_update_into` with its own scratch array."""
+    scratch = np.empty((SCRATCH_ROWS, _DIM))
+    return ukf_update_into(mean, cov, z, meas_cov, alpha, beta, kappa, out_mean, out_cov, scratch)
