@@ -305,7 +305,11 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         process_sigma_yaw_deg=_Field(float, 0.2, _SIGMA_YAW),
         road_correlation_time=_Field(float, 2.0, _non_negative),
     ),
-    "estimator": _spec(type=_Field(str, "none", _one_of("none", "ukf"))),
+    "estimator": _spec(
+        type=_Field(str, "none", _one_of("none", "ukf")),
+        # the UKF is corrected with every measurement_every-th measurement only
+        measurement_every=_Field(int, 1, _at_least(1)),
+    ),
     "simulation": _spec(
         dt=_Field(
             float,
@@ -864,6 +868,12 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
         raise ConfigError(
             "[estimator] type = 'ukf': needs [noise] model = 'measurement' (and enabled = true)"
         )
+    every = config.estimator.get("measurement_every", 1)
+    if every != 1 and not ukf:
+        raise ConfigError(
+            f"[estimator] measurement_every = {every!r}: only a filter skips measurements; "
+            "needs type = 'ukf'"
+        )
     if kind == "pp" and c["sigma_gain"] > 0 and not ukf:
         raise ConfigError(
             f"[controller] sigma_gain = {c['sigma_gain']!r}: plain pp has no covariance; use "
@@ -910,7 +920,11 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
                     "[estimator] type = 'ukf', process plus measurement covariance must be "
                     "positive definite (give every coordinate a non-zero variance)"
                 )
-            estimator = UkfParameters(process.matrix, covariance.matrix)
+            estimator = UkfParameters(
+                process.matrix,
+                covariance.matrix,
+                measurement_every=config.estimator.get("measurement_every", 1),
+            )
     elif n["enabled"]:
         noise = PaperNoise(covariance, n["lateral_limit"])
     actuator = None

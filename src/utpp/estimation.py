@@ -62,11 +62,17 @@ class UkfParameters:
         semidefinite by construction. The paper's ``alpha = 1e-3`` gives ``W_0 ~ -3e6``, which
         is harmless for a mean of a smooth function but makes the covariance a difference of
         huge terms.
+    measurement_every : int
+        In the closed loop (:func:`utpp.simulate.simulate`): the filter is corrected with
+        the measurement of every ``measurement_every``-th period only (rows ``0, m, 2m,
+        ...``); in between it only predicts, so its covariance grows, and the controller
+        sees the predicted mean and covariance. Default 1: every period.
     """
 
     process_cov: NDArray[np.float64]
     measurement_cov: NDArray[np.float64]
     sigma_points: SigmaPoints = field(default_factory=_default_sigma_points)
+    measurement_every: int = 1
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
@@ -78,6 +84,10 @@ class UkfParameters:
             raise ValueError(
                 f"{owner}.sigma_points must be a SigmaPoints, got {self.sigma_points!r}"
             )
+        every = self.measurement_every
+        if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
+            raise ValueError(f"{owner}.measurement_every must be an integer >= 1, got {every!r}")
+        object.__setattr__(self, "measurement_every", int(every))
 
 
 @dataclass(frozen=True)

@@ -20,10 +20,10 @@ moved away from the paper's anchors one or two factors at a time:
 
 A full factorial design over these factors would be 2^8 cells of 10^4 runs; one- and
 two-factor moves from the anchors answer "is there *any* regime where it wins" at a cost
-that runs in about a quarter of an hour on two cores. The loop measures every period, so the
-regime "UKF covariance growing between measurements" is not reachable without intermittent
-measurements, which the compiled loop does not have; the large-measurement-noise cell is the
-closest it offers.
+that runs in about a quarter of an hour on two cores. The regime "UKF covariance growing
+between measurements" is the cell whose filter is corrected every tenth period only
+(``[estimator] measurement_every = 10``): in between it predicts, and the controller steers
+from the predicted mean and covariance.
 
 Statistics
 ----------
@@ -183,6 +183,12 @@ REGIMES: tuple[Regime, ...] = (
         "noisy-ukf", "circle", "measurement", "circle R = 5 m, measurement noise 0.3 m / 20 deg",
         "large measurement noise: a large UKF covariance",
         {"uncertainty.vehicle.sigma_y": 0.3, "uncertainty.vehicle.sigma_yaw_deg": 20.0},
+    ),
+    Regime(
+        "sparse-ukf", "circle", "measurement",
+        "circle R = 5 m, the UKF corrected every 10th period (1 s)",
+        "the UKF's covariance growing between measurements",
+        {"estimator.measurement_every": 10},
     ),
     Regime(
         "curves-ukf", "curves", "measurement", "curves.xodr lane -1 from s = 330 m",
@@ -687,9 +693,8 @@ def _document(
         + ", ".join(f"`{s}` ({n})" for s, n in CONTROLLERS)
         + "; MC-PP with "
         + _samples_text(cells)
-        + " (a cheap MC-PP: its own sampling noise is part of its result). Not covered: the "
-        "UKF's covariance growing between measurements (the loop measures every period); the "
-        "closest cell is `noisy-ukf`.",
+        + " (a cheap MC-PP: its own sampling noise is part of its result). The UKF's "
+        "covariance grows between measurements in `sparse-ukf` (corrected every 10th period).",
         "",
     ]
     lines += _table(

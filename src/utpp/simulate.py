@@ -231,6 +231,7 @@ def loop_data(
         v[kl.V_MIN_SPEED] = actuator.regulated_min_speed
     n = np.zeros(kl.N_SIZE)
     n[kl.N_HOLD] = 1.0
+    n[kl.N_MEAS_EVERY] = 1.0
     factors = np.zeros((4, 3, 3))
     covs = np.zeros((3, 3, 3))
     factors[0] = own
@@ -252,6 +253,7 @@ def loop_data(
         n[kl.N_UKF] = 1.0
         sp = estimator.sigma_points
         n[kl.N_UT_ALPHA], n[kl.N_UT_BETA], n[kl.N_UT_KAPPA] = sp.alpha, sp.beta, sp.kappa
+        n[kl.N_MEAS_EVERY] = estimator.measurement_every
         covs[0] = estimator.process_cov
         covs[1] = estimator.measurement_cov
         # prior at row 0: the first measurement, with Sigma_V + Sigma_R + Q (Q keeps it

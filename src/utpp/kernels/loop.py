@@ -44,7 +44,8 @@ NO_NOISE, PAPER_NOISE, MEASUREMENT_NOISE = 0, 1, 2
 V_MODEL, V_WHEELBASE, V_SPEED, V_DT, V_MAX_STEER, V_MAX_RATE = 0, 1, 2, 3, 4, 5
 V_MIN_RADIUS, V_MIN_SPEED, V_ACTUATOR, V_SIZE = 6, 7, 8, 9
 # noise vector
-N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA, N_SIZE = range(8)
+N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA = range(7)
+N_MEAS_EVERY, N_SIZE = 7, 8
 # outputs per row (float), columns of ``rows_out``
 R_X, R_Y, R_YAW, R_STEER, R_COMMAND, R_SPEED, R_STATION, R_LATERAL, R_HEADING = range(9)
 R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_COV, R_SIZE = 9, 10, 11, 12, 13, 22
@@ -167,6 +168,7 @@ def run_periods(
     zmeas, road_err, origin = work[W_MEAS], work[W_ROAD], work[W_ORIGIN]
     ukf_work = work[W_UKF:]
     hold = int(noise[N_HOLD])
+    every = int(noise[N_MEAS_EVERY])  # the UKF's correction period (1 without a filter)
     open_end = (not tab.closed) and math.isfinite(tab.length)
     end = tab.length - 1e-9
     model = int(vehicle[V_MODEL])
@@ -190,7 +192,7 @@ def run_periods(
                     if k == 0:
                         _copy3(seen, mean)
                         _copy33(covs[2], cov)
-                    elif not ukf_update_into(
+                    elif k % every == 0 and not ukf_update_into(
                         mean, cov, seen, covs[1], alpha, beta, kappa, mean, cov, ukf_work
                     ):
                         rows = -(k + 1)  # not positive definite: the caller raises
