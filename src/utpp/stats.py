@@ -21,7 +21,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.stats
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
@@ -131,6 +130,8 @@ def _scalar_or_array(a: NDArray[np.float64]) -> float | NDArray[np.float64]:
 
 
 def _t_interval(d: NDArray[np.float64], level: float, axis: int, method: str) -> Interval:
+    import scipy.stats  # imported on use: it costs 0.5 s to import
+
     try:
         d = np.moveaxis(d, axis, 0)
     except np.exceptions.AxisError:
@@ -299,6 +300,8 @@ def bootstrap_mean_ci(
         c = float(arr[0])
         return Interval(c, c, c, n, lv, f"{label} (zero spread: degenerate)")
 
+    import scipy.stats
+
     kwargs = {
         "statistic": np.mean,
         "vectorized": True,
@@ -357,6 +360,8 @@ def proportion_ci(successes: int, n: int, level: float = 0.95) -> Interval:
         If ``successes`` or ``n`` is not an integer, ``n < 1``, ``successes``
         is outside ``[0, n]``, or the level is outside (0, 1).
     """
+    import scipy.stats
+
     lv = _check_level(level)
     k = _as_count("successes", successes)
     nn = _as_count("n", n)
