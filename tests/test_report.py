@@ -418,3 +418,15 @@ def test_sweep_heatmap_in_chromium(browser, sweep_folder):
     page.select_option("#quantity", "mean|pp|rms_steer")
     assert page.locator("#heatmap td.cell").count() == 4
     assert errors == []
+
+
+def test_a_manoeuvre_folder_is_refused_with_a_clear_error(tmp_path: Path) -> None:
+    from utpp.cli import main
+
+    out = tmp_path / "parking"
+    assert (
+        main(["simulate", str(ROOT / "examples" / "parallel_parking.toml"), "--out", str(out)]) == 0
+    )
+    for command in (["report", str(out)], ["animate", str(out), "--out", str(tmp_path / "a.gif")]):
+        assert main(command) == 2
+    assert not (out / "report.html").exists()

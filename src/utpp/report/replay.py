@@ -383,4 +383,10 @@ def load_config_file(path: Path) -> ExperimentConfig:
     """An experiment file of a result folder, with a clear error if it is missing."""
     if not path.is_file():
         raise ReportError(f"{path}: not found (the folder is not a complete utpp result)")
-    return load_config(path)
+    config = load_config(path)
+    if config.road["type"] == "maneuver":
+        raise ReportError(
+            f"{path}: [road] type = 'maneuver': the replay of a manoeuvre (several segments, "
+            "forward and reversing) is not supported; the folder's maneuver.png shows it"
+        )
+    return config
