@@ -20,8 +20,10 @@ from utpp.kernels.road import (
     CURVE,
     M_CIRCLE,
     M_LINE,
+    circle_target,
     frame_at,
     lateral_at,
+    line_target,
     local_model,
     model_target,
     piece_of,
@@ -105,7 +107,16 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
         for sign in (1.0, -1.0):
             px, py = x + sign * dx, y + sign * dy
             cy, sy = c0 * cd - sign * s0_ * sd, s0_ * cd + sign * c0 * sd
-            tx, ty, fbi = model_target(tab, model, px, py, cy, sy, d)
+            if model[0] == M_CIRCLE:  # the closed forms called directly (no dispatch)
+                tx, ty, fbi = circle_target(
+                    px, py, cy, sy, d, model[1], model[2], model[3], model[4], model[5] != 0.0
+                )
+            elif model[0] == M_LINE:
+                tx, ty, fbi = line_target(
+                    px, py, cy, sy, d, model[1], model[2], model[3], model[4], model[5] != 0.0
+                )
+            else:
+                tx, ty, fbi = model_target(tab, model, px, py, cy, sy, d)
             total += pursuit_angle(tx, ty, fbi, d, wheelbase) - a0
             if fbi:
                 any_fb = True
