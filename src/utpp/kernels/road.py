@@ -319,7 +319,7 @@ def wrap_station(tab, s):
     return s
 
 
-@njit(**KERNEL)
+@njit(**KERNEL, inline="always")
 def frame_at(tab, s):
     """Road point, unit tangent and curvature at station ``s``: ``x, y, tx, ty, kappa``."""
     if tab.kind == LINE:
@@ -336,7 +336,7 @@ def frame_at(tab, s):
     return x, y, dx / v, dy / v, (dx * ddy - dy * ddx) / (v * v * v)
 
 
-@njit(**KERNEL)
+@njit(**KERNEL, inline="always")
 def lateral_at(tab, x, y, s):
     """Signed lateral offset [m] of ``(x, y)`` from the road point at station ``s`` (left
     positive), and the road heading [rad] there."""
@@ -449,7 +449,7 @@ def _curve_project(tab, x, y, hint):
     return s
 
 
-@njit(**KERNEL)
+@njit(**KERNEL, inline="always")
 def project(tab, x, y, hint):
     """Station [m] of the road point nearest to ``(x, y)``, searched locally from ``hint``
     (NaN: a global search). Lines: signed distance along the line from its point; circles:
