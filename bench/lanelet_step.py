@@ -15,43 +15,24 @@ Run: ``.venv/bin/python bench/lanelet_step.py``.
 
 from __future__ import annotations
 
-import math
+import sys
 import time
 from pathlib import Path
 
 from utpp.config import build_road, load_config
-from utpp.controllers import PurePursuit, UnscentedPurePursuit
-from utpp.noise import PaperNoise
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.opendrive import read_opendrive
-from utpp.simulate import simulate
-from utpp.uncertainty import PoseCovariance
-from utpp.vehicle import Vehicle
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import polyline_step  # bench/polyline_step.py, beside this file: the same timed UTPP batch
+from polyline_step import REPEAT, RUNS, STEPS
 
 ROOT = Path(__file__).resolve().parents[1]
-COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
-RUNS, STEPS, REPEAT = 1000, 40, 3
+STATION = 20.0  # [m] the start, past the routes' first vertices
 
 
 def step_time(road: CurveRoad) -> float:
-    controller = UnscentedPurePursuit(PurePursuit(lookahead_gain=3.0), COV)
-    start = road.pose_at(20.0, 0.3, 0.0)
-    best = math.inf
-    for _ in range(REPEAT):
-        t0 = time.perf_counter()
-        simulate(
-            road,
-            controller,
-            Vehicle(),
-            start=start,
-            dt=0.1,
-            steps=STEPS,
-            runs=RUNS,
-            seed=0,
-            noise=PaperNoise(COV),
-        )
-        best = min(best, time.perf_counter() - t0)
-    return best / STEPS
+    return polyline_step.step_time(road, STATION)
 
 
 def _example(name: str, **extra: object) -> CurveRoad:

@@ -41,9 +41,11 @@ def table_size(road: CurveRoad) -> int:
     return -1 if data is None else int(np.size(data))
 
 
-def step_time(road: CurveRoad) -> float:
+def step_time(road: CurveRoad, station: float = 2.0) -> float:
+    """Seconds per step of ``RUNS`` UTPP runs (the paper's noise) starting 0.3 m left of the
+    road at ``station`` [m], best of ``REPEAT``."""
     controller = UnscentedPurePursuit(PurePursuit(lookahead_gain=3.0), COV)
-    start = road.pose_at(2.0, 0.3, 0.0)
+    start = road.pose_at(station, 0.3, 0.0)
     best = math.inf
     for _ in range(REPEAT):
         t0 = time.perf_counter()
