@@ -53,7 +53,6 @@ Outputs (:func:`write_comparison`)
 from __future__ import annotations
 
 import math
-import platform
 import re
 import tomllib
 from collections.abc import Sequence
@@ -65,7 +64,6 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from utpp import __version__
 from utpp.config import (
     CONTROLLER_TYPES,
     ConfigError,
@@ -76,7 +74,7 @@ from utpp.config import (
 )
 from utpp.experiments import result_metrics
 from utpp.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics
-from utpp.output import atomic_output, write_json, write_table
+from utpp.output import atomic_output, provenance, write_json, write_table
 from utpp.roads.base import Road
 from utpp.simulate import SimulationResult, simulate
 from utpp.stats import Interval, mean_ci, paired_difference_ci, proportion_ci
@@ -595,10 +593,7 @@ def write_comparison(out_dir: str | Path, comparison: Comparison) -> tuple[str, 
         write_json(
             stage / "comparison.json",
             {
-                "package": "utpp",
-                "version": __version__,
-                "python": platform.python_version(),
-                "numpy": np.__version__,
+                **provenance(),
                 "labels": list(comparison.labels),
                 "reference": r0.label,
                 "runs": comparison.runs,

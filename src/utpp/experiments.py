@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import platform
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from utpp import __version__
 from utpp.config import ExperimentConfig, build_experiment, build_road, dump_config
 from utpp.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics, run_metrics
-from utpp.output import atomic_output, write_json, write_table, write_trajectories
+from utpp.output import atomic_output, provenance, write_json, write_table, write_trajectories
 from utpp.simulate import SimulationResult, simulate
 from utpp.stats import mean_ci
 
@@ -69,10 +67,7 @@ def write_simulation(
         write_json(
             stage / "summary.json",
             {
-                "package": "utpp",
-                "version": __version__,
-                "python": platform.python_version(),
-                "numpy": np.__version__,
+                **provenance(),
                 "seed": result.seed,
                 "runs": result.runs,
                 "steps": result.steps,

@@ -97,7 +97,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import platform
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -783,10 +782,9 @@ def write_maneuver(
     """Write ``config.toml``, ``trajectories.csv`` (or ``.npz``, or none), ``metrics.csv``
     (one row per run and segment), ``summary.json`` (per segment: direction, length, waypoint
     rows, runs that reached the cusp, means with 95% intervals) and ``maneuver.png``."""
-    from utpp import __version__
     from utpp.config import dump_config
     from utpp.experiments import summarize
-    from utpp.output import atomic_output, write_json, write_table
+    from utpp.output import atomic_output, provenance, write_json, write_table
     from utpp.plotting import maneuver_figure, save_figure
 
     if trajectories not in ("csv", "npz", "none"):
@@ -803,10 +801,7 @@ def write_maneuver(
         write_json(
             stage / "summary.json",
             {
-                "package": "utpp",
-                "version": __version__,
-                "python": platform.python_version(),
-                "numpy": np.__version__,
+                **provenance(),
                 "seed": result.seed,
                 "runs": result.runs,
                 "dt": result.dt,

@@ -568,6 +568,20 @@ def write_trajectories(path: Path, result: SimulationResult, fmt: str) -> Path |
     raise ValueError(f"trajectory format must be 'csv', 'npz' or 'none', got {fmt!r}")
 
 
+def provenance() -> dict[str, str]:
+    """What wrote a result file: ``package``, ``version``, ``python``, ``numpy``."""
+    import platform
+
+    from utpp import __version__
+
+    return {
+        "package": "utpp",
+        "version": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+
+
 def write_json(path: Path, data: Mapping[str, Any]) -> None:
     """Write JSON with sorted keys, converting numpy scalars and arrays."""
 

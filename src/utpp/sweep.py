@@ -90,7 +90,6 @@ import json
 import math
 import multiprocessing
 import os
-import platform
 import signal
 import socket
 import sys
@@ -103,7 +102,6 @@ from typing import Any
 
 import numpy as np
 
-from utpp import __version__
 from utpp.compare import (
     SUMMARY_COLUMNS,
     _toml_scalar,
@@ -118,6 +116,7 @@ from utpp.output import (
     atomic_file,
     check_output,
     make_folder,
+    provenance,
     remove_stale,
     write_json,
     write_table,
@@ -275,10 +274,7 @@ class SweepPlan:
     def manifest(self) -> dict[str, Any]:
         """The contents of ``sweep.json``."""
         return {
-            "package": "utpp",
-            "version": __version__,
-            "python": platform.python_version(),
-            "numpy": np.__version__,
+            **provenance(),
             "params": [{"key": p.key, "values": list(p.values)} for p in self.params],
             "controllers": list(self.controllers),
             "runs": self.runs,
