@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from utpp.config import ConfigError, build_experiment, load_config
-from utpp.experiments import run_config
 from utpp.roads.commonroad import CommonRoadError, commonroad_polyline, read_commonroad
 from utpp.roads.routes import RouteError
 
@@ -153,18 +152,6 @@ def test_bad_files(tmp_path, text, match):
     path.write_text(text)
     with pytest.raises(CommonRoadError, match=match):
         read_commonroad(path)
-
-
-def test_route_is_tracked_to_its_end():
-    cfg = load_config(ROOT / "examples" / "commonroad_route_pp.toml")
-    exp = build_experiment(cfg)
-    assert exp.road.length >= 150.0
-    result = run_config(cfg)
-    n = int(result.rows[0])
-    assert result.station[0, n - 1] >= exp.road.length - 1e-6  # reached the end
-    t = np.arange(n) * result.dt
-    rms = float(np.sqrt(np.mean(result.lateral[0, :n][t >= 10.0] ** 2)))
-    assert rms < 0.1
 
 
 def test_config_errors(tmp_path):

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from utpp.config import ConfigError, build_experiment, load_config
-from utpp.experiments import run_config
 from utpp.roads.curve import CurveRoad
 from utpp.roads.lanelet2 import Lanelet2Error, lanelet2_polyline, read_lanelet2
 from utpp.roads.routes import RouteError
@@ -129,18 +128,6 @@ def test_bad_input(tmp_path):
     bad.write_text("garbage<")
     with pytest.raises(Lanelet2Error, match="lanelet2 cannot read it"):
         read_lanelet2(bad, 49, 8.4)
-
-
-def test_route_is_tracked_to_its_end():
-    cfg = load_config(ROOT / "examples" / "lanelet2_route_pp.toml")
-    exp = build_experiment(cfg)
-    assert exp.road.length >= 150.0
-    result = run_config(cfg)
-    n = int(result.rows[0])
-    assert result.station[0, n - 1] >= exp.road.length - 1e-6
-    t = np.arange(n) * result.dt
-    rms = float(np.sqrt(np.mean(result.lateral[0, :n][t >= 10.0] ** 2)))
-    assert rms < 0.1
 
 
 def test_config_errors(tmp_path):

@@ -155,8 +155,13 @@ def test_route_to_unreachable(tmp_path):
         routes.route(["1", "2"], -1)
 
 
-def test_route_is_tracked_to_its_end():
-    cfg = load_config(ROOT / "examples" / "opendrive_route_pp.toml")
+@pytest.mark.parametrize(
+    "example", ["opendrive_route_pp.toml", "commonroad_route_pp.toml", "lanelet2_route_pp.toml"]
+)
+def test_route_is_tracked_to_its_end(example):
+    """The issue's bar on each format: a route of at least 150 m tracked to its end by
+    noise-free PP with an RMS lateral offset under 0.1 m after the first 10 s."""
+    cfg = load_config(ROOT / "examples" / example)
     exp = build_experiment(cfg)
     assert isinstance(exp.road, CurveRoad) and exp.road.length >= 150.0
     result = run_config(cfg)
