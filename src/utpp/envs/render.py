@@ -26,45 +26,26 @@ WINDOW = 6.0
 look-ahead distance)."""
 
 
-def _to_global(pose: NDArray[np.float64], local: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Vehicle-frame points ``(..., 2)`` of rear-axle poses ``(..., 3)`` in the global frame."""
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-    x = pose[..., 0] + c * local[..., 0] - s * local[..., 1]
-    y = pose[..., 1] + s * local[..., 0] + c * local[..., 1]
-    return np.stack([x, y], axis=-1)
-
-
 def targets(core: EnvBatch, i: int) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
     """Look-ahead point ``(2,)`` of environment ``i``'s observed pose, and those of its
-    sigma points ``(7, 2)`` (UTPP only, else None), global frame [m]. Empty for Stanley."""
-    from utpp.controllers import PurePursuit, UnscentedPurePursuit
-    from utpp.controllers.compiled import lookahead_batch
+    sigma points ``(7, 2)`` (UTPP only, else None), global frame [m], as the steering law
+    computes them (:func:`utpp.report.replay.lookahead_targets`). Empty for Stanley."""
+    from utpp.report.replay import lookahead_targets
 
     e = core.experiment
-    controller = e.controller
-    pursuit = (
-        controller if isinstance(controller, PurePursuit) else getattr(controller, "pursuit", None)
-    )
-    if pursuit is None:
+    if int(core.data.ctrl[kc.C_TYPE]) == kc.STANLEY:
         return np.empty(0), None
     s = core.sv[i]
     view = np.array([s[kl.S_CX], s[kl.S_CY], s[kl.S_CYAW]])
-    station = float(s[kl.S_CS])
-    factor = core.factor[i].copy()
     # as the loop: PP (type 0) sees no covariance without a filter
     has_factor = bool(core.data.ctrl[kc.C_TYPE] != kc.PP or core.data.noise[kl.N_UKF] != 0.0)
-    d = float(
-        lookahead_batch(
-            core.data.table, core.data.ctrl, view[None, :], e.vehicle.speed,
-            np.array([station]), factor[None], has_factor,
-        )[0]
+    _, points, _ = lookahead_targets(
+        core.data.table, e.controller, view[None, :], np.array([s[kl.S_CS]]),
+        e.vehicle.speed, core.factor[i][None], has_factor,
     )  # fmt: skip
-    point = _to_global(view, e.road.lookahead(view, d, station).point)
-    if not isinstance(controller, UnscentedPurePursuit):
-        return point, None
-    sig = controller.sigma_points.points(view, factor)
-    local = e.road.lookahead(sig, d, np.full(sig.shape[0], station)).point
-    return point, _to_global(sig, local)
+    if int(core.data.ctrl[kc.C_TYPE]) != kc.UTPP:
+        return points[0, 0], None
+    return points[0, 0], points[0]
 
 
 def render_frame(core: EnvBatch, i: int, trail: NDArray[np.float64] | None) -> NDArray[np.uint8]:
