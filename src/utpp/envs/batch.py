@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from utpp.kernels import loop as kl
+from utpp.kernels.angles import wrap_angle
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import CIRCLE, LINE, frame_at, lateral_at
 
@@ -41,11 +42,6 @@ STEP, RESET, HOLD = 0, 1, 2
 CHUNKS = 64
 """Largest number of chunks of environments per call (each chunk: one task of the thread
 pool, with its own state and scratch arrays)."""
-
-
-@njit(**KERNEL)
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit(**KERNEL)
@@ -70,7 +66,7 @@ def _observe(tab, noise, sv_i, cov_i, std0, ahead, e_true, psi_true, obs, i):
     else:
         e, psi_r = e_true, psi_true
     obs[i, O_LATERAL] = e
-    obs[i, O_HEADING] = _wrap(sv_i[kl.S_CYAW] - psi_r)
+    obs[i, O_HEADING] = wrap_angle(sv_i[kl.S_CYAW] - psi_r)
     obs[i, O_SPEED] = sv_i[kl.S_SPEED]
     if noise[kl.N_UKF] != 0.0:
         for j in range(3):

@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from utpp.kernels import vehicle as veh
+from utpp.kernels.angles import wrap_angle
 from utpp.kernels.control import C_SAMPLES, steer
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
@@ -232,7 +233,7 @@ def run_periods(
             row[R_STATION] = station
             e, psi_r = lateral_at(tab, pose[0], pose[1], station)
             row[R_LATERAL] = e
-            row[R_HEADING] = (pose[2] - psi_r + math.pi) % (2.0 * math.pi) - math.pi
+            row[R_HEADING] = wrap_angle(pose[2] - psi_r)
             row[R_OBS_X], row[R_OBS_Y], row[R_OBS_YAW] = cx, cy, cyaw
             row[R_FALLBACK] = 1.0 if fb else 0.0
             if use_ukf:

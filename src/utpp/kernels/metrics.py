@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
+from utpp.kernels.angles import wrap_angle
 from utpp.kernels.jit import KERNEL
 
 __all__ = ["N_METRICS", "run_metrics_into"]
@@ -19,11 +20,6 @@ __all__ = ["N_METRICS", "run_metrics_into"]
 N_METRICS = 11
 (M_RMS_E, M_MAX_E, M_P95, M_MEAN_PSI, M_MAX_PSI, M_RMS_D, M_RMS_RATE, M_SETTLE, M_SETTLED,
  M_OUTSIDE, M_FALLBACK) = range(N_METRICS)  # fmt: skip
-
-
-@njit(**KERNEL)
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit(**KERNEL)
@@ -42,7 +38,7 @@ def run_metrics_into(e, psi, steer, fallback, dt, settle_band, lane_half_width, 
     """Metrics of one run from its ``n`` rows of lateral offset ``e`` [m], heading error
     ``psi`` [rad] (wrapped here), applied steering [rad] and fallback flags (0/1), written
     into ``out`` (``N_METRICS``). Sums are compensated (Neumaier); the 95th percentile is
-    numpy's ``"linear"`` rule on the sorted ``|e|``."""
+    numpy's ``"linear"`` rule on the order statistics of ``|e|``."""
     n = e.shape[0]
     abs_e = np.empty(n)
     s_e = c_e = s_psi = c_psi = s_d = c_d = s_r = c_r = 0.0
@@ -53,7 +49,7 @@ def run_metrics_into(e, psi, steer, fallback, dt, settle_band, lane_half_width, 
     for k in range(n):
         ae = abs(e[k])
         abs_e[k] = ae
-        ap = abs(_wrap(psi[k]))
+        ap = abs(wrap_angle(psi[k]))
         s_e, c_e = _neumaier(s_e, c_e, e[k] * e[k])
         s_psi, c_psi = _neumaier(s_psi, c_psi, ap)
         s_d, c_d = _neumaier(s_d, c_d, steer[k] * steer[k])
@@ -69,14 +65,19 @@ def run_metrics_into(e, psi, steer, fallback, dt, settle_band, lane_half_width, 
         fb += fallback[k]
     out[M_RMS_E] = math.sqrt((s_e + c_e) / n)
     out[M_MAX_E] = max_e
-    abs_e.sort()
+    # the two order statistics of the percentile by selection (linear time), not a sort
     q = 0.95 * (n - 1)
     i = math.floor(q)
     f = q - i
+    part = np.partition(abs_e, i)
+    lower = part[i]
     if i + 1 < n:
-        out[M_P95] = abs_e[i] + f * (abs_e[i + 1] - abs_e[i])
+        upper = part[i + 1]
+        for j in range(i + 2, n):
+            upper = min(upper, part[j])
+        out[M_P95] = lower + f * (upper - lower)
     else:
-        out[M_P95] = abs_e[n - 1]
+        out[M_P95] = lower
     out[M_MEAN_PSI] = (s_psi + c_psi) / n
     out[M_MAX_PSI] = max_psi
     out[M_RMS_D] = math.sqrt((s_d + c_d) / n)

@@ -51,6 +51,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from utpp.kernels.angles import floor_mod
 from utpp.kernels.jit import KERNEL
 
 __all__ = [
@@ -277,7 +278,7 @@ def curve_eval(tab, s):
     extended along the end tangents of open roads)."""
     length = tab.length
     if tab.closed:
-        s = s % length
+        s = floor_mod(s, length)
     elif s > length:
         return _end_extension(tab, s, True)
     elif s < 0.0:
@@ -315,7 +316,7 @@ def span_eval(tab, s, lo, hi):
 def wrap_station(tab, s):
     """``s`` wrapped into ``[0, length)`` on loops, unchanged otherwise."""
     if tab.closed:
-        return s % tab.length
+        return floor_mod(s, tab.length)
     return s
 
 
@@ -445,7 +446,7 @@ def _curve_project(tab, x, y, hint):
             if t < 0.0:
                 s = t
     if tab.closed:
-        s = s % tab.length
+        s = floor_mod(s, tab.length)
     return s
 
 
@@ -462,7 +463,7 @@ def project(tab, x, y, hint):
         rx, ry = x - g[0], y - g[1]
         if rx == 0.0 and ry == 0.0:
             rx = 1.0
-        a = (g[3] * math.atan2(ry, rx)) % (2.0 * math.pi)
+        a = floor_mod(g[3] * math.atan2(ry, rx), 2.0 * math.pi)
         return g[2] * a
     return _curve_project(tab, x, y, hint)
 
@@ -711,7 +712,7 @@ def _waypoint_near(tab, station):
     """Index of the waypoint nearest to ``station`` (interior ones on open roads)."""
     n = tab.m
     if tab.closed:
-        st = station % tab.length
+        st = floor_mod(station, tab.length)
         j = _first_at_or_above(tab, st)
         if j < 1:
             j = 1
@@ -808,11 +809,11 @@ def local_model(tab, x, y, yaw, d, s0):
     else:
         tx, ty, fb, st = curve_exact(tab, x, y, cyaw, syaw, d, s0)
         if tab.closed:
-            st = st % tab.length
+            st = floor_mod(st, tab.length)
         i = piece_of(tab, min(max(st, 0.0), tab.length))
         s_foot = s0
         if tab.closed:  # unwrap the foot station next to the target
-            s_foot = st - ((st - s0) % tab.length)
+            s_foot = st - floor_mod(st - s0, tab.length)
         kind, p1 = M_SPAN, st
         p2, p3, p4 = tab.data[tab.o_span_lo + i], tab.data[tab.o_span_hi + i], s_foot
     return tx, ty, fb, (kind, p1, p2, p3, p4, 1.0 if fb else 0.0)

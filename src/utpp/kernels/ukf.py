@@ -24,8 +24,9 @@ import math
 import numpy as np
 from numba import njit
 
+from utpp.kernels.angles import wrap_angle
 from utpp.kernels.jit import KERNEL
-from utpp.kernels.vehicle import step
+from utpp.kernels.vehicle import EXACT, apply_chord, arc_chord, step
 
 __all__ = [
     "SCRATCH_ROWS",
@@ -43,16 +44,6 @@ _POINTS = 2 * _DIM + 1  # sigma points
 SCRATCH_ROWS = 4 * _DIM
 """Rows (of 3) of the scratch array of the ``_into`` kernels: the sigma points' 7, or the
 update's four 3 x 3 matrices."""
-
-
-@njit(**KERNEL)
-def wrap_angle(angle: float) -> float:
-    """Wrap an angle to ``[-pi, pi)`` [rad] as :func:`utpp.frames.wrap_angle`.
-
-    ``(a + pi) % (2 pi) - pi`` with Python's floored modulo (as NumPy's ``%``); as there, a
-    tiny negative ``a + pi`` rounds up to exactly ``pi``.
-    """
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit(**KERNEL)
@@ -267,6 +258,8 @@ def ukf_predict_into(
     c11, c21 = root * l11, root * l21
     c22 = root * l22
     moved = scratch[:_POINTS]
+    # the exact arc's chord depends on the steering only: once for all points
+    forward, left, beta = arc_chord(steer, speed, wheelbase, dt)
     for i in range(_POINTS):
         if i == 0:
             dx, dy, dyaw = 0.0, 0.0, 0.0
@@ -280,7 +273,10 @@ def ukf_predict_into(
                 dx, dy, dyaw = 0.0, 0.0, c22
             if i % 2 == 0:
                 dx, dy, dyaw = -dx, -dy, -dyaw
-        x, y, yaw = step(model, m0 + dx, m1 + dy, m2 + dyaw, steer, speed, wheelbase, dt)
+        if model == EXACT:
+            x, y, yaw = apply_chord(m0 + dx, m1 + dy, m2 + dyaw, forward, left, beta)
+        else:
+            x, y, yaw = step(model, m0 + dx, m1 + dy, m2 + dyaw, steer, speed, wheelbase, dt)
         moved[i, 0], moved[i, 1], moved[i, 2] = x, y, yaw
     # Weighted mean (estimation._sigma_mean): centre plus W times the summed differences.
     sx, sy, syaw = 0.0, 0.0, 0.0

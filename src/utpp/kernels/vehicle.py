@@ -20,6 +20,8 @@ __all__ = [
     "EXACT",
     "PAPER",
     "actuator_steering",
+    "apply_chord",
+    "arc_chord",
     "exact_arc_update",
     "paper_update",
     "regulated_speed",
@@ -92,26 +94,47 @@ def paper_update(
 
 
 @njit(**KERNEL)
-def exact_arc_update(
-    x: float, y: float, yaw: float, steer: float, speed: float, wheelbase: float, dt: float
+def arc_chord(
+    steer: float, speed: float, wheelbase: float, dt: float
 ) -> tuple[float, float, float]:
-    """Exact rear-axle kinematic-bicycle arc of one pose over one period ``T``.
+    """The pose-independent part of :func:`exact_arc_update`: ``(forward, left, beta)``.
 
     Turn ``beta = v T tan(delta) / L_V``; chord in the vehicle frame
     ``forward = v T sinc(beta / pi)`` (``= v T sin(beta) / beta``) and
     ``left = v T sin(beta / 2) sinc(beta / (2 pi))`` (``= v T (1 - cos beta) / beta``), with
     :func:`sinc` as :func:`numpy.sinc`, so that ``steer = 0`` gives the straight move exactly
-    (``forward = v T``, ``left = 0``). As :func:`utpp.vehicle.exact_arc_update`.
-
-    Parameters and returns as :func:`paper_update`.
+    (``forward = v T``, ``left = 0``) [m, m, rad]. Poses moved by one steering (the UKF's
+    sigma points) share it.
     """
     move = speed * dt
     beta = move * math.tan(steer) / wheelbase
     forward = move * sinc(beta / math.pi)
     left = move * math.sin(beta / 2.0) * sinc(beta / (2.0 * math.pi))
+    return forward, left, beta
+
+
+@njit(**KERNEL)
+def apply_chord(
+    x: float, y: float, yaw: float, forward: float, left: float, beta: float
+) -> tuple[float, float, float]:
+    """Move a rear-axle pose by the chord ``(forward, left)`` of its vehicle frame and turn
+    it by ``beta`` (:func:`arc_chord`): ``(x', y', yaw')`` [m, m, rad]."""
     c = math.cos(yaw)
     s = math.sin(yaw)
     return x + c * forward - s * left, y + s * forward + c * left, yaw + beta
+
+
+@njit(**KERNEL)
+def exact_arc_update(
+    x: float, y: float, yaw: float, steer: float, speed: float, wheelbase: float, dt: float
+) -> tuple[float, float, float]:
+    """Exact rear-axle kinematic-bicycle arc of one pose over one period ``T``: the chord of
+    :func:`arc_chord` applied by :func:`apply_chord`. As :func:`utpp.vehicle.exact_arc_update`.
+
+    Parameters and returns as :func:`paper_update`.
+    """
+    forward, left, beta = arc_chord(steer, speed, wheelbase, dt)
+    return apply_chord(x, y, yaw, forward, left, beta)
 
 
 @njit(**KERNEL)
