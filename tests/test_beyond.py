@@ -228,7 +228,9 @@ def test_utpp_shares_the_mean_pose_distance_among_sigma_points():
     points = sp.points(poses, cov.factor)
     d_mean = 1.0 + np.abs(poses[:, 1]) + 0.5 * 0.1
     angles, _ = pursuit_angle(road, points, d_mean[:, None], 1.0)
-    np.testing.assert_allclose(got, pursuit.limit(sp.mean(angles)), rtol=1e-12)
+    # alpha = 1e-3: the weights 1 / (2 alpha^2 L) ~ 1.7e5 amplify rounding of the sigma
+    # points' angles (1e-16) to ~1e-11 rad, whichever way each angle is computed
+    np.testing.assert_allclose(got, pursuit.limit(sp.mean(angles)), rtol=0.0, atol=1e-9)
     # A distance per sigma point would differ by ~1e-4 m and be amplified by the 1e6 weights.
     d_each = 1.0 + np.abs(points[..., 1]) + 0.5 * 0.1
     per_point = sp.mean(pursuit_angle(road, points, d_each, 1.0)[0])

@@ -15,6 +15,7 @@ import math
 
 from numba import njit
 
+from utpp.kernels.angles import wrap_angle
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import (
     CURVE,
@@ -94,14 +95,25 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     sigma point ``X_0 +- sqrt(L + lambda) S_j`` evaluated on the mean pose's local road model
     (:func:`utpp.kernels.road.local_model`)."""
     wheelbase = ctrl[C_WHEELBASE]
-    tx, ty, fb, model = local_model(tab, x, y, yaw, d, s0)
-    a0 = pursuit_angle(tx, ty, fb, d, wheelbase)
+    tx0, ty0, fb, model = local_model(tab, x, y, yaw, d, s0)
+    a0 = pursuit_angle(tx0, ty0, fb, d, wheelbase)
     root = math.sqrt(ctrl[C_UT_SCALE])
     total = 0.0
     any_fb = fb
     c0, s0_ = math.cos(yaw), math.sin(yaw)
     for j in range(3):
         dx, dy, dyaw = root * factor[0, j], root * factor[1, j], root * factor[2, j]
+        if dx == 0.0 and dy == 0.0:
+            if dyaw == 0.0:
+                continue  # both sigma points are the mean: their terms are zero
+            # A pure heading deviation: the same road point (every model's target depends
+            # on the position only), seen from the frame turned by +-dyaw.
+            cd, sd = math.cos(dyaw), math.sin(dyaw)
+            for sign in (1.0, -1.0):
+                qx = cd * tx0 + sign * sd * ty0
+                qy = cd * ty0 - sign * sd * tx0
+                total += pursuit_angle(qx, qy, fb, d, wheelbase) - a0
+            continue
         # cos and sin of yaw +- dyaw by the addition theorems (exact for dyaw = 0)
         cd, sd = (1.0, 0.0) if dyaw == 0.0 else (math.cos(dyaw), math.sin(dyaw))
         for sign in (1.0, -1.0):
@@ -186,7 +198,7 @@ def stanley_angle(tab, ctrl, x, y, yaw, s0, speed):
     fx, fy = x + wheelbase * math.cos(yaw), y + wheelbase * math.sin(yaw)
     sf = project(tab, fx, fy, s0 + wheelbase)
     e_f, psi_r = lateral_at(tab, fx, fy, sf)
-    psi_e = (psi_r - yaw + math.pi) % (2.0 * math.pi) - math.pi
+    psi_e = wrap_angle(psi_r - yaw)
     return psi_e + math.atan(ctrl[C_ST_GAIN] * -e_f / (ctrl[C_ST_SOFT] + speed)), False
 
 
