@@ -88,17 +88,20 @@ def _copy33(src, dst):
 def paper_redraw(tab, mean, factor, z, lateral_limit, station, out):
     """The paper's eq. 46 redraw ``X ~ N(X', Sigma)`` with the lateral bound: a drawn pose
     farther from the road than ``max(lateral_limit, |e'|)`` (``e'``: offset of the undrawn
-    pose) is moved along the road normal to that edge. Returns the drawn pose's station."""
+    pose) is moved along the road normal to that edge. Returns the drawn pose's station.
+    Both projections search from ``station`` (the previous step's), the undrawn pose's only
+    where the drawn pose lies beyond ``lateral_limit``."""
     _add_factor(mean, factor, z, out)
-    s_mean = project(tab, mean[0], mean[1], station)
-    s_drawn = project(tab, out[0], out[1], s_mean)
-    e_mean, _ = lateral_at(tab, mean[0], mean[1], s_mean)
+    s_drawn = project(tab, out[0], out[1], station)
     e_drawn, _ = lateral_at(tab, out[0], out[1], s_drawn)
-    bound = max(lateral_limit, abs(e_mean))
-    if abs(e_drawn) > bound:
-        px, py, tx, ty, _ = frame_at(tab, s_drawn)
-        e = min(max(e_drawn, -bound), bound)
-        out[0], out[1] = px - e * ty, py + e * tx
+    if abs(e_drawn) > lateral_limit:  # only then can the bound apply, and e' matter
+        s_mean = project(tab, mean[0], mean[1], station)
+        e_mean, _ = lateral_at(tab, mean[0], mean[1], s_mean)
+        bound = max(lateral_limit, abs(e_mean))
+        if abs(e_drawn) > bound:
+            px, py, tx, ty, _ = frame_at(tab, s_drawn)
+            e = min(max(e_drawn, -bound), bound)
+            out[0], out[1] = px - e * ty, py + e * tx
     return s_drawn
 
 
