@@ -365,8 +365,12 @@ def _foot_step(x, y, px, py, dx, dy, ddx, ddy):
 def _piece_foot(tab, i, x, y):
     """Nearest point of piece ``i`` (within the piece) to ``(x, y)``: ``(u, distance^2)``."""
     h = 1.0 / tab.data[tab.o_inv_h + i]
-    x0, y0, _, _, _, _ = piece_eval(tab, i, 0.0)
-    x1, y1, _, _, _, _ = piece_eval(tab, i, h)
+    # the piece's end points: its polynomials at t = 0 and t = 1 (Horner's sums, in order)
+    c = tab.data
+    b = tab.o_coef + 12 * i
+    x0, y0 = c[b], c[b + 6]
+    x1 = ((((c[b + 5] + c[b + 4]) + c[b + 3]) + c[b + 2]) + c[b + 1]) + c[b]
+    y1 = ((((c[b + 11] + c[b + 10]) + c[b + 9]) + c[b + 8]) + c[b + 7]) + c[b + 6]
     cx, cy = x1 - x0, y1 - y0
     cc = cx * cx + cy * cy
     t = 0.0 if cc == 0.0 else ((x - x0) * cx + (y - y0) * cy) / cc
