@@ -66,9 +66,17 @@ def start_of(road):
     return np.array([0.0, 0.5, 0.0])
 
 
+# a full covariance: the first two columns of its lower-triangular factor move position and
+# heading (no shared look-ahead point); the last, (0, 0, l22), is a pure heading column as
+# always, whose sigma points see the mean's target from turned frames
+FULL = PoseCovariance.from_matrix(
+    [[0.02, 0.005, 0.004], [0.005, 0.01, -0.003], [0.004, -0.003, 0.03]]
+)
+
 CONTROLLERS = {
     "pp": PP,
     "utpp": UT1,
+    "utpp full covariance": UnscentedPurePursuit(PP, FULL, SigmaPoints(alpha=1.0)),
     "mc-pp": MonteCarloPurePursuit(PP, COV, samples=20),
     "ci-pp": ConfidencePurePursuit(PP, COV, 0.9),
     "stanley": Stanley(1.0, 0.8, 1.0),
@@ -78,7 +86,9 @@ CONTROLLERS = {
 
 # UTPP on the polyline is not here: its sigma points straddle the vertices, where the
 # compiled loop evaluates them on one piece by design (test_ut_at_a_kink_...)
-OPEN_LOOP = [(r, c) for r in ROADS for c in CONTROLLERS if not (r == "polyline" and c == "utpp")]
+OPEN_LOOP = [
+    (r, c) for r in ROADS for c in CONTROLLERS if not (r == "polyline" and c.startswith("utpp"))
+]
 
 
 @pytest.mark.parametrize(("road_name", "ctrl_name"), OPEN_LOOP)
@@ -89,7 +99,7 @@ def test_open_loop_steering_matches_the_oracle(road_name, ctrl_name):
     base = start_of(road)
     poses = base + rng.normal(0.0, [0.3, 0.3, 0.15], (40, 3))
     station = road.project(poses[:, :2], hint=np.full(40, road.project(base[:2])))
-    if ctrl_name == "utpp":
+    if ctrl_name.startswith("utpp"):
         # the same branch at every sigma point (the branch rule is test_ut_follows_...)
         d = PP.lookahead_distance(1.0)
         sigma = controller.sigma_points.points(poses, controller.covariance.factor)

@@ -93,7 +93,13 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     """The unlimited UT mean of the sigma points' pursuit angles (paper eq. 3-5, 38-39):
     ``delta_0 + W_i sum_i (delta_i - delta_0)`` with ``W_i = 1 / (2 (L + lambda))``, every
     sigma point ``X_0 +- sqrt(L + lambda) S_j`` evaluated on the mean pose's local road model
-    (:func:`utpp.kernels.road.local_model`)."""
+    (:func:`utpp.kernels.road.local_model`).
+
+    Two kinds of columns ``S_j`` need no look-ahead solve: a zero column (its sigma points are
+    the mean, their terms zero) and a pure heading column ``(0, 0, s)`` (the last column of
+    a lower-triangular factor always is one): the look-ahead point of every road model
+    depends on the position only, so its sigma points see the mean's target from their
+    turned frames."""
     wheelbase = ctrl[C_WHEELBASE]
     tx0, ty0, fb, model = local_model(tab, x, y, yaw, d, s0)
     a0 = pursuit_angle(tx0, ty0, fb, d, wheelbase)
