@@ -98,11 +98,7 @@ def main() -> None:
     vec = vector_rate(max(1, args.envs), max(1, args.calls), max(1, args.repeat))
     one = scalar_rate(args.seconds)
     ref_after = reference.steps_per_second(args.seconds)
-    ref = 0.5 * (ref_before + ref_after)
-    print(
-        f"reference (bench/reference.py, scalar Python UTPP on the paper's circle): "
-        f"{ref_before:,.0f} before, {ref_after:,.0f} after, mean {ref:,.0f} run-steps/s"
-    )
+    ref = reference.bracketed_rate(ref_before, ref_after)
     print()
     print("| case | env steps/s | ratio | bar | result |")
     print("|---|---:|---:|---:|---|")

@@ -150,6 +150,17 @@ def steps_per_second(seconds: float = 1.0) -> float:
             return done / elapsed
 
 
+def bracketed_rate(before: float, after: float) -> float:
+    """The mean of the reference rates measured before and after a benchmark's table
+    (run-steps/s), after printing both: the ratios' denominator."""
+    mean = 0.5 * (before + after)
+    print(
+        f"reference (bench/reference.py, scalar Python UTPP on the paper's circle): "
+        f"{before:,.0f} before, {after:,.0f} after, mean {mean:,.0f} run-steps/s"
+    )
+    return mean
+
+
 def check_against_utpp() -> tuple[float, float, bool]:
     """Steering at the start pose: (this transcription, utpp, |difference| <= 1e-9 rad)."""
     from utpp import Circle, PoseCovariance, PurePursuit, SigmaPoints, UnscentedPurePursuit

@@ -141,12 +141,7 @@ def main() -> None:
     except Exception as exc:
         cli_wall, cli, cli_error = math.nan, math.nan, f"{type(exc).__name__}: {exc}"
     ref_after = reference.steps_per_second(args.seconds)
-    ref = 0.5 * (ref_before + ref_after)
-
-    print(
-        f"reference (bench/reference.py, scalar Python UTPP on the paper's circle): "
-        f"{ref_before:,.0f} before, {ref_after:,.0f} after, mean {ref:,.0f} run-steps/s"
-    )
+    ref = reference.bracketed_rate(ref_before, ref_after)
     print()
     print("| case | run-steps/s | ratio | bar | result |")
     print("|---|---:|---:|---:|---|")
