@@ -35,8 +35,10 @@ import utpp.envs  # noqa: F401  (registers utpp/PathTracking-v0)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reference  # bench/reference.py, beside this file
 
+from utpp.sim.examples import EXAMPLES
+
 ROOT = Path(__file__).resolve().parents[1]
-CIRCLE = ROOT / "examples" / "paper_circle_utpp.toml"
+CIRCLE = EXAMPLES / "paper_circle_utpp.toml"
 BAR = 20.0
 
 

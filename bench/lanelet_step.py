@@ -19,13 +19,15 @@ import sys
 import time
 from pathlib import Path
 
-from utpp.config import build_road, load_config
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.opendrive import read_opendrive
+from utpp.sim.config import build_road, load_config
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import polyline_step  # bench/polyline_step.py, beside this file: the same timed UTPP batch
 from polyline_step import REPEAT, RUNS, STEPS
+
+from utpp.sim.examples import EXAMPLES, MAPS
 
 ROOT = Path(__file__).resolve().parents[1]
 STATION = 20.0  # [m] the start, past the routes' first vertices
@@ -36,7 +38,7 @@ def step_time(road: CurveRoad) -> float:
 
 
 def _example(name: str, **extra: object) -> CurveRoad:
-    table = dict(load_config(ROOT / "examples" / name).road)
+    table = dict(load_config(EXAMPLES / name).road)
     table.update(extra)
     road = build_road(table)
     assert isinstance(road, CurveRoad)
@@ -45,7 +47,7 @@ def _example(name: str, **extra: object) -> CurveRoad:
 
 def main() -> None:
     t0 = time.perf_counter()
-    network = read_opendrive(ROOT / "data" / "opendrive" / "esmini" / "curves.xodr", warn=False)
+    network = read_opendrive(MAPS / "opendrive" / "esmini" / "curves.xodr", warn=False)
     reference = CurveRoad(LaneCurve(network.road("1"), -1))
     builds = {"OpenDRIVE lane -1 (curves.xodr)": time.perf_counter() - t0}
     subjects = {}

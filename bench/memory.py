@@ -30,10 +30,11 @@ import textwrap
 import time
 from pathlib import Path
 
-from utpp.config import apply_overrides, dump_config, load_config
+from utpp.sim.config import apply_overrides, dump_config, load_config
+from utpp.sim.examples import EXAMPLES
 
 ROOT = Path(__file__).resolve().parents[1]
-CURVES = ROOT / "examples" / "curves_utpp.toml"
+CURVES = EXAMPLES / "curves_utpp.toml"
 UTPP_CMD = Path(sys.executable).with_name("utpp")
 MEMORY_BAR = 2 * 1024**3
 START_BAR = 2.0
@@ -41,8 +42,8 @@ START_BAR = 2.0
 CHILD = textwrap.dedent(
     """
     import json, sys, time
-    from utpp.config import build_experiment, load_config
-    from utpp.simulate import simulate
+    from utpp.sim.config import build_experiment, load_config
+    from utpp.sim.simulate import simulate
 
     def hwm():
         with open("/proc/self/status") as f:

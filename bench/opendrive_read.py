@@ -19,8 +19,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from utpp.roads.opendrive import OpenDriveWarning, Road, read_opendrive
+from utpp.sim.examples import MAPS
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opendrive"
+DATA = MAPS / "opendrive"
 TARGET_FILE = DATA / "esmini" / "curves.xodr"
 TARGET_S = 0.2
 LANE = -1

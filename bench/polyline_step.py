@@ -20,11 +20,11 @@ import time
 import numpy as np
 
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
-from utpp.noise import PaperNoise
 from utpp.roads.curve import CurveRoad, Polyline
-from utpp.simulate import simulate
-from utpp.uncertainty import PoseCovariance
-from utpp.vehicle import Vehicle
+from utpp.sim.simulate import simulate
+from utpp.uncertainty.noise import PaperNoise
+from utpp.uncertainty.unscented import PoseCovariance
+from utpp.vehicles.kinematic import Vehicle
 
 COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
 RUNS, STEPS, REPEAT = 1000, 40, 3

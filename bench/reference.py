@@ -22,7 +22,7 @@ sigma = (0, 0.1 m, 10 deg), alpha = 1e-3, kappa = 0. Each run-step
 for about ``seconds`` of wall time: the reference every ratio of ``bench/throughput.py`` is
 taken against. Run as a script (``python bench/reference.py``), it also checks that the
 transcription's steering at the start pose agrees with ``utpp.UnscentedPurePursuit.steer``
-to 1e-9 rad, and compares its closed-loop metrics over 400 runs with ``utpp.simulate``'s
+to 1e-9 rad, and compares its closed-loop metrics over 400 runs with ``utpp.sim.simulate``'s
 (the same distribution, different random numbers: they agree within a few standard errors).
 """
 
@@ -31,7 +31,8 @@ from __future__ import annotations
 import math
 import random
 import time
-from pathlib import Path
+
+from utpp.sim.examples import EXAMPLES
 
 XC, YC, R, SENSE = 0.0, 5.0, 5.0, 1.0  # road circle, counter-clockwise
 START = (0.0, 0.5, 0.0)
@@ -177,13 +178,13 @@ def check_against_utpp() -> tuple[float, float, bool]:
 
 
 def consistency(runs: int = 400) -> None:
-    """Print the mean metrics over ``runs`` runs here and in ``utpp.simulate`` (not a bar)."""
-    from utpp.config import build_experiment, load_config
-    from utpp.simulate import simulate
+    """Print the mean metrics over ``runs`` runs here and in ``utpp.sim.simulate`` (not a bar)."""
+    from utpp.sim.config import build_experiment, load_config
+    from utpp.sim.simulate import simulate
 
     gauss = random.Random(1).gauss
     mine = [run(STEPS_PER_RUN, gauss) for _ in range(runs)]
-    config = load_config(Path(__file__).resolve().parents[1] / "examples/paper_circle_utpp.toml")
+    config = load_config(EXAMPLES / "paper_circle_utpp.toml")
     kwargs = build_experiment(config).simulate_kwargs()
     kwargs.update(runs=runs, steps=STEPS_PER_RUN)
     m = simulate(**kwargs, trajectories=False)
@@ -197,7 +198,7 @@ def consistency(runs: int = 400) -> None:
         other, other_se = float(theirs[i].mean()), float(theirs[i].std(ddof=1)) / math.sqrt(runs)
         apart = abs(mean - other) / math.hypot(se, other_se)
         print(
-            f"  {name:27s} reference {mean:.4f} +- {se:.4f}, utpp.simulate {other:.4f} +- "
+            f"  {name:27s} reference {mean:.4f} +- {se:.4f}, utpp.sim.simulate {other:.4f} +- "
             f"{other_se:.4f} (1 s.e.; {apart:.1f} s.e. of the difference apart)"
         )
 

@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from utpp.sim.examples import EXAMPLES
+
 ROOT = Path(__file__).resolve().parents[1]
 ARGS = [
     "--headless",
@@ -55,11 +57,11 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "compare"
-        example = str(ROOT / "examples" / "curves_utpp.toml")
+        example = str(EXAMPLES / "curves_utpp.toml")
         code = utpp(["compare", example, "--controllers", "pp,utpp", "--quiet", "--out", str(out)])
         if code:
             return code
-        from utpp.report import write_report
+        from utpp.viz.report import write_report
 
         began = time.perf_counter()
         page = write_report(out)

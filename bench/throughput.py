@@ -1,4 +1,4 @@
-"""Closed-loop throughput of ``utpp.simulate``, as ratios to the scalar-Python reference.
+"""Closed-loop throughput of ``utpp.sim.simulate``, as ratios to the scalar-Python reference.
 
 Run with ``python bench/throughput.py [--repeat N]``. Each case is an experiment file with
 dotted overrides (as ``utpp compare``'s specs), run as
@@ -32,15 +32,17 @@ from typing import Any
 import numba
 
 from utpp.cli import main as utpp_main
-from utpp.config import apply_overrides, build_experiment, dump_config, load_config
-from utpp.simulate import simulate
+from utpp.sim.config import apply_overrides, build_experiment, dump_config, load_config
+from utpp.sim.simulate import simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reference  # bench/reference.py, beside this file
 
+from utpp.sim.examples import EXAMPLES
+
 ROOT = Path(__file__).resolve().parents[1]
-CURVES = ROOT / "examples" / "curves_utpp.toml"
-CIRCLE = ROOT / "examples" / "paper_circle_utpp.toml"
+CURVES = EXAMPLES / "curves_utpp.toml"
+CIRCLE = EXAMPLES / "paper_circle_utpp.toml"
 RUNS, STEPS = 2000, 300
 UKF = {
     "noise.model": "measurement",

@@ -11,7 +11,8 @@ index search from the previous index, then the march to the look-ahead distance)
 starting on the course (the full first search happens before the timing, as in its example).
 
 utpp's step is one ``Tracker.steer(pose)`` call and the pose update
-``utpp.vehicle.paper_update`` (a fair comparison: ``State.update`` is part of PythonRobotics'
+``utpp.vehicles.kinematic.paper_update`` (a fair comparison: ``State.update`` is part of
+PythonRobotics'
 step), on
 
 * the same 10,000 points as a waypoint polyline road (``Polyline`` + ``CurveRoad``), with
@@ -42,13 +43,14 @@ import numpy as np
 
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.roads.curve import CurveRoad, Polyline
-from utpp.tracker import Tracker
-from utpp.uncertainty import PoseCovariance, SigmaPoints
-from utpp.vehicle import paper_update
+from utpp.sim.examples import EXAMPLES
+from utpp.sim.tracker import Tracker
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
+from utpp.vehicles.kinematic import paper_update
 
 ROOT = Path(__file__).resolve().parents[1]
 ANCHOR = ROOT.parent / "shared" / "anchors" / "pythonrobotics"
-CURVES = ROOT / "examples" / "curves_utpp.toml"
+CURVES = EXAMPLES / "curves_utpp.toml"
 POINTS = 10_000
 DT = 0.1
 BARS = {"PP": 1.0, "UTPP": 1.5}
@@ -125,7 +127,7 @@ def utpp_step(
 
 def trackers() -> list[tuple[str, str, Tracker, tuple[float, float, float], float]]:
     """(road, controller, tracker, start pose, wheelbase) of every case."""
-    from utpp.config import load_config
+    from utpp.sim.config import load_config
 
     cx, cy = course()
     wheelbase, speed = 2.9, 10.0 / 3.6  # PythonRobotics' WB and target speed

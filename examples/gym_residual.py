@@ -19,7 +19,7 @@ Evaluation on held-out seeds (never used in training): the learned residual, UTP
 residual) and PP (``controller.type = "pp"``, zero residual), every episode ``k`` on seed
 ``10**6 + k`` for all three, so the noise is the same (common random numbers, as ``utpp
 compare``). Per-episode RMS of the true lateral offset over the 300 steps and the return,
-with 95% paired t-intervals of the differences (:func:`utpp.stats.paired_difference_ci`).
+with 95% paired t-intervals of the differences (:func:`utpp.study.stats.paired_difference_ci`).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from utpp.envs import PathTrackingVectorEnv
-from utpp.stats import mean_ci, paired_difference_ci
+from utpp.study.stats import mean_ci, paired_difference_ci
 
 CONFIG = Path(__file__).resolve().parent / "paper_circle_utpp.toml"
 FEATURES = ("lateral [m]", "heading_error [rad]", "curvature [1/m]", "1")

@@ -20,10 +20,11 @@ import numpy as np
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.opendrive import read_opendrive
-from utpp.uncertainty import PoseCovariance
+from utpp.sim.examples import MAPS
+from utpp.uncertainty.unscented import PoseCovariance
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "data" / "opendrive"
+DATA = MAPS / "opendrive"
 OUT = ROOT / "docs" / "osculating_vs_exact.md"
 COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
 

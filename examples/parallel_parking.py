@@ -1,7 +1,7 @@
 """Parallel parking with two cusps: the waypoint file, and PP against UTPP on it.
 
 ``python examples/parallel_parking.py`` writes ``examples/parallel_parking.csv`` from
-:func:`utpp.maneuver.parallel_parking_waypoints` (forward 8 m, a reversing S of two arcs of
+:func:`utpp.sim.maneuver.parallel_parking_waypoints` (forward 8 m, a reversing S of two arcs of
 the 5 m minimum turning radius into a slot 2.5 m to the right, forward 1.5 m; waypoints every
 5 cm at most). ``--figure DIR`` then runs ``examples/parallel_parking.toml`` with PP and with
 UTPP (same seed: the same random numbers), and PP without noise, and writes
@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from utpp.config import apply_overrides, load_config
-from utpp.maneuver import parallel_parking_waypoints, run_maneuver
-from utpp.output import atomic_file, write_table
-from utpp.plotting import maneuver_figure, save_figure
-from utpp.stats import mean_ci
+from utpp.sim.config import apply_overrides, load_config
+from utpp.sim.maneuver import parallel_parking_waypoints, run_maneuver
+from utpp.sim.output import atomic_file, write_table
+from utpp.study.stats import mean_ci
+from utpp.viz.plotting import maneuver_figure, save_figure
 
 HERE = Path(__file__).resolve().parent
 METRICS = ("rms_lateral", "max_lateral", "rms_steer")

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from utpp.animate import animate, frame_steps
 from utpp.cli import main
-from utpp.config import apply_overrides, dump_config, load_config
-from utpp.report import ReportError
+from utpp.sim.config import apply_overrides, dump_config, load_config
+from utpp.sim.examples import EXAMPLES
+from utpp.viz.animate import animate, frame_steps
+from utpp.viz.report import ReportError
 
 ROOT = Path(__file__).resolve().parents[1]
-CIRCLE = ROOT / "examples" / "paper_circle_utpp.toml"
+CIRCLE = EXAMPLES / "paper_circle_utpp.toml"
 
 
 @pytest.fixture(scope="module")

@@ -17,12 +17,13 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.config import ConfigError, build_experiment, build_road, dump_config, parse_config
-from utpp.experiments import result_metrics, run_config, summarize
 from utpp.roads.curve import Polyline
 from utpp.roads.opendrive import OpenDriveError, OpenDriveWarning, read_opendrive
+from utpp.sim.config import ConfigError, build_experiment, build_road, dump_config, parse_config
+from utpp.sim.examples import MAPS
+from utpp.study.experiments import result_metrics, run_config, summarize
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opendrive"
+DATA = MAPS / "opendrive"
 CURVES = DATA / "esmini" / "curves.xodr"  # one open road, 1154.4 m, no laneOffset
 TWO_PLUS_ONE = DATA / "esmini" / "two_plus_one.xodr"  # straight along x, cubic laneOffset
 QUICK = {"steps": 5, "runs": 2}
@@ -533,12 +534,12 @@ def test_roads_cli_lane_0_and_reference_line(
 def test_plot_road_draws_the_reference_line_dashed(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import utpp.plotting
+    import utpp.viz.plotting
 
     figures = []
-    save = utpp.plotting.save_figure
+    save = utpp.viz.plotting.save_figure
     monkeypatch.setattr(
-        utpp.plotting, "save_figure", lambda fig, p: (figures.append(fig), save(fig, p))
+        utpp.viz.plotting, "save_figure", lambda fig, p: (figures.append(fig), save(fig, p))
     )
     out = tmp_path / "road.png"
     args = ("plot-road", TWO_PLUS_ONE, "--road", "1", "--lane", "-1", "--out", out)
@@ -560,8 +561,8 @@ def test_plot_road_draws_the_reference_line_dashed(
 def test_a_batch_beyond_memory_is_refused_before_allocating(tmp_path, capsys):
     from utpp.controllers import PurePursuit
     from utpp.roads import Circle
-    from utpp.simulate import TooLargeError, simulate
-    from utpp.vehicle import Vehicle
+    from utpp.sim.simulate import TooLargeError, simulate
+    from utpp.vehicles.kinematic import Vehicle
 
     with pytest.raises(TooLargeError, match=r"runs = 1000000000, steps = 300: .* GiB"):
         simulate(

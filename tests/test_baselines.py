@@ -7,8 +7,8 @@ from utpp.controllers import PurePursuit, UnscentedPurePursuit, pursuit_angle
 from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
 from utpp.frames import wrap_angle
 from utpp.roads import Circle, Line
-from utpp.uncertainty import PoseCovariance, SigmaPoints
-from utpp.vehicle import exact_arc_update
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
+from utpp.vehicles.kinematic import exact_arc_update
 
 # Moderate, correlated pose covariance: 0.1 m / 0.15 m position, 0.05 rad yaw.
 MODERATE = PoseCovariance.from_matrix(

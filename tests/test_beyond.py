@@ -9,17 +9,17 @@ import pytest
 from scipy.stats import chi2
 
 from utpp.cli import main
-from utpp.compare import CONTROLLER_TYPES
-from utpp.config import ConfigError, apply_overrides, build_experiment, parse_config
 from utpp.controllers import PurePursuit, UnscentedPurePursuit, pursuit_angle
 from utpp.controllers.baselines import MonteCarloPurePursuit
-from utpp.estimation import UkfState, nees
-from utpp.noise import MeasurementNoise, perceived_pose
 from utpp.roads import Circle, Line
-from utpp.scenarios import paper_config
-from utpp.simulate import simulate
-from utpp.uncertainty import PoseCovariance, SigmaPoints
-from utpp.vehicle import Actuator, Vehicle
+from utpp.sim.config import ConfigError, apply_overrides, build_experiment, parse_config
+from utpp.sim.scenarios import paper_config
+from utpp.sim.simulate import simulate
+from utpp.study.compare import CONTROLLER_TYPES
+from utpp.uncertainty.noise import MeasurementNoise, perceived_pose
+from utpp.uncertainty.ukf import UkfState, nees
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
+from utpp.vehicles.kinematic import Actuator, Vehicle
 
 
 def cfg(road="straight", steps=60, runs=6, **overrides):

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from utpp import roadtools
 from utpp.roads import opendrive
+from utpp.roads import tools as roadtools
 from utpp.roads.files import curve_from_table
 from utpp.roads.opendrive import (
     OpenDriveError,
@@ -24,9 +24,10 @@ from utpp.roads.opendrive import (
     scan_opendrive,
     stream_roads,
 )
+from utpp.sim.examples import MAPS
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "data" / "opendrive"
+DATA = MAPS / "opendrive"
 XODR_FILES = sorted(DATA.rglob("*.xodr"))
 ROADS = 300
 

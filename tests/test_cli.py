@@ -4,15 +4,15 @@ import csv
 import json
 import math
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.config import ConfigError, apply_overrides, load_config, parse_config
+from utpp.sim.config import ConfigError, apply_overrides, load_config, parse_config
+from utpp.sim.examples import EXAMPLES
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_circle_utpp.toml"
+EXAMPLE = EXAMPLES / "paper_circle_utpp.toml"
 
 
 def write(tmp_path, text):

@@ -8,12 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp.config import ConfigError, build_experiment, load_config
 from utpp.roads.commonroad import CommonRoadError, commonroad_polyline, read_commonroad
 from utpp.roads.routes import RouteError
+from utpp.sim.config import ConfigError, build_experiment, load_config
+from utpp.sim.examples import MAPS
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "data" / "commonroad"
+DATA = MAPS / "commonroad"
 FILES = sorted(DATA.glob("*.xml"))
 ROUTE = ["4", "74", "35", "40", "106", "21", "88", "32", "101", "15", "83", "2"]
 

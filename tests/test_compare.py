@@ -1,4 +1,4 @@
-"""Tests for utpp.compare and the ``utpp compare`` command."""
+"""Tests for utpp.study.compare and the ``utpp compare`` command."""
 
 from __future__ import annotations
 
@@ -10,7 +10,11 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.compare import (
+from utpp.sim.config import ConfigError, apply_overrides, build_experiment, dump_config, load_config
+from utpp.sim.metrics import METRIC_NAMES
+from utpp.sim.scenarios import paper_config
+from utpp.sim.simulate import simulate
+from utpp.study.compare import (
     SUMMARY_COLUMNS,
     TABLE_METRICS,
     compare,
@@ -18,10 +22,6 @@ from utpp.compare import (
     sanitize_label,
     summary_table,
 )
-from utpp.config import ConfigError, apply_overrides, build_experiment, dump_config, load_config
-from utpp.metrics import METRIC_NAMES
-from utpp.scenarios import paper_config
-from utpp.simulate import simulate
 
 STEPS = 40
 RUNS = 8

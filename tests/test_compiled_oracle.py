@@ -14,7 +14,6 @@ differ (by design) where sigma points straddle a gap or kink of the road.
 """
 
 import math
-from pathlib import Path as FsPath
 
 import numba
 import numpy as np
@@ -26,16 +25,17 @@ from oracle.numpy_simulate import simulate as oracle_simulate
 from test_curve_roads import CLOTHOID
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
-from utpp.estimation import UkfParameters
-from utpp.noise import MeasurementNoise, PaperNoise
 from utpp.roads import Circle, Line
 from utpp.roads.curve import CurveRoad, LaneCurve, Path, Polyline
 from utpp.roads.opendrive import read_opendrive
-from utpp.simulate import simulate
-from utpp.uncertainty import PoseCovariance, SigmaPoints
-from utpp.vehicle import Actuator, Vehicle
+from utpp.sim.examples import MAPS
+from utpp.sim.simulate import simulate
+from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
+from utpp.uncertainty.ukf import UkfParameters
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
+from utpp.vehicles.kinematic import Actuator, Vehicle
 
-DATA = FsPath(__file__).resolve().parents[1] / "data" / "opendrive" / "esmini"
+DATA = MAPS / "opendrive" / "esmini"
 COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
 PP = PurePursuit(wheelbase=1.0, lookahead_gain=1.0)
 UT1 = UnscentedPurePursuit(PP, COV, SigmaPoints(alpha=1.0))
@@ -271,8 +271,8 @@ def test_ut_at_a_kink_uses_the_smooth_stretch_of_the_mean_target():
 def test_the_ukf_keeps_tracking_with_the_papers_zero_x_variance():
     # the baseline study's measurement scenario: sigma_x = 0 makes the posterior x variance
     # collapse towards 0; the filter must go on updating (not freeze) and track the truth
-    from utpp.config import apply_overrides, build_experiment
-    from utpp.scenarios import paper_config
+    from utpp.sim.config import apply_overrides, build_experiment
+    from utpp.sim.scenarios import paper_config
 
     config = apply_overrides(
         paper_config("circle", "utpp_with_noise", steps=300, runs=20),

@@ -6,7 +6,6 @@ compiled projection and exact look-ahead against dense brute-force searches.
 """
 
 import math
-from pathlib import Path as FsPath
 
 import numpy as np
 import pytest
@@ -16,8 +15,9 @@ from utpp.kernels import road as kr
 from utpp.roads.curve import CurveRoad, LaneCurve, Path, Polyline
 from utpp.roads.opendrive import read_opendrive
 from utpp.roads.table import TOLERANCE, curve_table, hermite_coefficients
+from utpp.sim.examples import MAPS
 
-DATA = FsPath(__file__).resolve().parents[1] / "data" / "opendrive" / "esmini"
+DATA = MAPS / "opendrive" / "esmini"
 
 
 def _lane(name: str, road_id: str, lane: int) -> LaneCurve:

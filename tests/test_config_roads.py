@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.config import build_experiment, dump_config, load_config, parse_config
-from utpp.experiments import run_config
 from utpp.roads.curve import CurveRoad
+from utpp.sim.config import build_experiment, dump_config, load_config, parse_config
+from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.study.experiments import run_config
 
 ROOT = Path(__file__).resolve().parents[1]
-CURVES = ROOT / "data" / "opendrive" / "esmini" / "curves.xodr"
+CURVES = MAPS / "opendrive" / "esmini" / "curves.xodr"
 
 
 def write(tmp_path, text, name="exp.toml"):
@@ -157,9 +158,9 @@ def test_bad_road_configs_exit_2(tmp_path, capsys, text, key):
 def test_simulate_on_curves_xodr_end_to_end(tmp_path):
     cfg = write(
         tmp_path,
-        (ROOT / "examples" / "curves_utpp.toml")
+        (EXAMPLES / "curves_utpp.toml")
         .read_text()
-        .replace('"../data/opendrive/esmini/curves.xodr"', f'"{CURVES}"')
+        .replace('"../maps/opendrive/esmini/curves.xodr"', f'"{CURVES}"')
         .replace("runs = 20", "runs = 2")
         .replace("steps = 2400", "steps = 60"),
     )

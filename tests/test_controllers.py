@@ -5,7 +5,7 @@ import pytest
 
 from utpp.controllers import PHYSICAL_STEER_LIMIT, PurePursuit, UnscentedPurePursuit
 from utpp.roads import Circle, Line
-from utpp.uncertainty import PoseCovariance, SigmaPoints
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
 
 PAPER_COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
 

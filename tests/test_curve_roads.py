@@ -1,7 +1,6 @@
 """Roads of any shape: paths of segments, polylines, OpenDRIVE lanes."""
 
 import math
-from pathlib import Path as FsPath
 
 import numpy as np
 import pytest
@@ -14,9 +13,10 @@ from utpp.roads.curve import CurveRoad, LaneCurve, Path, Polyline, menger_curvat
 from utpp.roads.files import chain_segments
 from utpp.roads.opendrive import read_opendrive
 from utpp.roads.segments import ArcSegment, SpiralSegment
-from utpp.uncertainty import PoseCovariance
+from utpp.sim.examples import MAPS
+from utpp.uncertainty.unscented import PoseCovariance
 
-DATA = FsPath(__file__).resolve().parents[1] / "data" / "opendrive"
+DATA = MAPS / "opendrive"
 COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
 
 
@@ -248,8 +248,8 @@ def test_bad_curve_roads():
 
 
 def test_a_run_crosses_the_seam_of_a_closed_opendrive_loop():
-    from utpp.simulate import simulate
-    from utpp.vehicle import Vehicle
+    from utpp.sim.simulate import simulate
+    from utpp.vehicles.kinematic import Vehicle
 
     odr = read_opendrive(DATA / "esmini" / "velodrome.xodr").roads[0]
     loop = CurveRoad(LaneCurve(odr, -1))

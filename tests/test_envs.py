@@ -14,14 +14,15 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import utpp.envs
-from utpp.config import ConfigError, apply_overrides, build_experiment, load_config
 from utpp.envs import PathTrackingEnv, PathTrackingVectorEnv, observation_names
 from utpp.envs import batch as kb
-from utpp.simulate import simulate
+from utpp.sim.config import ConfigError, apply_overrides, build_experiment, load_config
+from utpp.sim.examples import EXAMPLES
+from utpp.sim.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
-CIRCLE = ROOT / "examples" / "paper_circle_utpp.toml"
-CURVES = ROOT / "examples" / "curves_utpp.toml"
+CIRCLE = EXAMPLES / "paper_circle_utpp.toml"
+CURVES = EXAMPLES / "curves_utpp.toml"
 TOL = 1e-9  # [m], the bar for the reproduction
 
 

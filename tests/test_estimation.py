@@ -5,7 +5,8 @@ import pytest
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.stats import chi2
 
-from utpp.estimation import (
+from utpp.frames import wrap_angle
+from utpp.uncertainty.ukf import (
     UkfParameters,
     UkfState,
     _sigma_mean,
@@ -13,9 +14,8 @@ from utpp.estimation import (
     ukf_predict,
     ukf_update,
 )
-from utpp.frames import wrap_angle
-from utpp.uncertainty import SigmaPoints
-from utpp.vehicle import exact_arc_update
+from utpp.uncertainty.unscented import SigmaPoints
+from utpp.vehicles.kinematic import exact_arc_update
 
 WHEELBASE, SPEED, DT = 2.5, 5.0, 0.1
 Q = np.diag([0.05**2, 0.05**2, 0.02**2])

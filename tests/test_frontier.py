@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.compare import compare
-from utpp.config import ConfigError, apply_overrides
-from utpp.frontier import dominated, frontier_table, parse_frontier
-from utpp.scenarios import paper_config
-from utpp.stats import paired_difference_ci
+from utpp.sim.config import ConfigError, apply_overrides
+from utpp.sim.scenarios import paper_config
+from utpp.study.compare import compare
+from utpp.study.frontier import dominated, frontier_table, parse_frontier
+from utpp.study.stats import paired_difference_ci
 
 
 def _brute(x, y):
@@ -142,7 +142,7 @@ def test_sweep_frontier_end_to_end(tmp_path, capsys):
     gain = float(check["matched_pp_gain"])
     assert 0.7 < gain < 2.0
     # the reported paired differences are those of a fresh paired comparison at K*
-    from utpp.config import load_config
+    from utpp.sim.config import load_config
 
     cfg = load_config(toml)
     spec = f"pp:controller.lookahead_gain={gain!r}"

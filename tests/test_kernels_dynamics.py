@@ -17,13 +17,13 @@ import pytest
 from numba import njit
 
 from oracle.numpy_simulate import _cholesky as simulate_cholesky
-from utpp import estimation
-from utpp.estimation import UkfParameters, UkfState
 from utpp.frames import wrap_angle
 from utpp.kernels import ukf as kukf
 from utpp.kernels import vehicle as kveh
-from utpp.uncertainty import SigmaPoints
-from utpp.vehicle import Actuator, exact_arc_update, paper_update
+from utpp.uncertainty import ukf as estimation
+from utpp.uncertainty.ukf import UkfParameters, UkfState
+from utpp.uncertainty.unscented import SigmaPoints
+from utpp.vehicles.kinematic import Actuator, exact_arc_update, paper_update
 
 SINGLE = 1e-12
 SEQUENCE = 1e-9

@@ -8,18 +8,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp.config import ConfigError, build_experiment, load_config
 from utpp.roads.curve import CurveRoad
 from utpp.roads.lanelet2 import Lanelet2Error, lanelet2_polyline, read_lanelet2
 from utpp.roads.routes import RouteError
+from utpp.sim.config import ConfigError, build_experiment, load_config
 
 lanelet2 = pytest.importorskip("lanelet2")
 from lanelet2.core import Lanelet, LaneletMap, LineString3d, Point3d, getId  # noqa: E402
 from lanelet2.io import Origin  # noqa: E402
 from lanelet2.projection import UtmProjector  # noqa: E402
 
+from utpp.sim.examples import MAPS  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
-MAP = ROOT / "data" / "lanelet2" / "mapping_example.osm"
+MAP = MAPS / "lanelet2" / "mapping_example.osm"
 ROUTE = ["45214", "45080", "45082", "45086", "45066", "45064", "45062", "45060", "45154"]
 
 

@@ -1,4 +1,4 @@
-"""Manoeuvres with cusps (utpp.maneuver): the reversal transform against the reversing bicycle
+"""Manoeuvres with cusps (utpp.sim.maneuver): the reversal transform against the reversing bicycle
 and a closed-form reverse pure pursuit, cusp detection, the segment runner, the parking
 example, the experiment file and the command line."""
 
@@ -15,11 +15,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from utpp.cli import main
-from utpp.config import ConfigError, build_experiment, load_config, parse_config
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.controllers.baselines import Stanley
 from utpp.kernels import vehicle as kv
-from utpp.maneuver import (
+from utpp.roads import Circle, Line
+from utpp.roads.curve import CurveRoad, Polyline
+from utpp.sim.config import ConfigError, build_experiment, load_config, parse_config
+from utpp.sim.examples import EXAMPLES
+from utpp.sim.maneuver import (
     ManeuverError,
     PathSegment,
     body_poses,
@@ -31,14 +34,11 @@ from utpp.maneuver import (
     split_at_cusps,
     travel_poses,
 )
-from utpp.noise import PaperNoise
-from utpp.roads import Circle, Line
-from utpp.roads.curve import CurveRoad, Polyline
-from utpp.simulate import simulate
-from utpp.uncertainty import PoseCovariance, SigmaPoints
-from utpp.vehicle import Vehicle
+from utpp.sim.simulate import simulate
+from utpp.uncertainty.noise import PaperNoise
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
+from utpp.vehicles.kinematic import Vehicle
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PARKING_CSV = EXAMPLES / "parallel_parking.csv"
 PARKING_TOML = EXAMPLES / "parallel_parking.toml"
 
@@ -437,7 +437,7 @@ def test_noisy_maneuver_reproducible_per_run_and_segment_streams():
 
 def test_start_relative_to_a_reversing_first_segment():
     seg = PathSegment(np.array([[0.0, 0.0], [-10.0, 0.0]]), -1, (0, 1))
-    from utpp.maneuver import _start_pose
+    from utpp.sim.maneuver import _start_pose
 
     pose = _start_pose((seg,), {"start_lateral": 0.3, "start_heading_deg": 10.0})
     # facing +x (against the travel), 0.3 m to the vehicle's left (+y), 10 deg to the left

@@ -1,7 +1,7 @@
 """The UKF corrected with every m-th measurement only (``[estimator] measurement_every``).
 
 Between corrections the filter only predicts: its mean and covariance at a row that is not a
-multiple of ``m`` are :func:`utpp.estimation.ukf_predict` (the NumPy implementation) of the
+multiple of ``m`` are :func:`utpp.uncertainty.ukf.ukf_predict` (the NumPy implementation) of the
 previous row's, with the steering applied there, and the controller sees that prediction.
 """
 
@@ -12,12 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp.config import ConfigError, apply_overrides, build_experiment, load_config
-from utpp.estimation import UkfParameters, UkfState, ukf_predict
-from utpp.simulate import simulate
+from utpp.sim.config import ConfigError, apply_overrides, build_experiment, load_config
+from utpp.sim.examples import EXAMPLES
+from utpp.sim.simulate import simulate
+from utpp.uncertainty.ukf import UkfParameters, UkfState, ukf_predict
 
 ROOT = Path(__file__).resolve().parents[1]
-CIRCLE = ROOT / "examples" / "paper_circle_utpp.toml"
+CIRCLE = EXAMPLES / "paper_circle_utpp.toml"
 UKF = {
     "noise.model": "measurement",
     "estimator.type": "ukf",

@@ -1,4 +1,4 @@
-"""Tests for utpp.metrics."""
+"""Tests for utpp.sim.metrics."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from utpp.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics, run_metrics
+from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics, run_metrics
 
 TWO_PI = 2.0 * math.pi
 

@@ -18,8 +18,9 @@ from utpp.roads.opendrive import (
     read_opendrive,
 )
 from utpp.roads.segments import ArcSegment
+from utpp.sim.examples import MAPS
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opendrive"
+DATA = MAPS / "opendrive"
 # the small reference files; the CARLA town is exercised in tests/test_opendrive_links.py
 XODR_FILES = sorted(p for p in DATA.rglob("*.xodr") if p.parent.name != "carla")
 CURVES = DATA / "esmini" / "curves.xodr"

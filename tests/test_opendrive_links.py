@@ -13,9 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp import roadtools
 from utpp.cli import main
-from utpp.config import ConfigError, build_experiment, load_config
+from utpp.roads import tools as roadtools
 from utpp.roads.curve import LaneCurve
 from utpp.roads.opendrive import (
     JOIN_TOLERANCE,
@@ -26,8 +25,10 @@ from utpp.roads.opendrive import (
     Road,
     read_opendrive,
 )
+from utpp.sim.config import ConfigError, build_experiment, load_config
+from utpp.sim.examples import MAPS
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opendrive"
+DATA = MAPS / "opendrive"
 TWO_PLUS_ONE = DATA / "esmini" / "two_plus_one.xodr"
 CURVES = DATA / "esmini" / "curves.xodr"
 E6MINI = DATA / "esmini" / "e6mini.xodr"

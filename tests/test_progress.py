@@ -6,11 +6,11 @@ import io
 
 import pytest
 
-from utpp import progress
 from utpp.cli import main
-from utpp.config import dump_config
-from utpp.progress import Progress, format_line, runs_done, set_quiet, tracker
-from utpp.scenarios import paper_config
+from utpp.sim import progress
+from utpp.sim.config import dump_config
+from utpp.sim.progress import Progress, format_line, runs_done, set_quiet, tracker
+from utpp.sim.scenarios import paper_config
 
 
 class Tty(io.StringIO):
@@ -64,7 +64,7 @@ def test_draws_on_a_terminal_and_obeys_quiet():
 
 
 def test_tracker_counts_the_simulated_runs():
-    from utpp.experiments import run_config
+    from utpp.study.experiments import run_config
 
     config = paper_config("circle", "utpp_with_noise", steps=20, runs=37, seed=1)
     with tracker("t", 37, stream=io.StringIO()) as bar:

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from utpp.controllers import PHYSICAL_STEER_LIMIT, PurePursuit, UnscentedPurePursuit
 from utpp.roads import Circle, Line
-from utpp.uncertainty import PoseCovariance, SigmaPoints
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
 
 roads = st.one_of(
     st.builds(Line, st.floats(-10, 10), st.floats(-10, 10), st.floats(-math.pi, math.pi)),

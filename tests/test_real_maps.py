@@ -11,12 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp.config import apply_overrides, build_experiment, load_config
 from utpp.roads.curve import CurveRoad
-from utpp.simulate import simulate
+from utpp.sim.config import apply_overrides, build_experiment, load_config
+from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.sim.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
-CURVES = ROOT / "examples" / "curves_utpp.toml"
+CURVES = EXAMPLES / "curves_utpp.toml"
 
 
 def _runs(overrides):
@@ -46,7 +47,7 @@ def test_no_steering_spike_at_the_road_end(controller):
 
 def test_utpp_does_not_spin_at_the_lane_links_of_two_plus_one():
     overrides = {
-        "road.file": str(ROOT / "data" / "opendrive" / "esmini" / "two_plus_one.xodr"),
+        "road.file": str(MAPS / "opendrive" / "esmini" / "two_plus_one.xodr"),
         "simulation.runs": 20,
         "simulation.steps": 1200,
     }

@@ -9,8 +9,8 @@ import pytest
 from scipy import stats as sstats
 
 from utpp.cli import main
-from utpp.regimes import REGIMES, holm_levels, holm_verdicts, regime_config
-from utpp.stats import mean_ci
+from utpp.study.regimes import REGIMES, holm_levels, holm_verdicts, regime_config
+from utpp.study.stats import mean_ci
 
 
 def _classic_holm(p, alpha=0.05):
@@ -81,7 +81,7 @@ def test_quick_study(tmp_path):
 
 
 def test_tangency_probe_shows_the_kink_amplified():
-    from utpp.regimes import tangency_probe
+    from utpp.study.regimes import tangency_probe
 
     rows = {r["gap_m"]: r for r in tangency_probe()}
     for gap in (1e-1, 1e-2, 1e-3):  # sigma points all on the intersection branch: O(alpha^2)

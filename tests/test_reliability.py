@@ -18,14 +18,15 @@ from pathlib import Path
 
 import pytest
 
-import utpp.output as output
+import utpp.sim.output as output
 from utpp.cli import main
-from utpp.config import ConfigError, load_config
-from utpp.sweep import plan_sweep, run_sweep
+from utpp.sim.config import ConfigError, load_config
+from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.study.sweep import plan_sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "paper_circle_utpp.toml"
-CURVES = ROOT / "data" / "opendrive" / "esmini" / "curves.xodr"
+EXAMPLE = EXAMPLES / "paper_circle_utpp.toml"
+CURVES = MAPS / "opendrive" / "esmini" / "curves.xodr"
 YAW = "uncertainty.vehicle.sigma_yaw_deg"
 SY = "uncertainty.vehicle.sigma_y"
 GRID = [f"{YAW}=1,10", f"{SY}=0.05,0.1"]
@@ -278,7 +279,7 @@ def test_file_system_errors_while_writing(
     small, tmp_path, capsys, monkeypatch, where, error, reason
 ):
     """The errors the preflight cannot see, raised where the files are really written."""
-    import utpp.experiments
+    import utpp.study.experiments
 
     def fail(*args, **kwargs):
         raise error
@@ -286,7 +287,7 @@ def test_file_system_errors_while_writing(
     if where == "mkdtemp":
         monkeypatch.setattr(output.tempfile, "mkdtemp", fail)
     elif where == "write":
-        monkeypatch.setattr(utpp.experiments, "write_table", fail)
+        monkeypatch.setattr(utpp.study.experiments, "write_table", fail)
     else:
         real = os.replace
 
@@ -303,12 +304,12 @@ def test_file_system_errors_while_writing(
 
 
 def test_missing_parents_are_created_and_removed_again_on_failure(small, tmp_path, monkeypatch):
-    import utpp.experiments
+    import utpp.study.experiments
 
     out = tmp_path / "a" / "b" / "out"
     assert main(["simulate", str(small), "--out", str(out), "--trajectories", "none"]) == 0
     assert (out / "metrics.csv").is_file()
-    monkeypatch.setattr(utpp.experiments, "write_table", lambda *a: 1 / 0)
+    monkeypatch.setattr(utpp.study.experiments, "write_table", lambda *a: 1 / 0)
     with pytest.raises(ZeroDivisionError):
         main(["simulate", str(small), "--out", str(tmp_path / "c" / "d" / "out")])
     assert not (tmp_path / "c").exists()
@@ -361,10 +362,10 @@ def test_config_that_is_a_folder(tmp_path, capsys):
 # of real work, as the simulation runs in compiled chunks: a signal is seen between chunks.
 DRIVER = """
 import sys
-import utpp.cli, utpp.compare, utpp.sweep
+import utpp.cli, utpp.study.compare, utpp.study.sweep
 
 real_run_config, real_compare, real_run_cell = (
-    utpp.cli.run_config, utpp.compare.compare, utpp.sweep.run_cell
+    utpp.cli.run_config, utpp.study.compare.compare, utpp.study.sweep.run_cell
 )
 
 def run_config(config):
@@ -381,7 +382,8 @@ def run_cell(task):
     while True:
         real_run_cell(task)
 
-utpp.cli.run_config, utpp.compare.compare, utpp.sweep.run_cell = run_config, compare, run_cell
+utpp.cli.run_config, utpp.study.compare.compare = run_config, compare
+utpp.study.sweep.run_cell = run_cell
 sys.exit(utpp.cli.main(sys.argv[1:]))
 """
 

@@ -15,14 +15,15 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.config import apply_overrides, build_experiment, build_road, dump_config, load_config
-from utpp.report import ReportError, replay_controller, report_data, road_outline, write_report
-from utpp.report.page import MM, decode, encode, folder_replays, parse_runs
+from utpp.sim.config import apply_overrides, build_experiment, build_road, dump_config, load_config
+from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.viz.report import ReportError, replay_controller, report_data, road_outline, write_report
+from utpp.viz.report.page import MM, decode, encode, folder_replays, parse_runs
 
 ROOT = Path(__file__).resolve().parents[1]
-CIRCLE = ROOT / "examples" / "paper_circle_utpp.toml"
-CURVES = ROOT / "examples" / "curves_utpp.toml"
-XODR = ROOT / "data" / "opendrive" / "esmini" / "curves.xodr"
+CIRCLE = EXAMPLES / "paper_circle_utpp.toml"
+CURVES = EXAMPLES / "curves_utpp.toml"
+XODR = MAPS / "opendrive" / "esmini" / "curves.xodr"
 
 
 def _short(path: Path, tmp: Path, name: str, **overrides: object) -> Path:
@@ -248,7 +249,7 @@ def test_simulate_folder_under_the_measurement_model(tmp_path):
 
 
 def test_no_text_in_the_data_can_end_the_script():
-    from utpp.report.page import render
+    from utpp.viz.report.page import render
 
     html = render({"title": "a </script><b>", "kind": "sweep", "note": "</script><script>x"})
     assert html.count("</script>") == 2  # the data's and the page script's own
@@ -424,9 +425,7 @@ def test_a_manoeuvre_folder_is_refused_with_a_clear_error(tmp_path: Path) -> Non
     from utpp.cli import main
 
     out = tmp_path / "parking"
-    assert (
-        main(["simulate", str(ROOT / "examples" / "parallel_parking.toml"), "--out", str(out)]) == 0
-    )
+    assert main(["simulate", str(EXAMPLES / "parallel_parking.toml"), "--out", str(out)]) == 0
     for command in (["report", str(out)], ["animate", str(out), "--out", str(tmp_path / "a.gif")]):
         assert main(command) == 2
     assert not (out / "report.html").exists()

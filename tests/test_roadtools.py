@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp import roadtools
 from utpp.cli import main
-from utpp.plotting import road_lanes_figure
+from utpp.roads import tools as roadtools
 from utpp.roads.opendrive import read_opendrive
+from utpp.sim.examples import MAPS
+from utpp.viz.plotting import road_lanes_figure
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opendrive"
+DATA = MAPS / "opendrive"
 XODR_FILES = sorted(DATA.rglob("*.xodr"))
 CURVES = DATA / "esmini" / "curves.xodr"
 VELODROME = DATA / "esmini" / "velodrome.xodr"
@@ -303,7 +304,7 @@ def test_plot_road_writes_png_for_curves_and_velodrome(
 
 
 def test_figure_is_replaced_atomically(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import utpp.plotting
+    import utpp.viz.plotting
 
     road = read_opendrive(CURVES).road("1")
     out = tmp_path / "road.png"
@@ -313,7 +314,7 @@ def test_figure_is_replaced_atomically(tmp_path: Path, monkeypatch: pytest.Monke
         Path(path).write_bytes(b"partial")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(utpp.plotting, "save_figure", failing_save)
+    monkeypatch.setattr(utpp.viz.plotting, "save_figure", failing_save)
     with pytest.raises(roadtools.RoadToolError, match="cannot write: No space left on device"):
         roadtools.write_road_figure(road, [-1], out, step=5.0)
     assert out.read_bytes() == b"old figure"

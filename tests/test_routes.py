@@ -8,16 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp.config import ConfigError, build_experiment, load_config
-from utpp.experiments import run_config
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.curve import Path as SegPath
 from utpp.roads.opendrive import RouteNetwork, read_opendrive
 from utpp.roads.routes import ChainedCurve, ReversedCurve, RouteError, opendrive_route_curve
 from utpp.roads.segments import ArcSegment, LineSegment
+from utpp.sim.config import ConfigError, build_experiment, load_config
+from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.study.experiments import run_config
 
 ROOT = Path(__file__).resolve().parents[1]
-TOWN = ROOT / "data" / "opendrive" / "carla" / "Town03.xodr"
+TOWN = MAPS / "opendrive" / "carla" / "Town03.xodr"
 
 
 @pytest.fixture(scope="module")
@@ -161,7 +162,7 @@ def test_route_to_unreachable(tmp_path):
 def test_route_is_tracked_to_its_end(example):
     """The issue's bar on each format: a route of at least 150 m tracked to its end by
     noise-free PP with an RMS lateral offset under 0.1 m after the first 10 s."""
-    cfg = load_config(ROOT / "examples" / example)
+    cfg = load_config(EXAMPLES / example)
     exp = build_experiment(cfg)
     assert isinstance(exp.road, CurveRoad) and exp.road.length >= 150.0
     result = run_config(cfg)

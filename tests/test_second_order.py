@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 from utpp import Circle, PoseCovariance, PurePursuit, SigmaPoints, UnscentedPurePursuit
-from utpp.config import ConfigError, build_experiment, parse_config
 from utpp.kernels import control as kc
 from utpp.kernels import road as kr
 from utpp.roads import Line
 from utpp.roads.table import build_table
-from utpp.scenarios import paper_config
-from utpp.simulate import simulate
+from utpp.sim.config import ConfigError, build_experiment, parse_config
+from utpp.sim.scenarios import paper_config
+from utpp.sim.simulate import simulate
 
 mp.mp.dps = 40
 WHEELBASE = 1.0
@@ -318,7 +318,7 @@ def test_closed_loop_matches_utpp_at_small_alpha():
     """On the paper's circle with its noise the closed loops of the limit and of UTPP at
     alpha = 1e-3 stay within rounding-driven drift of each other."""
     base = paper_config("circle", "utpp_with_noise", runs=4)
-    from utpp.config import apply_overrides
+    from utpp.sim.config import apply_overrides
 
     res = {}
     for method in ("sigma_points", "second_order"):

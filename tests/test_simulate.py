@@ -5,11 +5,11 @@ import pytest
 
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.kernels.rng import normals
-from utpp.noise import PaperNoise
 from utpp.roads import Circle, Line
-from utpp.simulate import simulate
-from utpp.uncertainty import PoseCovariance
-from utpp.vehicle import Vehicle
+from utpp.sim.simulate import simulate
+from utpp.uncertainty.noise import PaperNoise
+from utpp.uncertainty.unscented import PoseCovariance
+from utpp.vehicles.kinematic import Vehicle
 
 COV = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
 START = np.array([0.0, 0.5, 0.0])

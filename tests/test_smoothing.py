@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp.config import apply_overrides, build_experiment, load_config
-from utpp.experiments import run_config
 from utpp.roads.commonroad import read_commonroad
 from utpp.roads.curve import CurveRoad
 from utpp.roads.smoothing import smooth_polyline, steering_jitter
+from utpp.sim.config import apply_overrides, build_experiment, load_config
+from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.study.experiments import run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,7 +29,7 @@ def _polyline_distance(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("bound", [0.1, 0.05, 0.01])
 def test_deviation_bound_on_a_real_route(bound):
-    network = read_commonroad(ROOT / "data" / "commonroad" / "DEU_Starnberg-1_1_T-1.xml")
+    network = read_commonroad(MAPS / "commonroad" / "DEU_Starnberg-1_1_T-1.xml")
     v = network.route_centerline(["4", "74", "35", "40", "106", "21", "88"])
     curve = smooth_polyline(v, bound)
     s = np.linspace(0.0, curve.length, 40001)
@@ -55,7 +56,7 @@ def test_spline_derivatives_are_consistent():
 
 
 def test_bound_too_tight_is_refused():
-    network = read_commonroad(ROOT / "data" / "commonroad" / "DEU_Starnberg-1_1_T-1.xml")
+    network = read_commonroad(MAPS / "commonroad" / "DEU_Starnberg-1_1_T-1.xml")
     v = network.route_centerline(["4", "74", "35", "40", "106", "21", "88"])
     with pytest.raises(ValueError, match="even the least smoothed spline leaves the polyline"):
         smooth_polyline(v, 1e-4)
@@ -71,7 +72,7 @@ def test_bad_bound():
 def test_jitter_at_vertices_osculating():
     """With the osculating look-ahead the Menger circle jumps from vertex to vertex on the
     polyline; on the smoothed centre line the circles come from the spline's own points."""
-    cfg = load_config(ROOT / "examples" / "lanelet2_route_pp.toml")
+    cfg = load_config(EXAMPLES / "lanelet2_route_pp.toml")
     cfg = apply_overrides(cfg, {"controller.lookahead_point": "osculating"})
     plain = run_config(cfg)
     smooth = run_config(apply_overrides(cfg, {"road.smoothing": 0.01}))

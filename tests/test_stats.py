@@ -1,4 +1,4 @@
-"""Tests for utpp.stats."""
+"""Tests for utpp.study.stats."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from utpp.stats import (
+from utpp.study.stats import (
     Interval,
     bootstrap_mean_ci,
     mean_ci,

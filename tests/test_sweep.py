@@ -4,16 +4,16 @@ import csv
 import io
 import json
 import os
-from pathlib import Path
 
 import pytest
 
-import utpp.sweep as sweep_module
+import utpp.study.sweep as sweep_module
 from utpp.cli import main
-from utpp.config import ConfigError, load_config
-from utpp.sweep import SweepInterrupted, parse_params, plan_sweep, run_sweep
+from utpp.sim.config import ConfigError, load_config
+from utpp.sim.examples import EXAMPLES
+from utpp.study.sweep import SweepInterrupted, parse_params, plan_sweep, run_sweep
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_circle_utpp.toml"
+EXAMPLE = EXAMPLES / "paper_circle_utpp.toml"
 YAW = "uncertainty.vehicle.sigma_yaw_deg"
 SY = "uncertainty.vehicle.sigma_y"
 GRID = [f"{YAW}=1,10", f"{SY}=0.05,0.1"]
@@ -82,8 +82,8 @@ def test_outputs_of_a_two_parameter_sweep(reference):
 
 def test_cells_equal_compare_with_common_seed(small, reference):
     """Each cell is compare() of the overridden config with the base seed (CRN)."""
-    from utpp.compare import compare, summary_table
-    from utpp.config import apply_overrides
+    from utpp.sim.config import apply_overrides
+    from utpp.study.compare import compare, summary_table
 
     cfg = apply_overrides(load_config(small), {YAW: 10, SY: 0.05})
     table = summary_table(compare(cfg, "pp,utpp", runs=4))

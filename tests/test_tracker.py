@@ -1,20 +1,18 @@
 """utpp.Tracker: one steering command per call, the same law as the closed loop."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from utpp import Tracker
-from utpp.config import apply_overrides, build_experiment, load_config
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.roads import Circle
-from utpp.simulate import simulate
-from utpp.uncertainty import PoseCovariance
-from utpp.vehicle import Actuator, Vehicle
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+from utpp.sim.config import apply_overrides, build_experiment, load_config
+from utpp.sim.examples import EXAMPLES
+from utpp.sim.simulate import simulate
+from utpp.uncertainty.unscented import PoseCovariance
+from utpp.vehicles.kinematic import Actuator, Vehicle
 
 
 @pytest.mark.parametrize(

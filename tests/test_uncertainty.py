@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from filterpy.kalman import MerweScaledSigmaPoints
 
-from utpp.uncertainty import PoseCovariance, SigmaPoints, sqrt_covariance
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints, sqrt_covariance
 
 
 def test_paper_weights():

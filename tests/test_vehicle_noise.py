@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from utpp.noise import PaperNoise
 from utpp.roads import Circle, Line
-from utpp.uncertainty import PoseCovariance
-from utpp.vehicle import Vehicle, exact_arc_update, paper_update
+from utpp.uncertainty.noise import PaperNoise
+from utpp.uncertainty.unscented import PoseCovariance
+from utpp.vehicles.kinematic import Vehicle, exact_arc_update, paper_update
 
 
 def test_paper_update_equations():

@@ -10,15 +10,15 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-from utpp.config import ConfigError, ExperimentConfig, load_config, parse_config
 from utpp.controllers import PurePursuit, Steering, UnscentedPurePursuit
 from utpp.frames import to_global, to_vehicle, wrap_angle
-from utpp.noise import PaperNoise
 from utpp.roads import Circle, Line, Lookahead, Road
-from utpp.simulate import SimulationResult, simulate
-from utpp.tracker import Tracker
-from utpp.uncertainty import PoseCovariance, SigmaPoints
-from utpp.vehicle import Vehicle, exact_arc_update, paper_update
+from utpp.sim.config import ConfigError, ExperimentConfig, load_config, parse_config
+from utpp.sim.simulate import SimulationResult, simulate
+from utpp.sim.tracker import Tracker
+from utpp.uncertainty.noise import PaperNoise
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
+from utpp.vehicles.kinematic import Vehicle, exact_arc_update, paper_update
 
 __all__ = [
     "Circle",

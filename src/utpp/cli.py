@@ -10,11 +10,11 @@ from pathlib import Path
 from typing import Any
 
 from utpp import __version__
-from utpp.config import ConfigError, load_config
-from utpp.experiments import reproduce_paper, run_config, write_simulation
-from utpp.output import OutputError, check_output, claim_output
-from utpp.progress import begin, track, tracker
-from utpp.simulate import TooLargeError
+from utpp.sim.config import ConfigError, load_config
+from utpp.sim.output import OutputError, check_output, claim_output
+from utpp.sim.progress import begin, track, tracker
+from utpp.sim.simulate import TooLargeError
+from utpp.study.experiments import reproduce_paper, run_config, write_simulation
 
 __all__ = ["main"]
 
@@ -239,15 +239,15 @@ def _report_parsers(sub: argparse._SubParsersAction) -> None:
 
 def _report_command(args: argparse.Namespace) -> int:
     """Run ``utpp report`` or ``utpp animate``."""
-    from utpp.progress import tracker
+    from utpp.sim.progress import tracker
 
     with tracker(args.command):  # the re-simulated runs
         if args.command == "report":
-            from utpp.report import write_report
+            from utpp.viz.report import write_report
 
             path = write_report(args.folder, args.out, args.runs)
         else:
-            from utpp.animate import animate
+            from utpp.viz.animate import animate
 
             path = animate(
                 args.folder,
@@ -270,7 +270,7 @@ def _at_least(*checks: tuple[str, int, int]) -> None:
 
 
 def _matched_line(check: object) -> str:
-    """One line of the matched-gain check (:class:`utpp.frontier.MatchedGain`)."""
+    """One line of the matched-gain check (:class:`utpp.study.frontier.MatchedGain`)."""
     c: Any = check
     where = f" [{c.slice}]" if c.slice else ""
     if c.pp_gain is None:
@@ -297,7 +297,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             track("simulate", config.simulation["runs"])  # ends when the runs are done
             with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
                 if config.road["type"] == "maneuver":  # cusps: segment by segment
-                    from utpp.maneuver import describe, run_maneuver, write_maneuver
+                    from utpp.sim.maneuver import describe, run_maneuver, write_maneuver
 
                     moves = run_maneuver(config)
                     written = write_maneuver(args.out, config, moves, args.trajectories)
@@ -311,7 +311,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _at_least(
                 ("--runs", args.runs, 2), ("--steps", args.steps, 1), ("--seed", args.seed, 0)
             )
-            from utpp.scenarios import PAPER_CASES, PAPER_ROADS
+            from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS
 
             with tracker("reproduce", len(PAPER_ROADS) * len(PAPER_CASES) * args.runs):
                 table = reproduce_paper(args.out, runs=args.runs, steps=args.steps, seed=args.seed)
@@ -319,7 +319,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote figures and tables to {args.out}")
             return 0
         if args.command == "study" and args.regimes:
-            from utpp.regimes import run_regimes
+            from utpp.study.regimes import run_regimes
 
             _at_least(("--seed", args.seed, 0))
             if args.runs is not None:
@@ -329,7 +329,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {path}")
             return 0
         if args.command == "study":
-            from utpp.study import run_study
+            from utpp.study.paper import run_study
 
             runs = 1000 if args.runs is None else args.runs
             _at_least(
@@ -342,7 +342,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {path}")
             return 0
         if args.command == "baselines":
-            from utpp.baseline_study import run_baselines
+            from utpp.study.baselines import run_baselines
 
             _at_least(
                 ("--runs", args.runs, 2),
@@ -361,7 +361,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {path}")
             return 0
         if args.command == "compare":
-            from utpp.compare import compare, write_comparison
+            from utpp.study.compare import compare, write_comparison
 
             for name, value, low in (("--runs", args.runs, 2), ("--seed", args.seed, 0)):
                 if value is not None and value < low:
@@ -376,13 +376,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {len(written)} files to {args.out}")
             return 0
         if args.command == "sweep":
-            from utpp.sweep import SweepInterrupted, plan_sweep, run_sweep
+            from utpp.study.sweep import SweepInterrupted, plan_sweep, run_sweep
 
             config = load_config(args.config)
             plan = plan_sweep(config, args.param, args.controllers, runs=args.runs, seed=args.seed)
             frontier = None
             if args.frontier is not None:
-                from utpp.frontier import parse_frontier
+                from utpp.study.frontier import parse_frontier
 
                 frontier = parse_frontier(args.frontier)  # before anything runs
             try:
@@ -402,7 +402,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             files = list(result.files)
             if frontier is not None:
-                from utpp.frontier import write_frontier
+                from utpp.study.frontier import write_frontier
 
                 written, checks = write_frontier(args.out, plan, *frontier)
                 files += written
@@ -411,7 +411,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {len(files)} files to {args.out}")
             return 0
         if args.command in ("roads", "plot-road"):
-            from utpp import roadtools
+            from utpp.roads import tools as roadtools
             from utpp.roads.opendrive import OpenDriveError
 
             try:
@@ -452,7 +452,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, OutputError, TooLargeError) as exc:
         print(f"utpp: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # staged outputs are removed on the way up; see utpp.output
+    except KeyboardInterrupt:  # staged outputs are removed on the way up; see utpp.sim.output
         print("utpp: interrupted", file=sys.stderr)
         return 130
     raise AssertionError(f"unhandled command {args.command!r}")  # argparse prevents this

@@ -10,8 +10,9 @@ depend on how many runs are simulated together (nor on how they are split across
 
 ``SeedSequence(seed, spawn_key=(k,))``
     ``(steps, 3)`` standard normals drawn up front (:func:`run_normals`): the pose redraw of
-    :class:`~utpp.noise.PaperNoise`, or the true-state process noise of
-    :class:`~utpp.noise.MeasurementNoise` (the same numbers: common random numbers across
+    :class:`~utpp.uncertainty.noise.PaperNoise`, or the true-state process noise of
+    :class:`~utpp.uncertainty.noise.MeasurementNoise` (the same numbers: common random numbers
+    across
     controllers and noise models).
 ``SeedSequence(seed, spawn_key=(k, 1))``
     Controller sampling: the ``(K, 3)`` standard normals of
@@ -34,13 +35,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from oracle.numpy_controllers import Steering, is_monte_carlo, oracle_controller, samples_of
 from oracle.numpy_roads import oracle_road
-from utpp.estimation import UkfParameters, UkfState, ukf_predict, ukf_update
 from utpp.frames import as_poses, wrap_angle
 from utpp.kernels.rng import normals as philox_normals
-from utpp.noise import MeasurementNoise, PaperNoise, perceived_pose
 from utpp.roads.base import Road
-from utpp.simulate import SimulationResult
-from utpp.vehicle import Actuator, Vehicle
+from utpp.sim.simulate import SimulationResult
+from utpp.uncertainty.noise import MeasurementNoise, PaperNoise, perceived_pose
+from utpp.uncertainty.ukf import UkfParameters, UkfState, ukf_predict, ukf_update
+from utpp.vehicles.kinematic import Actuator, Vehicle
 
 __all__ = ["Controller", "SimulationResult", "run_normals", "run_stream", "simulate"]
 
@@ -136,7 +137,8 @@ def simulate(
     """Simulate the closed loop for a batch of runs.
 
     Each period: steer from the pose, apply the actuator limits (``actuator``), move by the
-    vehicle model, then (with :class:`~utpp.noise.PaperNoise`) redraw the pose by eq. 46. The
+    vehicle model, then (with :class:`~utpp.uncertainty.noise.PaperNoise`) redraw the pose by eq.
+    46. The
     road station of every run is tracked from step to step
     (:meth:`utpp.roads.Road.project` warm-started at the previous station), so the search for
     the nearest road point is local. On an open road of finite length (a ``length`` attribute
@@ -144,9 +146,10 @@ def simulate(
     the road: all runs keep the same number of rows (they drive at the same speed, so the
     others are at most a few steps from the end then).
 
-    With :class:`~utpp.noise.MeasurementNoise` the true pose moves by the vehicle model plus
+    With :class:`~utpp.uncertainty.noise.MeasurementNoise` the true pose moves by the vehicle model
+    plus
     process noise, and the controller is given the perceived measurement (see that class)
-    or, with ``estimator``, the mean of a pose UKF (:mod:`utpp.estimation`) that predicts
+    or, with ``estimator``, the mean of a pose UKF (:mod:`utpp.uncertainty.ukf`) that predicts
     with the applied steering and speed and updates with the perceived measurements
     (measurement covariance ``Sigma_V + Sigma_R``, process covariance ``Q``; prior at step 0:
     the first measurement with covariance ``Sigma_V + Sigma_R + Q``, ``Q`` added so that a

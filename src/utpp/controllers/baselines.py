@@ -24,7 +24,7 @@ from utpp.controllers.pure_pursuit import (
 )
 from utpp.frames import as_poses, wrap_angle
 from utpp.roads.base import Road
-from utpp.uncertainty import PoseCovariance
+from utpp.uncertainty.unscented import PoseCovariance
 
 __all__ = ["ConfidencePurePursuit", "MonteCarloPurePursuit", "Stanley"]
 

@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike
 
 from utpp.controllers.pure_pursuit import PurePursuit, Steering, compiled_steer
 from utpp.roads.base import Road
-from utpp.uncertainty import PoseCovariance, SigmaPoints
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
 
 __all__ = ["UT_METHODS", "UnscentedPurePursuit"]
 

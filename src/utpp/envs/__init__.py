@@ -11,7 +11,7 @@
                               vectorization_mode="vector_entry_point")
 
 Any experiment file works (every road type, vehicle model, noise model, estimator and
-actuator limit). Each environment is one run of :func:`utpp.simulate`'s closed loop, stepped
+actuator limit). Each environment is one run of :func:`utpp.sim.simulate`'s closed loop, stepped
 by the same compiled functions (:mod:`utpp.kernels.loop`).
 
 Observation (``Box``, float64): what the controller sees, not the truth -- the observed

@@ -6,7 +6,7 @@ period per call by the function :func:`~utpp.kernels.loop.run_one` runs whole ru
 action (actuator limits, vehicle model, noise), then the decision of row ``k + 1`` (the
 next observation and reference steering). The random numbers of environment ``i``
 are those of run ``runs[i]`` of seed ``seeds[i]``, addressed by ``(seed, run, step, stream,
-index)`` exactly as in :func:`utpp.simulate`.
+index)`` exactly as in :func:`utpp.sim.simulate`.
 
 State of environment ``i`` (arrays with a leading axis of N): the run's state of
 :func:`~utpp.kernels.loop.run_periods` (true pose, scalars ``S_*``, the UKF's mean and

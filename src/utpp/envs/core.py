@@ -1,7 +1,7 @@
 """The state of N path-tracking environments and their spaces, built from an experiment.
 
 :class:`EnvBatch` turns an experiment configuration (any file ``utpp simulate`` runs) into
-the flat arrays of the compiled loop (:func:`utpp.simulate.loop_data`, the same ones
+the flat arrays of the compiled loop (:func:`utpp.sim.simulate.loop_data`, the same ones
 ``simulate`` builds) and keeps the per-environment state between calls of
 :func:`utpp.envs.batch.step_parallel`. The scalar and the vector environment of
 :mod:`utpp.envs.path_tracking` are thin Gymnasium front ends over it.
@@ -19,7 +19,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from utpp.config import (
+from utpp.envs import batch as kb
+from utpp.kernels import control as kc
+from utpp.kernels import loop as kl
+from utpp.roads.table import start_stations
+from utpp.sim.config import (
     ConfigError,
     Experiment,
     ExperimentConfig,
@@ -27,11 +31,7 @@ from utpp.config import (
     build_experiment,
     load_config,
 )
-from utpp.envs import batch as kb
-from utpp.kernels import control as kc
-from utpp.kernels import loop as kl
-from utpp.roads.table import start_stations
-from utpp.simulate import LANE_HALF_WIDTH, LoopData, loop_data
+from utpp.sim.simulate import LANE_HALF_WIDTH, LoopData, loop_data
 
 __all__ = ["ACTIONS", "EnvBatch", "EnvOptions", "UkfFailedError", "resolve_config"]
 
@@ -115,7 +115,7 @@ def resolve_config(
     """The experiment: a file, a parsed configuration or (None) the paper's circle with
     UTPP and its noise; ``overrides`` are dotted keys (``{"ut.alpha": 1.0}``)."""
     if config is None:
-        from utpp.scenarios import paper_config
+        from utpp.sim.scenarios import paper_config
 
         resolved = paper_config("circle", "utpp_with_noise")
     elif isinstance(config, ExperimentConfig):
@@ -133,7 +133,7 @@ class EnvBatch:
     """N environments of one experiment, stepped together by one compiled call.
 
     Environment ``i`` plays run ``runs[i]`` of seed ``seeds[i]`` of the experiment: with the
-    controller's own steering it reproduces that run of :func:`utpp.simulate`.
+    controller's own steering it reproduces that run of :func:`utpp.sim.simulate`.
     """
 
     def __init__(self, config: ExperimentConfig, options: EnvOptions, num_envs: int) -> None:

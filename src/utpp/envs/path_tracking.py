@@ -1,7 +1,7 @@
 """The Gymnasium front ends: one environment, and N stepped by one compiled call.
 
 Both wrap :class:`utpp.envs.core.EnvBatch` (the scalar environment is a batch of one, stepped
-on one core), so they share every line of the closed loop with :func:`utpp.simulate`.
+on one core), so they share every line of the closed loop with :func:`utpp.sim.simulate`.
 """
 
 from __future__ import annotations
@@ -18,11 +18,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from utpp.config import ConfigError, ExperimentConfig
 from utpp.envs import batch as kb
 from utpp.envs.core import DEFAULT_AHEAD, DEFAULT_RATE_WEIGHT, EnvBatch, EnvOptions, resolve_config
 from utpp.kernels import loop as kl
-from utpp.simulate import LANE_HALF_WIDTH
+from utpp.sim.config import ConfigError, ExperimentConfig
+from utpp.sim.simulate import LANE_HALF_WIDTH
 
 __all__ = ["PathTrackingEnv", "PathTrackingVectorEnv", "observation_names"]
 
@@ -143,7 +143,7 @@ class PathTrackingEnv(gymnasium.Env):
 
     @property
     def experiment(self) -> Any:
-        """The :class:`utpp.config.Experiment` the environment plays."""
+        """The :class:`utpp.sim.config.Experiment` the environment plays."""
         return self.core.experiment
 
     def reset(
@@ -244,7 +244,7 @@ class PathTrackingVectorEnv(VectorEnv):
 
     @property
     def experiment(self) -> Any:
-        """The :class:`utpp.config.Experiment` the environments play."""
+        """The :class:`utpp.sim.config.Experiment` the environments play."""
         return self.core.experiment
 
     def reset(

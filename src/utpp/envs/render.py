@@ -1,7 +1,7 @@
 """``rgb_array`` frames of an environment: road, vehicle, look-ahead point, sigma points.
 
 Drawn with matplotlib's Agg canvas (no window, whatever the backend), in the colours of
-:mod:`utpp.plotting`. The look-ahead point is the one of the pose the controller sees (at
+:mod:`utpp.viz.plotting`. The look-ahead point is the one of the pose the controller sees (at
 its look-ahead distance); for UTPP the look-ahead targets of the 7 sigma points of that pose
 are drawn too (with the paper's alpha = 1e-3 they lie within millimetres of each other).
 """
@@ -17,7 +17,7 @@ from utpp.envs import batch as kb
 from utpp.envs.core import EnvBatch
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
-from utpp.plotting import ROAD_COLOR
+from utpp.viz.plotting import ROAD_COLOR
 
 __all__ = ["render_frame"]
 
@@ -29,8 +29,8 @@ look-ahead distance)."""
 def targets(core: EnvBatch, i: int) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
     """Look-ahead point ``(2,)`` of environment ``i``'s observed pose, and those of its
     sigma points ``(7, 2)`` (UTPP only, else None), global frame [m], as the steering law
-    computes them (:func:`utpp.report.replay.lookahead_targets`). Empty for Stanley."""
-    from utpp.report.replay import lookahead_targets
+    computes them (:func:`utpp.viz.report.replay.lookahead_targets`). Empty for Stanley."""
+    from utpp.viz.report.replay import lookahead_targets
 
     e = core.experiment
     if int(core.data.ctrl[kc.C_TYPE]) == kc.STANLEY:

@@ -110,7 +110,7 @@ def perceived_pose(tab, z, station, error, out):
     """The measured pose ``z`` moved by the inverse of the road detection error
     ``(a, b, phi)``: ``p' = P + R(-phi) (z - P - a t - b n)``, ``psi' = psi - phi`` with
     ``P`` the nearest road point (station ``station``) and ``t``, ``n`` the road's tangent and
-    normal there (:class:`utpp.noise.MeasurementNoise`)."""
+    normal there (:class:`utpp.uncertainty.noise.MeasurementNoise`)."""
     px, py, c, s, _ = frame_at(tab, station)
     a, b, phi = error[0], error[1], error[2]
     dx = z[0] - px - a * c + b * s

@@ -1,8 +1,8 @@
 """Per-run tracking metrics as compiled code: the one implementation behind
-:func:`utpp.metrics.run_metrics` and the closed loop's streaming metrics.
+:func:`utpp.sim.metrics.run_metrics` and the closed loop's streaming metrics.
 
-The formulas are those documented in :class:`utpp.metrics.RunMetrics`; the columns are in
-the order of :data:`utpp.metrics.METRIC_NAMES`.
+The formulas are those documented in :class:`utpp.sim.metrics.RunMetrics`; the columns are in
+the order of :data:`utpp.sim.metrics.METRIC_NAMES`.
 """
 
 from __future__ import annotations

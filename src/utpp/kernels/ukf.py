@@ -1,12 +1,12 @@
 """Compiled scalar pose UKF of one run (Julier and Uhlmann 1997; Wan and van der Merwe 2000).
 
-Transcription of :mod:`utpp.estimation` (:func:`~utpp.estimation.ukf_predict`,
-:func:`~utpp.estimation.ukf_update`, ``_sigma_mean``, ``_deviation``, ``_cholesky``,
-``_symmetric``) and of the sigma-point rule :class:`utpp.uncertainty.SigmaPoints` for one
+Transcription of :mod:`utpp.uncertainty.ukf` (:func:`~utpp.uncertainty.ukf.ukf_predict`,
+:func:`~utpp.uncertainty.ukf.ukf_update`, ``_sigma_mean``, ``_deviation``, ``_cholesky``,
+``_symmetric``) and of the sigma-point rule :class:`utpp.uncertainty.unscented.SigmaPoints` for one
 run: the state is the rear-axle pose ``(x [m], y [m], yaw [rad])`` with its 3 x 3
 covariance [m^2, m^2, rad^2].
 
-Angles as in :mod:`utpp.estimation`: yaw deviations and the innovation's yaw are wrapped to
+Angles as in :mod:`utpp.uncertainty.ukf`: yaw deviations and the innovation's yaw are wrapped to
 ``[-pi, pi)`` with ``(a + pi) % (2 pi) - pi`` (:func:`utpp.frames.wrap_angle`), the yaw mean
 of the sigma points is the centre point's yaw plus the weighted mean of the wrapped
 differences to it, and the state's yaw itself is never wrapped.
@@ -133,7 +133,7 @@ def cholesky3(a: np.ndarray, out: np.ndarray) -> bool:
 def _jittered_cholesky(a00, a10, a11, a20, a21, a22):
     """The lower Cholesky factor, or where that fails (a variance that rounded to 0, as the
     x variance of a filter measuring with the paper's sigma_x = 0), the factor of the matrix
-    plus ``(1e-12 trace + 1e-300) I`` (the rule of :func:`utpp.estimation.ukf_predict`)."""
+    plus ``(1e-12 trace + 1e-300) I`` (the rule of :func:`utpp.uncertainty.ukf.ukf_predict`)."""
     ok, l00, l10, l11, l20, l21, l22 = _cholesky_lower(a00, a10, a11, a20, a21, a22)
     if not ok:
         jitter = 1e-12 * (a00 + a11 + a22) + 1e-300
@@ -199,11 +199,11 @@ def ukf_predict_into(
 ) -> bool:
     """Propagate one run's pose estimate over one period (``estimation.ukf_predict``).
 
-    Sigma points (:meth:`utpp.uncertainty.SigmaPoints.points`): ``X_0 = m`` and
+    Sigma points (:meth:`utpp.uncertainty.unscented.SigmaPoints.points`): ``X_0 = m`` and
     ``m +- sqrt(L + lambda) S_j`` for the columns of the lower Cholesky factor ``S`` of ``P``
     (:func:`cholesky3`), ordered ``+S_0, -S_0, +S_1, ...``, with
     ``L + lambda = alpha^2 (L + kappa)``. Each is moved by :func:`utpp.kernels.vehicle.step`
-    (``model``; :mod:`utpp.estimation` always uses the exact arc, code 1). The predicted mean
+    (``model``; :mod:`utpp.uncertainty.ukf` always uses the exact arc, code 1). The predicted mean
     is ``Y_0 + W sum_i (Y_i - Y_0)`` with ``W = 1 / (2 (L + lambda))``, the yaw differences
     wrapped; ``P' = sym(sum_i Wc_i D_i D_i^T) + Q`` with the deviations ``D_i = Y_i - m'``
     (yaw wrapped), ``Wc_0 = 1 - L / (L + lambda) + (1 - alpha^2 + beta)``, ``Wc_i = W``.
@@ -223,7 +223,7 @@ def ukf_predict_into(
     process_cov : ndarray, shape (3, 3)
         ``Q`` [m^2, m^2, rad^2].
     alpha, beta, kappa : float
-        Sigma-point rule (:class:`utpp.uncertainty.SigmaPoints`).
+        Sigma-point rule (:class:`utpp.uncertainty.unscented.SigmaPoints`).
     out_mean : ndarray, shape (3,)
         Receives the mean at ``t + T``; may be ``mean``.
     out_cov : ndarray, shape (3, 3)
@@ -324,7 +324,7 @@ def ukf_update_into(
     """Correct one run's estimate with a direct pose measurement (``estimation.ukf_update``).
 
     The measurement function is the identity, which the unscented transform reproduces
-    exactly, so the update is the linear Kalman update (as in :mod:`utpp.estimation`; the
+    exactly, so the update is the linear Kalman update (as in :mod:`utpp.uncertainty.ukf`; the
     sigma-point rule ``alpha, beta, kappa`` does not enter, and is accepted for a uniform
     interface): ``S = sym(P + R)`` with lower Cholesky factor ``C`` (:func:`cholesky3`),
     ``K = (C^-T (C^-1 P))^T = P S^-1``, innovation ``nu = z - m`` (yaw wrapped),

@@ -1,7 +1,9 @@
 """Compiled scalar kinematic bicycle, steering limits and regulated speed of one run.
 
-Operation-for-operation transcriptions of :mod:`utpp.vehicle` (paper, section E, eq. 30-33;
-:class:`utpp.vehicle.Actuator`) for one pose, so that compiled loops call the same formulas.
+Operation-for-operation transcriptions of :mod:`utpp.vehicles.kinematic` (paper, section E, eq.
+30-33;
+:class:`utpp.vehicles.kinematic.Actuator`) for one pose, so that compiled loops call the same
+formulas.
 The functions take validated input (the public objects check it) and never raise.
 
 Model codes for :func:`step`: :data:`PAPER` (eq. 30-33, :func:`paper_update`) and
@@ -66,7 +68,8 @@ def paper_update(
     """The paper's pose update of one rear-axle pose over one period ``T``.
 
     ``beta = v T tan(delta) / L_V`` (eq. 30), a move of ``v T`` along the *final* heading
-    (eq. 31, 33) and ``psi' = psi + beta`` (eq. 32); as :func:`utpp.vehicle.paper_update`,
+    (eq. 31, 33) and ``psi' = psi + beta`` (eq. 32); as
+    :func:`utpp.vehicles.kinematic.paper_update`,
     with the same order of operations (``beta = ((v T) tan delta) / L_V``).
 
     Parameters
@@ -129,7 +132,8 @@ def exact_arc_update(
     x: float, y: float, yaw: float, steer: float, speed: float, wheelbase: float, dt: float
 ) -> tuple[float, float, float]:
     """Exact rear-axle kinematic-bicycle arc of one pose over one period ``T``: the chord of
-    :func:`arc_chord` applied by :func:`apply_chord`. As :func:`utpp.vehicle.exact_arc_update`.
+    :func:`arc_chord` applied by :func:`apply_chord`. As
+    :func:`utpp.vehicles.kinematic.exact_arc_update`.
 
     Parameters and returns as :func:`paper_update`.
     """
@@ -150,7 +154,7 @@ def step(
 ) -> tuple[float, float, float]:
     """Advance one rear-axle pose by ``dt`` with the model of code ``model``.
 
-    As :meth:`utpp.vehicle.Vehicle.step` for one run.
+    As :meth:`utpp.vehicles.kinematic.Vehicle.step` for one run.
 
     Parameters
     ----------
@@ -188,7 +192,7 @@ def actuator_steering(
 ) -> float:
     """Applied steering of one run from the commanded and the previous applied one.
 
-    As :meth:`utpp.vehicle.Actuator.steering`: first the angle limit
+    As :meth:`utpp.vehicles.kinematic.Actuator.steering`: first the angle limit
     ``delta = clip(u_k, -max_steer, max_steer)``, then the rate limit
     ``delta_k = delta_{k-1} + clip(delta - delta_{k-1}, -r dt, r dt)``. An infinite limit
     stands for the Actuator's ``None`` and skips its step entirely (``delta_{k-1} +
@@ -243,7 +247,8 @@ def regulated_speed(
 ) -> float:
     """Curvature-regulated speed of one run (regulated pure pursuit, Macenski et al. 2023).
 
-    As :meth:`utpp.vehicle.Actuator.speed`: with ``t = |tan delta|`` and the commanded radius
+    As :meth:`utpp.vehicles.kinematic.Actuator.speed`: with ``t = |tan delta|`` and the commanded
+    radius
     ``R_cmd = L_V / t``, ``v_k = max(v_min, v min(1, L_V / (R_min t)))``; ``t = 0`` (straight,
     and also a NaN steering, as ``np.where(t > 0, ..., inf)``) gives the ratio ``inf`` and
     so ``v_k = max(v_min, v)``. ``R_min <= 0`` disables the regulation: ``v_k = v`` (the

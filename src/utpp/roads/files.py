@@ -26,7 +26,7 @@ __all__ = [
 
 
 MAX_COORDINATE = 1e7
-"""Largest ``|x|``, ``|y|`` [m] of a waypoint (as :data:`utpp.config.MAX_COORDINATE`: a
+"""Largest ``|x|``, ``|y|`` [m] of a waypoint (as :data:`utpp.sim.config.MAX_COORDINATE`: a
 continent, UTM coordinates fit; at 1e7 m float64 resolves 2e-9 m)."""
 
 
@@ -49,7 +49,7 @@ def read_directed_waypoints(
 
     As :func:`read_waypoints`, with an optional column ``direction``: ``1`` (forward) or
     ``-1`` (reversing), the direction in which the vehicle drives from that waypoint to the
-    next one (:mod:`utpp.maneuver`). Returns ``None`` for the directions of a file without
+    next one (:mod:`utpp.sim.maneuver`). Returns ``None`` for the directions of a file without
     that column.
 
     Raises
@@ -122,7 +122,7 @@ def waypoint_polyline(path: str | FsPath, closed: bool = False) -> Polyline:
         (3 for a closed loop), or a cusp (the path turns by more than
         :attr:`~utpp.roads.curve.Polyline.CUSP_TURN_DEG` = 179 deg at a waypoint: it doubles
         back on itself). A ``direction`` column with a reversing row (-1) is refused too: such
-        a path is a manoeuvre (``[road] type = "maneuver"``, :mod:`utpp.maneuver`).
+        a path is a manoeuvre (``[road] type = "maneuver"``, :mod:`utpp.sim.maneuver`).
     """
     p = FsPath(path)
     points, directions, lines = _waypoint_rows(p)

@@ -1,0 +1,957 @@
+"""Experiment files: a strict TOML schema, parsed into frozen dataclasses.
+
+Every key has a type, a default and an allowed range. Unknown keys, wrong types and values
+out of range raise :class:`ConfigError` with a one-line message naming the key, the value and
+what was expected, e.g. ``[vehicle] speed = -1.0: must be in (0, 1000] m/s (...)``. The
+resolved configuration (defaults filled in) is written back with :func:`dump_config`, so any
+output can be re-run from its ``config.toml``.
+
+Ranges
+------
+Besides its sign, every number that can make the closed loop overflow or produce NaN is
+bounded where it is read, so that a run either starts or is refused with the reason:
+
+* positions (``start_x``, ``start_y``, ``start_lateral``, circle centres, line and path
+  points, line intercepts): ``|v| <= 1e7`` m (:data:`MAX_COORDINATE`, a continent; UTM
+  eastings and northings fit). At 1e7 m the spacing of float64 is 2e-9 m, about the
+  resolution the road projection and the look-ahead root are solved to;
+* lengths (circle ``radius``, path segment ``length``, ``[noise] lateral_limit``, the
+  ``sigma_x``, ``sigma_y`` and ``process_sigma_x/y`` standard deviations): at most 1e7 m;
+* ``[vehicle] speed`` in (0, 1000] m/s (about three times the land speed record),
+  ``wheelbase`` in [1e-3, 1000] m (Stanley and the yaw rate divide by it; 5e-324 gave NaN),
+  ``max_steer_deg`` in [1e-6, 90) deg and ``max_steer_rate_deg`` >= 1e-6 deg/s (smaller
+  limits round to 0 rad, which the controllers refuse);
+* ``[simulation] dt`` in [1e-6, 10] s (1 us is faster than any steering controller, and a
+  tiny period made the steering-rate metric ``d delta / dt`` overflow: 1e-300 s gave NaN;
+  above 10 s a step drives blind for ``10 speed`` metres);
+* yaw standard deviations (``sigma_yaw_deg``, ``process_sigma_yaw_deg``): at most 360 deg
+  (one turn), and ``covariance`` variances at most 1e14 m^2 and (2 pi)^2 rad^2;
+* ``[ut] alpha`` in [1e-4, 1e4] and ``alpha^2 (3 + kappa)`` in [3e-8, 3e8]: the UT weights
+  ``1 / (2 alpha^2 (3 + kappa))`` stay finite (1e-300 made them divide by zero, 1e200
+  overflow) and amplify the rounding of the steering angles by at most about 1e7 (1e-9 rad),
+  and the sigma-point spread ``alpha sqrt(3 + kappa) sigma`` stays representable.
+
+Road ends: on an open road the start (``[road] s_start``, or the station the start pose
+projects to) must leave at least one step ``speed * dt`` of road before the end of the road,
+or of the lane for an OpenDRIVE lane that ends early (:func:`build_experiment`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from utpp.controllers import PurePursuit, UnscentedPurePursuit
+from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
+from utpp.roads import Circle, Line, Road
+from utpp.roads.curve import CurveRoad
+from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
+from utpp.uncertainty.ukf import UkfParameters
+from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
+from utpp.vehicles.kinematic import Actuator, Vehicle
+
+__all__ = [
+    "ConfigError",
+    "Experiment",
+    "ExperimentConfig",
+    "apply_overrides",
+    "build_experiment",
+    "dump_config",
+    "load_config",
+    "parse_config",
+]
+
+
+class ConfigError(ValueError):
+    """An experiment file that does not follow the schema; the message names the key."""
+
+
+# --- field specifications -------------------------------------------------------------------
+
+Check = Callable[[Any], str | None]
+
+
+def _positive(v: float) -> str | None:
+    return None if v > 0 else "must be > 0"
+
+
+def _non_negative(v: float) -> str | None:
+    return None if v >= 0 else "must be >= 0"
+
+
+def _at_least(low: int) -> Check:
+    return lambda v: None if v >= low else f"must be >= {low}"
+
+
+def _one_of(*choices: str) -> Check:
+    return lambda v: None if v in choices else "must be one of " + ", ".join(map(repr, choices))
+
+
+MAX_COORDINATE = 1e7
+"""Largest ``|x|``, ``|y|`` [m] of a position in an experiment file (module docstring)."""
+
+MAX_LENGTH = 1e7
+"""Largest length or positional standard deviation [m] in an experiment file."""
+
+_WHERE_FLOATS = "at 1e7 m float64 resolves 2e-9 m, the accuracy the road projection needs"
+
+
+def _within(low: float, high: float, unit: str, reason: str, *, open_low: bool = False) -> Check:
+    """``low <= v <= high`` (``low < v`` if ``open_low``); the message names the bounds,
+    the unit and why."""
+    bracket = "(" if open_low else "["
+
+    def check(v: float) -> str | None:
+        ok = (v > low if open_low else v >= low) and v <= high
+        bounds = f"{bracket}{low:g}, {high:g}]" + (f" {unit}" if unit else "")
+        return None if ok else f"must be in {bounds} ({reason})"
+
+    return check
+
+
+def _coordinate(v: float) -> str | None:
+    """A position [m]: ``|v| <= MAX_COORDINATE``."""
+    if abs(v) <= MAX_COORDINATE:
+        return None
+    return f"must be in [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m (a continent; {_WHERE_FLOATS})"
+
+
+_LENGTH = _within(0.0, MAX_LENGTH, "m", _WHERE_FLOATS, open_low=True)
+_SIGMA_XY = _within(0.0, MAX_LENGTH, "m", "a standard deviation within the 1e7 m of positions")
+_SIGMA_YAW = _within(0.0, 360.0, "deg", "a standard deviation of at most one turn")
+_UT_ALPHA = _within(
+    1e-4,
+    1e4,
+    "",
+    "the UT weights 1/(2 alpha^2 (3 + kappa)) must stay finite and amplify rounding by at "
+    "most ~1e7, and the spread alpha sqrt(3 + kappa) sigma must be representable",
+)
+_UT_SCALE = (3e-8, 3e8)  # alpha^2 (3 + kappa): the range of alpha in [1e-4, 1e4] at kappa = 0
+
+
+@dataclass(frozen=True)
+class _Field:
+    kind: type
+    default: Any
+    check: Check | None = None
+    also: tuple[str, ...] = ()  # strings accepted besides values of ``kind`` (int only)
+
+
+def _spec(**entries: _Field) -> dict[str, _Field]:
+    return entries
+
+
+_LINE_SLOPE = _spec(slope=_Field(float, 0.0), intercept=_Field(float, 0.0, _coordinate))
+_LINE_POINT = _spec(
+    point_x=_Field(float, 0.0, _coordinate),
+    point_y=_Field(float, 0.0, _coordinate),
+    heading_deg=_Field(float, 0.0),
+)
+_CIRCLE = _spec(
+    center_x=_Field(float, 0.0, _coordinate),
+    center_y=_Field(float, 5.0, _coordinate),
+    radius=_Field(float, 5.0, _LENGTH),
+    direction=_Field(str, "ccw", _one_of("ccw", "cw")),
+)
+_S_START = _spec(s_start=_Field(float, 0.0, _non_negative))
+_OPENDRIVE = _spec(
+    file=_Field(str, None),
+    road_id=_Field(str, None),
+    # the lane's id at s_start, followed by its lane links; 0 is the centre lane (the
+    # reference line shifted by the laneOffset), "reference" the reference line itself
+    lane_id=_Field(int, -1, also=("reference",)),
+    # strict = true refuses a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg,
+    # laneOffset or linked lane border jump > 1 mm) or whose road length differs from the end
+    # of its planView by 1 um to max(1 mm, 1e-6 length) (see utpp.roads.opendrive); absent:
+    # false, and each such finding is reported once as a ``warning:`` line on stderr.
+    strict=_Field(bool, None),
+    **_S_START,
+)
+# lanelet maps (utpp.roads.commonroad, utpp.roads.lanelet2): ``lanelet_id`` or ``route`` (a
+# list of ids, consecutive successors; both read by _map_ids); ``smoothing`` [m], a cubic
+# spline through the centre-line vertices within that distance of the polyline
+_LANELET_COMMON = _spec(
+    file=_Field(str, None), smoothing=_Field(float, None, _positive), **_S_START
+)
+_COMMONROAD = _spec(**_LANELET_COMMON)
+_LANELET2 = _spec(
+    origin_lat=_Field(float, None, _within(-84.0, 84.0, "deg", "the latitudes UTM covers")),
+    origin_lon=_Field(float, None, _within(-180.0, 180.0, "deg", "a longitude")),
+    **_LANELET_COMMON,
+)
+_ROUTE_KEYS = ("route", "lanelet_id", "route_to")
+_WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START)
+# a waypoint file with cusps, driven forward and reversing segment by segment (utpp.sim.maneuver):
+# optional column direction (1 | -1, the direction from a waypoint to the next); without it,
+# a cusp is a waypoint where the path turns back by more than cusp_deg, the first segment
+# forward
+_MANEUVER = _spec(
+    file=_Field(str, None),
+    cusp_deg=_Field(
+        float, 120.0, _within(90.0, 179.0, "deg", "a turn back: between a right angle and 179")
+    ),
+)
+_PATH = _spec(
+    point_x=_Field(float, 0.0, _coordinate),
+    point_y=_Field(float, 0.0, _coordinate),
+    heading_deg=_Field(float, 0.0),
+    closed=_Field(bool, None),
+    **_S_START,
+)
+_SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
+    "line": _spec(length=_Field(float, None, _LENGTH)),
+    "arc": _spec(length=_Field(float, None, _LENGTH), curvature=_Field(float, None)),
+    "spiral": _spec(
+        length=_Field(float, None, _LENGTH),
+        curv_start=_Field(float, None),
+        curv_end=_Field(float, None),
+    ),
+}
+CONTROLLER_TYPES = ("pp", "utpp", "mc-pp", "ci-pp", "stanley")
+"""``[controller] type``: pure pursuit, UTPP, Monte Carlo PP, confidence-band PP, Stanley."""
+ROAD_TYPES = (
+    "line",
+    "circle",
+    "opendrive",
+    "waypoints",
+    "path",
+    "commonroad",
+    "lanelet2",
+    "maneuver",
+)
+CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path", "commonroad", "lanelet2")
+"""Road types given by stations: the start may be given relative to the road at ``s_start``."""
+
+_SECTIONS: dict[str, dict[str, _Field]] = {
+    "vehicle": _spec(
+        wheelbase=_Field(
+            float,
+            1.0,
+            _within(1e-3, 1e3, "m", "1 mm to 1 km; Stanley and the yaw rate divide by it"),
+        ),
+        speed=_Field(
+            float,
+            1.0,
+            _within(0.0, 1e3, "m/s", "about three times the land speed record", open_low=True),
+        ),
+        model=_Field(str, "paper", _one_of("paper", "exact")),
+        max_steer_deg=_Field(
+            float,
+            None,
+            lambda v: (
+                None
+                if 1e-6 <= v < 90.0
+                else "must be in [1e-06, 90) deg (a smaller limit is no steering at all and "
+                "rounds to 0 rad)"
+            ),
+        ),
+        max_steer_rate_deg=_Field(
+            float,
+            None,
+            lambda v: (
+                None
+                if v >= 1e-6
+                else "must be >= 1e-06 deg/s (a smaller limit is no steering at all and rounds "
+                "to 0 rad/s)"
+            ),
+        ),
+        regulated_min_radius=_Field(float, 0.0, _non_negative),
+        regulated_min_speed=_Field(float, 0.5, _positive),
+    ),
+    "controller": _spec(
+        type=_Field(str, "utpp", _one_of(*CONTROLLER_TYPES)),
+        lookahead_gain=_Field(float, 1.0, _non_negative),
+        min_lookahead=_Field(float, 0.0, _non_negative),
+        lookahead_point=_Field(str, "exact", _one_of("exact", "osculating")),
+        samples=_Field(int, 1000, _at_least(1)),
+        confidence=_Field(float, 0.95, lambda v: None if 0 <= v < 1 else "must be in [0, 1)"),
+        gain=_Field(float, 0.5, _non_negative),
+        softening=_Field(float, 1.0, _non_negative),
+        lateral_gain=_Field(float, 0.0, _non_negative),
+        sigma_gain=_Field(float, 0.0, _non_negative),
+        curvature_gain=_Field(float, 0.0, _non_negative),
+        max_lookahead=_Field(float, 1e9, _positive),
+    ),
+    "ut": _spec(
+        alpha=_Field(float, 1e-3, _UT_ALPHA),
+        kappa=_Field(float, 0.0, lambda v: None if v > -3 else "must be > -3 (L + kappa > 0)"),
+        beta=_Field(float, 2.0),
+        method=_Field(str, "sigma_points", _one_of("sigma_points", "second_order")),
+    ),
+    "uncertainty.vehicle": _spec(
+        sigma_x=_Field(float, 0.0, _SIGMA_XY),
+        sigma_y=_Field(float, 0.1, _SIGMA_XY),
+        sigma_yaw_deg=_Field(float, 10.0, _SIGMA_YAW),
+    ),
+    "uncertainty.road": _spec(
+        sigma_x=_Field(float, 0.0, _SIGMA_XY),
+        sigma_y=_Field(float, 0.0, _SIGMA_XY),
+        sigma_yaw_deg=_Field(float, 0.0, _SIGMA_YAW),
+    ),
+    "noise": _spec(
+        enabled=_Field(bool, True),
+        lateral_limit=_Field(float, 0.5, _LENGTH),
+        model=_Field(str, "paper", _one_of("paper", "measurement")),
+        process_sigma_x=_Field(float, 0.01, _SIGMA_XY),
+        process_sigma_y=_Field(float, 0.01, _SIGMA_XY),
+        process_sigma_yaw_deg=_Field(float, 0.2, _SIGMA_YAW),
+        road_correlation_time=_Field(float, 2.0, _non_negative),
+    ),
+    "estimator": _spec(
+        type=_Field(str, "none", _one_of("none", "ukf")),
+        # the UKF is corrected with every measurement_every-th measurement only
+        measurement_every=_Field(int, 1, _at_least(1)),
+    ),
+    "simulation": _spec(
+        dt=_Field(
+            float,
+            0.1,
+            _within(
+                1e-6,
+                10.0,
+                "s",
+                "a control period from 1 us, where steering rates stay finite, to 10 s",
+            ),
+        ),
+        steps=_Field(int, 300, _at_least(1)),
+        runs=_Field(int, 1, _at_least(1)),
+        seed=_Field(int, 0, _at_least(0)),
+        start_x=_Field(float, None, _coordinate),
+        start_y=_Field(float, None, _coordinate),
+        start_yaw_deg=_Field(float, None),
+        start_lateral=_Field(float, None, _coordinate),
+        start_heading_deg=_Field(float, None),
+    ),
+}
+_START_XY = ("start_x", "start_y", "start_yaw_deg")
+_START_ON_ROAD = ("start_lateral", "start_heading_deg")
+
+
+def _value(section: str, key: str, field: _Field, raw: Any) -> Any:
+    where = f"[{section}] {key} = {raw!r}"
+    if field.kind is float:
+        if isinstance(raw, bool) or not isinstance(raw, int | float):
+            raise ConfigError(f"{where}: must be a number")
+        value: Any = float(raw)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: must be finite")
+    elif field.kind is int:
+        if isinstance(raw, str) and raw in field.also:
+            value = raw
+        elif isinstance(raw, bool) or not isinstance(raw, int):
+            alternatives = "".join(f" or {word!r}" for word in field.also)
+            raise ConfigError(f"{where}: must be an integer{alternatives}")
+        else:
+            value = raw
+    elif field.kind is bool:
+        if not isinstance(raw, bool):
+            raise ConfigError(f"{where}: must be true or false")
+        value = raw
+    else:
+        if not isinstance(raw, str):
+            raise ConfigError(f"{where}: must be a string")
+        value = raw
+    if field.check is not None and (problem := field.check(value)) is not None:
+        raise ConfigError(f"{where}: {problem}")
+    return value
+
+
+def _section(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> dict[str, Any]:
+    unknown = sorted(set(raw) - set(spec))
+    if unknown:
+        raise ConfigError(
+            f"[{name}] {unknown[0]}: unknown key (allowed: {', '.join(sorted(spec))})"
+        )
+    out = {}
+    for key, field in spec.items():
+        if key in raw:
+            out[key] = _value(name, key, field, raw[key])
+        elif field.default is not None:
+            out[key] = field.default
+    return out
+
+
+_UNCERTAINTY = ("uncertainty.vehicle", "uncertainty.road")
+
+
+def _covariance_value(name: str, raw: Any) -> list[list[float]]:
+    """A full 3x3 pose covariance ``[[...], [...], [...]]`` [m^2, m^2, rad^2], validated."""
+    where = f"[{name}] covariance = {raw!r}"
+    ok = isinstance(raw, list) and len(raw) == 3
+    ok = ok and all(isinstance(row, list) and len(row) == 3 for row in raw)
+    ok = ok and all(
+        isinstance(v, int | float) and not isinstance(v, bool) for row in raw for v in row
+    )
+    if not ok:
+        raise ConfigError(f"{where}: must be a 3x3 array of numbers [[..], [..], [..]]")
+    m = np.array(raw, dtype=np.float64)
+    if not np.all(np.isfinite(m)):
+        raise ConfigError(f"{where}: must be finite")
+    if not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
+        raise ConfigError(f"{where}: must be symmetric")
+    if float(np.linalg.eigvalsh(m).min()) < -1e-12 * max(1.0, float(np.abs(m).max())):
+        raise ConfigError(f"{where}: must be positive semidefinite")
+    limits = (MAX_LENGTH**2, MAX_LENGTH**2, (2.0 * math.pi) ** 2)
+    for i, (variance, limit) in enumerate(zip(np.diag(m), limits, strict=True)):
+        if variance > limit:
+            raise ConfigError(
+                f"{where}: variance [{i}][{i}] = {variance:g} must be <= {limit:g} "
+                f"{'rad^2' if i == 2 else 'm^2'} (standard deviations of at most "
+                f"{MAX_LENGTH:g} m in x, y and one turn in yaw)"
+            )
+    try:
+        PoseCovariance.from_matrix(m)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return m.tolist()
+
+
+def _uncertainty(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> dict[str, Any]:
+    """An ``[uncertainty.*]`` table: ``sigma_*`` (the default form) or ``covariance``."""
+    if "covariance" not in raw:
+        return _section(name, raw, spec)
+    both = sorted(set(raw) & set(spec))
+    if both:
+        raise ConfigError(f"[{name}] {both[0]}: give either covariance or sigma_*, not both")
+    unknown = sorted(set(raw) - {"covariance"})
+    if unknown:
+        raise ConfigError(
+            f"[{name}] {unknown[0]}: unknown key (allowed: covariance, {', '.join(sorted(spec))})"
+        )
+    return {"covariance": _covariance_value(name, raw["covariance"])}
+
+
+def _required(table: Mapping[str, Any], where: str, *keys: str) -> None:
+    for key in keys:
+        if key not in table:
+            raise ConfigError(f"[{where}] {key}: missing (required for this type)")
+
+
+def _segments(raw: Any) -> list[dict[str, Any]]:
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError("[road] segments: must be a non-empty array of tables [[road.segments]]")
+    out = []
+    for i, item in enumerate(raw):
+        where = f"road.segments[{i}]"
+        if not isinstance(item, Mapping):
+            raise ConfigError(f"[{where}] = {item!r}: must be a table")
+        kind = item.get("type")
+        if kind not in _SEGMENT_KINDS:
+            raise ConfigError(
+                f"[{where}] type = {kind!r}: must be one of " + ", ".join(map(repr, _SEGMENT_KINDS))
+            )
+        spec = _SEGMENT_KINDS[kind]
+        body = _section(where, {k: v for k, v in item.items() if k != "type"}, spec)
+        _required(body, where, *spec)
+        out.append({"type": kind, **body})
+    return out
+
+
+def _resolve_file(value: str, base_dir: Path | None) -> str:
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        path = (base_dir or Path.cwd()) / path
+    path = path.resolve()
+    if not path.is_file():
+        raise ConfigError(f"[road] file = {value!r}: no such file ({path})")
+    return str(path)
+
+
+def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any]:
+    kind = raw.get("type", "line")
+    if kind not in ROAD_TYPES:
+        raise ConfigError(
+            f"[road] type = {kind!r}: must be one of " + ", ".join(map(repr, ROAD_TYPES))
+        )
+    rest = {k: v for k, v in raw.items() if k != "type"}
+    if kind == "circle":
+        return {"type": kind, **_section("road", rest, _CIRCLE)}
+    if kind in ("commonroad", "lanelet2"):
+        ids = _map_ids(kind, rest)
+        table = _section("road", rest, _COMMONROAD if kind == "commonroad" else _LANELET2)
+        _required(
+            table, "road", "file", *(("origin_lat", "origin_lon") if kind == "lanelet2" else ())
+        )
+        table["file"] = _resolve_file(table["file"], base_dir)
+        return {"type": kind, **table, **ids}
+    if kind in ("opendrive", "waypoints", "maneuver"):
+        ids = _map_ids(kind, rest) if kind == "opendrive" else {}
+        spec = {"opendrive": _OPENDRIVE, "waypoints": _WAYPOINTS, "maneuver": _MANEUVER}[kind]
+        table = _section("road", rest, spec)
+        table.update(ids)
+        _required(table, "road", "file")
+        table["file"] = _resolve_file(table["file"], base_dir)
+        return {"type": kind, **table}
+    if kind == "path":
+        segments = _segments(rest.pop("segments", None))
+        return {"type": kind, **_section("road", rest, _PATH), "segments": segments}
+    if set(rest) & set(_LINE_SLOPE) and set(rest) & set(_LINE_POINT):
+        raise ConfigError(
+            "[road] give a line either as slope/intercept or as point_x/point_y/heading_deg, "
+            "not both"
+        )
+    spec = _LINE_POINT if set(rest) & set(_LINE_POINT) else _LINE_SLOPE
+    extra = sorted(set(rest) - set(spec))
+    if extra:
+        allowed = ", ".join(sorted(_LINE_SLOPE) + sorted(_LINE_POINT))
+        raise ConfigError(f"[road] {extra[0]}: unknown key for type 'line' (allowed: {allowed})")
+    return {"type": kind, **_section("road", rest, spec)}
+
+
+def _id(key: str, value: Any) -> str:
+    if isinstance(value, bool) or not isinstance(value, str | int) or value == "":
+        raise ConfigError(f"[road] {key} = {value!r}: must be an id (a string or an integer)")
+    return str(value)
+
+
+def _map_ids(kind: str, rest: dict[str, Any]) -> dict[str, Any]:
+    """Pop and check ``route`` (a non-empty list of ids), ``lanelet_id`` and ``route_to``
+    from a ``[road]`` table of a map type; exactly one of ``lanelet_id`` / ``route`` for the
+    lanelet maps, at most one of ``route`` / ``route_to`` for OpenDRIVE."""
+    given = {k: rest.pop(k) for k in _ROUTE_KEYS if k in rest}
+    allowed = ("route", "route_to") if kind == "opendrive" else ("route", "lanelet_id")
+    for key in given:
+        if key not in allowed:
+            raise ConfigError(
+                f"[road] {key}: unknown key for type {kind!r} (a route is given by "
+                + " or ".join(allowed)
+                + ")"
+            )
+    out: dict[str, Any] = {}
+    if "route" in given:
+        route = given["route"]
+        if not isinstance(route, list) or not route:
+            raise ConfigError(
+                f'[road] route = {route!r}: must be a non-empty array of ids, e.g. ["1", "5"]'
+            )
+        out["route"] = [_id(f"route[{i}]", r) for i, r in enumerate(route)]
+    for key in ("lanelet_id", "route_to"):
+        if key in given:
+            out[key] = _id(key, given[key])
+    if len(out) > 1:
+        raise ConfigError(f"[road] {' and '.join(out)}: give only one of them")
+    if kind != "opendrive" and not out:
+        raise ConfigError(f"[road] lanelet_id: missing (type {kind!r} needs lanelet_id or route)")
+    return out
+
+
+def _start(simulation: dict[str, Any], road_type: str) -> None:
+    """Resolve the start pose keys: absolute, or relative to the road at ``s_start``."""
+    absolute = [k for k in _START_XY if k in simulation]
+    relative = [k for k in _START_ON_ROAD if k in simulation]
+    if road_type == "maneuver":  # relative to the start of its first segment (utpp.sim.maneuver)
+        road_type = "waypoints"
+    if absolute and relative:
+        raise ConfigError(
+            f"[simulation] {relative[0]}: give the start either as start_x/start_y/start_yaw_deg "
+            "or as start_lateral/start_heading_deg, not both"
+        )
+    if relative and road_type not in CURVE_ROAD_TYPES:
+        raise ConfigError(
+            f"[simulation] {relative[0]}: a start relative to the road needs a road of type "
+            + ", ".join(CURVE_ROAD_TYPES)
+            + "; give start_x/start_y/start_yaw_deg"
+        )
+    if road_type in CURVE_ROAD_TYPES and not absolute:
+        simulation.setdefault("start_lateral", 0.5)
+        simulation.setdefault("start_heading_deg", 0.0)
+    else:
+        for key, default in zip(_START_XY, (0.0, 0.5, 0.0), strict=True):
+            simulation.setdefault(key, default)
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A validated experiment: one resolved dict per section (defaults filled in)."""
+
+    road: Mapping[str, Any]
+    vehicle: Mapping[str, Any]
+    controller: Mapping[str, Any]
+    ut: Mapping[str, Any]
+    uncertainty_vehicle: Mapping[str, Any]
+    uncertainty_road: Mapping[str, Any]
+    noise: Mapping[str, Any]
+    simulation: Mapping[str, Any]
+    estimator: Mapping[str, Any] = dataclasses.field(default_factory=lambda: {"type": "none"})
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved configuration as nested TOML tables."""
+        return {
+            "road": dict(self.road),
+            "vehicle": dict(self.vehicle),
+            "controller": dict(self.controller),
+            "ut": dict(self.ut),
+            "uncertainty": {
+                "vehicle": dict(self.uncertainty_vehicle),
+                "road": dict(self.uncertainty_road),
+            },
+            "noise": dict(self.noise),
+            "estimator": dict(self.estimator),
+            "simulation": dict(self.simulation),
+        }
+
+
+def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> ExperimentConfig:
+    """Validate a nested mapping (as read from TOML) against the schema.
+
+    ``base_dir`` is the folder that relative ``[road] file`` paths start from (the config
+    file's folder; default the working directory). The resolved config holds absolute paths.
+    """
+    top = {"road", "vehicle", "controller", "ut", "uncertainty", "noise", "estimator"}
+    top.add("simulation")
+    unknown = sorted(set(raw) - top)
+    if unknown:
+        raise ConfigError(f"[{unknown[0]}]: unknown section (allowed: {', '.join(sorted(top))})")
+    for name, table in raw.items():
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"{name} = {table!r}: must be a table [{name}]")
+    unc = raw.get("uncertainty", {})
+    bad = sorted(set(unc) - {"vehicle", "road"})
+    if bad:
+        raise ConfigError(f"[uncertainty.{bad[0]}]: unknown section (allowed: road, vehicle)")
+    for name in ("vehicle", "road"):
+        if not isinstance(unc.get(name, {}), Mapping):
+            raise ConfigError(f"[uncertainty] {name}: must be a table [uncertainty.{name}]")
+    parsed = {
+        name.replace(".", "_"): (_uncertainty if name in _UNCERTAINTY else _section)(
+            name, _lookup(raw, name), spec
+        )
+        for name, spec in _SECTIONS.items()
+    }
+    _check_ut_scale(parsed["ut"])
+    road = _road(raw.get("road", {}), None if base_dir is None else Path(base_dir))
+    _start(parsed["simulation"], road["type"])
+    return ExperimentConfig(road=road, **parsed)
+
+
+def _check_ut_scale(ut: Mapping[str, Any]) -> None:
+    """``alpha^2 (3 + kappa)`` in :data:`_UT_SCALE` (module docstring, "Ranges")."""
+    scale = ut["alpha"] ** 2 * (3.0 + ut["kappa"])
+    low, high = _UT_SCALE
+    if not low <= scale <= high:
+        raise ConfigError(
+            f"[ut] kappa = {ut['kappa']!r}: with alpha = {ut['alpha']!r}, alpha^2 (3 + kappa) "
+            f"= {scale:.3g} must be in [{low:g}, {high:g}] (the UT weights "
+            "1/(2 alpha^2 (3 + kappa)) must stay finite and the spread alpha sqrt(3 + kappa) "
+            "sigma representable)"
+        )
+
+
+def _lookup(raw: Mapping[str, Any], dotted: str) -> Mapping[str, Any]:
+    table: Any = raw
+    for part in dotted.split("."):
+        table = table.get(part, {})
+    return table
+
+
+def load_config(path: str | Path) -> ExperimentConfig:
+    """Read and validate an experiment file.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file: it cannot be read, is not UTF-8 (the byte, its offset,
+        line and column), is not TOML (tomllib's line and column) or breaks the schema.
+    """
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        at = exc.start
+        line = data.count(b"\n", 0, at) + 1
+        column = at - (data.rfind(b"\n", 0, at) + 1) + 1
+        raise ConfigError(
+            f"{p}: not UTF-8 text: byte 0x{data[at]:02x} at offset {at} "
+            f"(line {line}, column {column})"
+        ) from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = " ".join(str(exc).split())
+        raise ConfigError(f"{p}: not valid TOML ({message})") from None
+    return parse_config(raw, base_dir=p.resolve().parent)
+
+
+def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> ExperimentConfig:
+    """A new config with dotted keys replaced, e.g. ``{"ut.alpha": 1.0}``, re-validated."""
+    raw = config.to_dict()
+    for dotted, value in overrides.items():
+        *path, key = dotted.split(".")
+        table = raw
+        for part in path:
+            if not isinstance(table.get(part), dict):
+                raise ConfigError(f"{dotted}: unknown section [{'.'.join(path)}]")
+            table = table[part]
+        table[key] = value
+    return parse_config(raw)
+
+
+def dump_config(config: ExperimentConfig) -> str:
+    """The resolved configuration as TOML text."""
+    return tomli_w.dumps(config.to_dict())
+
+
+# --- building the objects -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """The objects an :class:`ExperimentConfig` describes, ready for :func:`utpp.sim.simulate`."""
+
+    road: Road
+    controller: (
+        PurePursuit | UnscentedPurePursuit | MonteCarloPurePursuit | ConfidencePurePursuit | Stanley
+    )
+    vehicle: Vehicle
+    noise: PaperNoise | MeasurementNoise | None
+    start: np.ndarray
+    dt: float
+    steps: int
+    runs: int
+    seed: int
+    covariance: PoseCovariance
+    actuator: Actuator | None = None
+    estimator: UkfParameters | None = None
+
+    def simulate_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`utpp.sim.simulate.simulate` (``actuator`` and
+        ``estimator`` only when set, so the default case also suits ``utpp.engine``)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "covariance"}
+        for name in ("actuator", "estimator"):
+            if out[name] is None:
+                del out[name]
+        return out
+
+
+def _std(table: Mapping[str, Any]) -> PoseCovariance:
+    if "covariance" in table:
+        return PoseCovariance.from_matrix(table["covariance"])
+    return PoseCovariance.from_std(
+        table["sigma_x"], table["sigma_y"], math.radians(table["sigma_yaw_deg"])
+    )
+
+
+def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road:
+    """The road of a resolved ``[road]`` table.
+
+    ``lookahead_point`` (``"exact"`` or ``"osculating"``) applies to the road types given by
+    stations (opendrive, waypoints, path); lines and circles always use their closed forms.
+    """
+    kind = table["type"]
+    if kind == "maneuver":
+        raise ConfigError(
+            "[road] type = 'maneuver': a path with cusps is driven segment by segment; run it "
+            "with `utpp simulate` (utpp.sim.maneuver.run_maneuver), which takes this type"
+        )
+    if kind == "circle":
+        return Circle(table["center_x"], table["center_y"], table["radius"], table["direction"])
+    if kind == "line":
+        if "slope" in table:
+            return Line.from_slope_intercept(table["slope"], table["intercept"])
+        return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
+    from utpp.roads.files import curve_from_table
+    from utpp.roads.routes import route_curve_from_table
+
+    try:
+        routed = kind in ("commonroad", "lanelet2") or "route" in table or "route_to" in table
+        curve = route_curve_from_table(table) if routed else curve_from_table(table)
+        return CurveRoad(curve, lookahead_point)
+    except ValueError as exc:  # OpenDriveError included
+        what = f"file = {table['file']!r}" if "file" in table else "segments"
+        raise ConfigError(f"[road] {what}: {exc}") from None
+
+
+def _start_pose(
+    road: Road, table: Mapping[str, Any], sim: Mapping[str, Any], step: float
+) -> np.ndarray:
+    """The start pose; on an open curve road it must leave one ``step = speed * dt`` [m] of
+    road (of the lane, for an OpenDRIVE lane that ends early) ahead of it."""
+    if "start_x" in sim:
+        pose = np.array([sim["start_x"], sim["start_y"], math.radians(sim["start_yaw_deg"])])
+        where = f"[simulation] start_x = {sim['start_x']!r}, start_y = {sim['start_y']!r}"
+    else:
+        assert isinstance(road, CurveRoad)
+        pose = road.pose_at(
+            _checked_s_start(road, table["s_start"], step),
+            sim["start_lateral"],
+            math.radians(sim["start_heading_deg"]),
+        )
+        where = f"[simulation] start_lateral = {sim['start_lateral']!r}"
+    if isinstance(road, CurveRoad) and not road.closed:
+        # the station the closed loop starts from (a global projection, as utpp.sim.simulate's);
+        # 1 um of slack for its rounding, so that s_start one step before the end still runs
+        station = float(road.project(pose[:2]))
+        if station > road.length - step + 1e-6:
+            start = float(getattr(road.curve, "start", 0.0))
+            raise ConfigError(
+                f"{where}: the start projects onto the road at s = {start + station:.6g} m, "
+                + _end_problem(road, start + station, step)
+            )
+    return pose
+
+
+def _end_problem(road: CurveRoad, s: float, step: float) -> str:
+    """Why road station ``s`` [m] leaves less than one ``step`` [m] of the open ``road``."""
+    start = float(getattr(road.curve, "start", 0.0))
+    end = start + road.length
+    length = float(getattr(getattr(road.curve, "road", None), "length", end))
+    if s >= length:
+        return f"at or beyond the end of the road (length {length:.6g} m)"
+    one_step = f"less than one step (speed * dt = {step:.6g} m) before the end of the"
+    if end < length:  # an OpenDRIVE lane that ends before its road does (no successor)
+        lane = (
+            f"lane: {road.curve.chain} ends at s = {end:.6g} m, before the road's end at "
+            f"{length:.6g} m"
+        )
+        return f"at or beyond the end of the {lane}" if s >= end else f"{one_step} {lane}"
+    return f"{one_step} road at s = {end:.6g} m"
+
+
+def _checked_s_start(road: CurveRoad, s_start: float, step: float) -> float:
+    """The curve station of ``[road] s_start`` (a road station: an OpenDRIVE lane's curve
+    starts at its chain's first station, ``LaneCurve.start``, 0 unless the lane begins
+    later), refused at or within one ``step`` of the end of an open road or lane."""
+    start = float(getattr(road.curve, "start", 0.0))
+    where = f"[road] s_start = {s_start!r}"
+    if road.closed:
+        if s_start > start + road.length:
+            raise ConfigError(
+                f"{where}: beyond the end of the loop (length {start + road.length:.6g} m)"
+            )
+    elif s_start > start + road.length - step:
+        raise ConfigError(f"{where}: {_end_problem(road, s_start, step)}")
+    return s_start - start
+
+
+def build_experiment(config: ExperimentConfig) -> Experiment:
+    """Turn a validated config into roads, controllers, vehicle and noise objects."""
+    v, c, s = config.vehicle, config.controller, config.simulation
+    n, kind = config.noise, c["type"]
+    max_steer = v.get("max_steer_deg")
+    steer_limit = None if max_steer is None else math.radians(max_steer)
+    if c["max_lookahead"] < c["min_lookahead"]:
+        raise ConfigError(
+            f"[controller] max_lookahead = {c['max_lookahead']!r}: must be >= min_lookahead "
+            f"{c['min_lookahead']!r}"
+        )
+    pursuit = PurePursuit(
+        wheelbase=v["wheelbase"],
+        lookahead_gain=c["lookahead_gain"],
+        min_lookahead=c["min_lookahead"],
+        max_steer=steer_limit,
+        lateral_gain=c["lateral_gain"],
+        sigma_gain=c["sigma_gain"],
+        curvature_gain=c["curvature_gain"],
+        max_lookahead=c["max_lookahead"],
+    )
+    no_lookahead = pursuit.lookahead_gain * v["speed"] <= 0 and pursuit.min_lookahead <= 0
+    if kind != "stanley" and no_lookahead:
+        raise ConfigError(
+            "[controller] lookahead_gain * [vehicle] speed and min_lookahead are both 0: "
+            "the look-ahead distance must be > 0"
+        )
+    ukf = config.estimator["type"] == "ukf"
+    measured = n["enabled"] and n["model"] == "measurement"
+    if ukf and not measured:
+        raise ConfigError(
+            "[estimator] type = 'ukf': needs [noise] model = 'measurement' (and enabled = true)"
+        )
+    every = config.estimator.get("measurement_every", 1)
+    if every != 1 and not ukf:
+        raise ConfigError(
+            f"[estimator] measurement_every = {every!r}: only a filter skips measurements; "
+            "needs type = 'ukf'"
+        )
+    if kind == "pp" and c["sigma_gain"] > 0 and not ukf:
+        raise ConfigError(
+            f"[controller] sigma_gain = {c['sigma_gain']!r}: plain pp has no covariance; use "
+            "[estimator] type = 'ukf' or a controller with a covariance (utpp, mc-pp, ci-pp)"
+        )
+    covariance = _std(config.uncertainty_vehicle) + _std(config.uncertainty_road)
+    controller: Any
+    if kind == "utpp":
+        sigma = SigmaPoints(config.ut["alpha"], config.ut["kappa"], config.ut["beta"])
+        controller = UnscentedPurePursuit(pursuit, covariance, sigma, config.ut["method"])
+    elif kind == "mc-pp":
+        controller = MonteCarloPurePursuit(pursuit, covariance, c["samples"])
+    elif kind == "ci-pp":
+        controller = ConfidencePurePursuit(pursuit, covariance, c["confidence"])
+    elif kind == "stanley":
+        if c["softening"] + v["speed"] <= 0:  # pragma: no cover - speed > 0 by the schema
+            raise ConfigError("[controller] softening: softening + speed must be > 0")
+        controller = Stanley(v["wheelbase"], c["gain"], c["softening"], steer_limit)
+    else:
+        controller = pursuit
+    road = build_road(config.road, c["lookahead_point"])
+    if isinstance(road, Circle) and n["lateral_limit"] >= road.radius:
+        raise ConfigError(
+            f"[noise] lateral_limit = {n['lateral_limit']!r}: must be < the circle's radius "
+            f"{road.radius!r}"
+        )
+    noise: PaperNoise | MeasurementNoise | None = None
+    estimator = None
+    if measured:
+        process = PoseCovariance.from_std(
+            n["process_sigma_x"], n["process_sigma_y"], math.radians(n["process_sigma_yaw_deg"])
+        )
+        noise = MeasurementNoise(
+            process=process,
+            vehicle=_std(config.uncertainty_vehicle),
+            road=_std(config.uncertainty_road),
+            correlation_time=n["road_correlation_time"],
+        )
+        if ukf:
+            total = process.matrix + covariance.matrix
+            if float(np.linalg.eigvalsh(total).min()) <= 0.0:
+                raise ConfigError(
+                    "[noise] process_sigma_x/process_sigma_y/process_sigma_yaw_deg: with "
+                    "[estimator] type = 'ukf', process plus measurement covariance must be "
+                    "positive definite (give every coordinate a non-zero variance)"
+                )
+            estimator = UkfParameters(
+                process.matrix,
+                covariance.matrix,
+                measurement_every=config.estimator.get("measurement_every", 1),
+            )
+    elif n["enabled"]:
+        noise = PaperNoise(covariance, n["lateral_limit"])
+    actuator = None
+    rate = v.get("max_steer_rate_deg")
+    if rate is not None or v["regulated_min_radius"] > 0:
+        if v["regulated_min_radius"] > 0 and v["regulated_min_speed"] > v["speed"]:
+            raise ConfigError(
+                f"[vehicle] regulated_min_speed = {v['regulated_min_speed']!r}: must be <= "
+                f"speed {v['speed']!r}"
+            )
+        actuator = Actuator(
+            max_steer=steer_limit,
+            max_steer_rate=None if rate is None else math.radians(rate),
+            regulated_min_radius=v["regulated_min_radius"],
+            regulated_min_speed=v["regulated_min_speed"],
+        )
+    return Experiment(
+        road=road,
+        controller=controller,
+        vehicle=Vehicle(v["wheelbase"], v["speed"], v["model"]),
+        noise=noise,
+        start=_start_pose(road, config.road, s, v["speed"] * s["dt"]),
+        dt=s["dt"],
+        steps=s["steps"],
+        runs=s["runs"],
+        seed=s["seed"],
+        covariance=covariance,
+        actuator=actuator,
+        estimator=estimator,
+    )

@@ -1,0 +1,486 @@
+"""Batched closed-loop simulation: all Monte Carlo runs of an experiment, compiled.
+
+:func:`simulate` validates its arguments, turns the road, controller, vehicle and noise into
+the flat data of the compiled loop (:mod:`utpp.kernels.loop`) and runs it over the runs in
+chunks, on all cores. It returns the trajectories (:class:`SimulationResult`) or, with
+``trajectories=False``, only the per-run metrics (:class:`utpp.sim.metrics.RunMetrics`), which
+keeps the memory independent of the number of steps.
+
+Reproducibility
+---------------
+Every random number of run ``k`` is a pure function of ``(seed, k, step, stream, index)``
+(Philox4x64-10, :mod:`utpp.kernels.rng`): the noise (stream 0, three normals per step: the
+paper's redraw, or the true pose's process noise, the same numbers, so controllers and noise
+models share common random numbers), MC-PP's samples (stream 1), the pose measurements
+(stream 2) and the road detection errors (stream 3, one triple per block of held steps).
+Run ``k``'s numbers, and so its trajectory, are the same bytes whatever the number of runs
+simulated with it, the chunk size, the number of threads or processes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal, Protocol, overload
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from utpp.controllers import Steering
+from utpp.controllers.compiled import controller_vector
+from utpp.frames import as_poses
+from utpp.kernels import control as kc
+from utpp.kernels import loop as kl
+from utpp.kernels.road import RoadTable
+from utpp.roads.base import Road
+from utpp.roads.table import build_table, start_stations
+from utpp.sim.metrics import RunMetrics, metrics_from_columns
+from utpp.sim.progress import runs_done
+from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
+from utpp.uncertainty.ukf import UkfParameters
+from utpp.vehicles.kinematic import Actuator, Vehicle
+
+__all__ = ["Controller", "SimulationResult", "TooLargeError", "available_memory", "simulate"]
+
+SETTLE_BAND, LANE_HALF_WIDTH = 0.1, 1.75
+"""Default settling band [m] and lane half width [m] of the streamed metrics."""
+
+
+class Controller(Protocol):
+    """Anything that steers a batch of rear-axle poses."""
+
+    def steer(
+        self,
+        road: Road,
+        poses: ArrayLike,
+        speed: float,
+        station: ArrayLike | None = None,
+        factor: ArrayLike | None = None,
+    ) -> Steering: ...
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Trajectories of ``runs`` Monte Carlo runs of up to ``steps`` periods each.
+
+    Row ``j`` of every array belongs to ``t = j dt``: the pose then (after the noise redraw,
+    when noise is on) and the steering computed from it. A run on an open road ends at the
+    first row whose station reaches the road's end; its later rows are NaN (False for
+    ``fallback``) and :attr:`rows` holds the number of valid rows of each run.
+
+    Attributes
+    ----------
+    poses : ndarray, shape (runs, steps + 1, 3)
+        Rear-axle poses ``(x, y, yaw)`` [m, m, rad]; yaw is not wrapped.
+    steer : ndarray, shape (runs, steps + 1)
+        Steering angle [rad] applied from each pose.
+    lateral : ndarray, shape (runs, steps + 1)
+        Signed lateral offset [m] of each pose from the road, left positive.
+    heading_error : ndarray, shape (runs, steps + 1)
+        Yaw minus the road heading at the nearest road point, wrapped to [-pi, pi) [rad].
+    fallback : ndarray of bool, shape (runs, steps + 1)
+        Where the controller used the look-ahead fallback.
+    dt : float
+        Period ``T`` [s].
+    seed : int
+        Root seed.
+    first_run : int
+        Index of the first run of this batch.
+    command : ndarray, shape (runs, steps + 1), or None
+        The controller's command [rad] where an actuator changed it into :attr:`steer`.
+    speed : ndarray, shape (runs, steps + 1), or None
+        The regulated speed [m/s] applied after each row; None at constant speed.
+    observed : ndarray, shape (runs, steps + 1, 3), or None
+        The pose the controller was given (measurement model: the perceived measurement, or
+        the filter's mean with an estimator); None when it saw the true pose.
+    estimate_cov : ndarray, shape (runs, steps + 1, 3, 3), or None
+        The filter's covariance [m^2, m^2, rad^2] with an estimator, else None.
+    station : ndarray, shape (runs, steps + 1), or None
+        Road station [m] of each pose.
+    rows : ndarray of int64, shape (runs,), or None
+        Valid rows of each run (None: all).
+    """
+
+    poses: NDArray[np.float64]
+    steer: NDArray[np.float64]
+    lateral: NDArray[np.float64]
+    heading_error: NDArray[np.float64]
+    fallback: NDArray[np.bool_]
+    dt: float
+    seed: int
+    first_run: int = 0
+    command: NDArray[np.float64] | None = None
+    speed: NDArray[np.float64] | None = None
+    observed: NDArray[np.float64] | None = None
+    estimate_cov: NDArray[np.float64] | None = None
+    station: NDArray[np.float64] | None = None
+    rows: NDArray[np.int64] | None = None
+
+    @property
+    def runs(self) -> int:
+        """Number of runs."""
+        return self.poses.shape[0]
+
+    @property
+    def steps(self) -> int:
+        """Number of periods of the longest run."""
+        return self.poses.shape[1] - 1
+
+    @property
+    def time(self) -> NDArray[np.float64]:
+        """Sample times ``j dt`` [s], shape (steps + 1,)."""
+        return np.arange(self.steps + 1) * self.dt
+
+    @property
+    def row_counts(self) -> NDArray[np.int64]:
+        """Valid rows of each run, shape (runs,)."""
+        if self.rows is None:
+            return np.full(self.runs, self.steps + 1, dtype=np.int64)
+        return self.rows
+
+    @property
+    def fallback_count(self) -> NDArray[np.int64]:
+        """Number of rows per run that used the look-ahead fallback, shape (runs,)."""
+        return self.fallback.sum(axis=1)
+
+
+class TooLargeError(ValueError):
+    """A simulation that would need more memory than the machine has available."""
+
+
+def available_memory() -> int:
+    """Bytes of memory available to new allocations (``MemAvailable`` of /proc/meminfo, or
+    the free physical pages where that file does not exist)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+
+
+def _check_memory(runs: int, steps: int, trajectories: bool, samples: int) -> None:
+    """Refuse, before allocating, a batch whose arrays would not fit in the available memory
+    (the trajectories twice: the loop's rows and the result's arrays)."""
+    import numba
+
+    need = runs * (kl.N_METRICS + 8) * 8
+    if trajectories:
+        need += 2 * runs * (steps + 1) * kl.R_SIZE * 8
+    need += numba.get_num_threads() * ((steps + 1) * kl.R_SIZE + 3 * samples) * 8
+    have = available_memory()
+    if need > 0.8 * have:
+        what = "with trajectories" if trajectories else "metrics only"
+        raise TooLargeError(
+            f"runs = {runs}, steps = {steps}"
+            + (f", mc-pp samples = {samples}" if samples else "")
+            + f": the simulation ({what}) needs about {need / 2**30:.1f} GiB, and "
+            f"{have / 2**30:.1f} GiB are available; use fewer runs or steps"
+            + (" or no trajectories (--trajectories none)" if trajectories else "")
+        )
+
+
+def _check(name: str, value: object, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class LoopData:
+    """Everything the compiled loop needs, built once per simulation (see
+    :func:`loop_data`)."""
+
+    table: RoadTable
+    ctrl: NDArray[np.float64]
+    vehicle: NDArray[np.float64]
+    noise: NDArray[np.float64]
+    factors: NDArray[np.float64]
+    covs: NDArray[np.float64]
+
+
+def loop_data(
+    road: Road,
+    controller: object,
+    vehicle: Vehicle,
+    dt: float,
+    noise: PaperNoise | MeasurementNoise | None = None,
+    actuator: Actuator | None = None,
+    estimator: UkfParameters | None = None,
+) -> LoopData:
+    """The flat arrays of the compiled loop for this road, controller, vehicle and noise."""
+    table = build_table(road)
+    ctrl, own = controller_vector(controller)
+    v = np.zeros(kl.V_SIZE)
+    v[kl.V_MODEL] = 0.0 if vehicle.model == "paper" else 1.0
+    v[kl.V_WHEELBASE], v[kl.V_SPEED], v[kl.V_DT] = vehicle.wheelbase, vehicle.speed, dt
+    v[kl.V_MAX_STEER] = v[kl.V_MAX_RATE] = math.inf
+    v[kl.V_MIN_SPEED] = 0.5
+    if actuator is not None:
+        v[kl.V_ACTUATOR] = 1.0
+        if actuator.max_steer is not None:
+            v[kl.V_MAX_STEER] = actuator.max_steer
+        if actuator.max_steer_rate is not None:
+            v[kl.V_MAX_RATE] = actuator.max_steer_rate
+        v[kl.V_MIN_RADIUS] = actuator.regulated_min_radius
+        v[kl.V_MIN_SPEED] = actuator.regulated_min_speed
+    n = np.zeros(kl.N_SIZE)
+    n[kl.N_HOLD] = 1.0
+    n[kl.N_MEAS_EVERY] = 1.0
+    factors = np.zeros((4, 3, 3))
+    covs = np.zeros((3, 3, 3))
+    factors[0] = own
+    if isinstance(noise, PaperNoise):
+        n[kl.N_KIND] = kl.PAPER_NOISE
+        n[kl.N_LATERAL_LIMIT] = noise.lateral_limit
+        factors[1] = noise.covariance.factor
+    elif isinstance(noise, MeasurementNoise):
+        n[kl.N_KIND] = kl.MEASUREMENT_NOISE
+        n[kl.N_HOLD] = noise.hold_steps(dt)
+        factors[1] = noise.process.factor
+        factors[2] = noise.vehicle.factor
+        factors[3] = noise.road.factor
+    elif noise is not None:
+        raise ValueError(f"noise must be a PaperNoise or a MeasurementNoise, got {noise!r}")
+    if estimator is not None:
+        if not isinstance(noise, MeasurementNoise):
+            raise ValueError("an estimator needs noise=MeasurementNoise(...) (a measured pose)")
+        n[kl.N_UKF] = 1.0
+        sp = estimator.sigma_points
+        n[kl.N_UT_ALPHA], n[kl.N_UT_BETA], n[kl.N_UT_KAPPA] = sp.alpha, sp.beta, sp.kappa
+        n[kl.N_MEAS_EVERY] = estimator.measurement_every
+        covs[0] = estimator.process_cov
+        covs[1] = estimator.measurement_cov
+        # prior at row 0: the first measurement, with Sigma_V + Sigma_R + Q (Q keeps it
+        # positive definite when a measurement variance is 0, as the paper's sigma_x)
+        covs[2] = noise.vehicle.matrix + noise.road.matrix + estimator.process_cov
+    return LoopData(table, ctrl, v, n, factors, covs)
+
+
+@overload
+def simulate(
+    road: Road,
+    controller: object,
+    vehicle: Vehicle,
+    *,
+    start: ArrayLike,
+    dt: float,
+    steps: int,
+    runs: int = ...,
+    seed: int = ...,
+    noise: PaperNoise | MeasurementNoise | None = ...,
+    first_run: int = ...,
+    actuator: Actuator | None = ...,
+    estimator: UkfParameters | None = ...,
+    trajectories: Literal[True] = ...,
+    settle_band: float = ...,
+    lane_half_width: float = ...,
+    progress: Callable[[int, int], None] | None = ...,
+) -> SimulationResult: ...
+
+
+@overload
+def simulate(
+    road: Road,
+    controller: object,
+    vehicle: Vehicle,
+    *,
+    start: ArrayLike,
+    dt: float,
+    steps: int,
+    runs: int = ...,
+    seed: int = ...,
+    noise: PaperNoise | MeasurementNoise | None = ...,
+    first_run: int = ...,
+    actuator: Actuator | None = ...,
+    estimator: UkfParameters | None = ...,
+    trajectories: Literal[False],
+    settle_band: float = ...,
+    lane_half_width: float = ...,
+    progress: Callable[[int, int], None] | None = ...,
+) -> RunMetrics: ...
+
+
+def simulate(
+    road: Road,
+    controller: object,
+    vehicle: Vehicle,
+    *,
+    start: ArrayLike,
+    dt: float,
+    steps: int,
+    runs: int = 1,
+    seed: int = 0,
+    noise: PaperNoise | MeasurementNoise | None = None,
+    first_run: int = 0,
+    actuator: Actuator | None = None,
+    estimator: UkfParameters | None = None,
+    trajectories: bool = True,
+    settle_band: float = SETTLE_BAND,
+    lane_half_width: float = LANE_HALF_WIDTH,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimulationResult | RunMetrics:
+    """Simulate the closed loop for a batch of runs (compiled, parallel over runs).
+
+    Each period: steer from the pose (or, with :class:`~utpp.uncertainty.noise.MeasurementNoise`,
+    from
+    the perceived measurement or the UKF's mean), apply the actuator limits, move by the
+    vehicle model, then redraw the pose by eq. 46 (:class:`~utpp.uncertainty.noise.PaperNoise`) or
+    add
+    process noise to the true pose. The road station of every run is tracked from step to
+    step. A run on an open road ends at the road's end (the look-ahead runs on the road's
+    tangent extension up to there, so the steering stays continuous).
+
+    Parameters
+    ----------
+    road : Road
+        A :class:`~utpp.roads.Line`, :class:`~utpp.roads.Circle` or
+        :class:`~utpp.roads.curve.CurveRoad`.
+    controller : PurePursuit, UnscentedPurePursuit, MonteCarloPurePursuit,
+        ConfidencePurePursuit or Stanley
+    vehicle : Vehicle
+    start : array_like, shape (3,) or (runs, 3)
+        Start rear-axle pose(s) ``(x, y, yaw)`` [m, m, rad].
+    dt : float
+        Period ``T`` [s], > 0.
+    steps : int
+        Number of periods, >= 1.
+    runs : int
+        Number of Monte Carlo runs, >= 1.
+    seed : int
+        Root seed, ``0 <= seed < 2**63``.
+    noise : PaperNoise or MeasurementNoise, optional
+    first_run : int
+        Index of the first run (to simulate a slice of a larger experiment).
+    actuator : Actuator, optional
+        Steering, steering-rate and speed limits applied after the controller.
+    estimator : UkfParameters, optional
+        A pose UKF in the loop; needs ``noise`` to be a MeasurementNoise. UTPP, MC-PP, CI-PP
+        and the adaptive look-ahead's ``k_sigma`` term then use its covariance.
+    trajectories : bool
+        False: return only the per-run metrics (memory independent of ``steps``).
+    settle_band, lane_half_width : float
+        [m], for the metrics (:func:`utpp.sim.metrics.run_metrics`).
+    progress : callable, optional
+        Called as ``progress(new_runs, runs)`` after each chunk of runs (about 0.5 s);
+        default :func:`utpp.sim.progress.runs_done` (a terminal's progress line, if one is
+        active).
+
+    Returns
+    -------
+    SimulationResult, or RunMetrics with ``trajectories=False``
+    """
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
+    steps = _check("steps", steps, 1)
+    runs = _check("runs", runs, 1)
+    seed = _check("seed", seed, 0)
+    first_run = _check("first_run", first_run, 0)
+    if seed >= 2**63:
+        raise ValueError(f"seed must be < 2**63, got {seed!r}")
+    for name, value in (("settle_band", settle_band), ("lane_half_width", lane_half_width)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be a finite number > 0 m, got {value!r}")
+    data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
+    _check_memory(runs, steps, trajectories, int(data.ctrl[kc.C_SAMPLES]))
+    q = as_poses(start, "start")
+    if q.ndim == 1:
+        starts = np.broadcast_to(q, (runs, 3))
+    elif q.shape == (runs, 3):
+        starts = q
+    else:
+        raise ValueError(f"start must have shape (3,) or (runs, 3) = ({runs}, 3), got {q.shape}")
+    s_starts = start_stations(data.table, starts)
+    rows = np.empty((runs, steps + 1, kl.R_SIZE)) if trajectories else np.empty((0, 0, 0))
+    n_rows = np.empty(runs, dtype=np.int64)
+    metrics = np.empty((runs, kl.N_METRICS))
+    params = np.array([float(dt), float(settle_band), float(lane_half_width)])
+    _run_chunks(
+        data, seed, first_run, steps, starts, s_starts, rows, n_rows, metrics, params,
+        runs_done if progress is None else progress,
+    )  # fmt: skip
+    if np.any(n_rows < 1):
+        k = int(np.argmax(n_rows < 1))
+        raise ValueError(
+            f"run {first_run + k}: the UKF's covariance is not positive definite at step "
+            f"{-int(n_rows[k]) - 1} (even with a jitter of 1e-12 of its trace); check "
+            "[estimator] and the measurement covariances"
+        )
+    if not trajectories:
+        return metrics_from_columns(metrics, n_rows, float(dt), settle_band, lane_half_width)
+    return _result(rows, n_rows, data, float(dt), seed, first_run, noise, actuator)
+
+
+def _run_chunks(
+    data: LoopData,
+    seed: int,
+    first_run: int,
+    steps: int,
+    starts: NDArray[np.float64],
+    s_starts: NDArray[np.float64],
+    rows: NDArray[np.float64],
+    n_rows: NDArray[np.int64],
+    metrics: NDArray[np.float64],
+    params: NDArray[np.float64],
+    progress: Callable[[int, int], None],
+) -> None:
+    """The compiled loop over chunks of runs of about half a second each, so that an
+    interrupt (Ctrl-C) is served within about a second."""
+    runs = n_rows.shape[0]
+    keep = rows.shape[0] > 0
+    chunk, done = 16, 0
+    while done < runs:
+        stop = min(runs, done + chunk)
+        began = time.perf_counter()
+        kl.simulate_runs(
+            data.table, data.ctrl, data.vehicle, data.noise, data.factors, data.covs,
+            seed, first_run + done, steps, np.array(starts[done:stop]),
+            np.array(s_starts[done:stop]), keep,
+            rows[done:stop] if keep else rows, n_rows[done:stop], metrics[done:stop], params,
+        )  # fmt: skip
+        elapsed = time.perf_counter() - began
+        progress(stop - done, runs)
+        done = stop
+        chunk = int(min(max(chunk * min(4.0, 0.5 / max(elapsed, 1e-6)), 16), 1 << 20))
+
+
+def _result(
+    rows: NDArray[np.float64],
+    n_rows: NDArray[np.int64],
+    data: LoopData,
+    dt: float,
+    seed: int,
+    first_run: int,
+    noise: PaperNoise | MeasurementNoise | None,
+    actuator: Actuator | None,
+) -> SimulationResult:
+    longest = int(n_rows.max())
+    r = rows[:, :longest]
+    valid = np.arange(longest)[None, :] < n_rows[:, None]
+    measured = isinstance(noise, MeasurementNoise)
+    regulated = actuator is not None and actuator.regulates_speed
+    return SimulationResult(
+        poses=np.ascontiguousarray(r[..., kl.R_X : kl.R_YAW + 1]),
+        steer=np.ascontiguousarray(r[..., kl.R_STEER]),
+        lateral=np.ascontiguousarray(r[..., kl.R_LATERAL]),
+        heading_error=np.ascontiguousarray(r[..., kl.R_HEADING]),
+        fallback=(r[..., kl.R_FALLBACK] == 1.0) & valid,
+        dt=dt,
+        seed=seed,
+        first_run=first_run,
+        command=np.ascontiguousarray(r[..., kl.R_COMMAND]) if actuator is not None else None,
+        speed=np.ascontiguousarray(r[..., kl.R_SPEED]) if regulated else None,
+        observed=np.ascontiguousarray(r[..., kl.R_OBS_X : kl.R_OBS_YAW + 1]) if measured else None,
+        estimate_cov=(
+            r[..., kl.R_COV : kl.R_COV + 9].reshape(*r.shape[:2], 3, 3).copy()
+            if data.noise[kl.N_UKF]
+            else None
+        ),
+        station=np.ascontiguousarray(r[..., kl.R_STATION]),
+        rows=n_rows.copy(),
+    )

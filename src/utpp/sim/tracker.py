@@ -1,0 +1,207 @@
+"""A path tracker for a real control loop: one steering command per call.
+
+:class:`Tracker` is what a ROS 2 node, a CARLA client or any vehicle's own loop calls every
+cycle: it keeps the road station (the local search of the next call starts there), the
+previous steering angle (for the rate limit) and the controller's random stream (MC-PP)
+between calls, and runs the same compiled steering law as :func:`utpp.sim.simulate`
+(:func:`utpp.kernels.control.steer`).
+
+Example
+-------
+>>> tracker = Tracker.from_config("examples/curves_utpp.toml")     # doctest: +SKIP
+>>> while running:                                                  # doctest: +SKIP
+...     pose = localization()            # rear axle (x, y, yaw) [m, m, rad]
+...     delta = tracker.steer(pose, speed=odometry_speed())
+...     send_steering(delta)
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike
+
+from utpp.controllers.compiled import controller_vector
+from utpp.kernels import control as kc
+from utpp.kernels import vehicle as kv
+from utpp.kernels.loop import CONTROLLER
+from utpp.kernels.rng import fill_row
+from utpp.kernels.road import RoadTable, project
+from utpp.roads.base import Road
+from utpp.roads.table import build_table
+from utpp.uncertainty.unscented import sqrt_covariance
+from utpp.vehicles.kinematic import Actuator
+
+__all__ = ["Tracker"]
+
+
+@njit(cache=True)
+def _tracker_step(tab, ctrl, x, y, yaw, hint, speed, factor, has_factor, z, limits, state):
+    """Project from ``hint``, steer, apply the actuator limits ``(active, max_steer,
+    max_rate, dt)``; writes ``state = (station, applied, command, fallback)``."""
+    s0 = project(tab, x, y, hint)
+    command, fb = kc.steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z)
+    applied = command
+    if limits[0] != 0.0:
+        applied = kv.actuator_steering(command, state[1], limits[3], limits[1], limits[2])
+    state[0], state[1], state[2], state[3] = s0, applied, command, 1.0 if fb else 0.0
+    return applied
+
+
+class Tracker:
+    """Steering for one vehicle, one pose per call, with state kept between calls.
+
+    Parameters
+    ----------
+    road : Road
+        :class:`~utpp.roads.Line`, :class:`~utpp.roads.Circle` or
+        :class:`~utpp.roads.curve.CurveRoad`.
+    controller : PurePursuit, UnscentedPurePursuit, MonteCarloPurePursuit,
+        ConfidencePurePursuit or Stanley
+    speed : float
+        Speed [m/s] of the look-ahead law when :meth:`steer` is called without one.
+    dt : float
+        Control period [s] (the steering-rate limit allows ``max_steer_rate * dt`` per call).
+    actuator : Actuator, optional
+        Steering-angle and steering-rate limits applied after the controller.
+    seed : int
+        Seed of MC-PP's samples (call ``k`` draws ``(seed, 0, k, 1, ...)`` as run 0 of
+        :func:`utpp.sim.simulate`).
+    start_pose : array_like, optional
+        The pose ``(x, y, yaw)`` the experiment starts from (:attr:`start_pose`).
+    """
+
+    def __init__(
+        self,
+        road: Road,
+        controller: object,
+        *,
+        speed: float = 1.0,
+        dt: float = 0.1,
+        actuator: Actuator | None = None,
+        seed: int = 0,
+        start_pose: ArrayLike | None = None,
+    ) -> None:
+        for name, value in (("speed", speed), ("dt", dt)):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"Tracker.{name} must be a finite number > 0, got {value!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise ValueError(f"Tracker.seed must be an integer in [0, 2**63), got {seed!r}")
+        if actuator is not None and not isinstance(actuator, Actuator):
+            raise ValueError(f"Tracker.actuator must be an Actuator, got {actuator!r}")
+        self.road = road
+        self.controller = controller
+        self.speed = float(speed)
+        self.dt = float(dt)
+        self.actuator = actuator
+        self.seed = int(seed)
+        self._table: RoadTable = build_table(road)
+        self._ctrl, self._own = controller_vector(controller)
+        self._has_own = self._ctrl[kc.C_TYPE] in (kc.UTPP, kc.UTPP2, kc.MCPP, kc.CIPP)
+        samples = max(int(self._ctrl[kc.C_SAMPLES]), 1)
+        self._z_flat = np.zeros(3 * samples)
+        self._z = self._z_flat.reshape(samples, 3)
+        limits = np.zeros(4)
+        if actuator is not None:
+            limits[0] = 1.0
+            limits[1] = math.inf if actuator.max_steer is None else actuator.max_steer
+            limits[2] = math.inf if actuator.max_steer_rate is None else actuator.max_steer_rate
+        limits[3] = self.dt
+        self._limits = limits
+        if self._ctrl[kc.C_TYPE] != kc.STANLEY:
+            getattr(controller, "pursuit", controller).lookahead_distance(self.speed)
+        self._start = None if start_pose is None else _pose(start_pose, "start_pose")
+        self._state = np.zeros(4)
+        self.reset()
+
+    @classmethod
+    def from_config(cls, path: str | Path, overrides: dict[str, Any] | None = None) -> Tracker:
+        """Road, controller, speed, period, actuator limits and start pose of an experiment
+        file (``overrides``: dotted keys, as ``utpp compare``'s specs)."""
+        from utpp.sim.config import apply_overrides, build_experiment, load_config
+
+        config = load_config(path)
+        if overrides:
+            config = apply_overrides(config, overrides)
+        e = build_experiment(config)
+        return cls(
+            e.road,
+            e.controller,
+            speed=e.vehicle.speed,
+            dt=e.dt,
+            actuator=e.actuator,
+            seed=e.seed,
+            start_pose=e.start,
+        )
+
+    @property
+    def start_pose(self) -> tuple[float, float, float]:
+        """The experiment's start pose ``(x, y, yaw)`` [m, m, rad]."""
+        if self._start is None:
+            raise ValueError("this Tracker was built without a start_pose")
+        return tuple(float(v) for v in self._start)  # type: ignore[return-value]
+
+    @property
+    def station(self) -> float:
+        """Road station [m] of the last pose (NaN before the first call)."""
+        return float(self._state[0])
+
+    @property
+    def last_fallback(self) -> bool:
+        """Whether the last command used the look-ahead fallback."""
+        return bool(self._state[3])
+
+    @property
+    def last_command(self) -> float:
+        """The controller's command [rad] of the last call, before the actuator limits."""
+        return float(self._state[2])
+
+    def reset(self) -> None:
+        """Forget the station, the previous steering (0: wheels straight) and the step
+        count, as at the start of a run."""
+        self._state[:] = (np.nan, 0.0, 0.0, 0.0)
+        self._calls = 0
+
+    def steer(
+        self, pose: ArrayLike, speed: float | None = None, covariance: ArrayLike | None = None
+    ) -> float:
+        """The steering angle [rad] for one rear-axle pose ``(x, y, yaw)`` [m, m, rad].
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+        speed : float, optional
+            Current speed [m/s] for the look-ahead law (default :attr:`speed`).
+        covariance : array_like, shape (3, 3), optional
+            The pose covariance [m^2, m^2, rad^2] (for instance from the vehicle's filter);
+            default the controller's own (UTPP, MC-PP, CI-PP).
+        """
+        x, y, yaw = _pose(pose, "pose")
+        v = self.speed if speed is None else speed
+        if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v > 0):
+            raise ValueError(f"speed must be a finite number > 0 m/s, got {speed!r}")
+        if covariance is None:
+            factor, has = self._own, self._has_own
+        else:
+            factor, has = sqrt_covariance(covariance, "covariance"), True
+        if self._ctrl[kc.C_SAMPLES] > 0:
+            fill_row(self.seed, 0, self._calls, CONTROLLER, self._z_flat)
+        self._calls += 1
+        return _tracker_step(
+            self._table, self._ctrl, x, y, yaw, self._state[0], float(v), factor, has,
+            self._z, self._limits, self._state,
+        )  # fmt: skip
+
+
+def _pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
+    try:
+        x, y, yaw = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be three numbers (x, y, yaw), got {value!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
+        raise ValueError(f"{name} must be finite, got {(x, y, yaw)!r}")
+    return x, y, yaw

@@ -1,0 +1,180 @@
+"""Running experiment configurations and writing their outputs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from utpp.sim.config import ExperimentConfig, build_experiment, build_road, dump_config
+from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics, run_metrics
+from utpp.sim.output import atomic_output, provenance, write_json, write_table, write_trajectories
+from utpp.sim.simulate import SimulationResult, simulate
+from utpp.study.stats import mean_ci
+
+__all__ = ["reproduce_paper", "result_metrics", "run_config", "summarize", "write_simulation"]
+
+
+def run_config(config: ExperimentConfig) -> SimulationResult:
+    """Simulate every run of a validated experiment configuration."""
+    return simulate(**build_experiment(config).simulate_kwargs())
+
+
+def result_metrics(result: SimulationResult) -> RunMetrics:
+    """Per-run metrics (:mod:`utpp.sim.metrics`) of a simulation result."""
+    return run_metrics(
+        result.lateral,
+        result.heading_error,
+        result.steer,
+        result.dt,
+        fallback=result.fallback_count,
+        rows=result.rows,
+    )
+
+
+def summarize(metrics: RunMetrics) -> dict[str, dict[str, Any]]:
+    """Mean, 95% t-interval (when there are >= 2 runs), min and max of each metric."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, values in metrics.as_columns().items():
+        v = values.astype(np.float64)
+        entry: dict[str, Any] = {
+            "unit": METRIC_UNITS[name],
+            "mean": float(v.mean()),
+            "min": float(v.min()),
+            "max": float(v.max()),
+        }
+        if v.size >= 2:
+            ci = mean_ci(v)
+            entry["ci95"] = [float(ci.low), float(ci.high)]
+        out[name] = entry
+    return out
+
+
+def write_simulation(
+    out_dir: Path, config: ExperimentConfig, result: SimulationResult, trajectories: str
+) -> list[Path]:
+    """Write ``config.toml``, trajectories, ``metrics.csv``, ``summary.json`` and a figure."""
+    from utpp.viz.plotting import save_figure, simulation_figure
+
+    metrics = result_metrics(result)
+    road = build_road(config.road)
+    with atomic_output(out_dir) as stage:
+        (stage / "config.toml").write_text(dump_config(config), encoding="utf-8")
+        write_trajectories(stage / "trajectories", result, trajectories)
+        runs = np.arange(result.first_run, result.first_run + result.runs)
+        write_table(stage / "metrics.csv", {"run": runs, **metrics.as_columns()})
+        write_json(
+            stage / "summary.json",
+            {
+                **provenance(),
+                "seed": result.seed,
+                "runs": result.runs,
+                "steps": result.steps,
+                "dt": result.dt,
+                "fallback_steps": int(result.fallback.sum()),
+                "metrics": summarize(metrics),
+                "config": config.to_dict(),
+            },
+        )
+        save_figure(simulation_figure(road, result), str(stage / "simulation.png"))
+        written = sorted(p.name for p in stage.iterdir())
+    return [out_dir / name for name in written]
+
+
+_TABLE_METRICS = ("rms_lateral", "max_lateral", "mean_heading_error", "rms_steer")
+
+
+def reproduce_paper(out_dir: Path, *, runs: int = 100, steps: int = 300, seed: int = 0) -> str:
+    """The paper's Figures 9 and 10 and a Monte Carlo table of its six cases.
+
+    Writes, per road (``straight``, ``circle``): ``<road>.png`` (run 0 of each case, the
+    paper's layout), ``<road>_<case>.csv`` (trajectories of all runs) and ``<road>_<case>.toml``
+    (the configuration); and ``metrics.csv`` / ``metrics.md`` over all runs with 95%
+    t-intervals. All noisy cases of a road use the same seed, so PP and UTPP see the same
+    random numbers. Returns the markdown table.
+    """
+    from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS, paper_config
+    from utpp.viz.plotting import paper_figure, save_figure
+
+    rows: list[dict[str, Any]] = []
+    with atomic_output(out_dir) as stage:
+        for road_name in PAPER_ROADS:
+            results: dict[str, SimulationResult] = {}
+            road = None
+            for case, spec in PAPER_CASES.items():
+                config = paper_config(road_name, case, steps=steps, runs=runs, seed=seed)
+                experiment = build_experiment(config)
+                road = experiment.road
+                result = simulate(**experiment.simulate_kwargs())
+                results[spec["label"]] = result
+                (stage / f"{road_name}_{case}.toml").write_text(dump_config(config))
+                write_trajectories(stage / f"{road_name}_{case}", result, "csv")
+                metrics = result_metrics(result)
+                row: dict[str, Any] = {"road": road_name, "case": spec["label"], "runs": runs}
+                for name in _TABLE_METRICS:
+                    ci = mean_ci(getattr(metrics, name))
+                    row[name] = ci
+                row["fallback_steps"] = int(result.fallback.sum())
+                rows.append(row)
+            assert road is not None
+            caption = _CAPTIONS[road_name].format(steps=steps, seconds=steps * 0.1, seed=seed)
+            circle = road_name == "circle"
+            fig = paper_figure(
+                road,
+                results,
+                title=_TITLES[road_name],
+                caption=caption,
+                equal_aspect=circle,
+                time_panel=circle,
+            )
+            save_figure(fig, str(stage / f"{road_name}.png"))
+        table = _markdown(rows, runs)
+        (stage / "metrics.md").write_text(table + "\n", encoding="utf-8")
+        columns: dict[str, list[Any]] = {"road": [], "case": [], "runs": []}
+        for row in rows:
+            for key in ("road", "case", "runs"):
+                columns[key].append(row[key])
+            for name in _TABLE_METRICS:
+                ci = row[name]
+                for suffix, value in (("mean", ci.mean), ("ci_low", ci.low), ("ci_high", ci.high)):
+                    columns.setdefault(f"{name}_{suffix}", []).append(float(value))
+            columns.setdefault("fallback_steps", []).append(row["fallback_steps"])
+        write_table(stage / "metrics.csv", {k: np.asarray(v) for k, v in columns.items()})
+    return table
+
+
+_TITLES = {
+    "straight": "Straight road y = 0 (paper Fig. 9)",
+    "circle": "Circular road, R = 5 m, centre (0, 5) (paper Fig. 10)",
+}
+_COMMON = (
+    "Run 0 of each case, seed {seed}, {steps} steps ({seconds:g} s). As in the paper: start "
+    "(0, 0.5) m, yaw 0; K_d = 1 s, v = 1 m/s, L_V = 1 m, T = 0.1 s; alpha = 0.001, kappa = 0; "
+    "sigma = (0 m, 0.1 m, 10 deg); pose update eq. 30-33, noise eq. 46. Our choices: duration, "
+    "seed, noise lateral bound 0.5 m (not given in the paper)."
+)
+_CAPTIONS = {
+    "straight": _COMMON,
+    "circle": _COMMON + " Added: the steering over time (bottom), since x is not monotone.",
+}
+
+
+def _markdown(rows: list[dict[str, Any]], runs: int) -> str:
+    heads = ["road", "case"] + [f"{n} [{METRIC_UNITS[n]}]" for n in _TABLE_METRICS]
+    heads.append("fallback steps")
+    lines = [
+        f"Mean over {runs} runs with 95% t-interval (run-to-run spread; the noise-free case "
+        "is deterministic).",
+        "",
+        "| " + " | ".join(heads) + " |",
+        "|" + "---|" * len(heads),
+    ]
+    for row in rows:
+        cells = [row["road"], row["case"]] + [row[n].format(4) for n in _TABLE_METRICS]
+        cells.append(str(row["fallback_steps"]))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+assert set(_TABLE_METRICS) <= set(METRIC_NAMES)

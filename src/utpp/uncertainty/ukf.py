@@ -1,0 +1,300 @@
+"""Unscented Kalman filter for the rear-axle pose (Julier and Uhlmann 1997; Wan and van der
+Merwe 2000).
+
+The state is the rear-axle pose ``(x [m], y [m], yaw [rad])`` of a batch of runs. The process
+model is the exact arc of the kinematic bicycle (:func:`utpp.vehicles.kinematic.exact_arc_update`)
+under
+the commanded speed and steering, plus additive noise ``N(0, Q)``; the measurement is the pose
+itself plus ``N(0, R)`` (GNSS-like: position and yaw).
+
+Angles are handled on the circle: yaw deviations and innovations are wrapped to
+``[-pi, pi)``, and the yaw mean of the sigma points is the centre point's yaw plus the
+weighted mean of the wrapped differences to it. The state's yaw is not wrapped, so it stays
+continuous along a trajectory (like :attr:`utpp.sim.simulate.SimulationResult.poses`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from utpp.frames import wrap_angle
+from utpp.uncertainty.unscented import POSE_DIM, SigmaPoints, symmetric_matrix
+from utpp.vehicles.kinematic import exact_arc_update
+
+__all__ = ["UkfParameters", "UkfState", "nees", "ukf_predict", "ukf_update"]
+
+
+def _covariance(owner: str, name: str, value: ArrayLike) -> NDArray[np.float64]:
+    m = symmetric_matrix(value, f"{owner}.{name}")
+    low = float(np.linalg.eigvalsh(m).min())
+    if low < -1e-12 * max(1.0, float(np.abs(m).max())):
+        raise ValueError(
+            f"{owner}.{name} must be positive semidefinite, got smallest eigenvalue {low}"
+        )
+    m.setflags(write=False)
+    return m
+
+
+def _default_sigma_points() -> SigmaPoints:
+    return SigmaPoints(alpha=1.0, kappa=0.0, beta=2.0)
+
+
+@dataclass(frozen=True)
+class UkfParameters:
+    """Noise covariances and sigma-point rule of the pose UKF.
+
+    Parameters
+    ----------
+    process_cov : array_like, shape (3, 3)
+        ``Q``, covariance of the additive process noise per period [m^2, m^2, rad^2];
+        symmetric positive semidefinite (zero is allowed).
+    measurement_cov : array_like, shape (3, 3)
+        ``R``, covariance of the pose measurement noise [m^2, m^2, rad^2]; symmetric
+        positive semidefinite (``P + R`` must be positive definite at each update).
+    sigma_points : SigmaPoints
+        Default ``alpha = 1, kappa = 0, beta = 2``: ``L + lambda = 3`` places the points at
+        ``+-sqrt(3)`` standard deviations, which matches the Gaussian's fourth moment along
+        each axis (Julier's ``L + kappa = 3`` rule), and all mean and covariance weights are
+        non-negative (``W_0 = 0``, ``Wc_0 = 2``), so the predicted covariance is positive
+        semidefinite by construction. The paper's ``alpha = 1e-3`` gives ``W_0 ~ -3e6``, which
+        is harmless for a mean of a smooth function but makes the covariance a difference of
+        huge terms.
+    measurement_every : int
+        In the closed loop (:func:`utpp.sim.simulate.simulate`): the filter is corrected with
+        the measurement of every ``measurement_every``-th period only (rows ``0, m, 2m,
+        ...``); in between it only predicts, so its covariance grows, and the controller
+        sees the predicted mean and covariance. Default 1: every period.
+    """
+
+    process_cov: NDArray[np.float64]
+    measurement_cov: NDArray[np.float64]
+    sigma_points: SigmaPoints = field(default_factory=_default_sigma_points)
+    measurement_every: int = 1
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        object.__setattr__(self, "process_cov", _covariance(owner, "process_cov", self.process_cov))
+        object.__setattr__(
+            self, "measurement_cov", _covariance(owner, "measurement_cov", self.measurement_cov)
+        )
+        if not isinstance(self.sigma_points, SigmaPoints):
+            raise ValueError(
+                f"{owner}.sigma_points must be a SigmaPoints, got {self.sigma_points!r}"
+            )
+        every = self.measurement_every
+        if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
+            raise ValueError(f"{owner}.measurement_every must be an integer >= 1, got {every!r}")
+        object.__setattr__(self, "measurement_every", int(every))
+
+
+@dataclass(frozen=True)
+class UkfState:
+    """Gaussian pose estimates of a batch of runs.
+
+    Attributes
+    ----------
+    mean : ndarray, shape (runs, 3)
+        Estimated rear-axle poses ``(x, y, yaw)`` [m, m, rad]; any leading batch shape works.
+    cov : ndarray, shape (runs, 3, 3)
+        Their covariances [m^2, m^2, rad^2], symmetric.
+    """
+
+    mean: NDArray[np.float64]
+    cov: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        mean = np.array(self.mean, dtype=np.float64)
+        cov = np.array(self.cov, dtype=np.float64)
+        if mean.ndim < 1 or mean.shape[-1] != POSE_DIM:
+            raise ValueError(f"UkfState.mean must have shape (..., 3), got {mean.shape}")
+        if cov.shape != (*mean.shape, POSE_DIM):
+            raise ValueError(
+                f"UkfState.cov must have shape {(*mean.shape, POSE_DIM)} to match mean, "
+                f"got {cov.shape}"
+            )
+        if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
+            raise ValueError("UkfState.mean and UkfState.cov must be finite")
+        if not np.allclose(cov, np.swapaxes(cov, -1, -2), rtol=1e-9, atol=0.0):
+            raise ValueError("UkfState.cov must be symmetric")
+        mean.setflags(write=False)
+        cov.setflags(write=False)
+        object.__setattr__(self, "mean", mean)
+        object.__setattr__(self, "cov", cov)
+
+    @classmethod
+    def from_prior(cls, mean: ArrayLike, cov: ArrayLike, runs: int | None = None) -> UkfState:
+        """A state from a mean ``(3,)`` or ``(runs, 3)`` and a covariance ``(3, 3)`` or
+        ``(runs, 3, 3)``, broadcast to ``runs`` runs when given."""
+        m = np.asarray(mean, dtype=np.float64)
+        c = np.asarray(cov, dtype=np.float64)
+        shape = np.broadcast_shapes(m.shape[:-1], c.shape[:-2])
+        if runs is not None:
+            shape = np.broadcast_shapes(shape, (int(runs),))
+        return cls(np.broadcast_to(m, (*shape, 3)), np.broadcast_to(c, (*shape, 3, 3)))
+
+
+def _cholesky(matrix: NDArray[np.float64], what: str) -> NDArray[np.float64]:
+    """Lower Cholesky factors; where one fails (a variance that rounded to 0, as the x
+    variance of a filter measuring with the paper's sigma_x = 0), the factor of the matrix
+    plus ``(1e-12 trace + 1e-300) I``; ValueError naming ``what`` if that fails too."""
+    try:
+        return np.linalg.cholesky(matrix)
+    except np.linalg.LinAlgError:
+        pass
+    jitter = 1e-12 * np.trace(matrix, axis1=-2, axis2=-1)[..., None, None] + 1e-300
+    try:
+        return np.linalg.cholesky(matrix + jitter * np.eye(matrix.shape[-1]))
+    except np.linalg.LinAlgError:
+        eig = np.linalg.eigvalsh(matrix).min(axis=-1)
+        bad = np.flatnonzero(np.ravel(eig <= 0.0))
+        raise ValueError(
+            f"{what} is not positive definite (Cholesky failed) for {bad.size} of "
+            f"{np.ravel(eig).size} runs, first flat index {bad[:1].tolist()} with smallest "
+            f"eigenvalue {np.ravel(eig)[bad[:1]].tolist()}"
+        ) from None
+
+
+def _symmetric(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    return 0.5 * (m + np.swapaxes(m, -1, -2))
+
+
+def ukf_predict(
+    state: UkfState,
+    steer: ArrayLike,
+    speed: float,
+    wheelbase: float,
+    dt: float,
+    params: UkfParameters,
+) -> UkfState:
+    """Propagate the estimate over one period with the exact-arc bicycle model.
+
+    Sigma points ``X_i`` of ``N(mean, P)`` are moved by
+    :func:`~utpp.vehicles.kinematic.exact_arc_update`, the predicted mean is their weighted mean
+    (yaw:
+    circular, see the module docstring) and
+    ``P' = sum_i Wc_i D_i D_i^T + Q`` with the deviations ``D_i`` (yaw wrapped).
+
+    Parameters
+    ----------
+    state : UkfState
+        Estimate at ``t``.
+    steer : array_like, shape (runs,) or scalar
+        Commanded steering ``delta`` [rad] held over the period.
+    speed : float or array_like, shape (runs,)
+        ``v`` [m/s] (one per run for a regulated speed).
+    wheelbase, dt : float
+        ``L_V`` [m], ``T`` [s].
+    params : UkfParameters
+
+    Returns
+    -------
+    UkfState
+        Estimate at ``t + T``.
+
+    Raises
+    ------
+    ValueError
+        If a covariance is not positive definite.
+    """
+    for name, value, low in (
+        ("speed", speed, None),
+        ("wheelbase", wheelbase, 0.0),
+        ("dt", dt, 0.0),
+    ):
+        if name == "speed" and np.ndim(speed) > 0:
+            value = np.asarray(speed, dtype=np.float64)
+            ok = bool(np.all(np.isfinite(value)))
+            if not ok:
+                raise ValueError(f"ukf_predict: speed must be finite, got {speed!r}")
+            continue
+        ok = math.isfinite(value) and (low is None or value > low)
+        if not ok:
+            bound = "a finite number" if low is None else "a finite number > 0"
+            raise ValueError(f"ukf_predict: {name} must be {bound}, got {value!r}")
+    sp = params.sigma_points
+    s = _cholesky(state.cov, "UkfState.cov")
+    points = sp.points(state.mean, s)  # (..., 7, 3)
+    delta = np.asarray(steer, dtype=np.float64)[..., None]
+    v = speed if np.ndim(speed) == 0 else np.asarray(speed, dtype=np.float64)[..., None]
+    moved = exact_arc_update(points, delta, v, wheelbase, dt)
+    mean = _sigma_mean(moved, sp)
+    dev = _deviation(moved, mean[..., None, :])
+    cov = np.einsum("k,...ki,...kj->...ij", sp.covariance_weights, dev, dev)
+    return UkfState(mean, _symmetric(cov) + params.process_cov)
+
+
+def ukf_update(state: UkfState, z: ArrayLike, params: UkfParameters) -> UkfState:
+    """Correct the estimate with a direct pose measurement ``z = pose + N(0, R)``.
+
+    The measurement function is the identity, a linear map, which the unscented transform
+    reproduces exactly (predicted measurement = mean, ``P_zz = P + R``, ``P_xz = P``); the
+    sigma-point update is therefore the linear Kalman update, computed directly:
+    ``K = P (P + R)^-1``, ``mean' = mean + K nu`` with the innovation ``nu = z - mean`` (yaw
+    wrapped), and the Joseph form ``P' = (I - K) P (I - K)^T + K R K^T``, symmetrized.
+
+    Parameters
+    ----------
+    state : UkfState
+        Predicted estimate.
+    z : array_like, shape (runs, 3)
+        Measured poses ``(x, y, yaw)`` [m, m, rad]; the yaw may be wrapped or not.
+    params : UkfParameters
+
+    Returns
+    -------
+    UkfState
+
+    Raises
+    ------
+    ValueError
+        If ``z`` does not match the state or ``P + R`` is not positive definite.
+    """
+    zz = np.asarray(z, dtype=np.float64)
+    if zz.shape != state.mean.shape:
+        raise ValueError(f"z must have shape {state.mean.shape} like the state, got {zz.shape}")
+    if not np.all(np.isfinite(zz)):
+        raise ValueError("z must be finite")
+    p, r = state.cov, params.measurement_cov
+    innovation_cov = _symmetric(p + r)
+    c = _cholesky(innovation_cov, "P + R (innovation covariance)")
+    # K = P S^-1 = (S^-1 P)^T for symmetric P and S, with S^-1 from its Cholesky factor.
+    eye = np.broadcast_to(np.eye(POSE_DIM), p.shape)
+    c_inv = np.linalg.solve(c, eye)
+    gain = np.swapaxes(np.swapaxes(c_inv, -1, -2) @ (c_inv @ p), -1, -2)
+    nu = _deviation(zz, state.mean)
+    mean = state.mean + np.einsum("...ij,...j->...i", gain, nu)
+    a = eye - gain
+    cov = a @ p @ np.swapaxes(a, -1, -2) + gain @ r @ np.swapaxes(gain, -1, -2)
+    return UkfState(mean, _symmetric(cov))
+
+
+def nees(state: UkfState, truth: ArrayLike) -> NDArray[np.float64]:
+    """Normalized estimation error squared ``e^T P^-1 e`` of each run, shape (runs,).
+
+    ``e = truth - mean`` with the yaw wrapped. For a consistent filter it is chi-square
+    distributed with 3 degrees of freedom.
+    """
+    e = _deviation(np.asarray(truth, dtype=np.float64), state.mean)
+    c = _cholesky(state.cov, "UkfState.cov")
+    w = np.linalg.solve(c, e[..., None])[..., 0]
+    return np.sum(w * w, axis=-1)
+
+
+def _deviation(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a - b`` with the yaw difference wrapped to ``[-pi, pi)``."""
+    d = a - b
+    return np.concatenate((d[..., :2], wrap_angle(d[..., 2:])), axis=-1)
+
+
+def _sigma_mean(points: NDArray[np.float64], sp: SigmaPoints) -> NDArray[np.float64]:
+    """Weighted mean of sigma points ``(..., 7, 3)``; yaw as the centre point's yaw plus the
+    weighted mean of the wrapped differences to it."""
+    xy = sp.mean(np.moveaxis(points[..., :2], -1, -2))  # (..., 2)
+    yaw0 = points[..., 0, 2]
+    dyaw = wrap_angle(points[..., 2] - yaw0[..., None])
+    yaw = yaw0 + sp.weight_others * np.sum(dyaw[..., 1:], axis=-1)
+    return np.concatenate((xy, yaw[..., None]), axis=-1)

@@ -1,0 +1,1 @@
+"""Seeing results: matplotlib figures, animations and the interactive HTML report."""
