@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from utpp.envs import batch as kb
+from utpp.errors import UtppError
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
 from utpp.roads.table import start_stations
@@ -54,7 +55,7 @@ on shared cores the parallel kernel can be slower (its threads wait for a core),
 one pays depends on the load. Both give the same bytes."""
 
 
-class UkfFailedError(ValueError):
+class UkfFailedError(UtppError, ValueError):
     """The in-loop UKF's covariance stopped being positive definite."""
 
 

@@ -33,6 +33,7 @@ import numpy as np
 from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
+from utpp.errors import MapError
 from utpp.roads.curve import Polyline
 from utpp.roads.routes import RouteError, join_polylines
 
@@ -53,7 +54,7 @@ MAX_COORDINATE = 1e7
 """Largest ``|x|``, ``|y|`` [m] of a vertex (as :data:`utpp.roads.files.MAX_COORDINATE`)."""
 
 
-class CommonRoadError(ValueError):
+class CommonRoadError(MapError):
     """A CommonRoad file that cannot be read; the message names the file, lanelet and record."""
 
 

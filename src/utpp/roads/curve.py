@@ -37,6 +37,7 @@ from typing import ClassVar, Literal, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import MapError
 from utpp.frames import wrap_angle
 from utpp.kernels.road import RoadTable
 from utpp.roads.base import Lookahead
@@ -234,7 +235,7 @@ class Path:
 # --- Polyline: waypoints --------------------------------------------------------------------
 
 
-class PolylineError(ValueError):
+class PolylineError(MapError):
     """Waypoints that make no road.
 
     ``reason`` says what is wrong and ``index`` names the waypoint at fault (its row in the

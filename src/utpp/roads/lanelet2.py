@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from utpp.errors import MapError
 from utpp.roads.curve import Polyline
 from utpp.roads.routes import RouteError, join_polylines
 
@@ -34,7 +35,7 @@ __all__ = ["Lanelet2Error", "Lanelet2Map", "lanelet2_polyline", "read_lanelet2"]
 FloatArray = NDArray[np.float64]
 
 
-class Lanelet2Error(ValueError):
+class Lanelet2Error(MapError):
     """A Lanelet2 map that cannot be read, or an origin out of range."""
 
 

@@ -117,6 +117,7 @@ import numpy as np
 from defusedxml import DefusedXmlException, DTDForbidden, EntitiesForbidden
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import MapError, UtppWarning
 from utpp.roads.routes import RouteError
 from utpp.roads.segments import (
     S_TOLERANCE,
@@ -194,11 +195,11 @@ def length_tolerance(length: float) -> float:
     return max(JOIN_TOLERANCE, 1e-6 * abs(length))
 
 
-class OpenDriveError(ValueError):
+class OpenDriveError(MapError):
     """A file is not a readable ASAM OpenDRIVE road network; the message names where."""
 
 
-class OpenDriveWarning(UserWarning):
+class OpenDriveWarning(UtppWarning):
     """A readable file whose geometry jumps somewhere (a :class:`Discontinuity`)."""
 
 

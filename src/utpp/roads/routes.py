@@ -27,6 +27,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import RouteError
 from utpp.frames import wrap_angle
 from utpp.roads.curve import Curve, Polyline
 
@@ -49,12 +50,6 @@ FloatArray = NDArray[np.float64]
 JOINT_TOLERANCE: Final[float] = 1e-3
 """Largest distance [m] between the end of a lanelet's centre line and the start of its
 successor's for the two to be joined (the 1 mm of the centre-line bar)."""
-
-
-class RouteError(ValueError):
-    """A route that cannot be driven: an unknown id, a break between two consecutive
-    lanelets or roads, or a lane that ends before the route does. The message names the
-    first place where the route breaks."""
 
 
 def join_polylines(

@@ -35,6 +35,7 @@ from typing import Final
 
 import numpy as np
 
+from utpp.errors import MapError
 from utpp.roads.opendrive import (
     REFERENCE_LINE,
     LaneChain,
@@ -81,7 +82,7 @@ DEFAULT_STEP: Final[float] = 0.5
 CSV_COLUMNS: Final[tuple[str, ...]] = ("s", "x", "y", "heading", "curvature", "lane_id")
 
 
-class RoadToolError(ValueError):
+class RoadToolError(MapError):
     """An argument of a road command names something that does not exist or is invalid."""
 
 

@@ -51,6 +51,7 @@ import tomli_w
 
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
+from utpp.errors import ConfigError
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
@@ -68,10 +69,6 @@ __all__ = [
     "load_config",
     "parse_config",
 ]
-
-
-class ConfigError(ValueError):
-    """An experiment file that does not follow the schema; the message names the key."""
 
 
 # --- field specifications -------------------------------------------------------------------

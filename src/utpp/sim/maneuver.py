@@ -107,6 +107,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import Steering
 from utpp.controllers.baselines import Stanley
+from utpp.errors import MapError
 from utpp.frames import as_poses
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, Polyline
@@ -137,7 +138,7 @@ CUSP_DEG = 120.0
 """Default turn [deg] beyond which a waypoint is a cusp (module docstring, "Cusps")."""
 
 
-class ManeuverError(ValueError):
+class ManeuverError(MapError):
     """Waypoints that make no manoeuvre; ``index`` is the row of the waypoint at fault (or
     None), ``reason`` what is wrong."""
 

@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from utpp.errors import OutputError
 from utpp.sim.simulate import SimulationResult
 
 __all__ = [
@@ -90,25 +91,6 @@ _TEMP = re.compile(
 _SHORT = 40  # bytes of the target's name kept in a temporary name
 _UNSET: Any = object()
 _CLAIMS: dict[Path, Path] = {}  # resolved target -> its staging folder (claim_output)
-
-
-class OutputError(Exception):
-    """An output path that cannot be written.
-
-    ``str(error)`` is ``"--out PATH: reason"``, one line; the command line prints it as
-    ``utpp: error: ...`` and exits 2.
-
-    Attributes
-    ----------
-    path : Path
-        The output path as given.
-    reason : str
-    """
-
-    def __init__(self, path: str | os.PathLike[str], reason: str, *, flag: str = "--out"):
-        self.path = Path(path)
-        self.reason = reason
-        super().__init__(f"{flag} {path}: {reason}")
 
 
 # --- diagnosis ------------------------------------------------------------------------------

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import Steering
 from utpp.controllers.compiled import controller_vector
+from utpp.errors import UtppError
 from utpp.frames import as_poses
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
@@ -147,7 +148,7 @@ class SimulationResult:
         return self.fallback.sum(axis=1)
 
 
-class TooLargeError(ValueError):
+class TooLargeError(UtppError, ValueError):
     """A simulation that would need more memory than the machine has available."""
 
 

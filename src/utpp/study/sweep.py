@@ -102,6 +102,7 @@ from typing import Any
 
 import numpy as np
 
+from utpp.errors import InterruptedRun
 from utpp.sim.config import ConfigError, ExperimentConfig, apply_overrides, build_experiment
 from utpp.sim.output import (
     OutputError,
@@ -154,7 +155,7 @@ _FIGURE_METRICS = {
 }
 
 
-class SweepInterrupted(RuntimeError):
+class SweepInterrupted(InterruptedRun):
     """A sweep stopped before every cell finished (Ctrl-C, a lost worker, a failing cell).
 
     The finished cells are on disk; ``--resume`` runs the rest.

@@ -29,13 +29,14 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from utpp.controllers.compiled import controller_vector
+from utpp.errors import ResultFolderError
 from utpp.kernels import control as kc
 from utpp.kernels.road import RoadTable, local_model, model_target, plain_target, project
 from utpp.kernels.ukf import cholesky_factor
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.table import build_table, frames, project_points
-from utpp.sim.config import ConfigError, ExperimentConfig, build_experiment, load_config
+from utpp.sim.config import ExperimentConfig, build_experiment, load_config
 from utpp.sim.metrics import METRIC_NAMES
 from utpp.sim.simulate import SimulationResult, simulate
 from utpp.study.experiments import result_metrics
@@ -53,7 +54,7 @@ SIGMA_POINTS = 7
 """Sigma points of the 3-dimensional pose (2 L + 1)."""
 
 
-class ReportError(ConfigError):
+class ReportError(ResultFolderError):
     """A result folder that cannot be reported or animated (missing or inconsistent files)."""
 
 

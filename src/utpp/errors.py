@@ -1,0 +1,52 @@
+"""The one family of utpp's errors.
+
+Every exception that utpp raises on purpose derives from :class:`UtppError`, so a caller (and
+the command line, which turns a :class:`UtppError` into one line and exit code 2) can tell a
+refused input from a bug. The bases also derive from the built-in exception that describes
+them (``ValueError`` for bad values), so ``except ValueError`` keeps working.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConfigError",
+    "InterruptedRun",
+    "MapError",
+    "OutputError",
+    "ResultFolderError",
+    "RouteError",
+    "UtppError",
+    "UtppWarning",
+]
+
+
+class UtppError(Exception):
+    """Base of every error utpp raises on purpose (the command line exits with code 2)."""
+
+
+class ConfigError(UtppError, ValueError):
+    """An experiment file, an override or a parameter value that utpp refuses."""
+
+
+class MapError(UtppError, ValueError):
+    """A map or road file (OpenDRIVE, CommonRoad, Lanelet2, waypoints) that cannot be used."""
+
+
+class RouteError(MapError):
+    """A route that does not exist in its map, or whose pieces do not join."""
+
+
+class OutputError(UtppError):
+    """A result folder that cannot be written (or would overwrite what it must not)."""
+
+
+class ResultFolderError(ConfigError):
+    """A result folder that cannot be read back (report, animate, resume)."""
+
+
+class InterruptedRun(UtppError, RuntimeError):
+    """A long command stopped by the user; what finished is kept."""
+
+
+class UtppWarning(UtppError, UserWarning):
+    """Base of utpp's warnings (for instance a map's reported discontinuities)."""
