@@ -5,11 +5,11 @@ import pytest
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.stats import chi2
 
+from oracle.numpy_ukf import _sigma_mean
 from utpp.frames import wrap_angle
 from utpp.uncertainty.ukf import (
     UkfParameters,
     UkfState,
-    _sigma_mean,
     nees,
     ukf_predict,
     ukf_update,
@@ -189,7 +189,7 @@ def test_validation():
     with pytest.raises(ValueError, match="cov must have shape"):
         UkfState(np.zeros((2, 3)), np.zeros((3, 3, 3)))
     bad = UkfState(np.zeros((2, 3)), np.stack([np.eye(3), np.diag([1.0, -1.0, 1.0])]))
-    with pytest.raises(ValueError, match=r"Cholesky failed.*1 of 2 runs"):
+    with pytest.raises(ValueError, match=r"Cholesky failed\) for run 1"):
         ukf_predict(bad, 0.0, SPEED, WHEELBASE, DT, UkfParameters(Q, R))
     good = UkfState.from_prior(np.zeros(3), np.eye(3), runs=2)
     assert good.mean.shape == (2, 3) and good.cov.shape == (2, 3, 3)

@@ -1,4 +1,5 @@
-"""The compiled vehicle, actuator and UKF kernels against their NumPy originals.
+"""The compiled vehicle, actuator and UKF kernels against their readable NumPy references
+(tests/oracle/numpy_vehicle.py, numpy_ukf.py), and the public functions that call them.
 
 Tolerances: ``close(a, b, tol)`` asserts ``|a - b| <= tol * max(1, max|b|)`` element-wise, i.e.
 absolute for quantities of order 1 or less (yaw, steering, speeds) and relative to the largest
@@ -16,14 +17,15 @@ import numpy as np
 import pytest
 from numba import njit
 
+from oracle import numpy_ukf as estimation
 from oracle.numpy_simulate import _cholesky as simulate_cholesky
+from oracle.numpy_vehicle import actuator_steering, exact_arc_update, paper_update, regulated_speed
 from utpp.frames import wrap_angle
 from utpp.kernels import ukf as kukf
 from utpp.kernels import vehicle as kveh
-from utpp.uncertainty import ukf as estimation
 from utpp.uncertainty.ukf import UkfParameters, UkfState
 from utpp.uncertainty.unscented import SigmaPoints
-from utpp.vehicles.kinematic import Actuator, exact_arc_update, paper_update
+from utpp.vehicles.kinematic import Actuator
 
 SINGLE = 1e-12
 SEQUENCE = 1e-9
@@ -147,8 +149,12 @@ def test_actuator_steering_is_bitwise_actuator(max_steer, max_rate):
     ms = math.inf if max_steer is None else max_steer
     mr = math.inf if max_rate is None else max_rate
     for i in range(n):
-        want = float(actuator.steering(command[i], previous[i], dt[i]))
+        want = float(actuator_steering(command[i], previous[i], dt[i], max_steer, max_rate))
         assert kveh.actuator_steering(command[i], previous[i], dt[i], ms, mr) == want
+    # the public Actuator runs the kernel on the whole batch at once (one dt per call)
+    got = actuator.steering(command, previous, 0.1)
+    want = actuator_steering(command, previous, 0.1, max_steer, max_rate)
+    assert np.array_equal(got, want)
 
 
 def test_actuator_steering_without_rate_limit_returns_the_command_exactly():
@@ -169,7 +175,11 @@ def test_regulated_speed_matches_actuator():
         actuator = Actuator(regulated_min_radius=radius, regulated_min_speed=v_min)
         for speed in (0.3, 8.0):
             with np.errstate(over="ignore"):  # wheelbase / (R_min tan 1e-320) overflows to inf
-                want = actuator.speed(steer, speed, 2.5)
+                want = regulated_speed(steer, speed, 2.5, radius, v_min)
+            assert np.array_equal(
+                actuator.speed(steer, speed, 2.5),
+                np.asarray([kveh.regulated_speed(d, speed, 2.5, radius, v_min) for d in steer]),
+            )
             got = np.array([kveh.regulated_speed(d, speed, 2.5, radius, v_min) for d in steer])
             close(got, want, SINGLE)
             # tan is the only transcendental function; the clipping itself is exact.

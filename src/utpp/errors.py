@@ -13,6 +13,7 @@ __all__ = [
     "InterruptedRun",
     "MapError",
     "OutputError",
+    "ParameterError",
     "ResultFolderError",
     "RouteError",
     "UtppError",
@@ -26,6 +27,10 @@ class UtppError(Exception):
 
 class ConfigError(UtppError, ValueError):
     """An experiment file, an override or a parameter value that utpp refuses."""
+
+
+class ParameterError(UtppError, ValueError):
+    """A parameter of a public object (a dataclass field, a function argument) out of range."""
 
 
 class MapError(UtppError, ValueError):

@@ -444,3 +444,38 @@ def ukf_update(mean, cov, z, meas_cov, alpha, beta, kappa, out_mean, out_cov):
     """:func:`ukf_update_into` with its own scratch array."""
     scratch = np.empty((SCRATCH_ROWS, _DIM))
     return ukf_update_into(mean, cov, z, meas_cov, alpha, beta, kappa, out_mean, out_cov, scratch)
+
+
+@njit(cache=True)
+def ukf_predict_many(
+    mean, cov, steer, speed, wheelbase, dt, model, process_cov, alpha, beta, kappa,
+    out_mean, out_cov,
+):  # fmt: skip
+    """:func:`ukf_predict_into` for every run of a batch: ``mean`` (n, 3), ``cov`` (n, 3, 3),
+    ``steer`` and ``speed`` (n,), into ``out_mean`` and ``out_cov``. Each run is factored on
+    its own (a failing covariance is jittered or refused for that run alone). Returns the
+    index of the first run whose covariance is not positive definite, or -1."""
+    scratch = np.empty((SCRATCH_ROWS, _DIM))
+    for i in range(mean.shape[0]):
+        ok = ukf_predict_into(
+            mean[i], cov[i], steer[i], speed[i], wheelbase, dt, model, process_cov, alpha,
+            beta, kappa, out_mean[i], out_cov[i], scratch,
+        )  # fmt: skip
+        if not ok:
+            return i
+    return -1
+
+
+@njit(cache=True)
+def ukf_update_many(mean, cov, z, meas_cov, alpha, beta, kappa, out_mean, out_cov):
+    """:func:`ukf_update_into` for every run of a batch (shapes as :func:`ukf_predict_many`,
+    ``z`` (n, 3)). Returns the index of the first run whose ``P + R`` is not positive
+    definite, or -1."""
+    scratch = np.empty((SCRATCH_ROWS, _DIM))
+    for i in range(mean.shape[0]):
+        ok = ukf_update_into(
+            mean[i], cov[i], z[i], meas_cov, alpha, beta, kappa, out_mean[i], out_cov[i], scratch
+        )
+        if not ok:
+            return i
+    return -1

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from utpp.kernels.jit import KERNEL
@@ -286,3 +287,54 @@ def regulated_speed(
         # NumPy's division by an underflowed 0 gives inf; a compiled one would raise.
         ratio = wheelbase / denominator if denominator != 0.0 else math.inf
     return _maximum(min_speed, speed * _minimum(1.0, ratio))
+
+
+@njit(cache=True)
+def step_many(
+    model: int,
+    poses: np.ndarray,
+    steer: np.ndarray,
+    speed: np.ndarray,
+    wheelbase: float,
+    dt: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`step` for every row of a batch: ``poses`` (n, 3), ``steer`` and ``speed`` (n,)
+    [m, m, rad; rad; m/s] into ``out`` (n, 3). The public NumPy-facing functions of
+    :mod:`utpp.vehicles.kinematic` call it, so the model is written once."""
+    for i in range(poses.shape[0]):
+        x, y, yaw = step(model, poses[i, 0], poses[i, 1], poses[i, 2], steer[i], speed[i],
+                         wheelbase, dt)  # fmt: skip
+        out[i, 0] = x
+        out[i, 1] = y
+        out[i, 2] = yaw
+
+
+@njit(cache=True)
+def actuator_many(
+    command: np.ndarray,
+    previous: np.ndarray,
+    dt: float,
+    max_steer: float,
+    max_rate: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`actuator_steering` for every entry of ``command`` and ``previous`` (n,) [rad]
+    into ``out`` (n,)."""
+    for i in range(command.shape[0]):
+        out[i] = actuator_steering(command[i], previous[i], dt, max_steer, max_rate)
+
+
+@njit(cache=True)
+def regulated_speed_many(
+    steer: np.ndarray,
+    speed: float,
+    wheelbase: float,
+    min_radius: float,
+    min_speed: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`regulated_speed` for every entry of ``steer`` (n,) [rad] into ``out`` (n,)
+    [m/s]."""
+    for i in range(steer.shape[0]):
+        out[i] = regulated_speed(steer[i], speed, wheelbase, min_radius, min_speed)

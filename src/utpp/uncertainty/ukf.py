@@ -3,8 +3,7 @@ Merwe 2000).
 
 The state is the rear-axle pose ``(x [m], y [m], yaw [rad])`` of a batch of runs. The process
 model is the exact arc of the kinematic bicycle (:func:`utpp.vehicles.kinematic.exact_arc_update`)
-under
-the commanded speed and steering, plus additive noise ``N(0, Q)``; the measurement is the pose
+under the commanded speed and steering, plus additive noise ``N(0, Q)``; the measurement is the pose
 itself plus ``N(0, R)`` (GNSS-like: position and yaw).
 
 Angles are handled on the circle: yaw deviations and innovations are wrapped to
@@ -21,9 +20,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
 from utpp.frames import wrap_angle
+from utpp.kernels import ukf as kukf
+from utpp.kernels.vehicle import EXACT
 from utpp.uncertainty.unscented import POSE_DIM, SigmaPoints, symmetric_matrix
-from utpp.vehicles.kinematic import exact_arc_update
 
 __all__ = ["UkfParameters", "UkfState", "nees", "ukf_predict", "ukf_update"]
 
@@ -158,25 +159,40 @@ def _cholesky(matrix: NDArray[np.float64], what: str) -> NDArray[np.float64]:
         ) from None
 
 
-def _symmetric(m: NDArray[np.float64]) -> NDArray[np.float64]:
-    return 0.5 * (m + np.swapaxes(m, -1, -2))
+def _batch(state: UkfState) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, ...]]:
+    shape = state.mean.shape[:-1]
+    mean = np.ascontiguousarray(state.mean.reshape(-1, POSE_DIM))
+    cov = np.ascontiguousarray(np.broadcast_to(state.cov, (*shape, 3, 3)).reshape(-1, 3, 3))
+    return mean, cov, shape
+
+
+def _per_run(value: ArrayLike, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
+    a = np.asarray(value, dtype=np.float64)
+    try:
+        return np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1))
+    except ValueError:
+        raise ParameterError(
+            f"ukf_predict: {name} of shape {a.shape} does not broadcast to the runs {shape}"
+        ) from None
 
 
 def ukf_predict(
     state: UkfState,
     steer: ArrayLike,
-    speed: float,
+    speed: ArrayLike,
     wheelbase: float,
     dt: float,
     params: UkfParameters,
 ) -> UkfState:
     """Propagate the estimate over one period with the exact-arc bicycle model.
 
-    Sigma points ``X_i`` of ``N(mean, P)`` are moved by
-    :func:`~utpp.vehicles.kinematic.exact_arc_update`, the predicted mean is their weighted mean
-    (yaw:
-    circular, see the module docstring) and
-    ``P' = sum_i Wc_i D_i D_i^T + Q`` with the deviations ``D_i`` (yaw wrapped).
+    Sigma points ``X_i`` of ``N(mean, P)`` are moved by the exact arc
+    (:func:`~utpp.vehicles.kinematic.exact_arc_update`), the predicted mean is their weighted
+    mean (yaw: circular, see the module docstring) and ``P' = sum_i Wc_i D_i D_i^T + Q`` with
+    the deviations ``D_i`` (yaw wrapped). Computed run by run by the compiled
+    :func:`utpp.kernels.ukf.ukf_predict_into`, the filter the closed loop runs; a covariance
+    whose factorization fails (a variance that rounded to 0) is factored with a jitter of
+    ``1e-12 trace + 1e-300`` on its diagonal, that run alone.
 
     Parameters
     ----------
@@ -197,34 +213,29 @@ def ukf_predict(
 
     Raises
     ------
-    ValueError
-        If a covariance is not positive definite.
+    ParameterError
+        If an argument is out of range or a covariance is not positive definite.
     """
-    for name, value, low in (
-        ("speed", speed, None),
-        ("wheelbase", wheelbase, 0.0),
-        ("dt", dt, 0.0),
-    ):
-        if name == "speed" and np.ndim(speed) > 0:
-            value = np.asarray(speed, dtype=np.float64)
-            ok = bool(np.all(np.isfinite(value)))
-            if not ok:
-                raise ValueError(f"ukf_predict: speed must be finite, got {speed!r}")
-            continue
-        ok = math.isfinite(value) and (low is None or value > low)
-        if not ok:
-            bound = "a finite number" if low is None else "a finite number > 0"
-            raise ValueError(f"ukf_predict: {name} must be {bound}, got {value!r}")
+    for name, value, low in (("wheelbase", wheelbase, 0.0), ("dt", dt, 0.0)):
+        if not (math.isfinite(value) and value > low):
+            raise ParameterError(f"ukf_predict: {name} must be a finite number > 0, got {value!r}")
+    mean, cov, shape = _batch(state)
+    v = _per_run(speed, shape, "speed")
+    if not np.all(np.isfinite(v)):
+        raise ParameterError(f"ukf_predict: speed must be finite, got {speed!r}")
+    delta = _per_run(steer, shape, "steer")
     sp = params.sigma_points
-    s = _cholesky(state.cov, "UkfState.cov")
-    points = sp.points(state.mean, s)  # (..., 7, 3)
-    delta = np.asarray(steer, dtype=np.float64)[..., None]
-    v = speed if np.ndim(speed) == 0 else np.asarray(speed, dtype=np.float64)[..., None]
-    moved = exact_arc_update(points, delta, v, wheelbase, dt)
-    mean = _sigma_mean(moved, sp)
-    dev = _deviation(moved, mean[..., None, :])
-    cov = np.einsum("k,...ki,...kj->...ij", sp.covariance_weights, dev, dev)
-    return UkfState(mean, _symmetric(cov) + params.process_cov)
+    out_mean, out_cov = np.empty_like(mean), np.empty_like(cov)
+    bad = kukf.ukf_predict_many(
+        mean, cov, delta, v, float(wheelbase), float(dt), int(EXACT),
+        np.ascontiguousarray(params.process_cov), sp.alpha, sp.beta, sp.kappa, out_mean, out_cov,
+    )  # fmt: skip
+    if bad >= 0:
+        raise ParameterError(
+            f"UkfState.cov is not positive definite (Cholesky failed) for run {bad}, smallest "
+            f"eigenvalue {float(np.linalg.eigvalsh(cov[bad]).min())!r}"
+        )
+    return UkfState(out_mean.reshape(*shape, 3), out_cov.reshape(*shape, 3, 3))
 
 
 def ukf_update(state: UkfState, z: ArrayLike, params: UkfParameters) -> UkfState:
@@ -234,7 +245,8 @@ def ukf_update(state: UkfState, z: ArrayLike, params: UkfParameters) -> UkfState
     reproduces exactly (predicted measurement = mean, ``P_zz = P + R``, ``P_xz = P``); the
     sigma-point update is therefore the linear Kalman update, computed directly:
     ``K = P (P + R)^-1``, ``mean' = mean + K nu`` with the innovation ``nu = z - mean`` (yaw
-    wrapped), and the Joseph form ``P' = (I - K) P (I - K)^T + K R K^T``, symmetrized.
+    wrapped), and the Joseph form ``P' = (I - K) P (I - K)^T + K R K^T``, symmetrized. Computed
+    run by run by the compiled :func:`utpp.kernels.ukf.ukf_update_into`.
 
     Parameters
     ----------
@@ -250,26 +262,29 @@ def ukf_update(state: UkfState, z: ArrayLike, params: UkfParameters) -> UkfState
 
     Raises
     ------
-    ValueError
+    ParameterError
         If ``z`` does not match the state or ``P + R`` is not positive definite.
     """
     zz = np.asarray(z, dtype=np.float64)
     if zz.shape != state.mean.shape:
-        raise ValueError(f"z must have shape {state.mean.shape} like the state, got {zz.shape}")
+        raise ParameterError(f"z must have shape {state.mean.shape} like the state, got {zz.shape}")
     if not np.all(np.isfinite(zz)):
-        raise ValueError("z must be finite")
-    p, r = state.cov, params.measurement_cov
-    innovation_cov = _symmetric(p + r)
-    c = _cholesky(innovation_cov, "P + R (innovation covariance)")
-    # K = P S^-1 = (S^-1 P)^T for symmetric P and S, with S^-1 from its Cholesky factor.
-    eye = np.broadcast_to(np.eye(POSE_DIM), p.shape)
-    c_inv = np.linalg.solve(c, eye)
-    gain = np.swapaxes(np.swapaxes(c_inv, -1, -2) @ (c_inv @ p), -1, -2)
-    nu = _deviation(zz, state.mean)
-    mean = state.mean + np.einsum("...ij,...j->...i", gain, nu)
-    a = eye - gain
-    cov = a @ p @ np.swapaxes(a, -1, -2) + gain @ r @ np.swapaxes(gain, -1, -2)
-    return UkfState(mean, _symmetric(cov))
+        raise ParameterError("z must be finite")
+    mean, cov, shape = _batch(state)
+    sp = params.sigma_points
+    out_mean, out_cov = np.empty_like(mean), np.empty_like(cov)
+    bad = kukf.ukf_update_many(
+        mean, cov, np.ascontiguousarray(zz.reshape(-1, 3)),
+        np.ascontiguousarray(params.measurement_cov), sp.alpha, sp.beta, sp.kappa, out_mean,
+        out_cov,
+    )  # fmt: skip
+    if bad >= 0:
+        s = cov[bad] + params.measurement_cov
+        raise ParameterError(
+            f"P + R (innovation covariance) is not positive definite (Cholesky failed) for run "
+            f"{bad}, smallest eigenvalue {float(np.linalg.eigvalsh(s).min())!r}"
+        )
+    return UkfState(out_mean.reshape(*shape, 3), out_cov.reshape(*shape, 3, 3))
 
 
 def nees(state: UkfState, truth: ArrayLike) -> NDArray[np.float64]:
@@ -288,13 +303,3 @@ def _deviation(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.flo
     """``a - b`` with the yaw difference wrapped to ``[-pi, pi)``."""
     d = a - b
     return np.concatenate((d[..., :2], wrap_angle(d[..., 2:])), axis=-1)
-
-
-def _sigma_mean(points: NDArray[np.float64], sp: SigmaPoints) -> NDArray[np.float64]:
-    """Weighted mean of sigma points ``(..., 7, 3)``; yaw as the centre point's yaw plus the
-    weighted mean of the wrapped differences to it."""
-    xy = sp.mean(np.moveaxis(points[..., :2], -1, -2))  # (..., 2)
-    yaw0 = points[..., 0, 2]
-    dyaw = wrap_angle(points[..., 2] - yaw0[..., None])
-    yaw = yaw0 + sp.weight_others * np.sum(dyaw[..., 1:], axis=-1)
-    return np.concatenate((xy, yaw[..., None]), axis=-1)

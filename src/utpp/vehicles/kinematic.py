@@ -9,70 +9,89 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
+from utpp.kernels import vehicle as kv
+from utpp.kernels.vehicle import EXACT, PAPER
+
 __all__ = ["Actuator", "Vehicle", "exact_arc_update", "paper_update"]
 
 
+def _step(
+    model: int, poses: ArrayLike, steer: ArrayLike, speed: ArrayLike, wheelbase: float, dt: float
+) -> NDArray[np.float64]:
+    """Broadcast a batch to rows and move them with the compiled model of code ``model``."""
+    q = np.asarray(poses, dtype=np.float64)
+    if q.shape[-1:] != (3,):
+        raise ParameterError(f"poses must have shape (..., 3), got {q.shape}")
+    d = np.asarray(steer, dtype=np.float64)
+    v = np.asarray(speed, dtype=np.float64)
+    shape = np.broadcast_shapes(q.shape[:-1], d.shape, v.shape)
+    rows = np.ascontiguousarray(np.broadcast_to(q, (*shape, 3)).reshape(-1, 3))
+    n = rows.shape[0]
+    out = np.empty((n, 3))
+    kv.step_many(
+        int(model),
+        rows,
+        np.ascontiguousarray(np.broadcast_to(d, shape).reshape(n)),
+        np.ascontiguousarray(np.broadcast_to(v, shape).reshape(n)),
+        float(wheelbase),
+        float(dt),
+        out,
+    )
+    return out.reshape(*shape, 3)
+
+
 def paper_update(
-    poses: ArrayLike, steer: ArrayLike, speed: float, wheelbase: float, dt: float
+    poses: ArrayLike, steer: ArrayLike, speed: ArrayLike, wheelbase: float, dt: float
 ) -> NDArray[np.float64]:
     """The paper's pose update over one period ``T``.
 
     ``beta = v T tan(delta) / L_V`` (eq. 30); the rear axle moves by ``v T (cos beta,
     sin beta)`` in the vehicle frame (eq. 31), i.e. along the *final* heading, and
     ``psi' = psi + beta`` (eq. 32); eq. 33 maps the move to the global frame. This is a first
-    order approximation of the arc: see :func:`exact_arc_update`.
+    order approximation of the arc: see :func:`exact_arc_update`. Computed by the compiled
+    :func:`utpp.kernels.vehicle.paper_update`, the one implementation the closed loop runs.
 
     Parameters
     ----------
     poses : array_like, shape (..., 3)
         Rear-axle poses ``(x, y, yaw)`` [m, m, rad].
     steer : array_like, shape (...)
-        Steering angle ``delta`` [rad], ``|delta| < pi/2``.
-    speed, wheelbase, dt : float
-        ``v_V`` [m/s], ``L_V`` [m], ``T`` [s].
+        Steering angle ``delta`` [rad], ``|delta| < pi/2``; broadcast against the poses.
+    speed : float or array_like, shape (...)
+        ``v_V`` [m/s], broadcast against the poses.
+    wheelbase, dt : float
+        ``L_V`` [m], ``T`` [s].
 
     Returns
     -------
     ndarray, shape (..., 3)
+        The moved poses; the yaw is not wrapped.
 
     References
     ----------
     Paper eq. 30-33.
     """
-    q = np.asarray(poses, dtype=np.float64)
-    step = speed * dt
-    beta = step * np.tan(steer) / wheelbase
-    heading = q[..., 2] + beta
-    return np.stack(
-        (q[..., 0] + step * np.cos(heading), q[..., 1] + step * np.sin(heading), heading), axis=-1
-    )
+    return _step(PAPER, poses, steer, speed, wheelbase, dt)
 
 
 def exact_arc_update(
-    poses: ArrayLike, steer: ArrayLike, speed: float, wheelbase: float, dt: float
+    poses: ArrayLike, steer: ArrayLike, speed: ArrayLike, wheelbase: float, dt: float
 ) -> NDArray[np.float64]:
     """Exact integration of the rear-axle kinematic bicycle over one period ``T``.
 
     With constant ``v`` and ``delta``, the rear axle follows an arc of curvature
     ``tan(delta) / L_V`` and turns by ``beta = v T tan(delta) / L_V``; its chord in the
     vehicle frame is ``v T (sin(beta) / beta, (1 - cos(beta)) / beta)``, written with
-    ``sinc`` so that ``beta = 0`` (straight driving) is exact.
+    ``sinc`` so that ``beta = 0`` (straight driving) is exact. Computed by the compiled
+    :func:`utpp.kernels.vehicle.exact_arc_update`.
 
     Parameters and returns as :func:`paper_update`.
     """
-    q = np.asarray(poses, dtype=np.float64)
-    step = speed * dt
-    beta = step * np.tan(steer) / wheelbase
-    forward = step * np.sinc(beta / math.pi)  # v T sin(beta) / beta
-    left = step * np.sin(beta / 2.0) * np.sinc(beta / (2.0 * math.pi))  # v T (1 - cos beta)/beta
-    c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
-    return np.stack(
-        (q[..., 0] + c * forward - s * left, q[..., 1] + s * forward + c * left, q[..., 2] + beta),
-        axis=-1,
-    )
+    return _step(EXACT, poses, steer, speed, wheelbase, dt)
 
 
-_MODELS = {"paper": paper_update, "exact": exact_arc_update}
+_MODELS = {"paper": PAPER, "exact": EXACT}
 
 
 @dataclass(frozen=True)
@@ -98,9 +117,11 @@ class Vehicle:
         for name in ("wheelbase", "speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"Vehicle.{name} must be a finite number > 0, got {value!r}")
+                raise ParameterError(f"Vehicle.{name} must be a finite number > 0, got {value!r}")
         if self.model not in _MODELS:
-            raise ValueError(f"Vehicle.model must be one of {sorted(_MODELS)}, got {self.model!r}")
+            raise ParameterError(
+                f"Vehicle.model must be one of {sorted(_MODELS)}, got {self.model!r}"
+            )
 
     def step(
         self, poses: ArrayLike, steer: ArrayLike, dt: float, speed: ArrayLike | None = None
@@ -112,7 +133,7 @@ class Vehicle:
         constant speed.
         """
         v = self.speed if speed is None else np.asarray(speed, dtype=np.float64)
-        return _MODELS[self.model](poses, steer, v, self.wheelbase, dt)
+        return _step(_MODELS[self.model], poses, steer, v, self.wheelbase, dt)
 
 
 @dataclass(frozen=True)
@@ -159,20 +180,20 @@ class Actuator:
 
     def __post_init__(self) -> None:
         if self.max_steer is not None and not (0.0 < self.max_steer < math.pi / 2):
-            raise ValueError(f"Actuator.max_steer must be in (0, pi/2), got {self.max_steer!r}")
+            raise ParameterError(f"Actuator.max_steer must be in (0, pi/2), got {self.max_steer!r}")
         if self.max_steer_rate is not None and not (
             math.isfinite(self.max_steer_rate) and self.max_steer_rate > 0.0
         ):
-            raise ValueError(
+            raise ParameterError(
                 f"Actuator.max_steer_rate must be a finite number > 0, got {self.max_steer_rate!r}"
             )
         if not (math.isfinite(self.regulated_min_radius) and self.regulated_min_radius >= 0.0):
-            raise ValueError(
+            raise ParameterError(
                 "Actuator.regulated_min_radius must be a finite number >= 0, "
                 f"got {self.regulated_min_radius!r}"
             )
         if not (math.isfinite(self.regulated_min_speed) and self.regulated_min_speed > 0.0):
-            raise ValueError(
+            raise ParameterError(
                 "Actuator.regulated_min_speed must be a finite number > 0, "
                 f"got {self.regulated_min_speed!r}"
             )
@@ -183,21 +204,34 @@ class Actuator:
         return self.regulated_min_radius > 0.0
 
     def steering(self, command: ArrayLike, previous: ArrayLike, dt: float) -> NDArray[np.float64]:
-        """The applied steering [rad] from the commanded and the previous applied one."""
-        delta = np.asarray(command, dtype=np.float64)
-        if self.max_steer is not None:
-            delta = np.clip(delta, -self.max_steer, self.max_steer)
-        if self.max_steer_rate is not None:
-            prev = np.asarray(previous, dtype=np.float64)
-            step = self.max_steer_rate * dt
-            delta = prev + np.clip(delta - prev, -step, step)
-        return delta
+        """The applied steering [rad] from the commanded and the previous applied one
+        (broadcast together), by the compiled :func:`utpp.kernels.vehicle.actuator_steering`."""
+        u = np.asarray(command, dtype=np.float64)
+        prev = np.asarray(previous, dtype=np.float64)
+        shape = np.broadcast_shapes(u.shape, prev.shape)
+        n = math.prod(shape)
+        out = np.empty(n)
+        kv.actuator_many(
+            np.ascontiguousarray(np.broadcast_to(u, shape).reshape(n)),
+            np.ascontiguousarray(np.broadcast_to(prev, shape).reshape(n)),
+            float(dt),
+            math.inf if self.max_steer is None else self.max_steer,
+            math.inf if self.max_steer_rate is None else self.max_steer_rate,
+            out,
+        )
+        return out.reshape(shape)
 
     def speed(self, steer: ArrayLike, speed: float, wheelbase: float) -> NDArray[np.float64]:
-        """The regulated speed [m/s] of each run for the applied steering ``steer`` [rad]."""
-        t = np.abs(np.tan(np.asarray(steer, dtype=np.float64)))
-        if not self.regulates_speed:
-            return np.full(t.shape, float(speed))
-        with np.errstate(divide="ignore"):
-            ratio = np.where(t > 0.0, wheelbase / (self.regulated_min_radius * t), np.inf)
-        return np.maximum(self.regulated_min_speed, speed * np.minimum(1.0, ratio))
+        """The regulated speed [m/s] of each run for the applied steering ``steer`` [rad], by
+        the compiled :func:`utpp.kernels.vehicle.regulated_speed`."""
+        d = np.asarray(steer, dtype=np.float64)
+        out = np.empty(d.size)
+        kv.regulated_speed_many(
+            np.ascontiguousarray(d.reshape(-1)),
+            float(speed),
+            float(wheelbase),
+            self.regulated_min_radius,
+            self.regulated_min_speed,
+            out,
+        )
+        return out.reshape(d.shape)
