@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from oracle.numpy_simulate import perceived_pose
 from utpp.cli import main
 from utpp.controllers import PurePursuit, UnscentedPurePursuit, pursuit_angle
 from utpp.controllers.baselines import MonteCarloPurePursuit
@@ -16,7 +17,7 @@ from utpp.sim.config import ConfigError, apply_overrides, build_experiment, pars
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import simulate
 from utpp.study.compare import CONTROLLER_TYPES
-from utpp.uncertainty.noise import MeasurementNoise, perceived_pose
+from utpp.uncertainty.noise import MeasurementNoise
 from utpp.uncertainty.ukf import UkfState, nees
 from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
 from utpp.vehicles.kinematic import Actuator, Vehicle

@@ -35,12 +35,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from oracle.numpy_controllers import Steering, is_monte_carlo, oracle_controller, samples_of
 from oracle.numpy_roads import oracle_road
+from oracle.numpy_ukf import ukf_predict, ukf_update
+from oracle.numpy_vehicle import actuator_steering, exact_arc_update, paper_update, regulated_speed
 from utpp.frames import as_poses, wrap_angle
 from utpp.kernels.rng import normals as philox_normals
 from utpp.roads.base import Road
 from utpp.sim.simulate import SimulationResult
-from utpp.uncertainty.noise import MeasurementNoise, PaperNoise, perceived_pose
-from utpp.uncertainty.ukf import UkfParameters, UkfState, ukf_predict, ukf_update
+from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
+from utpp.uncertainty.ukf import UkfParameters, UkfState
 from utpp.vehicles.kinematic import Actuator, Vehicle
 
 __all__ = ["Controller", "SimulationResult", "run_normals", "run_stream", "simulate"]
@@ -271,19 +273,28 @@ def simulate(
             )
         if actuator is not None:
             commands[:, k] = command.angle
-            applied = actuator.steering(command.angle, applied, dt)
+            applied = actuator_steering(
+                command.angle, applied, dt, actuator.max_steer, actuator.max_steer_rate
+            )
         else:
             applied = command.angle
         poses[:, k], steer[:, k], fallback[:, k] = pose, applied, command.fallback
         stations[:, k] = station
         speed = None
         if regulated:
-            speed = actuator.speed(applied, vehicle.speed, vehicle.wheelbase)
+            speed = regulated_speed(
+                applied,
+                vehicle.speed,
+                vehicle.wheelbase,
+                actuator.regulated_min_radius,
+                actuator.regulated_min_speed,
+            )
             speeds[:, k] = speed
         if k == steps or (end is not None and np.any(station >= end)):
             rows = k + 1
             break
-        pose = vehicle.step(pose, applied, dt, speed)
+        move = exact_arc_update if vehicle.model == "exact" else paper_update
+        pose = move(pose, applied, vehicle.speed if speed is None else speed, vehicle.wheelbase, dt)
         if measured:
             pose = pose + normals[:, k] @ noise.process.factor.T
             if state is not None:
@@ -311,4 +322,34 @@ def simulate(
         speed=speeds,
         observed=observed,
         estimate_cov=covs,
+    )
+
+
+def perceived_pose(
+    road, measured: ArrayLike, error: ArrayLike, station: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """The measured pose moved by the inverse of the road detection error (see
+    :class:`MeasurementNoise`): ``p' = P + R(-phi) (z - P - a t - b n)``, ``psi' = psi - phi``.
+
+    Parameters
+    ----------
+    road : Road
+    measured : array_like, shape (..., 3)
+        Measured rear-axle poses [m, m, rad].
+    error : array_like, shape (..., 3)
+        Road detection errors ``(a, b, phi)`` [m, m, rad].
+    station : array_like, optional
+        Road station [m] of each measured pose (where the road's searches start).
+    """
+    z = as_poses(measured)
+    r = np.asarray(error, dtype=np.float64)
+    p = road.nearest_point(z[..., :2], station)
+    psi = road.heading_at(z[..., :2], station)
+    c, s = np.cos(psi), np.sin(psi)
+    a, b, phi = r[..., 0], r[..., 1], r[..., 2]
+    dx = z[..., 0] - p[..., 0] - a * c + b * s
+    dy = z[..., 1] - p[..., 1] - a * s - b * c
+    cp, sp = np.cos(phi), np.sin(phi)
+    return np.stack(
+        (p[..., 0] + cp * dx + sp * dy, p[..., 1] - sp * dx + cp * dy, z[..., 2] - phi), axis=-1
     )

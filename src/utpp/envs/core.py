@@ -32,7 +32,8 @@ from utpp.sim.config import (
     build_experiment,
     load_config,
 )
-from utpp.sim.simulate import LANE_HALF_WIDTH, LoopData, loop_data
+from utpp.sim.metrics import LANE_HALF_WIDTH
+from utpp.sim.simulate import LoopData, loop_data
 
 __all__ = ["ACTIONS", "EnvBatch", "EnvOptions", "UkfFailedError", "resolve_config"]
 

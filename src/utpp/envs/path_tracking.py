@@ -22,7 +22,7 @@ from utpp.envs import batch as kb
 from utpp.envs.core import DEFAULT_AHEAD, DEFAULT_RATE_WEIGHT, EnvBatch, EnvOptions, resolve_config
 from utpp.kernels import loop as kl
 from utpp.sim.config import ConfigError, ExperimentConfig
-from utpp.sim.simulate import LANE_HALF_WIDTH
+from utpp.sim.metrics import LANE_HALF_WIDTH
 
 __all__ = ["PathTrackingEnv", "PathTrackingVectorEnv", "observation_names"]
 

@@ -57,7 +57,7 @@ from utpp.roads.curve import CurveRoad
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
-from utpp.vehicles.kinematic import Actuator, Vehicle
+from utpp.vehicles.kinematic import REGULATED_MIN_SPEED, Actuator, Vehicle
 
 __all__ = [
     "ConfigError",
@@ -261,7 +261,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
             ),
         ),
         regulated_min_radius=_Field(float, 0.0, _non_negative),
-        regulated_min_speed=_Field(float, 0.5, _positive),
+        regulated_min_speed=_Field(float, REGULATED_MIN_SPEED, _positive),
     ),
     "controller": _spec(
         type=_Field(str, "utpp", _one_of(*CONTROLLER_TYPES)),

@@ -28,14 +28,21 @@ from numpy.typing import ArrayLike, NDArray
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
 
 __all__ = [
+    "LANE_HALF_WIDTH",
     "METRIC_NAMES",
     "METRIC_UNITS",
+    "SETTLE_BAND",
     "RunMetrics",
     "metrics_from_columns",
     "run_metrics",
 ]
 
 #: Names of the per-run scalar metrics, in column order (see :meth:`RunMetrics.as_columns`).
+SETTLE_BAND = 0.1
+"""[m]: a run has settled from the first step after which ``|e| <`` this band for good."""
+LANE_HALF_WIDTH = 1.75
+"""[m]: half the width of the lane of the time-outside-lane metric (a 3.5 m lane)."""
+
 METRIC_NAMES: tuple[str, ...] = (
     "rms_lateral",
     "max_lateral",
@@ -243,8 +250,8 @@ def run_metrics(
     dt: float,
     *,
     fallback: ArrayLike | None = None,
-    settle_band: float = 0.1,
-    lane_half_width: float = 1.75,
+    settle_band: float = SETTLE_BAND,
+    lane_half_width: float = LANE_HALF_WIDTH,
     rows: ArrayLike | None = None,
 ) -> RunMetrics:
     """Compute per-run tracking metrics from sampled trajectories.

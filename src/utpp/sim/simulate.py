@@ -38,7 +38,7 @@ from utpp.kernels import loop as kl
 from utpp.kernels.road import RoadTable
 from utpp.roads.base import Road
 from utpp.roads.table import build_table, start_stations
-from utpp.sim.metrics import RunMetrics, metrics_from_columns
+from utpp.sim.metrics import LANE_HALF_WIDTH, SETTLE_BAND, RunMetrics, metrics_from_columns
 from utpp.sim.progress import runs_done
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
@@ -46,7 +46,6 @@ from utpp.vehicles.kinematic import Actuator, Vehicle
 
 __all__ = ["Controller", "SimulationResult", "TooLargeError", "available_memory", "simulate"]
 
-SETTLE_BAND, LANE_HALF_WIDTH = 0.1, 1.75
 """Default settling band [m] and lane half width [m] of the streamed metrics."""
 
 

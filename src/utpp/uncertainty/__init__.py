@@ -1,7 +1,7 @@
 """Pose uncertainty: covariances and the scaled unscented transform (paper, sections A and D),
 the noise models of a simulation (eq. 46 and a measurement model) and the pose UKF."""
 
-from utpp.uncertainty.noise import MeasurementNoise, PaperNoise, perceived_pose
+from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters, UkfState, nees, ukf_predict, ukf_update
 from utpp.uncertainty.unscented import (
     POSE_DIM,
@@ -20,7 +20,6 @@ __all__ = [
     "UkfParameters",
     "UkfState",
     "nees",
-    "perceived_pose",
     "sqrt_covariance",
     "symmetric_matrix",
     "ukf_predict",

@@ -13,11 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from utpp.frames import as_poses
 from utpp.roads.base import Road
 from utpp.uncertainty.unscented import PoseCovariance
 
-__all__ = ["MeasurementNoise", "PaperNoise", "perceived_pose"]
+__all__ = ["MeasurementNoise", "PaperNoise"]
 
 
 @dataclass(frozen=True)
@@ -123,7 +122,7 @@ class MeasurementNoise:
     This is exact for a straight road; on a curve, the rotation is about the current nearest
     point (which moves with the vehicle) and the shifted road's curvature is not changed to
     ``1 / (R -+ b)``, so it holds to first order in ``b / R`` and ``phi``
-    (:func:`perceived_pose`).
+    (:func:`utpp.kernels.loop.perceived_pose`).
 
     Parameters
     ----------
@@ -155,33 +154,3 @@ class MeasurementNoise:
     def hold_steps(self, dt: float) -> int:
         """Steps a road error is held: ``max(1, ceil(T_c / dt))``."""
         return max(1, math.ceil(self.correlation_time / dt - 1e-12))
-
-
-def perceived_pose(
-    road: Road, measured: ArrayLike, error: ArrayLike, station: ArrayLike | None = None
-) -> NDArray[np.float64]:
-    """The measured pose moved by the inverse of the road detection error (see
-    :class:`MeasurementNoise`): ``p' = P + R(-phi) (z - P - a t - b n)``, ``psi' = psi - phi``.
-
-    Parameters
-    ----------
-    road : Road
-    measured : array_like, shape (..., 3)
-        Measured rear-axle poses [m, m, rad].
-    error : array_like, shape (..., 3)
-        Road detection errors ``(a, b, phi)`` [m, m, rad].
-    station : array_like, optional
-        Road station [m] of each measured pose (where the road's searches start).
-    """
-    z = as_poses(measured)
-    r = np.asarray(error, dtype=np.float64)
-    p = road.nearest_point(z[..., :2], station)
-    psi = road.heading_at(z[..., :2], station)
-    c, s = np.cos(psi), np.sin(psi)
-    a, b, phi = r[..., 0], r[..., 1], r[..., 2]
-    dx = z[..., 0] - p[..., 0] - a * c + b * s
-    dy = z[..., 1] - p[..., 1] - a * s - b * c
-    cp, sp = np.cos(phi), np.sin(phi)
-    return np.stack(
-        (p[..., 0] + cp * dx + sp * dy, p[..., 1] - sp * dx + cp * dy, z[..., 2] - phi), axis=-1
-    )

@@ -13,7 +13,16 @@ from utpp.errors import ParameterError
 from utpp.kernels import vehicle as kv
 from utpp.kernels.vehicle import EXACT, PAPER
 
-__all__ = ["Actuator", "Vehicle", "exact_arc_update", "paper_update"]
+__all__ = [
+    "REGULATED_MIN_SPEED",
+    "Actuator",
+    "Vehicle",
+    "exact_arc_update",
+    "paper_update",
+]
+
+REGULATED_MIN_SPEED = 0.5
+"""Default ``v_min`` [m/s] of the curvature-regulated speed (:class:`Actuator`)."""
 
 
 def _step(
@@ -176,7 +185,7 @@ class Actuator:
     max_steer: float | None = None
     max_steer_rate: float | None = None
     regulated_min_radius: float = 0.0
-    regulated_min_speed: float = 0.5
+    regulated_min_speed: float = REGULATED_MIN_SPEED
 
     def __post_init__(self) -> None:
         if self.max_steer is not None and not (0.0 < self.max_steer < math.pi / 2):

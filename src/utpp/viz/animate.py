@@ -18,9 +18,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from utpp.sim.metrics import LANE_HALF_WIDTH
 from utpp.sim.output import atomic_file
 from utpp.sim.progress import Progress
-from utpp.sim.simulate import LANE_HALF_WIDTH
 from utpp.viz.report.page import COLORS, folder_replays
 from utpp.viz.report.replay import ControllerReplay, ReportError, road_outline
 

@@ -25,9 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from utpp import __version__
-from utpp.sim.metrics import METRIC_NAMES
+from utpp.sim.metrics import LANE_HALF_WIDTH, METRIC_NAMES
 from utpp.sim.output import atomic_file
-from utpp.sim.simulate import LANE_HALF_WIDTH
 from utpp.study.compare import _DISPLAY, _SETTLED, sanitize_label
 from utpp.viz.report.replay import (
     ControllerReplay,

@@ -37,7 +37,7 @@ from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.table import build_table, frames, project_points
 from utpp.sim.config import ExperimentConfig, build_experiment, load_config
-from utpp.sim.metrics import METRIC_NAMES
+from utpp.sim.metrics import LANE_HALF_WIDTH, METRIC_NAMES
 from utpp.sim.simulate import SimulationResult, simulate
 from utpp.study.experiments import result_metrics
 
@@ -214,7 +214,7 @@ def road_outline(
     road: Road,
     *,
     spacing: float | None = None,
-    band: float = 1.75,
+    band: float = LANE_HALF_WIDTH,
     near: NDArray[np.float64] | None = None,
 ) -> RoadOutline:
     """The centre line (and lane edges) of a road, sampled every ``spacing`` metres.
