@@ -14,10 +14,10 @@ from utpp.roads.base import Road
 from utpp.roads.opendrive import SampledLane
 from utpp.sim.metrics import METRIC_UNITS
 from utpp.sim.simulate import SimulationResult
-from utpp.study.stats import Interval
 
 if TYPE_CHECKING:
     from utpp.sim.maneuver import ManeuverResult
+    from utpp.study.stats import Interval  # intervals are drawn, never computed, here
 
 __all__ = [
     "CASE_COLORS",
