@@ -13,6 +13,7 @@ __all__ = [
     "InterruptedRun",
     "MapError",
     "OutputError",
+    "ParameterError",
     "ResultFolderError",
     "RouteError",
     "UtppError",
@@ -26,6 +27,11 @@ class UtppError(Exception):
 
 class ConfigError(UtppError, ValueError):
     """An experiment file, an override or a parameter value that utpp refuses."""
+
+
+class ParameterError(UtppError, ValueError):
+    """A value that a public object or function refuses: a dataclass field out of range
+    (checked in ``__post_init__``), an array of the wrong shape, a non-finite number."""
 
 
 class MapError(UtppError, ValueError):
@@ -45,7 +51,16 @@ class ResultFolderError(ConfigError):
 
 
 class InterruptedRun(UtppError, RuntimeError):
-    """A long command stopped by the user; what finished is kept."""
+    """A long command stopped before it finished; what finished is kept.
+
+    Attributes
+    ----------
+    keyboard : bool
+        True when the user stopped it (Ctrl-C; the command line exits with code 130), False
+        when it stopped for another reason, such as a lost worker (exit code 1).
+    """
+
+    keyboard: bool = True
 
 
 class UtppWarning(UtppError, UserWarning):

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
+
 __all__ = ["as_poses", "to_global", "to_vehicle", "wrap_angle"]
 
 
@@ -30,9 +32,9 @@ def as_poses(poses: ArrayLike, name: str = "poses") -> NDArray[np.float64]:
     """
     arr = np.asarray(poses, dtype=np.float64)
     if arr.ndim == 0 or arr.shape[-1] != 3:
-        raise ValueError(f"{name} must have shape (..., 3) for (x, y, yaw), got {arr.shape}")
+        raise ParameterError(f"{name} must have shape (..., 3) for (x, y, yaw), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got a NaN or infinite value")
+        raise ParameterError(f"{name} must be finite, got a NaN or infinite value")
     return arr
 
 

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from utpp.envs import batch as kb
 from utpp.envs.core import DEFAULT_AHEAD, DEFAULT_RATE_WEIGHT, EnvBatch, EnvOptions, resolve_config
+from utpp.errors import ParameterError
 from utpp.kernels import loop as kl
 from utpp.sim.config import ConfigError, ExperimentConfig
 from utpp.sim.simulate import LANE_HALF_WIDTH
@@ -87,12 +88,12 @@ def _actions(actions: Any, n: int) -> NDArray[np.float64]:
     try:
         a = np.asarray(actions, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"action must be numbers [rad], got {actions!r}") from None
+        raise ParameterError(f"action must be numbers [rad], got {actions!r}") from None
     if a.size != n:
-        raise ValueError(f"action must hold {n} steering value(s) [rad], got shape {a.shape}")
+        raise ParameterError(f"action must hold {n} steering value(s) [rad], got shape {a.shape}")
     a = np.ascontiguousarray(a.reshape(n))
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"action must be finite [rad], got {actions!r}")
+        raise ParameterError(f"action must be finite [rad], got {actions!r}")
     return a
 
 
@@ -260,11 +261,13 @@ class PathTrackingVectorEnv(VectorEnv):
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=np.bool_)
             if mask.shape != (n,):
-                raise ValueError(f"options['reset_mask'] must have shape ({n},), got {mask.shape}")
+                raise ParameterError(
+                    f"options['reset_mask'] must have shape ({n},), got {mask.shape}"
+                )
         if isinstance(seed, Sequence) and not isinstance(seed, str):
             seeds = [_seed(s) for s in seed]
             if len(seeds) != n:
-                raise ValueError(f"seed must be one integer or {n} integers, got {len(seeds)}")
+                raise ParameterError(f"seed must be one integer or {n} integers, got {len(seeds)}")
             super().reset(seed=seeds[0])
             core.seeds[mask] = np.array(seeds, dtype=np.int64)[mask]
             core.runs[mask] = 0
@@ -321,5 +324,5 @@ class PathTrackingVectorEnv(VectorEnv):
 
 def _seed(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or not 0 <= value < 2**63:
-        raise ValueError(f"seed must be an integer in [0, 2**63), got {value!r}")
+        raise ParameterError(f"seed must be an integer in [0, 2**63), got {value!r}")
     return int(value)

@@ -51,6 +51,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from utpp.errors import ParameterError
 from utpp.kernels.jit import KERNEL
 
 __all__ = [
@@ -286,13 +287,13 @@ def _fill_normals(out: NDArray[np.float64], seed: int, first_run: int, stream: i
 def _check_int(name: str, value: object, low: int, high: int) -> int:
     """``value`` as a Python int in ``[low, high)``, else a ValueError naming the argument."""
     if isinstance(value, bool) or not isinstance(value, Integral):
-        raise ValueError(
+        raise ParameterError(
             f"{name} must be an integer in [{low}, {high}), got {value!r} "
             f"of type {type(value).__name__}"
         )
     number = int(value)
     if not low <= number < high:
-        raise ValueError(f"{name} must be an integer in [{low}, {high}), got {number}")
+        raise ParameterError(f"{name} must be an integer in [{low}, {high}), got {number}")
     return number
 
 

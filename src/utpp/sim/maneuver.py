@@ -107,7 +107,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import Steering
 from utpp.controllers.baselines import Stanley
-from utpp.errors import MapError
+from utpp.errors import MapError, ParameterError
 from utpp.frames import as_poses
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, Polyline
@@ -170,11 +170,11 @@ class PathSegment:
     def __post_init__(self) -> None:
         p = np.array(self.points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2 or not np.all(np.isfinite(p)):
-            raise ValueError(
+            raise ParameterError(
                 f"PathSegment.points must be finite with shape (N >= 2, 2), got {p.shape}"
             )
         if self.direction not in (1, -1):
-            raise ValueError(f"PathSegment.direction must be 1 or -1, got {self.direction!r}")
+            raise ParameterError(f"PathSegment.direction must be 1 or -1, got {self.direction!r}")
         p.setflags(write=False)
         object.__setattr__(self, "points", p)
 
@@ -222,7 +222,7 @@ def split_at_cusps(
         back, or a turn back without a change of direction (module docstring, "Cusps").
     """
     if not (isinstance(cusp_deg, int | float) and 90.0 <= cusp_deg <= 179.0):
-        raise ValueError(f"cusp_deg must be in [90, 179] deg, got {cusp_deg!r}")
+        raise ParameterError(f"cusp_deg must be in [90, 179] deg, got {cusp_deg!r}")
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 2:
         raise ManeuverError(f"points must have shape (N, 2), got {p.shape}")
@@ -327,7 +327,7 @@ def reversing_steer(
         The physical steering angle [rad], positive to the left.
     """
     if direction not in (1, -1):
-        raise ValueError(f"direction must be 1 or -1, got {direction!r}")
+        raise ParameterError(f"direction must be 1 or -1, got {direction!r}")
     _check_controller(controller, direction)
     if factor is None:
         out = controller.steer(road, travel_poses(poses, direction), speed)
@@ -338,7 +338,7 @@ def reversing_steer(
 
 def _check_controller(controller: object, direction: int) -> None:
     if direction < 0 and isinstance(controller, Stanley):
-        raise ValueError(
+        raise ParameterError(
             "Stanley cannot reverse here: under the reversal transform its front-axle reference "
             "would be a point one wheelbase behind the rear axle (no axle of the vehicle); use "
             "a pure-pursuit controller (pp, utpp, mc-pp, ci-pp)"
@@ -505,13 +505,13 @@ def simulate_maneuver(
     """
     segments = tuple(segments)
     if not segments or not all(isinstance(s, PathSegment) for s in segments):
-        raise ValueError("segments must be a non-empty sequence of PathSegment")
+        raise ParameterError("segments must be a non-empty sequence of PathSegment")
     for seg in segments:
         _check_controller(controller, seg.direction)
     step = vehicle.speed * float(dt)
     for j, seg in enumerate(segments):
         if seg.length < step:
-            raise ValueError(
+            raise ParameterError(
                 f"segment {j} (waypoints {seg.rows[0]} to {seg.rows[1]}) is {seg.length:.6g} m "
                 f"long, shorter than one step speed * dt = {step:.6g} m"
             )
@@ -590,13 +590,13 @@ def parallel_parking_waypoints(
         ("spacing", spacing),
     ):
         if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"{name} must be a finite number > 0 m, got {value!r}")
+            raise ParameterError(f"{name} must be a finite number > 0 m, got {value!r}")
     if offset >= 4.0 * radius:
-        raise ValueError(f"offset = {offset!r} m must be < 4 radius = {4.0 * radius!r} m")
+        raise ParameterError(f"offset = {offset!r} m must be < 4 radius = {4.0 * radius!r} m")
     a = math.acos(1.0 - offset / (2.0 * radius))
     back = 2.0 * radius * math.sin(a)
     if approach <= back:
-        raise ValueError(f"approach = {approach!r} m must be > 2 radius sin a = {back:.6g} m")
+        raise ParameterError(f"approach = {approach!r} m must be > 2 radius sin a = {back:.6g} m")
 
     def fractions(length: float) -> NDArray[np.float64]:
         return np.linspace(0.0, 1.0, max(1, math.ceil(length / spacing)) + 1)
@@ -677,7 +677,7 @@ def run_maneuver(config: Any) -> ManeuverResult:
     from utpp.sim.config import ConfigError, ExperimentConfig, build_experiment
 
     if not isinstance(config, ExperimentConfig) or config.road.get("type") != "maneuver":
-        raise ValueError("run_maneuver needs an ExperimentConfig with [road] type = 'maneuver'")
+        raise ParameterError("run_maneuver needs an ExperimentConfig with [road] type = 'maneuver'")
     segments = maneuver_segments(config.road)
     s = config.simulation
     (x0, y0), (x1, y1) = segments[0].points[:2]
@@ -789,7 +789,9 @@ def write_maneuver(
     from utpp.viz.plotting import maneuver_figure, save_figure
 
     if trajectories not in ("csv", "npz", "none"):
-        raise ValueError(f"trajectory format must be 'csv', 'npz' or 'none', got {trajectories!r}")
+        raise ParameterError(
+            f"trajectory format must be 'csv', 'npz' or 'none', got {trajectories!r}"
+        )
     traj, metrics = maneuver_tables(result)
     reached = result.reached_end
     with atomic_output(out_dir) as stage:

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
 
 __all__ = [
@@ -72,16 +73,16 @@ def _check_positive(name: str, value: float) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number > 0; got {value!r}") from None
+        raise ParameterError(f"{name} must be a finite number > 0; got {value!r}") from None
     if not np.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
+        raise ParameterError(f"{name} must be a finite number > 0; got {value!r}")
     return v
 
 
 def _check_finite(name: str, arr: NDArray[np.float64]) -> None:
     bad = ~np.isfinite(arr)
     if bad.any():
-        raise ValueError(
+        raise ParameterError(
             f"{name} (shape {arr.shape}) contains {int(bad.sum())} NaN or inf value(s); "
             "expected finite values only"
         )
@@ -91,7 +92,9 @@ def _as_float_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
     try:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real numeric array; got {value!r} ({exc})") from None
+        raise ParameterError(
+            f"{name} must be a real numeric array; got {value!r} ({exc})"
+        ) from None
 
 
 def _check_fallback(fallback: ArrayLike | None, runs: int) -> NDArray[np.int64]:
@@ -99,14 +102,18 @@ def _check_fallback(fallback: ArrayLike | None, runs: int) -> NDArray[np.int64]:
         return np.zeros(runs, dtype=np.int64)
     arr = np.asarray(fallback)
     if arr.shape != (runs,):
-        raise ValueError(f"fallback has shape {arr.shape}; expected ({runs},), one count per run")
+        raise ParameterError(
+            f"fallback has shape {arr.shape}; expected ({runs},), one count per run"
+        )
     is_int = np.issubdtype(arr.dtype, np.integer)
     if not (is_int or np.issubdtype(arr.dtype, np.floating)):
-        raise ValueError(f"fallback must hold non-negative integer counts; got dtype {arr.dtype}")
+        raise ParameterError(
+            f"fallback must hold non-negative integer counts; got dtype {arr.dtype}"
+        )
     if not is_int and (not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr))):
-        raise ValueError("fallback must hold non-negative integer counts; got non-integers")
+        raise ParameterError("fallback must hold non-negative integer counts; got non-integers")
     if np.any(arr < 0):
-        raise ValueError(f"fallback must hold non-negative integer counts; got min {arr.min()}")
+        raise ParameterError(f"fallback must hold non-negative integer counts; got min {arr.min()}")
     return arr.astype(np.int64)
 
 
@@ -194,7 +201,7 @@ class RunMetrics:
     def __post_init__(self) -> None:
         runs = np.shape(self.rms_lateral)
         if len(runs) != 1:
-            raise ValueError(f"rms_lateral must be 1-D (one value per run); got shape {runs}")
+            raise ParameterError(f"rms_lateral must be 1-D (one value per run); got shape {runs}")
         for name in METRIC_NAMES:
             dtype: type = np.float64
             if name == "settled":
@@ -203,7 +210,9 @@ class RunMetrics:
                 dtype = np.int64
             arr = _readonly(getattr(self, name), dtype)
             if arr.shape != runs:
-                raise ValueError(f"{name} has shape {arr.shape}; expected {runs} like rms_lateral")
+                raise ParameterError(
+                    f"{name} has shape {arr.shape}; expected {runs} like rms_lateral"
+                )
             object.__setattr__(self, name, arr)
 
     @property
@@ -289,17 +298,19 @@ def run_metrics(
     """
     e = _as_float_array("lateral", lateral)
     if e.ndim != 2:
-        raise ValueError(f"lateral must be a 2-D array of shape (runs, n); got shape {e.shape}")
+        raise ParameterError(f"lateral must be a 2-D array of shape (runs, n); got shape {e.shape}")
     runs, n = e.shape
     if runs < 1 or n < 2:
-        raise ValueError(
+        raise ParameterError(
             f"lateral has shape {e.shape}; expected (runs, n) with runs >= 1 and n >= 2 samples"
         )
     psi = _as_float_array("heading_error", heading_error)
     delta = _as_float_array("steer", steer)
     for name, arr in (("heading_error", psi), ("steer", delta)):
         if arr.shape != e.shape:
-            raise ValueError(f"{name} has shape {arr.shape}; expected {e.shape} to match lateral")
+            raise ParameterError(
+                f"{name} has shape {arr.shape}; expected {e.shape} to match lateral"
+            )
     dt = _check_positive("dt", dt)
     settle_band = _check_positive("settle_band", settle_band)
     lane_half_width = _check_positive("lane_half_width", lane_half_width)
@@ -308,9 +319,9 @@ def run_metrics(
     else:
         lengths = np.asarray(rows)
         if lengths.shape != (runs,) or not np.issubdtype(lengths.dtype, np.integer):
-            raise ValueError(f"rows must be integers of shape ({runs},), got {lengths!r}")
+            raise ParameterError(f"rows must be integers of shape ({runs},), got {lengths!r}")
         if np.any(lengths < 2) or np.any(lengths > n):
-            raise ValueError(f"rows must lie in [2, {n}], got {lengths.min()}..{lengths.max()}")
+            raise ParameterError(f"rows must lie in [2, {n}], got {lengths.min()}..{lengths.max()}")
         lengths = lengths.astype(np.int64)
     valid = np.arange(n)[None, :] < lengths[:, None]
     for name, arr in (("lateral", e), ("heading_error", psi), ("steer", delta)):

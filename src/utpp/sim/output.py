@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from utpp.errors import OutputError
+from utpp.errors import OutputError, ParameterError
 from utpp.sim.simulate import SimulationResult
 
 __all__ = [
@@ -547,7 +547,7 @@ def write_trajectories(path: Path, result: SimulationResult, fmt: str) -> Path |
             rows=result.row_counts,
         )
         return target
-    raise ValueError(f"trajectory format must be 'csv', 'npz' or 'none', got {fmt!r}")
+    raise ParameterError(f"trajectory format must be 'csv', 'npz' or 'none', got {fmt!r}")
 
 
 def provenance() -> dict[str, str]:

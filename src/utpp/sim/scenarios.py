@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from utpp.errors import ParameterError
 from utpp.sim.config import ExperimentConfig, parse_config
 
 __all__ = ["PAPER_CASES", "PAPER_ROADS", "paper_config"]
@@ -40,9 +41,9 @@ def paper_config(
     ``[uncertainty.vehicle]``; the paper only gives the sum ``Sigma_V + Sigma_R``.
     """
     if road not in PAPER_ROADS:
-        raise ValueError(f"road must be one of {sorted(PAPER_ROADS)}, got {road!r}")
+        raise ParameterError(f"road must be one of {sorted(PAPER_ROADS)}, got {road!r}")
     if case not in PAPER_CASES:
-        raise ValueError(f"case must be one of {sorted(PAPER_CASES)}, got {case!r}")
+        raise ParameterError(f"case must be one of {sorted(PAPER_CASES)}, got {case!r}")
     spec = PAPER_CASES[case]
     return parse_config(
         {

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import Steering
 from utpp.controllers.compiled import controller_vector
-from utpp.errors import UtppError
+from utpp.errors import ParameterError, UtppError
 from utpp.frames import as_poses
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
@@ -188,7 +188,7 @@ def _check_memory(runs: int, steps: int, trajectories: bool, samples: int) -> No
 
 def _check(name: str, value: object, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        raise ParameterError(f"{name} must be an integer >= {low}, got {value!r}")
     return int(value)
 
 
@@ -247,10 +247,10 @@ def loop_data(
         factors[2] = noise.vehicle.factor
         factors[3] = noise.road.factor
     elif noise is not None:
-        raise ValueError(f"noise must be a PaperNoise or a MeasurementNoise, got {noise!r}")
+        raise ParameterError(f"noise must be a PaperNoise or a MeasurementNoise, got {noise!r}")
     if estimator is not None:
         if not isinstance(noise, MeasurementNoise):
-            raise ValueError("an estimator needs noise=MeasurementNoise(...) (a measured pose)")
+            raise ParameterError("an estimator needs noise=MeasurementNoise(...) (a measured pose)")
         n[kl.N_UKF] = 1.0
         sp = estimator.sigma_points
         n[kl.N_UT_ALPHA], n[kl.N_UT_BETA], n[kl.N_UT_KAPPA] = sp.alpha, sp.beta, sp.kappa
@@ -377,16 +377,16 @@ def simulate(
     SimulationResult, or RunMetrics with ``trajectories=False``
     """
     if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
-        raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
+        raise ParameterError(f"dt must be a finite number > 0 s, got {dt!r}")
     steps = _check("steps", steps, 1)
     runs = _check("runs", runs, 1)
     seed = _check("seed", seed, 0)
     first_run = _check("first_run", first_run, 0)
     if seed >= 2**63:
-        raise ValueError(f"seed must be < 2**63, got {seed!r}")
+        raise ParameterError(f"seed must be < 2**63, got {seed!r}")
     for name, value in (("settle_band", settle_band), ("lane_half_width", lane_half_width)):
         if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"{name} must be a finite number > 0 m, got {value!r}")
+            raise ParameterError(f"{name} must be a finite number > 0 m, got {value!r}")
     data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
     _check_memory(runs, steps, trajectories, int(data.ctrl[kc.C_SAMPLES]))
     q = as_poses(start, "start")
@@ -395,7 +395,9 @@ def simulate(
     elif q.shape == (runs, 3):
         starts = q
     else:
-        raise ValueError(f"start must have shape (3,) or (runs, 3) = ({runs}, 3), got {q.shape}")
+        raise ParameterError(
+            f"start must have shape (3,) or (runs, 3) = ({runs}, 3), got {q.shape}"
+        )
     s_starts = start_stations(data.table, starts)
     rows = np.empty((runs, steps + 1, kl.R_SIZE)) if trajectories else np.empty((0, 0, 0))
     n_rows = np.empty(runs, dtype=np.int64)
@@ -407,7 +409,7 @@ def simulate(
     )  # fmt: skip
     if np.any(n_rows < 1):
         k = int(np.argmax(n_rows < 1))
-        raise ValueError(
+        raise ParameterError(
             f"run {first_run + k}: the UKF's covariance is not positive definite at step "
             f"{-int(n_rows[k]) - 1} (even with a jitter of 1e-12 of its trace); check "
             "[estimator] and the measurement covariances"

@@ -26,6 +26,7 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from utpp.controllers.compiled import controller_vector
+from utpp.errors import ParameterError
 from utpp.kernels import control as kc
 from utpp.kernels import vehicle as kv
 from utpp.kernels.loop import CONTROLLER
@@ -88,11 +89,11 @@ class Tracker:
     ) -> None:
         for name, value in (("speed", speed), ("dt", dt)):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"Tracker.{name} must be a finite number > 0, got {value!r}")
+                raise ParameterError(f"Tracker.{name} must be a finite number > 0, got {value!r}")
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-            raise ValueError(f"Tracker.seed must be an integer in [0, 2**63), got {seed!r}")
+            raise ParameterError(f"Tracker.seed must be an integer in [0, 2**63), got {seed!r}")
         if actuator is not None and not isinstance(actuator, Actuator):
-            raise ValueError(f"Tracker.actuator must be an Actuator, got {actuator!r}")
+            raise ParameterError(f"Tracker.actuator must be an Actuator, got {actuator!r}")
         self.road = road
         self.controller = controller
         self.speed = float(speed)
@@ -142,7 +143,7 @@ class Tracker:
     def start_pose(self) -> tuple[float, float, float]:
         """The experiment's start pose ``(x, y, yaw)`` [m, m, rad]."""
         if self._start is None:
-            raise ValueError("this Tracker was built without a start_pose")
+            raise ParameterError("this Tracker was built without a start_pose")
         return tuple(float(v) for v in self._start)  # type: ignore[return-value]
 
     @property
@@ -183,7 +184,7 @@ class Tracker:
         x, y, yaw = _pose(pose, "pose")
         v = self.speed if speed is None else speed
         if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v > 0):
-            raise ValueError(f"speed must be a finite number > 0 m/s, got {speed!r}")
+            raise ParameterError(f"speed must be a finite number > 0 m/s, got {speed!r}")
         if covariance is None:
             factor, has = self._own, self._has_own
         else:
@@ -201,7 +202,7 @@ def _pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
     try:
         x, y, yaw = (float(v) for v in value)  # type: ignore[union-attr]
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be three numbers (x, y, yaw), got {value!r}") from None
+        raise ParameterError(f"{name} must be three numbers (x, y, yaw), got {value!r}") from None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
-        raise ValueError(f"{name} must be finite, got {(x, y, yaw)!r}")
+        raise ParameterError(f"{name} must be finite, got {(x, y, yaw)!r}")
     return x, y, yaw

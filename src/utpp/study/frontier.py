@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
 from utpp.sim.config import ConfigError, ExperimentConfig, apply_overrides
 from utpp.sim.output import atomic_file, write_table
 from utpp.study.compare import TABLE_METRICS, compare, parse_specs
@@ -109,9 +110,9 @@ def dominated(x: ArrayLike, y: ArrayLike) -> NDArray[np.bool_]:
     xa = np.asarray(x, dtype=np.float64).reshape(-1)
     ya = np.asarray(y, dtype=np.float64).reshape(-1)
     if xa.shape != ya.shape:
-        raise ValueError(f"x has {xa.size} points but y has {ya.size}; expected equal")
+        raise ParameterError(f"x has {xa.size} points but y has {ya.size}; expected equal")
     if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(ya))):
-        raise ValueError("dominance needs finite means")
+        raise ParameterError("dominance needs finite means")
     le = (xa[None, :] <= xa[:, None]) & (ya[None, :] <= ya[:, None])
     lt = (xa[None, :] < xa[:, None]) | (ya[None, :] < ya[:, None])
     return np.any(le & lt, axis=1)

@@ -58,6 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats as sstats
 
 from utpp import __version__
+from utpp.errors import ParameterError
 from utpp.sim.config import ExperimentConfig, apply_overrides, build_experiment, parse_config
 from utpp.sim.examples import MAPS
 from utpp.sim.metrics import RunMetrics
@@ -251,7 +252,9 @@ def regime_config(regime: Regime, *, runs: int, steps: int, seed: int) -> Experi
     elif regime.road == "curves":
         base = _curves_config(runs, steps, seed)
     else:
-        raise ValueError(f"Regime.road must be straight, circle, path or curves: {regime.road!r}")
+        raise ParameterError(
+            f"Regime.road must be straight, circle, path or curves: {regime.road!r}"
+        )
     overrides = dict(regime.overrides)
     if regime.noise == "measurement":
         overrides.update(_MEASUREMENT)

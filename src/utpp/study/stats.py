@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
+
 __all__ = [
     "Interval",
     "bootstrap_mean_ci",
@@ -84,12 +86,12 @@ class Interval:
         '0.123 [0.110, 0.136]'
         """
         if np.ndim(self.mean) != 0:
-            raise ValueError(
+            raise ParameterError(
                 f"format() needs a scalar interval; this one has shape {np.shape(self.mean)}"
             )
         p = int(precision)
         if p < 0:
-            raise ValueError(f"precision must be >= 0; got {precision!r}")
+            raise ParameterError(f"precision must be >= 0; got {precision!r}")
         return f"{float(self.mean):.{p}f} [{float(self.low):.{p}f}, {float(self.high):.{p}f}]"
 
     def __str__(self) -> str:
@@ -103,9 +105,9 @@ def _check_level(level: float) -> float:
     try:
         lv = float(level)
     except (TypeError, ValueError):
-        raise ValueError(f"level must be a number in (0, 1); got {level!r}") from None
+        raise ParameterError(f"level must be a number in (0, 1); got {level!r}") from None
     if not 0.0 < lv < 1.0:
-        raise ValueError(f"level must be a number in (0, 1); got {level!r}")
+        raise ParameterError(f"level must be a number in (0, 1); got {level!r}")
     return lv
 
 
@@ -113,12 +115,12 @@ def _as_sample(name: str, x: ArrayLike) -> NDArray[np.float64]:
     try:
         arr = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real numeric array; got {x!r} ({exc})") from None
+        raise ParameterError(f"{name} must be a real numeric array; got {x!r} ({exc})") from None
     if arr.ndim == 0:
-        raise ValueError(f"{name} must be an array of runs; got the scalar {x!r}")
+        raise ParameterError(f"{name} must be an array of runs; got the scalar {x!r}")
     bad = ~np.isfinite(arr)
     if bad.any():
-        raise ValueError(
+        raise ParameterError(
             f"{name} (shape {arr.shape}) contains {int(bad.sum())} NaN or inf value(s); "
             "expected finite values only"
         )
@@ -135,10 +137,10 @@ def _t_interval(d: NDArray[np.float64], level: float, axis: int, method: str) ->
     try:
         d = np.moveaxis(d, axis, 0)
     except np.exceptions.AxisError:
-        raise ValueError(f"axis {axis} is out of range for data of shape {d.shape}") from None
+        raise ParameterError(f"axis {axis} is out of range for data of shape {d.shape}") from None
     n = d.shape[0]
     if n < 2:
-        raise ValueError(f"{_MIN_RUNS_MESSAGE}; got n = {n} along axis {axis}")
+        raise ParameterError(f"{_MIN_RUNS_MESSAGE}; got n = {n} along axis {axis}")
     zero_spread = np.all(d == d[0], axis=0)
     # With zero spread report the common value exactly (np.mean may round it).
     mean = np.where(zero_spread, d[0], np.mean(d, axis=0))
@@ -229,7 +231,7 @@ def paired_difference_ci(
     aa = _as_sample("a", a)
     bb = _as_sample("b", b)
     if aa.shape != bb.shape:
-        raise ValueError(f"a has shape {aa.shape} but b has shape {bb.shape}; expected equal")
+        raise ParameterError(f"a has shape {aa.shape} but b has shape {bb.shape}; expected equal")
     return _t_interval(aa - bb, lv, axis, "paired Student t")
 
 
@@ -280,19 +282,19 @@ def bootstrap_mean_ci(
     lv = _check_level(level)
     arr = _as_sample("x", x)
     if arr.ndim != 1:
-        raise ValueError(f"x must be 1-D (one value per run); got shape {arr.shape}")
+        raise ParameterError(f"x must be 1-D (one value per run); got shape {arr.shape}")
     n = arr.size
     if n < 2:
-        raise ValueError(f"{_MIN_RUNS_MESSAGE}; got n = {n}")
+        raise ParameterError(f"{_MIN_RUNS_MESSAGE}; got n = {n}")
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
     if isinstance(n_resamples, bool) or not isinstance(n_resamples, int | np.integer):
-        raise ValueError(f"n_resamples must be an integer >= 1; got {n_resamples!r}")
+        raise ParameterError(f"n_resamples must be an integer >= 1; got {n_resamples!r}")
     if n_resamples < 1:
-        raise ValueError(f"n_resamples must be an integer >= 1; got {n_resamples!r}")
+        raise ParameterError(f"n_resamples must be an integer >= 1; got {n_resamples!r}")
     methods = {"bca": "BCa", "percentile": "percentile", "basic": "basic"}
     if not isinstance(method, str) or method.lower() not in methods:
-        raise ValueError(f"method must be one of 'BCa', 'percentile', 'basic'; got {method!r}")
+        raise ParameterError(f"method must be one of 'BCa', 'percentile', 'basic'; got {method!r}")
     method = methods[method.lower()]
     label = f"bootstrap {method} ({int(n_resamples)} resamples)"
 
@@ -366,9 +368,9 @@ def proportion_ci(successes: int, n: int, level: float = 0.95) -> Interval:
     k = _as_count("successes", successes)
     nn = _as_count("n", n)
     if nn < 1:
-        raise ValueError(f"n must be >= 1; got {n!r}")
+        raise ParameterError(f"n must be >= 1; got {n!r}")
     if not 0 <= k <= nn:
-        raise ValueError(f"successes must be in [0, n] = [0, {nn}]; got {successes!r}")
+        raise ParameterError(f"successes must be in [0, n] = [0, {nn}]; got {successes!r}")
     z = float(scipy.stats.norm.ppf(0.5 + lv / 2.0))
     p = k / nn
     z2n = z * z / nn
@@ -381,9 +383,9 @@ def proportion_ci(successes: int, n: int, level: float = 0.95) -> Interval:
 
 def _as_count(name: str, value: object) -> int:
     if isinstance(value, bool | np.bool_):
-        raise ValueError(f"{name} must be an integer count; got the bool {value!r}")
+        raise ParameterError(f"{name} must be an integer count; got the bool {value!r}")
     if isinstance(value, int | np.integer):
         return int(value)
     if isinstance(value, float | np.floating) and math.isfinite(value) and value == int(value):
         return int(value)
-    raise ValueError(f"{name} must be an integer count; got {value!r}")
+    raise ParameterError(f"{name} must be an integer count; got {value!r}")

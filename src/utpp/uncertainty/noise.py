@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
 from utpp.frames import as_poses
 from utpp.roads.base import Road
 from utpp.uncertainty.unscented import PoseCovariance
@@ -50,11 +51,11 @@ class PaperNoise:
 
     def __post_init__(self) -> None:
         if not isinstance(self.covariance, PoseCovariance):
-            raise ValueError(
+            raise ParameterError(
                 f"PaperNoise.covariance must be a PoseCovariance, got {self.covariance!r}"
             )
         if not (math.isfinite(self.lateral_limit) and self.lateral_limit > 0.0):
-            raise ValueError(
+            raise ParameterError(
                 "PaperNoise.lateral_limit must be a finite number > 0 m, "
                 f"got {self.lateral_limit!r}"
             )
@@ -145,9 +146,9 @@ class MeasurementNoise:
     def __post_init__(self) -> None:
         for name in ("process", "vehicle", "road"):
             if not isinstance(getattr(self, name), PoseCovariance):
-                raise ValueError(f"MeasurementNoise.{name} must be a PoseCovariance")
+                raise ParameterError(f"MeasurementNoise.{name} must be a PoseCovariance")
         if not (math.isfinite(self.correlation_time) and self.correlation_time >= 0.0):
-            raise ValueError(
+            raise ParameterError(
                 "MeasurementNoise.correlation_time must be a finite number >= 0 s, "
                 f"got {self.correlation_time!r}"
             )

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
 from utpp.frames import wrap_angle
 from utpp.uncertainty.unscented import POSE_DIM, SigmaPoints, symmetric_matrix
 from utpp.vehicles.kinematic import exact_arc_update
@@ -32,7 +33,7 @@ def _covariance(owner: str, name: str, value: ArrayLike) -> NDArray[np.float64]:
     m = symmetric_matrix(value, f"{owner}.{name}")
     low = float(np.linalg.eigvalsh(m).min())
     if low < -1e-12 * max(1.0, float(np.abs(m).max())):
-        raise ValueError(
+        raise ParameterError(
             f"{owner}.{name} must be positive semidefinite, got smallest eigenvalue {low}"
         )
     m.setflags(write=False)
@@ -82,12 +83,14 @@ class UkfParameters:
             self, "measurement_cov", _covariance(owner, "measurement_cov", self.measurement_cov)
         )
         if not isinstance(self.sigma_points, SigmaPoints):
-            raise ValueError(
+            raise ParameterError(
                 f"{owner}.sigma_points must be a SigmaPoints, got {self.sigma_points!r}"
             )
         every = self.measurement_every
         if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
-            raise ValueError(f"{owner}.measurement_every must be an integer >= 1, got {every!r}")
+            raise ParameterError(
+                f"{owner}.measurement_every must be an integer >= 1, got {every!r}"
+            )
         object.__setattr__(self, "measurement_every", int(every))
 
 
@@ -110,16 +113,16 @@ class UkfState:
         mean = np.array(self.mean, dtype=np.float64)
         cov = np.array(self.cov, dtype=np.float64)
         if mean.ndim < 1 or mean.shape[-1] != POSE_DIM:
-            raise ValueError(f"UkfState.mean must have shape (..., 3), got {mean.shape}")
+            raise ParameterError(f"UkfState.mean must have shape (..., 3), got {mean.shape}")
         if cov.shape != (*mean.shape, POSE_DIM):
-            raise ValueError(
+            raise ParameterError(
                 f"UkfState.cov must have shape {(*mean.shape, POSE_DIM)} to match mean, "
                 f"got {cov.shape}"
             )
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
-            raise ValueError("UkfState.mean and UkfState.cov must be finite")
+            raise ParameterError("UkfState.mean and UkfState.cov must be finite")
         if not np.allclose(cov, np.swapaxes(cov, -1, -2), rtol=1e-9, atol=0.0):
-            raise ValueError("UkfState.cov must be symmetric")
+            raise ParameterError("UkfState.cov must be symmetric")
         mean.setflags(write=False)
         cov.setflags(write=False)
         object.__setattr__(self, "mean", mean)
@@ -151,7 +154,7 @@ def _cholesky(matrix: NDArray[np.float64], what: str) -> NDArray[np.float64]:
     except np.linalg.LinAlgError:
         eig = np.linalg.eigvalsh(matrix).min(axis=-1)
         bad = np.flatnonzero(np.ravel(eig <= 0.0))
-        raise ValueError(
+        raise ParameterError(
             f"{what} is not positive definite (Cholesky failed) for {bad.size} of "
             f"{np.ravel(eig).size} runs, first flat index {bad[:1].tolist()} with smallest "
             f"eigenvalue {np.ravel(eig)[bad[:1]].tolist()}"
@@ -209,12 +212,12 @@ def ukf_predict(
             value = np.asarray(speed, dtype=np.float64)
             ok = bool(np.all(np.isfinite(value)))
             if not ok:
-                raise ValueError(f"ukf_predict: speed must be finite, got {speed!r}")
+                raise ParameterError(f"ukf_predict: speed must be finite, got {speed!r}")
             continue
         ok = math.isfinite(value) and (low is None or value > low)
         if not ok:
             bound = "a finite number" if low is None else "a finite number > 0"
-            raise ValueError(f"ukf_predict: {name} must be {bound}, got {value!r}")
+            raise ParameterError(f"ukf_predict: {name} must be {bound}, got {value!r}")
     sp = params.sigma_points
     s = _cholesky(state.cov, "UkfState.cov")
     points = sp.points(state.mean, s)  # (..., 7, 3)
@@ -255,9 +258,9 @@ def ukf_update(state: UkfState, z: ArrayLike, params: UkfParameters) -> UkfState
     """
     zz = np.asarray(z, dtype=np.float64)
     if zz.shape != state.mean.shape:
-        raise ValueError(f"z must have shape {state.mean.shape} like the state, got {zz.shape}")
+        raise ParameterError(f"z must have shape {state.mean.shape} like the state, got {zz.shape}")
     if not np.all(np.isfinite(zz)):
-        raise ValueError("z must be finite")
+        raise ParameterError("z must be finite")
     p, r = state.cov, params.measurement_cov
     innovation_cov = _symmetric(p + r)
     c = _cholesky(innovation_cov, "P + R (innovation covariance)")

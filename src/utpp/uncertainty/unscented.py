@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
+
 __all__ = [
     "POSE_DIM",
     "PoseCovariance",
@@ -29,11 +31,11 @@ def symmetric_matrix(matrix: ArrayLike, name: str) -> NDArray[np.float64]:
     """``matrix`` as a finite, symmetric (3, 3) float64 array; ValueError naming ``name``."""
     m = np.array(matrix, dtype=np.float64)
     if m.shape != (POSE_DIM, POSE_DIM):
-        raise ValueError(f"{name} must have shape (3, 3), got {m.shape}")
+        raise ParameterError(f"{name} must have shape (3, 3), got {m.shape}")
     if not np.all(np.isfinite(m)):
-        raise ValueError(f"{name} must be finite, got {m.tolist()}")
+        raise ParameterError(f"{name} must be finite, got {m.tolist()}")
     if not np.allclose(m, m.T, rtol=1e-12, atol=0.0):
-        raise ValueError(f"{name} must be symmetric, got {m.tolist()}")
+        raise ParameterError(f"{name} must be symmetric, got {m.tolist()}")
     return m
 
 
@@ -53,17 +55,17 @@ def sqrt_covariance(matrix: ArrayLike, name: str = "covariance") -> NDArray[np.f
     m = symmetric_matrix(matrix, name)
     diag = np.diag(m)
     if np.any(diag < 0.0):
-        raise ValueError(f"{name} must have non-negative variances, got {diag.tolist()}")
+        raise ParameterError(f"{name} must have non-negative variances, got {diag.tolist()}")
     keep = diag > 0.0
     if np.any(m[~keep, :] != 0.0):
-        raise ValueError(f"{name}: a zero-variance coordinate must have zero covariances")
+        raise ParameterError(f"{name}: a zero-variance coordinate must have zero covariances")
     s = np.zeros_like(m)
     if np.any(keep):
         sub = m[np.ix_(keep, keep)]
         try:
             s[np.ix_(keep, keep)] = np.linalg.cholesky(sub)
         except np.linalg.LinAlgError:
-            raise ValueError(
+            raise ParameterError(
                 f"{name} must be positive definite on its non-zero variances, got {m.tolist()}"
             ) from None
     return s
@@ -92,11 +94,11 @@ class PoseCovariance:
     def __post_init__(self) -> None:
         s = np.asarray(self.factor, dtype=np.float64)
         if s.shape != (POSE_DIM, POSE_DIM):
-            raise ValueError(f"PoseCovariance.factor must have shape (3, 3), got {s.shape}")
+            raise ParameterError(f"PoseCovariance.factor must have shape (3, 3), got {s.shape}")
         if not np.all(np.isfinite(s)):
-            raise ValueError("PoseCovariance.factor must be finite")
+            raise ParameterError("PoseCovariance.factor must be finite")
         if np.any(np.triu(s, 1) != 0.0):
-            raise ValueError("PoseCovariance.factor must be lower triangular")
+            raise ParameterError("PoseCovariance.factor must be lower triangular")
         s = s.copy()
         s.setflags(write=False)
         object.__setattr__(self, "factor", s)
@@ -107,7 +109,9 @@ class PoseCovariance:
         values = {"sigma_x": sigma_x, "sigma_y": sigma_y, "sigma_yaw": sigma_yaw}
         for name, value in values.items():
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{name} must be a finite standard deviation >= 0, got {value}")
+                raise ParameterError(
+                    f"{name} must be a finite standard deviation >= 0, got {value}"
+                )
         return cls(np.diag([float(sigma_x), float(sigma_y), float(sigma_yaw)]))
 
     @classmethod
@@ -178,12 +182,14 @@ class SigmaPoints:
         for name in ("alpha", "kappa", "beta"):
             value = float(getattr(self, name))
             if not math.isfinite(value):
-                raise ValueError(f"SigmaPoints.{name} must be finite, got {value!r}")
+                raise ParameterError(f"SigmaPoints.{name} must be finite, got {value!r}")
             object.__setattr__(self, name, value)
         if self.alpha <= 0.0:
-            raise ValueError(f"SigmaPoints.alpha must be > 0, got {self.alpha!r}")
+            raise ParameterError(f"SigmaPoints.alpha must be > 0, got {self.alpha!r}")
         if POSE_DIM + self.kappa <= 0.0:
-            raise ValueError(f"SigmaPoints.kappa must be > -3 (L + kappa > 0), got {self.kappa!r}")
+            raise ParameterError(
+                f"SigmaPoints.kappa must be > -3 (L + kappa > 0), got {self.kappa!r}"
+            )
 
     @property
     def scale(self) -> float:

@@ -9,6 +9,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import ParameterError
+
 __all__ = ["Actuator", "Vehicle", "exact_arc_update", "paper_update"]
 
 
@@ -98,9 +100,11 @@ class Vehicle:
         for name in ("wheelbase", "speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"Vehicle.{name} must be a finite number > 0, got {value!r}")
+                raise ParameterError(f"Vehicle.{name} must be a finite number > 0, got {value!r}")
         if self.model not in _MODELS:
-            raise ValueError(f"Vehicle.model must be one of {sorted(_MODELS)}, got {self.model!r}")
+            raise ParameterError(
+                f"Vehicle.model must be one of {sorted(_MODELS)}, got {self.model!r}"
+            )
 
     def step(
         self, poses: ArrayLike, steer: ArrayLike, dt: float, speed: ArrayLike | None = None
@@ -159,20 +163,20 @@ class Actuator:
 
     def __post_init__(self) -> None:
         if self.max_steer is not None and not (0.0 < self.max_steer < math.pi / 2):
-            raise ValueError(f"Actuator.max_steer must be in (0, pi/2), got {self.max_steer!r}")
+            raise ParameterError(f"Actuator.max_steer must be in (0, pi/2), got {self.max_steer!r}")
         if self.max_steer_rate is not None and not (
             math.isfinite(self.max_steer_rate) and self.max_steer_rate > 0.0
         ):
-            raise ValueError(
+            raise ParameterError(
                 f"Actuator.max_steer_rate must be a finite number > 0, got {self.max_steer_rate!r}"
             )
         if not (math.isfinite(self.regulated_min_radius) and self.regulated_min_radius >= 0.0):
-            raise ValueError(
+            raise ParameterError(
                 "Actuator.regulated_min_radius must be a finite number >= 0, "
                 f"got {self.regulated_min_radius!r}"
             )
         if not (math.isfinite(self.regulated_min_speed) and self.regulated_min_speed > 0.0):
-            raise ValueError(
+            raise ParameterError(
                 "Actuator.regulated_min_speed must be a finite number > 0, "
                 f"got {self.regulated_min_speed!r}"
             )

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from utpp import __version__
+from utpp.errors import ParameterError
 from utpp.sim.metrics import METRIC_NAMES
 from utpp.sim.output import atomic_file
 from utpp.sim.simulate import LANE_HALF_WIDTH
@@ -123,7 +124,7 @@ def encode(values: NDArray[np.float64], scale: float) -> list[int]:
     decodes ``cumsum / scale``. Non-finite values are not allowed."""
     q = np.rint(np.asarray(values, dtype=np.float64) * scale)
     if not np.all(np.isfinite(q)):
-        raise ValueError("encode: values must be finite")
+        raise ParameterError("encode: values must be finite")
     q = q.astype(np.int64)
     return np.diff(q, prepend=0).tolist()
 
