@@ -29,6 +29,7 @@ from utpp.errors import ParameterError
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
 
 __all__ = [
+    "METRIC_DISPLAY",
     "METRIC_NAMES",
     "METRIC_UNITS",
     "RunMetrics",
@@ -65,6 +66,30 @@ METRIC_UNITS: dict[str, str] = {
     "time_outside_lane": "-",
     "fallback_count": "-",
 }
+
+_DEG = 180.0 / np.pi
+
+#: How tables and the report show each entry of :data:`METRIC_NAMES`: ``(label, unit, factor
+#: from the stored unit of :data:`METRIC_UNITS`, decimals)``, e.g. rad -> deg; ``settled`` is
+#: shown as the fraction of runs that settled.
+METRIC_DISPLAY: dict[str, tuple[str, str, float, int]] = {
+    "rms_lateral": ("RMS lateral offset", "m", 1.0, 4),
+    "max_lateral": ("max abs lateral offset", "m", 1.0, 4),
+    "p95_lateral": ("95th percentile abs lateral offset", "m", 1.0, 4),
+    "mean_heading_error": ("mean abs heading error", "deg", _DEG, 3),
+    "max_heading_error": ("max abs heading error", "deg", _DEG, 2),
+    "rms_steer": ("RMS steering angle", "deg", _DEG, 3),
+    "rms_steer_rate": ("RMS steering rate", "deg/s", _DEG, 2),
+    "settling_time": ("settling time (censored)", "s", 1.0, 2),
+    "settled": ("settled fraction", "-", 1.0, 3),
+    "time_outside_lane": ("fraction of time outside lane", "-", 1.0, 4),
+    "fallback_count": ("look-ahead fallback steps", "steps", 1.0, 2),
+}
+assert set(METRIC_DISPLAY) == set(METRIC_NAMES) == set(METRIC_UNITS)
+assert all(
+    (METRIC_DISPLAY[n][1] in ("deg", "deg/s")) == METRIC_UNITS[n].startswith("rad")
+    for n in METRIC_NAMES
+)
 
 # --------------------------------------------------------------------------- helpers
 

@@ -53,7 +53,6 @@ Outputs (:func:`write_comparison`)
 
 from __future__ import annotations
 
-import math
 import re
 import tomllib
 from collections.abc import Sequence
@@ -74,7 +73,7 @@ from utpp.sim.config import (
     build_experiment,
     dump_config,
 )
-from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics
+from utpp.sim.metrics import METRIC_DISPLAY, METRIC_NAMES, METRIC_UNITS, RunMetrics
 from utpp.sim.output import atomic_output, provenance, write_json, write_table
 from utpp.sim.simulate import SimulationResult, simulate
 from utpp.study.experiments import result_metrics
@@ -115,26 +114,6 @@ SUMMARY_COLUMNS = (
 #: Metrics of the tables: all but ``settled``, which is reported as a proportion.
 TABLE_METRICS: tuple[str, ...] = tuple(n for n in METRIC_NAMES if n != "settled")
 
-_DEG = 180.0 / math.pi
-# metric -> (markdown label, markdown unit, factor from the stored unit, decimals)
-_DISPLAY: dict[str, tuple[str, str, float, int]] = {
-    "rms_lateral": ("RMS lateral offset", "m", 1.0, 4),
-    "max_lateral": ("max abs lateral offset", "m", 1.0, 4),
-    "p95_lateral": ("95th percentile abs lateral offset", "m", 1.0, 4),
-    "mean_heading_error": ("mean abs heading error", "deg", _DEG, 3),
-    "max_heading_error": ("max abs heading error", "deg", _DEG, 2),
-    "rms_steer": ("RMS steering angle", "deg", _DEG, 3),
-    "rms_steer_rate": ("RMS steering rate", "deg/s", _DEG, 2),
-    "settling_time": ("settling time (censored)", "s", 1.0, 2),
-    "time_outside_lane": ("fraction of time outside lane", "-", 1.0, 4),
-    "fallback_count": ("look-ahead fallback steps", "steps", 1.0, 2),
-}
-_SETTLED = ("settled fraction", "-", 1.0, 3)
-assert set(_DISPLAY) == set(TABLE_METRICS)
-assert all(
-    (_DISPLAY[n][1] in ("deg", "deg/s")) == METRIC_UNITS[n].startswith("rad") for n in _DISPLAY
-)
-
 # Set for every controller by the comparison itself; a spec may not change them.
 _RESERVED = {
     "controller.type": "given by the spec's controller type",
@@ -167,7 +146,15 @@ def sanitize_label(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", label).strip("_") or "controller"
 
 
-def _toml_scalar(text: str) -> Any:
+def toml_scalar(text: str) -> Any:
+    """A command-line value as a TOML scalar: ``1`` an int, ``0.5`` a float, ``true`` a bool,
+    ``"a b"`` a string; a bare word that is no TOML value is kept as the string itself.
+
+    Raises
+    ------
+    ConfigError
+        For a TOML value that is not a scalar (an array or a table).
+    """
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -196,7 +183,7 @@ def _split_item(item: str) -> tuple[str, tuple[tuple[str, Any], ...]]:
                 )
             if key in dict(overrides):
                 raise ConfigError(f"{key}: given twice")
-            overrides.append((key, _toml_scalar(value)))
+            overrides.append((key, toml_scalar(value)))
     return kind, tuple(overrides)
 
 
@@ -520,7 +507,7 @@ def summary_markdown(comparison: Comparison) -> str:
     ]
     body = []
     for name in (*TABLE_METRICS, "settled"):
-        display = _SETTLED if name == "settled" else _DISPLAY[name]
+        display = METRIC_DISPLAY[name]
         kind = "proportion" if name == "settled" else "mean"
         cells = [_cell(by_key[(kind, label, name)].interval, display) for label in labels]
         body.append([f"{display[0]} [{display[1]}]", *cells])
@@ -532,7 +519,7 @@ def summary_markdown(comparison: Comparison) -> str:
             head += [f"`{_md(label)}` - `{_md(ref)}`", "excludes 0"]
         body = []
         for name in TABLE_METRICS:
-            display = _DISPLAY[name]
+            display = METRIC_DISPLAY[name]
             cells = [f"{display[0]} [{display[1]}]"]
             for label in labels[1:]:
                 row = by_key[("difference", label, name)]

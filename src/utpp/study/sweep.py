@@ -117,11 +117,11 @@ from utpp.sim.output import (
 from utpp.sim.progress import Progress
 from utpp.study.compare import (
     SUMMARY_COLUMNS,
-    _toml_scalar,
     compare,
     parse_specs,
     sanitize_label,
     summary_table,
+    toml_scalar,
 )
 
 __all__ = [
@@ -205,7 +205,7 @@ def parse_params(items: Sequence[str]) -> list[SweepParam]:
         if not rest or any(not t for t in texts):
             raise ConfigError(f"--param {key}={rest}: empty value")
         try:
-            values = tuple(_toml_scalar(t) for t in texts)
+            values = tuple(toml_scalar(t) for t in texts)
         except ConfigError as exc:
             raise ConfigError(f"--param {key}: {exc}") from None
         for i, v in enumerate(values):

@@ -26,10 +26,10 @@ from numpy.typing import NDArray
 
 from utpp import __version__
 from utpp.errors import ParameterError
-from utpp.sim.metrics import METRIC_NAMES
+from utpp.sim.metrics import METRIC_DISPLAY, METRIC_NAMES
 from utpp.sim.output import atomic_file
 from utpp.sim.simulate import LANE_HALF_WIDTH
-from utpp.study.compare import _DISPLAY, _SETTLED, sanitize_label
+from utpp.study.compare import sanitize_label
 from utpp.viz.report.replay import (
     ControllerReplay,
     ReportError,
@@ -204,7 +204,7 @@ def _metric_info() -> dict[str, dict[str, Any]]:
     """Display name, unit and factor from the stored unit of every metric (as summary.md)."""
     info = {}
     for name in METRIC_NAMES:
-        label, unit, factor, decimals = _SETTLED if name == "settled" else _DISPLAY[name]
+        label, unit, factor, decimals = METRIC_DISPLAY[name]
         info[name] = {"label": label, "unit": unit, "factor": factor, "decimals": decimals}
     return info
 
