@@ -362,10 +362,10 @@ def test_config_that_is_a_folder(tmp_path, capsys):
 # of real work, as the simulation runs in compiled chunks: a signal is seen between chunks.
 DRIVER = """
 import sys
-import utpp.cli, utpp.study.compare, utpp.study.sweep
+import utpp.cli, utpp.study.compare, utpp.study.experiments, utpp.study.sweep
 
 real_run_config, real_compare, real_run_cell = (
-    utpp.cli.run_config, utpp.study.compare.compare, utpp.study.sweep.run_cell
+    utpp.study.experiments.run_config, utpp.study.compare.compare, utpp.study.sweep.run_cell
 )
 
 def run_config(config):
@@ -382,7 +382,7 @@ def run_cell(task):
     while True:
         real_run_cell(task)
 
-utpp.cli.run_config, utpp.study.compare.compare = run_config, compare
+utpp.study.experiments.run_config, utpp.study.compare.compare = run_config, compare
 utpp.study.sweep.run_cell = run_cell
 sys.exit(utpp.cli.main(sys.argv[1:]))
 """

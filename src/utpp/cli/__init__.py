@@ -1,0 +1,372 @@
+"""Command line: ``utpp simulate``, ``reproduce``, ``compare``, ``sweep``, ``study``,
+``baselines``, ``roads``, ``plot-road``, ``report`` and ``animate``. Wiring only.
+
+Each subcommand is one :class:`Command` of :data:`COMMANDS`: its name, its help, a function
+that adds its arguments, and its entry point as a ``"module:function"`` string. The entry
+point's module (``utpp.cli.simulation``, ``utpp.cli.studies``, ``utpp.cli.maps``,
+``utpp.cli.replay``) is imported only when that command runs, so ``utpp --help`` and a
+mistyped argument import neither numba nor matplotlib. An entry point takes the parsed
+arguments and returns the exit code; it raises a :class:`utpp.errors.UtppError` for an input
+it refuses, which :func:`main` prints as one line, ``utpp: error: ...``, with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from utpp import __version__
+from utpp.errors import ConfigError, InterruptedRun, UtppError
+from utpp.sim.progress import begin
+
+__all__ = ["COMMANDS", "Command", "at_least", "build_parser", "main", "resolve"]
+
+Entry = Callable[[argparse.Namespace], int]
+
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand of ``utpp``.
+
+    Attributes
+    ----------
+    name : str
+        The subcommand, e.g. ``"simulate"``.
+    help : str
+        Its line in ``utpp --help``.
+    add_arguments : callable
+        ``add_arguments(parser)`` adds its positional arguments and options.
+    entry : str
+        ``"module:function"``: the function that runs it, ``function(args) -> exit code``,
+        imported only when the command runs.
+    description : str or None
+        The text of ``utpp NAME --help`` (default: the help line).
+    quiet : bool
+        Whether the command offers ``--quiet`` (no progress line on the terminal).
+    """
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    entry: str
+    description: str | None = None
+    quiet: bool = True
+
+
+def at_least(*checks: tuple[str, int, int]) -> None:
+    """Raise :class:`~utpp.errors.ConfigError` for the first ``(flag, value, lower bound)``
+    with ``value < bound``, e.g. ``--runs = 1: must be >= 2``."""
+    for name, value, low in checks:
+        if value < low:
+            raise ConfigError(f"{name} = {value}: must be >= {low}")
+
+
+# --- the arguments of each command ---------------------------------------------------------
+
+_STRICT_HELP = (
+    "refuse a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg, "
+    "laneOffset or linked lane border jump > 1 mm): exit 2 instead of warning"
+)
+_REFERENCE_LINE = "lane 0, the centre lane, is the reference line shifted by the laneOffset"
+
+
+def _simulate_arguments(sim: argparse.ArgumentParser) -> None:
+    sim.add_argument("config", type=Path, help="experiment file (TOML)")
+    sim.add_argument("--out", type=Path, required=True, help="output folder")
+    sim.add_argument(
+        "--trajectories",
+        choices=("csv", "npz", "none"),
+        default="csv",
+        help="how to save the trajectories (default csv)",
+    )
+
+
+def _reproduce_arguments(rep: argparse.ArgumentParser) -> None:
+    rep.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
+    rep.add_argument("--runs", type=int, default=100, help="Monte Carlo runs for the table")
+    rep.add_argument("--steps", type=int, default=300, help="periods of T = 0.1 s")
+    rep.add_argument("--seed", type=int, default=0, help="root seed")
+
+
+def _compare_arguments(cmp_: argparse.ArgumentParser) -> None:
+    cmp_.add_argument("config", type=Path, help="base experiment file (TOML)")
+    cmp_.add_argument(
+        "--controllers",
+        required=True,
+        help="comma-separated specs TYPE[:key=value[;key=value...]], e.g. "
+        "'pp,utpp,utpp:ut.alpha=1'; the first is the reference",
+    )
+    cmp_.add_argument(
+        "--runs", type=int, default=None, help="runs per controller, >= 2 (default: the file's)"
+    )
+    cmp_.add_argument("--seed", type=int, default=None, help="root seed (default: the file's)")
+    cmp_.add_argument("--out", type=Path, required=True, help="output folder")
+
+
+def _sweep_arguments(swp: argparse.ArgumentParser) -> None:
+    swp.add_argument("config", type=Path, help="base experiment file (TOML)")
+    swp.add_argument(
+        "--param",
+        action="append",
+        required=True,
+        metavar="KEY=V1,V2,...",
+        help="a dotted config key and its values (TOML scalars), e.g. "
+        "uncertainty.vehicle.sigma_y=0.05,0.1; repeat for a grid",
+    )
+    swp.add_argument(
+        "--controllers", required=True, help="controller specs as for 'compare', e.g. pp,utpp"
+    )
+    swp.add_argument("--runs", type=int, default=None, help="runs per controller and cell, >= 2")
+    swp.add_argument("--seed", type=int, default=None, help="root seed of every cell")
+    swp.add_argument("--out", type=Path, required=True, help="output folder")
+    swp.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: CPU count)"
+    )
+    swp.add_argument(
+        "--dask",
+        default=None,
+        metavar="local|tcp://HOST:PORT",
+        help="run the cells on a Dask LocalCluster or an existing scheduler",
+    )
+    swp.add_argument(
+        "--resume", action="store_true", help="continue the sweep in --out: missing cells only"
+    )
+    swp.add_argument(
+        "--frontier",
+        default=None,
+        metavar="METRIC_X,METRIC_Y",
+        help="also write frontier.csv / frontier.png (Pareto fronts, smaller is better) and, "
+        "when controller.lookahead_gain is swept, the matched-gain check frontier_check.csv",
+    )
+
+
+def _study_arguments(study: argparse.ArgumentParser) -> None:
+    study.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
+    study.add_argument("--runs", type=int, default=None, help="runs per comparison (default 1000)")
+    study.add_argument("--sweep-runs", type=int, default=300, help="runs per sweep cell")
+    study.add_argument("--seed", type=int, default=0, help="root seed")
+    study.add_argument(
+        "--regimes",
+        action="store_true",
+        help="the regime search instead (docs/regimes.md): where does using the pose "
+        "uncertainty pay? --runs is then the runs per cell (default 10000)",
+    )
+    study.add_argument(
+        "--quick", action="store_true", help="with --regimes: a small, fast version (tests)"
+    )
+
+
+def _baselines_arguments(bas: argparse.ArgumentParser) -> None:
+    bas.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
+    bas.add_argument("--runs", type=int, default=100, help="runs per comparison, paper roads")
+    bas.add_argument("--curve-runs", type=int, default=20, help="runs per comparison, curves")
+    bas.add_argument("--curve-steps", type=int, default=600, help="steps on curves.xodr")
+    bas.add_argument("--seed", type=int, default=0, help="root seed")
+
+
+def _roads_arguments(rds: argparse.ArgumentParser) -> None:
+    rds.add_argument(
+        "file", type=Path, help="OpenDRIVE (.xodr), CommonRoad (.xml) or Lanelet2 (.osm) file"
+    )
+    rds.add_argument(
+        "--origin",
+        default=None,
+        metavar="LAT,LON",
+        help="projection origin [deg] of a Lanelet2 map (UtmProjector(Origin(LAT, LON)))",
+    )
+    rds.add_argument("--road", default=None, metavar="ID", help="road id")
+    rds.add_argument(
+        "--lane", default=None, metavar="ID", help="lane id (default 0: the centre lane)"
+    )
+    rds.add_argument(
+        "--reference-line",
+        action="store_true",
+        help=f"the reference line itself (t = 0) instead of a lane; {_REFERENCE_LINE}",
+    )
+    rds.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
+    rds.add_argument("--csv", action="store_true", help="print the samples as CSV")
+    rds.add_argument("--strict", action="store_true", help=_STRICT_HELP)
+
+
+def _plot_road_arguments(prd: argparse.ArgumentParser) -> None:
+    prd.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
+    prd.add_argument("--road", required=True, metavar="ID", help="road id")
+    prd.add_argument(
+        "--lane",
+        action="extend",
+        nargs="+",
+        metavar="ID",
+        help="lane ids besides the centre lane 0 (default: the driving lanes)",
+    )
+    prd.add_argument(
+        "--reference-line",
+        action="store_true",
+        help=f"also draw the reference line itself (t = 0, dashed); {_REFERENCE_LINE}",
+    )
+    prd.add_argument("--out", type=Path, required=True, help="figure file, e.g. road.png")
+    prd.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
+    prd.add_argument("--strict", action="store_true", help=_STRICT_HELP)
+
+
+def _report_arguments(rpt: argparse.ArgumentParser) -> None:
+    rpt.add_argument("folder", type=Path, help="result folder")
+    rpt.add_argument("--out", type=Path, default=None, help="page (default DIR/report.html)")
+    rpt.add_argument(
+        "--runs", default=None, help="runs to replay, e.g. 0,3 or 0-49 (default the first 20)"
+    )
+
+
+def _animate_arguments(ani: argparse.ArgumentParser) -> None:
+    ani.add_argument("folder", type=Path, help="result folder")
+    ani.add_argument("--out", type=Path, required=True, help="FILE.gif or FILE.mp4")
+    ani.add_argument("--runs", default="0", help="runs, one panel each (default 0)")
+    ani.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
+    ani.add_argument("--follow", action="store_true", help="camera following the vehicle")
+    ani.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        help="simulated seconds per second (default real time, faster to keep <= "
+        "--max-frames frames)",
+    )
+    ani.add_argument("--max-frames", type=int, default=200, help="frame budget (default 200)")
+
+
+COMMANDS: tuple[Command, ...] = (
+    Command(
+        "simulate",
+        "run the experiment of a TOML file",
+        _simulate_arguments,
+        "utpp.cli.simulation:simulate",
+    ),
+    Command(
+        "reproduce",
+        "the paper's two scenarios in its three cases",
+        _reproduce_arguments,
+        "utpp.cli.simulation:reproduce",
+    ),
+    Command(
+        "compare",
+        "compare controllers on the same random numbers",
+        _compare_arguments,
+        "utpp.cli.studies:compare",
+        description="Run several controller variants of one experiment with common random "
+        "numbers and write per-run metrics, intervals, paired differences vs the first "
+        "controller, and figures.",
+    ),
+    Command(
+        "sweep",
+        "compare controllers over a grid of config values",
+        _sweep_arguments,
+        "utpp.cli.studies:sweep",
+        description="Run 'utpp compare' for every cell of the cartesian product of the "
+        "--param values (common random numbers in every cell), writing each finished cell at "
+        "once (resumable with --resume), then one tidy sweep.csv and figures.",
+    ),
+    Command(
+        "study",
+        "the quantitative PP vs UTPP study (docs/results.md)",
+        _study_arguments,
+        "utpp.cli.studies:study",
+    ),
+    Command(
+        "baselines",
+        "UTPP against MC-PP, CI-PP and Stanley (docs/baselines.md)",
+        _baselines_arguments,
+        "utpp.cli.studies:baselines",
+        description="Compare pp, utpp, utpp alpha=1, mc-pp, ci-pp and stanley on the paper's "
+        "roads and curves.xodr under both noise models, and test the adaptive look-ahead; "
+        "writes OUT/baselines.md and OUT/baselines/.",
+    ),
+    Command(
+        "roads",
+        "list the roads of an OpenDRIVE file, or describe / export one lane",
+        _roads_arguments,
+        "utpp.cli.maps:roads",
+        description="One line per road (id, name, length, geometry records by type, lanes, "
+        "junction); with --road, a description of one lane centre line, or with --csv its "
+        "samples s,x,y,heading,curvature,lane_id [m, m, m, rad, 1/m, -]; the lane is named at "
+        "s = 0 and followed by its lane links.",
+        quiet=False,
+    ),
+    Command(
+        "plot-road",
+        "figure of an OpenDRIVE road's lane centre lines",
+        _plot_road_arguments,
+        "utpp.cli.maps:plot_road",
+        quiet=False,
+    ),
+    Command(
+        "report",
+        "an interactive HTML page of a simulate, compare or sweep result folder",
+        _report_arguments,
+        "utpp.cli.replay:report",
+        description="Write DIR/report.html: one self-contained page (no network) with the "
+        "road and a replay of every controller's runs (look-ahead points, UTPP's sigma-point "
+        "targets), steering and lateral offset over time, the sortable summary tables and, "
+        "for a sweep, a clickable heat map. The runs are re-simulated from the folder's "
+        "experiment files and checked against its metrics.csv.",
+    ),
+    Command(
+        "animate",
+        "an animated replay (GIF or MP4) of a simulate or compare result folder",
+        _animate_arguments,
+        "utpp.cli.replay:animate",
+        description="Animate the replay of 'utpp report' with matplotlib: one panel per run, "
+        "every controller side by side; .gif through Pillow, .mp4 through ffmpeg.",
+    ),
+)
+
+_BY_NAME = {command.name: command for command in COMMANDS}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``utpp`` argument parser: one subparser per entry of :data:`COMMANDS`."""
+    parser = argparse.ArgumentParser(
+        prog="utpp",
+        description="Pure pursuit and unscented-transform pure pursuit under uncertainty.",
+    )
+    parser.add_argument("--version", action="version", version=f"utpp {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for command in COMMANDS:
+        kwargs = {} if command.description is None else {"description": command.description}
+        sub_parser = sub.add_parser(command.name, help=command.help, **kwargs)
+        command.add_arguments(sub_parser)
+        if command.quiet:
+            sub_parser.add_argument(
+                "--quiet", action="store_true", help="no progress line on the terminal"
+            )
+    return parser
+
+
+def resolve(entry: str) -> Entry:
+    """The function named by ``"module:function"``, importing its module now."""
+    module, _, name = entry.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``utpp`` console script; returns the exit code.
+
+    0 on success; 2, with one line ``utpp: error: ...`` on stderr, for an input utpp refuses
+    (any :class:`~utpp.errors.UtppError`); 130 after Ctrl-C, 1 for a run stopped otherwise
+    (:class:`~utpp.errors.InterruptedRun`, its message on stderr). Anything else is a bug and
+    surfaces with its traceback.
+    """
+    args = build_parser().parse_args(argv)
+    begin(quiet=getattr(args, "quiet", False))
+    try:
+        return resolve(_BY_NAME[args.command].entry)(args)
+    except InterruptedRun as exc:  # what finished is kept; the message says where
+        print(f"utpp: {exc}", file=sys.stderr)
+        return 130 if exc.keyboard else 1
+    except UtppError as exc:
+        print(f"utpp: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # staged outputs are removed on the way up; see utpp.sim.output
+        print("utpp: interrupted", file=sys.stderr)
+        return 130

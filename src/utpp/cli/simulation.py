@@ -1,0 +1,45 @@
+"""``utpp simulate`` and ``utpp reproduce``: entry points of :data:`utpp.cli.COMMANDS`."""
+
+from __future__ import annotations
+
+import argparse
+
+from utpp.cli import at_least
+from utpp.sim import maneuver
+from utpp.sim.config import load_config
+from utpp.sim.output import check_output, claim_output
+from utpp.sim.progress import track, tracker
+from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS
+from utpp.study import experiments
+
+__all__ = ["reproduce", "simulate"]
+
+
+def simulate(args: argparse.Namespace) -> int:
+    """Run ``utpp simulate CONFIG --out DIR``: the experiment's runs, written to ``DIR``."""
+    check_output(args.out, kind="folder")  # before anything runs
+    config = load_config(args.config)
+    track("simulate", config.simulation["runs"])  # ends when the runs are done
+    with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
+        if config.road["type"] == "maneuver":  # cusps: segment by segment
+            moves = maneuver.run_maneuver(config)
+            written = maneuver.write_maneuver(args.out, config, moves, args.trajectories)
+            print(maneuver.describe(moves))
+        else:
+            result = experiments.run_config(config)
+            written = experiments.write_simulation(args.out, config, result, args.trajectories)
+    print(f"wrote {len(written)} files to {args.out}")
+    return 0
+
+
+def reproduce(args: argparse.Namespace) -> int:
+    """Run ``utpp reproduce``: the paper's two scenarios in its three cases."""
+    check_output(args.out, kind="folder")
+    at_least(("--runs", args.runs, 2), ("--steps", args.steps, 1), ("--seed", args.seed, 0))
+    with tracker("reproduce", len(PAPER_ROADS) * len(PAPER_CASES) * args.runs):
+        table = experiments.reproduce_paper(
+            args.out, runs=args.runs, steps=args.steps, seed=args.seed
+        )
+    print(table)
+    print(f"wrote figures and tables to {args.out}")
+    return 0
