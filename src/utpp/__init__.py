@@ -1,48 +1,95 @@
 """utpp: unscented-transform pure pursuit path tracking under uncertainty.
 
-The public API is re-exported here; see the README for a short example.
+This module is the public API: every name of ``__all__`` is importable from ``utpp``; see the
+README for a short example. The names load lazily (PEP 562): ``import utpp`` imports neither
+numba nor matplotlib, and ``utpp.simulate`` imports the simulator on first use. Each name
+lives in the module given by the table below, where its documentation is.
 """
 
+from __future__ import annotations
+
+import importlib
 from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
 try:
     __version__ = version("utpp")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-from utpp.controllers import PurePursuit, Steering, UnscentedPurePursuit
-from utpp.frames import to_global, to_vehicle, wrap_angle
-from utpp.roads import Circle, Line, Lookahead, Road
-from utpp.sim.config import ConfigError, ExperimentConfig, load_config, parse_config
-from utpp.sim.simulate import SimulationResult, simulate
-from utpp.sim.tracker import Tracker
-from utpp.uncertainty.noise import PaperNoise
-from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
-from utpp.vehicles.kinematic import Vehicle, exact_arc_update, paper_update
+# name -> the module that defines it
+_EXPORTS: dict[str, str] = {
+    # errors
+    "ConfigError": "utpp.errors",
+    "InterruptedRun": "utpp.errors",
+    "MapError": "utpp.errors",
+    "OutputError": "utpp.errors",
+    "ParameterError": "utpp.errors",
+    "ResultFolderError": "utpp.errors",
+    "RouteError": "utpp.errors",
+    "UtppError": "utpp.errors",
+    "UtppWarning": "utpp.errors",
+    # frames
+    "to_global": "utpp.frames",
+    "to_vehicle": "utpp.frames",
+    "wrap_angle": "utpp.frames",
+    # roads
+    "Circle": "utpp.roads",
+    "CurveRoad": "utpp.roads.curve",
+    "LaneCurve": "utpp.roads.curve",
+    "Line": "utpp.roads",
+    "Lookahead": "utpp.roads",
+    "Polyline": "utpp.roads.curve",
+    "Road": "utpp.roads",
+    "read_opendrive": "utpp.roads.opendrive",
+    # vehicles
+    "Actuator": "utpp.vehicles.kinematic",
+    "Vehicle": "utpp.vehicles.kinematic",
+    "exact_arc_update": "utpp.vehicles.kinematic",
+    "paper_update": "utpp.vehicles.kinematic",
+    # uncertainty
+    "MeasurementNoise": "utpp.uncertainty.noise",
+    "PaperNoise": "utpp.uncertainty.noise",
+    "PoseCovariance": "utpp.uncertainty.unscented",
+    "SigmaPoints": "utpp.uncertainty.unscented",
+    "UkfParameters": "utpp.uncertainty.ukf",
+    # controllers
+    "ConfidencePurePursuit": "utpp.controllers.baselines",
+    "MonteCarloPurePursuit": "utpp.controllers.baselines",
+    "PurePursuit": "utpp.controllers",
+    "Stanley": "utpp.controllers.baselines",
+    "Steering": "utpp.controllers",
+    "UnscentedPurePursuit": "utpp.controllers",
+    # simulation
+    "ExperimentConfig": "utpp.sim.config",
+    "SimulationResult": "utpp.sim.simulate",
+    "Tracker": "utpp.sim.tracker",
+    "load_config": "utpp.sim.config",
+    "parse_config": "utpp.sim.config",
+    "run_config": "utpp.study.experiments",
+    "simulate": "utpp.sim.simulate",
+    # studies
+    "Comparison": "utpp.study.compare",
+    "Interval": "utpp.study.stats",
+    "compare": "utpp.study.compare",
+    "mean_ci": "utpp.study.stats",
+    "paired_difference_ci": "utpp.study.stats",
+    "write_comparison": "utpp.study.compare",
+}
 
-__all__ = [
-    "Circle",
-    "ConfigError",
-    "ExperimentConfig",
-    "Line",
-    "Lookahead",
-    "PaperNoise",
-    "PoseCovariance",
-    "PurePursuit",
-    "Road",
-    "SigmaPoints",
-    "SimulationResult",
-    "Steering",
-    "Tracker",
-    "UnscentedPurePursuit",
-    "Vehicle",
-    "__version__",
-    "exact_arc_update",
-    "load_config",
-    "paper_update",
-    "parse_config",
-    "simulate",
-    "to_global",
-    "to_vehicle",
-    "wrap_angle",
-]
+__all__ = sorted([*_EXPORTS, "__version__"])
+
+
+def __getattr__(name: str) -> Any:
+    """Import the public ``name`` from its module on first use (PEP 562)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'utpp' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next lookup is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    """The module's attributes, the public names not yet loaded included."""
+    return sorted({*globals(), *_EXPORTS})
