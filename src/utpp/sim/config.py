@@ -724,7 +724,7 @@ class Experiment:
 
     def simulate_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`utpp.sim.simulate.simulate` (``actuator`` and
-        ``estimator`` only when set, so the default case also suits ``utpp.engine``)."""
+        ``estimator`` only when set)."""
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "covariance"}
         for name in ("actuator", "estimator"):
             if out[name] is None:

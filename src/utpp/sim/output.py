@@ -66,7 +66,6 @@ from utpp.sim.simulate import SimulationResult
 
 __all__ = [
     "STAGE_PREFIX",
-    "TRAJECTORY_COLUMNS",
     "OutputError",
     "atomic_file",
     "atomic_output",
@@ -79,7 +78,6 @@ __all__ = [
     "write_trajectories",
 ]
 
-TRAJECTORY_COLUMNS = ("run", "step", "t", "x", "y", "yaw", "steer", "lateral")
 STAGE_PREFIX = ".sim_"
 """Names of staging folders start with this (hidden)."""
 
