@@ -14,6 +14,7 @@ import pytest
 
 import utpp
 from utpp import cli
+from utpp.cli import simulation
 from utpp.errors import (
     ConfigError,
     InterruptedRun,
@@ -23,6 +24,7 @@ from utpp.errors import (
     UtppError,
     UtppWarning,
 )
+from utpp.sim.output import provenance
 
 PYTHON = sys.executable
 # optional dependencies: a module that needs a missing one is skipped
@@ -65,6 +67,9 @@ def test_family_keeps_the_builtin_bases():
     assert issubclass(MapError, ValueError) and issubclass(InterruptedRun, RuntimeError)
     assert issubclass(UtppWarning, UserWarning)
     assert not issubclass(OutputError, ValueError)
+    error = OutputError("res/a", "exists and is not a folder")
+    assert str(error) == "--out res/a: exists and is not a folder" and error.reason.startswith("e")
+    assert str(OutputError("f.png", "is a folder", flag="--page")) == "--page f.png: is a folder"
 
 
 def test_a_refused_parameter_is_a_parameter_error():
@@ -118,8 +123,6 @@ def test_cli_compare_refuses_one_run(tmp_path, capsys):
 
 
 def test_cli_maps_any_utpp_error_and_lets_a_bug_through(monkeypatch, tmp_path, capsys):
-    import utpp.cli.simulation as simulation
-
     def refuses(args):
         raise ParameterError("speed must be > 0, got -1")
 
@@ -151,8 +154,6 @@ def test_every_command_entry_point_resolves():
 
 
 def test_version_is_the_package_metadata(capsys):
-    from utpp.sim.output import provenance
-
     expected = importlib.metadata.version("utpp")
     with pytest.raises(SystemExit) as exit_info:
         cli.main(["--version"])

@@ -8,6 +8,9 @@ them (``ValueError`` for bad values), so ``except ValueError`` keeps working.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 __all__ = [
     "ConfigError",
     "InterruptedRun",
@@ -43,7 +46,31 @@ class RouteError(MapError):
 
 
 class OutputError(UtppError):
-    """A result folder that cannot be written (or would overwrite what it must not)."""
+    """An output path that cannot be written (or would overwrite what it must not).
+
+    ``str(error)`` is ``"--out PATH: reason"``, one line; the command line prints it as
+    ``utpp: error: ...`` and exits 2.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output path as given.
+    reason : str
+        Why it cannot be written, e.g. ``"exists and is not a folder"``.
+    flag : str
+        The command-line option that named the path (default ``--out``).
+
+    Attributes
+    ----------
+    path : Path
+        The output path as given.
+    reason : str
+    """
+
+    def __init__(self, path: str | os.PathLike[str], reason: str, *, flag: str = "--out"):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"{flag} {path}: {reason}")
 
 
 class ResultFolderError(ConfigError):
