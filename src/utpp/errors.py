@@ -8,6 +8,9 @@ them (``ValueError`` for bad values), so ``except ValueError`` keeps working.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 __all__ = [
     "ConfigError",
     "InterruptedRun",
@@ -30,7 +33,8 @@ class ConfigError(UtppError, ValueError):
 
 
 class ParameterError(UtppError, ValueError):
-    """A parameter of a public object (a dataclass field, a function argument) out of range."""
+    """A value that a public object or function refuses: a dataclass field out of range
+    (checked in ``__post_init__``), an array of the wrong shape, a non-finite number."""
 
 
 class MapError(UtppError, ValueError):
@@ -42,7 +46,31 @@ class RouteError(MapError):
 
 
 class OutputError(UtppError):
-    """A result folder that cannot be written (or would overwrite what it must not)."""
+    """An output path that cannot be written (or would overwrite what it must not).
+
+    ``str(error)`` is ``"--out PATH: reason"``, one line; the command line prints it as
+    ``utpp: error: ...`` and exits 2.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output path as given.
+    reason : str
+        Why it cannot be written, e.g. ``"exists and is not a folder"``.
+    flag : str
+        The command-line option that named the path (default ``--out``).
+
+    Attributes
+    ----------
+    path : Path
+        The output path as given.
+    reason : str
+    """
+
+    def __init__(self, path: str | os.PathLike[str], reason: str, *, flag: str = "--out"):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"{flag} {path}: {reason}")
 
 
 class ResultFolderError(ConfigError):
@@ -50,7 +78,16 @@ class ResultFolderError(ConfigError):
 
 
 class InterruptedRun(UtppError, RuntimeError):
-    """A long command stopped by the user; what finished is kept."""
+    """A long command stopped before it finished; what finished is kept.
+
+    Attributes
+    ----------
+    keyboard : bool
+        True when the user stopped it (Ctrl-C; the command line exits with code 130), False
+        when it stopped for another reason, such as a lost worker (exit code 1).
+    """
+
+    keyboard: bool = True
 
 
 class UtppWarning(UtppError, UserWarning):

@@ -61,12 +61,11 @@ from typing import Any
 
 import numpy as np
 
-from utpp.errors import OutputError
+from utpp.errors import OutputError, ParameterError
 from utpp.sim.simulate import SimulationResult
 
 __all__ = [
     "STAGE_PREFIX",
-    "TRAJECTORY_COLUMNS",
     "OutputError",
     "atomic_file",
     "atomic_output",
@@ -79,7 +78,6 @@ __all__ = [
     "write_trajectories",
 ]
 
-TRAJECTORY_COLUMNS = ("run", "step", "t", "x", "y", "yaw", "steer", "lateral")
 STAGE_PREFIX = ".sim_"
 """Names of staging folders start with this (hidden)."""
 
@@ -547,7 +545,7 @@ def write_trajectories(path: Path, result: SimulationResult, fmt: str) -> Path |
             rows=result.row_counts,
         )
         return target
-    raise ValueError(f"trajectory format must be 'csv', 'npz' or 'none', got {fmt!r}")
+    raise ParameterError(f"trajectory format must be 'csv', 'npz' or 'none', got {fmt!r}")
 
 
 def provenance() -> dict[str, str]:

@@ -33,7 +33,7 @@ def _covariance(owner: str, name: str, value: ArrayLike) -> NDArray[np.float64]:
     m = symmetric_matrix(value, f"{owner}.{name}")
     low = float(np.linalg.eigvalsh(m).min())
     if low < -1e-12 * max(1.0, float(np.abs(m).max())):
-        raise ValueError(
+        raise ParameterError(
             f"{owner}.{name} must be positive semidefinite, got smallest eigenvalue {low}"
         )
     m.setflags(write=False)
@@ -83,12 +83,14 @@ class UkfParameters:
             self, "measurement_cov", _covariance(owner, "measurement_cov", self.measurement_cov)
         )
         if not isinstance(self.sigma_points, SigmaPoints):
-            raise ValueError(
+            raise ParameterError(
                 f"{owner}.sigma_points must be a SigmaPoints, got {self.sigma_points!r}"
             )
         every = self.measurement_every
         if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
-            raise ValueError(f"{owner}.measurement_every must be an integer >= 1, got {every!r}")
+            raise ParameterError(
+                f"{owner}.measurement_every must be an integer >= 1, got {every!r}"
+            )
         object.__setattr__(self, "measurement_every", int(every))
 
 
@@ -111,16 +113,16 @@ class UkfState:
         mean = np.array(self.mean, dtype=np.float64)
         cov = np.array(self.cov, dtype=np.float64)
         if mean.ndim < 1 or mean.shape[-1] != POSE_DIM:
-            raise ValueError(f"UkfState.mean must have shape (..., 3), got {mean.shape}")
+            raise ParameterError(f"UkfState.mean must have shape (..., 3), got {mean.shape}")
         if cov.shape != (*mean.shape, POSE_DIM):
-            raise ValueError(
+            raise ParameterError(
                 f"UkfState.cov must have shape {(*mean.shape, POSE_DIM)} to match mean, "
                 f"got {cov.shape}"
             )
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(cov))):
-            raise ValueError("UkfState.mean and UkfState.cov must be finite")
+            raise ParameterError("UkfState.mean and UkfState.cov must be finite")
         if not np.allclose(cov, np.swapaxes(cov, -1, -2), rtol=1e-9, atol=0.0):
-            raise ValueError("UkfState.cov must be symmetric")
+            raise ParameterError("UkfState.cov must be symmetric")
         mean.setflags(write=False)
         cov.setflags(write=False)
         object.__setattr__(self, "mean", mean)
@@ -152,7 +154,7 @@ def _cholesky(matrix: NDArray[np.float64], what: str) -> NDArray[np.float64]:
     except np.linalg.LinAlgError:
         eig = np.linalg.eigvalsh(matrix).min(axis=-1)
         bad = np.flatnonzero(np.ravel(eig <= 0.0))
-        raise ValueError(
+        raise ParameterError(
             f"{what} is not positive definite (Cholesky failed) for {bad.size} of "
             f"{np.ravel(eig).size} runs, first flat index {bad[:1].tolist()} with smallest "
             f"eigenvalue {np.ravel(eig)[bad[:1]].tolist()}"

@@ -25,9 +25,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from utpp import __version__
-from utpp.sim.metrics import LANE_HALF_WIDTH, METRIC_NAMES
+from utpp.errors import ParameterError
+from utpp.sim.metrics import LANE_HALF_WIDTH, METRIC_DISPLAY, METRIC_NAMES
 from utpp.sim.output import atomic_file
-from utpp.study.compare import _DISPLAY, _SETTLED, sanitize_label
+from utpp.study.compare import sanitize_label
 from utpp.viz.report.replay import (
     ControllerReplay,
     ReportError,
@@ -122,7 +123,7 @@ def encode(values: NDArray[np.float64], scale: float) -> list[int]:
     decodes ``cumsum / scale``. Non-finite values are not allowed."""
     q = np.rint(np.asarray(values, dtype=np.float64) * scale)
     if not np.all(np.isfinite(q)):
-        raise ValueError("encode: values must be finite")
+        raise ParameterError("encode: values must be finite")
     q = q.astype(np.int64)
     return np.diff(q, prepend=0).tolist()
 
@@ -202,7 +203,7 @@ def _metric_info() -> dict[str, dict[str, Any]]:
     """Display name, unit and factor from the stored unit of every metric (as summary.md)."""
     info = {}
     for name in METRIC_NAMES:
-        label, unit, factor, decimals = _SETTLED if name == "settled" else _DISPLAY[name]
+        label, unit, factor, decimals = METRIC_DISPLAY[name]
         info[name] = {"label": label, "unit": unit, "factor": factor, "decimals": decimals}
     return info
 
