@@ -20,6 +20,7 @@ from oracle.numpy_simulate import _cholesky as simulate_cholesky
 from utpp.frames import wrap_angle
 from utpp.kernels import ukf as kukf
 from utpp.kernels import vehicle as kveh
+from utpp.kernels.codes import VehicleModel
 from utpp.uncertainty import ukf as estimation
 from utpp.uncertainty.ukf import UkfParameters, UkfState
 from utpp.uncertainty.unscented import SigmaPoints
@@ -127,10 +128,10 @@ def test_pose_updates_at_zero_speed_keep_the_pose(kernel):
 
 
 def test_step_dispatches_on_the_model_code():
-    assert (kveh.PAPER, kveh.EXACT) == (0, 1)
+    assert (VehicleModel.PAPER, VehicleModel.EXACT) == (0, 1)
     args = (1.0, -2.0, 0.4, 0.3, 5.0, 2.5, 0.1)
-    assert kveh.step(kveh.PAPER, *args) == kveh.paper_update(*args)
-    assert kveh.step(kveh.EXACT, *args) == kveh.exact_arc_update(*args)
+    assert kveh.step(VehicleModel.PAPER, *args) == kveh.paper_update(*args)
+    assert kveh.step(VehicleModel.EXACT, *args) == kveh.exact_arc_update(*args)
     assert all(math.isnan(v) for v in kveh.step(7, *args))
 
 
@@ -285,11 +286,11 @@ def _params(rng, rule):
     return UkfParameters(q, r, rule)
 
 
-@pytest.mark.parametrize("model", [kveh.EXACT, kveh.PAPER])
+@pytest.mark.parametrize("model", [VehicleModel.EXACT, VehicleModel.PAPER])
 def test_ukf_predict_matches_estimation_on_random_inputs(model):
     rng = np.random.default_rng(10 + model)
     runs = 25
-    reference = exact_arc_update if model == kveh.EXACT else paper_update
+    reference = exact_arc_update if model == VehicleModel.EXACT else paper_update
     out_mean, out_cov = np.empty(3), np.empty((3, 3))
     for trial in range(20):  # 20 rules x 25 runs = 500 predictions
         rule = SigmaPoints(alpha=1.0, kappa=0.0, beta=2.0) if trial == 0 else _rule(rng)
@@ -329,7 +330,7 @@ def test_ukf_predict_with_the_papers_small_alpha():
         steer = rng.uniform(-1.0, 1.0, 1)
         want = estimation.ukf_predict(UkfState(mean, cov), steer, 5.0, 2.5, 0.1, params)
         assert kukf.ukf_predict(
-            mean[0], cov[0], steer[0], 5.0, 2.5, 0.1, kveh.EXACT,
+            mean[0], cov[0], steer[0], 5.0, 2.5, 0.1, VehicleModel.EXACT,
             params.process_cov, 1e-3, 2.0, 0.0, out_mean, out_cov,
         )  # fmt: skip
         close(out_mean, want.mean[0], SINGLE)
@@ -346,7 +347,7 @@ def test_ukf_predict_in_place_and_across_the_yaw_seam():
         want = estimation.ukf_predict(UkfState(mean[None], cov[None]), 0.4, 5.0, 2.5, 0.1, params)
         m, c = mean.copy(), cov.copy()
         assert kukf.ukf_predict(
-            m, c, 0.4, 5.0, 2.5, 0.1, kveh.EXACT, params.process_cov, sp.alpha, sp.beta,
+            m, c, 0.4, 5.0, 2.5, 0.1, VehicleModel.EXACT, params.process_cov, sp.alpha, sp.beta,
             sp.kappa, m, c,
         )  # fmt: skip
         close(m, want.mean[0], SINGLE)
@@ -362,7 +363,7 @@ def test_ukf_with_a_zero_variance_jitters_like_estimation():
     want = estimation.ukf_predict(UkfState(mean[None], cov[None]), 0.1, 5.0, 2.5, 0.1, params)
     out_mean, out_cov = np.empty(3), np.empty((3, 3))
     assert kukf.ukf_predict(
-        mean, cov, 0.1, 5.0, 2.5, 0.1, kveh.EXACT, params.process_cov, 1.0, 2.0, 0.0,
+        mean, cov, 0.1, 5.0, 2.5, 0.1, VehicleModel.EXACT, params.process_cov, 1.0, 2.0, 0.0,
         out_mean, out_cov,
     )  # fmt: skip
     np.testing.assert_allclose(out_mean, want.mean[0], atol=1e-12)
@@ -384,7 +385,7 @@ def test_ukf_predict_reports_a_covariance_that_is_not_positive_definite(cov):
         estimation.ukf_predict(UkfState(mean[None], cov[None]), 0.1, 5.0, 2.5, 0.1, params)
     out_mean, out_cov = np.full(3, 5.0), np.full((3, 3), 5.0)
     assert not kukf.ukf_predict(
-        mean, cov, 0.1, 5.0, 2.5, 0.1, kveh.EXACT, params.process_cov, 1.0, 2.0, 0.0,
+        mean, cov, 0.1, 5.0, 2.5, 0.1, VehicleModel.EXACT, params.process_cov, 1.0, 2.0, 0.0,
         out_mean, out_cov,
     )  # fmt: skip
     assert np.all(out_mean == 5.0)
@@ -482,7 +483,7 @@ def test_ukf_sequence_of_200_steps_matches_estimation():
     assert np.ptp(np.unwrap(zs[:, 0, 2])) > 2 * math.pi  # the yaw went round: seams crossed
     for i in range(runs):
         ok, means, covs = _filter_sequence(
-            start[i], p0, steer[:, i], speed, wheelbase, dt, kveh.EXACT, q, r,
+            start[i], p0, steer[:, i], speed, wheelbase, dt, VehicleModel.EXACT, q, r,
             sp.alpha, sp.beta, sp.kappa, np.ascontiguousarray(zs[:, i]),
         )  # fmt: skip
         assert ok

@@ -9,20 +9,28 @@ All three steer a batch of rear-axle poses ``(..., 3)`` and return a
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import ndtri  # the standard normal quantile (light to import)
 
+from utpp.controllers.keys import Key, at_least, non_negative, with_schema
 from utpp.controllers.pure_pursuit import (
     PHYSICAL_STEER_LIMIT,
+    PURSUIT_KEYS,
     PurePursuit,
     Steering,
     compiled_steer,
     pursuit_angle_around,
+    pursuit_from_experiment,
 )
+from utpp.controllers.registry import ExperimentSettings, register
+from utpp.errors import ConfigError
 from utpp.frames import as_poses, wrap_angle
+from utpp.kernels import codes
 from utpp.roads.base import Road
 from utpp.uncertainty.unscented import PoseCovariance
 
@@ -73,6 +81,11 @@ class MonteCarloPurePursuit:
     Paper eq. 3, 23, 38-39 (the expectation UTPP approximates).
     """
 
+    type: ClassVar[str] = "mc-pp"
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {
+        "controller": {**PURSUIT_KEYS, "samples": Key(int, 1000, at_least(1))}
+    }
+
     pursuit: PurePursuit = field(default_factory=PurePursuit)
     covariance: PoseCovariance = field(default_factory=PoseCovariance.zero)
     samples: int = 1000
@@ -83,6 +96,20 @@ class MonteCarloPurePursuit:
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise ValueError(f"MonteCarloPurePursuit.samples must be an integer >= 1, got {k!r}")
         object.__setattr__(self, "samples", int(k))
+
+    @classmethod
+    def from_experiment(cls, settings: ExperimentSettings) -> MonteCarloPurePursuit:
+        """MC-PP of the experiment's look-ahead law, its covariance and ``samples``."""
+        pursuit = pursuit_from_experiment(settings)
+        return cls(pursuit, settings.covariance, settings.controller["samples"])
+
+    def pack(self, ctrl: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Write the MC-PP law, ``K`` and the look-ahead law into ``ctrl``; returns the
+        covariance factor (3, 3)."""
+        ctrl[codes.C_TYPE] = float(codes.ControlLaw.MCPP)
+        ctrl[codes.C_SAMPLES] = self.samples
+        self.pursuit.pack_pursuit(ctrl)
+        return self.covariance.factor
 
     def sample_angles(
         self,
@@ -221,6 +248,22 @@ class ConfidencePurePursuit:
     Kim et al. (2023), as cited by the paper; paper eq. 23.
     """
 
+    type: ClassVar[str] = "ci-pp"
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {
+        "controller": {
+            **PURSUIT_KEYS,
+            "confidence": Key(
+                float,
+                0.95,
+                with_schema(
+                    lambda v: None if 0 <= v < 1 else "must be in [0, 1)",
+                    minimum=0,
+                    exclusiveMaximum=1,
+                ),
+            ),
+        }
+    }
+
     pursuit: PurePursuit = field(default_factory=PurePursuit)
     covariance: PoseCovariance = field(default_factory=PoseCovariance.zero)
     confidence: float = 0.95
@@ -233,6 +276,20 @@ class ConfidencePurePursuit:
                 f"ConfidencePurePursuit.confidence must be in [0, 1), got {self.confidence!r}"
             )
         object.__setattr__(self, "confidence", c)
+
+    @classmethod
+    def from_experiment(cls, settings: ExperimentSettings) -> ConfidencePurePursuit:
+        """CI-PP of the experiment's look-ahead law, its covariance and ``confidence``."""
+        pursuit = pursuit_from_experiment(settings)
+        return cls(pursuit, settings.covariance, settings.controller["confidence"])
+
+    def pack(self, ctrl: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Write the CI-PP law, the quantile ``z_{(1+c)/2}`` and the look-ahead law into
+        ``ctrl``; returns the covariance factor (3, 3)."""
+        ctrl[codes.C_TYPE] = float(codes.ControlLaw.CIPP)
+        ctrl[codes.C_QUANTILE] = self.quantile
+        self.pursuit.pack_pursuit(ctrl)
+        return self.covariance.factor
 
     @property
     def quantile(self) -> float:
@@ -366,6 +423,14 @@ class Stanley:
     for off-road driving: controller design, experimental validation and racing", ACC 2007.
     """
 
+    type: ClassVar[str] = "stanley"
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {
+        "controller": {
+            "gain": Key(float, 0.5, non_negative),
+            "softening": Key(float, 1.0, non_negative),
+        }
+    }
+
     wheelbase: float = 1.0
     gain: float = 0.5
     softening: float = 1.0
@@ -383,6 +448,30 @@ class Stanley:
             math.isfinite(self.max_steer) and 0.0 < self.max_steer < math.pi / 2
         ):
             raise ValueError(f"Stanley.max_steer must be in (0, pi/2) rad, got {self.max_steer!r}")
+
+    @classmethod
+    def from_experiment(cls, settings: ExperimentSettings) -> Stanley:
+        """Stanley of ``[vehicle] wheelbase``, ``max_steer_deg`` and the ``[controller]``
+        keys ``gain`` ``k`` [1/s] and ``softening`` ``k_s`` [m/s].
+
+        Raises
+        ------
+        ConfigError
+            ``softening + speed`` not > 0.
+        """
+        c, v = settings.controller, settings.vehicle
+        if c["softening"] + v["speed"] <= 0:  # pragma: no cover - speed > 0 by the schema
+            raise ConfigError("[controller] softening: softening + speed must be > 0")
+        return cls(v["wheelbase"], c["gain"], c["softening"], settings.steer_limit)
+
+    def pack(self, ctrl: NDArray[np.float64]) -> None:
+        """Write the Stanley law, wheelbase [m], steering limit [rad], ``k`` [1/s] and
+        ``k_s`` [m/s] into ``ctrl``; Stanley has no covariance."""
+        ctrl[codes.C_TYPE] = float(codes.ControlLaw.STANLEY)
+        ctrl[codes.C_WHEELBASE] = self.wheelbase
+        ctrl[codes.C_LIMIT] = self.steer_limit
+        ctrl[codes.C_ST_GAIN] = self.gain
+        ctrl[codes.C_ST_SOFT] = self.softening
 
     @property
     def steer_limit(self) -> float:
@@ -430,3 +519,8 @@ class Stanley:
                 f"Stanley needs softening + speed > 0 m/s, got {self.softening} + {speed}"
             )
         return compiled_steer(self, road, poses, speed, station, None)
+
+
+register(MonteCarloPurePursuit)
+register(ConfidencePurePursuit)
+register(Stanley)

@@ -1,8 +1,9 @@
 """Controller objects as the parameter vectors of the compiled steering laws.
 
-The frozen controller dataclasses validate their parameters; :func:`controller_vector` lays
-them out for :func:`utpp.kernels.control.steer` (one layout for every controller, so one
-compiled loop serves all of them), and :func:`steer_batch` runs that kernel over a batch of
+The frozen controller dataclasses validate their parameters and lay them out for
+:func:`utpp.kernels.control.steer` (their ``pack``, collected by :func:`controller_vector`
+for every registered controller: one layout for all of them, so one compiled loop serves
+all of them), and :func:`steer_batch` runs that kernel over a batch of
 poses for the public ``steer`` methods.
 """
 
@@ -12,6 +13,8 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from utpp.controllers import registry
+from utpp.kernels import codes
 from utpp.kernels import control as kc
 from utpp.kernels.road import RoadTable, project
 
@@ -19,51 +22,22 @@ __all__ = ["controller_vector", "lookahead_batch", "steer_batch"]
 
 
 def controller_vector(controller: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The kernel parameters ``(ctrl, factor)`` of a controller: ``ctrl`` the
-    ``C_SIZE`` vector of :mod:`utpp.kernels.control`, ``factor`` (3, 3) the controller's
-    own covariance factor (zeros for PP and Stanley)."""
-    from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
-    from utpp.controllers.pure_pursuit import PurePursuit
-    from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit
+    """The kernel parameters ``(ctrl, factor)`` of a registered controller: ``ctrl`` the
+    ``C_SIZE`` vector of :mod:`utpp.kernels.codes` as the controller's ``pack`` fills it,
+    ``factor`` (3, 3) the controller's own covariance factor (zeros when ``pack`` returns
+    None: PP and Stanley).
 
-    v = np.zeros(kc.C_SIZE)
-    factor = np.zeros((3, 3))
-    if isinstance(controller, Stanley):
-        v[kc.C_TYPE] = kc.STANLEY
-        v[kc.C_WHEELBASE] = controller.wheelbase
-        v[kc.C_LIMIT] = controller.steer_limit
-        v[kc.C_ST_GAIN] = controller.gain
-        v[kc.C_ST_SOFT] = controller.softening
-        return v, factor
-    if isinstance(controller, PurePursuit):
-        pursuit = controller
-        v[kc.C_TYPE] = kc.PP
-    elif isinstance(controller, UnscentedPurePursuit):
-        pursuit = controller.pursuit
-        v[kc.C_TYPE] = kc.UTPP2 if controller.method == "second_order" else kc.UTPP
-        v[kc.C_UT_SCALE] = controller.sigma_points.scale
-        factor = controller.covariance.factor
-    elif isinstance(controller, MonteCarloPurePursuit):
-        pursuit = controller.pursuit
-        v[kc.C_TYPE] = kc.MCPP
-        v[kc.C_SAMPLES] = controller.samples
-        factor = controller.covariance.factor
-    elif isinstance(controller, ConfidencePurePursuit):
-        pursuit = controller.pursuit
-        v[kc.C_TYPE] = kc.CIPP
-        v[kc.C_QUANTILE] = controller.quantile
-        factor = controller.covariance.factor
-    else:
-        raise ValueError(f"not a utpp controller: {controller!r}")
-    v[kc.C_WHEELBASE] = pursuit.wheelbase
-    v[kc.C_GAIN] = pursuit.lookahead_gain
-    v[kc.C_DMIN] = pursuit.min_lookahead
-    v[kc.C_DMAX] = pursuit.max_lookahead
-    v[kc.C_KE] = pursuit.lateral_gain
-    v[kc.C_KSIGMA] = pursuit.sigma_gain
-    v[kc.C_KKAPPA] = pursuit.curvature_gain
-    v[kc.C_ADAPTIVE] = 1.0 if pursuit.adaptive else 0.0
-    v[kc.C_LIMIT] = pursuit.steer_limit
+    Raises
+    ------
+    ConfigError
+        ``not a utpp controller``: the controller's class is not registered (and, for an
+        object with a ``steer`` method, what its class lacks; :func:`registry.lookup`).
+    """
+    registry.lookup(controller)
+    v = np.zeros(codes.C_SIZE)
+    factor = controller.pack(v)  # type: ignore[attr-defined]
+    if factor is None:
+        factor = np.zeros((3, 3))
     return v, np.ascontiguousarray(factor, dtype=np.float64)
 
 

@@ -3,19 +3,28 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.controllers.keys import Key, non_negative, positive
+from utpp.controllers.registry import ExperimentSettings, register
+from utpp.errors import ConfigError
 from utpp.frames import as_poses
+from utpp.kernels import codes
 from utpp.roads.base import Road
 
 __all__ = [
     "PHYSICAL_STEER_LIMIT",
+    "PURSUIT_KEYS",
     "PurePursuit",
     "Steering",
+    "compiled_steer",
     "pursuit_angle",
+    "pursuit_from_experiment",
 ]
 
 PHYSICAL_STEER_LIMIT = math.radians(89.0)
@@ -107,6 +116,20 @@ def pursuit_angle_around(
     return pursuit_angle(road, points, d, pursuit.wheelbase, shared)
 
 
+PURSUIT_KEYS: Mapping[str, Key] = {
+    "lookahead_gain": Key(float, 1.0, non_negative),
+    "min_lookahead": Key(float, 0.0, non_negative),
+    "lateral_gain": Key(float, 0.0, non_negative),
+    "sigma_gain": Key(float, 0.0, non_negative),
+    "curvature_gain": Key(float, 0.0, non_negative),
+    "max_lookahead": Key(float, 1e9, positive),
+}
+"""The ``[controller]`` keys of the look-ahead law (:class:`PurePursuit`), shared by every
+controller built on it: ``lookahead_gain`` ``K_d`` [s], ``min_lookahead`` ``d_min`` [m],
+``lateral_gain`` ``k_e`` [-], ``sigma_gain`` ``k_sigma`` [-], ``curvature_gain`` ``k_kappa``
+[m^2], ``max_lookahead`` ``d_max`` [m]."""
+
+
 @dataclass(frozen=True)
 class PurePursuit:
     """Pure-pursuit controller with look-ahead distance ``d_l = max(K_d v, d_min)`` (eq. 22).
@@ -145,6 +168,9 @@ class PurePursuit:
         ``d_max`` [m], >= ``d_min`` (default no cap).
     """
 
+    type: ClassVar[str] = "pp"
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {"controller": PURSUIT_KEYS}
+
     wheelbase: float = 1.0
     lookahead_gain: float = 1.0
     min_lookahead: float = 0.0
@@ -170,6 +196,46 @@ class PurePursuit:
             _check(owner, "max_steer", self.max_steer, lower=0.0, strict=True)
             if self.max_steer >= math.pi / 2:
                 raise ValueError(f"{owner}.max_steer must be < pi/2 rad, got {self.max_steer}")
+
+    @classmethod
+    def from_experiment(cls, settings: ExperimentSettings) -> PurePursuit:
+        """Plain pure pursuit from the ``[controller]`` keys of :data:`PURSUIT_KEYS`
+        (:func:`pursuit_from_experiment`); ``sigma_gain`` > 0 needs a filter's covariance.
+
+        Raises
+        ------
+        ConfigError
+            As :func:`pursuit_from_experiment`, or ``sigma_gain`` > 0 without
+            ``settings.filtered``.
+        """
+        pursuit = pursuit_from_experiment(settings)
+        sigma_gain = settings.controller["sigma_gain"]
+        if sigma_gain > 0 and not settings.filtered:
+            raise ConfigError(
+                f"[controller] sigma_gain = {sigma_gain!r}: plain pp has no covariance; use "
+                "[estimator] type = 'ukf' or a controller with a covariance (utpp, mc-pp, ci-pp)"
+            )
+        return pursuit
+
+    def pack(self, ctrl: NDArray[np.float64]) -> None:
+        """Write the PP law and :meth:`pack_pursuit`'s slots into the controller vector
+        ``ctrl`` (:mod:`utpp.kernels.codes`); PP has no covariance of its own."""
+        ctrl[codes.C_TYPE] = float(codes.ControlLaw.PP)
+        self.pack_pursuit(ctrl)
+
+    def pack_pursuit(self, ctrl: NDArray[np.float64]) -> None:
+        """Write the wheelbase [m], the look-ahead law (``K_d`` [s], ``d_min``, ``d_max``
+        [m], ``k_e``, ``k_sigma`` [-], ``k_kappa`` [m^2], adaptive flag) and the steering
+        limit [rad] into their slots of ``ctrl``, for every controller built on this law."""
+        ctrl[codes.C_WHEELBASE] = self.wheelbase
+        ctrl[codes.C_GAIN] = self.lookahead_gain
+        ctrl[codes.C_DMIN] = self.min_lookahead
+        ctrl[codes.C_DMAX] = self.max_lookahead
+        ctrl[codes.C_KE] = self.lateral_gain
+        ctrl[codes.C_KSIGMA] = self.sigma_gain
+        ctrl[codes.C_KKAPPA] = self.curvature_gain
+        ctrl[codes.C_ADAPTIVE] = 1.0 if self.adaptive else 0.0
+        ctrl[codes.C_LIMIT] = self.steer_limit
 
     @property
     def adaptive(self) -> bool:
@@ -262,7 +328,6 @@ def compiled_steer(
     sees no covariance).
     """
     from utpp.controllers.compiled import controller_vector, steer_batch
-    from utpp.kernels import control as kc
     from utpp.roads.table import build_table
 
     q = as_poses(poses)
@@ -278,7 +343,7 @@ def compiled_steer(
                 f"factor must be finite with shape (3, 3) or (..., 3, 3), got {f.shape}"
             )
         has = True
-    if ctrl[kc.C_TYPE] != kc.STANLEY:
+    if ctrl[codes.C_TYPE] != codes.ControlLaw.STANLEY:
         getattr(controller, "pursuit", controller).lookahead_distance(speed)  # d_l > 0
     st = None if station is None else np.asarray(station, dtype=np.float64)
     angle, fallback = steer_batch(build_table(road), ctrl, q, float(speed), st, f, has, normals)
@@ -290,3 +355,34 @@ def _check(owner: str, name: str, value: float, *, lower: float, strict: bool = 
     if not ok:
         op = ">" if strict else ">="
         raise ValueError(f"{owner}.{name} must be a finite number {op} {lower}, got {value!r}")
+
+
+def pursuit_from_experiment(settings: ExperimentSettings) -> PurePursuit:
+    """The look-ahead law of an experiment: ``[vehicle] wheelbase`` and ``max_steer_deg``
+    with the ``[controller]`` keys of :data:`PURSUIT_KEYS`.
+
+    Raises
+    ------
+    ConfigError
+        ``lookahead_gain * speed`` and ``min_lookahead`` both 0 (no look-ahead distance).
+    """
+    c, v = settings.controller, settings.vehicle
+    pursuit = PurePursuit(
+        wheelbase=v["wheelbase"],
+        lookahead_gain=c["lookahead_gain"],
+        min_lookahead=c["min_lookahead"],
+        max_steer=settings.steer_limit,
+        lateral_gain=c["lateral_gain"],
+        sigma_gain=c["sigma_gain"],
+        curvature_gain=c["curvature_gain"],
+        max_lookahead=c["max_lookahead"],
+    )
+    if pursuit.lookahead_gain * v["speed"] <= 0 and pursuit.min_lookahead <= 0:
+        raise ConfigError(
+            "[controller] lookahead_gain * [vehicle] speed and min_lookahead are both 0: "
+            "the look-ahead distance must be > 0"
+        )
+    return pursuit
+
+
+register(PurePursuit)

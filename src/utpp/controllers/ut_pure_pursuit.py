@@ -2,18 +2,55 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import ClassVar
 
-from numpy.typing import ArrayLike
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from utpp.controllers.pure_pursuit import PurePursuit, Steering, compiled_steer
+from utpp.controllers.keys import Key, one_of, with_schema, within
+from utpp.controllers.pure_pursuit import (
+    PURSUIT_KEYS,
+    PurePursuit,
+    Steering,
+    compiled_steer,
+    pursuit_from_experiment,
+)
+from utpp.controllers.registry import ExperimentSettings, register
+from utpp.kernels import codes
 from utpp.roads.base import Road
 from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
 
-__all__ = ["UT_METHODS", "UnscentedPurePursuit"]
+__all__ = ["UT_KEYS", "UT_METHODS", "UnscentedPurePursuit"]
 
 UT_METHODS = ("sigma_points", "second_order")
 """How UTPP computes its mean: the paper's sigma points, or their ``alpha -> 0`` limit."""
+
+UT_KEYS: Mapping[str, Key] = {
+    "alpha": Key(
+        float,
+        1e-3,
+        within(
+            1e-4,
+            1e4,
+            "",
+            "the UT weights 1/(2 alpha^2 (3 + kappa)) must stay finite and amplify rounding by "
+            "at most ~1e7, and the spread alpha sqrt(3 + kappa) sigma must be representable",
+        ),
+    ),
+    "kappa": Key(
+        float,
+        0.0,
+        with_schema(
+            lambda v: None if v > -3 else "must be > -3 (L + kappa > 0)", exclusiveMinimum=-3
+        ),
+    ),
+    "beta": Key(float, 2.0),
+    "method": Key(str, "sigma_points", one_of(*UT_METHODS)),
+}
+"""The ``[ut]`` keys: the scaled UT's ``alpha``, ``kappa``, ``beta`` [-] and the ``method``
+(:data:`UT_METHODS`)."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +90,12 @@ class UnscentedPurePursuit:
     Paper eq. 3-5, 23, 38-39.
     """
 
+    type: ClassVar[str] = "utpp"
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {
+        "controller": PURSUIT_KEYS,
+        "ut": UT_KEYS,
+    }
+
     pursuit: PurePursuit = field(default_factory=PurePursuit)
     covariance: PoseCovariance = field(default_factory=PoseCovariance.zero)
     sigma_points: SigmaPoints = field(default_factory=SigmaPoints)
@@ -77,6 +120,25 @@ class UnscentedPurePursuit:
                 "UnscentedPurePursuit.sigma_points must be a SigmaPoints, "
                 f"got {self.sigma_points!r}"
             )
+
+    @classmethod
+    def from_experiment(cls, settings: ExperimentSettings) -> UnscentedPurePursuit:
+        """UTPP of the experiment's look-ahead law (:func:`pursuit_from_experiment`), its
+        covariance ``Sigma_V + Sigma_R`` and the ``[ut]`` keys."""
+        ut = settings.ut
+        sigma = SigmaPoints(ut["alpha"], ut["kappa"], ut["beta"])
+        return cls(pursuit_from_experiment(settings), settings.covariance, sigma, ut["method"])
+
+    def pack(self, ctrl: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Write the UTPP law (or its second-order limit), ``L + lambda`` and the look-ahead
+        law into ``ctrl``; returns the covariance factor (3, 3)."""
+        law = codes.ControlLaw.UTPP
+        if self.method == "second_order":
+            law = codes.ControlLaw.UTPP_SECOND_ORDER
+        ctrl[codes.C_TYPE] = float(law)
+        ctrl[codes.C_UT_SCALE] = self.sigma_points.scale
+        self.pursuit.pack_pursuit(ctrl)
+        return self.covariance.factor
 
     def steer(
         self,
@@ -110,3 +172,6 @@ class UnscentedPurePursuit:
             ``fallback`` is True where any sigma point used the look-ahead fallback.
         """
         return compiled_steer(self, road, poses, speed, station, factor, own=True)
+
+
+register(UnscentedPurePursuit)

@@ -23,8 +23,9 @@ from numba import njit, prange
 
 from utpp.kernels import loop as kl
 from utpp.kernels.angles import wrap_angle
+from utpp.kernels.codes import RoadKind
 from utpp.kernels.jit import KERNEL
-from utpp.kernels.road import CIRCLE, LINE, frame_at, lateral_at
+from utpp.kernels.road import frame_at, lateral_at
 
 __all__ = ["OBS_FIXED", "X_SIZE", "step_parallel", "step_serial"]
 
@@ -47,9 +48,9 @@ pool, with its own state and scratch arrays)."""
 @njit(**KERNEL)
 def _curvature(tab, s):
     """Road curvature [1/m] at station ``s`` (closed forms for lines and circles)."""
-    if tab.kind == LINE:
+    if tab.kind == RoadKind.LINE:
         return 0.0
-    if tab.kind == CIRCLE:
+    if tab.kind == RoadKind.CIRCLE:
         return tab.data[3] / tab.data[2]  # sense / R
     return frame_at(tab, s)[4]
 

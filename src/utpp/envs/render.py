@@ -33,17 +33,19 @@ def targets(core: EnvBatch, i: int) -> tuple[NDArray[np.float64], NDArray[np.flo
     from utpp.viz.report.replay import lookahead_targets
 
     e = core.experiment
-    if int(core.data.ctrl[kc.C_TYPE]) == kc.STANLEY:
+    if int(core.data.ctrl[kc.C_TYPE]) == kc.ControlLaw.STANLEY:
         return np.empty(0), None
     s = core.sv[i]
     view = np.array([s[kl.S_CX], s[kl.S_CY], s[kl.S_CYAW]])
     # as the loop: PP (type 0) sees no covariance without a filter
-    has_factor = bool(core.data.ctrl[kc.C_TYPE] != kc.PP or core.data.noise[kl.N_UKF] != 0.0)
+    has_factor = bool(
+        core.data.ctrl[kc.C_TYPE] != kc.ControlLaw.PP or core.data.noise[kl.N_UKF] != 0.0
+    )
     _, points, _ = lookahead_targets(
         core.data.table, e.controller, view[None, :], np.array([s[kl.S_CS]]),
         e.vehicle.speed, core.factor[i][None], has_factor,
     )  # fmt: skip
-    if int(core.data.ctrl[kc.C_TYPE]) != kc.UTPP:
+    if int(core.data.ctrl[kc.C_TYPE]) != kc.ControlLaw.UTPP:
         return points[0, 0], None
     return points[0, 0], points[0]
 

@@ -1,12 +1,13 @@
 """Steering laws as compiled scalar code: PP, UTPP (and its second-order limit), MC-PP, CI-PP
 and Stanley.
 
-A controller is a flat parameter vector (:func:`controller_vector` in
-:mod:`utpp.controllers`; the layout is the ``C_*`` indices below), so one compiled loop
-serves every controller. Each law takes one rear-axle pose ``(x, y, yaw)`` [m, m, rad], its
-road station ``s0`` [m] (:func:`utpp.kernels.road.project`), the speed [m/s] for the
-look-ahead law and a lower-triangular covariance factor ``S`` (3, 3) of the pose
-(``P = S S^T``), and returns the limited steering angle [rad] and the fallback flag.
+A controller is a flat parameter vector (each class's ``pack``, collected by
+:func:`utpp.controllers.compiled.controller_vector`; the layout is the ``C_*`` slots of
+:mod:`utpp.kernels.codes`, the law its :class:`~utpp.kernels.codes.ControlLaw`), so one
+compiled loop serves every controller. Each law takes one rear-axle pose ``(x, y, yaw)``
+[m, m, rad], its road station ``s0`` [m] (:func:`utpp.kernels.road.project`), the speed
+[m/s] for the look-ahead law and a lower-triangular covariance factor ``S`` (3, 3) of the
+pose (``P = S S^T``), and returns the limited steering angle [rad] and the fallback flag.
 """
 
 from __future__ import annotations
@@ -16,9 +17,28 @@ import math
 from numba import njit
 
 from utpp.kernels.angles import wrap_angle
+from utpp.kernels.codes import (
+    C_ADAPTIVE,
+    C_DMAX,
+    C_DMIN,
+    C_GAIN,
+    C_KE,
+    C_KKAPPA,
+    C_KSIGMA,
+    C_LIMIT,
+    C_QUANTILE,
+    C_SAMPLES,
+    C_SIZE,
+    C_ST_GAIN,
+    C_ST_SOFT,
+    C_TYPE,
+    C_UT_SCALE,
+    C_WHEELBASE,
+    ControlLaw,
+    RoadKind,
+)
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import (
-    CURVE,
     M_CIRCLE,
     M_LINE,
     circle_target,
@@ -33,15 +53,28 @@ from utpp.kernels.road import (
     span_eval,
 )
 
-__all__ = ["PP", "STANLEY", "UTPP", "UTPP2", "lookahead_distance", "steer"]
-
-PP, UTPP, MCPP, CIPP, STANLEY = 0, 1, 2, 3, 4
-UTPP2 = 5  # UTPP's alpha -> 0 limit, delta + 1/2 tr(Sigma H): second_order_angle
-# parameter vector layout
-C_TYPE, C_WHEELBASE, C_GAIN, C_DMIN, C_DMAX = 0, 1, 2, 3, 4
-C_KE, C_KSIGMA, C_KKAPPA, C_LIMIT, C_UT_SCALE = 5, 6, 7, 8, 9
-C_SAMPLES, C_QUANTILE, C_ST_GAIN, C_ST_SOFT, C_ADAPTIVE = 10, 11, 12, 13, 14
-C_SIZE = 15
+# the layout and the law codes are re-exported for the callers of these kernels
+__all__ = [
+    "C_ADAPTIVE",
+    "C_DMAX",
+    "C_DMIN",
+    "C_GAIN",
+    "C_KE",
+    "C_KKAPPA",
+    "C_KSIGMA",
+    "C_LIMIT",
+    "C_QUANTILE",
+    "C_SAMPLES",
+    "C_SIZE",
+    "C_ST_GAIN",
+    "C_ST_SOFT",
+    "C_TYPE",
+    "C_UT_SCALE",
+    "C_WHEELBASE",
+    "ControlLaw",
+    "lookahead_distance",
+    "steer",
+]
 
 
 @njit(**KERNEL)
@@ -157,7 +190,8 @@ def mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z):
             px += factor[0, j] * z[k, j]
             py += factor[1, j] * z[k, j]
             pyaw += factor[2, j] * z[k, j]
-        sk = project(tab, px, py, s0) if tab.kind == CURVE else s0  # closed forms need none
+        # the closed forms need no projection
+        sk = project(tab, px, py, s0) if tab.kind == RoadKind.CURVE else s0
         tx, ty, fb, _ = plain_target(tab, px, py, pyaw, d, sk)
         a = pursuit_angle(tx, ty, fb, d, wheelbase)
         if k == 0:
@@ -187,7 +221,7 @@ def cipp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     any_fb = False
     for sign in (-1.0, 1.0):  # -: the left boundary (vehicle moved right), +: the right
         px, py = x + sign * mx, y + sign * my
-        sk = project(tab, px, py, s0) if tab.kind == CURVE else s0
+        sk = project(tab, px, py, s0) if tab.kind == RoadKind.CURVE else s0
         tx2, ty2, fb, _ = plain_target(tab, px, py, yaw, d, sk)
         total += pursuit_angle(tx2, ty2, fb, d, ctrl[C_WHEELBASE])
         if fb:
@@ -218,17 +252,17 @@ def steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
     """
     kind = int(ctrl[C_TYPE])
     limit = ctrl[C_LIMIT]
-    if kind == STANLEY:
+    if kind == ControlLaw.STANLEY:
         a, fb = stanley_angle(tab, ctrl, x, y, yaw, s0, speed)
         return _clip(a, limit), fb
     d = lookahead_distance(tab, ctrl, x, y, s0, speed, factor, has_factor)
-    if kind == PP:
+    if kind == ControlLaw.PP:
         a, fb = _pp(tab, ctrl, x, y, yaw, s0, d)
-    elif kind == UTPP:
+    elif kind == ControlLaw.UTPP:
         a, fb = utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor)
-    elif kind == MCPP:
+    elif kind == ControlLaw.MCPP:
         a, fb = mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z)
-    elif kind == UTPP2:
+    elif kind == ControlLaw.UTPP_SECOND_ORDER:
         a, fb = second_order_angle(tab, ctrl, x, y, yaw, s0, d, factor)
     else:
         a, fb = cipp_angle(tab, ctrl, x, y, yaw, s0, d, factor)

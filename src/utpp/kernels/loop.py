@@ -29,6 +29,7 @@ from numba import njit, prange
 
 from utpp.kernels import vehicle as veh
 from utpp.kernels.angles import wrap_angle
+from utpp.kernels.codes import VehicleModel
 from utpp.kernels.control import C_SAMPLES, steer
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
@@ -252,7 +253,7 @@ def run_periods(
             fill_row(seed, run, k, NOISE, z3)
             _add_factor(new, factors[1], z3, pose)
             if use_ukf and not ukf_predict_into(
-                mean, cov, applied, speed, wheelbase, dt, veh.EXACT, covs[0],
+                mean, cov, applied, speed, wheelbase, dt, VehicleModel.EXACT.value, covs[0],
                 alpha, beta, kappa, mean, cov, ukf_work,
             ):  # fmt: skip
                 rows = -(k + 2)

@@ -1,7 +1,7 @@
 """Roads as data for compiled code: one table, the kernels that evaluate it.
 
 A :class:`RoadTable` is what every compiled loop, :class:`utpp.Tracker` and the public road
-objects share. It holds one of three kinds:
+objects share. It holds one of three kinds (:class:`utpp.kernels.codes.RoadKind`):
 
 ``LINE``
     ``geo = (x0, y0, cos h, sin h)``: the paper's straight road, closed-form look-ahead
@@ -52,13 +52,10 @@ import numpy as np
 from numba import njit
 
 from utpp.kernels.angles import floor_mod
+from utpp.kernels.codes import LookaheadPoint, RoadKind
 from utpp.kernels.jit import KERNEL
 
 __all__ = [
-    "CIRCLE",
-    "CURVE",
-    "LINE",
-    "OSCULATING",
     "RoadTable",
     "curve_eval",
     "frame_at",
@@ -68,8 +65,6 @@ __all__ = [
     "project",
 ]
 
-LINE, CIRCLE, CURVE = 0, 1, 2
-EXACT, OSCULATING = 0, 1
 # model kinds (the first entry of a local model, see local_model)
 M_LINE, M_CIRCLE, M_SPAN = 0.0, 1.0, 2.0
 
@@ -87,13 +82,14 @@ class RoadTable(NamedTuple):
     Attributes
     ----------
     kind : int
-        LINE, CIRCLE or CURVE.
+        A :class:`~utpp.kernels.codes.RoadKind` value: LINE, CIRCLE or CURVE.
     closed : bool
         Whether the road is a loop (its station wraps at ``length``).
     length : float
         Station range [m] (``inf`` for a line; ``2 pi R`` for a circle).
     mode : int
-        Look-ahead method on curves: EXACT or OSCULATING.
+        Look-ahead method on curves, a :class:`~utpp.kernels.codes.LookaheadPoint` value:
+        EXACT or OSCULATING.
     straight : float
         Menger curvature [1/m] below which the osculating reduction uses a line.
     error : float
@@ -323,10 +319,10 @@ def wrap_station(tab, s):
 @njit(**KERNEL, inline="always")
 def frame_at(tab, s):
     """Road point, unit tangent and curvature at station ``s``: ``x, y, tx, ty, kappa``."""
-    if tab.kind == LINE:
+    if tab.kind == RoadKind.LINE:
         g = tab.data
         return g[0] + s * g[2], g[1] + s * g[3], g[2], g[3], 0.0
-    if tab.kind == CIRCLE:
+    if tab.kind == RoadKind.CIRCLE:
         g = tab.data
         r, sense = g[2], g[3]
         a = sense * (s / r)
@@ -461,9 +457,9 @@ def project(tab, x, y, hint):
     arc length in the travel direction from the point east of the centre, in ``[0, 2 pi R)``;
     curves: the local nearest point (open roads: on the tangent extensions past the ends)."""
     g = tab.data
-    if tab.kind == LINE:
+    if tab.kind == RoadKind.LINE:
         return (x - g[0]) * g[2] + (y - g[1]) * g[3]
-    if tab.kind == CIRCLE:
+    if tab.kind == RoadKind.CIRCLE:
         rx, ry = x - g[0], y - g[1]
         if rx == 0.0 and ry == 0.0:
             rx = 1.0
@@ -772,13 +768,13 @@ def plain_target(tab, x, y, yaw, d, s0):
     ``(tx, ty, fallback, s_target)`` (vehicle frame, [m])."""
     g = tab.data
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
-    if tab.kind == LINE:
+    if tab.kind == RoadKind.LINE:
         tx, ty, fb = line_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         return tx, ty, fb, s0
-    if tab.kind == CIRCLE:
+    if tab.kind == RoadKind.CIRCLE:
         tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         return tx, ty, fb, s0
-    if tab.mode == OSCULATING:
+    if tab.mode == LookaheadPoint.OSCULATING:
         kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
         if kind == M_LINE:
             tx, ty, fb = line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
@@ -798,13 +794,13 @@ def local_model(tab, x, y, yaw, d, s0):
     """
     g = tab.data
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
-    if tab.kind == LINE:
+    if tab.kind == RoadKind.LINE:
         tx, ty, fb = line_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         kind, p1, p2, p3, p4 = M_LINE, g[0], g[1], g[2], g[3]
-    elif tab.kind == CIRCLE:
+    elif tab.kind == RoadKind.CIRCLE:
         tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
         kind, p1, p2, p3, p4 = M_CIRCLE, g[0], g[1], g[2], g[3]
-    elif tab.mode == OSCULATING:
+    elif tab.mode == LookaheadPoint.OSCULATING:
         kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
         if kind == M_LINE:
             tx, ty, fb = line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)

@@ -25,8 +25,9 @@ import numpy as np
 from numba import njit
 
 from utpp.kernels.angles import wrap_angle
+from utpp.kernels.codes import VehicleModel
 from utpp.kernels.jit import KERNEL
-from utpp.kernels.vehicle import EXACT, apply_chord, arc_chord, step
+from utpp.kernels.vehicle import apply_chord, arc_chord, step
 
 __all__ = [
     "SCRATCH_ROWS",
@@ -219,7 +220,7 @@ def ukf_predict_into(
     speed, wheelbase, dt : float
         ``v`` [m/s], ``L_V`` [m] (> 0), ``T`` [s] (> 0).
     model : int
-        Vehicle model code (:data:`utpp.kernels.vehicle.PAPER` or ``EXACT``).
+        Vehicle model code (:class:`utpp.kernels.codes.VehicleModel`).
     process_cov : ndarray, shape (3, 3)
         ``Q`` [m^2, m^2, rad^2].
     alpha, beta, kappa : float
@@ -273,7 +274,7 @@ def ukf_predict_into(
                 dx, dy, dyaw = 0.0, 0.0, c22
             if i % 2 == 0:
                 dx, dy, dyaw = -dx, -dy, -dyaw
-        if model == EXACT:
+        if model == VehicleModel.EXACT:
             x, y, yaw = apply_chord(m0 + dx, m1 + dy, m2 + dyaw, forward, left, beta)
         else:
             x, y, yaw = step(model, m0 + dx, m1 + dy, m2 + dyaw, steer, speed, wheelbase, dt)

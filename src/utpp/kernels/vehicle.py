@@ -6,8 +6,8 @@ Operation-for-operation transcriptions of :mod:`utpp.vehicles.kinematic` (paper,
 formulas.
 The functions take validated input (the public objects check it) and never raise.
 
-Model codes for :func:`step`: :data:`PAPER` (eq. 30-33, :func:`paper_update`) and
-:data:`EXACT` (the exact arc, :func:`exact_arc_update`).
+Model codes for :func:`step`: :class:`utpp.kernels.codes.VehicleModel` (``PAPER``, eq.
+30-33, :func:`paper_update`; ``EXACT``, the exact arc, :func:`exact_arc_update`).
 """
 
 from __future__ import annotations
@@ -16,11 +16,10 @@ import math
 
 from numba import njit
 
+from utpp.kernels.codes import VehicleModel
 from utpp.kernels.jit import KERNEL
 
 __all__ = [
-    "EXACT",
-    "PAPER",
     "actuator_steering",
     "apply_chord",
     "arc_chord",
@@ -31,10 +30,6 @@ __all__ = [
     "step",
 ]
 
-PAPER = 0
-"""Model code of the paper's first-order update (:func:`paper_update`)."""
-EXACT = 1
-"""Model code of the exact kinematic-bicycle arc (:func:`exact_arc_update`)."""
 
 _EPS = 2.220446049250313e-16  # np.finfo(np.float64).eps, the 0 substitute of np.sinc
 
@@ -159,7 +154,8 @@ def step(
     Parameters
     ----------
     model : int
-        :data:`PAPER` (0, :func:`paper_update`) or :data:`EXACT` (1, :func:`exact_arc_update`);
+        ``VehicleModel.PAPER`` (0, :func:`paper_update`) or ``VehicleModel.EXACT`` (1,
+        :func:`exact_arc_update`) of :class:`utpp.kernels.codes.VehicleModel`;
         any other code returns NaNs (the caller validates the model).
     x, y, yaw, steer, speed, wheelbase, dt : float
         As :func:`paper_update` [m, m, rad, rad, m/s, m, s].
@@ -169,9 +165,9 @@ def step(
     tuple of float
         ``(x', y', yaw')`` [m, m, rad].
     """
-    if model == EXACT:
+    if model == VehicleModel.EXACT:
         return exact_arc_update(x, y, yaw, steer, speed, wheelbase, dt)
-    if model == PAPER:
+    if model == VehicleModel.PAPER:
         return paper_update(x, y, yaw, steer, speed, wheelbase, dt)
     return math.nan, math.nan, math.nan
 

@@ -19,12 +19,8 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.kernels.codes import LookaheadPoint, RoadKind
 from utpp.kernels.road import (
-    CIRCLE,
-    CURVE,
-    EXACT,
-    LINE,
-    OSCULATING,
     RoadTable,
     frame_at,
     pack_table,
@@ -101,21 +97,21 @@ def _left_limit(s: FloatArray) -> FloatArray:
 def _closed_form(kind: int, closed: bool, length: float, geo: FloatArray) -> RoadTable:
     one = np.zeros(1)
     return pack_table(
-        kind, closed, length, EXACT, 0.0, 0.0, 1.0, geo, np.array([0.0, 1.0]), np.zeros((1, 12)),
-        np.ones(1), one, one, one, one, np.zeros((1, 2)),
+        kind, closed, length, LookaheadPoint.EXACT, 0.0, 0.0, 1.0, geo, np.array([0.0, 1.0]),
+        np.zeros((1, 12)), np.ones(1), one, one, one, one, np.zeros((1, 2)),
     )  # fmt: skip
 
 
 def line_table(x0: float, y0: float, heading: float) -> RoadTable:
     """The table of a straight road through ``(x0, y0)`` along ``heading`` [rad]."""
     geo = np.array([x0, y0, math.cos(heading), math.sin(heading)])
-    return _closed_form(LINE, False, math.inf, geo)
+    return _closed_form(RoadKind.LINE, False, math.inf, geo)
 
 
 def circle_table(xc: float, yc: float, radius: float, sense: float) -> RoadTable:
     """The table of a circular road (``sense`` +1 ccw, -1 cw)."""
     geo = np.array([xc, yc, radius, sense])
-    return _closed_form(CIRCLE, True, 2.0 * math.pi * radius, geo)
+    return _closed_form(RoadKind.CIRCLE, True, 2.0 * math.pi * radius, geo)
 
 
 def _pieces(curve: object, lo: FloatArray, hi: FloatArray, last: NDArray[np.bool_]) -> FloatArray:
@@ -240,7 +236,8 @@ def curve_table(
         wp_s = np.ascontiguousarray(waypoints[0], dtype=np.float64)
         wp_xy = np.ascontiguousarray(waypoints[1], dtype=np.float64)
     return pack_table(
-        CURVE, bool(curve.closed), length, OSCULATING if mode == "osculating" else EXACT,
+        RoadKind.CURVE, bool(curve.closed), length,
+        LookaheadPoint.OSCULATING if mode == "osculating" else LookaheadPoint.EXACT,
         float(straight_curvature), worst, speed_max, np.zeros(4), knots, coef, 1.0 / h, arc,
         span_lo,
         span_hi, wp_s, wp_xy,

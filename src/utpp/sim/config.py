@@ -41,7 +41,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -49,14 +49,27 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from utpp.controllers import PurePursuit, UnscentedPurePursuit
-from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
+from utpp.controllers import (
+    ConfidencePurePursuit,
+    MonteCarloPurePursuit,
+    PurePursuit,
+    Stanley,
+    UnscentedPurePursuit,
+    registry,
+)
+from utpp.controllers.keys import Check, with_schema
+from utpp.controllers.keys import Key as _Field
+from utpp.controllers.keys import at_least as _at_least
+from utpp.controllers.keys import non_negative as _non_negative
+from utpp.controllers.keys import one_of as _one_of
+from utpp.controllers.keys import positive as _positive
+from utpp.controllers.keys import within as _within
 from utpp.errors import ConfigError
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
-from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
+from utpp.uncertainty.unscented import PoseCovariance
 from utpp.vehicles.kinematic import Actuator, Vehicle
 
 __all__ = [
@@ -72,24 +85,8 @@ __all__ = [
 
 
 # --- field specifications -------------------------------------------------------------------
-
-Check = Callable[[Any], str | None]
-
-
-def _positive(v: float) -> str | None:
-    return None if v > 0 else "must be > 0"
-
-
-def _non_negative(v: float) -> str | None:
-    return None if v >= 0 else "must be >= 0"
-
-
-def _at_least(low: int) -> Check:
-    return lambda v: None if v >= low else f"must be >= {low}"
-
-
-def _one_of(*choices: str) -> Check:
-    return lambda v: None if v in choices else "must be one of " + ", ".join(map(repr, choices))
+# One mechanism for every section: utpp.controllers.keys.Key (here _Field) and its checks; the
+# controllers declare their [controller] and [ut] keys with it (utpp.controllers.registry).
 
 
 MAX_COORDINATE = 1e7
@@ -101,45 +98,20 @@ MAX_LENGTH = 1e7
 _WHERE_FLOATS = "at 1e7 m float64 resolves 2e-9 m, the accuracy the road projection needs"
 
 
-def _within(low: float, high: float, unit: str, reason: str, *, open_low: bool = False) -> Check:
-    """``low <= v <= high`` (``low < v`` if ``open_low``); the message names the bounds,
-    the unit and why."""
-    bracket = "(" if open_low else "["
-
-    def check(v: float) -> str | None:
-        ok = (v > low if open_low else v >= low) and v <= high
-        bounds = f"{bracket}{low:g}, {high:g}]" + (f" {unit}" if unit else "")
-        return None if ok else f"must be in {bounds} ({reason})"
-
-    return check
-
-
-def _coordinate(v: float) -> str | None:
+def _coordinate_check(v: float) -> str | None:
     """A position [m]: ``|v| <= MAX_COORDINATE``."""
     if abs(v) <= MAX_COORDINATE:
         return None
     return f"must be in [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m (a continent; {_WHERE_FLOATS})"
 
 
+_coordinate: Check = with_schema(_coordinate_check, minimum=-MAX_COORDINATE, maximum=MAX_COORDINATE)
+
+
 _LENGTH = _within(0.0, MAX_LENGTH, "m", _WHERE_FLOATS, open_low=True)
 _SIGMA_XY = _within(0.0, MAX_LENGTH, "m", "a standard deviation within the 1e7 m of positions")
 _SIGMA_YAW = _within(0.0, 360.0, "deg", "a standard deviation of at most one turn")
-_UT_ALPHA = _within(
-    1e-4,
-    1e4,
-    "",
-    "the UT weights 1/(2 alpha^2 (3 + kappa)) must stay finite and amplify rounding by at "
-    "most ~1e7, and the spread alpha sqrt(3 + kappa) sigma must be representable",
-)
 _UT_SCALE = (3e-8, 3e8)  # alpha^2 (3 + kappa): the range of alpha in [1e-4, 1e4] at kappa = 0
-
-
-@dataclass(frozen=True)
-class _Field:
-    kind: type
-    default: Any
-    check: Check | None = None
-    also: tuple[str, ...] = ()  # strings accepted besides values of ``kind`` (int only)
 
 
 def _spec(**entries: _Field) -> dict[str, _Field]:
@@ -212,8 +184,11 @@ _SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
         curv_end=_Field(float, None),
     ),
 }
-CONTROLLER_TYPES = ("pp", "utpp", "mc-pp", "ci-pp", "stanley")
-"""``[controller] type``: pure pursuit, UTPP, Monte Carlo PP, confidence-band PP, Stanley."""
+CONTROLLER_TYPES = registry.controller_types()
+"""The built-in ``[controller] type`` names: pure pursuit, UTPP, Monte Carlo PP,
+confidence-band PP, Stanley. The schema reads the registry on every parse, so a type
+registered later (:func:`utpp.controllers.register`) is allowed too
+(:func:`utpp.controllers.controller_types`)."""
 ROAD_TYPES = (
     "line",
     "circle",
@@ -227,6 +202,7 @@ ROAD_TYPES = (
 CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path", "commonroad", "lanelet2")
 """Road types given by stations: the start may be given relative to the road at ``s_start``."""
 
+# the sections besides [controller] and [ut], which the controllers declare (_schema)
 _SECTIONS: dict[str, dict[str, _Field]] = {
     "vehicle": _spec(
         wheelbase=_Field(
@@ -262,26 +238,6 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         ),
         regulated_min_radius=_Field(float, 0.0, _non_negative),
         regulated_min_speed=_Field(float, 0.5, _positive),
-    ),
-    "controller": _spec(
-        type=_Field(str, "utpp", _one_of(*CONTROLLER_TYPES)),
-        lookahead_gain=_Field(float, 1.0, _non_negative),
-        min_lookahead=_Field(float, 0.0, _non_negative),
-        lookahead_point=_Field(str, "exact", _one_of("exact", "osculating")),
-        samples=_Field(int, 1000, _at_least(1)),
-        confidence=_Field(float, 0.95, lambda v: None if 0 <= v < 1 else "must be in [0, 1)"),
-        gain=_Field(float, 0.5, _non_negative),
-        softening=_Field(float, 1.0, _non_negative),
-        lateral_gain=_Field(float, 0.0, _non_negative),
-        sigma_gain=_Field(float, 0.0, _non_negative),
-        curvature_gain=_Field(float, 0.0, _non_negative),
-        max_lookahead=_Field(float, 1e9, _positive),
-    ),
-    "ut": _spec(
-        alpha=_Field(float, 1e-3, _UT_ALPHA),
-        kappa=_Field(float, 0.0, lambda v: None if v > -3 else "must be > -3 (L + kappa > 0)"),
-        beta=_Field(float, 2.0),
-        method=_Field(str, "sigma_points", _one_of("sigma_points", "second_order")),
     ),
     "uncertainty.vehicle": _spec(
         sigma_x=_Field(float, 0.0, _SIGMA_XY),
@@ -328,6 +284,25 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         start_heading_deg=_Field(float, None),
     ),
 }
+LOOKAHEAD_POINTS = ("exact", "osculating")
+"""``[controller] lookahead_point``: how curve roads find the look-ahead point
+(:class:`utpp.kernels.codes.LookaheadPoint`)."""
+
+
+def _schema() -> dict[str, dict[str, _Field]]:
+    """Every section's keys. ``[controller]`` holds ``type`` (the registered controller
+    types), ``lookahead_point`` (read by the road) and the union of the keys the registered
+    controllers declare; ``[ut]`` the union of theirs (:mod:`utpp.controllers.registry`,
+    read at each call, so a controller registered later is part of the schema)."""
+    controller = _spec(
+        type=_Field(str, "utpp", _one_of(*registry.controller_types())),
+        lookahead_point=_Field(str, "exact", _one_of(*LOOKAHEAD_POINTS)),
+        **registry.section_keys("controller"),
+    )
+    vehicle, *rest = _SECTIONS.items()
+    return dict([vehicle, ("controller", controller), ("ut", registry.section_keys("ut")), *rest])
+
+
 _START_XY = ("start_x", "start_y", "start_yaw_deg")
 _START_ON_ROAD = ("start_lateral", "start_heading_deg")
 
@@ -621,7 +596,7 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
         name.replace(".", "_"): (_uncertainty if name in _UNCERTAINTY else _section)(
             name, _lookup(raw, name), spec
         )
-        for name, spec in _SECTIONS.items()
+        for name, spec in _schema().items()
     }
     _check_ut_scale(parsed["ut"])
     road = _road(raw.get("road", {}), None if base_dir is None else Path(base_dir))
@@ -835,29 +810,13 @@ def _checked_s_start(road: CurveRoad, s_start: float, step: float) -> float:
 def build_experiment(config: ExperimentConfig) -> Experiment:
     """Turn a validated config into roads, controllers, vehicle and noise objects."""
     v, c, s = config.vehicle, config.controller, config.simulation
-    n, kind = config.noise, c["type"]
+    n = config.noise
     max_steer = v.get("max_steer_deg")
     steer_limit = None if max_steer is None else math.radians(max_steer)
-    if c["max_lookahead"] < c["min_lookahead"]:
+    if c.get("max_lookahead", math.inf) < c.get("min_lookahead", 0.0):
         raise ConfigError(
             f"[controller] max_lookahead = {c['max_lookahead']!r}: must be >= min_lookahead "
             f"{c['min_lookahead']!r}"
-        )
-    pursuit = PurePursuit(
-        wheelbase=v["wheelbase"],
-        lookahead_gain=c["lookahead_gain"],
-        min_lookahead=c["min_lookahead"],
-        max_steer=steer_limit,
-        lateral_gain=c["lateral_gain"],
-        sigma_gain=c["sigma_gain"],
-        curvature_gain=c["curvature_gain"],
-        max_lookahead=c["max_lookahead"],
-    )
-    no_lookahead = pursuit.lookahead_gain * v["speed"] <= 0 and pursuit.min_lookahead <= 0
-    if kind != "stanley" and no_lookahead:
-        raise ConfigError(
-            "[controller] lookahead_gain * [vehicle] speed and min_lookahead are both 0: "
-            "the look-ahead distance must be > 0"
         )
     ukf = config.estimator["type"] == "ukf"
     measured = n["enabled"] and n["model"] == "measurement"
@@ -871,26 +830,9 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
             f"[estimator] measurement_every = {every!r}: only a filter skips measurements; "
             "needs type = 'ukf'"
         )
-    if kind == "pp" and c["sigma_gain"] > 0 and not ukf:
-        raise ConfigError(
-            f"[controller] sigma_gain = {c['sigma_gain']!r}: plain pp has no covariance; use "
-            "[estimator] type = 'ukf' or a controller with a covariance (utpp, mc-pp, ci-pp)"
-        )
     covariance = _std(config.uncertainty_vehicle) + _std(config.uncertainty_road)
-    controller: Any
-    if kind == "utpp":
-        sigma = SigmaPoints(config.ut["alpha"], config.ut["kappa"], config.ut["beta"])
-        controller = UnscentedPurePursuit(pursuit, covariance, sigma, config.ut["method"])
-    elif kind == "mc-pp":
-        controller = MonteCarloPurePursuit(pursuit, covariance, c["samples"])
-    elif kind == "ci-pp":
-        controller = ConfidencePurePursuit(pursuit, covariance, c["confidence"])
-    elif kind == "stanley":
-        if c["softening"] + v["speed"] <= 0:  # pragma: no cover - speed > 0 by the schema
-            raise ConfigError("[controller] softening: softening + speed must be > 0")
-        controller = Stanley(v["wheelbase"], c["gain"], c["softening"], steer_limit)
-    else:
-        controller = pursuit
+    settings = registry.ExperimentSettings(v, c, config.ut, covariance, filtered=ukf)
+    controller = registry.controller_class(c["type"]).from_experiment(settings)
     road = build_road(config.road, c["lookahead_point"])
     if isinstance(road, Circle) and n["lateral_limit"] >= road.radius:
         raise ConfigError(

@@ -35,6 +35,7 @@ from utpp.errors import UtppError
 from utpp.frames import as_poses
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
+from utpp.kernels.codes import VehicleModel
 from utpp.kernels.road import RoadTable
 from utpp.roads.base import Road
 from utpp.roads.table import build_table, start_stations
@@ -218,7 +219,8 @@ def loop_data(
     table = build_table(road)
     ctrl, own = controller_vector(controller)
     v = np.zeros(kl.V_SIZE)
-    v[kl.V_MODEL] = 0.0 if vehicle.model == "paper" else 1.0
+    model = VehicleModel.PAPER if vehicle.model == "paper" else VehicleModel.EXACT
+    v[kl.V_MODEL] = float(model)
     v[kl.V_WHEELBASE], v[kl.V_SPEED], v[kl.V_DT] = vehicle.wheelbase, vehicle.speed, dt
     v[kl.V_MAX_STEER] = v[kl.V_MAX_RATE] = math.inf
     v[kl.V_MIN_SPEED] = 0.5

@@ -101,7 +101,12 @@ class Tracker:
         self.seed = int(seed)
         self._table: RoadTable = build_table(road)
         self._ctrl, self._own = controller_vector(controller)
-        self._has_own = self._ctrl[kc.C_TYPE] in (kc.UTPP, kc.UTPP2, kc.MCPP, kc.CIPP)
+        self._has_own = self._ctrl[kc.C_TYPE] in (
+            kc.ControlLaw.UTPP,
+            kc.ControlLaw.UTPP_SECOND_ORDER,
+            kc.ControlLaw.MCPP,
+            kc.ControlLaw.CIPP,
+        )
         samples = max(int(self._ctrl[kc.C_SAMPLES]), 1)
         self._z_flat = np.zeros(3 * samples)
         self._z = self._z_flat.reshape(samples, 3)
@@ -112,7 +117,7 @@ class Tracker:
             limits[2] = math.inf if actuator.max_steer_rate is None else actuator.max_steer_rate
         limits[3] = self.dt
         self._limits = limits
-        if self._ctrl[kc.C_TYPE] != kc.STANLEY:
+        if self._ctrl[kc.C_TYPE] != kc.ControlLaw.STANLEY:
             getattr(controller, "pursuit", controller).lookahead_distance(self.speed)
         self._start = None if start_pose is None else _pose(start_pose, "start_pose")
         self._state = np.zeros(4)

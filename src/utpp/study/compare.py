@@ -1,9 +1,9 @@
 """Side-by-side Monte Carlo comparison of controllers: ``utpp compare``.
 
 A comparison runs several variants of one experiment file, e.g. ``pp,utpp,utpp:ut.alpha=1``:
-each *controller spec* is a controller type (``pp``, ``utpp``, ``mc-pp``, ``ci-pp`` or
-``stanley``, :data:`utpp.sim.config.CONTROLLER_TYPES`), optionally followed by ``:``
-and ``key=value`` overrides of config keys, separated by ``;`` or further ``:``
+each *controller spec* is a registered controller type (``pp``, ``utpp``, ``mc-pp``,
+``ci-pp``, ``stanley`` or one registered with :func:`utpp.controllers.register`), optionally
+followed by ``:`` and ``key=value`` overrides of config keys, separated by ``;`` or further ``:``
 (``utpp:ut.alpha=1:controller.min_lookahead=0.5``). Values are TOML scalars (``1``, ``0.5``,
 ``true``, ``"cw"``; a bare word that is not TOML is taken as a string). The spec text is the
 controller's label.
@@ -65,9 +65,10 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from utpp.controllers import registry
 from utpp.roads.base import Road
 from utpp.sim.config import (
-    CONTROLLER_TYPES,
+    CONTROLLER_TYPES,  # noqa: F401 - re-exported, the built-in types
     ConfigError,
     ExperimentConfig,
     apply_overrides,
@@ -180,10 +181,7 @@ def _toml_scalar(text: str) -> Any:
 def _split_item(item: str) -> tuple[str, tuple[tuple[str, Any], ...]]:
     kind, sep, rest = item.partition(":")
     kind = kind.strip()
-    if kind not in CONTROLLER_TYPES:
-        raise ConfigError(
-            f"unknown controller type {kind!r} (allowed: {', '.join(CONTROLLER_TYPES)})"
-        )
+    registry.controller_class(kind)  # unknown controller type 'kind' (allowed: ...)
     overrides: list[tuple[str, Any]] = []
     if sep:
         for part in re.split(r"[;:]", rest):

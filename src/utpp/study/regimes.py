@@ -433,7 +433,7 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
             if fbm:
                 classes.append("fallback branch")
                 continue
-            if table.kind == kr.CURVE:
+            if table.kind == kr.RoadKind.CURVE:
                 st = model[1]
                 if not table.closed and abs(st - table.length) < 0.01:
                     classes.append("road end")
@@ -495,7 +495,7 @@ def _curvature_jumps(table: Any) -> NDArray[np.float64]:
     1e-6 1/m (joints of records without a clothoid between them); none for lines/circles."""
     from utpp.kernels import road as kr
 
-    if table.kind != kr.CURVE:
+    if table.kind != kr.RoadKind.CURVE:
         return np.zeros(0)
     out = []
     knots = table.knots

@@ -64,24 +64,24 @@ def _targets(tab, ctrl, poses, stations, speed, factors, has_factor, out):
     world ``(x, y)`` of the 7 sigma points' targets (rows 1..14, sigma point 0 the pose's
     own; NaN beyond the first for non-UT controllers) and their 7 fallback flags (15..21)."""
     kind = int(ctrl[kc.C_TYPE])
-    root = math.sqrt(ctrl[kc.C_UT_SCALE]) if kind == kc.UTPP else 0.0
+    root = math.sqrt(ctrl[kc.C_UT_SCALE]) if kind == kc.ControlLaw.UTPP else 0.0
     for i in prange(poses.shape[0]):
         for c in range(out.shape[1]):
             out[i, c] = np.nan
         x, y, yaw = poses[i, 0], poses[i, 1], poses[i, 2]
-        if np.isnan(x) or kind == kc.STANLEY:
+        if np.isnan(x) or kind == kc.ControlLaw.STANLEY:
             continue
         s0 = project(tab, x, y, stations[i])
         d = kc.lookahead_distance(tab, ctrl, x, y, s0, speed, factors[i], has_factor)
         out[i, 0] = d
         c0, s0_ = math.cos(yaw), math.sin(yaw)
-        if kind == kc.UTPP:
+        if kind == kc.ControlLaw.UTPP:
             tx, ty, fb, model = local_model(tab, x, y, yaw, d, s0)
         else:
             tx, ty, fb, _ = plain_target(tab, x, y, yaw, d, s0)
         out[i, 1], out[i, 2] = x + c0 * tx - s0_ * ty, y + s0_ * tx + c0 * ty
         out[i, 15] = 1.0 if fb else 0.0
-        if kind != kc.UTPP:
+        if kind != kc.ControlLaw.UTPP:
             continue
         k = 1
         for j in range(3):
@@ -147,7 +147,7 @@ def lookahead_targets(
     f = own if factors is None else np.asarray(factors, dtype=np.float64)
     f = np.ascontiguousarray(np.broadcast_to(f, (*shape, 3, 3)).reshape(n, 3, 3))
     if has_factor is None:
-        has_factor = int(ctrl[kc.C_TYPE]) != kc.PP or factors is not None
+        has_factor = int(ctrl[kc.C_TYPE]) != kc.ControlLaw.PP or factors is not None
     out = np.empty((n, 1 + 2 * SIGMA_POINTS + SIGMA_POINTS))
     _targets(table, ctrl, flat, st, float(speed), f, bool(has_factor), out)
     distance = out[:, 0].reshape(shape)

@@ -1,0 +1,106 @@
+"""Experiment-file keys: the declaration of one key (its type, default and check) and the
+checks that keys share.
+
+Every section of the experiment schema (:mod:`utpp.sim.config`) is a mapping of key names
+to :class:`Key`; a controller declares the ``[controller]`` and ``[ut]`` keys it reads with
+the same class, next to its own definition (:mod:`utpp.controllers.registry`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = [
+    "Check",
+    "Key",
+    "at_least",
+    "non_negative",
+    "one_of",
+    "positive",
+    "with_schema",
+    "within",
+]
+
+Check = Callable[[Any], str | None]
+"""A key's check: None when the value is allowed, else what it must be (``"must be > 0"``)."""
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of an experiment-file section.
+
+    Attributes
+    ----------
+    kind : type
+        ``float`` (any finite TOML number), ``int``, ``bool`` or ``str``.
+    default : object
+        The value of an absent key; None: the key is optional and absent from the resolved
+        section when not given.
+    check : callable, optional
+        :data:`Check` of the value (after the type check). The checks of this module carry
+        the JSON Schema keywords they enforce as ``check.schema`` (``{"minimum": 0}``), which
+        the exported schema (:func:`utpp.sim.config.json_schema`) takes over.
+    also : tuple of str
+        Strings accepted besides values of ``kind`` (``int`` keys only).
+    """
+
+    kind: type
+    default: Any
+    check: Check | None = None
+    also: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.kind not in (float, int, bool, str):
+            raise ValueError(f"Key.kind must be float, int, bool or str, got {self.kind!r}")
+        if self.also and self.kind is not int:
+            raise ValueError(f"Key.also is for int keys only, got kind {self.kind.__name__}")
+
+
+def positive(v: float) -> str | None:
+    """Check: ``v > 0``."""
+    return None if v > 0 else "must be > 0"
+
+
+def non_negative(v: float) -> str | None:
+    """Check: ``v >= 0``."""
+    return None if v >= 0 else "must be >= 0"
+
+
+def at_least(low: int) -> Check:
+    """Check: ``v >= low``."""
+    return with_schema(lambda v: None if v >= low else f"must be >= {low}", minimum=low)
+
+
+def one_of(*choices: str) -> Check:
+    """Check: ``v`` is one of ``choices``."""
+    return with_schema(
+        lambda v: None if v in choices else "must be one of " + ", ".join(map(repr, choices)),
+        choices=choices,
+    )
+
+
+def within(low: float, high: float, unit: str, reason: str, *, open_low: bool = False) -> Check:
+    """Check: ``low <= v <= high`` (``low < v`` if ``open_low``); the message names the
+    bounds, the unit and why."""
+    bracket = "(" if open_low else "["
+
+    def check(v: float) -> str | None:
+        ok = (v > low if open_low else v >= low) and v <= high
+        bounds = f"{bracket}{low:g}, {high:g}]" + (f" {unit}" if unit else "")
+        return None if ok else f"must be in {bounds} ({reason})"
+
+    limits = {"exclusiveMinimum" if open_low else "minimum": low, "maximum": high}
+    return with_schema(check, **limits)
+
+
+def with_schema(check: Check, **schema: Any) -> Check:
+    """``check`` with the JSON Schema keywords it enforces attached as ``check.schema``
+    (``with_schema(lambda v: ..., minimum=0)``); returns ``check``."""
+    check.schema = schema  # type: ignore[attr-defined]
+    return check
+
+
+positive.schema = {"exclusiveMinimum": 0}  # type: ignore[attr-defined]
+non_negative.schema = {"minimum": 0}  # type: ignore[attr-defined]

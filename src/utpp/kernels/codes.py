@@ -1,0 +1,104 @@
+"""The integer codes the kernels branch on, one :class:`~enum.IntEnum` per kind of choice,
+and the layout of the controller parameter vector.
+
+Python and the compiled kernels read the same members: numba takes an ``IntEnum`` member
+named in a compiled function as a compile-time constant (``kind == ControlLaw.STANLEY``);
+where a code is passed on to another compiled function, pass ``.value`` (an ``int64``, so
+that the callee keeps one compiled specialization). Codes stored in float arrays (the
+controller vector's :data:`C_TYPE` slot, the vehicle vector's model slot) are written as
+``float(member)`` and read back with ``int(...)``.
+
+This module imports nothing heavy: the controller classes pack their parameters with it
+without loading the compiled kernels.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+__all__ = [
+    "C_ADAPTIVE",
+    "C_DMAX",
+    "C_DMIN",
+    "C_GAIN",
+    "C_KE",
+    "C_KKAPPA",
+    "C_KSIGMA",
+    "C_LIMIT",
+    "C_QUANTILE",
+    "C_SAMPLES",
+    "C_SIZE",
+    "C_ST_GAIN",
+    "C_ST_SOFT",
+    "C_TYPE",
+    "C_UT_SCALE",
+    "C_WHEELBASE",
+    "ControlLaw",
+    "LookaheadPoint",
+    "RoadKind",
+    "VehicleModel",
+]
+
+
+class ControlLaw(IntEnum):
+    """Steering law of :func:`utpp.kernels.control.steer` (the controller vector's
+    :data:`C_TYPE` slot)."""
+
+    PP = 0
+    """Pure pursuit (paper eq. 18-23)."""
+    UTPP = 1
+    """The paper's 7-sigma-point UT mean of the pure-pursuit angle (eq. 3-5, 38-39)."""
+    MCPP = 2
+    """Monte Carlo mean of the pure-pursuit angle over ``K`` pose samples."""
+    CIPP = 3
+    """Confidence-band pure pursuit (Kim et al. 2023)."""
+    STANLEY = 4
+    """Stanley (Thrun et al. 2006) on the front axle."""
+    UTPP_SECOND_ORDER = 5
+    """UTPP's ``alpha -> 0`` limit, ``delta + 1/2 tr(Sigma H)``."""
+
+
+class LookaheadPoint(IntEnum):
+    """How a curve road finds the look-ahead point (``RoadTable.mode``)."""
+
+    EXACT = 0
+    """The intersection of the look-ahead circle with the road's polynomials."""
+    OSCULATING = 1
+    """The paper's reduction to the osculating circle of three waypoints."""
+
+
+class VehicleModel(IntEnum):
+    """Pose update of :func:`utpp.kernels.vehicle.step`."""
+
+    PAPER = 0
+    """The paper's first-order update (eq. 30-33, :func:`~utpp.kernels.vehicle.paper_update`)."""
+    EXACT = 1
+    """The exact kinematic-bicycle arc (:func:`~utpp.kernels.vehicle.exact_arc_update`)."""
+
+
+class RoadKind(IntEnum):
+    """Geometry of a :class:`utpp.kernels.road.RoadTable` (``RoadTable.kind``)."""
+
+    LINE = 0
+    CIRCLE = 1
+    CURVE = 2
+
+
+# The controller parameter vector: one float64 vector of C_SIZE slots for every law, so that
+# one compiled loop serves every controller (filled by each class's ``pack``).
+C_TYPE = 0  # ControlLaw
+C_WHEELBASE = 1  # L_V [m]
+C_GAIN = 2  # K_d [s]
+C_DMIN = 3  # d_min [m]
+C_DMAX = 4  # d_max [m]
+C_KE = 5  # k_e [-]
+C_KSIGMA = 6  # k_sigma [-]
+C_KKAPPA = 7  # k_kappa [m^2]
+C_LIMIT = 8  # steering limit [rad]
+C_UT_SCALE = 9  # L + lambda = alpha^2 (L + kappa) [-]
+C_SAMPLES = 10  # MC-PP's K [-]
+C_QUANTILE = 11  # CI-PP's z_{(1+c)/2} [-]
+C_ST_GAIN = 12  # Stanley's k [1/s]
+C_ST_SOFT = 13  # Stanley's k_s [m/s]
+C_ADAPTIVE = 14  # 1.0: the adaptive look-ahead law, 0.0: the paper's
+C_SIZE = 15
