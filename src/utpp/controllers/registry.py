@@ -47,6 +47,7 @@ __all__ = [
     "register",
     "registered",
     "section_keys",
+    "unregister",
 ]
 
 KEY_SECTIONS = ("controller", "ut")
@@ -145,6 +146,20 @@ def register(cls: T) -> T:
                     f"{other[0].__qualname__} (share one Key)"
                 )
     _BY_NAME[name] = cls
+    return cls
+
+
+def unregister(name: str) -> type:
+    """Remove the controller type ``name`` from the registry (a test's own controller, for
+    instance); returns its class.
+
+    Raises
+    ------
+    ConfigError
+        ``name`` is not registered.
+    """
+    cls = controller_class(name)
+    del _BY_NAME[name]
     return cls
 
 
