@@ -77,7 +77,7 @@ def one_of(*choices: str) -> Check:
     """Check: ``v`` is one of ``choices``."""
     return with_schema(
         lambda v: None if v in choices else "must be one of " + ", ".join(map(repr, choices)),
-        choices=choices,
+        enum=list(choices),
     )
 
 

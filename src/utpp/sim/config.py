@@ -41,7 +41,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -65,6 +65,7 @@ from utpp.controllers.keys import one_of as _one_of
 from utpp.controllers.keys import positive as _positive
 from utpp.controllers.keys import within as _within
 from utpp.errors import ConfigError
+from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
@@ -202,6 +203,13 @@ ROAD_TYPES = (
 CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path", "commonroad", "lanelet2")
 """Road types given by stations: the start may be given relative to the road at ``s_start``."""
 
+VEHICLE_MODELS = tuple(m.name.lower() for m in VehicleModel)
+"""``[vehicle] model``: the vehicle models of :class:`utpp.kernels.codes.VehicleModel`
+(``"paper"``, ``"exact"``)."""
+LOOKAHEAD_POINTS = tuple(m.name.lower() for m in LookaheadPoint)
+"""``[controller] lookahead_point``: how curve roads find the look-ahead point
+(:class:`utpp.kernels.codes.LookaheadPoint`)."""
+
 # the sections besides [controller] and [ut], which the controllers declare (_schema)
 _SECTIONS: dict[str, dict[str, _Field]] = {
     "vehicle": _spec(
@@ -215,7 +223,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
             1.0,
             _within(0.0, 1e3, "m/s", "about three times the land speed record", open_low=True),
         ),
-        model=_Field(str, "paper", _one_of("paper", "exact")),
+        model=_Field(str, "paper", _one_of(*VEHICLE_MODELS)),
         max_steer_deg=_Field(
             float,
             None,
@@ -284,9 +292,6 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         start_heading_deg=_Field(float, None),
     ),
 }
-LOOKAHEAD_POINTS = ("exact", "osculating")
-"""``[controller] lookahead_point``: how curve roads find the look-ahead point
-(:class:`utpp.kernels.codes.LookaheadPoint`)."""
 
 
 def _schema() -> dict[str, dict[str, _Field]]:
@@ -673,6 +678,125 @@ def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> E
 def dump_config(config: ExperimentConfig) -> str:
     """The resolved configuration as TOML text."""
     return tomli_w.dumps(config.to_dict())
+
+
+# --- the schema as JSON Schema --------------------------------------------------------------
+
+JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+_JSON_TYPES = {float: "number", int: "integer", bool: "boolean", str: "string"}
+_ID = {"type": ["string", "integer"]}  # a map id (_id): a string or an integer
+
+
+def _key_schema(field: _Field) -> dict[str, Any]:
+    """One key: its JSON type, its default (when it has one) and the keywords its check
+    declares (``check.schema``: bounds, choices; a check without them is not exported)."""
+    out: dict[str, Any] = {"type": _JSON_TYPES[field.kind]}
+    out.update(getattr(field.check, "schema", {}))
+    if field.also:
+        out = {"anyOf": [out, {"enum": list(field.also)}]}
+    if field.default is not None:
+        out["default"] = field.default
+    return out
+
+
+def _object(
+    spec: Mapping[str, _Field],
+    required: Sequence[str] = (),
+    extra: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    properties = {key: _key_schema(field) for key, field in spec.items()}
+    properties.update(extra or {})
+    out: dict[str, Any] = {
+        "type": "object",
+        "properties": properties,
+        "additionalProperties": False,
+    }
+    if required:
+        out["required"] = list(required)
+    return out
+
+
+def _road_schema() -> dict[str, Any]:
+    """``[road]``: one alternative per road type (``type`` absent: a line)."""
+
+    def kind(name: str, *, optional: bool = False) -> dict[str, Any]:
+        return {"type": {"const": name, **({"default": name} if optional else {})}}
+
+    route = {"type": "array", "items": _ID, "minItems": 1}
+    segments = {
+        "type": "array",
+        "minItems": 1,
+        "items": {
+            "anyOf": [
+                _object(spec, ("type", *spec), {"type": {"const": name}})
+                for name, spec in _SEGMENT_KINDS.items()
+            ]
+        },
+    }
+    lanelet = {"lanelet_id": _ID, "route": route}
+    alternatives = [
+        _object(_LINE_SLOPE, (), kind("line", optional=True)),
+        _object(_LINE_POINT, (), kind("line", optional=True)),
+        _object(_CIRCLE, ("type",), kind("circle")),
+        _object(_OPENDRIVE, ("type", "file"), {**kind("opendrive"), "route": route,
+                                                "route_to": _ID}),
+        _object(_WAYPOINTS, ("type", "file"), kind("waypoints")),
+        _object(_MANEUVER, ("type", "file"), kind("maneuver")),
+        _object(_PATH, ("type", "segments"), {**kind("path"), "segments": segments}),
+        _object(_COMMONROAD, ("type", "file"), {**kind("commonroad"), **lanelet}),
+        _object(_LANELET2, ("type", "file", "origin_lat", "origin_lon"),
+                {**kind("lanelet2"), **lanelet}),
+    ]  # fmt: skip
+    return {"anyOf": alternatives}
+
+
+def json_schema() -> dict[str, Any]:
+    """The experiment-file schema as JSON Schema (draft 2020-12).
+
+    Every section of :func:`parse_config` with its keys: JSON type, default, and the range
+    or choices of the key's check where the check declares them (``check.schema`` of
+    :mod:`utpp.controllers.keys`); ``[controller]`` and ``[ut]`` as the registered
+    controllers declare them now. The parser checks more than the schema says: cross-key
+    rules (``[ut]`` ``alpha^2 (3 + kappa)``, the start pose, one of ``lanelet_id`` and
+    ``route``, both forms of an ``[uncertainty.*]`` table at once), a covariance's symmetry
+    and definiteness, and files on disk. A file the parser accepts validates; not every
+    file that validates parses.
+
+    Returns
+    -------
+    dict
+        A JSON-serializable schema (``json.dumps`` it to write a ``.json`` file).
+    """
+    schema = _schema()
+    row = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+    covariance = {"type": "array", "items": row, "minItems": 3, "maxItems": 3}
+
+    def uncertainty(name: str) -> dict[str, Any]:
+        sigma = _object(schema[name])
+        full = _object({}, ("covariance",), {"covariance": covariance})
+        return {"anyOf": [sigma, full]}
+
+    sections: dict[str, Any] = {"road": _road_schema()}
+    for name, spec in schema.items():
+        if name.startswith("uncertainty."):
+            continue
+        sections[name] = _object(spec)
+    sections["uncertainty"] = {
+        "type": "object",
+        "properties": {
+            "vehicle": uncertainty("uncertainty.vehicle"),
+            "road": uncertainty("uncertainty.road"),
+        },
+        "additionalProperties": False,
+    }
+    return {
+        "$schema": JSON_SCHEMA_DIALECT,
+        "title": "utpp experiment file",
+        "type": "object",
+        "properties": sections,
+        "additionalProperties": False,
+    }
 
 
 # --- building the objects -------------------------------------------------------------------

@@ -219,8 +219,7 @@ def loop_data(
     table = build_table(road)
     ctrl, own = controller_vector(controller)
     v = np.zeros(kl.V_SIZE)
-    model = VehicleModel.PAPER if vehicle.model == "paper" else VehicleModel.EXACT
-    v[kl.V_MODEL] = float(model)
+    v[kl.V_MODEL] = float(VehicleModel[vehicle.model.upper()])  # "paper" -> PAPER
     v[kl.V_WHEELBASE], v[kl.V_SPEED], v[kl.V_DT] = vehicle.wheelbase, vehicle.speed, dt
     v[kl.V_MAX_STEER] = v[kl.V_MAX_RATE] = math.inf
     v[kl.V_MIN_SPEED] = 0.5
