@@ -80,6 +80,7 @@ __all__ = [
     "apply_overrides",
     "build_experiment",
     "dump_config",
+    "json_schema",
     "load_config",
     "parse_config",
 ]
