@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from utpp.errors import ParameterError
 from utpp.frames import wrap_angle
 from utpp.kernels import ukf as kukf
-from utpp.kernels.vehicle import EXACT
+from utpp.kernels.codes import VehicleModel
 from utpp.uncertainty.unscented import POSE_DIM, SigmaPoints, symmetric_matrix
 
 __all__ = ["UkfParameters", "UkfState", "nees", "ukf_predict", "ukf_update"]
@@ -229,7 +229,7 @@ def ukf_predict(
     sp = params.sigma_points
     out_mean, out_cov = np.empty_like(mean), np.empty_like(cov)
     bad = kukf.ukf_predict_many(
-        mean, cov, delta, v, float(wheelbase), float(dt), int(EXACT),
+        mean, cov, delta, v, float(wheelbase), float(dt), VehicleModel.EXACT.value,
         np.ascontiguousarray(params.process_cov), sp.alpha, sp.beta, sp.kappa, out_mean, out_cov,
     )  # fmt: skip
     if bad >= 0:

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.errors import ParameterError
 from utpp.kernels import vehicle as kv
-from utpp.kernels.vehicle import EXACT, PAPER
+from utpp.kernels.codes import VehicleModel
 
 __all__ = [
     "REGULATED_MIN_SPEED",
@@ -81,7 +81,7 @@ def paper_update(
     ----------
     Paper eq. 30-33.
     """
-    return _step(PAPER, poses, steer, speed, wheelbase, dt)
+    return _step(VehicleModel.PAPER, poses, steer, speed, wheelbase, dt)
 
 
 def exact_arc_update(
@@ -97,10 +97,10 @@ def exact_arc_update(
 
     Parameters and returns as :func:`paper_update`.
     """
-    return _step(EXACT, poses, steer, speed, wheelbase, dt)
+    return _step(VehicleModel.EXACT, poses, steer, speed, wheelbase, dt)
 
 
-_MODELS = {"paper": PAPER, "exact": EXACT}
+_MODELS = {"paper": VehicleModel.PAPER, "exact": VehicleModel.EXACT}
 
 
 @dataclass(frozen=True)
