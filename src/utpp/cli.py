@@ -192,6 +192,9 @@ def _parser() -> argparse.ArgumentParser:
         "laneOffset or linked lane border jump > 1 mm): exit 2 instead of warning",
     )
     _report_parsers(sub)
+    from utpp.sim.examples import add_examples_parser
+
+    add_examples_parser(sub)
     for name, command in sub.choices.items():
         if name not in ("roads", "plot-road"):
             command.add_argument(
@@ -292,6 +295,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             check_output(args.out, kind="file" if args.command in files else "folder")
         if args.command in ("report", "animate"):
             return _report_command(args)
+        if args.command == "examples":
+            from utpp.sim.examples import examples_command
+
+            return examples_command(args)
         if args.command == "simulate":
             config = load_config(args.config)
             track("simulate", config.simulation["runs"])  # ends when the runs are done
