@@ -159,6 +159,17 @@ _CIRCLE = _spec(
     direction=_Field(str, "ccw", _one_of("ccw", "cw")),
 )
 _S_START = _spec(s_start=_Field(float, 0.0, _non_negative))
+
+
+def _sha256(v: str) -> str | None:
+    if len(v) == 64 and all(c in "0123456789abcdef" for c in v):
+        return None
+    return "must be 64 lowercase hex digits (a SHA-256)"
+
+
+# the SHA-256 of the road file, as result folders record it (utpp.sim.inputs): a file whose
+# bytes differ is refused; absent: not checked
+_DIGEST = _spec(sha256=_Field(str, None, _sha256))
 _OPENDRIVE = _spec(
     file=_Field(str, None),
     road_id=_Field(str, None),
@@ -171,12 +182,13 @@ _OPENDRIVE = _spec(
     # false, and each such finding is reported once as a ``warning:`` line on stderr.
     strict=_Field(bool, None),
     **_S_START,
+    **_DIGEST,
 )
 # lanelet maps (utpp.roads.commonroad, utpp.roads.lanelet2): ``lanelet_id`` or ``route`` (a
 # list of ids, consecutive successors; both read by _map_ids); ``smoothing`` [m], a cubic
 # spline through the centre-line vertices within that distance of the polyline
 _LANELET_COMMON = _spec(
-    file=_Field(str, None), smoothing=_Field(float, None, _positive), **_S_START
+    file=_Field(str, None), smoothing=_Field(float, None, _positive), **_S_START, **_DIGEST
 )
 _COMMONROAD = _spec(**_LANELET_COMMON)
 _LANELET2 = _spec(
@@ -185,7 +197,9 @@ _LANELET2 = _spec(
     **_LANELET_COMMON,
 )
 _ROUTE_KEYS = ("route", "lanelet_id", "route_to")
-_WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START)
+_WAYPOINTS = _spec(
+    file=_Field(str, None), closed=_Field(bool, False), **_S_START, **_DIGEST
+)
 # a waypoint file with cusps, driven forward and reversing segment by segment (utpp.sim.maneuver):
 # optional column direction (1 | -1, the direction from a waypoint to the next); without it,
 # a cusp is a waypoint where the path turns back by more than cusp_deg, the first segment
@@ -195,6 +209,7 @@ _MANEUVER = _spec(
     cusp_deg=_Field(
         float, 120.0, _within(90.0, 179.0, "deg", "a turn back: between a right angle and 179")
     ),
+    **_DIGEST,
 )
 _PATH = _spec(
     point_x=_Field(float, 0.0, _coordinate),
@@ -452,13 +467,23 @@ def _segments(raw: Any) -> list[dict[str, Any]]:
     return out
 
 
-def _resolve_file(value: str, base_dir: Path | None) -> str:
+def _resolve_file(value: str, base_dir: Path | None, sha256: str | None = None) -> str:
     path = Path(value).expanduser()
     if not path.is_absolute():
         path = (base_dir or Path.cwd()) / path
     path = path.resolve()
     if not path.is_file():
         raise ConfigError(f"[road] file = {value!r}: no such file ({path})")
+    if sha256 is not None:
+        from utpp.sim.inputs import file_sha256
+
+        found = file_sha256(path)
+        if found != sha256:
+            raise ConfigError(
+                f"[road] sha256 = {sha256!r}: file = {value!r} has sha256 {found!r}: the "
+                "file changed since this experiment was written (restore it, or remove "
+                "sha256 to run on the new file)"
+            )
     return str(path)
 
 
@@ -477,7 +502,7 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
         _required(
             table, "road", "file", *(("origin_lat", "origin_lon") if kind == "lanelet2" else ())
         )
-        table["file"] = _resolve_file(table["file"], base_dir)
+        table["file"] = _resolve_file(table["file"], base_dir, table.get("sha256"))
         return {"type": kind, **table, **ids}
     if kind in ("opendrive", "waypoints", "maneuver"):
         ids = _map_ids(kind, rest) if kind == "opendrive" else {}
@@ -485,7 +510,7 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
         table = _section("road", rest, spec)
         table.update(ids)
         _required(table, "road", "file")
-        table["file"] = _resolve_file(table["file"], base_dir)
+        table["file"] = _resolve_file(table["file"], base_dir, table.get("sha256"))
         return {"type": kind, **table}
     if kind == "path":
         segments = _segments(rest.pop("segments", None))

@@ -782,8 +782,10 @@ def write_maneuver(
 ) -> list[Path]:
     """Write ``config.toml``, ``trajectories.csv`` (or ``.npz``, or none), ``metrics.csv``
     (one row per run and segment), ``summary.json`` (per segment: direction, length, waypoint
-    rows, runs that reached the cusp, means with 95% intervals) and ``maneuver.png``."""
-    from utpp.sim.config import dump_config
+    rows, runs that reached the cusp, means with 95% intervals) and ``maneuver.png``; the
+    waypoint file is copied to ``road/`` and named relative to the folder, with its SHA-256
+    (:mod:`utpp.sim.inputs`)."""
+    from utpp.sim.inputs import FolderInputs
     from utpp.sim.output import atomic_output, provenance, write_json, write_table
     from utpp.study.experiments import summarize
     from utpp.viz.plotting import maneuver_figure, save_figure
@@ -792,8 +794,9 @@ def write_maneuver(
         raise ValueError(f"trajectory format must be 'csv', 'npz' or 'none', got {trajectories!r}")
     traj, metrics = maneuver_tables(result)
     reached = result.reached_end
+    inputs = FolderInputs()
     with atomic_output(out_dir) as stage:
-        (stage / "config.toml").write_text(dump_config(config), encoding="utf-8")
+        (stage / "config.toml").write_text(inputs.toml(config), encoding="utf-8")
         if trajectories == "csv":
             write_table(stage / "trajectories.csv", traj)
         elif trajectories == "npz":
@@ -821,10 +824,11 @@ def write_maneuver(
                         zip(result.segments, result.results, result.metrics(), strict=True)
                     )
                 ],
-                "config": config.to_dict(),
+                "config": inputs.portable(config),
             },
         )
         label = str(config.controller["type"]).upper()
         save_figure(maneuver_figure({label: result}), str(stage / "maneuver.png"))
-        written = sorted(p.name for p in stage.iterdir())
+        inputs.write(stage)
+        written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
     return [out_dir / name for name in written]

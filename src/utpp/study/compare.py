@@ -42,7 +42,11 @@ Outputs (:func:`write_comparison`)
 ``summary.md``
     The same as two markdown tables (angles in degrees), also returned for printing.
 ``config_<label>.toml``
-    The resolved configuration of each controller (re-runnable with ``utpp simulate``).
+    The resolved configuration of each controller (re-runnable with ``utpp simulate``);
+    its road file is the folder's copy, named relative to it with its SHA-256.
+``road/``
+    A copy of the road file (map or waypoint file) the controllers ran on
+    (:mod:`utpp.sim.inputs`), so the folder reports wherever it is moved.
 ``comparison.json``
     Labels, file names, runs, seed, steps, package versions.
 ``lateral_over_time.png``, ``rms_lateral_distribution.png``, ``paths.png``
@@ -72,8 +76,8 @@ from utpp.sim.config import (
     ExperimentConfig,
     apply_overrides,
     build_experiment,
-    dump_config,
 )
+from utpp.sim.inputs import FolderInputs
 from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics
 from utpp.sim.output import atomic_output, provenance, write_json, write_table
 from utpp.sim.simulate import SimulationResult, simulate
@@ -586,10 +590,12 @@ def write_comparison(out_dir: str | Path, comparison: Comparison) -> tuple[str, 
         )
         write_table(stage / "summary.csv", summary_table(comparison))
         (stage / "summary.md").write_text(markdown + "\n", encoding="utf-8")
+        inputs = FolderInputs()  # the road file copied to road/, named relative to the folder
         for r in comparison.results:
             (stage / f"config_{r.spec.file_stem}.toml").write_text(
-                dump_config(r.spec.config), encoding="utf-8"
+                inputs.toml(r.spec.config), encoding="utf-8"
             )
+        inputs.write(stage)
         r0 = comparison.reference
         write_json(
             stage / "comparison.json",
@@ -641,5 +647,5 @@ def write_comparison(out_dir: str | Path, comparison: Comparison) -> tuple[str, 
             runs=comparison.runs,
         )
         save_figure(fig, str(stage / "paths.png"))
-        written = sorted(p.name for p in stage.iterdir())
+        written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
     return markdown, [out / name for name in written]

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from utpp.sim.config import ExperimentConfig, build_experiment, build_road, dump_config
+from utpp.sim.inputs import FolderInputs
 from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics, run_metrics
 from utpp.sim.output import atomic_output, provenance, write_json, write_table, write_trajectories
 from utpp.sim.simulate import SimulationResult, simulate
@@ -54,13 +55,19 @@ def summarize(metrics: RunMetrics) -> dict[str, dict[str, Any]]:
 def write_simulation(
     out_dir: Path, config: ExperimentConfig, result: SimulationResult, trajectories: str
 ) -> list[Path]:
-    """Write ``config.toml``, trajectories, ``metrics.csv``, ``summary.json`` and a figure."""
+    """Write ``config.toml``, trajectories, ``metrics.csv``, ``summary.json`` and a figure.
+
+    A road file is copied to ``road/`` and ``config.toml`` names the copy relative to it,
+    with its SHA-256 (:mod:`utpp.sim.inputs`), so the folder reports and re-runs wherever it
+    is moved; ``summary.json`` holds the same configuration.
+    """
     from utpp.viz.plotting import save_figure, simulation_figure
 
     metrics = result_metrics(result)
     road = build_road(config.road)
+    inputs = FolderInputs()
     with atomic_output(out_dir) as stage:
-        (stage / "config.toml").write_text(dump_config(config), encoding="utf-8")
+        (stage / "config.toml").write_text(inputs.toml(config), encoding="utf-8")
         write_trajectories(stage / "trajectories", result, trajectories)
         runs = np.arange(result.first_run, result.first_run + result.runs)
         write_table(stage / "metrics.csv", {"run": runs, **metrics.as_columns()})
@@ -74,11 +81,12 @@ def write_simulation(
                 "dt": result.dt,
                 "fallback_steps": int(result.fallback.sum()),
                 "metrics": summarize(metrics),
-                "config": config.to_dict(),
+                "config": inputs.portable(config),
             },
         )
         save_figure(simulation_figure(road, result), str(stage / "simulation.png"))
-        written = sorted(p.name for p in stage.iterdir())
+        inputs.write(stage)
+        written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
     return [out_dir / name for name in written]
 
 

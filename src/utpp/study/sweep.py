@@ -46,7 +46,11 @@ Files in ``DIR`` (written incrementally, so not with :func:`utpp.sim.output.atom
     The manifest, written before the first cell runs: params and values, controllers, runs,
     seed, the base config as a dict, cell count, package versions, and ``cell_checksums``:
     for every finished cell file its sha256 and row count. ``--resume`` refuses when params,
-    controllers, runs or config differ from the command.
+    controllers, runs or config differ from the command, and when the road file's bytes
+    differ from the ones the sweep started on.
+``road/``
+    A copy of the road file (map or waypoint file); the manifest's config names it relative
+    to the folder, with its SHA-256 (:mod:`utpp.sim.inputs`).
 ``cells/cell_<index>.csv`` (index zero-padded to 4 digits)
     The rows of one cell (columns as ``sweep.csv``), written as soon as the cell finishes, to
     a temporary file then renamed, so a half-written cell file never exists; then its
@@ -104,9 +108,11 @@ import numpy as np
 
 from utpp.errors import InterruptedRun
 from utpp.sim.config import ConfigError, ExperimentConfig, apply_overrides, build_experiment
+from utpp.sim.inputs import FolderInputs, file_sha256
 from utpp.sim.output import (
     OutputError,
     atomic_file,
+    atomic_output,
     check_output,
     make_folder,
     provenance,
@@ -283,7 +289,8 @@ class SweepPlan:
             "seeding": "common random numbers: every cell and controller uses the same seed",
             "cells": len(self.tasks),
             "shape": list(self.shape),
-            "config": self.base.to_dict(),
+            # the road file as the folder's copy, relative to it, with its SHA-256
+            "config": FolderInputs().portable(self.base),
         }
 
 
@@ -642,6 +649,14 @@ def _check_manifest(out: Path, plan: SweepPlan) -> dict[str, Any]:
     if not isinstance(old, dict):
         raise ConfigError(f"--resume: {path} is not a sweep manifest")
     new = _normalize(plan.manifest())
+    was = ((old.get("config") or {}).get("road") or {}).get("sha256")
+    now = new["config"]["road"].get("sha256")
+    if now is not None and was != now:
+        raise ConfigError(
+            f"--resume: [road] file = {plan.base.road['file']!r} has sha256 {now!r}, the sweep "
+            f"in {out} ran on {was!r} ({MANIFEST}): the file changed; restore it, or start the "
+            "sweep in another folder"
+        )
     for name in ("params", "controllers", "runs"):
         if old.get(name) != new[name]:
             raise ConfigError(
@@ -656,6 +671,20 @@ def _check_manifest(out: Path, plan: SweepPlan) -> dict[str, Any]:
             f"--resume: config {key} differs from {path}: {a.get(key)!r} there, {b.get(key)!r} now"
         )
     return old
+
+
+def _write_road(out: Path, plan: SweepPlan) -> None:
+    """Copy the road file of the sweep to ``out/road/`` (:mod:`utpp.sim.inputs`), unless the
+    copy is there with the same bytes (a resumed sweep)."""
+    inputs = FolderInputs()
+    road = inputs.portable(plan.base)["road"]
+    if "sha256" not in road:
+        return
+    copy = out / road["file"]
+    if copy.is_file() and file_sha256(copy) == road["sha256"]:
+        return
+    with atomic_output(out) as stage:
+        inputs.write(stage)
 
 
 def _write_manifest(out: Path, manifest: Mapping[str, Any]) -> None:
@@ -763,6 +792,7 @@ def run_sweep(
     ran: list[int] = []
     try:
         make_folder(out / CELLS, out=out)
+        _write_road(out, plan)
         if resume:
             remove_stale(out)
             remove_stale(out / CELLS)

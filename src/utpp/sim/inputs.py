@@ -1,0 +1,129 @@
+"""The files an experiment reads, and the copies a result folder keeps of them.
+
+A result folder of ``utpp simulate``, ``compare`` or ``sweep`` must stay readable when it is
+moved to another machine without the experiment's inputs: ``utpp report`` and ``utpp
+animate`` re-simulate its runs from its experiment files. So the folder keeps a copy of the
+road file it ran on (an OpenDRIVE, CommonRoad or Lanelet2 map, a waypoint or manoeuvre CSV)
+in ``DIR/road/``, and the experiment files it writes name that copy relative to themselves,
+with its digest::
+
+    [road]
+    type = "opendrive"
+    file = "road/curves.xodr"
+    sha256 = "4f1c..."
+
+No absolute path of the machine is written. Reading such a file checks the digest
+(:func:`utpp.sim.config.parse_config`): a map changed since the result was written is
+refused, not silently run on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+from collections.abc import Mapping
+from pathlib import Path, PurePosixPath
+from typing import Any
+
+__all__ = ["ROAD_FOLDER", "FolderInputs", "file_sha256"]
+
+ROAD_FOLDER = "road"
+"""The folder of a result folder that holds the copies of its road files."""
+
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, as 64 lowercase hex digits.
+
+    Kept per process for a file of the same path, size and modification time (a sweep parses
+    its config once per cell).
+    """
+    p = Path(path).resolve()
+    st = p.stat()
+    key = (str(p), st.st_size, st.st_mtime_ns)
+    digest = _DIGESTS.get(key)
+    if digest is None:
+        h = hashlib.sha256()
+        with p.open("rb") as fh:
+            while chunk := fh.read(1 << 20):
+                h.update(chunk)
+        digest = _DIGESTS[key] = h.hexdigest()
+    return digest
+
+
+class FolderInputs:
+    """The road files one result folder keeps a copy of, and its portable experiment files.
+
+    Every experiment written through :meth:`portable` gets its ``[road] file`` replaced by
+    ``road/<name>`` (the copy, relative to the folder) and ``[road] sha256`` set; :meth:`write`
+    then copies the files into the staging folder. Two different files of the same name
+    (rare: controllers of one comparison share their road) are told apart by a prefix of
+    their digest.
+    """
+
+    def __init__(self) -> None:
+        self._copies: dict[str, tuple[Path, str]] = {}  # name in road/ -> (source, sha256)
+
+    def _name(self, source: Path, digest: str) -> str:
+        for name, (_, known) in self._copies.items():
+            if known == digest:
+                return name
+        name = source.name
+        if name in self._copies:
+            name = f"{digest[:12]}_{name}"
+        self._copies[name] = (source, digest)
+        return name
+
+    def portable(self, config: Any) -> dict[str, Any]:
+        """``config.to_dict()`` with its road file replaced by the folder's copy.
+
+        Parameters
+        ----------
+        config : ExperimentConfig
+            A validated experiment (its ``[road] file``, if any, absolute).
+
+        Returns
+        -------
+        dict
+            The nested tables; ``road.file`` is ``road/<name>`` relative to the result
+            folder, ``road.sha256`` the digest of the file. A road without a file is
+            returned unchanged.
+        """
+        raw = config.to_dict()
+        road: Mapping[str, Any] = raw["road"]
+        if "file" not in road:
+            return raw
+        source = Path(road["file"])
+        digest = file_sha256(source)
+        name = self._name(source, digest)
+        raw["road"] = {**road, "file": str(PurePosixPath(ROAD_FOLDER, name)), "sha256": digest}
+        return raw
+
+    def toml(self, config: Any) -> str:
+        """:meth:`portable` as TOML text: an experiment file of the result folder's top level
+        (the road file's path is relative to it)."""
+        import tomli_w
+
+        return tomli_w.dumps(self.portable(config))
+
+    def write(self, stage: str | Path) -> list[Path]:
+        """Copy every road file named so far into ``stage/road/``; returns the copies.
+
+        The copy must hold the recorded bytes: a file changed between reading the experiment
+        and this copy is refused (:class:`~utpp.errors.ConfigError`).
+        """
+        from utpp.errors import ConfigError
+
+        out = []
+        for name, (source, digest) in sorted(self._copies.items()):
+            target = Path(stage) / ROAD_FOLDER / name
+            target.parent.mkdir(exist_ok=True)
+            shutil.copyfile(source, target)
+            if file_sha256(target) != digest:
+                raise ConfigError(
+                    f"[road] file = {str(source)!r}: changed while the experiment ran "
+                    f"(sha256 {digest} when read)"
+                )
+            out.append(target)
+        return out
