@@ -26,7 +26,7 @@ def test_listing_names_every_bundled_experiment_with_its_first_comment(capsys):
     assert main(["examples"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in lines] == NAMES
-    assert REQUIRED <= set(NAMES)
+    assert set(NAMES) >= REQUIRED
     for line, name in zip(lines, NAMES, strict=True):
         first = (EXAMPLES / f"{name}.toml").read_text().splitlines()[0]
         assert first.startswith("# ") and line.endswith(first[2:].strip())

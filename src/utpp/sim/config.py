@@ -197,9 +197,7 @@ _LANELET2 = _spec(
     **_LANELET_COMMON,
 )
 _ROUTE_KEYS = ("route", "lanelet_id", "route_to")
-_WAYPOINTS = _spec(
-    file=_Field(str, None), closed=_Field(bool, False), **_S_START, **_DIGEST
-)
+_WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START, **_DIGEST)
 # a waypoint file with cusps, driven forward and reversing segment by segment (utpp.sim.maneuver):
 # optional column direction (1 | -1, the direction from a waypoint to the next); without it,
 # a cusp is a waypoint where the path turns back by more than cusp_deg, the first segment
