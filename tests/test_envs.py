@@ -343,10 +343,10 @@ def test_registered_id_and_observation_names():
     assert names[-1] == "curvature_at_2.5m [1/m]"
 
 
-def test_readme_gym_example_runs(monkeypatch):
+def test_readme_gym_example_runs(monkeypatch, tmp_path):
     import re
 
-    monkeypatch.chdir(ROOT)  # the example's file is relative to the repository root
+    monkeypatch.chdir(tmp_path)  # an empty folder: the example file is the package's
     blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
     block = next(b for b in blocks if "utpp/PathTracking-v0" in b)
     scope: dict = {}
