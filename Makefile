@@ -16,7 +16,8 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/utpp reproduce --out results/paper
-	MPLBACKEND=Agg $(BIN)/utpp compare examples/paper_circle_utpp.toml --controllers pp,utpp \
+	$(BIN)/utpp examples paper_circle_utpp --out results/paper/exp
+	MPLBACKEND=Agg $(BIN)/utpp compare results/paper/exp/paper_circle_utpp.toml --controllers pp,utpp \
 		--runs 2 --out results/paper/circle_compare > /dev/null
 	MPLBACKEND=Agg $(BIN)/utpp animate results/paper/circle_compare --out results/paper/circle.gif \
 		--max-frames 80

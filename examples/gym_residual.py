@@ -2,7 +2,7 @@
 
 Run: ``python examples/gym_residual.py [--generations 12] [--population 32] [--episodes 16]
 [--eval 200] [--rate-weight 0.01]``. The environment is ``utpp/PathTracking-v0`` on the
-paper's circle (``examples/paper_circle_utpp.toml``: UTPP, the paper's noise, 300 steps of
+paper's circle (the bundled ``paper_circle_utpp.toml``: UTPP, the paper's noise, 300 steps of
 0.1 s) with
 ``action="residual"``: the action is added to UTPP's steering. The policy is linear in the
 observation's lateral offset, heading error and curvature at the pose, plus a constant:
@@ -26,14 +26,14 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 
 from utpp.envs import PathTrackingVectorEnv
+from utpp.sim.examples import EXAMPLES
 from utpp.study.stats import mean_ci, paired_difference_ci
 
-CONFIG = Path(__file__).resolve().parent / "paper_circle_utpp.toml"
+CONFIG = EXAMPLES / "paper_circle_utpp.toml"
 FEATURES = ("lateral [m]", "heading_error [rad]", "curvature [1/m]", "1")
 HELD_OUT = 10**6  # first evaluation seed; training seeds are below 10**5
 

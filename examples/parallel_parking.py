@@ -1,9 +1,9 @@
 """Parallel parking with two cusps: the waypoint file, and PP against UTPP on it.
 
-``python examples/parallel_parking.py`` writes ``examples/parallel_parking.csv`` from
+``python examples/parallel_parking.py`` writes the bundled ``parallel_parking.csv`` from
 :func:`utpp.sim.maneuver.parallel_parking_waypoints` (forward 8 m, a reversing S of two arcs of
 the 5 m minimum turning radius into a slot 2.5 m to the right, forward 1.5 m; waypoints every
-5 cm at most). ``--figure DIR`` then runs ``examples/parallel_parking.toml`` with PP and with
+5 cm at most). ``--figure DIR`` then runs the bundled ``parallel_parking.toml`` with PP and with
 UTPP (same seed: the same random numbers), and PP without noise, and writes
 ``DIR/parallel_parking.png`` and ``DIR/parallel_parking.md`` (per-segment metrics, mean and
 95% interval over the runs).
@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from utpp.sim.config import apply_overrides, load_config
+from utpp.sim.examples import EXAMPLES
 from utpp.sim.maneuver import parallel_parking_waypoints, run_maneuver
 from utpp.sim.output import atomic_file, write_table
 from utpp.study.stats import mean_ci
 from utpp.viz.plotting import maneuver_figure, save_figure
 
-HERE = Path(__file__).resolve().parent
 METRICS = ("rms_lateral", "max_lateral", "rms_steer")
 
 
@@ -43,7 +43,7 @@ def _cell(values: np.ndarray) -> str:
 
 
 def figure(out: Path) -> str:
-    base = load_config(HERE / "parallel_parking.toml")
+    base = load_config(EXAMPLES / "parallel_parking.toml")
     cases = {
         "PP w/o noise": {"controller.type": "pp", "noise.enabled": False, "simulation.runs": 1},
         "PP w/ noise": {"controller.type": "pp"},
@@ -93,7 +93,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--figure", type=Path, default=None, help="folder for figure and table")
     args = parser.parse_args()
-    write_waypoints(HERE / "parallel_parking.csv")
+    write_waypoints(EXAMPLES / "parallel_parking.csv")
     if args.figure is not None:
         print(figure(args.figure))
 
