@@ -186,3 +186,15 @@ def _waypoints(tmp_path, csv):
     path = tmp_path / f"{csv.parent.name}.toml"
     path.write_text(f'[road]\ntype = "waypoints"\nfile = "{csv.as_posix()}"\n')
     return path
+
+
+def test_a_folder_without_its_road_copy_is_refused_naming_it(tmp_path, capsys):
+    exp = _inputs(tmp_path, runs=2, steps=30)
+    out = tmp_path / "results"
+    assert main(["compare", str(exp), "--controllers", "pp,utpp", "--out", str(out)]) == 0
+    shutil.rmtree(out / "road")
+    capsys.readouterr()
+    assert main(["report", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1
+    assert "config_pp.toml: [road] file = 'road/curves.xodr': no such file" in err

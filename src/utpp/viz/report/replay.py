@@ -2,7 +2,8 @@
 
 The result folders keep the trajectories of ``utpp simulate`` (optionally) and only metrics
 for ``utpp compare``; neither keeps the look-ahead points. A replay therefore re-runs the
-wanted runs from the folder's experiment files: run ``k`` is a pure function of
+wanted runs from the folder's experiment files (on the folder's copy of its road file,
+:mod:`utpp.sim.inputs`): run ``k`` is a pure function of
 ``(config, seed, k)`` (:mod:`utpp.sim.simulate`), so ``simulate(first_run=k)`` gives the same
 bytes as the original command, and :func:`load_replay` checks that it does (against the
 stored ``metrics.csv``) before anything is drawn.
@@ -36,7 +37,7 @@ from utpp.kernels.ukf import cholesky_factor
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.table import build_table, frames, project_points
-from utpp.sim.config import ExperimentConfig, build_experiment, load_config
+from utpp.sim.config import ConfigError, ExperimentConfig, build_experiment, load_config
 from utpp.sim.metrics import METRIC_NAMES
 from utpp.sim.simulate import SimulationResult, simulate
 from utpp.study.experiments import result_metrics
@@ -381,10 +382,21 @@ def check_reproduced(replay: ControllerReplay, rows: list[dict[str, str]], where
 
 
 def load_config_file(path: Path) -> ExperimentConfig:
-    """An experiment file of a result folder, with a clear error if it is missing."""
+    """An experiment file of a result folder, with a clear error if it is missing.
+
+    Its road file is the folder's own copy (``road/``, named relative to the file with its
+    SHA-256, :mod:`utpp.sim.inputs`), so a moved folder replays without the inputs it was
+    made from; a copy that is missing or changed is refused naming this file.
+    """
     if not path.is_file():
         raise ReportError(f"{path}: not found (the folder is not a complete utpp result)")
-    config = load_config(path)
+    try:
+        config = load_config(path)
+    except ConfigError as exc:
+        message = str(exc)
+        if not message.startswith(str(path)):
+            message = f"{path}: {message}"
+        raise ReportError(message) from None
     if config.road["type"] == "maneuver":
         raise ReportError(
             f"{path}: [road] type = 'maneuver': the replay of a manoeuvre (several segments, "
