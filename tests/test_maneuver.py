@@ -465,8 +465,9 @@ def test_cli_simulate_writes_per_segment_metrics(tmp_path, capsys):
     assert "segment 1: reversing, 7.227 m, 2/2 runs reached its end" in capsys.readouterr().out
     out = tmp_path / "out"
     assert {p.name for p in out.iterdir()} == {
-        "config.toml", "maneuver.png", "metrics.csv", "summary.json", "trajectories.csv",
+        "config.toml", "maneuver.png", "metrics.csv", "road", "summary.json", "trajectories.csv",
     }  # fmt: skip
+    assert (out / "road" / "parallel_parking.csv").read_bytes() == PARKING_CSV.read_bytes()
     rows = (out / "metrics.csv").read_text().splitlines()
     head = rows[0].split(",")
     assert head[:5] == ["run", "segment", "direction", "length", "reached_end"]
