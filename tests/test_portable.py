@@ -198,3 +198,23 @@ def test_a_folder_without_its_road_copy_is_refused_naming_it(tmp_path, capsys):
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1
     assert "config_pp.toml: [road] file = 'road/curves.xodr': no such file" in err
+
+
+def test_a_sweep_written_before_portable_folders_still_resumes(tmp_path, capsys):
+    exp = _inputs(tmp_path, runs=2, steps=30)
+    out = tmp_path / "sweep"
+    args = ["sweep", str(exp), "--param", "uncertainty.vehicle.sigma_y=0.05,0.1"]
+    args += ["--controllers", "pp", "--workers", "1", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    manifest = json.loads((out / "sweep.json").read_text())
+    road = manifest["config"]["road"]
+    del road["sha256"]  # as an older utpp wrote it: the absolute path it read
+    road["file"] = str((exp.parent / "maps/opendrive/esmini/curves.xodr").resolve())
+    (out / "sweep.json").write_text(json.dumps(manifest))
+    capsys.readouterr()
+    assert main([*args, "--resume"]) == 0
+    assert "(0 run, 2 resumed)" in capsys.readouterr().out
+    road["file"] = "/elsewhere/curves.xodr"
+    (out / "sweep.json").write_text(json.dumps(manifest))
+    assert main([*args, "--resume"]) == 2
+    assert "road.file differs" in capsys.readouterr().err

@@ -649,9 +649,12 @@ def _check_manifest(out: Path, plan: SweepPlan) -> dict[str, Any]:
     if not isinstance(old, dict):
         raise ConfigError(f"--resume: {path} is not a sweep manifest")
     new = _normalize(plan.manifest())
-    was = ((old.get("config") or {}).get("road") or {}).get("sha256")
-    now = new["config"]["road"].get("sha256")
-    if now is not None and was != now:
+    old_road = (old.get("config") or {}).get("road") or {}
+    was, now = old_road.get("sha256"), new["config"]["road"].get("sha256")
+    if now is not None and was is None and "file" in old_road:
+        # a manifest of a utpp before portable folders: the road file by its absolute path
+        new = _normalize({**plan.manifest(), "config": plan.base.to_dict()})
+    elif now is not None and was != now:
         raise ConfigError(
             f"--resume: [road] file = {plan.base.road['file']!r} has sha256 {now!r}, the sweep "
             f"in {out} ran on {was!r} ({MANIFEST}): the file changed; restore it, or start the "
