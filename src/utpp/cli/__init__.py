@@ -236,7 +236,22 @@ def _animate_arguments(ani: argparse.ArgumentParser) -> None:
     ani.add_argument("--max-frames", type=int, default=200, help="frame budget (default 200)")
 
 
+def _examples_arguments(ex: argparse.ArgumentParser) -> None:
+    ex.add_argument("name", nargs="?", default=None, help="example to write (see the list)")
+    ex.add_argument("--out", type=Path, default=None, help="folder to write it to")
+
+
 COMMANDS: tuple[Command, ...] = (
+    Command(
+        "examples",
+        "list the bundled experiments, or write one (with its maps) to a folder",
+        _examples_arguments,
+        "utpp.sim.examples:examples_command",
+        description="Without NAME: one line per bundled experiment, its name and what it "
+        "shows. With NAME --out DIR: write DIR/NAME.toml and every file it references (maps "
+        "with their LICENSE and origin README, waypoint files) beside it, its paths relative "
+        "to it, ready to edit and run with `utpp simulate DIR/NAME.toml --out ...`.",
+    ),
     Command(
         "simulate",
         "run the experiment of a TOML file",
