@@ -201,12 +201,13 @@ def write_example(name: str, out_dir: str | Path) -> list[Path]:
     for rel, data in planned:
         target = out / rel
         if target.is_dir():
-            raise OutputError(f"--out {out}: {rel} is a folder, not the example's file")
+            raise OutputError(out, f"{rel} is a folder, not the example's file")
         if target.exists():
             if target.read_bytes() != data:
                 raise OutputError(
-                    f"--out {out}: {rel} exists and differs from the example's; remove it "
-                    "or choose another folder"
+                    out,
+                    f"{rel} exists and differs from the example's; remove it or choose another "
+                    "folder",
                 )
             continue
         todo.append((rel, data))
