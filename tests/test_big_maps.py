@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from utpp.roads import opendrive
+from utpp.roads.opendrive import reader as odr_reader
 from utpp.roads import tools as roadtools
 from utpp.roads.files import curve_from_table
 from utpp.roads.opendrive import (
@@ -48,16 +49,16 @@ def big_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture
 def count_builds(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """Ids of the roads built (``_parse_road`` calls) while the test runs."""
+    """Ids of the roads built (``parse_road`` calls) while the test runs."""
     built: list[str] = []
-    original = opendrive._parse_road
+    original = odr_reader.parse_road
 
     def counting(element, index, file):  # type: ignore[no-untyped-def]
         road = original(element, index, file)
         built.append(road.id)
         return road
 
-    monkeypatch.setattr(opendrive, "_parse_road", counting)
+    monkeypatch.setattr(odr_reader, "parse_road", counting)
     return built
 
 
