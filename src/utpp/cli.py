@@ -416,7 +416,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             try:
                 if args.command == "roads" and args.file.suffix.lower() in (".xml", ".osm"):
-                    from utpp.roads.routes import map_roads_command
+                    from utpp.roads.listing import map_roads_command
 
                     try:
                         step = roadtools.parse_step(args.step)

@@ -6,7 +6,7 @@ A CommonRoad lanelet is a left and a right bound, each a polyline of ``<point>``
 "Lanelet"). Its centre line is, as CommonRoad defines it and commonroad-io computes it
 (``Lanelet.center_vertices``), the mean of the left and right bound vertices, vertex by
 vertex. The centre line of a route of consecutive successors is the centre lines joined end to
-start with the shared joint vertex once (:func:`utpp.roads.routes.join_polylines`).
+start with the shared joint vertex once (:func:`utpp.roads.joins.join_polylines`).
 
 The file is parsed with :mod:`defusedxml` (no DTD, no entity expansion); everything besides
 the lanelets (obstacles, traffic signs and lights, planning problems) is ignored. A problem
@@ -33,9 +33,9 @@ import numpy as np
 from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
-from utpp.errors import MapError
+from utpp.errors import MapError, RouteError
 from utpp.roads.curve import Polyline
-from utpp.roads.routes import RouteError, join_polylines
+from utpp.roads.joins import join_polylines
 
 if TYPE_CHECKING:
     from xml.etree.ElementTree import Element
@@ -137,7 +137,7 @@ class CommonRoadNetwork:
 
     def route_centerline(self, route: Sequence[str]) -> FloatArray:
         """Centre line vertices ``(N, 2)`` [m] of a route of consecutive successors, joined
-        without a seam (:func:`utpp.roads.routes.join_polylines`)."""
+        without a seam (:func:`utpp.roads.joins.join_polylines`)."""
         route = [str(r) for r in route]
         self.check_route(route)
         lines = [self.lanelet(r).center for r in route]

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal, Protocol, runtime_checkable
 
@@ -41,11 +42,14 @@ from utpp.errors import MapError
 from utpp.frames import wrap_angle
 from utpp.kernels.road import RoadTable
 from utpp.roads.base import Lookahead
+from utpp.roads.opendrive import Road as OdrRoad
 from utpp.roads.segments import Segment
 from utpp.roads.table import curve_table, frames, lookahead_points, project_points
 
 __all__ = [
+    "FRAME_NAMES",
     "Curve",
+    "CurveBase",
     "CurveRoad",
     "LaneCurve",
     "Path",
@@ -98,6 +102,51 @@ class Curve(Protocol):
         ...
 
 
+FRAME_NAMES: tuple[str, ...] = ("point", "heading", "curvature", "speed")
+"""The quantities of :meth:`CurveBase.frame`, in its order."""
+
+
+class CurveBase(ABC):
+    """The shared evaluation of the curves (:class:`Path`, :class:`Polyline`,
+    :class:`LaneCurve` and the route curves of :mod:`utpp.roads.routes`).
+
+    A curve implements :meth:`_evaluate` once; :meth:`point`, :meth:`heading`,
+    :meth:`curvature`, :meth:`speed` and :meth:`frame` read it. A curve whose four quantities
+    come from one evaluation overrides :meth:`frame` and picks from it in :meth:`_evaluate`.
+    """
+
+    @abstractmethod
+    def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
+        """The quantities ``names`` (of :data:`FRAME_NAMES`) at stations ``s``, in order:
+        point ``(..., 2)`` [m], heading [rad], curvature [1/m], speed ``|dp/ds|`` [1]."""
+
+    def _pick(self, s: ArrayLike, names: tuple[str, ...]) -> list[FloatArray]:
+        """``names`` taken from one :meth:`frame` evaluation."""
+        values = dict(zip(FRAME_NAMES, self.frame(s), strict=True))
+        return [values[name] for name in names]
+
+    def point(self, s: ArrayLike) -> FloatArray:
+        """Points ``(..., 2)`` [m] at stations ``s``."""
+        return self._evaluate(s, "point")[0]
+
+    def heading(self, s: ArrayLike) -> FloatArray:
+        """Heading [rad] at stations ``s``."""
+        return self._evaluate(s, "heading")[0]
+
+    def curvature(self, s: ArrayLike) -> FloatArray:
+        """Signed curvature [1/m] at stations ``s``, positive to the left."""
+        return self._evaluate(s, "curvature")[0]
+
+    def speed(self, s: ArrayLike) -> FloatArray:
+        """``|dp/ds|`` [1] at stations ``s``."""
+        return self._evaluate(s, "speed")[0]
+
+    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``point, heading, curvature, speed`` at stations ``s``."""
+        p, h, k, v = self._evaluate(s, *FRAME_NAMES)
+        return p, h, k, v
+
+
 def _derivatives_from_frame(
     point: FloatArray, heading: FloatArray, curvature: FloatArray, speed: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -119,7 +168,7 @@ def _normalize_stations(s: ArrayLike, length: float, closed: bool) -> FloatArray
 
 
 @dataclass(frozen=True)
-class Path:
+class Path(CurveBase):
     """Segments chained end to start, with their G1 continuity checked.
 
     Parameters
@@ -202,27 +251,6 @@ class Path:
                 )
         return [v.reshape(*s.shape, *v.shape[1:]) for v in out]
 
-    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """``point, heading, curvature, speed`` at stations ``s``."""
-        p, h, k, v = self._evaluate(s, "point", "heading", "curvature", "speed")
-        return p, h, k, v
-
-    def point(self, s: ArrayLike) -> FloatArray:
-        """Points ``(..., 2)`` [m] at stations ``s``."""
-        return self._evaluate(s, "point")[0]
-
-    def heading(self, s: ArrayLike) -> FloatArray:
-        """Heading [rad] at stations ``s``."""
-        return self._evaluate(s, "heading")[0]
-
-    def curvature(self, s: ArrayLike) -> FloatArray:
-        """Curvature [1/m] at stations ``s``."""
-        return self._evaluate(s, "curvature")[0]
-
-    def speed(self, s: ArrayLike) -> FloatArray:
-        """``|dp/ds|``: 1, or the arc-length scale of inexact paramPoly3 records."""
-        return self._evaluate(s, "speed")[0]
-
     def derivatives(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``c, c', c''`` ``(..., 2)`` at stations ``s`` (each record's speed is constant)."""
         return _derivatives_from_frame(*self.frame(s))
@@ -251,7 +279,7 @@ class PolylineError(MapError):
 
 
 @dataclass(frozen=True)
-class Polyline:
+class Polyline(CurveBase):
     """Straight pieces through waypoints, parameterized by arc length.
 
     Parameters
@@ -343,24 +371,11 @@ class Polyline:
         i = np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._heading) - 1)
         return s, i
 
-    def point(self, s: ArrayLike) -> FloatArray:
-        """Points ``(..., 2)`` [m] at stations ``s``."""
-        s, i = self._index(s)
-        u = (s - self._s[i])[..., None]
-        h = self._heading[i]
-        return self.points[i] + u * np.stack((np.cos(h), np.sin(h)), axis=-1)
-
-    def heading(self, s: ArrayLike) -> FloatArray:
-        """Heading [rad] of the piece containing each station."""
-        return self._heading[self._index(s)[1]]
-
-    def curvature(self, s: ArrayLike) -> FloatArray:
-        """0 [1/m]: straight pieces (the curvature is concentrated at the waypoints)."""
-        return np.zeros(np.shape(s))
-
-    def speed(self, s: ArrayLike) -> FloatArray:
-        """1: the station is the arc length."""
-        return np.ones(np.shape(s))
+    def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
+        """From :meth:`frame`: the heading of the piece containing each station, curvature 0
+        (straight pieces: the curvature is concentrated at the waypoints), speed 1 (the
+        station is the arc length)."""
+        return self._pick(s, names)
 
     def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``point, heading, curvature, speed`` at stations ``s``."""
@@ -385,7 +400,7 @@ class Polyline:
 
 
 @dataclass(frozen=True)
-class LaneCurve:
+class LaneCurve(CurveBase):
     """The centre line of one lane of an OpenDRIVE road, followed along its lane links.
 
     Parameters
@@ -428,8 +443,6 @@ class LaneCurve:
     _breaks: tuple[FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from utpp.roads.opendrive import Road as OdrRoad
-
         if not isinstance(self.road, OdrRoad):
             raise ValueError(f"LaneCurve.road must be an OpenDRIVE Road, got {self.road!r}")
         chain = self.road.lane_chain(self.lane_id, self.station)
@@ -473,25 +486,10 @@ class LaneCurve:
             road[k] + (u - local[k]), road[k], np.where(k + 2 < len(local), below_next, road[-1])
         )
 
-    def _center(self, s: ArrayLike) -> tuple[FloatArray, ...]:
-        return self.road.lane_center(self._road_stations(s), self.chain)
-
-    def point(self, s: ArrayLike) -> FloatArray:
-        """Points ``(..., 2)`` [m] at stations ``s``."""
-        x, y, _, _ = self._center(s)
-        return np.stack((x, y), axis=-1)
-
-    def heading(self, s: ArrayLike) -> FloatArray:
-        """Heading [rad] of the lane centre line."""
-        return self._center(s)[2]
-
-    def curvature(self, s: ArrayLike) -> FloatArray:
-        """Curvature [1/m] of the lane centre line (not the reference line's)."""
-        return self._center(s)[3]
-
-    def speed(self, s: ArrayLike) -> FloatArray:
-        """``|dc/ds|`` [1]."""
-        return self.frame(s)[3]
+    def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
+        """From :meth:`frame`: the lane centre line's point, heading, curvature (not the
+        reference line's) and ``|dc/ds|``."""
+        return self._pick(s, names)
 
     def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``point, heading, curvature, speed`` at stations ``s``."""

@@ -1,4 +1,7 @@
-"""Roads described in experiment files: OpenDRIVE lanes, waypoint CSV files, segment lists."""
+"""Roads described in experiment files: OpenDRIVE lanes and routes, CommonRoad and Lanelet2
+lanelet routes, waypoint CSV files, segment lists; each read into a
+:class:`~utpp.roads.curve.Curve` from a resolved ``[road]`` table (the map formats of
+:mod:`utpp.roads.formats` build their roads with these functions)."""
 
 from __future__ import annotations
 
@@ -12,15 +15,27 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from utpp.errors import RouteError
+from utpp.roads.commonroad import commonroad_polyline
 from utpp.roads.curve import Curve, LaneCurve, Path, Polyline, PolylineError
-from utpp.roads.opendrive import Road, report_discontinuities, scan_opendrive
+from utpp.roads.lanelet2 import lanelet2_polyline
+from utpp.roads.opendrive import (
+    Road,
+    RouteNetwork,
+    read_opendrive,
+    report_discontinuities,
+    scan_opendrive,
+)
+from utpp.roads.routes import opendrive_route_curve
 from utpp.roads.segments import ArcSegment, LineSegment, Segment, SpiralSegment
+from utpp.roads.smoothing import smooth_polyline
 
 __all__ = [
     "chain_segments",
     "curve_from_table",
     "read_directed_waypoints",
     "read_waypoints",
+    "route_curve_from_table",
     "waypoint_polyline",
 ]
 
@@ -216,6 +231,51 @@ def _opendrive_road(file: str | FsPath, road_id: str | None, strict: bool) -> Ro
         del _ROAD_CACHE[next(iter(_ROAD_CACHE))]
     _ROAD_CACHE[key] = road
     return road
+
+
+_NETWORKS: dict[tuple[object, ...], object] = {}
+
+
+def _route_network(file: str, strict: bool) -> tuple[object, object]:
+    """The network of an OpenDRIVE file and its :class:`RouteNetwork`, kept per content."""
+    key = (*_file_key(FsPath(file)), strict)
+    if key not in _NETWORKS:
+        network = read_opendrive(file, strict=strict, warn=False)
+        report_discontinuities(network, once=True)
+        while len(_NETWORKS) >= 2:
+            del _NETWORKS[next(iter(_NETWORKS))]
+        _NETWORKS[key] = (network, RouteNetwork(network))
+    return _NETWORKS[key]  # type: ignore[return-value]
+
+
+def route_curve_from_table(table: Mapping[str, Any]) -> Curve:
+    """The curve of a resolved ``[road]`` table of type commonroad, lanelet2, or opendrive
+    with ``route`` or ``route_to``; with ``smoothing`` (a maximum deviation [m]) the
+    polyline of a lanelet route becomes :func:`utpp.roads.smoothing.smooth_polyline`."""
+    kind = table["type"]
+    if kind == "opendrive":
+        network, routes = _route_network(table["file"], bool(table.get("strict")))
+        lane = table["lane_id"]
+        if "route_to" in table:
+            start = table.get("road_id")
+            if start is None:
+                raise RouteError("route_to needs road_id, the road the route starts on")
+            legs = routes.shortest_route(start, lane, table["route_to"])  # type: ignore[attr-defined]
+        else:
+            legs = routes.route(table["route"], lane)  # type: ignore[attr-defined]
+        return opendrive_route_curve(network, legs)
+    lanelet_id, route = table.get("lanelet_id"), table.get("route")
+    if kind == "commonroad":
+        line = commonroad_polyline(table["file"], lanelet_id, route)
+    elif kind == "lanelet2":
+        line = lanelet2_polyline(
+            table["file"], table["origin_lat"], table["origin_lon"], lanelet_id, route
+        )
+    else:
+        raise ValueError(f"road type {kind!r} is not a map route")
+    if table.get("smoothing") is not None:
+        return smooth_polyline(line.points, float(table["smoothing"]))
+    return line
 
 
 def curve_from_table(table: Mapping[str, Any]) -> Curve:

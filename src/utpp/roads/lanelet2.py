@@ -11,7 +11,7 @@ the traffic rules of ``Germany`` / ``Vehicle``): each lanelet must be among
 break is named in a :class:`~utpp.roads.routes.RouteError`. A lanelet the graph follows in
 its inverted direction (a bidirectional lanelet driven against its bounds) contributes its
 inverted centre line. The centre lines are joined without a seam
-(:func:`utpp.roads.routes.join_polylines`).
+(:func:`utpp.roads.joins.join_polylines`).
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from utpp.errors import MapError
+from utpp.errors import MapError, RouteError
 from utpp.roads.curve import Polyline
-from utpp.roads.routes import RouteError, join_polylines
+from utpp.roads.joins import join_polylines
 
 __all__ = ["Lanelet2Error", "Lanelet2Map", "lanelet2_polyline", "read_lanelet2"]
 
@@ -41,7 +41,9 @@ class Lanelet2Error(MapError):
 
 def _library() -> Any:
     try:
-        import lanelet2  # the library, not this module (absolute import)
+        # deferred: the lanelet2 library is an optional dependency (utpp[maps]); this is the
+        # library, not this module (absolute import)
+        import lanelet2
         import lanelet2.io
         import lanelet2.projection
         import lanelet2.routing

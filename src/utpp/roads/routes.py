@@ -1,92 +1,37 @@
-"""Routes: centre lines of several lanes or lanelets joined end to start into one curve.
+"""Routes of OpenDRIVE lanes: lane centre lines chained end to start into one curve.
 
-Two kinds of join, both producing objects that :func:`utpp.roads.table.curve_table` compiles
-(so a route is tracked by the same compiled loop as one OpenDRIVE lane):
-
-* :func:`join_polylines` joins lanelet centre lines (CommonRoad, Lanelet2: polylines) into one
-  :class:`~utpp.roads.curve.Polyline`. Consecutive lanelets share their joint (the end of a
-  lanelet's bounds are the start of its successor's), so the first vertex of each successor
-  duplicates the last vertex of its predecessor: it is dropped, and the route has no seam
-  (no zero-length piece, no repeated station). A joint whose two vertices are farther apart
-  than :data:`JOINT_TOLERANCE` is refused (:class:`RouteError`, naming the two lanelets and
-  the gap): the lanelets are not successors in space, whatever the file says.
-* :class:`ChainedCurve` chains curves (OpenDRIVE lanes, each possibly driven against its
-  road's ``s`` direction, :class:`ReversedCurve`) one after the other; the station of piece
-  ``i`` starts where piece ``i - 1`` ends. Every joint is a breakpoint, and each piece keeps
-  its own breakpoints, so the compiled table keeps both one-sided limits there.
+:class:`ChainedCurve` chains curves (OpenDRIVE lanes, each possibly driven against its road's
+``s`` direction, :class:`ReversedCurve`) one after the other, and
+:func:`opendrive_route_curve` builds that chain for the legs of a route
+(:meth:`utpp.roads.opendrive.RouteNetwork.route`); the station of piece ``i`` starts where
+piece ``i - 1`` ends. Every joint is a breakpoint, and each piece keeps its own breakpoints,
+so the compiled table (:func:`utpp.roads.table.curve_table`) keeps both one-sided limits there
+and a route is tracked by the same compiled loop as one OpenDRIVE lane. Lanelet routes
+(CommonRoad, Lanelet2) are polylines joined by :func:`utpp.roads.joins.join_polylines`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path as FsPath
-from typing import Any, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from utpp.errors import RouteError
 from utpp.frames import wrap_angle
-from utpp.roads.curve import Curve, Polyline
+from utpp.roads.curve import FRAME_NAMES, Curve, CurveBase, LaneCurve
+from utpp.roads.joins import JOINT_TOLERANCE
 
 __all__ = [
-    "JOINT_TOLERANCE",
     "ChainedCurve",
     "ReversedCurve",
     "RouteError",
-    "join_polylines",
-    "lanelet_csv",
-    "lanelet_listing",
-    "map_roads_command",
     "opendrive_route_curve",
-    "polyline_route",
-    "route_curve_from_table",
 ]
 
 FloatArray = NDArray[np.float64]
-
-JOINT_TOLERANCE: Final[float] = 1e-3
-"""Largest distance [m] between the end of a lanelet's centre line and the start of its
-successor's for the two to be joined (the 1 mm of the centre-line bar)."""
-
-
-def join_polylines(
-    names: Sequence[str], lines: Sequence[ArrayLike], tolerance: float = JOINT_TOLERANCE
-) -> FloatArray:
-    """Vertices ``(N, 2)`` [m] of polylines joined end to start, the joint vertices once.
-
-    Parameters
-    ----------
-    names : sequence of str
-        A name for each polyline (its lanelet id), for messages.
-    lines : sequence of array_like, shape (n_i, 2)
-        Vertices in the order of travel.
-    tolerance : float
-        Largest gap [m] at a joint; the first vertex of each following polyline is dropped
-        (it is the last vertex of the previous one, within this distance).
-
-    Raises
-    ------
-    RouteError
-        If a joint has a gap larger than ``tolerance``, naming the two polylines and the gap.
-    """
-    out: list[FloatArray] = []
-    for k, (name, line) in enumerate(zip(names, lines, strict=True)):
-        v = np.asarray(line, dtype=np.float64).reshape(-1, 2)
-        if k:
-            gap = float(np.hypot(*(v[0] - out[-1][-1])))
-            if gap > tolerance:
-                raise RouteError(
-                    f"the route breaks between {names[k - 1]} and {name}: {names[k - 1]} ends "
-                    f"at ({out[-1][-1][0]:.6g}, {out[-1][-1][1]:.6g}), {gap:.6g} m from the "
-                    f"start of {name} at ({v[0][0]:.6g}, {v[0][1]:.6g}) (at most "
-                    f"{tolerance:g} m joins)"
-                )
-            v = v[1:]
-        out.append(v)
-    return np.concatenate(out, axis=0)
 
 
 def _interval_clip(
@@ -98,7 +43,7 @@ def _interval_clip(
 
 
 @dataclass(frozen=True)
-class ReversedCurve:
+class ReversedCurve(CurveBase):
     """A curve driven backwards: station ``s`` is the original's ``length - s``.
 
     Heading turns by pi, curvature changes sign (a left turn driven backwards is a right
@@ -140,17 +85,10 @@ class ReversedCurve:
         upper = np.where(k == 0, hi, np.nextafter(hi, -np.inf))
         return np.clip(u, lo, np.maximum(upper, lo))
 
-    def point(self, s: ArrayLike) -> FloatArray:
-        return self.curve.point(self._original(s))
-
-    def heading(self, s: ArrayLike) -> FloatArray:
-        return wrap_angle(self.curve.heading(self._original(s)) + math.pi)
-
-    def curvature(self, s: ArrayLike) -> FloatArray:
-        return -self.curve.curvature(self._original(s))
-
-    def speed(self, s: ArrayLike) -> FloatArray:
-        return self.curve.speed(self._original(s))
+    def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
+        """From :meth:`frame`: the original's point and speed, heading turned by pi,
+        curvature of the opposite sign."""
+        return self._pick(s, names)
 
     def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         p, h, k, v = self.curve.frame(self._original(s))
@@ -165,7 +103,7 @@ class ReversedCurve:
 
 
 @dataclass(frozen=True)
-class ChainedCurve:
+class ChainedCurve(CurveBase):
     """Curves joined end to start: piece ``i`` covers stations ``[o_i, o_i + L_i]``.
 
     Parameters
@@ -224,7 +162,16 @@ class ChainedCurve:
         """Station [m] where each piece starts, and the route's length last."""
         return self._offsets.copy()
 
-    def _evaluate(self, s: ArrayLike, method: str) -> list[FloatArray]:
+    def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
+        """Each piece evaluated once for the stations that fall on it: its :meth:`frame` for
+        all four quantities, else the one quantity asked for."""
+        if names == FRAME_NAMES:
+            return self._by_piece(s, "frame")
+        return [self._by_piece(s, name)[0] for name in names]
+
+    def _by_piece(self, s: ArrayLike, method: str) -> list[FloatArray]:
+        """``method`` of each piece at the stations on it (local stations clipped into the
+        piece's breakpoint interval), as arrays over all of ``s``."""
         s = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
         flat = s.reshape(-1)
         glob, piece, lo, hi, last = self._table
@@ -243,34 +190,12 @@ class ChainedCurve:
         assert outs is not None
         return [o.reshape(s.shape + o.shape[1:]) for o in outs]
 
-    def point(self, s: ArrayLike) -> FloatArray:
-        return self._evaluate(s, "point")[0]
-
-    def heading(self, s: ArrayLike) -> FloatArray:
-        return self._evaluate(s, "heading")[0]
-
-    def curvature(self, s: ArrayLike) -> FloatArray:
-        return self._evaluate(s, "curvature")[0]
-
-    def speed(self, s: ArrayLike) -> FloatArray:
-        return self._evaluate(s, "speed")[0]
-
-    def frame(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        p, h, k, v = self._evaluate(s, "frame")
-        return p, h, k, v
-
     def derivatives(self, s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-        p, d1, d2 = self._evaluate(s, "derivatives")
+        p, d1, d2 = self._by_piece(s, "derivatives")
         return p, d1, d2
 
     def breakpoints(self) -> FloatArray:
         return self._table[0].copy()
-
-
-def polyline_route(names: Sequence[str], lines: Sequence[ArrayLike]) -> Polyline:
-    """The :class:`~utpp.roads.curve.Polyline` of centre lines joined by
-    :func:`join_polylines`."""
-    return Polyline(join_polylines(names, lines))
 
 
 def opendrive_route_curve(network: object, legs: Sequence[object]) -> ChainedCurve:
@@ -285,8 +210,6 @@ def opendrive_route_curve(network: object, legs: Sequence[object]) -> ChainedCur
         If two consecutive legs do not meet within :data:`JOINT_TOLERANCE` (the message
         names both and the gap).
     """
-    from utpp.roads.curve import LaneCurve
-
     pieces: list[Curve] = []
     names: list[str] = []
     for leg in legs:
@@ -306,124 +229,3 @@ def opendrive_route_curve(network: object, legs: Sequence[object]) -> ChainedCur
         pieces.append(piece)
         names.append(str(leg))
     return ChainedCurve(tuple(pieces), tuple(names))
-
-
-_NETWORKS: dict[tuple[object, ...], object] = {}
-
-
-def _route_network(file: str, strict: bool) -> tuple[object, object]:
-    """The network of an OpenDRIVE file and its :class:`RouteNetwork`, kept per content."""
-    from utpp.roads.files import _file_key
-    from utpp.roads.opendrive import RouteNetwork, read_opendrive, report_discontinuities
-
-    key = (*_file_key(FsPath(file)), strict)
-    if key not in _NETWORKS:
-        network = read_opendrive(file, strict=strict, warn=False)
-        report_discontinuities(network, once=True)
-        while len(_NETWORKS) >= 2:
-            del _NETWORKS[next(iter(_NETWORKS))]
-        _NETWORKS[key] = (network, RouteNetwork(network))
-    return _NETWORKS[key]  # type: ignore[return-value]
-
-
-def route_curve_from_table(table: Mapping[str, Any]) -> Curve:
-    """The curve of a resolved ``[road]`` table of type commonroad, lanelet2, or opendrive
-    with ``route`` or ``route_to``; with ``smoothing`` (a maximum deviation [m]) the
-    polyline of a lanelet route becomes :func:`utpp.roads.smoothing.smooth_polyline`."""
-    kind = table["type"]
-    if kind == "opendrive":
-        network, routes = _route_network(table["file"], bool(table.get("strict")))
-        lane = table["lane_id"]
-        if "route_to" in table:
-            start = table.get("road_id")
-            if start is None:
-                raise RouteError("route_to needs road_id, the road the route starts on")
-            legs = routes.shortest_route(start, lane, table["route_to"])  # type: ignore[attr-defined]
-        else:
-            legs = routes.route(table["route"], lane)  # type: ignore[attr-defined]
-        return opendrive_route_curve(network, legs)
-    lanelet_id, route = table.get("lanelet_id"), table.get("route")
-    if kind == "commonroad":
-        from utpp.roads.commonroad import commonroad_polyline
-
-        line = commonroad_polyline(table["file"], lanelet_id, route)
-    elif kind == "lanelet2":
-        from utpp.roads.lanelet2 import lanelet2_polyline
-
-        line = lanelet2_polyline(
-            table["file"], table["origin_lat"], table["origin_lon"], lanelet_id, route
-        )
-    else:
-        raise ValueError(f"road type {kind!r} is not a map route")
-    if table.get("smoothing") is not None:
-        from utpp.roads.smoothing import smooth_polyline
-
-        return smooth_polyline(line.points, float(table["smoothing"]))
-    return line
-
-
-def lanelet_listing(rows: Sequence[tuple[str, float, Sequence[str]]]) -> str:
-    """One line per lanelet: ``lanelet ID: LENGTH m; successors: A, B`` (``none``)."""
-    return "".join(
-        f"lanelet {i}: {length:.3f} m; successors: {', '.join(map(str, succ)) or 'none'}\n"
-        for i, length, succ in rows
-    )
-
-
-def lanelet_csv(line: Polyline, step: float) -> str:
-    """``s,x,y,heading,curvature`` [m, m, m, rad, 1/m] every ``step`` m along a centre line
-    polyline and at its end, header first, 17 significant digits (the curvature of a
-    polyline is 0 on its pieces: its turns are at the vertices)."""
-    if not (math.isfinite(step) and step > 0.0):
-        raise ValueError(f"step must be a finite number > 0 m, got {step!r}")
-    s = np.arange(0.0, line.length, step)
-    s = np.append(s[s < line.length - 1e-6 * step], line.length)
-    p, heading, curvature, _ = line.frame(s)
-    cols = np.column_stack((s, p[:, 0], p[:, 1], heading, curvature))
-    rows = "".join(",".join(f"{v:.17g}" for v in row) + "\n" for row in cols.tolist())
-    return "s,x,y,heading,curvature\n" + rows
-
-
-def map_roads_command(
-    path: str | FsPath, road: str | None, step: float, csv: bool, origin: str | None
-) -> str:
-    """The text ``utpp roads`` prints for a CommonRoad (``.xml``) or Lanelet2 (``.osm``)
-    file: the lanelets (id, length, successors), or with ``road`` one lanelet's centre line
-    (a description, or its samples as CSV)."""
-    p = FsPath(path)
-    if p.suffix.lower() == ".osm":
-        from utpp.roads.lanelet2 import read_lanelet2
-
-        if origin is None:
-            raise ValueError(f"{p.name}: a Lanelet2 map needs --origin LAT,LON")
-        try:
-            lat, lon = (float(v) for v in origin.split(","))
-        except ValueError:
-            raise ValueError(f"--origin {origin!r}: must be LAT,LON in degrees") from None
-        m = read_lanelet2(p, lat, lon)
-        if road is None:
-            rows = []
-            for i in m.ids:
-                ll = m.lanelet(i)
-                rows.append((i, m.length(ll), [str(f.id) for f in m.following(ll)]))
-            return lanelet_listing(rows)
-        vertices = m.route_centerline([road])
-    else:
-        from utpp.roads.commonroad import read_commonroad
-
-        if origin is not None:
-            raise ValueError("--origin is for Lanelet2 maps (.osm)")
-        n = read_commonroad(p)
-        if road is None:
-            return lanelet_listing(
-                [(i, n.lanelet(i).length, n.lanelet(i).successors) for i in n.ids]
-            )
-        vertices = n.route_centerline([road])
-    line = Polyline(vertices)
-    if csv:
-        return lanelet_csv(line, step)
-    return (
-        f"lanelet {road}: {line.length:.3f} m, {len(line.points)} centre-line vertices, from "
-        f"({line.points[0][0]:.3f}, {line.points[0][1]:.3f}) to "
-        f"({line.points[-1][0]:.3f}, {line.points[-1][1]:.3f})\n"
-    )

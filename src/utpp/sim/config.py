@@ -758,8 +758,7 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
         if "slope" in table:
             return Line.from_slope_intercept(table["slope"], table["intercept"])
         return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
-    from utpp.roads.files import curve_from_table
-    from utpp.roads.routes import route_curve_from_table
+    from utpp.roads.files import curve_from_table, route_curve_from_table
 
     try:
         routed = kind in ("commonroad", "lanelet2") or "route" in table or "route_to" in table
