@@ -33,6 +33,7 @@ from utpp.roads.smoothing import smooth_polyline
 __all__ = [
     "chain_segments",
     "curve_from_table",
+    "opendrive_curve",
     "read_directed_waypoints",
     "read_waypoints",
     "route_curve_from_table",
@@ -303,3 +304,12 @@ def curve_from_table(table: Mapping[str, Any]) -> Curve:
         start = (table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
         return Path(chain_segments(start, table["segments"]), closed=table.get("closed"))
     raise ValueError(f"road type {kind!r} is not given by stations")
+
+
+def opendrive_curve(table: Mapping[str, Any]) -> Curve:
+    """The curve of a resolved ``[road]`` table of type opendrive: a route
+    (:func:`route_curve_from_table`) with ``route`` or ``route_to``, else one lane
+    (:func:`curve_from_table`)."""
+    if "route" in table or "route_to" in table:
+        return route_curve_from_table(table)
+    return curve_from_table(table)

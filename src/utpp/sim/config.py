@@ -54,6 +54,7 @@ from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePurs
 from utpp.errors import ConfigError
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad
+from utpp.roads.formats import map_format, map_format_types
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
@@ -158,75 +159,10 @@ _CIRCLE = _spec(
     radius=_Field(float, 5.0, _LENGTH),
     direction=_Field(str, "ccw", _one_of("ccw", "cw")),
 )
-_S_START = _spec(s_start=_Field(float, 0.0, _non_negative))
-_OPENDRIVE = _spec(
-    file=_Field(str, None),
-    road_id=_Field(str, None),
-    # the lane's id at s_start, followed by its lane links; 0 is the centre lane (the
-    # reference line shifted by the laneOffset), "reference" the reference line itself
-    lane_id=_Field(int, -1, also=("reference",)),
-    # strict = true refuses a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg,
-    # laneOffset or linked lane border jump > 1 mm) or whose road length differs from the end
-    # of its planView by 1 um to max(1 mm, 1e-6 length) (see utpp.roads.opendrive); absent:
-    # false, and each such finding is reported once as a ``warning:`` line on stderr.
-    strict=_Field(bool, None),
-    **_S_START,
-)
-# lanelet maps (utpp.roads.commonroad, utpp.roads.lanelet2): ``lanelet_id`` or ``route`` (a
-# list of ids, consecutive successors; both read by _map_ids); ``smoothing`` [m], a cubic
-# spline through the centre-line vertices within that distance of the polyline
-_LANELET_COMMON = _spec(
-    file=_Field(str, None), smoothing=_Field(float, None, _positive), **_S_START
-)
-_COMMONROAD = _spec(**_LANELET_COMMON)
-_LANELET2 = _spec(
-    origin_lat=_Field(float, None, _within(-84.0, 84.0, "deg", "the latitudes UTM covers")),
-    origin_lon=_Field(float, None, _within(-180.0, 180.0, "deg", "a longitude")),
-    **_LANELET_COMMON,
-)
-_ROUTE_KEYS = ("route", "lanelet_id", "route_to")
-_WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START)
-# a waypoint file with cusps, driven forward and reversing segment by segment (utpp.sim.maneuver):
-# optional column direction (1 | -1, the direction from a waypoint to the next); without it,
-# a cusp is a waypoint where the path turns back by more than cusp_deg, the first segment
-# forward
-_MANEUVER = _spec(
-    file=_Field(str, None),
-    cusp_deg=_Field(
-        float, 120.0, _within(90.0, 179.0, "deg", "a turn back: between a right angle and 179")
-    ),
-)
-_PATH = _spec(
-    point_x=_Field(float, 0.0, _coordinate),
-    point_y=_Field(float, 0.0, _coordinate),
-    heading_deg=_Field(float, 0.0),
-    closed=_Field(bool, None),
-    **_S_START,
-)
-_SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
-    "line": _spec(length=_Field(float, None, _LENGTH)),
-    "arc": _spec(length=_Field(float, None, _LENGTH), curvature=_Field(float, None)),
-    "spiral": _spec(
-        length=_Field(float, None, _LENGTH),
-        curv_start=_Field(float, None),
-        curv_end=_Field(float, None),
-    ),
-}
+# the map formats of [road] (opendrive, waypoints, path, commonroad, lanelet2, maneuver) and
+# their keys: utpp.roads.formats
 CONTROLLER_TYPES = ("pp", "utpp", "mc-pp", "ci-pp", "stanley")
 """``[controller] type``: pure pursuit, UTPP, Monte Carlo PP, confidence-band PP, Stanley."""
-ROAD_TYPES = (
-    "line",
-    "circle",
-    "opendrive",
-    "waypoints",
-    "path",
-    "commonroad",
-    "lanelet2",
-    "maneuver",
-)
-CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path", "commonroad", "lanelet2")
-"""Road types given by stations: the start may be given relative to the road at ``s_start``."""
-
 _SECTIONS: dict[str, dict[str, _Field]] = {
     "vehicle": _spec(
         wheelbase=_Field(
@@ -432,24 +368,14 @@ def _required(table: Mapping[str, Any], where: str, *keys: str) -> None:
             raise ConfigError(f"[{where}] {key}: missing (required for this type)")
 
 
-def _segments(raw: Any) -> list[dict[str, Any]]:
-    if not isinstance(raw, list) or not raw:
-        raise ConfigError("[road] segments: must be a non-empty array of tables [[road.segments]]")
-    out = []
-    for i, item in enumerate(raw):
-        where = f"road.segments[{i}]"
-        if not isinstance(item, Mapping):
-            raise ConfigError(f"[{where}] = {item!r}: must be a table")
-        kind = item.get("type")
-        if kind not in _SEGMENT_KINDS:
-            raise ConfigError(
-                f"[{where}] type = {kind!r}: must be one of " + ", ".join(map(repr, _SEGMENT_KINDS))
-            )
-        spec = _SEGMENT_KINDS[kind]
-        body = _section(where, {k: v for k, v in item.items() if k != "type"}, spec)
-        _required(body, where, *spec)
-        out.append({"type": kind, **body})
-    return out
+def _key_table(
+    where: str, raw: Mapping[str, Any], keys: Mapping[str, Any], required: tuple[str, ...]
+) -> dict[str, Any]:
+    """``raw`` checked against ``keys`` (defaults filled in), with the ``required`` ones
+    given (:data:`utpp.roads.formats.KeyTable`)."""
+    table = _section(where, raw, keys)
+    _required(table, where, *required)
+    return table
 
 
 def _resolve_file(value: str, base_dir: Path | None) -> str:
@@ -464,32 +390,16 @@ def _resolve_file(value: str, base_dir: Path | None) -> str:
 
 def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any]:
     kind = raw.get("type", "line")
-    if kind not in ROAD_TYPES:
-        raise ConfigError(
-            f"[road] type = {kind!r}: must be one of " + ", ".join(map(repr, ROAD_TYPES))
-        )
     rest = {k: v for k, v in raw.items() if k != "type"}
     if kind == "circle":
         return {"type": kind, **_section("road", rest, _CIRCLE)}
-    if kind in ("commonroad", "lanelet2"):
-        ids = _map_ids(kind, rest)
-        table = _section("road", rest, _COMMONROAD if kind == "commonroad" else _LANELET2)
-        _required(
-            table, "road", "file", *(("origin_lat", "origin_lon") if kind == "lanelet2" else ())
-        )
-        table["file"] = _resolve_file(table["file"], base_dir)
-        return {"type": kind, **table, **ids}
-    if kind in ("opendrive", "waypoints", "maneuver"):
-        ids = _map_ids(kind, rest) if kind == "opendrive" else {}
-        spec = {"opendrive": _OPENDRIVE, "waypoints": _WAYPOINTS, "maneuver": _MANEUVER}[kind]
-        table = _section("road", rest, spec)
-        table.update(ids)
-        _required(table, "road", "file")
-        table["file"] = _resolve_file(table["file"], base_dir)
-        return {"type": kind, **table}
-    if kind == "path":
-        segments = _segments(rest.pop("segments", None))
-        return {"type": kind, **_section("road", rest, _PATH), "segments": segments}
+    if kind != "line":
+        fmt = map_format(kind)
+        extra = fmt.prepare(rest, _key_table) if fmt.prepare is not None else {}
+        table = _key_table("road", rest, fmt.keys, fmt.required)
+        for key in fmt.files:
+            table[key] = _resolve_file(table[key], base_dir)
+        return {"type": kind, **table, **extra}
     if set(rest) & set(_LINE_SLOPE) and set(rest) & set(_LINE_POINT):
         raise ConfigError(
             "[road] give a line either as slope/intercept or as point_x/point_y/heading_deg, "
@@ -503,43 +413,6 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
     return {"type": kind, **_section("road", rest, spec)}
 
 
-def _id(key: str, value: Any) -> str:
-    if isinstance(value, bool) or not isinstance(value, str | int) or value == "":
-        raise ConfigError(f"[road] {key} = {value!r}: must be an id (a string or an integer)")
-    return str(value)
-
-
-def _map_ids(kind: str, rest: dict[str, Any]) -> dict[str, Any]:
-    """Pop and check ``route`` (a non-empty list of ids), ``lanelet_id`` and ``route_to``
-    from a ``[road]`` table of a map type; exactly one of ``lanelet_id`` / ``route`` for the
-    lanelet maps, at most one of ``route`` / ``route_to`` for OpenDRIVE."""
-    given = {k: rest.pop(k) for k in _ROUTE_KEYS if k in rest}
-    allowed = ("route", "route_to") if kind == "opendrive" else ("route", "lanelet_id")
-    for key in given:
-        if key not in allowed:
-            raise ConfigError(
-                f"[road] {key}: unknown key for type {kind!r} (a route is given by "
-                + " or ".join(allowed)
-                + ")"
-            )
-    out: dict[str, Any] = {}
-    if "route" in given:
-        route = given["route"]
-        if not isinstance(route, list) or not route:
-            raise ConfigError(
-                f'[road] route = {route!r}: must be a non-empty array of ids, e.g. ["1", "5"]'
-            )
-        out["route"] = [_id(f"route[{i}]", r) for i, r in enumerate(route)]
-    for key in ("lanelet_id", "route_to"):
-        if key in given:
-            out[key] = _id(key, given[key])
-    if len(out) > 1:
-        raise ConfigError(f"[road] {' and '.join(out)}: give only one of them")
-    if kind != "opendrive" and not out:
-        raise ConfigError(f"[road] lanelet_id: missing (type {kind!r} needs lanelet_id or route)")
-    return out
-
-
 def _start(simulation: dict[str, Any], road_type: str) -> None:
     """Resolve the start pose keys: absolute, or relative to the road at ``s_start``."""
     absolute = [k for k in _START_XY if k in simulation]
@@ -551,13 +424,14 @@ def _start(simulation: dict[str, Any], road_type: str) -> None:
             f"[simulation] {relative[0]}: give the start either as start_x/start_y/start_yaw_deg "
             "or as start_lateral/start_heading_deg, not both"
         )
-    if relative and road_type not in CURVE_ROAD_TYPES:
+    by_stations = tuple(n for n in map_format_types() if map_format(n).by_stations)
+    if relative and road_type not in by_stations:
         raise ConfigError(
             f"[simulation] {relative[0]}: a start relative to the road needs a road of type "
-            + ", ".join(CURVE_ROAD_TYPES)
+            + ", ".join(by_stations)
             + "; give start_x/start_y/start_yaw_deg"
         )
-    if road_type in CURVE_ROAD_TYPES and not absolute:
+    if road_type in by_stations and not absolute:
         simulation.setdefault("start_lateral", 0.5)
         simulation.setdefault("start_heading_deg", 0.0)
     else:
@@ -747,23 +621,17 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
     stations (opendrive, waypoints, path); lines and circles always use their closed forms.
     """
     kind = table["type"]
-    if kind == "maneuver":
-        raise ConfigError(
-            "[road] type = 'maneuver': a path with cusps is driven segment by segment; run it "
-            "with `utpp simulate` (utpp.sim.maneuver.run_maneuver), which takes this type"
-        )
     if kind == "circle":
         return Circle(table["center_x"], table["center_y"], table["radius"], table["direction"])
     if kind == "line":
         if "slope" in table:
             return Line.from_slope_intercept(table["slope"], table["intercept"])
         return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
-    from utpp.roads.files import curve_from_table, route_curve_from_table
-
+    fmt = map_format(kind)
     try:
-        routed = kind in ("commonroad", "lanelet2") or "route" in table or "route_to" in table
-        curve = route_curve_from_table(table) if routed else curve_from_table(table)
-        return CurveRoad(curve, lookahead_point)
+        return CurveRoad(fmt.builder()(table), lookahead_point)
+    except ConfigError:
+        raise
     except ValueError as exc:  # OpenDriveError included
         what = f"file = {table['file']!r}" if "file" in table else "segments"
         raise ConfigError(f"[road] {what}: {exc}") from None
