@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 
 from utpp.roads import opendrive
-from utpp.roads.opendrive import reader as odr_reader
 from utpp.roads import tools as roadtools
 from utpp.roads.files import curve_from_table
 from utpp.roads.opendrive import (
@@ -25,6 +24,7 @@ from utpp.roads.opendrive import (
     scan_opendrive,
     stream_roads,
 )
+from utpp.roads.opendrive import reader as odr_reader
 from utpp.sim.examples import MAPS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from utpp.errors import RouteError
 from utpp.roads.commonroad import CommonRoadError, commonroad_polyline, read_commonroad
-from utpp.roads.routes import RouteError
 from utpp.sim.config import ConfigError, build_experiment, load_config
 from utpp.sim.examples import MAPS
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from utpp.errors import RouteError
 from utpp.roads.curve import CurveRoad
 from utpp.roads.lanelet2 import Lanelet2Error, lanelet2_polyline, read_lanelet2
-from utpp.roads.routes import RouteError
 from utpp.sim.config import ConfigError, build_experiment, load_config
 
 lanelet2 = pytest.importorskip("lanelet2")

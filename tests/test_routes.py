@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from utpp.errors import RouteError
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.curve import Path as SegPath
 from utpp.roads.opendrive import RouteNetwork, read_opendrive
-from utpp.roads.routes import ChainedCurve, ReversedCurve, RouteError, opendrive_route_curve
+from utpp.roads.routes import ChainedCurve, ReversedCurve, opendrive_route_curve
 from utpp.roads.segments import ArcSegment, LineSegment
 from utpp.sim.config import ConfigError, build_experiment, load_config
 from utpp.sim.examples import EXAMPLES, MAPS

@@ -27,7 +27,6 @@ from utpp.roads.joins import JOINT_TOLERANCE
 __all__ = [
     "ChainedCurve",
     "ReversedCurve",
-    "RouteError",
     "opendrive_route_curve",
 ]
 
