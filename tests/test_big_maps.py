@@ -24,6 +24,7 @@ from utpp.roads.opendrive import (
     scan_opendrive,
     stream_roads,
 )
+from utpp.roads.opendrive import reader as odr_reader
 from utpp.sim.examples import MAPS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,16 +49,16 @@ def big_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture
 def count_builds(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """Ids of the roads built (``_parse_road`` calls) while the test runs."""
+    """Ids of the roads built (``parse_road`` calls) while the test runs."""
     built: list[str] = []
-    original = opendrive._parse_road
+    original = odr_reader.parse_road
 
     def counting(element, index, file):  # type: ignore[no-untyped-def]
         road = original(element, index, file)
         built.append(road.id)
         return road
 
-    monkeypatch.setattr(opendrive, "_parse_road", counting)
+    monkeypatch.setattr(odr_reader, "parse_road", counting)
     return built
 
 

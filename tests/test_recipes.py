@@ -23,12 +23,12 @@ from numpy.typing import ArrayLike, NDArray
 from utpp.cli import main
 from utpp.controllers import PHYSICAL_STEER_LIMIT, PurePursuit, Steering, registry
 from utpp.controllers.compiled import controller_vector
-from utpp.controllers.keys import Key, positive
 from utpp.controllers.pure_pursuit import compiled_steer
 from utpp.errors import ConfigError
 from utpp.kernels import codes
 from utpp.roads import Circle, Line
 from utpp.roads.base import Road
+from utpp.roads.keys import Key, positive
 from utpp.sim.config import build_experiment, parse_config
 from utpp.sim.simulate import simulate
 from utpp.sim.tracker import Tracker

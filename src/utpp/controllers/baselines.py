@@ -17,7 +17,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import ndtri  # the standard normal quantile (light to import)
 
-from utpp.controllers.keys import Key, at_least, non_negative, with_schema
 from utpp.controllers.pure_pursuit import (
     PHYSICAL_STEER_LIMIT,
     PURSUIT_KEYS,
@@ -32,6 +31,7 @@ from utpp.errors import ConfigError
 from utpp.frames import as_poses, wrap_angle
 from utpp.kernels import codes
 from utpp.roads.base import Road
+from utpp.roads.keys import Key, at_least, non_negative, with_schema
 from utpp.uncertainty.unscented import PoseCovariance
 
 __all__ = ["ConfidencePurePursuit", "MonteCarloPurePursuit", "Stanley"]

@@ -10,12 +10,12 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from utpp.controllers.keys import Key, non_negative, positive
 from utpp.controllers.registry import ExperimentSettings, register
 from utpp.errors import ConfigError
 from utpp.frames import as_poses
 from utpp.kernels import codes
 from utpp.roads.base import Road
+from utpp.roads.keys import Key, non_negative, positive
 
 __all__ = [
     "PHYSICAL_STEER_LIMIT",

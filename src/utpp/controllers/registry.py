@@ -9,9 +9,9 @@ A controller class declares itself with four members and one call:
     of ``utpp compare --controllers``.
 ``keys``
     ``ClassVar[Mapping[str, Mapping[str, Key]]]``: the keys it reads, by section
-    (``"controller"`` or ``"ut"``), each a :class:`~utpp.controllers.keys.Key` with its type,
+    (``"controller"`` or ``"ut"``), each a :class:`~utpp.roads.keys.Key` with its type,
     default and check. A key two controllers read is declared by both with the same
-    :class:`~utpp.controllers.keys.Key` (share the mapping); the experiment schema is the union.
+    :class:`~utpp.roads.keys.Key` (share the mapping); the experiment schema is the union.
 ``from_experiment(settings)``
     A classmethod building the controller from the resolved experiment
     (:class:`ExperimentSettings`); raises :class:`~utpp.errors.ConfigError` naming the key.
@@ -31,8 +31,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from utpp.controllers.keys import Key
 from utpp.errors import ConfigError
+from utpp.roads.keys import Key
 
 if TYPE_CHECKING:
     from utpp.uncertainty.unscented import PoseCovariance
@@ -106,7 +106,7 @@ def register(cls: T) -> T:
     ConfigError
         Naming the class and what is wrong: a missing member of :data:`REQUIRED`, a ``type``
         that is not a non-empty string or is taken by another class, a key section other
-        than :data:`KEY_SECTIONS`, a key that is not a :class:`~utpp.controllers.keys.Key`,
+        than :data:`KEY_SECTIONS`, a key that is not a :class:`~utpp.roads.keys.Key`,
         or a key another controller declares differently.
     """
     where = f"{getattr(cls, '__qualname__', cls)!r}"

@@ -9,7 +9,6 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from utpp.controllers.keys import Key, one_of, with_schema, within
 from utpp.controllers.pure_pursuit import (
     PURSUIT_KEYS,
     PurePursuit,
@@ -20,6 +19,7 @@ from utpp.controllers.pure_pursuit import (
 from utpp.controllers.registry import ExperimentSettings, register
 from utpp.kernels import codes
 from utpp.roads.base import Road
+from utpp.roads.keys import Key, one_of, with_schema, within
 from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
 
 __all__ = ["UT_KEYS", "UT_METHODS", "UnscentedPurePursuit"]

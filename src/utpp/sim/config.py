@@ -12,8 +12,8 @@ Besides its sign, every number that can make the closed loop overflow or produce
 bounded where it is read, so that a run either starts or is refused with the reason:
 
 * positions (``start_x``, ``start_y``, ``start_lateral``, circle centres, line and path
-  points, line intercepts): ``|v| <= 1e7`` m (:data:`MAX_COORDINATE`, a continent; UTM
-  eastings and northings fit). At 1e7 m the spacing of float64 is 2e-9 m, about the
+  points, line intercepts): ``|v| <= 1e7`` m (:data:`utpp.roads.keys.MAX_COORDINATE`,
+  a continent; UTM eastings and northings fit). At 1e7 m the spacing of float64 is 2e-9 m, about the
   resolution the road projection and the look-ahead root are solved to;
 * lengths (circle ``radius``, path segment ``length``, ``[noise] lateral_limit``, the
   ``sigma_x``, ``sigma_y`` and ``process_sigma_x/y`` standard deviations): at most 1e7 m;
@@ -41,7 +41,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -57,17 +57,20 @@ from utpp.controllers import (
     UnscentedPurePursuit,
     registry,
 )
-from utpp.controllers.keys import Check, with_schema
-from utpp.controllers.keys import Key as _Field
-from utpp.controllers.keys import at_least as _at_least
-from utpp.controllers.keys import non_negative as _non_negative
-from utpp.controllers.keys import one_of as _one_of
-from utpp.controllers.keys import positive as _positive
-from utpp.controllers.keys import within as _within
 from utpp.errors import ConfigError
 from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad
+from utpp.roads.formats import map_format, map_format_types
+from utpp.roads.keys import LENGTH, MAX_LENGTH
+from utpp.roads.keys import Key as _Field
+from utpp.roads.keys import at_least as _at_least
+from utpp.roads.keys import coordinate as _coordinate
+from utpp.roads.keys import non_negative as _non_negative
+from utpp.roads.keys import object_schema as _object
+from utpp.roads.keys import one_of as _one_of
+from utpp.roads.keys import positive as _positive
+from utpp.roads.keys import within as _within
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance
@@ -87,30 +90,11 @@ __all__ = [
 
 
 # --- field specifications -------------------------------------------------------------------
-# One mechanism for every section: utpp.controllers.keys.Key (here _Field) and its checks; the
+# One mechanism for every section: utpp.roads.keys.Key (here _Field) and its checks; the
 # controllers declare their [controller] and [ut] keys with it (utpp.controllers.registry).
 
 
-MAX_COORDINATE = 1e7
-"""Largest ``|x|``, ``|y|`` [m] of a position in an experiment file (module docstring)."""
-
-MAX_LENGTH = 1e7
-"""Largest length or positional standard deviation [m] in an experiment file."""
-
-_WHERE_FLOATS = "at 1e7 m float64 resolves 2e-9 m, the accuracy the road projection needs"
-
-
-def _coordinate_check(v: float) -> str | None:
-    """A position [m]: ``|v| <= MAX_COORDINATE``."""
-    if abs(v) <= MAX_COORDINATE:
-        return None
-    return f"must be in [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m (a continent; {_WHERE_FLOATS})"
-
-
-_coordinate: Check = with_schema(_coordinate_check, minimum=-MAX_COORDINATE, maximum=MAX_COORDINATE)
-
-
-_LENGTH = _within(0.0, MAX_LENGTH, "m", _WHERE_FLOATS, open_low=True)
+_LENGTH = LENGTH
 _SIGMA_XY = _within(0.0, MAX_LENGTH, "m", "a standard deviation within the 1e7 m of positions")
 _SIGMA_YAW = _within(0.0, 360.0, "deg", "a standard deviation of at most one turn")
 _UT_SCALE = (3e-8, 3e8)  # alpha^2 (3 + kappa): the range of alpha in [1e-4, 1e4] at kappa = 0
@@ -132,7 +116,6 @@ _CIRCLE = _spec(
     radius=_Field(float, 5.0, _LENGTH),
     direction=_Field(str, "ccw", _one_of("ccw", "cw")),
 )
-_S_START = _spec(s_start=_Field(float, 0.0, _non_negative))
 
 
 def _sha256(v: str) -> str | None:
@@ -141,82 +124,13 @@ def _sha256(v: str) -> str | None:
     return "must be 64 lowercase hex digits (a SHA-256)"
 
 
-# the SHA-256 of the road file, as result folders record it (utpp.sim.inputs): a file whose
-# bytes differ is refused; absent: not checked
-_DIGEST = _spec(sha256=_Field(str, None, _sha256))
-_OPENDRIVE = _spec(
-    file=_Field(str, None),
-    road_id=_Field(str, None),
-    # the lane's id at s_start, followed by its lane links; 0 is the centre lane (the
-    # reference line shifted by the laneOffset), "reference" the reference line itself
-    lane_id=_Field(int, -1, also=("reference",)),
-    # strict = true refuses a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg,
-    # laneOffset or linked lane border jump > 1 mm) or whose road length differs from the end
-    # of its planView by 1 um to max(1 mm, 1e-6 length) (see utpp.roads.opendrive); absent:
-    # false, and each such finding is reported once as a ``warning:`` line on stderr.
-    strict=_Field(bool, None),
-    **_S_START,
-    **_DIGEST,
-)
-# lanelet maps (utpp.roads.commonroad, utpp.roads.lanelet2): ``lanelet_id`` or ``route`` (a
-# list of ids, consecutive successors; both read by _map_ids); ``smoothing`` [m], a cubic
-# spline through the centre-line vertices within that distance of the polyline
-_LANELET_COMMON = _spec(
-    file=_Field(str, None), smoothing=_Field(float, None, _positive), **_S_START, **_DIGEST
-)
-_COMMONROAD = _spec(**_LANELET_COMMON)
-_LANELET2 = _spec(
-    origin_lat=_Field(float, None, _within(-84.0, 84.0, "deg", "the latitudes UTM covers")),
-    origin_lon=_Field(float, None, _within(-180.0, 180.0, "deg", "a longitude")),
-    **_LANELET_COMMON,
-)
-_ROUTE_KEYS = ("route", "lanelet_id", "route_to")
-_WAYPOINTS = _spec(file=_Field(str, None), closed=_Field(bool, False), **_S_START, **_DIGEST)
-# a waypoint file with cusps, driven forward and reversing segment by segment (utpp.sim.maneuver):
-# optional column direction (1 | -1, the direction from a waypoint to the next); without it,
-# a cusp is a waypoint where the path turns back by more than cusp_deg, the first segment
-# forward
-_MANEUVER = _spec(
-    file=_Field(str, None),
-    cusp_deg=_Field(
-        float, 120.0, _within(90.0, 179.0, "deg", "a turn back: between a right angle and 179")
-    ),
-    **_DIGEST,
-)
-_PATH = _spec(
-    point_x=_Field(float, 0.0, _coordinate),
-    point_y=_Field(float, 0.0, _coordinate),
-    heading_deg=_Field(float, 0.0),
-    closed=_Field(bool, None),
-    **_S_START,
-)
-_SEGMENT_KINDS: dict[str, dict[str, _Field]] = {
-    "line": _spec(length=_Field(float, None, _LENGTH)),
-    "arc": _spec(length=_Field(float, None, _LENGTH), curvature=_Field(float, None)),
-    "spiral": _spec(
-        length=_Field(float, None, _LENGTH),
-        curv_start=_Field(float, None),
-        curv_end=_Field(float, None),
-    ),
-}
+# the map formats of [road] (opendrive, waypoints, path, commonroad, lanelet2, maneuver) and
+# their keys: utpp.roads.formats
 CONTROLLER_TYPES = registry.controller_types()
 """The built-in ``[controller] type`` names: pure pursuit, UTPP, Monte Carlo PP,
 confidence-band PP, Stanley. The schema reads the registry on every parse, so a type
 registered later (:func:`utpp.controllers.register`) is allowed too
 (:func:`utpp.controllers.controller_types`)."""
-ROAD_TYPES = (
-    "line",
-    "circle",
-    "opendrive",
-    "waypoints",
-    "path",
-    "commonroad",
-    "lanelet2",
-    "maneuver",
-)
-CURVE_ROAD_TYPES = ("opendrive", "waypoints", "path", "commonroad", "lanelet2")
-"""Road types given by stations: the start may be given relative to the road at ``s_start``."""
-
 VEHICLE_MODELS = tuple(m.name.lower() for m in VehicleModel)
 """``[vehicle] model``: the vehicle models of :class:`utpp.kernels.codes.VehicleModel`
 (``"paper"``, ``"exact"``)."""
@@ -426,24 +340,14 @@ def _required(table: Mapping[str, Any], where: str, *keys: str) -> None:
             raise ConfigError(f"[{where}] {key}: missing (required for this type)")
 
 
-def _segments(raw: Any) -> list[dict[str, Any]]:
-    if not isinstance(raw, list) or not raw:
-        raise ConfigError("[road] segments: must be a non-empty array of tables [[road.segments]]")
-    out = []
-    for i, item in enumerate(raw):
-        where = f"road.segments[{i}]"
-        if not isinstance(item, Mapping):
-            raise ConfigError(f"[{where}] = {item!r}: must be a table")
-        kind = item.get("type")
-        if kind not in _SEGMENT_KINDS:
-            raise ConfigError(
-                f"[{where}] type = {kind!r}: must be one of " + ", ".join(map(repr, _SEGMENT_KINDS))
-            )
-        spec = _SEGMENT_KINDS[kind]
-        body = _section(where, {k: v for k, v in item.items() if k != "type"}, spec)
-        _required(body, where, *spec)
-        out.append({"type": kind, **body})
-    return out
+def _key_table(
+    where: str, raw: Mapping[str, Any], keys: Mapping[str, Any], required: tuple[str, ...]
+) -> dict[str, Any]:
+    """``raw`` checked against ``keys`` (defaults filled in), with the ``required`` ones
+    given (:data:`utpp.roads.formats.KeyTable`)."""
+    table = _section(where, raw, keys)
+    _required(table, where, *required)
+    return table
 
 
 def _resolve_file(value: str, base_dir: Path | None, sha256: str | None = None) -> str:
@@ -468,32 +372,21 @@ def _resolve_file(value: str, base_dir: Path | None, sha256: str | None = None) 
 
 def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any]:
     kind = raw.get("type", "line")
-    if kind not in ROAD_TYPES:
-        raise ConfigError(
-            f"[road] type = {kind!r}: must be one of " + ", ".join(map(repr, ROAD_TYPES))
-        )
     rest = {k: v for k, v in raw.items() if k != "type"}
     if kind == "circle":
         return {"type": kind, **_section("road", rest, _CIRCLE)}
-    if kind in ("commonroad", "lanelet2"):
-        ids = _map_ids(kind, rest)
-        table = _section("road", rest, _COMMONROAD if kind == "commonroad" else _LANELET2)
-        _required(
-            table, "road", "file", *(("origin_lat", "origin_lon") if kind == "lanelet2" else ())
-        )
-        table["file"] = _resolve_file(table["file"], base_dir, table.get("sha256"))
-        return {"type": kind, **table, **ids}
-    if kind in ("opendrive", "waypoints", "maneuver"):
-        ids = _map_ids(kind, rest) if kind == "opendrive" else {}
-        spec = {"opendrive": _OPENDRIVE, "waypoints": _WAYPOINTS, "maneuver": _MANEUVER}[kind]
-        table = _section("road", rest, spec)
-        table.update(ids)
-        _required(table, "road", "file")
-        table["file"] = _resolve_file(table["file"], base_dir, table.get("sha256"))
-        return {"type": kind, **table}
-    if kind == "path":
-        segments = _segments(rest.pop("segments", None))
-        return {"type": kind, **_section("road", rest, _PATH), "segments": segments}
+    if kind != "line":
+        fmt = map_format(kind)
+        # every format read from a file takes the file's SHA-256, as result folders record
+        # it (utpp.sim.inputs): a file whose bytes differ is refused; absent: not checked
+        keys = {**fmt.keys, "sha256": _Field(str, None, _sha256)} if fmt.files else fmt.keys
+        extra = fmt.prepare(rest, _key_table) if fmt.prepare is not None else {}
+        table = _key_table("road", rest, keys, fmt.required)
+        for key in fmt.files:
+            table[key] = _resolve_file(table[key], base_dir, table.get("sha256"))
+        if table.get("sha256", 0) is None:
+            del table["sha256"]
+        return {"type": kind, **table, **extra}
     if set(rest) & set(_LINE_SLOPE) and set(rest) & set(_LINE_POINT):
         raise ConfigError(
             "[road] give a line either as slope/intercept or as point_x/point_y/heading_deg, "
@@ -507,43 +400,6 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
     return {"type": kind, **_section("road", rest, spec)}
 
 
-def _id(key: str, value: Any) -> str:
-    if isinstance(value, bool) or not isinstance(value, str | int) or value == "":
-        raise ConfigError(f"[road] {key} = {value!r}: must be an id (a string or an integer)")
-    return str(value)
-
-
-def _map_ids(kind: str, rest: dict[str, Any]) -> dict[str, Any]:
-    """Pop and check ``route`` (a non-empty list of ids), ``lanelet_id`` and ``route_to``
-    from a ``[road]`` table of a map type; exactly one of ``lanelet_id`` / ``route`` for the
-    lanelet maps, at most one of ``route`` / ``route_to`` for OpenDRIVE."""
-    given = {k: rest.pop(k) for k in _ROUTE_KEYS if k in rest}
-    allowed = ("route", "route_to") if kind == "opendrive" else ("route", "lanelet_id")
-    for key in given:
-        if key not in allowed:
-            raise ConfigError(
-                f"[road] {key}: unknown key for type {kind!r} (a route is given by "
-                + " or ".join(allowed)
-                + ")"
-            )
-    out: dict[str, Any] = {}
-    if "route" in given:
-        route = given["route"]
-        if not isinstance(route, list) or not route:
-            raise ConfigError(
-                f'[road] route = {route!r}: must be a non-empty array of ids, e.g. ["1", "5"]'
-            )
-        out["route"] = [_id(f"route[{i}]", r) for i, r in enumerate(route)]
-    for key in ("lanelet_id", "route_to"):
-        if key in given:
-            out[key] = _id(key, given[key])
-    if len(out) > 1:
-        raise ConfigError(f"[road] {' and '.join(out)}: give only one of them")
-    if kind != "opendrive" and not out:
-        raise ConfigError(f"[road] lanelet_id: missing (type {kind!r} needs lanelet_id or route)")
-    return out
-
-
 def _start(simulation: dict[str, Any], road_type: str) -> None:
     """Resolve the start pose keys: absolute, or relative to the road at ``s_start``."""
     absolute = [k for k in _START_XY if k in simulation]
@@ -555,13 +411,14 @@ def _start(simulation: dict[str, Any], road_type: str) -> None:
             f"[simulation] {relative[0]}: give the start either as start_x/start_y/start_yaw_deg "
             "or as start_lateral/start_heading_deg, not both"
         )
-    if relative and road_type not in CURVE_ROAD_TYPES:
+    by_stations = tuple(n for n in map_format_types() if map_format(n).by_stations)
+    if relative and road_type not in by_stations:
         raise ConfigError(
             f"[simulation] {relative[0]}: a start relative to the road needs a road of type "
-            + ", ".join(CURVE_ROAD_TYPES)
+            + ", ".join(by_stations)
             + "; give start_x/start_y/start_yaw_deg"
         )
-    if road_type in CURVE_ROAD_TYPES and not absolute:
+    if road_type in by_stations and not absolute:
         simulation.setdefault("start_lateral", 0.5)
         simulation.setdefault("start_heading_deg", 0.0)
     else:
@@ -708,70 +565,23 @@ def dump_config(config: ExperimentConfig) -> str:
 
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
-_JSON_TYPES = {float: "number", int: "integer", bool: "boolean", str: "string"}
-_ID = {"type": ["string", "integer"]}  # a map id (_id): a string or an integer
-
-
-def _key_schema(field: _Field) -> dict[str, Any]:
-    """One key: its JSON type, its default (when it has one) and the keywords its check
-    declares (``check.schema``: bounds, choices; a check without them is not exported)."""
-    out: dict[str, Any] = {"type": _JSON_TYPES[field.kind]}
-    out.update(getattr(field.check, "schema", {}))
-    if field.also:
-        out = {"anyOf": [out, {"enum": list(field.also)}]}
-    if field.default is not None:
-        out["default"] = field.default
-    return out
-
-
-def _object(
-    spec: Mapping[str, _Field],
-    required: Sequence[str] = (),
-    extra: Mapping[str, Any] | None = None,
-) -> dict[str, Any]:
-    properties = {key: _key_schema(field) for key, field in spec.items()}
-    properties.update(extra or {})
-    out: dict[str, Any] = {
-        "type": "object",
-        "properties": properties,
-        "additionalProperties": False,
-    }
-    if required:
-        out["required"] = list(required)
-    return out
-
 
 def _road_schema() -> dict[str, Any]:
-    """``[road]``: one alternative per road type (``type`` absent: a line)."""
+    """``[road]``: one alternative per road type (``type`` absent: a line); the map formats as
+    their registry declares them (:mod:`utpp.roads.formats`)."""
 
     def kind(name: str, *, optional: bool = False) -> dict[str, Any]:
         return {"type": {"const": name, **({"default": name} if optional else {})}}
 
-    route = {"type": "array", "items": _ID, "minItems": 1}
-    segments = {
-        "type": "array",
-        "minItems": 1,
-        "items": {
-            "anyOf": [
-                _object(spec, ("type", *spec), {"type": {"const": name}})
-                for name, spec in _SEGMENT_KINDS.items()
-            ]
-        },
-    }
-    lanelet = {"lanelet_id": _ID, "route": route}
     alternatives = [
         _object(_LINE_SLOPE, (), kind("line", optional=True)),
         _object(_LINE_POINT, (), kind("line", optional=True)),
         _object(_CIRCLE, ("type",), kind("circle")),
-        _object(_OPENDRIVE, ("type", "file"), {**kind("opendrive"), "route": route,
-                                                "route_to": _ID}),
-        _object(_WAYPOINTS, ("type", "file"), kind("waypoints")),
-        _object(_MANEUVER, ("type", "file"), kind("maneuver")),
-        _object(_PATH, ("type", "segments"), {**kind("path"), "segments": segments}),
-        _object(_COMMONROAD, ("type", "file"), {**kind("commonroad"), **lanelet}),
-        _object(_LANELET2, ("type", "file", "origin_lat", "origin_lon"),
-                {**kind("lanelet2"), **lanelet}),
-    ]  # fmt: skip
+    ]
+    for name in map_format_types():
+        fmt = map_format(name)
+        keys = {**fmt.keys, "sha256": _Field(str, None, _sha256)} if fmt.files else fmt.keys
+        alternatives.append(_object(keys, ("type", *fmt.required), {**kind(name), **fmt.schema}))
     return {"anyOf": alternatives}
 
 
@@ -780,7 +590,7 @@ def json_schema() -> dict[str, Any]:
 
     Every section of :func:`parse_config` with its keys: JSON type, default, and the range
     or choices of the key's check where the check declares them (``check.schema`` of
-    :mod:`utpp.controllers.keys`); ``[controller]`` and ``[ut]`` as the registered
+    :mod:`utpp.roads.keys`); ``[controller]`` and ``[ut]`` as the registered
     controllers declare them now. The parser checks more than the schema says: cross-key
     rules (``[ut]`` ``alpha^2 (3 + kappa)``, the start pose, one of ``lanelet_id`` and
     ``route``, both forms of an ``[uncertainty.*]`` table at once), a covariance's symmetry
@@ -870,24 +680,17 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
     stations (opendrive, waypoints, path); lines and circles always use their closed forms.
     """
     kind = table["type"]
-    if kind == "maneuver":
-        raise ConfigError(
-            "[road] type = 'maneuver': a path with cusps is driven segment by segment; run it "
-            "with `utpp simulate` (utpp.sim.maneuver.run_maneuver), which takes this type"
-        )
     if kind == "circle":
         return Circle(table["center_x"], table["center_y"], table["radius"], table["direction"])
     if kind == "line":
         if "slope" in table:
             return Line.from_slope_intercept(table["slope"], table["intercept"])
         return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
-    from utpp.roads.files import curve_from_table
-    from utpp.roads.routes import route_curve_from_table
-
+    fmt = map_format(kind)
     try:
-        routed = kind in ("commonroad", "lanelet2") or "route" in table or "route_to" in table
-        curve = route_curve_from_table(table) if routed else curve_from_table(table)
-        return CurveRoad(curve, lookahead_point)
+        return CurveRoad(fmt.builder()(table), lookahead_point)
+    except ConfigError:
+        raise
     except ValueError as exc:  # OpenDriveError included
         what = f"file = {table['file']!r}" if "file" in table else "segments"
         raise ConfigError(f"[road] {what}: {exc}") from None

@@ -1,5 +1,9 @@
-"""Experiment-file keys: the declaration of one key (its type, default and check) and the
-checks that keys share.
+"""Experiment-file keys: the declaration of one key (its type, default and check), the
+checks that keys share, and a key's JSON Schema.
+
+It lives in :mod:`utpp.roads`, the lowest layer whose objects declare experiment-file keys
+(the map formats of :mod:`utpp.roads.formats`); the controllers (:mod:`utpp.controllers.registry`)
+and the schema of :mod:`utpp.sim.config` use the same class and checks.
 
 Every section of the experiment schema (:mod:`utpp.sim.config`) is a mapping of key names
 to :class:`Key`; a controller declares the ``[controller]`` and ``[ut]`` keys it reads with
@@ -8,15 +12,22 @@ the same class, next to its own definition (:mod:`utpp.controllers.registry`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 __all__ = [
+    "LENGTH",
+    "MAX_COORDINATE",
+    "MAX_LENGTH",
+    "WHERE_FLOATS",
     "Check",
     "Key",
     "at_least",
+    "coordinate",
+    "key_schema",
     "non_negative",
+    "object_schema",
     "one_of",
     "positive",
     "with_schema",
@@ -47,7 +58,7 @@ class Key:
     """
 
     kind: type
-    default: Any
+    default: Any = None
     check: Check | None = None
     also: tuple[str, ...] = ()
 
@@ -104,3 +115,56 @@ def with_schema(check: Check, **schema: Any) -> Check:
 
 positive.schema = {"exclusiveMinimum": 0}  # type: ignore[attr-defined]
 non_negative.schema = {"minimum": 0}  # type: ignore[attr-defined]
+
+
+MAX_COORDINATE = 1e7
+"""Largest ``|x|``, ``|y|`` [m] of a position in an experiment file or a map."""
+MAX_LENGTH = 1e7
+"""Largest length or positional standard deviation [m] in an experiment file."""
+WHERE_FLOATS = "at 1e7 m float64 resolves 2e-9 m, the accuracy the road projection needs"
+
+
+def _coordinate(v: float) -> str | None:
+    if abs(v) <= MAX_COORDINATE:
+        return None
+    return f"must be in [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m (a continent; {WHERE_FLOATS})"
+
+
+coordinate: Check = with_schema(_coordinate, minimum=-MAX_COORDINATE, maximum=MAX_COORDINATE)
+"""Check: a position [m], ``|v| <= MAX_COORDINATE``."""
+LENGTH: Check = within(0.0, MAX_LENGTH, "m", WHERE_FLOATS, open_low=True)
+"""Check: a length [m] in ``(0, 1e7]``."""
+
+_JSON_TYPES = {float: "number", int: "integer", bool: "boolean", str: "string"}
+
+
+def key_schema(key: Key) -> dict[str, Any]:
+    """One key as JSON Schema: its JSON type, its default (when it has one) and the keywords
+    its check declares (``check.schema``: bounds, choices; a check without them is not
+    exported)."""
+    out: dict[str, Any] = {"type": _JSON_TYPES[key.kind]}
+    out.update(getattr(key.check, "schema", {}))
+    if key.also:
+        out = {"anyOf": [out, {"enum": list(key.also)}]}
+    if key.default is not None:
+        out["default"] = key.default
+    return out
+
+
+def object_schema(
+    keys: Mapping[str, Key],
+    required: Sequence[str] = (),
+    extra: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """A table of ``keys`` as a JSON Schema object (no other keys allowed), with the
+    ``required`` ones and ``extra`` properties given as JSON Schema."""
+    properties = {name: key_schema(key) for name, key in keys.items()}
+    properties.update(extra or {})
+    out: dict[str, Any] = {
+        "type": "object",
+        "properties": properties,
+        "additionalProperties": False,
+    }
+    if required:
+        out["required"] = list(required)
+    return out
