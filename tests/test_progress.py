@@ -1,4 +1,4 @@
-"""Progress lines: shown on a terminal after 2 s, never otherwise or with --quiet."""
+"""Progress bars (tqdm): shown on a terminal after 2 s, never otherwise or with --quiet."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from utpp.cli import main
 from utpp.sim import progress
 from utpp.sim.config import dump_config
-from utpp.sim.progress import Progress, format_line, runs_done, set_quiet, tracker
+from utpp.sim.progress import Progress, expect_runs, runs_done, set_quiet, tracker
 from utpp.sim.scenarios import paper_config
 
 
@@ -25,13 +25,18 @@ def _not_quiet():
     set_quiet(False)
 
 
-def test_format_line():
-    line = format_line("compare", 10, 40, "runs", 5.0, width=8)
-    assert line == "compare  [##------] 10/40 runs  2 runs/s  15 s left"
-    assert format_line("", 40, 40, "cells", 80.0, width=4) == (
-        "[####] 40/40 cells  0.5 cells/s  done in 1 min 20 s"
-    )
-    assert format_line("study", 7, None, "runs", 2.0) == "study  7 runs  3.5 runs/s  2 s"
+def test_the_bar_shows_count_rate_and_time_left():
+    tty = Tty()
+    bar = Progress("compare", 40, "runs", stream=tty, delay=0.0, interval=0.0)
+    bar.update(10)
+    text = tty.getvalue()
+    assert "compare" in text and "10/40" in text and "25%" in text
+    assert "runs/s" in text and "<" in text  # the rate and the elapsed<left times
+    bar.close()
+    tty = Tty()
+    with Progress("study", None, stream=tty, delay=0.0, interval=0.0) as open_ended:
+        open_ended.add(7)
+    assert "7runs" in tty.getvalue().replace(" ", "")  # no total: the count and the rate
 
 
 def test_quiet_before_the_delay_and_off_a_terminal():
@@ -54,7 +59,8 @@ def test_draws_on_a_terminal_and_obeys_quiet():
         bar.update(k)
     bar.close()
     text = tty.getvalue()
-    assert text.count("\r") == 4 and "4/4 cells" in text and text.endswith("\n")
+    assert [f"{k}/4" in text for k in range(1, 5)] == [True] * 4
+    assert "cells/s" in text and text.endswith("\n")
     set_quiet(True)
     tty = Tty()
     bar = Progress("x", 4, stream=tty, delay=0.0, interval=0.0, show=True)
@@ -88,7 +94,7 @@ def test_cli_quiet(tmp_path, monkeypatch):
     assert main([*args, "--out", str(tmp_path / "s")]) == 0
     assert "\r" not in tty.getvalue()  # the sweep's bar (drawn at once on a terminal) is off
     assert main([*args[:-1], "--out", str(tmp_path / "s2")]) == 0
-    assert "\r" in tty.getvalue() and "2/2 cells" in tty.getvalue()
+    assert "\r" in tty.getvalue() and "2/2" in tty.getvalue() and "cells/s" in tty.getvalue()
 
 
 def test_track_ends_itself_at_its_total_and_at_the_next_command():
@@ -102,3 +108,19 @@ def test_track_ends_itself_at_its_total_and_at_the_next_command():
         progress.begin(quiet=False)
         assert stale not in progress._ACTIVE and outer in progress._ACTIVE
     assert progress._ACTIVE == []
+
+
+def test_expect_runs_gives_the_innermost_run_tracker_its_total():
+    tty = Tty()
+    with tracker("study", None, stream=tty, delay=0.0, interval=0.0) as bar:
+        expect_runs(30)
+        assert bar.total == 30
+        runs_done(10, 10)
+        assert "10/30" in tty.getvalue()  # a total now: the fraction and the time left
+        expect_runs(10)  # more work found on the way
+        runs_done(20, 20)
+        assert bar.total == 40 and bar.done == 30
+        with tracker("cells", 3, "cells", stream=io.StringIO()) as cells:
+            expect_runs(5)  # to the run tracker, not to the cells
+        assert cells.total == 3 and bar.total == 45
+    expect_runs(5)  # no tracker: nothing happens

@@ -1,10 +1,11 @@
-"""Progress of long commands on a terminal: work done, rate and time left, on one line.
+"""Progress of long commands: a tqdm bar with the work done, rate and time left.
 
-A :class:`Progress` counts units of work (``runs``, ``cells``, ``frames``) and redraws one
-line on stderr (``\\r``), ``label [#####-----] 12/40 runs  3.1 runs/s  9 s left``, at most
-every 0.2 s and only once the work has taken ``delay`` (2 s): short commands print nothing.
-It draws only when its stream is a terminal, and never after :func:`set_quiet` (the
-command line's ``--quiet``), so redirected output and logs stay clean.
+A :class:`Progress` counts units of work (``runs``, ``cells``, ``frames``) on a
+:func:`tqdm.auto.tqdm` bar on stderr, ``label:  30%|###       | 12/40 [00:03<00:09,
+3.10runs/s]`` on a terminal and a widget in a notebook. It appears only once the work has
+taken ``delay`` (2 s), so short commands print nothing; it is drawn only on a terminal or in
+a notebook, and never after :func:`set_quiet` (the command line's ``--quiet``), so redirected
+output and logs stay clean.
 
 The simulator reports the runs it finishes (:func:`runs_done`, the default ``progress``
 callback of :func:`utpp.sim.simulate.simulate`, called once per compiled chunk of about half a
@@ -15,54 +16,37 @@ from __future__ import annotations
 
 import contextlib
 import sys
-import time
 from collections.abc import Iterator
 from typing import IO
 
-__all__ = ["Progress", "begin", "format_line", "runs_done", "set_quiet", "track", "tracker"]
+from tqdm.auto import tqdm
+from tqdm.std import tqdm as _terminal_tqdm
+
+__all__ = ["Progress", "begin", "expect_runs", "runs_done", "set_quiet", "track", "tracker"]
 
 _QUIET = False
 _ACTIVE: list[Progress] = []
+_NOTEBOOK = tqdm is not _terminal_tqdm
+"""tqdm.auto chose its notebook widget (an IPython kernel with ipywidgets)."""
 
 
 def set_quiet(quiet: bool) -> None:
-    """Turn every progress line off (True) or back on (False)."""
+    """Turn every progress bar off (True) or back on (False)."""
     global _QUIET
     _QUIET = bool(quiet)
 
 
-def _duration(seconds: float) -> str:
-    if seconds < 60.0:
-        return f"{seconds:.0f} s"
-    if seconds < 3600.0:
-        return f"{seconds // 60:.0f} min {seconds % 60:02.0f} s"
-    return f"{seconds // 3600:.0f} h {seconds % 3600 // 60:02.0f} min"
-
-
-def format_line(
-    label: str, done: int, total: int | None, unit: str, elapsed: float, width: int = 24
-) -> str:
-    """The progress line: ``label [bar] done/total unit  rate unit/s  T left`` (no bar and
-    no time left without a total)."""
-    rate = done / elapsed if elapsed > 0.0 else 0.0
-    parts = [label] if label else []
-    if total:
-        filled = min(width, round(width * done / total))
-        parts.append(f"[{'#' * filled}{'-' * (width - filled)}] {done}/{total} {unit}")
-    else:
-        parts.append(f"{done} {unit}")
-    parts.append(f"{rate:.3g} {unit}/s" if rate > 0.0 else f"0 {unit}/s")
-    if total and rate > 0.0 and done < total:
-        parts.append(f"{_duration((total - done) / rate)} left")
-    elif total and done >= total:
-        parts.append(f"done in {_duration(elapsed)}")
-    else:
-        parts.append(f"{_duration(elapsed)}")
-    return "  ".join(parts)
+def _visible(stream: IO[str]) -> bool:
+    """A bar on ``stream`` is seen: it is a terminal, or it is the notebook's stderr."""
+    isatty = getattr(stream, "isatty", None)
+    if isatty is not None and isatty():
+        return True
+    return _NOTEBOOK and stream is sys.stderr
 
 
 class Progress:
-    """A one-line progress display of ``total`` units (None: unknown).
+    """A progress bar of ``total`` units (None: unknown; the bar then shows the count and
+    the rate only).
 
     Parameters
     ----------
@@ -75,11 +59,12 @@ class Progress:
     stream : file, optional
         Default ``sys.stderr``.
     show : bool, optional
-        Draw at all; default: when ``stream`` is a terminal and not :func:`set_quiet`.
+        Draw at all; default: when ``stream`` is a terminal (or a notebook's stderr). Never
+        after :func:`set_quiet`.
     delay : float
-        Seconds [s] before the first line is drawn.
+        Seconds [s] before the bar first appears.
     interval : float
-        Seconds [s] between redraws.
+        Least seconds [s] between redraws.
     """
 
     def __init__(
@@ -96,16 +81,23 @@ class Progress:
         self.label, self.total, self.unit = label, total, unit
         self.stream = sys.stderr if stream is None else stream
         if show is None:
-            isatty = getattr(self.stream, "isatty", None)
-            show = bool(isatty and isatty()) and not _QUIET
-        self.show = show and not _QUIET
-        self.delay, self.interval = float(delay), float(interval)
-        self.start = time.perf_counter()
+            show = _visible(self.stream)
+        self.show = bool(show) and not _QUIET
         self.done = 0
-        self._drawn = 0.0  # time of the last redraw; 0: never drawn
-        self._width = 0
-        self._drawn_done = -1
         self.auto = False  # started by track(): ends itself at its total
+        self._bar: tqdm | None = None
+        if self.show:
+            kind = tqdm if self.stream is sys.stderr else _terminal_tqdm  # a widget or a file
+            self._bar = kind(
+                total=total,
+                desc=label or None,
+                unit=unit,
+                file=self.stream,
+                delay=float(delay),
+                mininterval=float(interval),
+                dynamic_ncols=True,
+                leave=True,
+            )
 
     def add(self, n: int = 1) -> None:
         """``n`` more units are done."""
@@ -113,31 +105,23 @@ class Progress:
 
     def update(self, done: int) -> None:
         """``done`` units are done in all."""
+        step = int(done) - self.done
         self.done = int(done)
-        if not self.show:
-            return
-        now = time.perf_counter()
-        if now - self.start < self.delay or now - self._drawn < self.interval:
-            return
-        self._draw(now)
+        if self._bar is not None and step:
+            self._bar.update(step)
 
-    def _draw(self, now: float) -> None:
-        line = format_line(self.label, self.done, self.total, self.unit, now - self.start)
-        pad = max(self._width - len(line), 0)
-        self.stream.write("\r" + line + " " * pad)
-        self.stream.flush()
-        self._width = len(line)
-        self._drawn = now
-        self._drawn_done = self.done
+    def expect(self, more: int) -> None:
+        """``more`` units are still to come: the total grows by them (from 0 if unknown)."""
+        self.total = (self.total or 0) + int(more)
+        if self._bar is not None:
+            self._bar.total = self.total
+            self._bar.refresh()
 
     def close(self) -> None:
-        """Draw the final count (if a line was drawn and the count changed since) and end
-        the line."""
-        if self.show and self._drawn:
-            if self._drawn_done != self.done:
-                self._draw(time.perf_counter())
-            self.stream.write("\n")
-            self.stream.flush()
+        """End the bar (with the final count, if it was shown)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
     def __enter__(self) -> Progress:
         return self
@@ -180,14 +164,29 @@ def begin(*, quiet: bool) -> None:
         bar.close()
 
 
+def _run_tracker() -> Progress | None:
+    for bar in reversed(_ACTIVE):
+        if bar.unit == "runs":
+            return bar
+    return None
+
+
+def expect_runs(more: int) -> None:
+    """A long computation announces ``more`` runs it is about to simulate: they are added to
+    the total of the innermost active run tracker (if any), so its bar shows the fraction
+    done and the time left although the command line did not know the count."""
+    bar = _run_tracker()
+    if bar is not None:
+        bar.expect(more)
+
+
 def runs_done(new: int, total: int) -> None:
     """Callback of :func:`utpp.sim.simulate.simulate`: ``new`` more of the ``total`` runs of one
     simulation are finished; counted by the innermost active run tracker, if any."""
     del total
-    for bar in reversed(_ACTIVE):
-        if bar.unit == "runs":
-            bar.add(new)
-            if bar.auto and bar.total is not None and bar.done >= bar.total:
-                _ACTIVE.remove(bar)
-                bar.close()
-            return
+    bar = _run_tracker()
+    if bar is not None:
+        bar.add(new)
+        if bar.auto and bar.total is not None and bar.done >= bar.total:
+            _ACTIVE.remove(bar)
+            bar.close()
