@@ -452,8 +452,20 @@ def _segments(raw: Any) -> list[dict[str, Any]]:
     return out
 
 
+PACKAGE_PREFIX = "utpp:"
+"""``[road] file = "utpp:data/maps/..."`` names a file inside the installed ``utpp`` package
+(its bundled maps and examples, :mod:`utpp.sim.examples`), whatever folder it is installed
+in; :func:`dump_config` writes such files in this form, so a written config that uses a
+bundled map names no folder of the machine that wrote it."""
+
+_PACKAGE = Path(__file__).resolve().parent.parent
+
+
 def _resolve_file(value: str, base_dir: Path | None) -> str:
-    path = Path(value).expanduser()
+    if value.startswith(PACKAGE_PREFIX):
+        path = _PACKAGE / value[len(PACKAGE_PREFIX) :]
+    else:
+        path = Path(value).expanduser()
     if not path.is_absolute():
         path = (base_dir or Path.cwd()) / path
     path = path.resolve()
@@ -695,9 +707,23 @@ def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> E
     return parse_config(raw)
 
 
+def portable_file(path: str) -> str:
+    """``path`` as written by :func:`dump_config`: a file inside the ``utpp`` package as
+    ``utpp:<path inside the package>`` (:data:`PACKAGE_PREFIX`), any other file unchanged."""
+    try:
+        inside = Path(path).resolve().relative_to(_PACKAGE)
+    except ValueError:
+        return path
+    return PACKAGE_PREFIX + inside.as_posix()
+
+
 def dump_config(config: ExperimentConfig) -> str:
-    """The resolved configuration as TOML text."""
-    return tomli_w.dumps(config.to_dict())
+    """The resolved configuration as TOML text (a bundled road file as :func:`portable_file`
+    names it)."""
+    table = config.to_dict()
+    if "file" in table["road"]:
+        table["road"]["file"] = portable_file(table["road"]["file"])
+    return tomli_w.dumps(table)
 
 
 # --- building the objects -------------------------------------------------------------------
