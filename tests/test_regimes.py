@@ -89,3 +89,53 @@ def test_tangency_probe_shows_the_kink_amplified():
     for gap in (1e-4, 1e-5):  # one sigma point beyond tangency: the kink times ~1.7e5
         assert rows[gap]["utpp_deg"] == pytest.approx(89.0)
         assert abs(rows[gap]["second_order_deg"] - rows[gap]["pp_deg"]) < 1.0
+
+
+def _cells(shift):
+    """Two cells whose second-order RMS lateral offsets are UTPP's plus ``shift`` [m]."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(3)
+    cells = []
+    for key, s in zip(("a", "b"), shift, strict=True):
+        ut = 0.2 + 0.01 * rng.standard_normal(50)
+        so = ut + s + 1e-6 * rng.standard_normal(50)
+        metrics = {
+            "UTPP alpha 0.001": SimpleNamespace(rms_lateral=ut),
+            "UTPP second order": SimpleNamespace(rms_lateral=so),
+        }
+        cells.append(SimpleNamespace(regime=SimpleNamespace(key=key), metrics=metrics))
+    return cells
+
+
+def test_second_order_words_follow_the_cells():
+    from utpp.study.regimes import _second_order_words
+
+    parts = [
+        {"case": "c", "where": "elsewhere", "poses": 9, "max_deg": 1e-6},
+        {"case": "c", "where": "near tangency", "poses": 2, "max_deg": 150.0},
+    ]
+    text = _second_order_words(_cells((0.0, 0.0)), parts)
+    assert "excludes 0 in 0 of 2: on these roads the paper's alpha behaves as" in text
+    assert "part most at poses 'near tangency' (c: up to 150 deg)" in text
+    text = _second_order_words(_cells((0.0, 0.003)), parts[:1])
+    assert "within 3 mm" in text and "excludes 0 in 1 of 2 (`b`)" in text
+    assert "behaves as" not in text and "'elsewhere'" in text
+
+
+def test_tangency_words_follow_the_probe():
+    from utpp.study.regimes import _tangency_words, tangency_probe
+
+    probe = tangency_probe()
+    near = [{"case": "c", "where": "near tangency", "poses": 39, "max_deg": 178.0}]
+    text = _tangency_words(probe, near)
+    assert "differ by more than 0.01 deg at 2 of the 5 gaps, at gaps of 1e-04 m and smaller" in text
+    assert "(below the spread)" in text and "+-89 degree guard in 2 of them" in text
+    assert "the 39 'near tangency' poses differ by up to 178 degrees (two commands" in text
+    assert "neither law is reliable" in text
+    # a probe where the two laws agree, and closed-loop paths without a large difference
+    agreeing = [{**r, "utpp_deg": r["second_order_deg"], "difference_deg": 0.0} for r in probe]
+    text = _tangency_words(agreeing, [{**near[0], "max_deg": 1e-3}])
+    assert "agree within 0.01 deg at all 5 gaps" in text and "guard" not in text
+    assert "differ by at most 0.001 degrees" in text and "reliable" not in text
+    assert "no pose along the closed-loop paths" in _tangency_words(probe, [])

@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.sim.config import ConfigError, ExperimentConfig, apply_overrides
 from utpp.sim.output import atomic_file, write_table
+from utpp.sim.progress import expect_runs
 from utpp.study.compare import TABLE_METRICS, compare, parse_specs
 from utpp.study.stats import Interval, paired_difference_ci
 
@@ -258,6 +259,7 @@ def matched_gain_check(
     g, r = g[order], r[order]
     falls = bool(g.size >= 2 and np.all(np.diff(r) < 0.0))
     k_u = float(config.controller["lookahead_gain"])
+    expect_runs(runs)
     base = compare(config, [u_label], runs=runs)
     rate_u = float(np.mean(base[u_label].metrics.rms_steer_rate))
     # the first segment of PP's swept curve that brackets UTPP's rate
@@ -277,6 +279,7 @@ def matched_gain_check(
     for _ in range(1 + max_steps):
         evaluations += 1
         spec = _with_gain(p_label, gain)
+        expect_runs(2 * runs)
         pair = compare(config, [u_label, spec], runs=runs)
         mu, mp_ = pair[u_label].metrics, pair[spec].metrics
         rate = paired_difference_ci(mu.rms_steer_rate, mp_.rms_steer_rate)

@@ -10,6 +10,7 @@ every comparison and sweep with its figures.
 
 from __future__ import annotations
 
+import math
 import shutil
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,8 @@ from typing import Any
 import numpy as np
 
 from utpp import __version__
+from utpp.sim.config import ExperimentConfig
+from utpp.sim.progress import expect_runs, runs_done
 from utpp.sim.scenarios import paper_config
 from utpp.study.compare import (
     Comparison,
@@ -25,7 +28,8 @@ from utpp.study.compare import (
     summary_table,
     write_comparison,
 )
-from utpp.study.sweep import parse_params, plan_sweep, read_table, run_sweep
+from utpp.study.stats import paired_difference_ci
+from utpp.study.sweep import SweepPlan, parse_params, plan_sweep, read_table, run_sweep
 
 __all__ = ["SPECS", "SWEEP", "run_study"]
 
@@ -40,6 +44,11 @@ SWEEP = (
 
 ROADS = ("straight", "circle")
 _ROAD_NAMES = {"straight": "straight road", "circle": "circular road"}
+
+
+def planned_runs(plan: SweepPlan) -> int:
+    """The runs a sweep simulates: every controller of every cell."""
+    return sum(len(task.controllers) * task.runs for task in plan.tasks)
 
 
 def _verdict(low: float, high: float, better_when_negative: bool = True) -> str:
@@ -101,35 +110,119 @@ def _heat_table(rows: list[dict[str, str]], label: str, keys: list[str]) -> list
     return lines
 
 
+def _roads_text(roads: list[str]) -> str:
+    return " and the ".join(_ROAD_NAMES[r] for r in roads)
+
+
+def _sign_word(d: dict[str, float], smaller: str, larger: str, same: str) -> str:
+    return larger if d["low"] > 0 else smaller if d["high"] < 0 else same
+
+
 def _in_words(comparisons: dict[str, Comparison]) -> str:
     """A plain answer whose every claim follows from the signs of the intervals."""
-    lateral = {r: _diff(comparisons[r], "utpp", "rms_lateral") for r in ROADS}
-    rate = {r: _diff(comparisons[r], "utpp", "rms_steer_rate") for r in ROADS}
+    facts = {}
+    for r in ROADS:
+        c = comparisons[r]
+        a1 = paired_difference_ci(
+            c.metrics["utpp:ut.alpha=1"].rms_lateral, c.metrics["utpp"].rms_lateral
+        )
+        facts[r] = {
+            "lateral": _diff(c, "utpp", "rms_lateral"),
+            "rate": _diff(c, "utpp", "rms_steer_rate"),
+            "pp": _mean(c, "pp", "rms_lateral"),
+            "alpha": {"mean": float(a1.mean), "low": float(a1.low), "high": float(a1.high)},
+        }
+    return answer_words(facts)
+
+
+def answer_words(facts: dict[str, dict[str, Any]]) -> str:
+    """The plain answer from its numbers, per road (a key of ``ROADS``): ``lateral`` and
+    ``rate``, UTPP minus PP's RMS lateral offset [m] and RMS steering rate [rad/s];
+    ``alpha``, UTPP at alpha = 1 minus at alpha = 0.001, RMS lateral offset [m] (each a
+    ``{"mean", "low", "high"}`` paired interval); ``pp``, PP's mean RMS lateral offset [m]."""
+    lateral = {r: facts[r]["lateral"] for r in ROADS}
+    rate = {r: facts[r]["rate"] for r in ROADS}
+    pp = {r: facts[r]["pp"] for r in ROADS}
     worse = [r for r in ROADS if lateral[r]["low"] > 0]
     better = [r for r in ROADS if lateral[r]["high"] < 0]
-    smoother = [r for r in ROADS if rate[r]["high"] < 0]
+    same = [r for r in ROADS if r not in worse and r not in better]
+    every = "both roads" if len(ROADS) == 2 else f"all {len(ROADS)} roads"
+    sizes = ", ".join(
+        f"{100 * lateral[r]['mean'] / pp[r]:+.1f}% of PP's on the {_ROAD_NAMES[r]}" for r in ROADS
+    )
     if len(worse) == len(ROADS):
         head = (
             "In words: with the paper's parameters UTPP does not track better than PP: its "
-            "lateral error is slightly but significantly larger on both roads."
+            f"lateral error is significantly larger on {every} ({sizes})."
         )
     elif len(better) == len(ROADS):
-        head = "In words: UTPP tracks better than PP on both roads, significantly."
+        head = f"In words: UTPP tracks better than PP on {every}, significantly ({sizes})."
     else:
+        groups = [
+            f"{word} on the {_roads_text(roads)}"
+            for word, roads in (
+                ("significantly larger", worse),
+                ("significantly smaller", better),
+                ("not distinguishable from PP's", same),
+            )
+            if roads
+        ]
         head = (
-            "In words: the answer depends on the road: UTPP's lateral error is larger on "
-            f"{', '.join(worse) or 'no road'} and smaller on {', '.join(better) or 'no road'}."
+            "In words: the answer depends on the road: UTPP's lateral error is "
+            + ", ".join(groups)
+            + f" ({sizes})."
         )
+    smoother = [r for r in ROADS if rate[r]["high"] < 0]
+    rougher = [r for r in ROADS if rate[r]["low"] > 0]
     if smoother:
         head += (
             " What UTPP does buy is a smoother command: a significantly lower RMS steering "
-            f"rate on the {' and the '.join(_ROAD_NAMES[r] for r in smoother)}."
+            f"rate on the {_roads_text(smoother)}."
         )
-    return head + (
-        " Why: with alpha = 0.001 the UT is a finite-difference second derivative, so UTPP is"
-        " PP plus 1/2 sum sigma_j^2 d2(delta)/dx_j^2, a term that here damps the steering"
-        " response to a pose error; with alpha = 1 the seven points are a proper quadrature"
-        " and the result is nearly the same."
+    if rougher:
+        head += f" Its RMS steering rate is significantly higher on the {_roads_text(rougher)}."
+    effects = {
+        _sign_word(lateral[r], "lowers", "raises", "does not distinguishably change")
+        + " the lateral error and "
+        + _sign_word(rate[r], "lowers", "raises", "does not distinguishably change")
+        + " the steering rate"
+        for r in ROADS
+    }
+    effect = (
+        f", a term that here {effects.pop()} on {every}"
+        if len(effects) == 1
+        else ", a term whose effect differs between the roads (above)"
+    )
+    alpha = []
+    for r in ROADS:
+        d = facts[r]["alpha"]
+        share = abs(d["mean"]) / abs(lateral[r]["mean"]) if lateral[r]["mean"] else math.inf
+        alpha.append(
+            f"on the {_ROAD_NAMES[r]} its RMS lateral offset minus alpha = 0.001's is "
+            f"{_fmt(d, 1000, ' mm')}, "
+            + _sign_word(d, "smaller", "larger", "not distinguishable")
+            + f", {100 * share:.0f}% of the size of UTPP's difference from PP"
+        )
+    return (
+        head + " Why: with alpha = 0.001 the UT is a finite-difference second derivative, so UTPP"
+        " is PP plus 1/2 sum sigma_j^2 d2(delta)/dx_j^2"
+        + effect
+        + ". With alpha = 1 the seven points are a proper quadrature: "
+        + "; ".join(alpha)
+        + "."
+    )
+
+
+def _setting(config: ExperimentConfig) -> str:
+    """The set-up of the comparisons, read from their base config."""
+    v, c, u, sim = config.vehicle, config.controller, config.uncertainty_vehicle, config.simulation
+    return (
+        f"Setting: the paper's section 3.1 (start ({sim['start_x']:g}, {sim['start_y']:g}) m, "
+        f"yaw {sim['start_yaw_deg']:g} deg; K_d = {c['lookahead_gain']:g} s, "
+        f"v = {v['speed']:g} m/s, L_V = {v['wheelbase']:g} m, T = {sim['dt']:g} s, "
+        f"{sim['steps']} steps; sigma = ({u['sigma_x']:g} m, {u['sigma_y']:g} m, "
+        f"{u['sigma_yaw_deg']:g} deg); the paper's pose update and noise model eq. 46 with "
+        f"our lateral bound of {config.noise['lateral_limit']:g} m)."
     )
 
 
@@ -149,12 +242,18 @@ def run_study(
     comparisons: dict[str, Comparison] = {}
     sweeps: dict[str, list[dict[str, str]]] = {}
     keys = [p.key for p in parse_params(list(SWEEP))]
+    bases = {road: paper_config(road, "utpp_with_noise", runs=runs, seed=seed) for road in ROADS}
+    plans = {
+        road: plan_sweep(base, parse_params(list(SWEEP)), "pp,utpp", runs=sweep_runs)
+        for road, base in bases.items()
+    }
+    expect_runs(sum(len(SPECS) * runs + planned_runs(plan) for plan in plans.values()))
     for road in ROADS:
-        base = paper_config(road, "utpp_with_noise", runs=runs, seed=seed)
-        comparisons[road] = compare(base, list(SPECS))
+        comparisons[road] = compare(bases[road], list(SPECS))
         write_comparison(study / road / "compare", comparisons[road])
-        plan = plan_sweep(base, parse_params(list(SWEEP)), "pp,utpp", runs=sweep_runs)
-        run_sweep(plan, study / road / "sweep", workers=workers, progress=False)
+        run_sweep(plans[road], study / road / "sweep", workers=workers, progress=False)
+        if workers > 1:  # simulated in worker processes, which report nothing
+            runs_done(planned_runs(plans[road]), planned_runs(plans[road]))
         sweeps[road] = read_table(study / road / "sweep" / "sweep.csv")
     text = _document(comparisons, sweeps, keys, runs=runs, sweep_runs=sweep_runs, seed=seed)
     target = out / "results.md"
@@ -180,9 +279,7 @@ def _document(
         "a per-run paired difference on common random numbers (run k of every controller "
         "draws the same noise) with a 95% paired t-interval.",
         "",
-        "Setting: the paper's section 3.1 (start (0, 0.5) m, yaw 0; K_d = 1 s, v = 1 m/s, "
-        "L_V = 1 m, T = 0.1 s, 300 steps; sigma = (0 m, 0.1 m, 10 deg); the paper's pose "
-        "update and noise model eq. 46 with our lateral bound of 0.5 m).",
+        _setting(comparisons[ROADS[0]].reference.spec.config),
         "",
         "## Answer",
         "",

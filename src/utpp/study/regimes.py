@@ -58,10 +58,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats as sstats
 
 from utpp import __version__
+from utpp.controllers.pure_pursuit import PHYSICAL_STEER_LIMIT
 from utpp.sim.config import ExperimentConfig, apply_overrides, build_experiment, parse_config
 from utpp.sim.examples import MAPS
 from utpp.sim.metrics import RunMetrics
 from utpp.sim.output import atomic_file, write_table
+from utpp.sim.progress import expect_runs
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import simulate
 from utpp.study.compare import parse_specs
@@ -410,6 +412,7 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
     ]  # fmt: skip
     if quick:
         cases = cases[:3:2]
+    expect_runs(len(cases) * runs)
     rows = []
     for name, base in cases:
         ut_cfg = apply_overrides(base, {"controller.type": "utpp"})
@@ -463,6 +466,10 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
 
 TANGENCY_GAPS = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5)
 """``d - e`` [m] of the tangency probe (:func:`tangency_probe`)."""
+PROBE_ALPHA = 1e-3
+"""The UT's alpha of the tangency probe (the paper's)."""
+PROBE_SIGMA = (0.0, 0.1, 10.0)
+"""The pose's standard deviations (x [m], y [m], yaw [deg]) of the tangency probe."""
 
 
 def tangency_probe() -> list[dict[str, float]]:
@@ -475,10 +482,11 @@ def tangency_probe() -> list[dict[str, float]]:
     from utpp.roads import Line
 
     road = Line(0.0, 0.0, 0.0)
-    cov = PoseCovariance.from_std(0.0, 0.1, math.radians(10.0))
+    sx, sy, syaw = PROBE_SIGMA
+    cov = PoseCovariance.from_std(sx, sy, math.radians(syaw))
     pursuit = PurePursuit(wheelbase=1.0, lookahead_gain=1.0)
-    ut = UnscentedPurePursuit(pursuit, cov, SigmaPoints(1e-3))
-    so = UnscentedPurePursuit(pursuit, cov, SigmaPoints(1e-3), "second_order")
+    ut = UnscentedPurePursuit(pursuit, cov, SigmaPoints(PROBE_ALPHA))
+    so = UnscentedPurePursuit(pursuit, cov, SigmaPoints(PROBE_ALPHA), "second_order")
     poses = np.array([[0.0, 1.0 - g, 0.0] for g in TANGENCY_GAPS])
     a_pp = pursuit.steer(road, poses, 1.0).angle
     a_ut = ut.steer(road, poses, 1.0).angle
@@ -559,7 +567,8 @@ def _ci_deg(ci: Interval) -> str:
 
 
 def _short_answer(lat: list[Judged], rate: list[Judged], cells: Sequence[CellResult],
-                  frontier: Mapping[str, Any]) -> list[str]:  # fmt: skip
+                  frontier: Mapping[str, Any],
+                  parts: Sequence[Mapping[str, Any]]) -> list[str]:  # fmt: skip
     wins = [j for j in lat if j.verdict == "smaller"]
     losses = [j for j in lat if j.verdict == "larger"]
     aware = {"UTPP alpha 0.001", "UTPP alpha 1", "UTPP second order", "MC-PP", "CI-PP"}
@@ -612,17 +621,7 @@ def _short_answer(lat: list[Judged], rate: list[Judged], cells: Sequence[CellRes
         f"{sum(1 for j in rate if j.controller == 'UTPP alpha 0.001' and j.verdict == 'smaller')}"
         f" of {n}."
     )
-    gap = max(
-        abs(float(np.mean(c.metrics["UTPP alpha 0.001"].rms_lateral))
-            - float(np.mean(c.metrics["UTPP second order"].rms_lateral)))
-        for c in cells
-    )  # fmt: skip
-    lines.append(
-        'The second-order limit `[ut] method = "second_order"` and UTPP at alpha = 0.001 '
-        f"have mean RMS lateral offsets within {1000.0 * gap:.2g} mm of each other in every "
-        "regime: on these roads the paper's alpha is its second-order limit, and its "
-        "numerical hazard sits next to the look-ahead fallback switch (below)."
-    )
+    lines.append(_second_order_words(cells, parts))
     for road, (_, check) in frontier.items():
         if check.lateral is None:
             lines.append(f"On the paper's {road} PP's swept steering rates do not reach UTPP's.")
@@ -635,6 +634,122 @@ def _short_answer(lat: list[Judged], rate: list[Judged], cells: Sequence[CellRes
         )
     lines.append("")
     return lines
+
+
+def _second_order_words(cells: Sequence[CellResult], parts: Sequence[Mapping[str, Any]]) -> str:
+    """How far the second-order limit and UTPP at alpha = 0.001 are apart in the cells, and
+    where along the closed-loop paths (:func:`parting`) they part most."""
+    gap = max(
+        abs(float(np.mean(c.metrics["UTPP alpha 0.001"].rms_lateral))
+            - float(np.mean(c.metrics["UTPP second order"].rms_lateral)))
+        for c in cells
+    )  # fmt: skip
+    apart = [
+        c.regime.key
+        for c in cells
+        if not paired_difference_ci(
+            c.metrics["UTPP second order"].rms_lateral, c.metrics["UTPP alpha 0.001"].rms_lateral
+        ).contains(0.0)
+    ]
+    text = (
+        'The second-order limit `[ut] method = "second_order"` and UTPP at alpha = 0.001 '
+        f"have mean RMS lateral offsets within {1000.0 * gap:.2g} mm of each other in every "
+        f"regime; their paired difference (95%) excludes 0 in {len(apart)} of {len(cells)}"
+        + (f" ({', '.join(f'`{k}`' for k in apart)})" if apart else "")
+        + (
+            ": on these roads the paper's alpha behaves as its second-order limit"
+            if not apart
+            else ""
+        )
+    )
+    if parts:
+        worst = max(parts, key=lambda r: float(r["max_deg"]))
+        text += (
+            f". Along the closed-loop paths (below) the two laws part most at poses "
+            f"'{worst['where']}' ({worst['case']}: up to {float(worst['max_deg']):.3g} deg)"
+        )
+    return text + "."
+
+
+PART_DEG = 0.01
+"""[deg]: the tangency probe calls two steering angles apart above this difference."""
+
+
+def _tangency_words(
+    probe: Sequence[Mapping[str, float]], parts: Sequence[Mapping[str, Any]]
+) -> str:
+    """What the tangency probe and the near-tangency poses of :func:`parting` show, read
+    from their rows."""
+    alpha, (_, sigma_y, _) = PROBE_ALPHA, PROBE_SIGMA
+    spread = math.sqrt(3.0) * alpha * sigma_y
+    weight = 1.0 / (2.0 * alpha**2 * 3.0)
+    guard = math.degrees(PHYSICAL_STEER_LIMIT)
+    apart = [r for r in probe if abs(r["difference_deg"]) > PART_DEG]
+    close = [r for r in probe if abs(r["difference_deg"]) <= PART_DEG]
+    text = (
+        "On the paper's straight road, heading along it, d = 1 m, the paper's sigma, at "
+        "lateral offset e = d - gap (`utpp.study.regimes.tangency_probe`); once the gap is "
+        f"smaller than the sigma points' spread in y (sqrt(3) {alpha:g} sigma_y = "
+        f"{spread:.2g} m), one sigma point's look-ahead circle misses the road and that point "
+        f"falls back to the nearest road point, and the UT weights are {weight:.2g}. "
+    )
+    if apart:
+        widest = max(float(r["gap_m"]) for r in apart)
+        guarded = [r for r in apart if abs(abs(r["utpp_deg"]) - guard) < 1e-9]
+        text += (
+            f"UTPP at alpha = {alpha:g} and the second-order limit differ by more than "
+            f"{PART_DEG:g} deg at {len(apart)} of the {len(probe)} gaps, at gaps of {widest:.0e} "
+            f"m and {'smaller' if len(apart) > 1 else 'only'} ("
+            + ("below" if widest < spread else "not below")
+            + " the spread)"
+            + (
+                f", where UTPP's command sits at the +-{guard:.0f} degree guard in "
+                f"{len(guarded)} of them"
+                if guarded
+                else ""
+            )
+            + (
+                f"; at the other gaps they agree within "
+                f"{max(abs(r['difference_deg']) for r in close):.2g} deg"
+                if close
+                else ""
+            )
+            + ". "
+        )
+    else:
+        text += (
+            f"UTPP at alpha = {alpha:g} and the second-order limit agree within {PART_DEG:g} deg "
+            f"at all {len(probe)} gaps. "
+        )
+    so_pp = max(abs(r["second_order_deg"] - r["pp_deg"]) for r in probe)
+    ut_pp = max(abs(r["utpp_deg"] - r["pp_deg"]) for r in probe)
+    text += (
+        f"The second-order limit, which differentiates the mean pose's own branch, stays within "
+        f"{so_pp:.2g} deg of PP at every gap of the probe (UTPP: up to {ut_pp:.3g} deg). The "
+        "probe heads along the road, where the terms of the Hessian that diverge at tangency "
+        "(like 1/D^3, D = q.c' -> 0) meet the zero covariance between y and yaw; with a "
+        "heading error they do not vanish"
+    )
+    tangent = [r for r in parts if r["where"] == "near tangency"]
+    if not tangent:
+        return text + ", and no pose along the closed-loop paths above is near tangency."
+    poses = sum(int(r["poses"]) for r in tangent)
+    worst = max(float(r["max_deg"]) for r in tangent)
+    if worst > PART_DEG:
+        return text + (
+            f", and along the closed-loop paths above the {poses} 'near tangency' poses differ "
+            f"by up to {worst:.0f} degrees"
+            + (
+                f" (two commands at the guard on opposite sides: 2 x {guard:.0f} = {2 * guard:.0f})"
+                if abs(worst - 2 * guard) < 1e-6
+                else ""
+            )
+            + ": near tangency neither law is reliable."
+        )
+    return text + (
+        f"; yet along the closed-loop paths above the {poses} 'near tangency' poses differ by "
+        f"at most {worst:.2g} degrees."
+    )
 
 
 def _check_words(check: Any) -> str:
@@ -670,7 +785,6 @@ def _document(
     *,
     runs: int,
     seed: int,
-    seconds: float,
     quick: bool,
 ) -> str:
     by_lat = {(j.cell, j.controller): j for j in lat}
@@ -679,7 +793,7 @@ def _document(
     lines = ["# Where does uncertainty-aware steering pay?", ""]
     if quick:
         lines += ["**Quick mode** (`--quick`): a few cells and runs, for tests; not the study.", ""]
-    lines += _short_answer(lat, rate, cells, frontier)
+    lines += _short_answer(lat, rate, cells, frontier, parts)
     lines += [
         "## Design",
         "",
@@ -767,7 +881,7 @@ def _document(
              "RMS steering rate [deg/s]", "- PP [deg/s], verdict", "fallback steps"],
             body,
         )  # fmt: skip
-        lines += ["", f"({c.seconds:.0f} s)", ""]
+        lines.append("")
     lines += ["## Is UTPP just a smoother PP?", ""]
     lines.append(
         "PP and UTPP (alpha = 0.001) over the look-ahead gain "
@@ -808,10 +922,6 @@ def _document(
         lines += _table(["controller", "K_d [s]", "RMS lateral [mm]", "RMS steering rate [deg/s]",
                          "dominated"], rows)  # fmt: skip
         lines.append("")
-    tangent = [r for r in parts if r["where"] == "near tangency"]
-    near = (
-        (sum(r["poses"] for r in tangent), max(r["max_deg"] for r in tangent)) if tangent else None
-    )
     lines += ["## Second order against UTPP at alpha = 0.001: where they part", ""]
     lines.append(
         '`[ut] method = "second_order"` computes UTPP\'s alpha -> 0 limit '
@@ -832,24 +942,7 @@ def _document(
     )  # fmt: skip
     lines += [
         "",
-        "Next to the fallback switch the two part. On the paper's straight road, heading "
-        "along it, d = 1 m, the paper's sigma, at lateral offset e = d - gap (`utpp.study.regimes."
-        "tangency_probe`): once the gap is smaller than the sigma points' spread in y "
-        "(sqrt(3) 0.001 sigma_y = 1.7e-4 m), one sigma point has no intersection and falls "
-        "back to the nearest road point; the steering is continuous there but has a kink, and "
-        "the weights of about 1.7e5 turn the kink into a command at the +-89 degree guard, "
-        "while the second-order limit differentiates the mean pose's own branch and stays "
-        "next to PP. That holds in this probe because, heading along the road, the terms of "
-        "the Hessian that diverge at tangency (like 1/D^3, D = q.c' -> 0) meet the zero "
-        "covariance between y and yaw. With a heading error they do not vanish, so near "
-        "tangency neither law is reliable"
-        + (
-            f": along the closed-loop paths above, the {near[0]} 'near tangency' poses differ "
-            f"by up to {near[1]:.0f} degrees (the two at the guard, on opposite sides, when "
-            "that is near 178)."
-            if near is not None
-            else "."
-        ),
+        _tangency_words(probe, parts),
         "",
     ]
     lines += _table(
@@ -866,8 +959,7 @@ def _document(
         "utpp study --regimes --out docs" + (" --quick" if quick else ""),
         "```",
         "",
-        f"utpp {__version__}; {seconds / 60.0:.1f} min on this machine (2 cores); per-cell "
-        "tables with every metric in `regimes/cells.csv`.",
+        f"utpp {__version__}; per-cell tables with every metric in `regimes/cells.csv`.",
         "",
     ]
     return "\n".join(lines)
@@ -915,7 +1007,6 @@ def run_regimes(
     import sys
 
     say = log if log is not None else (lambda s: print(s, file=sys.stderr, flush=True))
-    t0 = time.perf_counter()
     runs = (200 if quick else 10_000) if runs is None else int(runs)
     out = Path(out_dir)
     folder = out / "regimes"
@@ -923,6 +1014,11 @@ def run_regimes(
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
     regimes = [r for r in REGIMES if r.key in QUICK] if quick else list(REGIMES)
+    roads = ("circle",) if quick else ("circle", "straight")
+    # the cells and the frontier sweeps; the matched-gain refinements and the parting
+    # analysis announce their runs when they start
+    gains = len(FRONTIER_GAINS.split("=")[1].split(","))
+    expect_runs(len(regimes) * len(CONTROLLERS) * runs + len(roads) * gains * 2 * runs)
     cells = []
     for r in regimes:
         cells.append(run_cell(r, runs=runs, steps=STEPS, seed=seed))
@@ -930,7 +1026,7 @@ def run_regimes(
     lat = judge(cells, "rms_lateral")
     rate = judge(cells, "rms_steer_rate")
     frontier = {}
-    for road in ("circle",) if quick else ("circle", "straight"):
+    for road in roads:
         frontier[road] = _frontier(road, folder / f"frontier-{road}", runs=runs, seed=seed)
         say(f"regimes: frontier on the {road} done")
     parts = parting(runs=10 if quick else 40, seed=seed, quick=quick)
@@ -945,7 +1041,7 @@ def run_regimes(
     with atomic_file(path, out=folder) as tmp:
         write_table(tmp, {k: np.asarray([p[k] for p in probe]) for k in probe[0]})
     text = _document(cells, lat, rate, frontier, parts, probe, runs=runs, seed=seed,
-                     seconds=time.perf_counter() - t0, quick=quick)  # fmt: skip
+                     quick=quick)  # fmt: skip
     target = out / "regimes.md"
     with atomic_file(target, out=out) as tmp:
         tmp.write_text(text, encoding="utf-8")
