@@ -1,8 +1,22 @@
 """The study command end to end on a small number of runs."""
 
+import io
 import re
 
+from utpp import __version__
 from utpp.cli import main
+
+
+class Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def last_count(text: str) -> tuple[int, int]:
+    """The last ``done/total`` a progress bar drew."""
+    done, total = re.findall(r"(\d+)/(\d+) \[", text)[-1]
+    return int(done), int(total)
+
 
 VERDICT = re.compile(
     r"RMS lateral offset (larger than|smaller than|not distinguishable from) PP's "
@@ -10,8 +24,12 @@ VERDICT = re.compile(
 )
 
 
-def test_study_small(tmp_path):
+def test_study_small(tmp_path, monkeypatch):
+    tty = Tty()
+    monkeypatch.setattr("sys.stderr", tty)
     assert main(["study", "--out", str(tmp_path), "--runs", "6", "--sweep-runs", "3"]) == 0
+    # the bar knew the study's runs: 2 roads x (3 x 6 + 25 cells x 2 x 3)
+    assert last_count(tty.getvalue()) == (336, 336)
     text = (tmp_path / "results.md").read_text()
     assert "## Answer" in text and "In words:" in text
     # every verdict is the wording its interval calls for
@@ -76,3 +94,18 @@ def test_the_answer_follows_the_numbers():
     assert "not distinguishable from PP's on the circular road" in text
     assert "lower RMS steering rate on the straight road." in text
     assert "differs between the roads" in text
+
+
+def test_baselines_announce_their_runs(tmp_path, monkeypatch):
+    from utpp.sim.progress import tracker
+    from utpp.study.baselines import run_baselines
+
+    with tracker("baselines", stream=io.StringIO()) as bar:
+        run_baselines(tmp_path, runs=2, curve_runs=2, curve_steps=120)
+    # 6 scenarios x (6 controllers + UTPP and its 2 adaptive variants) x 2 runs
+    assert bar.done == bar.total == 108
+    text = (tmp_path / "baselines.md").read_text(encoding="utf-8")
+    assert "Of the 12 (variant, scenario) pairs" in text
+    assert f"(utpp {__version__}, seed 0). Every" in text  # no run time
+    config = (tmp_path / "baselines" / "curves-paper" / "config_pp.toml").read_text()
+    assert 'file = "utpp:data/maps/opendrive/esmini/curves.xodr"' in config  # no machine path
