@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import io
+import re
 
 import numpy as np
 import pytest
@@ -11,6 +13,11 @@ from scipy import stats as sstats
 from utpp.cli import main
 from utpp.study.regimes import REGIMES, holm_levels, holm_verdicts, regime_config
 from utpp.study.stats import mean_ci
+
+
+class Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
 
 
 def _classic_holm(p, alpha=0.05):
@@ -53,9 +60,13 @@ def test_every_regime_builds():
         assert cfg.simulation["runs"] == 2
 
 
-def test_quick_study(tmp_path):
+def test_quick_study(tmp_path, monkeypatch):
+    tty = Tty()
+    monkeypatch.setattr("sys.stderr", tty)
     code = main(["study", "--regimes", "--quick", "--runs", "40", "--out", str(tmp_path)])
     assert code == 0
+    done, total = map(int, re.findall(r"(\d+)/(\d+) \[", tty.getvalue())[-1])
+    assert done == total > 0  # the bar's total grew with the refinements to the runs done
     text = (tmp_path / "regimes.md").read_text(encoding="utf-8")
     heads = [line for line in text.splitlines() if line.startswith("## ")]
     assert heads[0] == "## Short answer"
