@@ -150,3 +150,18 @@ def test_tangency_words_follow_the_probe():
     assert "agree within 0.01 deg at all 5 gaps" in text and "guard" not in text
     assert "differ by at most 0.001 degrees" in text and "reliable" not in text
     assert "no pose along the closed-loop paths" in _tangency_words(probe, [])
+
+
+def test_short_answer_with_a_win_keeps_the_parting_rows():
+    from types import SimpleNamespace
+
+    from utpp.study.regimes import _short_answer
+
+    win = SimpleNamespace(
+        cell="a", controller="CI-PP", verdict="smaller", holm=SimpleNamespace(mean=-0.001),
+        reference=0.1,
+    )  # fmt: skip
+    parts = [{"case": "c", "where": "near tangency", "poses": 2, "max_deg": 150.0}]
+    text = "\n".join(_short_answer([win], [], _cells((0.0, 0.0)), {}, parts))
+    assert "in 1 of 2 regimes: `a` (CI-PP: -1.00 mm, -1.0% of PP's 100.0 mm)" in text
+    assert "part most at poses 'near tangency'" in text

@@ -568,7 +568,7 @@ def _ci_deg(ci: Interval) -> str:
 
 def _short_answer(lat: list[Judged], rate: list[Judged], cells: Sequence[CellResult],
                   frontier: Mapping[str, Any],
-                  parts: Sequence[Mapping[str, Any]]) -> list[str]:  # fmt: skip
+                  parting_rows: Sequence[Mapping[str, Any]]) -> list[str]:  # fmt: skip
     wins = [j for j in lat if j.verdict == "smaller"]
     losses = [j for j in lat if j.verdict == "larger"]
     aware = {"UTPP alpha 0.001", "UTPP alpha 1", "UTPP second order", "MC-PP", "CI-PP"}
@@ -621,7 +621,7 @@ def _short_answer(lat: list[Judged], rate: list[Judged], cells: Sequence[CellRes
         f"{sum(1 for j in rate if j.controller == 'UTPP alpha 0.001' and j.verdict == 'smaller')}"
         f" of {n}."
     )
-    lines.append(_second_order_words(cells, parts))
+    lines.append(_second_order_words(cells, parting_rows))
     for road, (_, check) in frontier.items():
         if check.lateral is None:
             lines.append(f"On the paper's {road} PP's swept steering rates do not reach UTPP's.")
