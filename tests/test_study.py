@@ -1,8 +1,22 @@
 """The study command end to end on a small number of runs."""
 
+import io
 import re
 
+from utpp import __version__
 from utpp.cli import main
+
+
+class Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def last_count(text: str) -> tuple[int, int]:
+    """The last ``done/total`` a progress bar drew."""
+    done, total = re.findall(r"(\d+)/(\d+) \[", text)[-1]
+    return int(done), int(total)
+
 
 VERDICT = re.compile(
     r"RMS lateral offset (larger than|smaller than|not distinguishable from) PP's "
@@ -10,8 +24,12 @@ VERDICT = re.compile(
 )
 
 
-def test_study_small(tmp_path):
+def test_study_small(tmp_path, monkeypatch):
+    tty = Tty()
+    monkeypatch.setattr("sys.stderr", tty)
     assert main(["study", "--out", str(tmp_path), "--runs", "6", "--sweep-runs", "3"]) == 0
+    # the bar knew the study's runs: 2 roads x (3 x 6 + 25 cells x 2 x 3)
+    assert last_count(tty.getvalue()) == (336, 336)
     text = (tmp_path / "results.md").read_text()
     assert "## Answer" in text and "In words:" in text
     # every verdict is the wording its interval calls for
@@ -36,3 +54,58 @@ def test_study_rejects_bad_runs(tmp_path, capsys):
     assert main(["study", "--out", str(tmp_path / "s"), "--runs", "1"]) == 2
     assert "--runs" in capsys.readouterr().err
     assert not (tmp_path / "s").exists()
+
+
+def _facts(lateral, rate, alpha):
+    """Per road: UTPP - PP of RMS lateral [m] and steering rate [rad/s], alpha 1 - alpha
+    0.001 [m], as (mean, low, high); PP's RMS lateral 0.25 m."""
+
+    def ci(t):
+        return dict(zip(("mean", "low", "high"), t, strict=True))
+
+    return {
+        road: {"lateral": ci(lateral[i]), "rate": ci(rate[i]), "alpha": ci(alpha[i]), "pp": 0.25}
+        for i, road in enumerate(("straight", "circle"))
+    }
+
+
+def test_the_answer_follows_the_numbers():
+    from utpp.study.paper import answer_words
+
+    worse, better, same = (0.005, 0.004, 0.006), (-0.005, -0.006, -0.004), (0.0, -0.001, 0.001)
+    lower, higher = (-0.2, -0.25, -0.15), (0.2, 0.15, 0.25)
+    tiny = (1e-4, -1e-4, 3e-4)
+    text = answer_words(_facts([worse, worse], [lower, lower], [tiny, tiny]))
+    assert "does not track better than PP" in text and "significantly larger on both roads" in text
+    assert "+2.0% of PP's on the straight road" in text
+    assert "smoother command" in text and "higher" not in text
+    assert "raises the lateral error and lowers the steering rate on both roads" in text
+    assert text.count("not distinguishable, 2% of the size") == 2
+    # the opposite signs: the opposite answer
+    text = answer_words(_facts([better, better], [higher, higher], [worse, worse]))
+    assert "UTPP tracks better than PP on both roads" in text and "smoother" not in text
+    assert "significantly higher on the straight road and the circular road" in text
+    assert "lowers the lateral error and raises the steering rate" in text
+    assert text.count("larger, 100% of the size") == 2
+    # mixed: the answer names each road's verdict and no common effect
+    text = answer_words(_facts([worse, same], [lower, same], [tiny, tiny]))
+    assert "depends on the road" in text
+    assert "significantly larger on the straight road" in text
+    assert "not distinguishable from PP's on the circular road" in text
+    assert "lower RMS steering rate on the straight road." in text
+    assert "differs between the roads" in text
+
+
+def test_baselines_announce_their_runs(tmp_path, monkeypatch):
+    from utpp.sim.progress import tracker
+    from utpp.study.baselines import run_baselines
+
+    with tracker("baselines", stream=io.StringIO()) as bar:
+        run_baselines(tmp_path, runs=2, curve_runs=2, curve_steps=120)
+    # 6 scenarios x (6 controllers + UTPP and its 2 adaptive variants) x 2 runs
+    assert bar.done == bar.total == 108
+    text = (tmp_path / "baselines.md").read_text(encoding="utf-8")
+    assert "Of the 12 (variant, scenario) pairs" in text
+    assert f"(utpp {__version__}, seed 0). Every" in text  # no run time
+    config = (tmp_path / "baselines" / "curves-paper" / "config_pp.toml").read_text()
+    assert 'file = "utpp:data/maps/opendrive/esmini/curves.xodr"' in config  # no machine path

@@ -71,6 +71,8 @@ from utpp.roads.keys import object_schema as _object
 from utpp.roads.keys import one_of as _one_of
 from utpp.roads.keys import positive as _positive
 from utpp.roads.keys import within as _within
+from utpp.sim.examples import PACKAGE_PREFIX, package_path, portable_file
+from utpp.sim.inputs import file_sha256
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance
@@ -351,15 +353,13 @@ def _key_table(
 
 
 def _resolve_file(value: str, base_dir: Path | None, sha256: str | None = None) -> str:
-    path = Path(value).expanduser()
+    path = package_path(value) if value.startswith(PACKAGE_PREFIX) else Path(value).expanduser()
     if not path.is_absolute():
         path = (base_dir or Path.cwd()) / path
     path = path.resolve()
     if not path.is_file():
         raise ConfigError(f"[road] file = {value!r}: no such file ({path})")
     if sha256 is not None:
-        from utpp.sim.inputs import file_sha256
-
         found = file_sha256(path)
         if found != sha256:
             raise ConfigError(
@@ -557,8 +557,12 @@ def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> E
 
 
 def dump_config(config: ExperimentConfig) -> str:
-    """The resolved configuration as TOML text."""
-    return tomli_w.dumps(config.to_dict())
+    """The resolved configuration as TOML text (a bundled road file as :func:`portable_file`
+    names it)."""
+    table = config.to_dict()
+    if "file" in table["road"]:
+        table["road"]["file"] = portable_file(table["road"]["file"])
+    return tomli_w.dumps(table)
 
 
 # --- the schema as JSON Schema --------------------------------------------------------------

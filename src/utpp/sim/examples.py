@@ -29,11 +29,14 @@ __all__ = [
     "DATA",
     "EXAMPLES",
     "MAPS",
+    "PACKAGE_PREFIX",
     "Example",
     "example",
     "example_files",
     "examples",
     "examples_command",
+    "package_path",
+    "portable_file",
     "write_example",
 ]
 
@@ -43,6 +46,30 @@ EXAMPLES = DATA / "examples"
 """The bundled experiment files (``*.toml``) and the waypoint files they use."""
 MAPS = DATA / "maps"
 """The bundled maps: ``opendrive/``, ``commonroad/``, ``lanelet2/``, each with licences."""
+
+PACKAGE_PREFIX = "utpp:"
+"""``[road] file = "utpp:data/maps/..."`` names a file inside the installed ``utpp`` package
+(its bundled maps and examples), whatever folder it is installed in; the configs utpp writes
+(:func:`utpp.sim.config.dump_config`, result folders) name bundled files in this form, so a
+written config that uses a bundled map names no folder of the machine that wrote it."""
+
+_PACKAGE = DATA.parent
+
+
+def package_path(name: str) -> Path:
+    """The file that ``utpp:<path inside the package>`` (:data:`PACKAGE_PREFIX`) names."""
+    return _PACKAGE / name[len(PACKAGE_PREFIX) :]
+
+
+def portable_file(path: str) -> str:
+    """``path`` as utpp writes it: a file inside the ``utpp`` package as
+    ``utpp:<path inside the package>`` (:data:`PACKAGE_PREFIX`), any other file unchanged."""
+    try:
+        inside = Path(path).resolve().relative_to(_PACKAGE.resolve())
+    except ValueError:
+        return path
+    return PACKAGE_PREFIX + inside.as_posix()
+
 
 _NOTES = ("LICENSE", "README.md")
 """The files kept beside a map (its licence, its origin), in its folder or a parent below

@@ -12,7 +12,9 @@ with its digest::
     file = "road/curves.xodr"
     sha256 = "4f1c..."
 
-No absolute path of the machine is written. Reading such a file checks the digest
+A road file of the package itself (a bundled map, :mod:`utpp.sim.examples`) is not copied:
+it is named ``utpp:data/maps/...`` with its digest, which resolves wherever utpp is
+installed. No absolute path of the machine is written. Reading such a file checks the digest
 (:func:`utpp.sim.config.parse_config`): a map changed since the result was written is
 refused, not silently run on.
 """
@@ -24,6 +26,8 @@ import shutil
 from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
 from typing import Any
+
+from utpp.sim.examples import portable_file
 
 __all__ = ["ROAD_FOLDER", "FolderInputs", "file_sha256"]
 
@@ -96,6 +100,10 @@ class FolderInputs:
             return raw
         source = Path(road["file"])
         digest = file_sha256(source)
+        bundled = portable_file(str(source))
+        if bundled != str(source):  # a map of the package: named, not copied
+            raw["road"] = {**road, "file": bundled, "sha256": digest}
+            return raw
         name = self._name(source, digest)
         raw["road"] = {**road, "file": str(PurePosixPath(ROAD_FOLDER, name)), "sha256": digest}
         return raw
