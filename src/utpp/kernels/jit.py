@@ -14,5 +14,7 @@ sigma points, the metrics' work array) keep the default.
 
 from __future__ import annotations
 
-KERNEL = {"cache": True, "_nrt": False}
+from typing import Any
+
+KERNEL: dict[str, Any] = {"cache": True, "_nrt": False}  # _nrt is not in numba's njit signature
 """numba.njit options of a non-allocating kernel."""

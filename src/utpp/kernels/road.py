@@ -187,10 +187,11 @@ def pack_table(
     parts = [np.asarray(p, dtype=np.float64).reshape(-1) for p in parts]
     offsets = np.concatenate(([0], np.cumsum([p.size for p in parts])))
     data = np.concatenate(parts)
-    o = [int(v) for v in offsets[1:-1]]
+    o_knots, o_coef, o_inv_h, o_arc, o_lo, o_hi, o_wp_s, o_wp_xy = (int(v) for v in offsets[1:-1])
     return RoadTable(
         int(kind), bool(closed), float(length), int(mode), float(straight), float(error),
-        float(speed_max), len(inv_h), len(wp_s), *o, data,
+        float(speed_max), len(inv_h), len(wp_s),
+        o_knots, o_coef, o_inv_h, o_arc, o_lo, o_hi, o_wp_s, o_wp_xy, data,
     )  # fmt: skip
 
 

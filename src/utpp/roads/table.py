@@ -264,7 +264,7 @@ def build_table(road: object) -> RoadTable:
     """The :class:`RoadTable` of a :class:`~utpp.roads.Road` (its ``table``), with a clear
     error for anything else."""
     try:
-        table = road.table  # type: ignore[attr-defined]
+        table = road.table  # type: ignore[attr-defined]  # any object; refused just below
     except AttributeError:
         table = None
     if isinstance(table, RoadTable):

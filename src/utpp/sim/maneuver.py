@@ -186,7 +186,8 @@ class PathSegment:
     def road(self, lookahead_point: str = "exact") -> CurveRoad:
         """The segment as a road in its order of travel (straight pieces between the points,
         :class:`~utpp.roads.curve.Polyline`)."""
-        return CurveRoad(Polyline(self.points), lookahead_point)  # type: ignore[arg-type]
+        point: Any = lookahead_point  # a config string; CurveRoad refuses another than its two
+        return CurveRoad(Polyline(self.points), point)
 
 
 def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -235,8 +236,8 @@ def split_at_cusps(
             raise ManeuverError(f"directions must have shape ({len(p)},), got {d.shape}")
         bad = ~np.isin(d, (1, -1))
         if np.any(bad):
-            k = int(np.argmax(bad))
-            raise ManeuverError(f"direction = {d[k].item()!r}: must be 1 or -1", k)
+            first = int(np.argmax(bad))
+            raise ManeuverError(f"direction = {d[first].item()!r}: must be 1 or -1", first)
     # keep the last of each run of equal points
     keep = np.append(np.any(np.diff(p, axis=0) != 0.0, axis=1), True)
     rows = np.flatnonzero(keep)

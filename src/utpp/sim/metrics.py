@@ -20,6 +20,7 @@ run finishes, so metrics-only simulations need no trajectory memory.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -150,7 +151,7 @@ def _check_fallback(fallback: ArrayLike | None, runs: int) -> NDArray[np.int64]:
 
 
 def _readonly(arr: ArrayLike, dtype: type) -> NDArray:
-    out = np.array(arr, dtype=dtype, copy=True)
+    out: NDArray = np.array(arr, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out
 
@@ -407,7 +408,7 @@ def metrics_from_columns(
     """:class:`RunMetrics` from the ``(runs, N_METRICS)`` output of
     :func:`utpp.kernels.metrics.run_metrics_into` (``lengths``: rows of each run;
     ``n_samples`` is the longest)."""
-    cols = {name: columns[:, j] for j, name in enumerate(METRIC_NAMES)}
+    cols: dict[str, NDArray[Any]] = {name: columns[:, j] for j, name in enumerate(METRIC_NAMES)}
     cols["settled"] = cols["settled"] == 1.0
     cols["fallback_count"] = cols["fallback_count"].astype(np.int64)
     return RunMetrics(

@@ -235,7 +235,7 @@ def remove_stale(folder: str | os.PathLike[str]) -> list[Path]:
     tag and a process id) made on this host by a process that no longer exists; errors are
     ignored (a stale entry is harmless). Returns what was removed.
     """
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(folder))
     except OSError:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Iterator
-from typing import IO
+from typing import IO, Any
 
 from tqdm.auto import tqdm
 from tqdm.std import tqdm as _terminal_tqdm
@@ -132,11 +132,11 @@ class Progress:
 
 @contextlib.contextmanager
 def tracker(
-    label: str, total: int | None = None, unit: str = "runs", **kwargs: object
+    label: str, total: int | None = None, unit: str = "runs", **kwargs: Any
 ) -> Iterator[Progress]:
     """A :class:`Progress` that, while the ``with`` runs, also counts the runs the simulator
     reports (:func:`runs_done`) when ``unit`` is ``"runs"``."""
-    bar = Progress(label, total, unit, **kwargs)  # type: ignore[arg-type]
+    bar = Progress(label, total, unit, **kwargs)
     _ACTIVE.append(bar)
     try:
         yield bar

@@ -133,7 +133,7 @@ class SimulationResult:
     @property
     def time(self) -> NDArray[np.float64]:
         """Sample times ``j dt`` [s], shape (steps + 1,)."""
-        return np.arange(self.steps + 1) * self.dt
+        return np.arange(self.steps + 1, dtype=np.float64) * self.dt
 
     @property
     def row_counts(self) -> NDArray[np.int64]:

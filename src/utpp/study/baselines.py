@@ -306,7 +306,9 @@ def _document(
         + " |",
         "|---|---|" + "---|" * len(ADAPTIVE),
     ]
-    helped, hurt, same = [], [], []
+    helped: list[str] = []
+    hurt: list[str] = []
+    same: list[str] = []
     for sc in scenarios:
         cells = []
         for name, ci in adaptive[sc.key].items():

@@ -166,13 +166,13 @@ def frontier_table(
         if np.any(sel):
             own[sel] = dominated(x[sel], y[sel])
     out: dict[str, np.ndarray] = {}
-    for k, v in cols.items():
+    for k, values in cols.items():
         if k == "cell":
-            out[k] = np.asarray(v, dtype=np.int64)
+            out[k] = np.asarray(values, dtype=np.int64)
         elif k.endswith(("_mean", "_low", "_high")):
-            out[k] = np.asarray(v, dtype=np.float64)
+            out[k] = np.asarray(values, dtype=np.float64)
         else:
-            out[k] = np.asarray(v, dtype=str)
+            out[k] = np.asarray(values, dtype=str)
     out["dominated"] = np.where(flags, "yes", "no")
     out["dominated_in_controller"] = np.where(own, "yes", "no")
     return out

@@ -431,7 +431,8 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
         ctrl_s, _ = controller_vector(so.controller)
         a_u, _ = steer_batch(table, ctrl_u, poses, speed, stations, factor, True)
         a_s, _ = steer_batch(table, ctrl_s, poses, speed, stations, factor, True)
-        d = exp.controller.pursuit.lookahead_distance(speed)
+        utpp: Any = exp.controller  # controller.type = "utpp" above
+        d = utpp.pursuit.lookahead_distance(speed)
         joints = _curvature_jumps(table)
         classes = []
         for (x, y, yaw), s0 in zip(poses, stations, strict=True):
@@ -456,12 +457,12 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
             classes.append("near tangency" if cos < math.sin(math.radians(10.0)) else "elsewhere")
         gap = np.degrees(np.abs(a_u - a_s))
         cls = np.asarray(classes)
-        for c in ("elsewhere", "near tangency", "joint", "road end", "fallback branch"):
-            sel = cls == c
+        for where in ("elsewhere", "near tangency", "joint", "road end", "fallback branch"):
+            sel = cls == where
             if not np.any(sel):
                 continue
             g = gap[sel]
-            rows.append({"case": name, "where": c, "poses": int(sel.sum()),
+            rows.append({"case": name, "where": where, "poses": int(sel.sum()),
                          "median_deg": float(np.median(g)), "p99_deg": float(np.quantile(g, 0.99)),
                          "max_deg": float(np.max(g))})  # fmt: skip
     return rows

@@ -322,7 +322,7 @@ def plan_sweep(
         Naming the key and value (or the cell) that fails.
     """
     if all(isinstance(p, SweepParam) for p in params) and params:
-        plist: list[SweepParam] = list(params)  # type: ignore[arg-type]
+        plist = [p for p in params if isinstance(p, SweepParam)]  # all of them
     else:
         plist = parse_params([str(p) for p in params])
     if seed is not None:

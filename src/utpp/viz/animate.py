@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -205,7 +205,8 @@ def animate(
         bar.update(frame + 1)
 
     animation = manim.FuncAnimation(fig, draw, frames=len(steps), blit=False, repeat=False)
-    writer = manim.PillowWriter(fps=fps) if suffix == ".gif" else manim.FFMpegWriter(fps=fps)
+    rate: Any = fps  # matplotlib's stubs say int; both writers take a float rate
+    writer = manim.PillowWriter(fps=rate) if suffix == ".gif" else manim.FFMpegWriter(fps=rate)
     with atomic_file(out) as tmp:
         animation.save(str(tmp), writer=writer, dpi=dpi)
     bar.close()

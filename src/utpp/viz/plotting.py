@@ -43,7 +43,9 @@ CASE_COLORS = {"PP w/o noise": "tab:red", "PP w/ noise": "tab:blue", "UTPP w/ no
 ROAD_COLOR = "tab:green"
 
 
-def _bounds(results: Mapping[str, SimulationResult], margin: float = 1.0) -> tuple[float, ...]:
+def _bounds(
+    results: Mapping[str, SimulationResult], margin: float = 1.0
+) -> tuple[float, float, float, float]:
     xy = np.concatenate([r.poses[..., :2].reshape(-1, 2) for r in results.values()])
     lo, hi = np.nanmin(xy, axis=0) - margin, np.nanmax(xy, axis=0) + margin  # NaN: ended runs
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])

@@ -24,6 +24,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -186,7 +187,8 @@ class RoadOutline:
 
 def _lane_edges(curve: LaneCurve, u: NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray] | None:
     """Left and right borders of an OpenDRIVE lane at curve stations ``u``, or None."""
-    road, chain = curve.road, curve.chain
+    road: Any = curve.road  # an opendrive.Road and its LaneChain (typed object in LaneCurve)
+    chain: Any = curve.chain
     if chain.reference or not any(chain.lane_ids):
         return None
     s = np.clip(curve.start + u, chain.s_start, chain.s_end)
