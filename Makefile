@@ -1,15 +1,21 @@
-# Two entry points: `make demo` (reproduce the paper's figures) and `make test` (lint + tests).
-# Each creates the virtual environment .venv on first use.
+# Two entry points: `make demo` (reproduce the paper's figures) and `make test` (lint, type
+# check, tests, and the smoke test of the built wheel). Each creates the virtual environment
+# .venv on first use, with $(PYTHON) (`make test PYTHON=python3.12`; a .venv of another Python
+# version is made anew).
 PYTHON ?= python3.11
+SMOKE_PYTHON ?= $(PYTHON)
 VENV := .venv
 BIN := $(VENV)/bin
-LINTED := src tests $(wildcard bench examples)
-STAMP := $(VENV)/.installed
+LINTED := src tests tools $(wildcard bench examples)
+PYVER := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])')
+STAMP := $(VENV)/.installed-$(PYVER)
 
-.PHONY: demo test lint format bench clean
+.PHONY: demo test lint typecheck smoke format bench clean
 
 $(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	@test -n "$(PYVER)" || { echo "make: $(PYTHON) does not run" >&2; exit 1; }
+	test "$$($(BIN)/python -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)" \
+		= "$(PYVER)" || { rm -rf $(VENV) && $(PYTHON) -m venv $(VENV); }
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
@@ -26,8 +32,17 @@ lint: $(STAMP)
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/ruff format --check $(LINTED)
 
-test: lint
+typecheck: $(STAMP)
+	$(BIN)/mypy  # the files and options are in pyproject.toml
+
+test: lint typecheck
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	$(MAKE) smoke
+
+# the wheel built, installed into a fresh venv in a temporary folder and every command run
+# from an empty folder (tools/smoke.py); SMOKE_PYTHON is the venv's interpreter
+smoke:
+	$(PYTHON) tools/smoke.py --python $(SMOKE_PYTHON)
 
 format: $(STAMP)
 	$(BIN)/ruff check --fix $(LINTED)
@@ -44,5 +59,6 @@ bench: $(STAMP)
 	$(BIN)/python bench/gym_throughput.py
 
 clean:
-	rm -rf $(VENV) results build dist .pytest_cache
+	rm -rf $(VENV) results build dist .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $${TMPDIR:-/tmp}/utpp-smoke-*  # folders of a smoke test that was killed or --keep
 	find src tests -name __pycache__ -prune -exec rm -rf {} +  # numba's compiled caches too
