@@ -212,7 +212,7 @@ class Smoke:
         small = path.with_name(f"{name}_small.toml")
         small.write_text("\n".join(lines) + "\n")
         sim = tomllib.loads(small.read_text())["simulation"]
-        if (sim["runs"], sim["steps"]) != (runs, steps):
+        if (sim.get("runs"), sim.get("steps")) != (runs, steps):
             raise StepFailed(f"could not set runs/steps in {small}: {sim}")
         return small
 
