@@ -17,6 +17,7 @@ import argparse
 import csv
 import os
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -53,7 +54,7 @@ class Smoke:
 
     def step(self, name: str, body: Callable[[], str | None]) -> bool:
         """Run one step; record its time and outcome; never raise."""
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), _children_cpu()
         try:
             note = body() or ""
             ok = True
@@ -61,10 +62,10 @@ class Smoke:
             note, ok = str(exc), False
         except Exception as exc:  # a bug of this script or an unexpected failure: report it
             note, ok = f"{type(exc).__name__}: {exc}", False
-        took = time.perf_counter() - start
+        took, cpu = time.perf_counter() - start, _children_cpu() - cpu
         self.results.append((name, ok, took, note))
         status = "ok  " if ok else "FAIL"
-        line = f"[{status}] {name} ({took:.1f} s)"
+        line = f"[{status}] {name} ({took:.1f} s, {cpu:.1f} s CPU)"
         if note:
             line += f": {note}" if ok else f"\n       FAIL {name}: {note}"
         print(line, flush=True)
@@ -375,6 +376,13 @@ class Smoke:
         return f"checked {len(self.result_folders)} result folders"
 
 
+def _children_cpu() -> float:
+    """CPU seconds of the finished child processes (a measure that a busy machine does not
+    inflate as it does the wall time)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def nonempty(path: Path) -> None:
     if not path.is_file():
         raise StepFailed(f"{path} was not written")
@@ -423,10 +431,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             commands(s)
     finally:
         failed = [name for name, ok, _, _ in s.results if not ok]
-        total = time.perf_counter() - start
-        print(
-            f"smoke: {len(s.results) - len(failed)} of {len(s.results)} steps ok in {total:.0f} s"
-        )
+        total, cpu = time.perf_counter() - start, _children_cpu()
+        ok = len(s.results) - len(failed)
+        print(f"smoke: {ok} of {len(s.results)} steps ok in {total:.0f} s ({cpu:.0f} s CPU)")
         if failed:
             print("smoke: FAILED steps: " + "; ".join(failed))
         if args.keep:
