@@ -145,7 +145,7 @@ def _cholesky(matrix: NDArray[np.float64], what: str) -> NDArray[np.float64]:
     variance of a filter measuring with the paper's sigma_x = 0), the factor of the matrix
     plus ``(1e-12 trace + 1e-300) I``; ValueError naming ``what`` if that fails too."""
     try:
-        return np.linalg.cholesky(matrix)
+        return np.asarray(np.linalg.cholesky(matrix), dtype=np.float64)
     except np.linalg.LinAlgError:
         pass
     jitter = 1e-12 * np.trace(matrix, axis1=-2, axis2=-1)[..., None, None] + 1e-300
