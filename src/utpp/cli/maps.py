@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from utpp.errors import ConfigError
-from utpp.roads import routes
+from utpp.roads import listing
 from utpp.roads import tools as roadtools
 from utpp.sim.output import check_output
 
@@ -18,7 +18,7 @@ def roads(args: argparse.Namespace) -> int:
     if args.file.suffix.lower() in (".xml", ".osm"):  # CommonRoad, Lanelet2
         try:
             step = roadtools.parse_step(args.step)
-            text = routes.map_roads_command(args.file, args.road, step, args.csv, args.origin)
+            text = listing.map_roads_command(args.file, args.road, step, args.csv, args.origin)
         except ValueError as exc:  # a refused --origin or map file
             raise ConfigError(str(exc)) from None
     else:
