@@ -119,7 +119,8 @@ class Tracker:
         limits[3] = self.dt
         self._limits = limits
         if self._ctrl[kc.C_TYPE] != kc.ControlLaw.STANLEY:
-            getattr(controller, "pursuit", controller).lookahead_distance(self.speed)
+            pursuit: Any = getattr(controller, "pursuit", controller)
+            pursuit.lookahead_distance(self.speed)
         self._start = None if start_pose is None else _pose(start_pose, "start_pose")
         self._state = np.zeros(4)
         self.reset()
@@ -149,7 +150,7 @@ class Tracker:
         """The experiment's start pose ``(x, y, yaw)`` [m, m, rad]."""
         if self._start is None:
             raise ParameterError("this Tracker was built without a start_pose")
-        return tuple(float(v) for v in self._start)  # type: ignore[return-value]
+        return self._start
 
     @property
     def station(self) -> float:
@@ -205,7 +206,8 @@ class Tracker:
 
 def _pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
     try:
-        x, y, yaw = (float(v) for v in value)  # type: ignore[union-attr]
+        items: Any = value  # any three numbers; what is not is refused just below
+        x, y, yaw = (float(v) for v in items)
     except (TypeError, ValueError):
         raise ParameterError(f"{name} must be three numbers (x, y, yaw), got {value!r}") from None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
