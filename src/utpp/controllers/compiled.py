@@ -35,7 +35,7 @@ def controller_vector(controller: object) -> tuple[NDArray[np.float64], NDArray[
     """
     registry.lookup(controller)
     v = np.zeros(codes.C_SIZE)
-    factor = controller.pack(v)  # type: ignore[attr-defined]
+    factor = controller.pack(v)  # type: ignore[attr-defined]  # typed object; UTPP/MC-PP/CI-PP
     if factor is None:
         factor = np.zeros((3, 3))
     return v, np.ascontiguousarray(factor, dtype=np.float64)

@@ -242,7 +242,7 @@ def _route_network(file: str, strict: bool) -> tuple[object, object]:
         while len(_NETWORKS) >= 2:
             del _NETWORKS[next(iter(_NETWORKS))]
         _NETWORKS[key] = (network, RouteNetwork(network))
-    return _NETWORKS[key]  # type: ignore[return-value]
+    return _NETWORKS[key]  # type: ignore[return-value]  # values are (network, routes) pairs
 
 
 def route_curve_from_table(table: Mapping[str, Any]) -> Curve:
@@ -257,9 +257,9 @@ def route_curve_from_table(table: Mapping[str, Any]) -> Curve:
             start = table.get("road_id")
             if start is None:
                 raise RouteError("route_to needs road_id, the road the route starts on")
-            legs = routes.shortest_route(start, lane, table["route_to"])  # type: ignore[attr-defined]
+            legs = routes.shortest_route(start, lane, table["route_to"])  # type: ignore[attr-defined]  # routes: object
         else:
-            legs = routes.route(table["route"], lane)  # type: ignore[attr-defined]
+            legs = routes.route(table["route"], lane)  # type: ignore[attr-defined]  # routes: object
         return opendrive_route_curve(network, legs)
     lanelet_id, route = table.get("lanelet_id"), table.get("route")
     if kind == "commonroad":

@@ -109,12 +109,12 @@ def within(low: float, high: float, unit: str, reason: str, *, open_low: bool = 
 def with_schema(check: Check, **schema: Any) -> Check:
     """``check`` with the JSON Schema keywords it enforces attached as ``check.schema``
     (``with_schema(lambda v: ..., minimum=0)``); returns ``check``."""
-    check.schema = schema  # type: ignore[attr-defined]
+    check.schema = schema  # type: ignore[attr-defined]  # an attribute set on a function
     return check
 
 
-positive.schema = {"exclusiveMinimum": 0}  # type: ignore[attr-defined]
-non_negative.schema = {"minimum": 0}  # type: ignore[attr-defined]
+positive.schema = {"exclusiveMinimum": 0}  # type: ignore[attr-defined]  # on a function
+non_negative.schema = {"minimum": 0}  # type: ignore[attr-defined]  # on a function
 
 
 MAX_COORDINATE = 1e7

@@ -212,7 +212,7 @@ def opendrive_route_curve(network: object, legs: Sequence[object]) -> ChainedCur
     pieces: list[Curve] = []
     names: list[str] = []
     for leg in legs:
-        road = network.road(leg.road_id)  # type: ignore[attr-defined]
+        road = network.road(leg.road_id)  # type: ignore[attr-defined]  # network: object, lazy import
         station = 0.0 if leg.forward else road.length
         lane = LaneCurve(road, leg.entry_lane, closed=False, station=station)
         piece: Curve = lane if leg.forward else ReversedCurve(lane)

@@ -175,7 +175,7 @@ class Road(LaneLinks, RoadChecks):
         before = k < 0
         k = np.maximum(k, 0)
         terms = cubic_terms(self._offset_coefs[k], s - self._offset_starts[k])
-        return tuple(np.where(before, 0.0, term) for term in terms)  # type: ignore[return-value]
+        return tuple(np.where(before, 0.0, term) for term in terms)  # type: ignore[return-value]  # 3 arrays
 
     def lane_offset(self, s: ArrayLike) -> FloatArray:
         """Lateral offset of the centre lane from the reference line [m] ("Lane offset").
@@ -329,7 +329,7 @@ class Road(LaneLinks, RoadChecks):
         curvature = numerator / speed2**1.5
         shape = s.shape
         speed = np.sqrt(speed2)
-        return tuple(v.reshape(shape) for v in (x, y, heading, curvature, speed))  # type: ignore[return-value]
+        return tuple(v.reshape(shape) for v in (x, y, heading, curvature, speed))  # type: ignore[return-value]  # 5 arrays
 
     def lane_derivatives(
         self, s: ArrayLike, lane: int | str | LaneChain
