@@ -4,7 +4,7 @@ Run with ``python bench/big_map.py [--roads N] [--out FILE]``. The map repeats t
 ``data/opendrive/esmini/curves.xodr`` N times (default 6,400, about 60 MB) with new ids, each
 linked to the next. Measured, each in a fresh subprocess (wall time and peak memory
 ``ru_maxrss``): plain ``xml.etree.ElementTree.parse`` of the file, the listing
-(``utpp roads FILE``, :func:`utpp.roads.tools.roads_command`) and a 1-road build (the
+(``utpp roads FILE``, :func:`utpp.viz.roads.roads_command`) and a 1-road build (the
 ``[road] type = "opendrive"`` path of ``utpp simulate``:
 :func:`utpp.roads.files.curve_from_table` for one lane of one road). Bars: listing and
 1-road build each within 3x the parse time, peak memory under 4x the file size.
@@ -59,7 +59,7 @@ if mode == "parse":
     t0 = time.perf_counter(); ET.parse(path); t = time.perf_counter() - t0
 elif mode == "list":
     import io, contextlib
-    from utpp.roads.tools import roads_command
+    from utpp.viz.roads import roads_command
     t0 = time.perf_counter()
     with contextlib.redirect_stderr(io.StringIO()):
         out = roads_command(path)

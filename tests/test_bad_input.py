@@ -21,7 +21,8 @@ from utpp.roads.curve import Polyline
 from utpp.roads.opendrive import OpenDriveError, OpenDriveWarning, read_opendrive
 from utpp.sim.config import ConfigError, build_experiment, build_road, dump_config, parse_config
 from utpp.sim.examples import MAPS
-from utpp.study.experiments import result_metrics, run_config, summarize
+from utpp.sim.simulate import result_metrics
+from utpp.study.experiments import run_config, summarize
 
 DATA = MAPS / "opendrive"
 CURVES = DATA / "esmini" / "curves.xodr"  # one open road, 1154.4 m, no laneOffset

@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 
 from utpp.roads import opendrive
-from utpp.roads import tools as roadtools
 from utpp.roads.files import curve_from_table
 from utpp.roads.opendrive import (
     OpenDriveError,
@@ -26,6 +25,7 @@ from utpp.roads.opendrive import (
 )
 from utpp.roads.opendrive import reader as odr_reader
 from utpp.sim.examples import MAPS
+from utpp.viz import roads as roadtools
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = MAPS / "opendrive"

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.roads import tools as roadtools
 from utpp.roads.curve import LaneCurve
 from utpp.roads.opendrive import (
     JOIN_TOLERANCE,
@@ -27,6 +26,7 @@ from utpp.roads.opendrive import (
 )
 from utpp.sim.config import ConfigError, build_experiment, load_config
 from utpp.sim.examples import MAPS
+from utpp.viz import roads as roadtools
 
 DATA = MAPS / "opendrive"
 TWO_PLUS_ONE = DATA / "esmini" / "two_plus_one.xodr"

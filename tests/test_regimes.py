@@ -120,7 +120,7 @@ def _cells(shift):
 
 
 def test_second_order_words_follow_the_cells():
-    from utpp.study.regimes import _second_order_words
+    from utpp.study.regime_document import _second_order_words
 
     parts = [
         {"case": "c", "where": "elsewhere", "poses": 9, "max_deg": 1e-6},
@@ -135,7 +135,8 @@ def test_second_order_words_follow_the_cells():
 
 
 def test_tangency_words_follow_the_probe():
-    from utpp.study.regimes import _tangency_words, tangency_probe
+    from utpp.study.regime_document import _tangency_words
+    from utpp.study.regimes import tangency_probe
 
     probe = tangency_probe()
     near = [{"case": "c", "where": "near tangency", "poses": 39, "max_deg": 178.0}]
@@ -155,7 +156,7 @@ def test_tangency_words_follow_the_probe():
 def test_short_answer_with_a_win_keeps_the_parting_rows():
     from types import SimpleNamespace
 
-    from utpp.study.regimes import _short_answer
+    from utpp.study.regime_document import _short_answer
 
     win = SimpleNamespace(
         cell="a", controller="CI-PP", verdict="smaller", holm=SimpleNamespace(mean=-0.001),

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.roads import tools as roadtools
 from utpp.roads.opendrive import read_opendrive
 from utpp.sim.examples import MAPS
+from utpp.viz import roads as roadtools
 from utpp.viz.plotting import road_lanes_figure
 
 DATA = MAPS / "opendrive"

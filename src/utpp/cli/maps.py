@@ -7,8 +7,8 @@ import sys
 
 from utpp.errors import ConfigError
 from utpp.roads import listing
-from utpp.roads import tools as roadtools
 from utpp.sim.output import check_output
+from utpp.viz import roads as roadtools
 
 __all__ = ["plot_road", "roads"]
 

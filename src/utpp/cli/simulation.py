@@ -23,7 +23,7 @@ def simulate(args: argparse.Namespace) -> int:
     with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
         if config.road["type"] == "maneuver":  # cusps: segment by segment
             moves = maneuver.run_maneuver(config)
-            written = maneuver.write_maneuver(args.out, config, moves, args.trajectories)
+            written = experiments.write_maneuver(args.out, config, moves, args.trajectories)
             print(maneuver.describe(moves))
         else:
             result = experiments.run_config(config)

@@ -14,7 +14,7 @@ from utpp.sim.progress import tracker
 from utpp.study import baselines as baseline_study
 from utpp.study import compare as comparing
 from utpp.study import frontier as frontiers
-from utpp.study import paper, regimes
+from utpp.study import paper, regime_document
 from utpp.study import sweep as sweeping
 
 __all__ = ["baselines", "compare", "matched_line", "study", "sweep"]
@@ -98,7 +98,9 @@ def study(args: argparse.Namespace) -> int:
         if args.runs is not None:
             at_least(("--runs", args.runs, 2))
         with tracker("regimes"):
-            path = regimes.run_regimes(args.out, runs=args.runs, seed=args.seed, quick=args.quick)
+            path = regime_document.run_regimes(
+                args.out, runs=args.runs, seed=args.seed, quick=args.quick
+            )
         print(f"wrote {path}")
         return 0
     runs = 1000 if args.runs is None else args.runs

@@ -1,6 +1,6 @@
 """What ``utpp roads`` prints for a lanelet map: a CommonRoad (``.xml``) or Lanelet2
 (``.osm``) file's lanelets, or one lanelet's centre line (the OpenDRIVE listings are
-:mod:`utpp.roads.tools`)."""
+:mod:`utpp.viz.roads`)."""
 
 from __future__ import annotations
 

@@ -131,7 +131,6 @@ __all__ = [
     "simulate_maneuver",
     "split_at_cusps",
     "travel_poses",
-    "write_maneuver",
 ]
 
 CUSP_DEG = 120.0
@@ -776,62 +775,3 @@ def maneuver_tables(result: ManeuverResult) -> tuple[dict[str, Any], dict[str, A
 
 
 _TRAJ = ("run", "segment", "direction", "step", "t", "x", "y", "yaw", "steer", "lateral")
-
-
-def write_maneuver(
-    out_dir: Path, config: Any, result: ManeuverResult, trajectories: str
-) -> list[Path]:
-    """Write ``config.toml``, ``trajectories.csv`` (or ``.npz``, or none), ``metrics.csv``
-    (one row per run and segment), ``summary.json`` (per segment: direction, length, waypoint
-    rows, runs that reached the cusp, means with 95% intervals) and ``maneuver.png``; the
-    waypoint file is copied to ``road/`` and named relative to the folder, with its SHA-256
-    (:mod:`utpp.sim.inputs`)."""
-    from utpp.sim.inputs import FolderInputs
-    from utpp.sim.output import atomic_output, provenance, write_json, write_table
-    from utpp.study.experiments import summarize
-    from utpp.viz.plotting import maneuver_figure, save_figure
-
-    if trajectories not in ("csv", "npz", "none"):
-        raise ParameterError(
-            f"trajectory format must be 'csv', 'npz' or 'none', got {trajectories!r}"
-        )
-    traj, metrics = maneuver_tables(result)
-    reached = result.reached_end
-    inputs = FolderInputs()
-    with atomic_output(out_dir) as stage:
-        (stage / "config.toml").write_text(inputs.toml(config), encoding="utf-8")
-        if trajectories == "csv":
-            write_table(stage / "trajectories.csv", traj)
-        elif trajectories == "npz":
-            np.savez_compressed(stage / "trajectories.npz", **traj)
-        write_table(stage / "metrics.csv", metrics)
-        write_json(
-            stage / "summary.json",
-            {
-                **provenance(),
-                "seed": result.seed,
-                "runs": result.runs,
-                "dt": result.dt,
-                "segments": [
-                    {
-                        "segment": j,
-                        "direction": seg.direction,
-                        "length": seg.length,
-                        "waypoint_rows": list(seg.rows),
-                        "seed": segment_seed(result.seed, j),
-                        "runs_reached_end": int(reached[:, j].sum()),
-                        "fallback_steps": int(r.fallback.sum()),
-                        "metrics": summarize(m),
-                    }
-                    for j, (seg, r, m) in enumerate(
-                        zip(result.segments, result.results, result.metrics(), strict=True)
-                    )
-                ],
-                "config": inputs.portable(config),
-            },
-        )
-        label = str(config.controller["type"]).upper()
-        save_figure(maneuver_figure({label: result}), str(stage / "maneuver.png"))
-        inputs.write(stage)
-        written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
-    return [out_dir / name for name in written]

@@ -73,6 +73,7 @@ __all__ = [
     "claim_output",
     "make_folder",
     "remove_stale",
+    "sanitize_label",
     "write_json",
     "write_table",
     "write_trajectories",
@@ -573,3 +574,9 @@ def write_json(path: Path, data: Mapping[str, Any]) -> None:
         raise TypeError(f"cannot write {type(obj).__name__} to JSON")
 
     path.write_text(json.dumps(data, indent=2, sort_keys=True, default=default) + "\n")
+
+
+def sanitize_label(label: str) -> str:
+    """A file-name-safe form of a label: runs of characters outside ``[A-Za-z0-9._-]``
+    become ``_`` (``utpp:ut.alpha=1`` -> ``utpp_ut.alpha_1``)."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", label).strip("_") or "controller"

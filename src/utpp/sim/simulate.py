@@ -39,13 +39,26 @@ from utpp.kernels.codes import VehicleModel
 from utpp.kernels.road import RoadTable
 from utpp.roads.base import Road
 from utpp.roads.table import build_table, start_stations
-from utpp.sim.metrics import LANE_HALF_WIDTH, SETTLE_BAND, RunMetrics, metrics_from_columns
+from utpp.sim.metrics import (
+    LANE_HALF_WIDTH,
+    SETTLE_BAND,
+    RunMetrics,
+    metrics_from_columns,
+    run_metrics,
+)
 from utpp.sim.progress import runs_done
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.vehicles.kinematic import Actuator, Vehicle
 
-__all__ = ["Controller", "SimulationResult", "TooLargeError", "available_memory", "simulate"]
+__all__ = [
+    "Controller",
+    "SimulationResult",
+    "TooLargeError",
+    "available_memory",
+    "result_metrics",
+    "simulate",
+]
 
 """Default settling band [m] and lane half width [m] of the streamed metrics."""
 
@@ -486,4 +499,16 @@ def _result(
         ),
         station=np.ascontiguousarray(r[..., kl.R_STATION]),
         rows=n_rows.copy(),
+    )
+
+
+def result_metrics(result: SimulationResult) -> RunMetrics:
+    """Per-run metrics (:mod:`utpp.sim.metrics`) of a simulation result."""
+    return run_metrics(
+        result.lateral,
+        result.heading_error,
+        result.steer,
+        result.dt,
+        fallback=result.fallback_count,
+        rows=result.rows,
     )

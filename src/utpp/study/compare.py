@@ -79,9 +79,8 @@ from utpp.sim.config import (
 )
 from utpp.sim.inputs import FolderInputs
 from utpp.sim.metrics import METRIC_DISPLAY, METRIC_NAMES, METRIC_UNITS, RunMetrics
-from utpp.sim.output import atomic_output, provenance, write_json, write_table
-from utpp.sim.simulate import SimulationResult, simulate
-from utpp.study.experiments import result_metrics
+from utpp.sim.output import atomic_output, provenance, sanitize_label, write_json, write_table
+from utpp.sim.simulate import SimulationResult, result_metrics, simulate
 from utpp.study.stats import Interval, mean_ci, paired_difference_ci, proportion_ci
 
 __all__ = [
@@ -92,7 +91,6 @@ __all__ = [
     "ControllerSpec",
     "compare",
     "parse_specs",
-    "sanitize_label",
     "summary_markdown",
     "summary_table",
     "write_comparison",
@@ -143,12 +141,6 @@ class ControllerSpec:
     def file_stem(self) -> str:
         """The label made safe for file names (see :func:`sanitize_label`)."""
         return sanitize_label(self.label)
-
-
-def sanitize_label(label: str) -> str:
-    """A file-name-safe form of a label: runs of characters outside ``[A-Za-z0-9._-]``
-    become ``_`` (``utpp:ut.alpha=1`` -> ``utpp_ut.alpha_1``)."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", label).strip("_") or "controller"
 
 
 def toml_scalar(text: str) -> Any:

@@ -7,31 +7,29 @@ from typing import Any
 
 import numpy as np
 
+from utpp.errors import ParameterError
 from utpp.sim.config import ExperimentConfig, build_experiment, build_road, dump_config
 from utpp.sim.inputs import FolderInputs
-from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics, run_metrics
+from utpp.sim.maneuver import ManeuverResult, maneuver_tables, segment_seed
+from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics
 from utpp.sim.output import atomic_output, provenance, write_json, write_table, write_trajectories
-from utpp.sim.simulate import SimulationResult, simulate
+from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS, paper_config
+from utpp.sim.simulate import SimulationResult, result_metrics, simulate
 from utpp.study.stats import mean_ci
+from utpp.viz.plotting import maneuver_figure, paper_figure, save_figure, simulation_figure
 
-__all__ = ["reproduce_paper", "result_metrics", "run_config", "summarize", "write_simulation"]
+__all__ = [
+    "reproduce_paper",
+    "run_config",
+    "summarize",
+    "write_maneuver",
+    "write_simulation",
+]
 
 
 def run_config(config: ExperimentConfig) -> SimulationResult:
     """Simulate every run of a validated experiment configuration."""
     return simulate(**build_experiment(config).simulate_kwargs())
-
-
-def result_metrics(result: SimulationResult) -> RunMetrics:
-    """Per-run metrics (:mod:`utpp.sim.metrics`) of a simulation result."""
-    return run_metrics(
-        result.lateral,
-        result.heading_error,
-        result.steer,
-        result.dt,
-        fallback=result.fallback_count,
-        rows=result.rows,
-    )
 
 
 def summarize(metrics: RunMetrics) -> dict[str, dict[str, Any]]:
@@ -61,7 +59,6 @@ def write_simulation(
     with its SHA-256 (:mod:`utpp.sim.inputs`), so the folder reports and re-runs wherever it
     is moved; ``summary.json`` holds the same configuration.
     """
-    from utpp.viz.plotting import save_figure, simulation_figure
 
     metrics = result_metrics(result)
     road = build_road(config.road)
@@ -102,8 +99,6 @@ def reproduce_paper(out_dir: Path, *, runs: int = 100, steps: int = 300, seed: i
     t-intervals. All noisy cases of a road use the same seed, so PP and UTPP see the same
     random numbers. Returns the markdown table.
     """
-    from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS, paper_config
-    from utpp.viz.plotting import paper_figure, save_figure
 
     rows: list[dict[str, Any]] = []
     with atomic_output(out_dir) as stage:
@@ -186,3 +181,57 @@ def _markdown(rows: list[dict[str, Any]], runs: int) -> str:
 
 
 assert set(_TABLE_METRICS) <= set(METRIC_NAMES)
+
+
+def write_maneuver(
+    out_dir: Path, config: Any, result: ManeuverResult, trajectories: str
+) -> list[Path]:
+    """Write ``config.toml``, ``trajectories.csv`` (or ``.npz``, or none), ``metrics.csv``
+    (one row per run and segment), ``summary.json`` (per segment: direction, length, waypoint
+    rows, runs that reached the cusp, means with 95% intervals) and ``maneuver.png``; the
+    waypoint file is copied to ``road/`` and named relative to the folder, with its SHA-256
+    (:mod:`utpp.sim.inputs`)."""
+    if trajectories not in ("csv", "npz", "none"):
+        raise ParameterError(
+            f"trajectory format must be 'csv', 'npz' or 'none', got {trajectories!r}"
+        )
+    traj, metrics = maneuver_tables(result)
+    reached = result.reached_end
+    inputs = FolderInputs()
+    with atomic_output(out_dir) as stage:
+        (stage / "config.toml").write_text(inputs.toml(config), encoding="utf-8")
+        if trajectories == "csv":
+            write_table(stage / "trajectories.csv", traj)
+        elif trajectories == "npz":
+            np.savez_compressed(stage / "trajectories.npz", **traj)
+        write_table(stage / "metrics.csv", metrics)
+        write_json(
+            stage / "summary.json",
+            {
+                **provenance(),
+                "seed": result.seed,
+                "runs": result.runs,
+                "dt": result.dt,
+                "segments": [
+                    {
+                        "segment": j,
+                        "direction": seg.direction,
+                        "length": seg.length,
+                        "waypoint_rows": list(seg.rows),
+                        "seed": segment_seed(result.seed, j),
+                        "runs_reached_end": int(reached[:, j].sum()),
+                        "fallback_steps": int(r.fallback.sum()),
+                        "metrics": summarize(m),
+                    }
+                    for j, (seg, r, m) in enumerate(
+                        zip(result.segments, result.results, result.metrics(), strict=True)
+                    )
+                ],
+                "config": inputs.portable(config),
+            },
+        )
+        label = str(config.controller["type"]).upper()
+        save_figure(maneuver_figure({label: result}), str(stage / "maneuver.png"))
+        inputs.write(stage)
+        written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
+    return [out_dir / name for name in written]

@@ -117,6 +117,7 @@ from utpp.sim.output import (
     make_folder,
     provenance,
     remove_stale,
+    sanitize_label,
     write_json,
     write_table,
 )
@@ -125,7 +126,6 @@ from utpp.study.compare import (
     SUMMARY_COLUMNS,
     compare,
     parse_specs,
-    sanitize_label,
     summary_table,
     toml_scalar,
 )

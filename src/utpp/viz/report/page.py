@@ -27,8 +27,7 @@ from numpy.typing import NDArray
 from utpp import __version__
 from utpp.errors import ParameterError
 from utpp.sim.metrics import LANE_HALF_WIDTH, METRIC_DISPLAY, METRIC_NAMES
-from utpp.sim.output import atomic_file
-from utpp.study.compare import sanitize_label
+from utpp.sim.output import atomic_file, sanitize_label
 from utpp.viz.report.replay import (
     ControllerReplay,
     ReportError,

@@ -40,8 +40,7 @@ from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.table import build_table, frames, project_points
 from utpp.sim.config import ConfigError, ExperimentConfig, build_experiment, load_config
 from utpp.sim.metrics import LANE_HALF_WIDTH, METRIC_NAMES
-from utpp.sim.simulate import SimulationResult, simulate
-from utpp.study.experiments import result_metrics
+from utpp.sim.simulate import SimulationResult, result_metrics, simulate
 
 __all__ = [
     "ControllerReplay",

@@ -47,6 +47,7 @@ from utpp.roads.opendrive import (
     report_discontinuities,
     stream_roads,
 )
+from utpp.viz.plotting import road_lanes_figure, save_figure
 
 __all__ = [
     "DEFAULT_STEP",
@@ -520,8 +521,6 @@ def write_road_figure(
         "reference line" if chain.reference else f"lane {lane_id} ({lane_type(road, chain)})"
         for lane_id, chain in zip(ids, chains, strict=True)
     ]
-
-    from utpp.viz.plotting import road_lanes_figure, save_figure
 
     fig = road_lanes_figure(lanes, labels, title=title or f"road {road.id} {road.name}".strip())
     if reference_line:  # black like lane 0 (both have lane_id 0): dashed, legends redrawn
