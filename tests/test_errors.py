@@ -228,3 +228,20 @@ def test_every_public_name_resolves_and_is_documented():
 def test_an_unknown_name_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'Nope'"):
         utpp.Nope  # noqa: B018
+
+
+def test_schema_command_prints_the_json_schema_of_experiment_files(tmp_path, capsys):
+    import json
+
+    from utpp.cli import main
+    from utpp.sim.config import json_schema
+
+    assert main(["schema"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads(json.dumps(json_schema()))
+    types = [alt["properties"]["type"]["const"] for alt in printed["properties"]["road"]["anyOf"]]
+    assert {"line", "circle", "opendrive", "commonroad", "lanelet2", "maneuver"} <= set(types)
+    assert "pp" in printed["properties"]["controller"]["properties"]["type"]["enum"]
+    out = tmp_path / "schema.json"
+    assert main(["schema", "--out", str(out)]) == 0
+    assert json.loads(out.read_text()) == printed

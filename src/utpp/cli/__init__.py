@@ -236,12 +236,28 @@ def _animate_arguments(ani: argparse.ArgumentParser) -> None:
     ani.add_argument("--max-frames", type=int, default=200, help="frame budget (default 200)")
 
 
+def _schema_arguments(sch: argparse.ArgumentParser) -> None:
+    sch.add_argument(
+        "--out", type=Path, default=None, help="file to write (default: standard output)"
+    )
+
+
 def _examples_arguments(ex: argparse.ArgumentParser) -> None:
     ex.add_argument("name", nargs="?", default=None, help="example to write (see the list)")
     ex.add_argument("--out", type=Path, default=None, help="folder to write it to")
 
 
 COMMANDS: tuple[Command, ...] = (
+    Command(
+        "schema",
+        "the JSON Schema of experiment files (for editors that complete and check them)",
+        _schema_arguments,
+        "utpp.cli.simulation:schema",
+        description="Print (or write to --out) the experiment-file schema as JSON Schema "
+        "(draft 2020-12): every section and key with its type, default and allowed range or "
+        "choices, the controllers and map formats as they are registered.",
+        quiet=False,
+    ),
     Command(
         "examples",
         "list the bundled experiments, or write one (with its maps) to a folder",

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
 
 from utpp.cli import at_least
 from utpp.sim import maneuver
-from utpp.sim.config import load_config
-from utpp.sim.output import check_output, claim_output
+from utpp.sim.config import json_schema, load_config
+from utpp.sim.output import atomic_file, check_output, claim_output
 from utpp.sim.progress import track, tracker
 from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS
 from utpp.study import experiments
@@ -42,4 +45,17 @@ def reproduce(args: argparse.Namespace) -> int:
         )
     print(table)
     print(f"wrote figures and tables to {args.out}")
+    return 0
+
+
+def schema(args: argparse.Namespace) -> int:
+    """``utpp schema [--out FILE]``: the experiment-file schema as JSON Schema."""
+    text = json.dumps(json_schema(), indent=2) + "\n"
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    check_output(args.out, kind="file")
+    with atomic_file(args.out) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")
+    print(f"wrote {args.out}")
     return 0
