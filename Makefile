@@ -37,6 +37,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/throughput.py
 	$(BIN)/python bench/tracker.py
 	$(BIN)/python bench/memory.py
+	$(BIN)/python bench/memory_simulate.py
 	$(BIN)/python bench/opendrive_read.py
 	$(BIN)/python bench/polyline_step.py
 	$(BIN)/python bench/lanelet_step.py

@@ -158,3 +158,31 @@ def test_reproduce_rejects_bad_runs(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path / "p"), "--runs", "1"]) == 2
     assert "--runs" in capsys.readouterr().err
     assert not (tmp_path / "p").exists()
+
+
+def test_no_trajectories_keeps_only_the_figure_runs_and_writes_the_same_metrics(
+    tmp_path, monkeypatch
+):
+    import utpp.cli
+    from utpp import experiments
+
+    cfg = write(
+        tmp_path,
+        EXAMPLE.read_text().replace("runs = 20", "runs = 5").replace("steps = 300", "steps = 30"),
+    )
+    kept = []
+    real = experiments.simulate
+
+    def spy(*args, **kwargs):
+        result = real(*args, **kwargs)
+        kept.append((result.kept_runs, result.runs))
+        return result
+
+    monkeypatch.setattr(experiments, "simulate", spy)
+    monkeypatch.setattr(utpp.cli, "FIGURE_RUNS", 2)
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["simulate", str(cfg), "--out", str(a), "--trajectories", "none"]) == 0
+    assert main(["simulate", str(cfg), "--out", str(b), "--trajectories", "npz"]) == 0
+    assert kept == [(2, 5), (5, 5)]
+    for name in ("metrics.csv", "summary.json"):
+        assert (a / name).read_bytes() == (b / name).read_bytes()

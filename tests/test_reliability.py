@@ -367,9 +367,9 @@ real_run_config, real_compare, real_run_cell = (
     utpp.cli.run_config, utpp.compare.compare, utpp.sweep.run_cell
 )
 
-def run_config(config):
+def run_config(config, **kwargs):
     while True:
-        real_run_config(config)
+        real_run_config(config, **kwargs)
 
 def compare(config, *args, **kwargs):
     while True:

@@ -92,3 +92,33 @@ def test_argument_validation():
         simulate(Line(0, 0, 0), PurePursuit(), Vehicle(), start=START, dt=0.1, steps=3, runs=0)
     with pytest.raises(ValueError, match="start"):
         simulate(Line(0, 0, 0), PurePursuit(), Vehicle(), start=[0, 0], dt=0.1, steps=3)
+
+
+def test_keep_runs_keeps_the_first_runs_and_the_metrics_of_all():
+    ut = UnscentedPurePursuit(PurePursuit(), COV)
+    road = Circle(0.0, 5.0, 5.0)
+    full = run(ut, road, runs=7)
+    part = simulate(
+        road, ut, Vehicle(), start=START, dt=0.1, steps=60, runs=7, seed=3,
+        noise=PaperNoise(COV), keep_runs=3,
+    )  # fmt: skip
+    assert (part.runs, part.kept_runs, part.steps) == (7, 3, full.steps)
+    assert (full.runs, full.kept_runs) == (7, 7)
+    for name in ("poses", "steer", "lateral", "heading_error", "fallback", "station"):
+        np.testing.assert_array_equal(getattr(part, name), getattr(full, name)[:3])
+    np.testing.assert_array_equal(part.row_counts, full.row_counts[:3])
+    assert part.metrics is not None and full.metrics is not None
+    for name, column in full.metrics.as_columns().items():
+        np.testing.assert_array_equal(part.metrics.as_columns()[name], column)
+    # the loop's metrics are those of the result's rows
+    from utpp.metrics import run_metrics
+
+    again = run_metrics(
+        full.lateral, full.heading_error, full.steer, full.dt, fallback=full.fallback_count
+    )
+    for name, column in again.as_columns().items():
+        np.testing.assert_array_equal(full.metrics.as_columns()[name], column)
+    with pytest.raises(ValueError, match="keep_runs"):
+        simulate(road, ut, Vehicle(), start=START, dt=0.1, steps=3, runs=2, keep_runs=0)
+    with pytest.raises(ValueError, match="keep_runs"):
+        simulate(road, ut, Vehicle(), start=START, dt=0.1, steps=3, trajectories=False, keep_runs=1)

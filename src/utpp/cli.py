@@ -11,7 +11,7 @@ from typing import Any
 
 from utpp import __version__
 from utpp.config import ConfigError, load_config
-from utpp.experiments import reproduce_paper, run_config, write_simulation
+from utpp.experiments import FIGURE_RUNS, reproduce_paper, run_config, write_simulation
 from utpp.output import OutputError, check_output, claim_output
 from utpp.progress import begin, track, tracker
 from utpp.simulate import TooLargeError
@@ -303,7 +303,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     written = write_maneuver(args.out, config, moves, args.trajectories)
                     print(describe(moves))
                 else:
-                    result = run_config(config)
+                    # without trajectory files only the runs of the figure keep their rows
+                    keep = FIGURE_RUNS if args.trajectories == "none" else None
+                    result = run_config(config, keep_runs=keep)
                     written = write_simulation(args.out, config, result, args.trajectories)
             print(f"wrote {len(written)} files to {args.out}")
             return 0

@@ -52,6 +52,7 @@ Outputs (:func:`write_comparison`)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import tomllib
@@ -67,6 +68,7 @@ from numpy.typing import NDArray
 from utpp.config import (
     CONTROLLER_TYPES,
     ConfigError,
+    Experiment,
     ExperimentConfig,
     apply_overrides,
     build_experiment,
@@ -147,12 +149,19 @@ _RESERVED = {
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """One controller of a comparison: its label (the spec text) and resolved config."""
+    """One controller of a comparison: its label (the spec text) and resolved config, and
+    the experiment :func:`parse_specs` built from it to validate it (:meth:`built`)."""
 
     label: str
     kind: str
     overrides: tuple[tuple[str, Any], ...]
     config: ExperimentConfig
+    experiment: Experiment | None = dataclasses.field(default=None, compare=False, repr=False)
+
+    def built(self) -> Experiment:
+        """The experiment of :attr:`config`: the one built when the spec was parsed, or a
+        new one for a spec made by hand."""
+        return self.experiment if self.experiment is not None else build_experiment(self.config)
 
     @property
     def file_stem(self) -> str:
@@ -252,7 +261,7 @@ def parse_specs(
             resolved = apply_overrides(
                 config, {**common, "controller.type": kind, **dict(overrides)}
             )
-            build_experiment(resolved)  # cross-field checks now, before any simulation
+            experiment = build_experiment(resolved)  # cross-field checks before simulating
         except ConfigError as exc:
             raise ConfigError(f"controller spec {item!r}: {exc}") from None
         stem = sanitize_label(item)
@@ -263,7 +272,7 @@ def parse_specs(
             )
         labels[item] = kind
         stems[stem] = item
-        out.append(ControllerSpec(item, kind, overrides, resolved))
+        out.append(ControllerSpec(item, kind, overrides, resolved, experiment))
     return out
 
 
@@ -383,7 +392,7 @@ def compare(
     results = []
     reference: SimulationResult | None = None
     for spec in parsed:
-        experiment = build_experiment(spec.config)
+        experiment = spec.built()  # built once, by parse_specs
         result = simulate(**experiment.simulate_kwargs())
         # over time: the rows every run reached (runs on an open road end at its end)
         n = int(result.row_counts.min())
@@ -395,15 +404,16 @@ def compare(
             difference = paired_difference_ci(
                 np.abs(result.lateral[:, :n]), np.abs(reference.lateral[:, :n]), axis=0
             )
+        metrics = result_metrics(result)  # the loop's, computed as the runs ended
         results.append(
             ControllerResult(
                 spec=spec,
-                metrics=result_metrics(result),
+                metrics=metrics,
                 time=result.time[:n],
                 abs_lateral=mean_ci(np.abs(result.lateral[:, :n]), axis=0),
                 paths=result.poses[:MAX_PATHS, :, :2].copy(),
                 road=experiment.road,
-                fallback_steps=int(result.fallback.sum()),
+                fallback_steps=int(metrics.fallback_count.sum()),
                 abs_lateral_difference=difference,
             )
         )

@@ -13,16 +13,33 @@ from utpp.output import atomic_output, provenance, write_json, write_table, writ
 from utpp.simulate import SimulationResult, simulate
 from utpp.stats import mean_ci
 
-__all__ = ["reproduce_paper", "result_metrics", "run_config", "summarize", "write_simulation"]
+__all__ = [
+    "FIGURE_RUNS",
+    "reproduce_paper",
+    "result_metrics",
+    "run_config",
+    "summarize",
+    "write_simulation",
+]
+
+FIGURE_RUNS = 50
+"""Runs drawn in ``simulation.png`` (:func:`utpp.plotting.simulation_figure`): the runs whose
+trajectories ``utpp simulate --trajectories none`` keeps."""
 
 
-def run_config(config: ExperimentConfig) -> SimulationResult:
-    """Simulate every run of a validated experiment configuration."""
-    return simulate(**build_experiment(config).simulate_kwargs())
+def run_config(config: ExperimentConfig, *, keep_runs: int | None = None) -> SimulationResult:
+    """Simulate every run of a validated experiment configuration; ``keep_runs``: keep the
+    trajectories of the first runs only (:func:`utpp.simulate.simulate`), the metrics of
+    all."""
+    return simulate(**build_experiment(config).simulate_kwargs(), keep_runs=keep_runs)
 
 
 def result_metrics(result: SimulationResult) -> RunMetrics:
-    """Per-run metrics (:mod:`utpp.metrics`) of a simulation result."""
+    """Per-run metrics (:mod:`utpp.metrics`) of a simulation result: those the loop computed
+    as the runs ended (:attr:`SimulationResult.metrics`), computed from the arrays only for a
+    result built without :func:`utpp.simulate.simulate`."""
+    if result.metrics is not None:
+        return result.metrics
     return run_metrics(
         result.lateral,
         result.heading_error,
@@ -54,7 +71,11 @@ def summarize(metrics: RunMetrics) -> dict[str, dict[str, Any]]:
 def write_simulation(
     out_dir: Path, config: ExperimentConfig, result: SimulationResult, trajectories: str
 ) -> list[Path]:
-    """Write ``config.toml``, trajectories, ``metrics.csv``, ``summary.json`` and a figure."""
+    """Write ``config.toml``, trajectories, ``metrics.csv``, ``summary.json`` and a figure.
+
+    The metrics and summary cover every run of ``result.metrics``; the trajectories and the
+    figure, the runs whose rows ``result`` kept (all but for ``run_config(keep_runs=...)``,
+    which ``trajectories="none"`` needs only :data:`FIGURE_RUNS` of)."""
     from utpp.plotting import save_figure, simulation_figure
 
     metrics = result_metrics(result)
@@ -62,22 +83,23 @@ def write_simulation(
     with atomic_output(out_dir) as stage:
         (stage / "config.toml").write_text(dump_config(config), encoding="utf-8")
         write_trajectories(stage / "trajectories", result, trajectories)
-        runs = np.arange(result.first_run, result.first_run + result.runs)
+        runs = np.arange(result.first_run, result.first_run + metrics.runs)
         write_table(stage / "metrics.csv", {"run": runs, **metrics.as_columns()})
         write_json(
             stage / "summary.json",
             {
                 **provenance(),
                 "seed": result.seed,
-                "runs": result.runs,
+                "runs": metrics.runs,
                 "steps": result.steps,
                 "dt": result.dt,
-                "fallback_steps": int(result.fallback.sum()),
+                "fallback_steps": int(metrics.fallback_count.sum()),
                 "metrics": summarize(metrics),
                 "config": config.to_dict(),
             },
         )
-        save_figure(simulation_figure(road, result), str(stage / "simulation.png"))
+        figure = simulation_figure(road, result, max_runs=FIGURE_RUNS)
+        save_figure(figure, str(stage / "simulation.png"))
         written = sorted(p.name for p in stage.iterdir())
     return [out_dir / name for name in written]
 
@@ -115,7 +137,7 @@ def reproduce_paper(out_dir: Path, *, runs: int = 100, steps: int = 300, seed: i
                 for name in _TABLE_METRICS:
                     ci = mean_ci(getattr(metrics, name))
                     row[name] = ci
-                row["fallback_steps"] = int(result.fallback.sum())
+                row["fallback_steps"] = int(metrics.fallback_count.sum())
                 rows.append(row)
             assert road is not None
             caption = _CAPTIONS[road_name].format(steps=steps, seconds=steps * 0.1, seed=seed)

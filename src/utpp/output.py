@@ -514,8 +514,8 @@ def atomic_file(
 
 def trajectory_table(result: SimulationResult) -> dict[str, np.ndarray]:
     """The long-format trajectory columns ``run, step, t, x, y, yaw, steer, lateral``: the
-    valid rows of each run only (a run on an open road ends at the road's end)."""
-    runs, rows = result.runs, result.steps + 1
+    valid rows of each kept run only (a run on an open road ends at the road's end)."""
+    runs, rows = result.kept_runs, result.steps + 1
     valid = (np.arange(rows)[None, :] < result.row_counts[:, None]).ravel()
     columns = {
         "run": np.repeat(np.arange(result.first_run, result.first_run + runs), rows),

@@ -45,6 +45,11 @@ ROAD_COLOR = "tab:green"
 
 def _bounds(results: Mapping[str, SimulationResult], margin: float = 1.0) -> tuple[float, ...]:
     xy = np.concatenate([r.poses[..., :2].reshape(-1, 2) for r in results.values()])
+    return _box(xy, margin)
+
+
+def _box(xy: np.ndarray, margin: float = 1.0) -> tuple[float, ...]:
+    """``(xmin, xmax, ymin, ymax)`` [m] of the points ``xy`` ``(n, 2)``, ``margin`` around."""
     lo, hi = np.nanmin(xy, axis=0) - margin, np.nanmax(xy, axis=0) + margin  # NaN: ended runs
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
@@ -121,11 +126,12 @@ def paper_figure(
 
 
 def simulation_figure(road: Road, result: SimulationResult, *, max_runs: int = 50) -> Figure:
-    """Paths of up to ``max_runs`` runs over the road, and their steering over time."""
+    """Paths of the first ``max_runs`` runs (at most those ``result`` kept) over the road
+    (drawn over the box of those paths), and their steering over time."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8.0, 8.0))
-    shown = min(result.runs, max_runs)
+    shown = min(result.kept_runs, max_runs)
     alpha = 1.0 if shown == 1 else max(0.08, 1.0 / shown**0.5)
-    outline = road.outline(_bounds({"": result}))
+    outline = road.outline(_box(result.poses[:shown, :, :2].reshape(-1, 2)))
     top.plot(outline[:, 0], outline[:, 1], color=ROAD_COLOR, lw=2.5, alpha=0.6, label="road")
     for k in range(shown):
         top.plot(

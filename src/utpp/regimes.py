@@ -325,7 +325,7 @@ def run_cell(regime: Regime, *, runs: int, steps: int, seed: int) -> CellResult:
     out: dict[str, RunMetrics] = {}
     for (_, name), spec in zip(CONTROLLERS, parse_specs(base, _specs(regime), runs=runs),
                                strict=True):  # fmt: skip
-        kwargs = build_experiment(spec.config).simulate_kwargs()
+        kwargs = spec.built().simulate_kwargs()  # built once, by parse_specs
         out[name] = simulate(**kwargs, trajectories=False)
     return CellResult(regime, out, time.perf_counter() - t0)
 

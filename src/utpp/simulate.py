@@ -2,9 +2,11 @@
 
 :func:`simulate` validates its arguments, turns the road, controller, vehicle and noise into
 the flat data of the compiled loop (:mod:`utpp.kernels.loop`) and runs it over the runs in
-chunks, on all cores. It returns the trajectories (:class:`SimulationResult`) or, with
-``trajectories=False``, only the per-run metrics (:class:`utpp.metrics.RunMetrics`), which
-keeps the memory independent of the number of steps.
+chunks, on all cores. The loop computes every run's metrics (:class:`utpp.metrics.RunMetrics`)
+as the run ends, once, from a scratch array of that run. It returns the trajectories with
+those metrics (:class:`SimulationResult`; with ``keep_runs=K`` the trajectories of the first
+``K`` runs only, the metrics of all) or, with ``trajectories=False``, only the metrics: the
+memory then grows with the runs kept, not with the runs simulated times the steps.
 
 Reproducibility
 ---------------
@@ -64,24 +66,26 @@ class Controller(Protocol):
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Trajectories of ``runs`` Monte Carlo runs of up to ``steps`` periods each.
+    """Trajectories of Monte Carlo runs of up to ``steps`` periods each, and their metrics.
 
-    Row ``j`` of every array belongs to ``t = j dt``: the pose then (after the noise redraw,
+    The arrays hold the first :attr:`kept_runs` runs: all :attr:`runs` runs unless
+    :func:`simulate` was given ``keep_runs``; :attr:`metrics` covers every run. Row ``j`` of
+    every array belongs to ``t = j dt``: the pose then (after the noise redraw,
     when noise is on) and the steering computed from it. A run on an open road ends at the
     first row whose station reaches the road's end; its later rows are NaN (False for
     ``fallback``) and :attr:`rows` holds the number of valid rows of each run.
 
     Attributes
     ----------
-    poses : ndarray, shape (runs, steps + 1, 3)
+    poses : ndarray, shape (kept_runs, steps + 1, 3)
         Rear-axle poses ``(x, y, yaw)`` [m, m, rad]; yaw is not wrapped.
-    steer : ndarray, shape (runs, steps + 1)
+    steer : ndarray, shape (kept_runs, steps + 1)
         Steering angle [rad] applied from each pose.
-    lateral : ndarray, shape (runs, steps + 1)
+    lateral : ndarray, shape (kept_runs, steps + 1)
         Signed lateral offset [m] of each pose from the road, left positive.
-    heading_error : ndarray, shape (runs, steps + 1)
+    heading_error : ndarray, shape (kept_runs, steps + 1)
         Yaw minus the road heading at the nearest road point, wrapped to [-pi, pi) [rad].
-    fallback : ndarray of bool, shape (runs, steps + 1)
+    fallback : ndarray of bool, shape (kept_runs, steps + 1)
         Where the controller used the look-ahead fallback.
     dt : float
         Period ``T`` [s].
@@ -89,19 +93,22 @@ class SimulationResult:
         Root seed.
     first_run : int
         Index of the first run of this batch.
-    command : ndarray, shape (runs, steps + 1), or None
+    command : ndarray, shape (kept_runs, steps + 1), or None
         The controller's command [rad] where an actuator changed it into :attr:`steer`.
-    speed : ndarray, shape (runs, steps + 1), or None
+    speed : ndarray, shape (kept_runs, steps + 1), or None
         The regulated speed [m/s] applied after each row; None at constant speed.
-    observed : ndarray, shape (runs, steps + 1, 3), or None
+    observed : ndarray, shape (kept_runs, steps + 1, 3), or None
         The pose the controller was given (measurement model: the perceived measurement, or
         the filter's mean with an estimator); None when it saw the true pose.
-    estimate_cov : ndarray, shape (runs, steps + 1, 3, 3), or None
+    estimate_cov : ndarray, shape (kept_runs, steps + 1, 3, 3), or None
         The filter's covariance [m^2, m^2, rad^2] with an estimator, else None.
-    station : ndarray, shape (runs, steps + 1), or None
+    station : ndarray, shape (kept_runs, steps + 1), or None
         Road station [m] of each pose.
-    rows : ndarray of int64, shape (runs,), or None
-        Valid rows of each run (None: all).
+    rows : ndarray of int64, shape (kept_runs,), or None
+        Valid rows of each kept run (None: all).
+    metrics : RunMetrics or None
+        The per-run metrics of all :attr:`runs` runs, computed by the loop as each run ended
+        (:func:`simulate` always sets them; None in a result built by hand).
     """
 
     poses: NDArray[np.float64]
@@ -118,10 +125,17 @@ class SimulationResult:
     estimate_cov: NDArray[np.float64] | None = None
     station: NDArray[np.float64] | None = None
     rows: NDArray[np.int64] | None = None
+    metrics: RunMetrics | None = None
 
     @property
     def runs(self) -> int:
-        """Number of runs."""
+        """Number of runs simulated (those of :attr:`metrics`, else those of the arrays)."""
+        return self.poses.shape[0] if self.metrics is None else self.metrics.runs
+
+    @property
+    def kept_runs(self) -> int:
+        """Number of runs whose rows the arrays hold: runs ``0 .. kept_runs - 1`` of the
+        batch."""
         return self.poses.shape[0]
 
     @property
@@ -136,14 +150,15 @@ class SimulationResult:
 
     @property
     def row_counts(self) -> NDArray[np.int64]:
-        """Valid rows of each run, shape (runs,)."""
+        """Valid rows of each kept run, shape (kept_runs,)."""
         if self.rows is None:
-            return np.full(self.runs, self.steps + 1, dtype=np.int64)
+            return np.full(self.kept_runs, self.steps + 1, dtype=np.int64)
         return self.rows
 
     @property
     def fallback_count(self) -> NDArray[np.int64]:
-        """Number of rows per run that used the look-ahead fallback, shape (runs,)."""
+        """Number of rows per kept run that used the look-ahead fallback, shape
+        (kept_runs,)."""
         return self.fallback.sum(axis=1)
 
 
@@ -164,14 +179,15 @@ def available_memory() -> int:
     return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
 
 
-def _check_memory(runs: int, steps: int, trajectories: bool, samples: int) -> None:
+def _check_memory(runs: int, steps: int, kept: int, samples: int) -> None:
     """Refuse, before allocating, a batch whose arrays would not fit in the available memory
-    (the trajectories twice: the loop's rows and the result's arrays)."""
+    (the ``kept`` runs' trajectories twice: the loop's rows and the result's arrays)."""
     import numba
 
     need = runs * (kl.N_METRICS + 8) * 8
+    trajectories = kept > 0
     if trajectories:
-        need += 2 * runs * (steps + 1) * kl.R_SIZE * 8
+        need += 2 * kept * (steps + 1) * kl.R_SIZE * 8
     need += numba.get_num_threads() * ((steps + 1) * kl.R_SIZE + 3 * samples) * 8
     have = available_memory()
     if need > 0.8 * have:
@@ -278,6 +294,7 @@ def simulate(
     actuator: Actuator | None = ...,
     estimator: UkfParameters | None = ...,
     trajectories: Literal[True] = ...,
+    keep_runs: int | None = ...,
     settle_band: float = ...,
     lane_half_width: float = ...,
     progress: Callable[[int, int], None] | None = ...,
@@ -300,6 +317,7 @@ def simulate(
     actuator: Actuator | None = ...,
     estimator: UkfParameters | None = ...,
     trajectories: Literal[False],
+    keep_runs: None = ...,
     settle_band: float = ...,
     lane_half_width: float = ...,
     progress: Callable[[int, int], None] | None = ...,
@@ -321,6 +339,7 @@ def simulate(
     actuator: Actuator | None = None,
     estimator: UkfParameters | None = None,
     trajectories: bool = True,
+    keep_runs: int | None = None,
     settle_band: float = SETTLE_BAND,
     lane_half_width: float = LANE_HALF_WIDTH,
     progress: Callable[[int, int], None] | None = None,
@@ -362,6 +381,11 @@ def simulate(
         and the adaptive look-ahead's ``k_sigma`` term then use its covariance.
     trajectories : bool
         False: return only the per-run metrics (memory independent of ``steps``).
+    keep_runs : int, optional
+        With trajectories: keep the rows of the first ``min(keep_runs, runs)`` runs only
+        (>= 1; e.g. the runs a figure draws); the metrics still cover every run. Their arrays
+        are those of a full result cut to its first runs (the same ``steps``, the longest run
+        of the whole batch). Default: all runs.
     settle_band, lane_half_width : float
         [m], for the metrics (:func:`utpp.metrics.run_metrics`).
     progress : callable, optional
@@ -371,7 +395,8 @@ def simulate(
 
     Returns
     -------
-    SimulationResult, or RunMetrics with ``trajectories=False``
+    SimulationResult (with its :attr:`~SimulationResult.metrics`), or RunMetrics with
+    ``trajectories=False``
     """
     if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
@@ -384,8 +409,13 @@ def simulate(
     for name, value in (("settle_band", settle_band), ("lane_half_width", lane_half_width)):
         if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} must be a finite number > 0 m, got {value!r}")
+    kept = 0
+    if trajectories:
+        kept = runs if keep_runs is None else min(_check("keep_runs", keep_runs, 1), runs)
+    elif keep_runs is not None:
+        raise ValueError("keep_runs needs trajectories=True (trajectories=False keeps none)")
     data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
-    _check_memory(runs, steps, trajectories, int(data.ctrl[kc.C_SAMPLES]))
+    _check_memory(runs, steps, kept, int(data.ctrl[kc.C_SAMPLES]))
     q = as_poses(start, "start")
     if q.ndim == 1:
         starts = np.broadcast_to(q, (runs, 3))
@@ -394,7 +424,7 @@ def simulate(
     else:
         raise ValueError(f"start must have shape (3,) or (runs, 3) = ({runs}, 3), got {q.shape}")
     s_starts = start_stations(data.table, starts)
-    rows = np.empty((runs, steps + 1, kl.R_SIZE)) if trajectories else np.empty((0, 0, 0))
+    rows = np.empty((kept, steps + 1, kl.R_SIZE))
     n_rows = np.empty(runs, dtype=np.int64)
     metrics = np.empty((runs, kl.N_METRICS))
     params = np.array([float(dt), float(settle_band), float(lane_half_width)])
@@ -409,9 +439,10 @@ def simulate(
             f"{-int(n_rows[k]) - 1} (even with a jitter of 1e-12 of its trace); check "
             "[estimator] and the measurement covariances"
         )
+    per_run = metrics_from_columns(metrics, n_rows, float(dt), settle_band, lane_half_width)
     if not trajectories:
-        return metrics_from_columns(metrics, n_rows, float(dt), settle_band, lane_half_width)
-    return _result(rows, n_rows, data, float(dt), seed, first_run, noise, actuator)
+        return per_run
+    return _result(rows, n_rows, per_run, data, float(dt), seed, first_run, noise, actuator)
 
 
 def _run_chunks(
@@ -429,17 +460,17 @@ def _run_chunks(
 ) -> None:
     """The compiled loop over chunks of runs of about half a second each, so that an
     interrupt (Ctrl-C) is served within about a second."""
-    runs = n_rows.shape[0]
-    keep = rows.shape[0] > 0
+    runs, kept = n_rows.shape[0], rows.shape[0]
     chunk, done = 16, 0
     while done < runs:
         stop = min(runs, done + chunk)
+        keep = max(0, min(stop, kept) - done)  # rows[done:done + keep]: the chunk's kept runs
         began = time.perf_counter()
         kl.simulate_runs(
             data.table, data.ctrl, data.vehicle, data.noise, data.factors, data.covs,
             seed, first_run + done, steps, np.array(starts[done:stop]),
             np.array(s_starts[done:stop]), keep,
-            rows[done:stop] if keep else rows, n_rows[done:stop], metrics[done:stop], params,
+            rows[done : done + keep], n_rows[done:stop], metrics[done:stop], params,
         )  # fmt: skip
         elapsed = time.perf_counter() - began
         progress(stop - done, runs)
@@ -450,6 +481,7 @@ def _run_chunks(
 def _result(
     rows: NDArray[np.float64],
     n_rows: NDArray[np.int64],
+    metrics: RunMetrics,
     data: LoopData,
     dt: float,
     seed: int,
@@ -457,9 +489,10 @@ def _result(
     noise: PaperNoise | MeasurementNoise | None,
     actuator: Actuator | None,
 ) -> SimulationResult:
-    longest = int(n_rows.max())
+    longest = int(n_rows.max())  # over all runs, kept or not: the same steps either way
+    kept_rows = n_rows[: rows.shape[0]]
     r = rows[:, :longest]
-    valid = np.arange(longest)[None, :] < n_rows[:, None]
+    valid = np.arange(longest)[None, :] < kept_rows[:, None]
     measured = isinstance(noise, MeasurementNoise)
     regulated = actuator is not None and actuator.regulates_speed
     return SimulationResult(
@@ -480,5 +513,6 @@ def _result(
             else None
         ),
         station=np.ascontiguousarray(r[..., kl.R_STATION]),
-        rows=n_rows.copy(),
+        rows=kept_rows.copy(),
+        metrics=metrics,
     )

@@ -130,7 +130,9 @@ def _scalar_or_array(a: NDArray[np.float64]) -> float | NDArray[np.float64]:
 
 
 def _t_interval(d: NDArray[np.float64], level: float, axis: int, method: str) -> Interval:
-    import scipy.stats  # imported on use: it costs 0.5 s to import
+    # the t quantile by scipy.special (what scipy.stats.t.ppf calls, the same bits): the
+    # light module the controllers already import, not scipy.stats (0.5 s and 30 MB)
+    from scipy.special import stdtrit
 
     try:
         d = np.moveaxis(d, axis, 0)
@@ -143,7 +145,7 @@ def _t_interval(d: NDArray[np.float64], level: float, axis: int, method: str) ->
     # With zero spread report the common value exactly (np.mean may round it).
     mean = np.where(zero_spread, d[0], np.mean(d, axis=0))
     s = np.where(zero_spread, 0.0, np.std(d, axis=0, ddof=1))
-    t = scipy.stats.t.ppf(0.5 + level / 2.0, df=n - 1)
+    t = stdtrit(n - 1, 0.5 + level / 2.0)
     half = t * s / math.sqrt(n)
     if np.ndim(zero_spread) == 0 and zero_spread:
         method = f"{method} (zero spread: degenerate)"

@@ -319,14 +319,17 @@ def simulate_runs(
     """Simulate runs ``first_run .. first_run + len(n_rows) - 1`` in parallel.
 
     ``starts`` ``(runs, 3)`` and ``s_starts`` ``(runs,)`` are the start poses and their
-    stations; with ``keep`` the rows go to ``rows_out`` ``(runs, steps + 1, R_SIZE)``;
-    ``metrics_out`` ``(runs, N_METRICS)`` receives each run's metrics
-    (:func:`utpp.kernels.metrics.run_metrics_into` with ``metric_params = (dt, settle_band,
-    lane_half_width)``); ``n_rows`` the number of rows of each run.
+    stations; the rows of the first ``keep`` runs go to ``rows_out`` ``(keep, steps + 1,
+    R_SIZE)`` (rows after a run's end NaN), those of the others to a scratch array of the run
+    that is dropped once its metrics are taken; ``metrics_out`` ``(runs, N_METRICS)``
+    receives each run's metrics as the run ends (:func:`utpp.kernels.metrics.run_metrics_into`
+    with ``metric_params = (dt, settle_band, lane_half_width)``); ``n_rows`` the number of
+    rows of each run.
     """
     runs = n_rows.shape[0]
     for i in prange(runs):
-        buf = rows_out[i] if keep else np.empty((steps + 1, R_SIZE))
+        kept = i < keep
+        buf = rows_out[i] if kept else np.empty((steps + 1, R_SIZE))
         n = run_one(
             tab, ctrl, vehicle, noise, factors, covs, seed, first_run + i, steps,
             starts[i], s_starts[i], True, buf,
@@ -338,7 +341,7 @@ def simulate_runs(
             buf[:n, R_LATERAL], buf[:n, R_HEADING], buf[:n, R_STEER], buf[:n, R_FALLBACK],
             metric_params[0], metric_params[1], metric_params[2], metrics_out[i],
         )  # fmt: skip
-        if keep:
+        if kept:
             for j in range(n, steps + 1):
                 for c in range(R_SIZE):
                     buf[j, c] = np.nan
