@@ -368,9 +368,9 @@ real_run_config, real_compare, real_run_cell = (
     utpp.study.experiments.run_config, utpp.study.compare.compare, utpp.study.sweep.run_cell
 )
 
-def run_config(config):
+def run_config(config, **kwargs):
     while True:
-        real_run_config(config)
+        real_run_config(config, **kwargs)
 
 def compare(config, *args, **kwargs):
     while True:

@@ -29,7 +29,9 @@ def simulate(args: argparse.Namespace) -> int:
             written = experiments.write_maneuver(args.out, config, moves, args.trajectories)
             print(maneuver.describe(moves))
         else:
-            result = experiments.run_config(config)
+            # without trajectory files only the runs of the figure keep their rows
+            keep = experiments.FIGURE_RUNS if args.trajectories == "none" else None
+            result = experiments.run_config(config, keep_runs=keep)
             written = experiments.write_simulation(args.out, config, result, args.trajectories)
     print(f"wrote {len(written)} files to {args.out}")
     return 0

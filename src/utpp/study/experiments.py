@@ -19,6 +19,7 @@ from utpp.study.stats import mean_ci
 from utpp.viz.plotting import maneuver_figure, paper_figure, save_figure, simulation_figure
 
 __all__ = [
+    "FIGURE_RUNS",
     "reproduce_paper",
     "run_config",
     "summarize",
@@ -26,10 +27,16 @@ __all__ = [
     "write_simulation",
 ]
 
+FIGURE_RUNS = 50
+"""Runs drawn in ``simulation.png`` (:func:`utpp.viz.plotting.simulation_figure`): the runs
+whose trajectories ``utpp simulate --trajectories none`` keeps."""
 
-def run_config(config: ExperimentConfig) -> SimulationResult:
-    """Simulate every run of a validated experiment configuration."""
-    return simulate(**build_experiment(config).simulate_kwargs())
+
+def run_config(config: ExperimentConfig, *, keep_runs: int | None = None) -> SimulationResult:
+    """Simulate every run of a validated experiment configuration; ``keep_runs``: keep the
+    trajectories of the first runs only (:func:`utpp.sim.simulate.simulate`), the metrics of
+    all."""
+    return simulate(**build_experiment(config).simulate_kwargs(), keep_runs=keep_runs)
 
 
 def summarize(metrics: RunMetrics) -> dict[str, dict[str, Any]]:
@@ -57,7 +64,10 @@ def write_simulation(
 
     A road file is copied to ``road/`` and ``config.toml`` names the copy relative to it,
     with its SHA-256 (:mod:`utpp.sim.inputs`), so the folder reports and re-runs wherever it
-    is moved; ``summary.json`` holds the same configuration.
+    is moved; ``summary.json`` holds the same configuration. The metrics and summary cover
+    every run of ``result.metrics``; the trajectories and the figure, the runs whose rows
+    ``result`` kept (all but for ``run_config(keep_runs=...)``, which
+    ``trajectories="none"`` needs only :data:`FIGURE_RUNS` of).
     """
 
     metrics = result_metrics(result)
@@ -66,22 +76,23 @@ def write_simulation(
     with atomic_output(out_dir) as stage:
         (stage / "config.toml").write_text(inputs.toml(config), encoding="utf-8")
         write_trajectories(stage / "trajectories", result, trajectories)
-        runs = np.arange(result.first_run, result.first_run + result.runs)
+        runs = np.arange(result.first_run, result.first_run + metrics.runs)
         write_table(stage / "metrics.csv", {"run": runs, **metrics.as_columns()})
         write_json(
             stage / "summary.json",
             {
                 **provenance(),
                 "seed": result.seed,
-                "runs": result.runs,
+                "runs": metrics.runs,
                 "steps": result.steps,
                 "dt": result.dt,
-                "fallback_steps": int(result.fallback.sum()),
+                "fallback_steps": int(metrics.fallback_count.sum()),
                 "metrics": summarize(metrics),
                 "config": inputs.portable(config),
             },
         )
-        save_figure(simulation_figure(road, result), str(stage / "simulation.png"))
+        figure = simulation_figure(road, result, max_runs=FIGURE_RUNS)
+        save_figure(figure, str(stage / "simulation.png"))
         inputs.write(stage)
         written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
     return [out_dir / name for name in written]
@@ -118,7 +129,7 @@ def reproduce_paper(out_dir: Path, *, runs: int = 100, steps: int = 300, seed: i
                 for name in _TABLE_METRICS:
                     ci = mean_ci(getattr(metrics, name))
                     row[name] = ci
-                row["fallback_steps"] = int(result.fallback.sum())
+                row["fallback_steps"] = int(metrics.fallback_count.sum())
                 rows.append(row)
             assert road is not None
             caption = _CAPTIONS[road_name].format(steps=steps, seconds=steps * 0.1, seed=seed)
