@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -234,3 +235,112 @@ def test_registration_checks_what_a_class_declares(fixed_pp) -> None:
     with pytest.raises(ConfigError, match="type = 'a:b': must be a non-empty string"):
         registry.register(declare("a:b", {}))
     assert "other" not in registry.controller_types()
+
+
+# --- "Add a vehicle model" -------------------------------------------------------------------
+# A model is a code of the compiled loop, so the recipe edits source files: the test follows it
+# on a copy of the package (the enum member, the kernel and its dispatch line, the entry of
+# _MODELS) and runs the copy in a subprocess.
+
+_MIDPOINT_KERNEL = '''
+
+@njit(**KERNEL)
+def midpoint_update(
+    x: float, y: float, yaw: float, steer: float, speed: float, wheelbase: float, dt: float
+) -> tuple[float, float, float]:
+    """A second-order pose update: the move of v T along the heading at mid-period."""
+    move = speed * dt
+    beta = move * math.tan(steer) / wheelbase
+    mid = yaw + 0.5 * beta
+    return x + move * math.cos(mid), y + move * math.sin(mid), yaw + beta
+'''
+
+_RUN_COPY = """
+import sys
+import numpy as np
+from utpp.sim.config import parse_config
+from utpp.study.experiments import run_config
+
+config = parse_config({
+    "road": {"type": "line", "slope": 0.0, "intercept": 0.0},
+    "vehicle": {"wheelbase": 1.0, "speed": 2.0, "model": "midpoint"},
+    "controller": {"type": "pp", "lookahead_gain": 1.0},
+    "noise": {"enabled": False},
+    "simulation": {"dt": 0.1, "steps": 60, "runs": 1, "start_y": 0.8, "start_yaw_deg": 20.0},
+})
+result = run_config(config)
+np.savez(sys.argv[1], poses=result.poses[0], steer=result.steer[0])
+"""
+
+
+def _add_midpoint_model(package: Path) -> None:
+    """The recipe's three edits, on a copy of the package."""
+    codes = package / "kernels" / "codes.py"
+    text = codes.read_text()
+    anchor = '    EXACT = 1\n    """The exact kinematic-bicycle arc'
+    assert anchor in text
+    end = text.index('"""', text.index(anchor) + len('    EXACT = 1\n    """')) + 3
+    codes.write_text(
+        text[:end] + '\n    MIDPOINT = 2\n    """The mid-period heading."""' + text[end:]
+    )
+
+    vehicle = package / "kernels" / "vehicle.py"
+    text = vehicle.read_text()
+    dispatch = "    if model == VehicleModel.EXACT:\n"
+    assert dispatch in text
+    text = text.replace(
+        dispatch,
+        "    if model == VehicleModel.MIDPOINT:\n"
+        "        return midpoint_update(x, y, yaw, steer, speed, wheelbase, dt)\n" + dispatch,
+    )
+    at = text.index("@njit(**KERNEL)\ndef step(")
+    vehicle.write_text(text[:at] + _MIDPOINT_KERNEL.lstrip("\n") + "\n\n" + text[at:])
+
+    kinematic = package / "vehicles" / "kinematic.py"
+    text = kinematic.read_text()
+    entry = '_MODELS = {"paper": VehicleModel.PAPER, "exact": VehicleModel.EXACT}'
+    assert entry in text
+    text = text.replace(entry, entry[:-1] + ', "midpoint": VehicleModel.MIDPOINT}')
+    kinematic.write_text(
+        text.replace('Literal["paper", "exact"]', 'Literal["paper", "exact", "midpoint"]')
+    )
+
+
+def test_add_a_vehicle_model_by_the_recipe(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    import utpp
+
+    package = tmp_path / "src" / "utpp"
+    shutil.copytree(
+        Path(utpp.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    _add_midpoint_model(package)
+    out = tmp_path / "run.npz"
+    env = {**os.environ, "PYTHONPATH": str(package.parent), "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
+    done = subprocess.run(
+        [sys.executable, "-c", _RUN_COPY, str(out)], env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    run = np.load(out)
+    poses, steer = run["poses"], run["steer"]
+    # the loop moved every pose by the new model: the mid-period heading, replayed in NumPy
+    move, beta = 2.0 * 0.1, 2.0 * 0.1 * np.tan(steer[:-1]) / 1.0
+    mid = poses[:-1, 2] + 0.5 * beta
+    want = np.column_stack(
+        (
+            poses[:-1, 0] + move * np.cos(mid),
+            poses[:-1, 1] + move * np.sin(mid),
+            poses[:-1, 2] + beta,
+        )
+    )
+    np.testing.assert_allclose(poses[1:], want, rtol=0.0, atol=1e-12)
+    # ... and not by the paper's update (the final heading), which differs at this steering
+    paper = poses[:-1, 0] + move * np.cos(poses[:-1, 2] + beta)
+    assert np.max(np.abs(paper - poses[1:, 0])) > 1e-4
+    # the copy's experiment schema takes the new name; the original package does not
+    from utpp.sim.config import VEHICLE_MODELS
+
+    assert "midpoint" not in VEHICLE_MODELS
