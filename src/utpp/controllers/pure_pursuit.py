@@ -10,12 +10,14 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.controllers.compiled import controller_vector, lookahead_batch, steer_batch
 from utpp.controllers.registry import ExperimentSettings, register
 from utpp.errors import ConfigError
 from utpp.frames import as_poses
 from utpp.kernels import codes
 from utpp.roads.base import Road
 from utpp.roads.keys import Key, non_negative, positive
+from utpp.roads.table import build_table
 
 __all__ = [
     "PHYSICAL_STEER_LIMIT",
@@ -278,8 +280,6 @@ class PurePursuit:
         if not self.adaptive:
             return self.lookahead_distance(speed)
         self.lookahead_distance(speed)  # the same validation of the base law
-        from utpp.controllers.compiled import controller_vector, lookahead_batch
-        from utpp.roads.table import build_table
 
         q = as_poses(poses)
         ctrl, _ = controller_vector(self)
@@ -327,8 +327,6 @@ def compiled_steer(
     own covariance when ``own`` (UTPP, MC-PP, CI-PP), else none (PP's ``k_sigma`` term then
     sees no covariance).
     """
-    from utpp.controllers.compiled import controller_vector, steer_batch
-    from utpp.roads.table import build_table
 
     q = as_poses(poses)
     if not (isinstance(speed, int | float | np.floating) and math.isfinite(speed)):

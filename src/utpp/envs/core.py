@@ -33,6 +33,7 @@ from utpp.sim.config import (
     load_config,
 )
 from utpp.sim.metrics import LANE_HALF_WIDTH
+from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import LoopData, loop_data
 
 __all__ = ["ACTIONS", "EnvBatch", "EnvOptions", "UkfFailedError", "resolve_config"]
@@ -117,8 +118,6 @@ def resolve_config(
     """The experiment: a file, a parsed configuration or (None) the paper's circle with
     UTPP and its noise; ``overrides`` are dotted keys (``{"ut.alpha": 1.0}``)."""
     if config is None:
-        from utpp.sim.scenarios import paper_config
-
         resolved = paper_config("circle", "utpp_with_noise")
     elif isinstance(config, ExperimentConfig):
         resolved = config

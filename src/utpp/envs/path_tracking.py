@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from utpp.envs import batch as kb
 from utpp.envs.core import DEFAULT_AHEAD, DEFAULT_RATE_WEIGHT, EnvBatch, EnvOptions, resolve_config
+from utpp.envs.render import render_frame
 from utpp.errors import ParameterError
 from utpp.kernels import loop as kl
 from utpp.sim.config import ConfigError, ExperimentConfig
@@ -194,7 +195,6 @@ class PathTrackingEnv(gymnasium.Env):
         if self.render_mode is None:
             gymnasium.logger.warn("render() without render_mode: nothing drawn")
             return None
-        from utpp.envs.render import render_frame
 
         return render_frame(self.core, 0, np.array(self._trail))
 
@@ -317,7 +317,6 @@ class PathTrackingVectorEnv(VectorEnv):
         if self.render_mode is None:
             gymnasium.logger.warn("render() without render_mode: nothing drawn")
             return None
-        from utpp.envs.render import render_frame
 
         return tuple(render_frame(self.core, i, None) for i in range(self.num_envs))
 

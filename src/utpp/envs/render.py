@@ -18,6 +18,7 @@ from utpp.envs.core import EnvBatch
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
 from utpp.viz.plotting import ROAD_COLOR
+from utpp.viz.report.replay import lookahead_targets
 
 __all__ = ["render_frame"]
 
@@ -30,7 +31,6 @@ def targets(core: EnvBatch, i: int) -> tuple[NDArray[np.float64], NDArray[np.flo
     """Look-ahead point ``(2,)`` of environment ``i``'s observed pose, and those of its
     sigma points ``(7, 2)`` (UTPP only, else None), global frame [m], as the steering law
     computes them (:func:`utpp.viz.report.replay.lookahead_targets`). Empty for Stanley."""
-    from utpp.viz.report.replay import lookahead_targets
 
     e = core.experiment
     if int(core.data.ctrl[kc.C_TYPE]) == kc.ControlLaw.STANLEY:

@@ -24,6 +24,7 @@ from importlib.resources import files
 from pathlib import Path, PurePosixPath
 
 from utpp.errors import ConfigError, OutputError
+from utpp.sim.output import atomic_output, check_output
 
 __all__ = [
     "DATA",
@@ -215,7 +216,6 @@ def write_example(name: str, out_dir: str | Path) -> list[Path]:
         A file of the example exists in ``out_dir`` with other contents (nothing is written),
         or ``out_dir`` cannot be written.
     """
-    from utpp.sim.output import atomic_output, check_output
 
     out = check_output(Path(out_dir))
     ex = example(name)

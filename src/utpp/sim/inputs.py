@@ -27,6 +27,7 @@ from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from utpp.errors import ConfigError
 from utpp.sim.examples import portable_file
 
 __all__ = ["ROAD_FOLDER", "FolderInputs", "file_sha256"]
@@ -121,7 +122,6 @@ class FolderInputs:
         The copy must hold the recorded bytes: a file changed between reading the experiment
         and this copy is refused (:class:`~utpp.errors.ConfigError`).
         """
-        from utpp.errors import ConfigError
 
         out = []
         for name, (source, digest) in sorted(self._copies.items()):

@@ -111,6 +111,8 @@ from utpp.errors import MapError, ParameterError
 from utpp.frames import as_poses
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, Polyline
+from utpp.roads.files import read_directed_waypoints
+from utpp.sim.config import ConfigError, ExperimentConfig, build_experiment
 from utpp.sim.metrics import RunMetrics, run_metrics
 from utpp.sim.simulate import SimulationResult, simulate
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
@@ -635,8 +637,6 @@ def maneuver_segments(table: Mapping[str, Any]) -> tuple[PathSegment, ...]:
         Naming the file and its line for a bad waypoint file or a cusp in conflict with the
         direction column.
     """
-    from utpp.roads.files import read_directed_waypoints
-    from utpp.sim.config import ConfigError
 
     path = Path(table["file"])
     where = f"[road] file = {table['file']!r}"
@@ -674,7 +674,6 @@ def run_maneuver(config: Any) -> ManeuverResult:
     so they are built for a straight road through the first waypoint (the road itself is
     not used).
     """
-    from utpp.sim.config import ConfigError, ExperimentConfig, build_experiment
 
     if not isinstance(config, ExperimentConfig) or config.road.get("type") != "maneuver":
         raise ParameterError("run_maneuver needs an ExperimentConfig with [road] type = 'maneuver'")

@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from utpp import __version__
 from utpp.errors import OutputError, ParameterError
 from utpp.sim.simulate import SimulationResult
 
@@ -552,8 +553,6 @@ def write_trajectories(path: Path, result: SimulationResult, fmt: str) -> Path |
 def provenance() -> dict[str, str]:
     """What wrote a result file: ``package``, ``version``, ``python``, ``numpy``."""
     import platform
-
-    from utpp import __version__
 
     return {
         "package": "utpp",

@@ -34,6 +34,7 @@ from utpp.kernels.rng import fill_row
 from utpp.kernels.road import RoadTable, project
 from utpp.roads.base import Road
 from utpp.roads.table import build_table
+from utpp.sim.config import apply_overrides, build_experiment, load_config
 from utpp.uncertainty.unscented import sqrt_covariance
 from utpp.vehicles.kinematic import Actuator
 
@@ -129,7 +130,6 @@ class Tracker:
     def from_config(cls, path: str | Path, overrides: dict[str, Any] | None = None) -> Tracker:
         """Road, controller, speed, period, actuator limits and start pose of an experiment
         file (``overrides``: dotted keys, as ``utpp compare``'s specs)."""
-        from utpp.sim.config import apply_overrides, build_experiment, load_config
 
         config = load_config(path)
         if overrides:

@@ -84,6 +84,12 @@ from utpp.sim.metrics import METRIC_DISPLAY, METRIC_NAMES, METRIC_UNITS, RunMetr
 from utpp.sim.output import atomic_output, provenance, sanitize_label, write_json, write_table
 from utpp.sim.simulate import SimulationResult, result_metrics, simulate
 from utpp.study.stats import Interval, mean_ci, paired_difference_ci, proportion_ci
+from utpp.viz.plotting import (
+    comparison_paths_figure,
+    lateral_bands_figure,
+    metric_distribution_figure,
+    save_figure,
+)
 
 __all__ = [
     "MAX_PATHS",
@@ -550,12 +556,6 @@ def write_comparison(out_dir: str | Path, comparison: Comparison) -> tuple[str, 
     (str, list of Path)
         The markdown summary and the files written.
     """
-    from utpp.viz.plotting import (
-        comparison_paths_figure,
-        lateral_bands_figure,
-        metric_distribution_figure,
-        save_figure,
-    )
 
     out = Path(out_dir)
     markdown = summary_markdown(comparison)

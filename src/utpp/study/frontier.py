@@ -47,6 +47,8 @@ from utpp.sim.output import atomic_file, write_table
 from utpp.sim.progress import expect_runs
 from utpp.study.compare import TABLE_METRICS, compare, parse_specs
 from utpp.study.stats import Interval, paired_difference_ci
+from utpp.study.sweep import TABLE, read_table
+from utpp.viz.plotting import frontier_figure, save_figure
 
 __all__ = [
     "CHECK_COLUMNS",
@@ -343,8 +345,6 @@ def write_frontier(
 
     Returns the files written and the matched-gain checks.
     """
-    from utpp.study.sweep import TABLE, read_table
-    from utpp.viz.plotting import frontier_figure, save_figure
 
     out = Path(out)
     rows = read_table(out / TABLE)

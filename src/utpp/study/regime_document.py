@@ -27,9 +27,9 @@ from utpp.study.regimes import (
     STEPS,
     CellResult,
     Judged,
-    frontier_table,
     judge,
     parting,
+    regime_frontier,
     run_cell,
     tangency_probe,
 )
@@ -520,7 +520,7 @@ def run_regimes(
     rate = judge(cells, "rms_steer_rate")
     frontier = {}
     for road in roads:
-        frontier[road] = frontier_table(road, folder / f"frontier-{road}", runs=runs, seed=seed)
+        frontier[road] = regime_frontier(road, folder / f"frontier-{road}", runs=runs, seed=seed)
         say(f"regimes: frontier on the {road} done")
     parts = parting(runs=10 if quick else 40, seed=seed, quick=quick)
     path = folder / "cells.csv"

@@ -56,7 +56,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats as sstats
 
+from utpp import PoseCovariance, PurePursuit, SigmaPoints, UnscentedPurePursuit
+from utpp.controllers.compiled import controller_vector, steer_batch
 from utpp.errors import ParameterError
+from utpp.kernels import road as kr
+from utpp.roads import Line
+from utpp.roads.table import build_table
 from utpp.sim.config import ExperimentConfig, apply_overrides, build_experiment, parse_config
 from utpp.sim.examples import MAPS
 from utpp.sim.metrics import RunMetrics
@@ -64,16 +69,18 @@ from utpp.sim.progress import expect_runs
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import simulate
 from utpp.study.compare import parse_specs
+from utpp.study.frontier import frontier_table, write_frontier
 from utpp.study.stats import Interval, paired_difference_ci
+from utpp.study.sweep import TABLE, parse_params, plan_sweep, read_table, run_sweep
 
 __all__ = [
     "CONTROLLERS",
     "REGIMES",
     "Regime",
-    "frontier_table",
     "holm_levels",
     "holm_verdicts",
     "regime_config",
+    "regime_frontier",
 ]
 
 ALPHA = 0.05
@@ -397,9 +404,6 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
     the intersection branch within 1 cm of a curvature jump of the road (a joint) or of the
     road's end; near tangency of the look-ahead circle (the target's direction within 10 deg
     of the road normal, where the fallback switch is); elsewhere."""
-    from utpp.controllers.compiled import controller_vector, steer_batch
-    from utpp.kernels import road as kr
-    from utpp.roads.table import build_table
 
     far = next(r for r in REGIMES if r.key == "far")
     cases = [
@@ -478,8 +482,6 @@ def tangency_probe() -> list[dict[str, float]]:
     it (d = 1 m, the paper's sigma). The exact Hessian grows like ``(d^2 - e^2)^(-3/2)``;
     the sigma points (``+-sqrt(3) 0.001 sigma_y = +-1.7e-4 m`` in y) cross tangency once the
     gap is smaller, and fall back there."""
-    from utpp import PoseCovariance, PurePursuit, SigmaPoints, UnscentedPurePursuit
-    from utpp.roads import Line
 
     road = Line(0.0, 0.0, 0.0)
     sx, sy, syaw = PROBE_SIGMA
@@ -501,7 +503,6 @@ def tangency_probe() -> list[dict[str, float]]:
 def _curvature_jumps(table: Any) -> NDArray[np.float64]:
     """Stations [m] of the knots of a curve road where the curvature jumps by more than
     1e-6 1/m (joints of records without a clothoid between them); none for lines/circles."""
-    from utpp.kernels import road as kr
 
     if table.kind != kr.RoadKind.CURVE:
         return np.zeros(0)
@@ -524,10 +525,10 @@ FRONTIER_GAINS = "controller.lookahead_gain=0.7,0.85,1,1.15,1.3,1.5,1.8"
 """PP's and UTPP's look-ahead gains [s] of the frontier sweeps (the paper's is 1)."""
 
 
-def frontier_table(road: str, folder: Path, *, runs: int, seed: int) -> Any:
-    from utpp.study.frontier import frontier_table, write_frontier
-    from utpp.study.sweep import TABLE, parse_params, plan_sweep, read_table, run_sweep
-
+def regime_frontier(road: str, folder: Path, *, runs: int, seed: int) -> Any:
+    """The Pareto sweep of PP and UTPP over the look-ahead gain on one of the paper's roads
+    (:data:`FRONTIER_GAINS`), written to ``folder``: its frontier table and matched-gain
+    check (:mod:`utpp.study.frontier`)."""
     base = paper_config(road, "utpp_with_noise", steps=STEPS, runs=runs, seed=seed)
     plan = plan_sweep(base, parse_params([FRONTIER_GAINS]), "pp,utpp", runs=runs)
     run_sweep(plan, folder, workers=1, progress=False)

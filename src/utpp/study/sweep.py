@@ -129,6 +129,8 @@ from utpp.study.compare import (
     summary_table,
     toml_scalar,
 )
+from utpp.study.stats import Interval
+from utpp.viz.plotting import save_figure, sweep_heatmap_figure, sweep_metric_figure
 
 __all__ = [
     "MANIFEST",
@@ -896,7 +898,6 @@ def _axis(values: Sequence[Any]) -> tuple[np.ndarray, list[str] | None]:
 
 
 def _save(fig: Any, path: Path) -> Path:
-    from utpp.viz.plotting import save_figure
 
     with atomic_file(path, out=path.parent) as tmp:  # the temporary name ends in .png
         save_figure(fig, str(tmp))
@@ -904,8 +905,6 @@ def _save(fig: Any, path: Path) -> Path:
 
 
 def _write_figures(out: Path, plan: SweepPlan) -> list[Path]:
-    from utpp.study.stats import Interval
-    from utpp.viz.plotting import sweep_heatmap_figure, sweep_metric_figure
 
     rows = read_table(out / TABLE)
     by = {(int(r["cell"]), r["kind"], r["controller"], r["metric"]): r for r in rows}
