@@ -54,6 +54,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/tracker.py
 	$(BIN)/python bench/memory.py
 	$(BIN)/python bench/memory_simulate.py
+	$(BIN)/python bench/startup.py
 	$(BIN)/python bench/opendrive_read.py
 	$(BIN)/python bench/polyline_step.py
 	$(BIN)/python bench/lanelet_step.py
