@@ -56,7 +56,9 @@ def test_every_exception_class_of_the_package_is_a_utpp_error():
             ):
                 defined[f"{obj.__module__}.{obj.__qualname__}"] = obj
     # the walk found the package's own classes, not nothing
-    assert {"utpp.errors.ConfigError", "utpp.roads.opendrive.OpenDriveError"} <= set(defined)
+    assert {"utpp.errors.ConfigError", "utpp.roads.opendrive.records.OpenDriveError"} <= set(
+        defined
+    )
     assert "utpp.study.sweep.SweepInterrupted" in defined
     outside = sorted(name for name, cls in defined.items() if not issubclass(cls, UtppError))
     assert outside == []
@@ -147,7 +149,7 @@ def test_cli_maps_any_utpp_error_and_lets_a_bug_through(monkeypatch, tmp_path, c
 
 def test_every_command_entry_point_resolves():
     names = [command.name for command in cli.COMMANDS]
-    assert len(set(names)) == len(names) == 10
+    assert len(set(names)) == len(names) == 12
     for command in cli.COMMANDS:
         assert callable(cli.resolve(command.entry)), command.entry
         assert command.add_arguments.__module__ == "utpp.cli"

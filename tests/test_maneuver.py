@@ -459,7 +459,10 @@ def _write(tmp_path: Path, csv: str, **sections) -> Path:
 
 def test_cli_simulate_writes_per_segment_metrics(tmp_path, capsys):
     config = tmp_path / "parking.toml"
-    text = PARKING_TOML.read_text().replace('"parallel_parking.csv"', f'"{PARKING_CSV}"')
+    waypoints = tmp_path / "waypoints" / "parallel_parking.csv"  # a user's file: copied
+    waypoints.parent.mkdir()
+    waypoints.write_bytes(PARKING_CSV.read_bytes())
+    text = PARKING_TOML.read_text().replace('"parallel_parking.csv"', f'"{waypoints}"')
     config.write_text(text.replace("runs = 20", "runs = 2"))
     assert main(["simulate", str(config), "--out", str(tmp_path / "out")]) == 0
     assert "segment 1: reversing, 7.227 m, 2/2 runs reached its end" in capsys.readouterr().out

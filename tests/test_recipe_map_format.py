@@ -88,7 +88,11 @@ def test_simulate_on_a_registered_json_format(tmp_path: Path, registered: MapFor
     assert rows == _metrics(tmp_path / "csv")
     resolved = (tmp_path / "json" / "config.toml").read_text()
     assert 'type = "json-points"' in resolved
-    assert str((tmp_path / "line.json").resolve()) in resolved
+    # the result folder keeps a copy of the map, named relative to it with its digest
+    assert 'file = "road/line.json"' in resolved and "sha256 = " in resolved
+    assert (tmp_path / "json" / "road" / "line.json").read_bytes() == (
+        tmp_path / "line.json"
+    ).read_bytes()
 
 
 def test_registered_format_keys_are_checked(tmp_path: Path, registered: MapFormat) -> None:
@@ -139,5 +143,7 @@ def test_map_format_declarations_are_validated(registered: MapFormat) -> None:
         MapFormat("x", {}, json_points, required=("file",))
     with pytest.raises(ValueError, match="an entry point must be 'module:function'"):
         MapFormat("x", {}, "utpp.roads.files")
-    with pytest.raises(ValueError, match=r"Key.kind = <class 'list'>"):
+    with pytest.raises(
+        ValueError, match=r"Key.kind must be float, int, bool or str, got <class 'list'>"
+    ):
         Key(list)

@@ -268,7 +268,7 @@ def test_progress_bar_on_a_terminal(small, tmp_path, monkeypatch):
     plan = plan_sweep(load_config(small), [f"{SY}=0.05,0.1"], "pp", runs=4)
     run_sweep(plan, tmp_path / "sweep", workers=1, figures=False)
     text = stream.getvalue()
-    assert "\r" in text and "2/2 cells" in text and text.endswith("\n")
+    assert "\r" in text and "2/2 [" in text and "cells/s" in text and text.endswith("\n")
 
 
 def test_no_temporary_files_left(reference):

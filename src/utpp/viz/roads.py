@@ -47,7 +47,7 @@ from utpp.roads.opendrive import (
     report_discontinuities,
     stream_roads,
 )
-from utpp.viz.plotting import road_lanes_figure, save_figure
+from utpp.viz import plotting
 
 __all__ = [
     "DEFAULT_STEP",
@@ -522,7 +522,9 @@ def write_road_figure(
         for lane_id, chain in zip(ids, chains, strict=True)
     ]
 
-    fig = road_lanes_figure(lanes, labels, title=title or f"road {road.id} {road.name}".strip())
+    fig = plotting.road_lanes_figure(
+        lanes, labels, title=title or f"road {road.id} {road.name}".strip()
+    )
     if reference_line:  # black like lane 0 (both have lane_id 0): dashed, legends redrawn
         for axes in fig.axes:
             for line in axes.get_lines():
@@ -539,7 +541,7 @@ def write_road_figure(
     temp = out.with_name(f".{out.stem}.{secrets.token_hex(6)}.tmp{out.suffix}")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        save_figure(fig, str(temp))
+        plotting.save_figure(fig, str(temp))
         os.replace(temp, out)
     except OSError as exc:
         raise RoadToolError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
