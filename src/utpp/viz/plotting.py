@@ -50,7 +50,7 @@ def _bounds(
     return _box(xy, margin)
 
 
-def _box(xy: np.ndarray, margin: float = 1.0) -> tuple[float, ...]:
+def _box(xy: np.ndarray, margin: float = 1.0) -> tuple[float, float, float, float]:
     """``(xmin, xmax, ymin, ymax)`` [m] of the points ``xy`` ``(n, 2)``, ``margin`` around."""
     lo, hi = np.nanmin(xy, axis=0) - margin, np.nanmax(xy, axis=0) + margin  # NaN: ended runs
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
