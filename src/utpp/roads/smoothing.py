@@ -30,11 +30,13 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BSpline, make_smoothing_spline
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
 
 __all__ = [
     "MAX_ROUNDS",
@@ -144,6 +146,9 @@ def _deviation(spline: BSpline, u: FloatArray, vertices: FloatArray, sv: FloatAr
 
 
 def _fit(u: FloatArray, p: FloatArray, lam: float) -> BSpline:
+    # scipy.interpolate (0.8 s to import) only where a centre line is smoothed
+    from scipy.interpolate import BSpline, make_smoothing_spline
+
     sx = make_smoothing_spline(u, p[:, 0], lam=lam)
     sy = make_smoothing_spline(u, p[:, 1], lam=lam)
     return BSpline(sx.t, np.column_stack((sx.c, sy.c)), sx.k, extrapolate=True)
