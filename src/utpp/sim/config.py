@@ -384,8 +384,6 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
         table = _key_table("road", rest, keys, fmt.required)
         for key in fmt.files:
             table[key] = _resolve_file(table[key], base_dir, table.get("sha256"))
-        if table.get("sha256", 0) is None:
-            del table["sha256"]
         return {"type": kind, **table, **extra}
     if set(rest) & set(_LINE_SLOPE) and set(rest) & set(_LINE_POINT):
         raise ConfigError(
