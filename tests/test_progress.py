@@ -124,3 +124,21 @@ def test_expect_runs_gives_the_innermost_run_tracker_its_total():
             expect_runs(5)  # to the run tracker, not to the cells
         assert cells.total == 3 and bar.total == 45
     expect_runs(5)  # no tracker: nothing happens
+
+
+def test_no_bar_when_stderr_is_a_file_outside_a_notebook():
+    # tqdm.auto's class outside a notebook is tqdm.asyncio's, not tqdm.std's: that alone must
+    # not count as a notebook, or every redirected command would write bars into its log
+    import subprocess
+    import sys
+
+    script = (
+        "from utpp.sim import progress\n"
+        "assert not progress._NOTEBOOK\n"
+        "bar = progress.Progress('simulate', 3, 'runs')\n"
+        "bar.add(3)\n"
+        "bar.close()\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""

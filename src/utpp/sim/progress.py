@@ -26,8 +26,10 @@ __all__ = ["Progress", "begin", "expect_runs", "runs_done", "set_quiet", "track"
 
 _QUIET = False
 _ACTIVE: list[Progress] = []
-_NOTEBOOK = tqdm is not _terminal_tqdm
-"""tqdm.auto chose its notebook widget (an IPython kernel with ipywidgets)."""
+_NOTEBOOK = any(base.__module__ == "tqdm.notebook" for base in tqdm.__mro__)
+"""tqdm.auto chose its notebook widget (an IPython kernel with ipywidgets). Outside a notebook
+its class is tqdm.asyncio's terminal bar, which is not tqdm.std's class itself either, so the
+test looks for the notebook class among its bases."""
 
 
 def set_quiet(quiet: bool) -> None:
