@@ -45,6 +45,11 @@ def test_quiet_before_the_delay_and_off_a_terminal():
     bar.update(5)
     bar.close()
     assert tty.getvalue() == ""  # a short command prints nothing
+    bar = Progress("x", 10, stream=tty, delay=3600.0)
+    bar.expect(10)  # a grown total draws nothing before the delay either
+    bar.update(20)
+    bar.close()
+    assert tty.getvalue() == ""
     plain = io.StringIO()
     bar = Progress("x", 10, stream=plain, delay=0.0, interval=0.0)
     bar.update(5)

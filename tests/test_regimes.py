@@ -63,6 +63,7 @@ def test_every_regime_builds():
 def test_quick_study(tmp_path, monkeypatch):
     tty = Tty()
     monkeypatch.setattr("sys.stderr", tty)
+    monkeypatch.setattr("utpp.sim.progress.DELAY", 0.0)  # the bar from the start
     code = main(["study", "--regimes", "--quick", "--runs", "40", "--out", str(tmp_path)])
     assert code == 0
     done, total = map(int, re.findall(r"(\d+)/(\d+) \[", tty.getvalue())[-1])

@@ -27,6 +27,7 @@ VERDICT = re.compile(
 def test_study_small(tmp_path, monkeypatch):
     tty = Tty()
     monkeypatch.setattr("sys.stderr", tty)
+    monkeypatch.setattr("utpp.sim.progress.DELAY", 0.0)  # the bar from the start
     assert main(["study", "--out", str(tmp_path), "--runs", "6", "--sweep-runs", "3"]) == 0
     # the bar knew the study's runs: 2 roads x (3 x 6 + 25 cells x 2 x 3)
     assert last_count(tty.getvalue()) == (336, 336)

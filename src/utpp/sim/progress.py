@@ -24,6 +24,9 @@ from tqdm.std import tqdm as _terminal_tqdm
 
 __all__ = ["Progress", "begin", "expect_runs", "runs_done", "set_quiet", "track", "tracker"]
 
+DELAY = 2.0
+"""Seconds [s] of work before a bar first appears (the default of :class:`Progress`)."""
+
 _QUIET = False
 _ACTIVE: list[Progress] = []
 _NOTEBOOK = any(base.__module__ == "tqdm.notebook" for base in tqdm.__mro__)
@@ -63,8 +66,8 @@ class Progress:
     show : bool, optional
         Draw at all; default: when ``stream`` is a terminal (or a notebook's stderr). Never
         after :func:`set_quiet`.
-    delay : float
-        Seconds [s] before the bar first appears.
+    delay : float, optional
+        Seconds [s] before the bar first appears; default :data:`DELAY`.
     interval : float
         Least seconds [s] between redraws.
     """
@@ -77,7 +80,7 @@ class Progress:
         *,
         stream: IO[str] | None = None,
         show: bool | None = None,
-        delay: float = 2.0,
+        delay: float | None = None,
         interval: float = 0.2,
     ) -> None:
         self.label, self.total, self.unit = label, total, unit
@@ -95,7 +98,7 @@ class Progress:
                 desc=label or None,
                 unit=unit,
                 file=self.stream,
-                delay=float(delay),
+                delay=float(DELAY if delay is None else delay),
                 mininterval=float(interval),
                 dynamic_ncols=True,
                 leave=True,
@@ -115,9 +118,11 @@ class Progress:
     def expect(self, more: int) -> None:
         """``more`` units are still to come: the total grows by them (from 0 if unknown)."""
         self.total = (self.total or 0) + int(more)
-        if self._bar is not None:
-            self._bar.total = self.total
-            self._bar.refresh()
+        bar = self._bar
+        if bar is not None:
+            bar.total = self.total
+            if bar.last_print_t >= bar.start_t + bar.delay:  # drawn already: redraw it now
+                bar.refresh()  # (before its delay, refresh() would draw a bar close() leaves)
 
     def close(self) -> None:
         """End the bar (with the final count, if it was shown)."""
