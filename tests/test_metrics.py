@@ -257,3 +257,25 @@ def test_rows_ignore_the_tail_of_ended_runs() -> None:
             assert getattr(got, name)[i] == getattr(one, name)[0], name
     with pytest.raises(ValueError, match="rows"):
         run_metrics(e, psi, delta, 0.1, rows=np.array([30, 1, 2]))
+
+
+def test_selection_is_numpy_partition():
+    """The percentile's order statistics (kernels.metrics._select) against np.partition, on
+    ties, NaN (sorted last) and infinities."""
+    from utpp.kernels.metrics import _select, _select_above
+
+    rng = np.random.default_rng(1)
+    for t in range(2000):
+        n = int(rng.integers(1, 60))
+        a = rng.normal(size=n) if t % 3 else rng.integers(0, 4, n).astype(float)
+        if t % 5 == 0:
+            a[rng.integers(0, n, rng.integers(1, 3))] = np.nan
+        if t % 7 == 0:
+            a[rng.integers(0, n)] = np.inf
+        k = int(rng.integers(0, n))
+        expected = np.partition(a, k if k + 1 >= n else [k, k + 1])
+        b = a.copy()
+        np.testing.assert_equal(_select(b, k), expected[k])
+        np.testing.assert_equal(np.sort(b), np.sort(a))  # a permutation of the values
+        if k + 1 < n:
+            np.testing.assert_equal(_select_above(b, k), expected[k + 1])

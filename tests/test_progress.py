@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import re
 
 import pytest
 
@@ -147,3 +148,25 @@ def test_no_bar_when_stderr_is_a_file_outside_a_notebook():
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stderr == ""
+
+
+def test_compile_notice_says_when_it_compiles_and_how_long(monkeypatch, capsys):
+    import numba
+
+    monkeypatch.setattr(progress, "COMPILE_NOTICE", True)
+    with progress.compile_notice("a test function"):
+        assert numba.njit(lambda x: x + 1)(1) == 2  # a new function: numba compiles it
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("utpp: compiling a test function: its first run only")
+    assert re.fullmatch(r"utpp: compiled in \d+\.\d s", err[1]) and len(err) == 2
+    compiled = numba.njit(lambda x: x + 2)
+    compiled(1)
+    with progress.compile_notice():
+        compiled(1)  # compiled already: nothing to say
+    progress.set_quiet(True)
+    try:
+        with progress.compile_notice():
+            numba.njit(lambda x: x + 3)(1)
+    finally:
+        progress.set_quiet(False)
+    assert capsys.readouterr().err == ""

@@ -247,6 +247,15 @@ def _examples_arguments(ex: argparse.ArgumentParser) -> None:
     ex.add_argument("--out", type=Path, default=None, help="folder to write it to")
 
 
+def _warmup_arguments(wu: argparse.ArgumentParser) -> None:
+    wu.add_argument(
+        "--all",
+        action="store_true",
+        help="every road kind, controller, noise model and vehicle model (144 cases), not "
+        "only those of the bundled examples and of 'utpp reproduce'",
+    )
+
+
 COMMANDS: tuple[Command, ...] = (
     Command(
         "schema",
@@ -312,6 +321,16 @@ COMMANDS: tuple[Command, ...] = (
         description="Compare pp, utpp, utpp alpha=1, mc-pp, ci-pp and stanley on the paper's "
         "roads and curves.xodr under both noise models, and test the adaptive look-ahead; "
         "writes OUT/baselines.md and OUT/baselines/.",
+    ),
+    Command(
+        "warmup",
+        "compile the closed loops ahead, so that no first run waits for numba",
+        _warmup_arguments,
+        "utpp.cli.warmup:warmup",
+        description="Run each case (road kind, controller, noise model, vehicle model) of "
+        "the bundled examples and of 'utpp reproduce' once, one short run, so that numba "
+        "compiles its closed loop and caches it on disk; later runs load it from the cache. "
+        "--all compiles every combination.",
     ),
     Command(
         "roads",

@@ -74,6 +74,7 @@ __all__ = [
     "ControlLaw",
     "lookahead_distance",
     "steer",
+    "steer_law",
 ]
 
 
@@ -242,6 +243,13 @@ def stanley_angle(tab, ctrl, x, y, yaw, s0, speed):
     return psi_e + math.atan(ctrl[C_ST_GAIN] * -e_f / (ctrl[C_ST_SOFT] + speed)), False
 
 
+_PP, _UTPP, _MCPP = int(ControlLaw.PP), int(ControlLaw.UTPP), int(ControlLaw.MCPP)
+_STANLEY, _SECOND_ORDER = int(ControlLaw.STANLEY), int(ControlLaw.UTPP_SECOND_ORDER)
+# plain ints: numba prunes a branch on ``law == _PP`` when ``law`` is a compile-time constant
+# (a closure's variable, through calls inlined into the closure); a comparison with the
+# enum's attribute (``ControlLaw.PP``) is a constant only once typed, after the pruning
+
+
 @njit(**KERNEL)
 def steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
     """Limited steering [rad] and fallback flag of the controller ``ctrl`` for one pose.
@@ -250,19 +258,26 @@ def steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
     ``has_factor`` False means PP's adaptive ``k_sigma`` term sees no covariance. ``z``
     holds MC-PP's standard normal draws ``(K, 3)`` for this step.
     """
-    kind = int(ctrl[C_TYPE])
+    law = int(ctrl[C_TYPE])
+    return steer_law(law, tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z)
+
+
+@njit(**KERNEL, inline="always")
+def steer_law(law, tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
+    """:func:`steer` with the law's code ``law`` (a :class:`ControlLaw` value) given: where
+    it is a compile-time constant of the caller, only that law is compiled."""
     limit = ctrl[C_LIMIT]
-    if kind == ControlLaw.STANLEY:
+    if law == _STANLEY:
         a, fb = stanley_angle(tab, ctrl, x, y, yaw, s0, speed)
         return _clip(a, limit), fb
     d = lookahead_distance(tab, ctrl, x, y, s0, speed, factor, has_factor)
-    if kind == ControlLaw.PP:
+    if law == _PP:
         a, fb = _pp(tab, ctrl, x, y, yaw, s0, d)
-    elif kind == ControlLaw.UTPP:
+    elif law == _UTPP:
         a, fb = utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor)
-    elif kind == ControlLaw.MCPP:
+    elif law == _MCPP:
         a, fb = mcpp_angle(tab, ctrl, x, y, yaw, s0, d, factor, z)
-    elif kind == ControlLaw.UTPP_SECOND_ORDER:
+    elif law == _SECOND_ORDER:
         a, fb = second_order_angle(tab, ctrl, x, y, yaw, s0, d, factor)
     else:
         a, fb = cipp_angle(tab, ctrl, x, y, yaw, s0, d, factor)

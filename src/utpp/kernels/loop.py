@@ -22,22 +22,25 @@ configuration, never on the batch, the chunking or the number of threads.
 
 from __future__ import annotations
 
+import itertools
 import math
+from concurrent.futures import ThreadPoolExecutor
 
+import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from utpp.kernels import vehicle as veh
 from utpp.kernels.angles import wrap_angle
 from utpp.kernels.codes import VehicleModel
-from utpp.kernels.control import C_SAMPLES, steer
+from utpp.kernels.control import C_SAMPLES, C_TYPE, steer_law
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
 from utpp.kernels.rng import fill_row
 from utpp.kernels.road import frame_at, lateral_at, project
 from utpp.kernels.ukf import SCRATCH_ROWS, cholesky_factor, ukf_predict_into, ukf_update_into
 
-__all__ = ["CONTROLLER", "MEASUREMENT", "NOISE", "ROAD_ERROR", "simulate_runs"]
+__all__ = ["CONTROLLER", "MEASUREMENT", "NOISE", "ROAD_ERROR", "case_block", "simulate_runs"]
 
 NOISE, CONTROLLER, MEASUREMENT, ROAD_ERROR = 0, 1, 2, 3
 NO_NOISE, PAPER_NOISE, MEASUREMENT_NOISE = 0, 1, 2
@@ -129,6 +132,29 @@ def run_periods(
 ):  # fmt: skip
     """Periods ``first .. last`` of run ``run``: the closed loop of the module docstring.
 
+    The law, noise kind, filter and vehicle model are read from ``ctrl``, ``noise`` and
+    ``vehicle``: this function is compiled with every one of them (:func:`case_block` is
+    compiled with one). Arguments and return value as :func:`periods_of_case`.
+    """
+    return periods_of_case(
+        int(ctrl[C_TYPE]), int(noise[N_KIND]), noise[N_UKF] != 0.0, int(vehicle[V_MODEL]),
+        tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, first, last, pause,
+        resume, mode, action, pose, mean, cov, factor, sv, z_flat, work, keep, out,
+    )  # fmt: skip
+
+
+@njit(**KERNEL, inline="always")
+def periods_of_case(
+    law, kind, use_ukf, model, tab, ctrl, vehicle, noise, factors, covs, seed, run, steps,
+    first, last, pause, resume, mode, action, pose, mean, cov, factor, sv, z_flat, work,
+    keep, out,
+):  # fmt: skip
+    """Periods ``first .. last`` of run ``run``: the closed loop of the module docstring,
+    for the steering law ``law`` (``ctrl``'s :data:`C_TYPE`), the noise kind ``kind``
+    (``noise[N_KIND]``), with or without the UKF (``use_ukf``) and the vehicle model
+    ``model`` (``vehicle[V_MODEL]``): inlined into its caller, so that a caller whose codes
+    are compile-time constants compiles only their branches.
+
     Each period ``k``: the controller's view of ``pose`` and its steering command (the
     *decision*), the action, the actuator limits and regulated speed, the row ``k`` (into
     ``out[k]`` if ``keep``), and unless the run ends at row ``k`` the vehicle model and the
@@ -164,8 +190,6 @@ def run_periods(
         it did not, or ``-(j + 1)`` if the UKF's covariance stopped being positive definite at
         row ``j``.
     """
-    kind = int(noise[N_KIND])
-    use_ukf = noise[N_UKF] != 0.0
     has_factor = ctrl[0] != 0.0 or use_ukf  # PP (type 0) sees no covariance without a filter
     samples = int(ctrl[C_SAMPLES])
     z_mc = z_flat.reshape((max(samples, 1), 3))
@@ -176,7 +200,6 @@ def run_periods(
     every = int(noise[N_MEAS_EVERY])  # the UKF's correction period (1 without a filter)
     open_end = (not tab.closed) and math.isfinite(tab.length)
     end = tab.length - 1e-9
-    model = int(vehicle[V_MODEL])
     wheelbase, v0, dt = vehicle[V_WHEELBASE], vehicle[V_SPEED], vehicle[V_DT]
     alpha, beta, kappa = noise[N_UT_ALPHA], noise[N_UT_BETA], noise[N_UT_KAPPA]
     station, obs_station = sv[S_STATION], sv[S_OBS_STATION]
@@ -210,7 +233,7 @@ def run_periods(
                 cx, cy, cyaw, cs = pose[0], pose[1], pose[2], station
             if samples > 0:
                 fill_row(seed, run, k, CONTROLLER, z_flat)
-            command, fb = steer(tab, ctrl, cx, cy, cyaw, cs, v0, factor, has_factor, z_mc)
+            command, fb = steer_law(law, tab, ctrl, cx, cy, cyaw, cs, v0, factor, has_factor, z_mc)
             if k == pause:
                 break
         used = command
@@ -278,9 +301,12 @@ def run_periods(
 def start_state(vehicle, factors, start, s_start, pose, factor, sv):
     """The state of a run at its start: the pose ``start`` at station ``s_start`` [m], the
     wheels straight, the speed of the vehicle, the controller's own covariance factor."""
-    pose[:] = start
-    factor[:, :] = factors[0]
-    sv[:] = 0.0
+    for i in range(3):  # element copies: slice assignment costs seconds of compile time
+        pose[i] = start[i]
+        for j in range(3):
+            factor[i, j] = factors[0, i, j]
+    for i in range(sv.shape[0]):
+        sv[i] = 0.0
     sv[S_STATION] = s_start
     sv[S_OBS_STATION] = s_start
     sv[S_SPEED] = vehicle[V_SPEED]
@@ -312,40 +338,104 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
     )  # fmt: skip
 
 
-@njit(cache=True, parallel=True)
+def case_block(law: int, kind: int, use_ukf: bool, model: int):
+    """The compiled block of runs of one case: the steering law, the noise kind, with or
+    without the UKF, the vehicle model (the codes of :func:`periods_of_case`), made once per
+    process and cached on disk by numba like every kernel.
+
+    A case's codes are constants of its block (a closure), and the closed loop is inlined
+    into it, so numba compiles only the branches the case runs: the first run of a case
+    compiles its own law, noise and model, not every law of every case.
+
+    The block, ``block(tab, ctrl, vehicle, noise, factors, covs, seed, first_run, steps,
+    starts, s_starts, rows_out, n_rows, metrics_out, metric_params, lo, hi)``, simulates runs
+    ``first_run + i`` for ``i`` in ``lo .. hi - 1``, one after the other, without the GIL
+    (:func:`simulate_runs` spreads blocks over threads). ``starts`` ``(runs, 3)`` and
+    ``s_starts`` ``(runs,)`` are the start poses and their stations; the rows of runs ``i <
+    len(rows_out)`` go to ``rows_out[i]`` ``(steps + 1, R_SIZE)`` (rows after a run's end
+    NaN), those of the others to a scratch array of the block; ``metrics_out[i]``
+    (``N_METRICS``) receives each run's metrics as the run ends
+    (:func:`utpp.kernels.metrics.run_metrics_into` with ``metric_params = (dt, settle_band,
+    lane_half_width)``); ``n_rows[i]`` its number of rows, or ``-(j + 1)`` if the UKF's
+    covariance stopped being positive definite at row ``j``.
+    """
+    key = (int(law), int(kind), bool(use_ukf), int(model))
+    block = _BLOCKS.get(key)
+    if block is None:
+        block = _BLOCKS[key] = _make_block(*key)
+    return block
+
+
+_BLOCKS: dict[tuple[int, int, bool, int], object] = {}
+
+
+def _make_block(law: int, kind: int, use_ukf: bool, model: int):
+    @njit(cache=True, nogil=True)
+    def block(
+        tab, ctrl, vehicle, noise, factors, covs, seed, first_run, steps, starts, s_starts,
+        rows_out, n_rows, metrics_out, metric_params, lo, hi,
+    ):  # fmt: skip
+        keep = rows_out.shape[0]
+        samples = int(ctrl[C_SAMPLES])
+        z_flat = np.empty(3 * max(samples, 1))
+        work = np.empty((W_SIZE, 3))
+        pose, mean, cov = np.empty(3), np.empty(3), np.empty((3, 3))
+        factor, sv = np.empty((3, 3)), np.empty(S_SIZE)
+        scratch = np.empty((steps + 1, R_SIZE))
+        for i in range(lo, hi):
+            kept = i < keep
+            buf = rows_out[i] if kept else scratch
+            for j in range(z_flat.shape[0]):  # each run starts from zeros, as if allocated
+                z_flat[j] = 0.0
+            for j in range(W_SIZE):
+                for c in range(3):
+                    work[j, c] = 0.0
+            start_state(vehicle, factors, starts[i], s_starts[i], pose, factor, sv)
+            n = periods_of_case(
+                law, kind, use_ukf, model, tab, ctrl, vehicle, noise, factors, covs, seed,
+                first_run + i, steps, 0, steps, -1, False, ACT_NONE, 0.0, pose, mean, cov,
+                factor, sv, z_flat, work, True, buf,
+            )  # fmt: skip
+            n_rows[i] = n
+            if n < 1:  # the filter failed at row -n - 1
+                continue
+            run_metrics_into(
+                buf[:n, R_LATERAL], buf[:n, R_HEADING], buf[:n, R_STEER], buf[:n, R_FALLBACK],
+                metric_params[0], metric_params[1], metric_params[2], metrics_out[i],
+            )  # fmt: skip
+            if kept:
+                for j in range(n, steps + 1):
+                    for c in range(R_SIZE):
+                        buf[j, c] = np.nan
+
+    return block
+
+
 def simulate_runs(
     tab, ctrl, vehicle, noise, factors, covs, seed, first_run, steps, starts, s_starts,
     keep, rows_out, n_rows, metrics_out, metric_params,
 ):  # fmt: skip
-    """Simulate runs ``first_run .. first_run + len(n_rows) - 1`` in parallel.
-
-    ``starts`` ``(runs, 3)`` and ``s_starts`` ``(runs,)`` are the start poses and their
-    stations; the rows of the first ``keep`` runs go to ``rows_out`` ``(keep, steps + 1,
-    R_SIZE)`` (rows after a run's end NaN), those of the others to a scratch array of the run
-    that is dropped once its metrics are taken; ``metrics_out`` ``(runs, N_METRICS)``
-    receives each run's metrics as the run ends (:func:`utpp.kernels.metrics.run_metrics_into`
-    with ``metric_params = (dt, settle_band, lane_half_width)``); ``n_rows`` the number of
-    rows of each run.
-    """
+    """Simulate runs ``first_run .. first_run + len(n_rows) - 1`` on
+    :func:`numba.get_num_threads` threads (the :func:`case_block` of the case, on blocks of
+    runs; ``rows_out`` holds the first ``keep`` runs' rows)."""
     runs = n_rows.shape[0]
-    for i in prange(runs):
-        kept = i < keep
-        buf = rows_out[i] if kept else np.empty((steps + 1, R_SIZE))
-        n = run_one(
-            tab, ctrl, vehicle, noise, factors, covs, seed, first_run + i, steps,
-            starts[i], s_starts[i], True, buf,
-        )  # fmt: skip
-        n_rows[i] = n
-        if n < 1:  # the filter failed at row -n - 1
-            continue
-        run_metrics_into(
-            buf[:n, R_LATERAL], buf[:n, R_HEADING], buf[:n, R_STEER], buf[:n, R_FALLBACK],
-            metric_params[0], metric_params[1], metric_params[2], metrics_out[i],
-        )  # fmt: skip
-        if kept:
-            for j in range(n, steps + 1):
-                for c in range(R_SIZE):
-                    buf[j, c] = np.nan
+    rows = rows_out[:keep]
+    block = case_block(ctrl[C_TYPE], noise[N_KIND], noise[N_UKF] != 0.0, vehicle[V_MODEL])
+    threads = min(int(numba.get_num_threads()), runs)
+    args = (tab, ctrl, vehicle, noise, factors, covs, seed, first_run, steps, starts,
+            s_starts, rows, n_rows, metrics_out, metric_params)  # fmt: skip
+    if threads <= 1:
+        block(*args, 0, runs)
+        return
+    pieces = min(runs, 4 * threads)  # blocks of about equal size, taken as threads free up
+    bounds = [runs * b // pieces for b in range(pieces + 1)]
+    pool = ThreadPoolExecutor(threads, thread_name_prefix="utpp-runs")
+    try:
+        jobs = [pool.submit(block, *args, lo, hi) for lo, hi in itertools.pairwise(bounds)]
+        for job in jobs:
+            job.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 __all__ += ["N_METRICS", "R_SIZE", "run_one", "run_periods", "start_state"]

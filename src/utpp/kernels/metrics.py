@@ -33,6 +33,63 @@ def _neumaier(total, compensation, value):
     return t, compensation
 
 
+@njit(**KERNEL)
+def _select(a, k):
+    """The ``k``-th smallest value of ``a`` (0-based; NaN sorts last, as in numpy), with
+    ``a`` reordered in place so that ``a[:k] <= a[k] <= a[k + 1:]`` (Hoare's selection
+    with a median-of-three pivot, linear expected time; numpy's ``partition`` took seconds
+    to compile, this a fraction of one)."""
+    n = a.shape[0]
+    m = 0  # the NaNs to the end: a[:m] is the ordered part
+    for j in range(n):
+        v = a[j]
+        if v == v:
+            a[j] = a[m]
+            a[m] = v
+            m += 1
+    if k >= m:
+        return math.nan
+    lo = 0
+    hi = m - 1
+    while lo < hi:
+        mid = (lo + hi) // 2  # the pivot: the median of a[lo], a[mid], a[hi]
+        x, y, z = a[lo], a[mid], a[hi]
+        pivot = max(min(x, y), min(max(x, y), z))
+        i = lo
+        j = hi
+        while i <= j:
+            while a[i] < pivot:
+                i += 1
+            while pivot < a[j]:
+                j -= 1
+            if i <= j:
+                t = a[i]
+                a[i] = a[j]
+                a[j] = t
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            break
+    return a[k]
+
+
+@njit(**KERNEL)
+def _select_above(a, k):
+    """The ``k + 1``-th smallest value of ``a`` (NaN last) after :func:`_select` of ``k``:
+    the least of ``a[k + 1:]``."""
+    upper = math.inf
+    found = False
+    for j in range(k + 1, a.shape[0]):
+        if a[j] <= upper:  # False for NaN
+            upper = a[j]
+            found = True
+    return upper if found else math.nan
+
+
 @njit(cache=True)
 def run_metrics_into(e, psi, steer, fallback, dt, settle_band, lane_half_width, out):
     """Metrics of one run from its ``n`` rows of lateral offset ``e`` [m], heading error
@@ -69,12 +126,9 @@ def run_metrics_into(e, psi, steer, fallback, dt, settle_band, lane_half_width, 
     q = 0.95 * (n - 1)
     i = math.floor(q)
     f = q - i
-    part = np.partition(abs_e, i)
-    lower = part[i]
+    lower = _select(abs_e, i)
     if i + 1 < n:
-        upper = part[i + 1]
-        for j in range(i + 2, n):
-            upper = min(upper, part[j])
+        upper = _select_above(abs_e, i)
         out[M_P95] = lower + f * (upper - lower)
     else:
         out[M_P95] = lower

@@ -46,16 +46,20 @@ Road semantics shared by every kernel
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from utpp.kernels.angles import floor_mod
 from utpp.kernels.codes import LookaheadPoint, RoadKind
 from utpp.kernels.jit import KERNEL
 
 __all__ = [
+    "CircleTable",
+    "CurveTable",
+    "LineTable",
     "RoadTable",
     "curve_eval",
     "frame_at",
@@ -164,6 +168,53 @@ class RoadTable(NamedTuple):
         return self.data[self.o_wp_xy : self.o_wp_xy + 2 * self.m].reshape(self.m, 2)
 
 
+class LineTable(RoadTable):
+    """The :class:`RoadTable` of a line (kind LINE)."""
+
+    __slots__ = ()
+
+
+class CircleTable(RoadTable):
+    """The :class:`RoadTable` of a circle (kind CIRCLE)."""
+
+    __slots__ = ()
+
+
+class CurveTable(RoadTable):
+    """The :class:`RoadTable` of any other centre line (kind CURVE)."""
+
+    __slots__ = ()
+
+
+TABLE_CLASSES: dict[int, type[RoadTable]] = {
+    RoadKind.LINE: LineTable,
+    RoadKind.CIRCLE: CircleTable,
+    RoadKind.CURVE: CurveTable,
+}
+"""The table class of each road kind. A kind is a class, not only a value, so that numba
+compiles every function of a table for the table's kind alone (a type of its own: the other
+kinds' branches are neither typed nor compiled), which cuts the first compile of a case to
+what that case runs; the few functions that branch on the kind resolve it when compiled
+(:func:`_for_kind`)."""
+
+
+_OVERLOAD: Any = KERNEL  # numba's overload() types its options without _nrt
+
+
+def _for_kind(tab: Any, line: Any, circle: Any, curve: Any) -> Any:
+    """The implementation among ``line``, ``circle`` and ``curve`` (compiled functions) for
+    the numba type ``tab`` of a table, for an ``overload``: its Python function, compiled
+    by numba in its caller."""
+    cls: Any = getattr(tab, "instance_class", None)
+    impl = {LineTable: line, CircleTable: circle, CurveTable: curve}.get(cls)
+    if impl is None:
+        raise TypeError(
+            f"a road table of compiled code must be a LineTable, CircleTable or CurveTable "
+            f"(made by pack_table), got {tab}"
+        )
+    return impl.py_func
+
+
 def pack_table(
     kind: int,
     closed: bool,
@@ -182,13 +233,14 @@ def pack_table(
     wp_s: np.ndarray,
     wp_xy: np.ndarray,
 ) -> RoadTable:
-    """Lay the arrays of a road out in one :class:`RoadTable`."""
+    """Lay the arrays of a road out in one :class:`RoadTable` of the class of its ``kind``
+    (:data:`TABLE_CLASSES`)."""
     parts = [geo, knots, coef.reshape(-1), inv_h, arc, span_lo, span_hi, wp_s, wp_xy.reshape(-1)]
     parts = [np.asarray(p, dtype=np.float64).reshape(-1) for p in parts]
     offsets = np.concatenate(([0], np.cumsum([p.size for p in parts])))
     data = np.concatenate(parts)
     o_knots, o_coef, o_inv_h, o_arc, o_lo, o_hi, o_wp_s, o_wp_xy = (int(v) for v in offsets[1:-1])
-    return RoadTable(
+    return TABLE_CLASSES[int(kind)](
         int(kind), bool(closed), float(length), int(mode), float(straight), float(error),
         float(speed_max), len(inv_h), len(wp_s),
         o_knots, o_coef, o_inv_h, o_arc, o_lo, o_hi, o_wp_s, o_wp_xy, data,
@@ -318,20 +370,41 @@ def wrap_station(tab, s):
 
 
 @njit(**KERNEL, inline="always")
-def frame_at(tab, s):
-    """Road point, unit tangent and curvature at station ``s``: ``x, y, tx, ty, kappa``."""
-    if tab.kind == RoadKind.LINE:
-        g = tab.data
-        return g[0] + s * g[2], g[1] + s * g[3], g[2], g[3], 0.0
-    if tab.kind == RoadKind.CIRCLE:
-        g = tab.data
-        r, sense = g[2], g[3]
-        a = sense * (s / r)
-        ux, uy = math.cos(a), math.sin(a)
-        return g[0] + r * ux, g[1] + r * uy, -sense * uy, sense * ux, sense / r
+def _line_frame(tab, s):
+    g = tab.data
+    return g[0] + s * g[2], g[1] + s * g[3], g[2], g[3], 0.0
+
+
+@njit(**KERNEL, inline="always")
+def _circle_frame(tab, s):
+    g = tab.data
+    r, sense = g[2], g[3]
+    a = sense * (s / r)
+    ux, uy = math.cos(a), math.sin(a)
+    return g[0] + r * ux, g[1] + r * uy, -sense * uy, sense * ux, sense / r
+
+
+@njit(**KERNEL, inline="always")
+def _curve_frame(tab, s):
     x, y, dx, dy, ddx, ddy = curve_eval(tab, s)
     v = math.sqrt(dx * dx + dy * dy)
     return x, y, dx / v, dy / v, (dx * ddy - dy * ddx) / (v * v * v)
+
+
+def _frame_for(tab, s):
+    """:func:`frame_at` of the table's kind (compiled code only)."""
+    raise TypeError("_frame_for is resolved by numba")
+
+
+@overload(_frame_for, jit_options=_OVERLOAD)
+def _frame_overload(tab, s):
+    return _for_kind(tab, _line_frame, _circle_frame, _curve_frame)
+
+
+@njit(**KERNEL, inline="always")
+def frame_at(tab, s):
+    """Road point, unit tangent and curvature at station ``s``: ``x, y, tx, ty, kappa``."""
+    return _frame_for(tab, s)
 
 
 @njit(**KERNEL, inline="always")
@@ -457,16 +530,33 @@ def project(tab, x, y, hint):
     (NaN: a global search). Lines: signed distance along the line from its point; circles:
     arc length in the travel direction from the point east of the centre, in ``[0, 2 pi R)``;
     curves: the local nearest point (open roads: on the tangent extensions past the ends)."""
+    return _project_for(tab, x, y, hint)
+
+
+@njit(**KERNEL, inline="always")
+def _line_project(tab, x, y, hint):
     g = tab.data
-    if tab.kind == RoadKind.LINE:
-        return (x - g[0]) * g[2] + (y - g[1]) * g[3]
-    if tab.kind == RoadKind.CIRCLE:
-        rx, ry = x - g[0], y - g[1]
-        if rx == 0.0 and ry == 0.0:
-            rx = 1.0
-        a = floor_mod(g[3] * math.atan2(ry, rx), 2.0 * math.pi)
-        return g[2] * a
-    return _curve_project(tab, x, y, hint)
+    return (x - g[0]) * g[2] + (y - g[1]) * g[3]
+
+
+@njit(**KERNEL, inline="always")
+def _circle_project(tab, x, y, hint):
+    g = tab.data
+    rx, ry = x - g[0], y - g[1]
+    if rx == 0.0 and ry == 0.0:
+        rx = 1.0
+    a = floor_mod(g[3] * math.atan2(ry, rx), 2.0 * math.pi)
+    return g[2] * a
+
+
+def _project_for(tab, x, y, hint):
+    """:func:`project` of the table's kind (compiled code only)."""
+    raise TypeError("_project_for is resolved by numba")
+
+
+@overload(_project_for, jit_options=_OVERLOAD)
+def _project_overload(tab, x, y, hint):
+    return _for_kind(tab, _line_project, _circle_project, _curve_project)
 
 
 # ------------------------------------------------------------------------- closed forms
@@ -767,14 +857,27 @@ def osculating_model(tab, d, anchor):
 def plain_target(tab, x, y, yaw, d, s0):
     """Look-ahead point of one pose with station ``s0`` on the road itself:
     ``(tx, ty, fallback, s_target)`` (vehicle frame, [m])."""
+    return _plain_for(tab, x, y, yaw, d, s0)
+
+
+@njit(**KERNEL, inline="always")
+def _line_plain(tab, x, y, yaw, d, s0):
+    g = tab.data
+    tx, ty, fb = line_target(x, y, math.cos(yaw), math.sin(yaw), d, g[0], g[1], g[2], g[3], False)
+    return tx, ty, fb, s0
+
+
+@njit(**KERNEL, inline="always")
+def _circle_plain(tab, x, y, yaw, d, s0):
     g = tab.data
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
-    if tab.kind == RoadKind.LINE:
-        tx, ty, fb = line_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
-        return tx, ty, fb, s0
-    if tab.kind == RoadKind.CIRCLE:
-        tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
-        return tx, ty, fb, s0
+    tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
+    return tx, ty, fb, s0
+
+
+@njit(**KERNEL, inline="always")
+def _curve_plain(tab, x, y, yaw, d, s0):
+    cyaw, syaw = math.cos(yaw), math.sin(yaw)
     if tab.mode == LookaheadPoint.OSCULATING:
         kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
         if kind == M_LINE:
@@ -785,23 +888,47 @@ def plain_target(tab, x, y, yaw, d, s0):
     return curve_exact(tab, x, y, cyaw, syaw, d, s0)
 
 
+def _plain_for(tab, x, y, yaw, d, s0):
+    """:func:`plain_target` of the table's kind (compiled code only)."""
+    raise TypeError("_plain_for is resolved by numba")
+
+
+@overload(_plain_for, jit_options=_OVERLOAD)
+def _plain_overload(tab, x, y, yaw, d, s0):
+    return _for_kind(tab, _line_plain, _circle_plain, _curve_plain)
+
+
 @njit(**KERNEL)
 def local_model(tab, x, y, yaw, d, s0):
     """Choose the local road model of a mean pose (module docstring): returns the mean
     pose's own target and the model, ``(tx, ty, fallback, model)`` with ``model`` the tuple
     ``(kind, p1, p2, p3, p4, branch)``: kind M_LINE with ``(x0, y0, ux, uy)``, M_CIRCLE with
     ``(xc, yc, R, sense)`` or M_SPAN with ``(s_target, lo, hi, s_foot)``; ``branch`` 1.0 on
-    the fallback branch. A tuple, not an array: no allocation per call.
+    the fallback branch. A tuple, not an array: no allocation per call. A line's model is
+    always the line, a circle's the circle.
     """
+    return _model_for(tab, x, y, yaw, d, s0)
+
+
+@njit(**KERNEL, inline="always")
+def _line_model(tab, x, y, yaw, d, s0):
+    g = tab.data
+    tx, ty, fb = line_target(x, y, math.cos(yaw), math.sin(yaw), d, g[0], g[1], g[2], g[3], False)
+    return tx, ty, fb, (M_LINE, g[0], g[1], g[2], g[3], 1.0 if fb else 0.0)
+
+
+@njit(**KERNEL, inline="always")
+def _circle_model(tab, x, y, yaw, d, s0):
     g = tab.data
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
-    if tab.kind == RoadKind.LINE:
-        tx, ty, fb = line_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
-        kind, p1, p2, p3, p4 = M_LINE, g[0], g[1], g[2], g[3]
-    elif tab.kind == RoadKind.CIRCLE:
-        tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
-        kind, p1, p2, p3, p4 = M_CIRCLE, g[0], g[1], g[2], g[3]
-    elif tab.mode == LookaheadPoint.OSCULATING:
+    tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
+    return tx, ty, fb, (M_CIRCLE, g[0], g[1], g[2], g[3], 1.0 if fb else 0.0)
+
+
+@njit(**KERNEL, inline="always")
+def _curve_model(tab, x, y, yaw, d, s0):
+    cyaw, syaw = math.cos(yaw), math.sin(yaw)
+    if tab.mode == LookaheadPoint.OSCULATING:
         kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
         if kind == M_LINE:
             tx, ty, fb = line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
@@ -820,11 +947,38 @@ def local_model(tab, x, y, yaw, d, s0):
     return tx, ty, fb, (kind, p1, p2, p3, p4, 1.0 if fb else 0.0)
 
 
+def _model_for(tab, x, y, yaw, d, s0):
+    """:func:`local_model` of the table's kind (compiled code only)."""
+    raise TypeError("_model_for is resolved by numba")
+
+
+@overload(_model_for, jit_options=_OVERLOAD)
+def _model_overload(tab, x, y, yaw, d, s0):
+    return _for_kind(tab, _line_model, _circle_model, _curve_model)
+
+
 @njit(**KERNEL)
 def model_target(tab, model, x, y, cyaw, syaw, d):
     """Look-ahead point ``(tx, ty, fallback)`` of a pose near the mean pose that chose
     ``model`` (:func:`local_model`), evaluated on that model and branch; the pose's yaw is
     given by its cosine and sine."""
+    return _model_target_for(tab, model, x, y, cyaw, syaw, d)
+
+
+@njit(**KERNEL, inline="always")
+def _line_model_target(tab, model, x, y, cyaw, syaw, d):
+    _, p1, p2, p3, p4, b = model
+    return line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, b != 0.0)
+
+
+@njit(**KERNEL, inline="always")
+def _circle_model_target(tab, model, x, y, cyaw, syaw, d):
+    _, p1, p2, p3, p4, b = model
+    return circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, b != 0.0)
+
+
+@njit(**KERNEL, inline="always")
+def _curve_model_target(tab, model, x, y, cyaw, syaw, d):
     kind, p1, p2, p3, p4, b = model
     branch = b != 0.0
     if kind == M_LINE:
@@ -832,3 +986,13 @@ def model_target(tab, model, x, y, cyaw, syaw, d):
     if kind == M_CIRCLE:
         return circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, branch)
     return span_exact(tab, x, y, cyaw, syaw, d, p1, int(p2), int(p3), p4, branch)
+
+
+def _model_target_for(tab, model, x, y, cyaw, syaw, d):
+    """:func:`model_target` of the table's kind (compiled code only)."""
+    raise TypeError("_model_target_for is resolved by numba")
+
+
+@overload(_model_target_for, jit_options=_OVERLOAD)
+def _model_target_overload(tab, model, x, y, cyaw, syaw, d):
+    return _for_kind(tab, _line_model_target, _circle_model_target, _curve_model_target)

@@ -244,9 +244,11 @@ def curve_table(
     )  # fmt: skip
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _project_all(tab: RoadTable, xy: FloatArray, out: FloatArray) -> None:
-    for i in prange(xy.shape[0]):
+    # serial: one or a few distinct start positions per experiment; a parallel loop would
+    # add a second of compile time to every first run
+    for i in range(xy.shape[0]):
         out[i] = project(tab, xy[i, 0], xy[i, 1], np.nan)
 
 

@@ -16,13 +16,27 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import time
 from collections.abc import Iterator
 from typing import IO, Any
 
 from tqdm.auto import tqdm
 from tqdm.std import tqdm as _terminal_tqdm
 
-__all__ = ["Progress", "begin", "expect_runs", "runs_done", "set_quiet", "track", "tracker"]
+__all__ = [
+    "Progress",
+    "begin",
+    "compile_notice",
+    "expect_runs",
+    "runs_done",
+    "set_quiet",
+    "track",
+    "tracker",
+]
+
+COMPILE_NOTICE = True
+"""Say on stderr when the compiled loop of a case is being compiled (:func:`compile_notice`);
+off with :func:`set_quiet`."""
 
 DELAY = 2.0
 """Seconds [s] of work before a bar first appears (the default of :class:`Progress`)."""
@@ -197,3 +211,40 @@ def runs_done(new: int, total: int) -> None:
         if bar.auto and bar.total is not None and bar.done >= bar.total:
             _ACTIVE.remove(bar)
             bar.close()
+
+
+@contextlib.contextmanager
+def compile_notice(what: str = "the closed loop of this case") -> Iterator[None]:
+    """Say on stderr when numba compiles during the ``with``, and how long it took.
+
+    A case's compiled loop is compiled on its first run only and then loaded from numba's
+    on-disk cache (``utpp warmup`` compiles ahead): a first run that takes seconds says why,
+    once, so that it does not look like a hang. Silent when nothing is compiled (the cache
+    served it), after :func:`set_quiet` or with :data:`COMPILE_NOTICE` off.
+    """
+    if _QUIET or not COMPILE_NOTICE:
+        yield
+        return
+    from numba.core import event  # numba is loaded by whoever compiles
+
+    began: list[float] = []
+
+    class Notice(event.Listener):
+        def on_start(self, ev: event.Event) -> None:
+            if not began:
+                began.append(time.perf_counter())
+                print(
+                    f"utpp: compiling {what}: its first run only, numba then caches it on "
+                    "disk (utpp warmup compiles ahead)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+
+        def on_end(self, ev: event.Event) -> None:
+            pass
+
+    with event.install_listener("numba:compile", Notice()):
+        yield
+    if began:
+        seconds = time.perf_counter() - began[0]
+        print(f"utpp: compiled in {seconds:.1f} s", file=sys.stderr, flush=True)

@@ -21,6 +21,7 @@ simulated with it, the chunk size, the number of threads or processes.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -48,7 +49,7 @@ from utpp.sim.metrics import (
     metrics_from_columns,
     run_metrics,
 )
-from utpp.sim.progress import runs_done
+from utpp.sim.progress import compile_notice, runs_done
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.vehicles.kinematic import Actuator, Vehicle
@@ -484,12 +485,13 @@ def _run_chunks(
         stop = min(runs, done + chunk)
         keep = max(0, min(stop, kept) - done)  # rows[done:done + keep]: the chunk's kept runs
         began = time.perf_counter()
-        kl.simulate_runs(
-            data.table, data.ctrl, data.vehicle, data.noise, data.factors, data.covs,
-            seed, first_run + done, steps, np.array(starts[done:stop]),
-            np.array(s_starts[done:stop]), keep,
-            rows[done : done + keep], n_rows[done:stop], metrics[done:stop], params,
-        )  # fmt: skip
+        with compile_notice() if done == 0 else contextlib.nullcontext():
+            kl.simulate_runs(
+                data.table, data.ctrl, data.vehicle, data.noise, data.factors, data.covs,
+                seed, first_run + done, steps, np.array(starts[done:stop]),
+                np.array(s_starts[done:stop]), keep,
+                rows[done : done + keep], n_rows[done:stop], metrics[done:stop], params,
+            )  # fmt: skip
         elapsed = time.perf_counter() - began
         progress(stop - done, runs)
         done = stop
