@@ -175,6 +175,15 @@ class Smoke:
             raise StepFailed(f"not listed: {missing}; printed:\n{out}")
         return f"{len(self.bundled_names())} examples listed"
 
+    def warmup(self) -> str:
+        out = self.utpp("warmup").stdout.strip().splitlines()
+        cases = [line for line in out[:-1] if re.fullmatch(r".+: \d+\.\d s", line)]
+        names = {line.split(":")[0] for line in cases}
+        missing = [n for n in self.bundled_names() if f"example {n}" not in names]
+        if missing or not re.fullmatch(rf"{len(cases)} cases ready in \d+\.\d s", out[-1]):
+            raise StepFailed(f"not warmed up: {missing}; printed:\n" + "\n".join(out))
+        return out[-1]
+
     def write_example(self, name: str) -> str:
         out = self.work / "examples" / name
         self.utpp("examples", name, "--out", out)
@@ -446,6 +455,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def commands(s: Smoke) -> None:
     s.step("utpp --version", s.version)
     s.step("utpp examples", s.list_examples)
+    s.step("utpp warmup", s.warmup)
     for name in s.bundled_names():
         if not s.step(f"utpp examples {name} --out", lambda n=name: s.write_example(n)):
             s.copy_example(name)

@@ -1,0 +1,44 @@
+"""``utpp warmup``: the cases it compiles ahead."""
+
+from __future__ import annotations
+
+import re
+
+from utpp.cli import main
+from utpp.kernels.loop import case_block
+from utpp.sim import warmup as wu
+from utpp.sim.config import build_experiment
+from utpp.sim.examples import examples
+
+
+def test_usual_cases_are_the_examples_and_the_paper():
+    names = [c.name for c in wu.usual_cases()]
+    assert [n for n in names if n.startswith("example ")] == [
+        f"example {ex.name}" for ex in examples()
+    ]
+    assert len([n for n in names if n.startswith("paper ")]) == 6
+
+
+def test_every_case_is_every_combination_and_each_builds():
+    cases = wu.every_case()
+    # 3 road kinds x (5 controllers + UTPP's second order) x 4 noise models x 2 models
+    assert len(cases) == len({c.name for c in cases}) == 3 * 6 * 4 * 2
+    keys = set()
+    for case in cases[:: 7]:  # a spread of them: each is a valid experiment
+        exp = build_experiment(case.config)
+        keys.add(type(exp.controller).__name__)
+    assert len(keys) >= 4
+
+
+def test_warmup_command_lists_each_case(monkeypatch, capsys):
+    two = wu.usual_cases()[-2:]
+    monkeypatch.setattr(wu, "usual_cases", lambda: two)
+    assert main(["warmup"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in out[:-1]] == [c.name for c in two]
+    assert re.fullmatch(r"2 cases ready in \d+\.\d s", out[-1])
+
+
+def test_a_case_block_is_made_once_per_process():
+    assert case_block(1, 1, False, 0) is case_block(1.0, 1.0, 0.0, 0.0)
+    assert case_block(1, 1, False, 0) is not case_block(0, 1, False, 0)
