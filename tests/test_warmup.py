@@ -24,7 +24,7 @@ def test_every_case_is_every_combination_and_each_builds():
     # 3 road kinds x (5 controllers + UTPP's second order) x 4 noise models x 2 models
     assert len(cases) == len({c.name for c in cases}) == 3 * 6 * 4 * 2
     keys = set()
-    for case in cases[:: 7]:  # a spread of them: each is a valid experiment
+    for case in cases[::7]:  # a spread of them: each is a valid experiment
         exp = build_experiment(case.config)
         keys.add(type(exp.controller).__name__)
     assert len(keys) >= 4

@@ -41,10 +41,11 @@ from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import (
     M_CIRCLE,
     M_LINE,
-    circle_target,
+    M_SPAN,
     frame_at,
+    frame_target,
     lateral_at,
-    line_target,
+    local_frame,
     local_model,
     model_target,
     piece_of,
@@ -136,11 +137,19 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     turned frames."""
     wheelbase = ctrl[C_WHEELBASE]
     tx0, ty0, fb, model = local_model(tab, x, y, yaw, d, s0)
-    a0 = pursuit_angle(tx0, ty0, fb, d, wheelbase)
+    c0, s0_ = math.cos(yaw), math.sin(yaw)
+    a0 = pursuit_angle(tx0, ty0, fb, d, wheelbase)  # the mean's own: PP's angle
+    branch = model[5] != 0.0  # the mean's branch, for every sigma point
+    closed_form = model[0] != M_SPAN
+    fx = fy = ux = uy = kappa = 0.0
+    ref, fb0 = a0, fb  # the angle the sigma points' differences are taken from
+    if closed_form:  # the line or circle once in the mean pose's frame (local_frame)
+        fx, fy, ux, uy, kappa = local_frame(model, x, y)
+        tx0, ty0, fb0 = frame_target(fx, fy, ux, uy, kappa, 0.0, 0.0, c0, s0_, d, branch)
+        ref = pursuit_angle(tx0, ty0, fb0, d, wheelbase)  # a0 to rounding, in that frame
     root = math.sqrt(ctrl[C_UT_SCALE])
     total = 0.0
     any_fb = fb
-    c0, s0_ = math.cos(yaw), math.sin(yaw)
     for j in range(3):
         dx, dy, dyaw = root * factor[0, j], root * factor[1, j], root * factor[2, j]
         if dx == 0.0 and dy == 0.0:
@@ -152,24 +161,20 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
             for sign in (1.0, -1.0):
                 qx = cd * tx0 + sign * sd * ty0
                 qy = cd * ty0 - sign * sd * tx0
-                total += pursuit_angle(qx, qy, fb, d, wheelbase) - a0
+                total += pursuit_angle(qx, qy, fb0, d, wheelbase) - ref
             continue
         # cos and sin of yaw +- dyaw by the addition theorems (exact for dyaw = 0)
         cd, sd = (1.0, 0.0) if dyaw == 0.0 else (math.cos(dyaw), math.sin(dyaw))
         for sign in (1.0, -1.0):
-            px, py = x + sign * dx, y + sign * dy
             cy, sy = c0 * cd - sign * s0_ * sd, s0_ * cd + sign * c0 * sd
-            if model[0] == M_CIRCLE:  # the closed forms called directly (no dispatch)
-                tx, ty, fbi = circle_target(
-                    px, py, cy, sy, d, model[1], model[2], model[3], model[4], model[5] != 0.0
-                )
-            elif model[0] == M_LINE:
-                tx, ty, fbi = line_target(
-                    px, py, cy, sy, d, model[1], model[2], model[3], model[4], model[5] != 0.0
+            if closed_form:  # the offsets, not x + dx: rounding of small numbers only
+                tx, ty, fbi = frame_target(
+                    fx, fy, ux, uy, kappa, sign * dx, sign * dy, cy, sy, d, branch
                 )
             else:
+                px, py = x + sign * dx, y + sign * dy
                 tx, ty, fbi = model_target(tab, model, px, py, cy, sy, d)
-            total += pursuit_angle(tx, ty, fbi, d, wheelbase) - a0
+            total += pursuit_angle(tx, ty, fbi, d, wheelbase) - ref
             if fbi:
                 any_fb = True
     return a0 + total / (2.0 * ctrl[C_UT_SCALE]), any_fb

@@ -63,6 +63,8 @@ __all__ = [
     "RoadTable",
     "curve_eval",
     "frame_at",
+    "frame_target",
+    "local_frame",
     "local_model",
     "model_target",
     "plain_target",
@@ -599,6 +601,68 @@ def circle_target(x, y, cyaw, syaw, d, xc, yc, r, sense, fallback_branch):
         return a * ex, a * ey, True
     h = math.sqrt(h2)
     return a * ex + sense * h * ey, a * ey - sense * h * ex, False
+
+
+@njit(**KERNEL)
+def local_frame(model, x, y):
+    """The line or circle of a local model (M_LINE or M_CIRCLE, :func:`local_model`) as
+    seen from ``(x, y)``: its foot point relative to ``(x, y)`` [m], its unit tangent in the
+    travel direction and its signed curvature (left positive) [1/m], ``(fx, fy, tx, ty,
+    kappa)``. The differences with the road's absolute coordinates are taken here, once per
+    mean pose: what :func:`frame_target` computes from them involves small numbers only."""
+    kind, p1, p2, p3, p4, _ = model
+    if kind == M_LINE:
+        rx, ry = p1 - x, p2 - y
+        along = rx * p3 + ry * p4
+        return rx - along * p3, ry - along * p4, p3, p4, 0.0
+    qx, qy = p1 - x, p2 - y  # to the centre
+    c = math.sqrt(qx * qx + qy * qy)
+    ex, ey = (qx / c, qy / c) if c > 0.0 else (1.0, 0.0)
+    r, sense = p3, p4
+    nx, ny = sense * ex, sense * ey  # the left normal: to the centre on a left turn
+    return ex * (c - r), ey * (c - r), ny, -nx, sense / r
+
+
+@njit(**KERNEL)
+def frame_target(fx, fy, tx, ty, kappa, ox, oy, cyaw, syaw, d, fallback_branch):
+    """Look-ahead point of a pose, in its vehicle frame, on the line or circle through the
+    foot point ``(fx, fy)`` with unit tangent ``(tx, ty)`` and signed curvature ``kappa``
+    [1/m] (:func:`local_frame`; ``kappa = 0``: a line): ``(tx, ty, fallback)``. The pose is
+    at ``(ox, oy)`` from the frame's origin with heading ``(cos, sin) = (cyaw, syaw)``.
+
+    The same intersection as :func:`line_target` (paper eq. 24-26) and
+    :func:`circle_target` (eq. 40-42), in the road's frame at the foot point, with the
+    pose's offset ``w = (a, b)`` from it (along the tangent and the left normal ``n``):
+    the road circle's centre is ``n / kappa`` there, so with ``g = |n - kappa w|`` the
+    look-ahead circle's chord midpoint lies ``m / (2 g)``, ``m = kappa (|w|^2 + d^2) - 2b``,
+    along ``u = (n - kappa w) / g``, and the target ``h = sqrt(d^2 - (m / 2g)^2)`` ahead of it
+    (``R^2 - c^2`` is never formed, which cancels for large radii). Where the circles do
+    not meet (or with ``fallback_branch``), the road point on the line through the centre,
+    ``(kappa |w|^2 - 2b) / (g + 1)`` along ``u`` (the foot point for a line), or the far
+    point ``(g + 1) / kappa`` when ``d`` reaches past it. Every sigma point of UTPP is one
+    offset ``(ox, oy)`` of the mean pose: small numbers, whatever the road's coordinates.
+    """
+    wx, wy = ox - fx, oy - fy
+    wa = wx * tx + wy * ty
+    wb = wy * tx - wx * ty
+    k = kappa
+    ua, ub = -k * wa, 1.0 - k * wb  # n - kappa w in (t, n)
+    g = math.sqrt(ua * ua + ub * ub)
+    if g <= 1e-12:  # at the circle's centre: the road point straight ahead
+        return (1.0 - g) / abs(k), 0.0, True
+    ua, ub = ua / g, ub / g
+    w2 = wa * wa + wb * wb
+    half = (k * (w2 + d * d) - 2.0 * wb) / (2.0 * g)
+    h2 = d * d - half * half
+    if fallback_branch or h2 < 0.0:
+        far = d * abs(k) > g + 1.0  # past the far side of a small circle
+        along = (g + 1.0) / k if far else (k * w2 - 2.0 * wb) / (g + 1.0)
+        ta, tb, fb = along * ua, along * ub, True
+    else:
+        h = math.sqrt(h2)
+        ta, tb, fb = half * ua + h * ub, half * ub - h * ua, False
+    qx, qy = ta * tx - tb * ty, ta * ty + tb * tx  # world axes
+    return cyaw * qx + syaw * qy, cyaw * qy - syaw * qx, fb
 
 
 # ------------------------------------------------------------------------- curves, exact
