@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from utpp.errors import ConfigError
+from utpp.errors import ConfigError, MapError
 from utpp.roads import listing
+from utpp.sim.inputs import file_problem
 from utpp.sim.output import check_output
 from utpp.viz import roads as roadtools
 
@@ -15,6 +17,7 @@ __all__ = ["plot_road", "roads"]
 
 def roads(args: argparse.Namespace) -> int:
     """Run ``utpp roads FILE``: the roads of a map, or one lane described or as CSV samples."""
+    _check_map(args.file)
     if args.file.suffix.lower() in (".xml", ".osm"):  # CommonRoad, Lanelet2
         try:
             step = roadtools.parse_step(args.step)
@@ -38,6 +41,7 @@ def roads(args: argparse.Namespace) -> int:
 def plot_road(args: argparse.Namespace) -> int:
     """Run ``utpp plot-road FILE --road ID --out FIGURE``: a road's lane centre lines."""
     check_output(args.out, kind="file")  # before the file is read
+    _check_map(args.file)
     out = roadtools.plot_road_command(
         args.file,
         args.road,
@@ -49,3 +53,11 @@ def plot_road(args: argparse.Namespace) -> int:
     )
     print(f"wrote {out}")
     return 0
+
+
+def _check_map(path: Path) -> None:
+    """Refuse a map path that is not a regular file before any reader opens it (a folder, a
+    named pipe that would wait for a writer, a device such as /dev/zero that never ends)."""
+    problem = file_problem(path)
+    if problem is not None:
+        raise MapError(f"{path}: {problem}")

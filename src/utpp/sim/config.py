@@ -72,7 +72,7 @@ from utpp.roads.keys import one_of as _one_of
 from utpp.roads.keys import positive as _positive
 from utpp.roads.keys import within as _within
 from utpp.sim.examples import PACKAGE_PREFIX, package_path, portable_file
-from utpp.sim.inputs import file_sha256
+from utpp.sim.inputs import file_problem, file_sha256
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance
@@ -357,8 +357,9 @@ def _resolve_file(value: str, base_dir: Path | None, sha256: str | None = None) 
     if not path.is_absolute():
         path = (base_dir or Path.cwd()) / path
     path = path.resolve()
-    if not path.is_file():
-        raise ConfigError(f"[road] file = {value!r}: no such file ({path})")
+    problem = file_problem(path)
+    if problem is not None:
+        raise ConfigError(f"[road] file = {value!r}: {problem} ({path})")
     if sha256 is not None:
         found = file_sha256(path)
         if found != sha256:
@@ -518,6 +519,9 @@ def load_config(path: str | Path) -> ExperimentConfig:
         line and column), is not TOML (tomllib's line and column) or breaks the schema.
     """
     p = Path(path)
+    problem = file_problem(p)  # a folder, a named pipe or /dev/zero is not read
+    if problem is not None:
+        raise ConfigError(f"{p}: cannot read ({problem})")
     try:
         data = p.read_bytes()
     except OSError as exc:

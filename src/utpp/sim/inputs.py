@@ -22,7 +22,9 @@ refused, not silently run on.
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
+import stat
 from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -30,12 +32,45 @@ from typing import Any
 from utpp.errors import ConfigError
 from utpp.sim.examples import portable_file
 
-__all__ = ["ROAD_FOLDER", "FolderInputs", "file_sha256"]
+__all__ = ["ROAD_FOLDER", "FolderInputs", "file_problem", "file_sha256"]
 
 ROAD_FOLDER = "road"
 """The folder of a result folder that holds the copies of its road files."""
 
 _DIGESTS: dict[tuple[str, int, int], str] = {}
+
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a named pipe (FIFO)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def file_problem(path: str | os.PathLike[str]) -> str | None:
+    """Why ``path`` cannot be read as an input file, or None for a regular file.
+
+    Checked before the file is opened: a folder, a named pipe (reading it waits for a writer),
+    a device (``/dev/zero`` never ends) or a socket is named for what it is, e.g. ``"a folder,
+    not a regular file"``; a missing file is ``"no such file"``, a symbolic link to nothing
+    ``"a symbolic link to a missing file (TARGET)"``.
+    """
+    p = Path(path)
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        if p.is_symlink():
+            return f"a symbolic link to a missing file ({os.readlink(p)})"
+        return "no such file"
+    except NotADirectoryError:
+        return "no such file (a parent is not a folder)"
+    except OSError as exc:
+        return str(exc.strerror or exc)
+    if stat.S_ISREG(mode):
+        return None
+    what = next((name for test, name in _KINDS if test(mode)), "a special file")
+    return f"{what}, not a regular file"
 
 
 def file_sha256(path: str | Path) -> str:
