@@ -110,3 +110,43 @@ def test_an_experiment_file_that_is_not_a_regular_file_is_not_read(tmp_path, cap
         cfg.symlink_to("/dev/zero")  # read_bytes() would fill the memory
     assert main(["simulate", str(cfg), "--out", str(tmp_path / "out")]) == 2
     assert one_line_error(capsys) == f"{cfg}: cannot read ({what}, not a regular file)"
+
+
+# -- 2. a road too long for the compiled road table ----------------------------------------
+
+LONG_ROAD = """<?xml version="1.0"?>
+<OpenDRIVE><header revMajor="1" revMinor="6"/>
+<road id="7" name="long" length="1e12" junction="-1">
+  <planView><geometry s="0" x="0" y="0" hdg="0" length="1e12"><line/></geometry></planView>
+  <lanes><laneSection s="0"><center><lane id="0" type="none"/></center>
+    <right><lane id="-1" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane>
+    </right></laneSection></lanes>
+</road></OpenDRIVE>
+"""
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare"])
+def test_a_road_too_long_for_the_road_table_is_refused_before_allocating(tmp_path, capsys, command):
+    (tmp_path / "long.xodr").write_text(LONG_ROAD, encoding="utf-8")
+    cfg = experiment(
+        tmp_path, f'[road]\ntype = "opendrive"\nfile = "long.xodr"\nroad_id = "7"\n{QUICK}'
+    )
+    extra = ["--controllers", "pp,utpp"] if command == "compare" else []
+    # before: numpy's "Unable to allocate 14.6 TiB" from the waypoints of the road table
+    assert main([command, str(cfg), *extra, "--out", str(tmp_path / "out")]) == 2
+    prefix = "controller spec 'pp': " if command == "compare" else ""
+    assert one_line_error(capsys) == prefix + (
+        f"[road] file = '{tmp_path.resolve() / 'long.xodr'}': a road of length 1e+12 m needs "
+        "2000000000001 waypoints 0.5 m apart, more than the 10000000 of a road table (roads "
+        "up to 5000 km)"
+    )
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_road_table_refuses_too_many_pieces_itself():
+    from utpp.roads.curve import Polyline
+    from utpp.roads.table import MAX_SAMPLES, curve_table
+
+    line = Polyline([[0.0, 0.0], [1e7, 0.0], [1e7, 1e7], [0.0, 1e7], [0.0, 2e6]])
+    with pytest.raises(ValueError, match=f"more than the {MAX_SAMPLES} of a road table"):
+        curve_table(line)

@@ -30,8 +30,10 @@ from utpp.kernels.road import (
 
 __all__ = [
     "MAX_PIECE",
+    "MAX_SAMPLES",
     "TOLERANCE",
     "build_table",
+    "check_samples",
     "circle_table",
     "curve_table",
     "frames",
@@ -48,6 +50,10 @@ quarter points of every piece (or 16 ulp of the coordinates where they exceed ab
 the rounding of the evaluation itself)."""
 MAX_PIECE: Final[float] = 2.0
 """Longest piece [m] of station."""
+MAX_SAMPLES: Final[int] = 10_000_000
+"""Most waypoints, and most pieces, of one road table (the bound of ``utpp roads --csv``'s
+samples): 5000 km of road at the 0.5 m waypoint spacing, about 1 GB of piece coefficients at
+most. A longer road is refused (:func:`check_samples`) before anything is allocated."""
 _MIN_PIECE: Final[float] = 1e-6
 _KINK_POSITION: Final[float] = 1e-9  # [m] a jump of position larger than this starts a span
 _KINK_TANGENT: Final[float] = 1e-9  # [rad] a turn of the tangent larger than this, too
@@ -126,6 +132,26 @@ def _pieces(curve: object, lo: FloatArray, hi: FloatArray, last: NDArray[np.bool
     return np.concatenate((cx, cy), axis=1)
 
 
+def check_samples(length: float, spacing: float, what: str = "waypoints") -> int:
+    """The number of ``what`` ``spacing`` [m] apart over ``length`` [m] (both ends
+    included), refused above :data:`MAX_SAMPLES` before anything is allocated.
+
+    Raises
+    ------
+    ValueError
+        ``"a road of length L m needs N waypoints S m apart, more than the M of a road table
+        (roads up to K km)"``.
+    """
+    count = max(3, math.ceil(length / spacing) + 1)
+    if count > MAX_SAMPLES:
+        longest = (MAX_SAMPLES - 1) * spacing / 1000.0
+        raise ValueError(
+            f"a road of length {length:.6g} m needs {count} {what} {spacing:g} m apart, more "
+            f"than the {MAX_SAMPLES} of a road table (roads up to {longest:.6g} km)"
+        )
+    return count
+
+
 def _subdivide(
     curve: object, breaks: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
@@ -137,7 +163,10 @@ def _subdivide(
     a, b = breaks[:-1], breaks[1:]
     keep = b > a
     a, b = a[keep], b[keep]
-    counts = np.maximum(1, np.ceil((b - a) / MAX_PIECE).astype(np.int64))
+    pieces = np.ceil((b - a) / MAX_PIECE)
+    if float(np.sum(pieces)) > MAX_SAMPLES:  # before the arrays of the pieces are allocated
+        check_samples(float(breaks[-1] - breaks[0]), MAX_PIECE, "pieces")
+    counts = np.maximum(1, pieces.astype(np.int64))
     stretch = np.repeat(np.arange(len(a)), counts)
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     k = np.arange(len(stretch)) - first[stretch]

@@ -60,7 +60,7 @@ from utpp.controllers import (
 from utpp.errors import ConfigError
 from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads import Circle, Line, Road
-from utpp.roads.curve import CurveRoad
+from utpp.roads.curve import CurveRoad, Polyline
 from utpp.roads.formats import map_format, map_format_types
 from utpp.roads.keys import LENGTH, MAX_LENGTH
 from utpp.roads.keys import Key as _Field
@@ -99,6 +99,7 @@ __all__ = [
 _LENGTH = LENGTH
 _SIGMA_XY = _within(0.0, MAX_LENGTH, "m", "a standard deviation within the 1e7 m of positions")
 _SIGMA_YAW = _within(0.0, 360.0, "deg", "a standard deviation of at most one turn")
+_WAYPOINT_SPACING = 0.5  # [m] of the road table's waypoints (CurveRoad.waypoint_spacing)
 _UT_SCALE = (3e-8, 3e8)  # alpha^2 (3 + kappa): the range of alpha in [1e-4, 1e4] at kappa = 0
 
 
@@ -692,9 +693,14 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
         if "slope" in table:
             return Line.from_slope_intercept(table["slope"], table["intercept"])
         return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
+    from utpp.roads.table import check_samples
+
     fmt = map_format(kind)
     try:
-        return CurveRoad(fmt.builder()(table), lookahead_point)
+        curve = fmt.builder()(table)
+        if not isinstance(curve, Polyline):  # the road table's waypoints, before allocating
+            check_samples(curve.length, _WAYPOINT_SPACING)
+        return CurveRoad(curve, lookahead_point, _WAYPOINT_SPACING)
     except ConfigError:
         raise
     except ValueError as exc:  # OpenDriveError included
