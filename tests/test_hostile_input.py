@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from utpp.cli import main
@@ -150,3 +151,28 @@ def test_the_road_table_refuses_too_many_pieces_itself():
     line = Polyline([[0.0, 0.0], [1e7, 0.0], [1e7, 1e7], [0.0, 1e7], [0.0, 2e6]])
     with pytest.raises(ValueError, match=f"more than the {MAX_SAMPLES} of a road table"):
         curve_table(line)
+
+
+# -- 3. a manoeuvre file with a header and no waypoint --------------------------------------
+
+
+@pytest.mark.parametrize("header", ["x,y\n", "x,y,direction\n"])
+def test_a_maneuver_file_with_only_its_header_is_refused_as_waypoints_are(tmp_path, capsys, header):
+    (tmp_path / "m.csv").write_text(header, encoding="utf-8")
+    expected = (
+        "m.csv: line 1: a header and no waypoint (needs at least 2 distinct waypoints, got none)"
+    )
+    for kind in ("waypoints", "maneuver"):
+        cfg = experiment(tmp_path, f'[road]\ntype = "{kind}"\nfile = "m.csv"\n{QUICK}')
+        assert main(["simulate", str(cfg), "--out", str(tmp_path / "out")]) == 2  # IndexError
+        assert (
+            one_line_error(capsys) == f"[road] file = '{tmp_path.resolve() / 'm.csv'}': {expected}"
+        )
+    assert not (tmp_path / "out").exists()
+
+
+def test_split_at_cusps_of_no_points():
+    from utpp.sim.maneuver import ManeuverError, split_at_cusps
+
+    with pytest.raises(ManeuverError, match="needs at least 2 distinct waypoints, got none"):
+        split_at_cusps(np.zeros((0, 2)))

@@ -239,6 +239,8 @@ def split_at_cusps(
         if np.any(bad):
             first = int(np.argmax(bad))
             raise ManeuverError(f"direction = {d[first].item()!r}: must be 1 or -1", first)
+    if len(p) == 0:  # (np.append below would keep a row that does not exist)
+        raise ManeuverError("needs at least 2 distinct waypoints, got none")
     # keep the last of each run of equal points
     keep = np.append(np.any(np.diff(p, axis=0) != 0.0, axis=1), True)
     rows = np.flatnonzero(keep)
@@ -645,6 +647,10 @@ def maneuver_segments(table: Mapping[str, Any]) -> tuple[PathSegment, ...]:
         return split_at_cusps(points, directions, table.get("cusp_deg", CUSP_DEG))
     except ManeuverError as exc:
         if exc.index is None:
+            if not lines:  # as a waypoint file with a header and no row says it
+                raise ConfigError(
+                    f"{where}: {path.name}: line 1: a header and no waypoint ({exc.reason})"
+                ) from None
             raise ConfigError(f"{where}: {path.name}: {exc.reason}") from None
         line = lines[exc.index]
         raise ConfigError(f"{where}: {path.name}: line {line}: {exc.reason}") from None
