@@ -176,3 +176,54 @@ def test_split_at_cusps_of_no_points():
 
     with pytest.raises(ManeuverError, match="needs at least 2 distinct waypoints, got none"):
         split_at_cusps(np.zeros((0, 2)))
+
+
+# -- 4. seeds beyond 64 bits -----------------------------------------------------------------
+
+BIG = 2**64
+
+
+def test_a_seed_beyond_64_bits_in_an_experiment_file(tmp_path, capsys):
+    for seed in (BIG, 2**63):
+        cfg = experiment(tmp_path, f"[simulation]\nruns = 2\nsteps = 5\nseed = {seed}\n")
+        assert main(["simulate", str(cfg), "--out", str(tmp_path / "out")]) == 2
+        assert one_line_error(capsys) == (
+            f"[simulation] seed = {seed}: must be in [0, 2**63 - 1] (a 64-bit seed)"
+        )
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["compare", "{cfg}", "--controllers", "pp,utpp"],
+        ["sweep", "{cfg}", "--controllers", "pp", "--param", "ut.alpha=1"],
+        ["reproduce", "--runs", "2", "--steps", "2"],
+        ["study", "--runs", "2"],
+        ["study", "--regimes", "--quick"],
+        ["baselines"],
+    ],
+    ids=lambda c: " ".join(c[:2]),
+)
+def test_a_seed_beyond_64_bits_on_the_command_line(tmp_path, capsys, command):
+    cfg = experiment(tmp_path, QUICK)
+    args = [a.format(cfg=cfg) for a in command]
+    for seed in (BIG, -1):
+        assert main([*args, "--seed", str(seed), "--out", str(tmp_path / "out")]) == 2
+        assert one_line_error(capsys) == (
+            f"--seed = {seed}: must be in [0, 2**63 - 1] (a 64-bit seed)"
+        )
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_swept_seed_beyond_64_bits_is_refused_before_any_cell(tmp_path, capsys):
+    cfg = experiment(tmp_path, QUICK)
+    out = tmp_path / "out"
+    args = ["sweep", str(cfg), "--controllers", "pp", "--param", f"simulation.seed=1,{BIG}"]
+    # before: "stopped after 1 of 2 cells: ParameterError: seed must be < 2**63"
+    assert main([*args, "--out", str(out)]) == 2
+    assert one_line_error(capsys) == (
+        f"--param simulation.seed={BIG}: [simulation] seed = {BIG}: must be in "
+        "[0, 2**63 - 1] (a 64-bit seed)"
+    )
+    assert not out.exists()

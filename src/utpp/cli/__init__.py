@@ -23,7 +23,7 @@ from utpp import __version__
 from utpp.errors import ConfigError, InterruptedRun, UtppError
 from utpp.sim.progress import begin
 
-__all__ = ["COMMANDS", "Command", "at_least", "build_parser", "main", "resolve"]
+__all__ = ["COMMANDS", "Command", "at_least", "build_parser", "check_seed", "main", "resolve"]
 
 Entry = Callable[[argparse.Namespace], int]
 
@@ -63,6 +63,13 @@ def at_least(*checks: tuple[str, int, int]) -> None:
     for name, value, low in checks:
         if value < low:
             raise ConfigError(f"{name} = {value}: must be >= {low}")
+
+
+def check_seed(value: int | None, flag: str = "--seed") -> None:
+    """Raise :class:`~utpp.errors.ConfigError` for a root seed outside ``[0, 2**63 - 1]``
+    (the 64-bit seeds of :func:`utpp.sim.simulate`; ``None``: not given)."""
+    if value is not None and not 0 <= value < 2**63:
+        raise ConfigError(f"{flag} = {value}: must be in [0, 2**63 - 1] (a 64-bit seed)")
 
 
 # --- the arguments of each command ---------------------------------------------------------

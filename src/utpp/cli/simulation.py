@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from utpp.cli import at_least
+from utpp.cli import at_least, check_seed
 from utpp.sim import maneuver
 from utpp.sim.config import json_schema, load_config
 from utpp.sim.output import atomic_file, check_output, claim_output
@@ -40,7 +40,8 @@ def simulate(args: argparse.Namespace) -> int:
 def reproduce(args: argparse.Namespace) -> int:
     """Run ``utpp reproduce``: the paper's two scenarios in its three cases."""
     check_output(args.out, kind="folder")
-    at_least(("--runs", args.runs, 2), ("--steps", args.steps, 1), ("--seed", args.seed, 0))
+    check_seed(args.seed)
+    at_least(("--runs", args.runs, 2), ("--steps", args.steps, 1))
     with tracker("reproduce", len(PAPER_ROADS) * len(PAPER_CASES) * args.runs):
         table = experiments.reproduce_paper(
             args.out, runs=args.runs, steps=args.steps, seed=args.seed

@@ -6,8 +6,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from utpp.cli import at_least
-from utpp.errors import ConfigError
+from utpp.cli import at_least, check_seed
 from utpp.sim.config import load_config
 from utpp.sim.output import check_output, claim_output
 from utpp.sim.progress import tracker
@@ -23,9 +22,9 @@ __all__ = ["baselines", "compare", "matched_line", "study", "sweep"]
 def compare(args: argparse.Namespace) -> int:
     """Run ``utpp compare``: controller variants on common random numbers, written to --out."""
     check_output(args.out, kind="folder")  # before anything runs
-    for name, value, low in (("--runs", args.runs, 2), ("--seed", args.seed, 0)):
-        if value is not None and value < low:
-            raise ConfigError(f"{name} = {value}: must be >= {low}")
+    check_seed(args.seed)
+    if args.runs is not None:
+        at_least(("--runs", args.runs, 2))
     config = load_config(args.config)
     runs = args.runs if args.runs is not None else config.simulation["runs"]
     total = len(args.controllers.split(",")) * runs
@@ -47,6 +46,7 @@ def sweep(args: argparse.Namespace) -> int:
         finished cells are kept in --out and how to finish.
     """
     check_output(args.out, kind="folder")
+    check_seed(args.seed)
     config = load_config(args.config)
     plan = sweeping.plan_sweep(config, args.param, args.controllers, runs=args.runs, seed=args.seed)
     frontier = None
@@ -93,8 +93,8 @@ def matched_line(check: frontiers.MatchedGain) -> str:
 def study(args: argparse.Namespace) -> int:
     """Run ``utpp study``: the PP vs UTPP study, or with --regimes the regime search."""
     check_output(args.out, kind="folder")
+    check_seed(args.seed)
     if args.regimes:
-        at_least(("--seed", args.seed, 0))
         if args.runs is not None:
             at_least(("--runs", args.runs, 2))
         with tracker("regimes"):
@@ -104,7 +104,7 @@ def study(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
         return 0
     runs = 1000 if args.runs is None else args.runs
-    at_least(("--runs", runs, 2), ("--sweep-runs", args.sweep_runs, 2), ("--seed", args.seed, 0))
+    at_least(("--runs", runs, 2), ("--sweep-runs", args.sweep_runs, 2))
     with tracker("study"):
         path = paper.run_study(args.out, runs=runs, sweep_runs=args.sweep_runs, seed=args.seed)
     print(f"wrote {path}")
@@ -114,11 +114,11 @@ def study(args: argparse.Namespace) -> int:
 def baselines(args: argparse.Namespace) -> int:
     """Run ``utpp baselines``: UTPP against MC-PP, CI-PP and Stanley."""
     check_output(args.out, kind="folder")
+    check_seed(args.seed)
     at_least(
         ("--runs", args.runs, 2),
         ("--curve-runs", args.curve_runs, 2),
         ("--curve-steps", args.curve_steps, 101),
-        ("--seed", args.seed, 0),
     )
     with tracker("baselines"):
         path = baseline_study.run_baselines(

@@ -62,7 +62,7 @@ from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad, Polyline
 from utpp.roads.formats import map_format, map_format_types
-from utpp.roads.keys import LENGTH, MAX_LENGTH
+from utpp.roads.keys import LENGTH, MAX_LENGTH, with_schema
 from utpp.roads.keys import Key as _Field
 from utpp.roads.keys import at_least as _at_least
 from utpp.roads.keys import coordinate as _coordinate
@@ -99,6 +99,13 @@ __all__ = [
 _LENGTH = LENGTH
 _SIGMA_XY = _within(0.0, MAX_LENGTH, "m", "a standard deviation within the 1e7 m of positions")
 _SIGMA_YAW = _within(0.0, 360.0, "deg", "a standard deviation of at most one turn")
+MAX_SEED = 2**63 - 1
+"""Largest root seed: the simulation's Philox keys are 64-bit (:func:`utpp.sim.simulate`)."""
+_SEED = with_schema(
+    lambda v: None if 0 <= v <= MAX_SEED else "must be in [0, 2**63 - 1] (a 64-bit seed)",
+    minimum=0,
+    maximum=MAX_SEED,
+)
 _WAYPOINT_SPACING = 0.5  # [m] of the road table's waypoints (CurveRoad.waypoint_spacing)
 _UT_SCALE = (3e-8, 3e8)  # alpha^2 (3 + kappa): the range of alpha in [1e-4, 1e4] at kappa = 0
 
@@ -215,7 +222,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         ),
         steps=_Field(int, 300, _at_least(1)),
         runs=_Field(int, 1, _at_least(1)),
-        seed=_Field(int, 0, _at_least(0)),
+        seed=_Field(int, 0, _SEED),
         start_x=_Field(float, None, _coordinate),
         start_y=_Field(float, None, _coordinate),
         start_yaw_deg=_Field(float, None),
