@@ -227,3 +227,32 @@ def test_a_swept_seed_beyond_64_bits_is_refused_before_any_cell(tmp_path, capsys
         "[0, 2**63 - 1] (a 64-bit seed)"
     )
     assert not out.exists()
+
+
+# -- 5. --runs of report and animate --------------------------------------------------------
+
+
+def test_parse_runs_checks_a_range_against_the_folder_before_expanding_it():
+    import time
+
+    from utpp.viz.report.page import parse_runs
+    from utpp.viz.report.replay import ReportError
+
+    t0 = time.perf_counter()
+    for text in ("0-99999999999", "0-300000000", "1," + "9" * 5000):  # MemoryError, 10 GB
+        with pytest.raises(ReportError) as info:
+            parse_runs(text, 5)
+        number = text.split("-")[-1].split(",")[-1]
+        assert str(info.value) == (
+            f"--runs {text!r}: run {number} is beyond the folder's runs 0..4 (it has 5)"
+        )
+    assert time.perf_counter() - t0 < 1.0
+    with pytest.raises(ReportError) as info:
+        parse_runs("3-1", 5)
+    assert str(info.value) == "--runs '3-1': the range 3-1 is reversed (write 1-3)"
+    for bad in ("x", "", "1,,2", "-1", "1-", "1_0", "\u0663", "1-2-3", "0x1"):
+        with pytest.raises(ReportError) as info:
+            parse_runs(bad, 20)
+        assert "is not a run number or a range like 0-4" in str(info.value), bad
+    assert parse_runs(" 1 - 3 ,0", 5) == [0, 1, 2, 3]
+    assert parse_runs("4", 5) == [4]

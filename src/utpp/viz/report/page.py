@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -70,31 +71,38 @@ DEFAULT_REPLAYS = 20
 """Runs replayed without ``--runs``: the first 20 (a 20-run compare on a 1 km road is ~3 MB)."""
 
 
+_RUNS_PART = re.compile(r"\s*([0-9]+)\s*(?:-\s*([0-9]+)\s*)?")
+
+
 def parse_runs(text: str | None, available: int) -> list[int]:
     """The run indices of ``--runs`` (``"0,3,5"`` or ``"0-4"`` ranges), default the first
     :data:`DEFAULT_REPLAYS`. The runs from the first to the last wanted one are
-    re-simulated (``"0,999"`` simulates 1000 runs)."""
+    re-simulated (``"0,999"`` simulates 1000 runs).
+
+    Each number is checked against the ``available`` runs of the folder before a range is
+    expanded (``0-99999999999`` is refused at once, not after filling the memory).
+    """
     if text is None:
         return list(range(min(available, DEFAULT_REPLAYS)))
-    runs: list[int] = []
+    spans: list[tuple[int, int]] = []
     for part in text.split(","):
-        part = part.strip()
-        try:
-            if "-" in part:
-                a, b = (int(v) for v in part.split("-", 1))
-                runs.extend(range(a, b + 1))
-            else:
-                runs.append(int(part))
-        except ValueError:
+        found = _RUNS_PART.fullmatch(part)
+        if found is None:
             raise ReportError(
-                f"--runs {text!r}: expected comma-separated run numbers or ranges like 0-4"
-            ) from None
-    bad = [r for r in runs if not 0 <= r < available]
-    if not runs or bad:
-        raise ReportError(
-            f"--runs {text!r}: runs must be in 0..{available - 1} (the folder has {available} runs)"
-        )
-    return sorted(set(runs))
+                f"--runs {text!r}: {part.strip()!r} is not a run number or a range like 0-4"
+            )
+        first, last = found[1], found[2] if found[2] is not None else found[1]
+        for number in (first, last):  # compared as text first: no int of 5000 digits
+            if len(number.lstrip("0")) > len(str(available)) or int(number) >= available:
+                raise ReportError(
+                    f"--runs {text!r}: run {number} is beyond the folder's runs "
+                    f"0..{available - 1} (it has {available})"
+                )
+        a, b = int(first), int(last)
+        if b < a:
+            raise ReportError(f"--runs {text!r}: the range {a}-{b} is reversed (write {b}-{a})")
+        spans.append((a, b))
+    return sorted({run for a, b in spans for run in range(a, b + 1)})
 
 
 def _read_json(path: Path) -> dict[str, Any]:
