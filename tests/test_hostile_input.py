@@ -256,3 +256,121 @@ def test_parse_runs_checks_a_range_against_the_folder_before_expanding_it():
         assert "is not a run number or a range like 0-4" in str(info.value), bad
     assert parse_runs(" 1 - 3 ,0", 5) == [0, 1, 2, 3]
     assert parse_runs("4", 5) == [4]
+
+
+# -- 9. one writer rule for output folders ---------------------------------------------------
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()
+    }
+
+
+@pytest.fixture
+def quick_cfg(tmp_path) -> Path:
+    return experiment(tmp_path, '[controller]\ntype = "pp"\n' + QUICK)
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare", "sweep", "reproduce", "study"])
+def test_an_empty_out_is_refused(tmp_path, capsys, monkeypatch, quick_cfg, command):
+    monkeypatch.chdir(tmp_path)
+    args = {
+        "simulate": ["simulate", str(quick_cfg)],
+        "compare": ["compare", str(quick_cfg), "--controllers", "pp,utpp"],
+        "sweep": ["sweep", str(quick_cfg), "--controllers", "pp", "--param", "ut.alpha=1"],
+        "reproduce": ["reproduce"],
+        "study": ["study"],
+    }[command]
+    with pytest.raises(SystemExit) as info:  # before: wrote into the working folder
+        main([*args, "--out", ""])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.splitlines()[-1] == (
+        f"utpp {command}: error: argument --out: an empty path (write . for the working folder)"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exp.toml"]
+
+
+COMMANDS_INTO = {
+    "simulate": lambda cfg, out: ["simulate", str(cfg), "--out", str(out)],
+    "compare": lambda cfg, out: [
+        "compare",
+        str(cfg),
+        "--controllers",
+        "pp,utpp",
+        "--out",
+        str(out),
+    ],
+    "sweep": lambda cfg, out: [
+        *("sweep", str(cfg), "--controllers", "pp", "--param", "ut.alpha=1", "--workers", "1"),
+        *("--out", str(out)),
+    ],
+    "reproduce": lambda cfg, out: ["reproduce", "--runs", "2", "--steps", "2", "--out", str(out)],
+}
+
+
+@pytest.mark.parametrize(
+    ("command", "other"),
+    [
+        ("simulate", "compare"),
+        ("compare", "simulate"),
+        ("reproduce", "simulate"),
+        ("sweep", "compare"),
+    ],
+)
+def test_a_command_does_not_write_into_another_commands_result_folder(
+    tmp_path, capsys, quick_cfg, command, other
+):
+    out = tmp_path / "out"
+    assert main([*COMMANDS_INTO[other](quick_cfg, out), "--quiet"]) == 0
+    capsys.readouterr()
+    before = _snapshot(out)
+    # before: metrics.csv of the other command was overwritten
+    assert main([*COMMANDS_INTO[command](quick_cfg, out), "--quiet"]) == 2
+    assert one_line_error(capsys) == (
+        f"--out {out}: a result folder of utpp {other}, not of utpp {command}; choose another "
+        "folder, or pass --force to write into it (files of the same names are replaced)"
+    )
+    assert _snapshot(out) == before
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare", "sweep", "reproduce"])
+def test_a_folder_that_is_no_result_needs_force(tmp_path, capsys, quick_cfg, command):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "metrics.csv").write_text("mine\n")
+    (out / "notes.txt").write_text("mine\n")
+    assert main([*COMMANDS_INTO[command](quick_cfg, out), "--quiet"]) == 2
+    assert one_line_error(capsys) == (
+        f"--out {out}: not empty (metrics.csv, notes.txt) and not a result folder of utpp "
+        f"{command}; choose a new or empty folder, or pass --force to write into it (files of "
+        "the same names are replaced)"
+    )
+    assert _snapshot(out) == {"metrics.csv": b"mine\n", "notes.txt": b"mine\n"}
+    assert main([*COMMANDS_INTO[command](quick_cfg, out), "--quiet", "--force"]) == 0
+    assert (out / "notes.txt").read_text() == "mine\n"
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare", "reproduce"])
+def test_a_command_writes_into_an_empty_folder_and_its_own_result_again(
+    tmp_path, capsys, quick_cfg, command
+):
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main([*COMMANDS_INTO[command](quick_cfg, out), "--quiet"]) == 0
+    (out / "report.html").write_text("a report of it\n")  # what utpp report adds
+    assert main([*COMMANDS_INTO[command](quick_cfg, out), "--quiet"]) == 0
+
+
+def test_study_does_not_remove_a_folder_it_did_not_write(tmp_path, capsys):
+    (tmp_path / "study").mkdir()
+    (tmp_path / "study" / "thesis.tex").write_text("years of work\n")
+    # before: shutil.rmtree(OUT/study) first
+    assert main(["study", "--out", str(tmp_path), "--runs", "2", "--sweep-runs", "2"]) == 2
+    assert one_line_error(capsys) == (
+        f"--out {tmp_path}: study/: not empty (thesis.tex) and not a result folder of utpp "
+        "study; choose a new or empty folder, or pass --force to write into it (files of the "
+        "same names are replaced)"
+    )
+    assert (tmp_path / "study" / "thesis.tex").read_text() == "years of work\n"

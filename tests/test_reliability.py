@@ -259,7 +259,8 @@ def test_existing_folder_in_a_read_only_parent_is_staged_inside(small, tmp_path,
     (out / "notes.txt").write_text("mine\n")
     real = os.access
     monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p) != tmp_path and real(p, mode))
-    assert main(["simulate", str(small), "--out", str(out), "--trajectories", "none"]) == 0
+    args = ["simulate", str(small), "--out", str(out), "--trajectories", "none"]
+    assert main([*args, "--force"]) == 0  # notes.txt: not a result folder, written with --force
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
     names = sorted(p.name for p in out.iterdir())
     assert names == ["config.toml", "metrics.csv", "notes.txt", "simulation.png", "summary.json"]
@@ -437,7 +438,8 @@ def test_sigint_leaves_the_output_folder_as_it_was(small, tmp_path, command):
     (out / "metrics.csv").write_text("an older result\n")
     (out / "notes.txt").write_text("mine\n")
     before = snapshot(out)
-    proc = start(tmp_path, commands(small, str(out))[command])
+    # not a result folder of the command: written into with --force
+    proc = start(tmp_path, [*commands(small, str(out))[command], "--force"])
     wait_for(proc, lambda: stages(tmp_path))
     code, stdout, stderr, seconds = interrupt(proc)
     assert (code, stdout, stderr) == (130, "", "utpp: interrupted\n")

@@ -74,6 +74,24 @@ def check_seed(value: int | None, flag: str = "--seed") -> None:
 
 # --- the arguments of each command ---------------------------------------------------------
 
+
+def path_argument(text: str) -> Path:
+    """The ``type`` of every path argument: a path, not an empty string (which ``Path`` reads as
+    the working folder: an unset shell variable would write there)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path (write . for the working folder)")
+    return Path(text)
+
+
+def _force_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into --out even if it is neither empty nor an earlier result of this "
+        "command (files of the same names are replaced)",
+    )
+
+
 _STRICT_HELP = (
     "refuse a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg, "
     "laneOffset or linked lane border jump > 1 mm): exit 2 instead of warning"
@@ -82,25 +100,29 @@ _REFERENCE_LINE = "lane 0, the centre lane, is the reference line shifted by the
 
 
 def _simulate_arguments(sim: argparse.ArgumentParser) -> None:
-    sim.add_argument("config", type=Path, help="experiment file (TOML)")
-    sim.add_argument("--out", type=Path, required=True, help="output folder")
+    sim.add_argument("config", type=path_argument, help="experiment file (TOML)")
+    sim.add_argument("--out", type=path_argument, required=True, help="output folder")
     sim.add_argument(
         "--trajectories",
         choices=("csv", "npz", "none"),
         default="csv",
         help="how to save the trajectories (default csv)",
     )
+    _force_argument(sim)
 
 
 def _reproduce_arguments(rep: argparse.ArgumentParser) -> None:
-    rep.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
+    rep.add_argument(
+        "--out", type=path_argument, default=Path("results/paper"), help="output folder"
+    )
     rep.add_argument("--runs", type=int, default=100, help="Monte Carlo runs for the table")
     rep.add_argument("--steps", type=int, default=300, help="periods of T = 0.1 s")
     rep.add_argument("--seed", type=int, default=0, help="root seed")
+    _force_argument(rep)
 
 
 def _compare_arguments(cmp_: argparse.ArgumentParser) -> None:
-    cmp_.add_argument("config", type=Path, help="base experiment file (TOML)")
+    cmp_.add_argument("config", type=path_argument, help="base experiment file (TOML)")
     cmp_.add_argument(
         "--controllers",
         required=True,
@@ -111,11 +133,12 @@ def _compare_arguments(cmp_: argparse.ArgumentParser) -> None:
         "--runs", type=int, default=None, help="runs per controller, >= 2 (default: the file's)"
     )
     cmp_.add_argument("--seed", type=int, default=None, help="root seed (default: the file's)")
-    cmp_.add_argument("--out", type=Path, required=True, help="output folder")
+    cmp_.add_argument("--out", type=path_argument, required=True, help="output folder")
+    _force_argument(cmp_)
 
 
 def _sweep_arguments(swp: argparse.ArgumentParser) -> None:
-    swp.add_argument("config", type=Path, help="base experiment file (TOML)")
+    swp.add_argument("config", type=path_argument, help="base experiment file (TOML)")
     swp.add_argument(
         "--param",
         action="append",
@@ -129,7 +152,7 @@ def _sweep_arguments(swp: argparse.ArgumentParser) -> None:
     )
     swp.add_argument("--runs", type=int, default=None, help="runs per controller and cell, >= 2")
     swp.add_argument("--seed", type=int, default=None, help="root seed of every cell")
-    swp.add_argument("--out", type=Path, required=True, help="output folder")
+    swp.add_argument("--out", type=path_argument, required=True, help="output folder")
     swp.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: CPU count)"
     )
@@ -149,10 +172,11 @@ def _sweep_arguments(swp: argparse.ArgumentParser) -> None:
         help="also write frontier.csv / frontier.png (Pareto fronts, smaller is better) and, "
         "when controller.lookahead_gain is swept, the matched-gain check frontier_check.csv",
     )
+    _force_argument(swp)
 
 
 def _study_arguments(study: argparse.ArgumentParser) -> None:
-    study.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
+    study.add_argument("--out", type=path_argument, default=Path("docs"), help="output folder")
     study.add_argument("--runs", type=int, default=None, help="runs per comparison (default 1000)")
     study.add_argument("--sweep-runs", type=int, default=300, help="runs per sweep cell")
     study.add_argument("--seed", type=int, default=0, help="root seed")
@@ -165,19 +189,23 @@ def _study_arguments(study: argparse.ArgumentParser) -> None:
     study.add_argument(
         "--quick", action="store_true", help="with --regimes: a small, fast version (tests)"
     )
+    _force_argument(study)
 
 
 def _baselines_arguments(bas: argparse.ArgumentParser) -> None:
-    bas.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
+    bas.add_argument("--out", type=path_argument, default=Path("docs"), help="output folder")
     bas.add_argument("--runs", type=int, default=100, help="runs per comparison, paper roads")
     bas.add_argument("--curve-runs", type=int, default=20, help="runs per comparison, curves")
     bas.add_argument("--curve-steps", type=int, default=600, help="steps on curves.xodr")
     bas.add_argument("--seed", type=int, default=0, help="root seed")
+    _force_argument(bas)
 
 
 def _roads_arguments(rds: argparse.ArgumentParser) -> None:
     rds.add_argument(
-        "file", type=Path, help="OpenDRIVE (.xodr), CommonRoad (.xml) or Lanelet2 (.osm) file"
+        "file",
+        type=path_argument,
+        help="OpenDRIVE (.xodr), CommonRoad (.xml) or Lanelet2 (.osm) file",
     )
     rds.add_argument(
         "--origin",
@@ -200,7 +228,7 @@ def _roads_arguments(rds: argparse.ArgumentParser) -> None:
 
 
 def _plot_road_arguments(prd: argparse.ArgumentParser) -> None:
-    prd.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
+    prd.add_argument("file", type=path_argument, help="OpenDRIVE file (.xodr)")
     prd.add_argument("--road", required=True, metavar="ID", help="road id")
     prd.add_argument(
         "--lane",
@@ -214,22 +242,24 @@ def _plot_road_arguments(prd: argparse.ArgumentParser) -> None:
         action="store_true",
         help=f"also draw the reference line itself (t = 0, dashed); {_REFERENCE_LINE}",
     )
-    prd.add_argument("--out", type=Path, required=True, help="figure file, e.g. road.png")
+    prd.add_argument("--out", type=path_argument, required=True, help="figure file, e.g. road.png")
     prd.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
     prd.add_argument("--strict", action="store_true", help=_STRICT_HELP)
 
 
 def _report_arguments(rpt: argparse.ArgumentParser) -> None:
-    rpt.add_argument("folder", type=Path, help="result folder")
-    rpt.add_argument("--out", type=Path, default=None, help="page (default DIR/report.html)")
+    rpt.add_argument("folder", type=path_argument, help="result folder")
+    rpt.add_argument(
+        "--out", type=path_argument, default=None, help="page (default DIR/report.html)"
+    )
     rpt.add_argument(
         "--runs", default=None, help="runs to replay, e.g. 0,3 or 0-49 (default the first 20)"
     )
 
 
 def _animate_arguments(ani: argparse.ArgumentParser) -> None:
-    ani.add_argument("folder", type=Path, help="result folder")
-    ani.add_argument("--out", type=Path, required=True, help="FILE.gif or FILE.mp4")
+    ani.add_argument("folder", type=path_argument, help="result folder")
+    ani.add_argument("--out", type=path_argument, required=True, help="FILE.gif or FILE.mp4")
     ani.add_argument("--runs", default="0", help="runs, one panel each (default 0)")
     ani.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
     ani.add_argument("--follow", action="store_true", help="camera following the vehicle")
@@ -245,13 +275,13 @@ def _animate_arguments(ani: argparse.ArgumentParser) -> None:
 
 def _schema_arguments(sch: argparse.ArgumentParser) -> None:
     sch.add_argument(
-        "--out", type=Path, default=None, help="file to write (default: standard output)"
+        "--out", type=path_argument, default=None, help="file to write (default: standard output)"
     )
 
 
 def _examples_arguments(ex: argparse.ArgumentParser) -> None:
     ex.add_argument("name", nargs="?", default=None, help="example to write (see the list)")
-    ex.add_argument("--out", type=Path, default=None, help="folder to write it to")
+    ex.add_argument("--out", type=path_argument, default=None, help="folder to write it to")
 
 
 COMMANDS: tuple[Command, ...] = (

@@ -20,7 +20,7 @@ __all__ = ["reproduce", "simulate"]
 
 def simulate(args: argparse.Namespace) -> int:
     """Run ``utpp simulate CONFIG --out DIR``: the experiment's runs, written to ``DIR``."""
-    check_output(args.out, kind="folder")  # before anything runs
+    check_output(args.out, kind="folder", command="simulate", force=args.force)  # first
     config = load_config(args.config)
     track("simulate", config.simulation["runs"])  # ends when the runs are done
     with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
@@ -39,7 +39,7 @@ def simulate(args: argparse.Namespace) -> int:
 
 def reproduce(args: argparse.Namespace) -> int:
     """Run ``utpp reproduce``: the paper's two scenarios in its three cases."""
-    check_output(args.out, kind="folder")
+    check_output(args.out, kind="folder", command="reproduce", force=args.force)
     check_seed(args.seed)
     at_least(("--runs", args.runs, 2), ("--steps", args.steps, 1))
     with tracker("reproduce", len(PAPER_ROADS) * len(PAPER_CASES) * args.runs):

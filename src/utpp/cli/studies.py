@@ -21,7 +21,7 @@ __all__ = ["baselines", "compare", "matched_line", "study", "sweep"]
 
 def compare(args: argparse.Namespace) -> int:
     """Run ``utpp compare``: controller variants on common random numbers, written to --out."""
-    check_output(args.out, kind="folder")  # before anything runs
+    check_output(args.out, kind="folder", command="compare", force=args.force)  # first
     check_seed(args.seed)
     if args.runs is not None:
         at_least(("--runs", args.runs, 2))
@@ -45,7 +45,7 @@ def sweep(args: argparse.Namespace) -> int:
         When the sweep stops before every cell finished; its message then says that the
         finished cells are kept in --out and how to finish.
     """
-    check_output(args.out, kind="folder")
+    check_output(args.out, kind="folder", command="sweep", force=args.force)
     check_seed(args.seed)
     config = load_config(args.config)
     plan = sweeping.plan_sweep(config, args.param, args.controllers, runs=args.runs, seed=args.seed)
@@ -99,14 +99,16 @@ def study(args: argparse.Namespace) -> int:
             at_least(("--runs", args.runs, 2))
         with tracker("regimes"):
             path = regime_document.run_regimes(
-                args.out, runs=args.runs, seed=args.seed, quick=args.quick
+                args.out, runs=args.runs, seed=args.seed, quick=args.quick, force=args.force
             )
         print(f"wrote {path}")
         return 0
     runs = 1000 if args.runs is None else args.runs
     at_least(("--runs", runs, 2), ("--sweep-runs", args.sweep_runs, 2))
     with tracker("study"):
-        path = paper.run_study(args.out, runs=runs, sweep_runs=args.sweep_runs, seed=args.seed)
+        path = paper.run_study(
+            args.out, runs=runs, sweep_runs=args.sweep_runs, seed=args.seed, force=args.force
+        )
     print(f"wrote {path}")
     return 0
 
@@ -127,6 +129,7 @@ def baselines(args: argparse.Namespace) -> int:
             curve_runs=args.curve_runs,
             curve_steps=args.curve_steps,
             seed=args.seed,
+            force=args.force,
         )
     print(f"wrote {path}")
     return 0

@@ -32,6 +32,14 @@ delays it until the call returns: long computations run in chunks that each retu
 about a second. The exception travels up through the ``with`` blocks here, which remove the
 staging folder, and the command line turns it into ``utpp: interrupted`` and exit 130.
 
+Whose folder
+------------
+A command writes a folder only when it is missing, empty, or an earlier result of the same
+command (:func:`check_result_folder`); anything else, a result folder of another command
+(its ``metrics.csv`` would be replaced) or a folder of other files, is refused unless the
+command is given ``--force``. A result folder is known by the files :data:`RESULT_FILES`
+names (its manifest), so folders written by earlier versions are recognised too.
+
 Early staging
 -------------
 :func:`claim_output` creates the staging folder at the start of a command, before its long
@@ -66,14 +74,17 @@ from utpp.errors import OutputError, ParameterError
 from utpp.sim.simulate import SimulationResult
 
 __all__ = [
+    "RESULT_FILES",
     "STAGE_PREFIX",
     "OutputError",
     "atomic_file",
     "atomic_output",
     "check_output",
+    "check_result_folder",
     "claim_output",
     "make_folder",
     "remove_stale",
+    "result_command",
     "sanitize_label",
     "write_json",
     "write_table",
@@ -82,6 +93,18 @@ __all__ = [
 
 STAGE_PREFIX = ".sim_"
 """Names of staging folders start with this (hidden)."""
+
+RESULT_FILES: Mapping[str, tuple[str, ...]] = {
+    "simulate": ("summary.json", "config.toml"),
+    "compare": ("comparison.json",),
+    "sweep": ("sweep.json",),
+    "reproduce": ("metrics.md", "straight.png", "circle.png"),
+    # the folders OUT/study, OUT/baselines and OUT/regimes, by what each writes first
+    "study": ("straight/compare/comparison.json",),
+    "baselines": ("straight-paper/comparison.json",),
+    "regimes": ("frontier-circle/sweep.json",),
+}
+"""The files whose presence marks a folder as the result of a command (all of them)."""
 
 _HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:6]
 _TEMP = re.compile(
@@ -147,7 +170,13 @@ def _writable(folder: Path) -> bool:
     return os.access(folder, os.W_OK | os.X_OK, effective_ids=effective)
 
 
-def check_output(path: str | os.PathLike[str], *, kind: str = "folder") -> Path:
+def check_output(
+    path: str | os.PathLike[str],
+    *,
+    kind: str = "folder",
+    command: str | None = None,
+    force: bool = False,
+) -> Path:
     """Check, creating nothing, that ``path`` can be written as a folder or a file.
 
     Parameters
@@ -157,6 +186,11 @@ def check_output(path: str | os.PathLike[str], *, kind: str = "folder") -> Path:
     kind : {"folder", "file"}
         A folder of results (it may exist; missing parents are allowed) or one file (it may
         exist and is then replaced).
+    command : str, optional
+        The command writing the folder: it must then be missing, empty or an earlier result
+        of that command, unless ``force`` (:func:`check_result_folder`).
+    force : bool
+        Write into any folder (``--force``).
 
     Returns
     -------
@@ -195,7 +229,73 @@ def check_output(path: str | os.PathLike[str], *, kind: str = "folder") -> Path:
     folder = found if found != target or kind == "folder" else target.resolve().parent
     if not _writable(folder):
         raise OutputError(target, f"permission denied (cannot write in {folder})")
+    if command is not None and found == target:
+        check_result_folder(target, command, force=force)
     return target
+
+
+def result_command(folder: str | os.PathLike[str]) -> str | None:
+    """The command whose result ``folder`` is, by the files of :data:`RESULT_FILES`; None
+    for a folder that is none of them (or is missing)."""
+    p = Path(folder)
+    for command, names in RESULT_FILES.items():
+        if all((p / name).is_file() for name in names):
+            return command
+    return None
+
+
+def check_result_folder(
+    folder: str | os.PathLike[str],
+    command: str,
+    *,
+    force: bool = False,
+    out: str | os.PathLike[str] | None = None,
+) -> None:
+    """The rule of every command that writes a folder: ``folder`` must be missing, empty
+    (but for the staging entries of this module), or an earlier result of ``command``
+    (:func:`result_command`); with ``force``, anything.
+
+    Parameters
+    ----------
+    folder : path
+    command : str
+        A key of :data:`RESULT_FILES`.
+    force : bool
+    out : path, optional
+        The ``--out`` that ``folder`` is inside of (default ``folder`` itself), named by the
+        error.
+
+    Raises
+    ------
+    OutputError
+        ``--out PATH: a result folder of utpp compare, not of utpp simulate; ...`` or
+        ``--out PATH: not empty (a.txt, b.csv) and not a result folder of utpp simulate; ...``.
+    """
+    p = Path(folder)
+    try:
+        names = sorted(e.name for e in os.scandir(p) if _TEMP.match(e.name) is None)
+    except (FileNotFoundError, NotADirectoryError):
+        return
+    except OSError as exc:
+        raise OutputError(out if out is not None else p, _reason(exc)) from None
+    if not names or force:
+        return
+    owner = result_command(p)
+    if owner == command:
+        return
+    force_it = "pass --force to write into it (files of the same names are replaced)"
+    if owner is not None:
+        reason = f"a result folder of utpp {owner}, not of utpp {command}; choose another folder"
+    else:
+        shown = ", ".join(names[:3]) + (f", ... {len(names)} entries" if len(names) > 3 else "")
+        reason = (
+            f"not empty ({shown}) and not a result folder of utpp {command}; choose a new or "
+            "empty folder"
+        )
+    if out is None:
+        raise OutputError(p, f"{reason}, or {force_it}")
+    where = p.relative_to(out).as_posix() if p.is_relative_to(out) else str(p)
+    raise OutputError(out, f"{where}/: {reason}, or {force_it}")
 
 
 def _explain(target: Path, exc: OSError, *, kind: str = "folder") -> str:

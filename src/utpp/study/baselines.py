@@ -22,6 +22,7 @@ import numpy as np
 from utpp import __version__
 from utpp.sim.config import ExperimentConfig, apply_overrides, build_experiment, parse_config
 from utpp.sim.examples import MAPS
+from utpp.sim.output import check_result_folder
 from utpp.sim.progress import expect_runs
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import simulate
@@ -144,10 +145,15 @@ def run_baselines(
     curve_runs: int = 20,
     curve_steps: int = 600,
     seed: int = 0,
+    force: bool = False,
 ) -> Path:
-    """Run every comparison and write ``out_dir/baselines.md``; returns its path."""
+    """Run every comparison and write ``out_dir/baselines.md``; returns its path.
+
+    ``out_dir/baselines`` is replaced: it must be missing, empty or an earlier result of this
+    function, unless ``force`` (:func:`utpp.sim.output.check_result_folder`)."""
     out = Path(out_dir)
     folder = out / "baselines"
+    check_result_folder(folder, "baselines", force=force, out=out)  # before removing it
     if folder.exists():
         shutil.rmtree(folder)
     comparisons: dict[str, Comparison] = {}

@@ -19,6 +19,7 @@ import numpy as np
 
 from utpp import __version__
 from utpp.sim.config import ExperimentConfig
+from utpp.sim.output import check_result_folder
 from utpp.sim.progress import expect_runs, runs_done
 from utpp.sim.scenarios import paper_config
 from utpp.study.compare import (
@@ -233,10 +234,15 @@ def run_study(
     sweep_runs: int = 300,
     seed: int = 0,
     workers: int = 1,
+    force: bool = False,
 ) -> Path:
-    """Run the study and write ``out_dir/results.md``; returns its path."""
+    """Run the study and write ``out_dir/results.md``; returns its path.
+
+    ``out_dir/study`` is replaced: it must be missing, empty or an earlier study, unless
+    ``force`` (:func:`utpp.sim.output.check_result_folder`)."""
     out = Path(out_dir)
     study = out / "study"
+    check_result_folder(study, "study", force=force, out=out)  # before removing it
     if study.exists():
         shutil.rmtree(study)
     comparisons: dict[str, Comparison] = {}

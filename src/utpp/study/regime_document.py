@@ -14,7 +14,7 @@ import numpy as np
 
 from utpp import __version__
 from utpp.controllers.pure_pursuit import PHYSICAL_STEER_LIMIT
-from utpp.sim.output import atomic_file, write_table
+from utpp.sim.output import atomic_file, check_result_folder, write_table
 from utpp.sim.progress import expect_runs
 from utpp.study.regimes import (
     ALPHA,
@@ -483,6 +483,7 @@ def run_regimes(
     seed: int = 0,
     quick: bool = False,
     log: Callable[[str], None] | None = None,
+    force: bool = False,
 ) -> Path:
     """Run the regime search and write ``out_dir/regimes.md`` (module docstring).
 
@@ -496,6 +497,9 @@ def run_regimes(
         Only the cells :data:`QUICK`, one frontier, a short parting analysis.
     log : callable, optional
         Receives one progress line per cell (default: stderr).
+    force : bool
+        Replace ``out_dir/regimes`` even if it is not an earlier result of this function
+        (:func:`utpp.sim.output.check_result_folder`).
     """
     import sys
 
@@ -503,6 +507,7 @@ def run_regimes(
     runs = (200 if quick else 10_000) if runs is None else int(runs)
     out = Path(out_dir)
     folder = out / "regimes"
+    check_result_folder(folder, "regimes", force=force, out=out)  # before removing it
     if folder.exists():
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
