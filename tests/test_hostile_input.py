@@ -374,3 +374,32 @@ def test_study_does_not_remove_a_folder_it_did_not_write(tmp_path, capsys):
         "same names are replaced)"
     )
     assert (tmp_path / "study" / "thesis.tex").read_text() == "years of work\n"
+
+
+# -- 12. the memory check's estimate and advice follow the command --------------------------
+
+HUGE = "[road]\ntype = 'circle'\n[simulation]\nruns = 1000000000000\nsteps = 5\n"
+
+
+def test_the_memory_advice_follows_the_command_and_its_options(tmp_path, capsys):
+    cfg = experiment(tmp_path, HUGE)
+    out = str(tmp_path / "out")
+    assert main(["simulate", str(cfg), "--out", out]) == 2
+    err = one_line_error(capsys)
+    assert "(the trajectories of 1000000000000 runs)" in err
+    assert err.endswith(
+        "use fewer runs ([simulation] runs) or steps ([simulation] steps), or no trajectory "
+        "files (--trajectories none)"
+    )
+    # before: the same advice to a user who gave --trajectories none
+    assert main(["simulate", str(cfg), "--out", out, "--trajectories", "none"]) == 2
+    err = one_line_error(capsys)
+    assert "(metrics, and the trajectories of 50 runs)" in err  # FIGURE_RUNS
+    assert err.endswith("use fewer runs ([simulation] runs) or steps ([simulation] steps)")
+    assert "--trajectories" not in err
+    # before: compare, which has no --trajectories, was told to use it
+    assert main(["compare", str(cfg), "--controllers", "pp,utpp", "--out", out]) == 2
+    err = one_line_error(capsys)
+    assert err.startswith("runs = 1000000000000, steps = 5: the simulation (the trajectories")
+    assert err.endswith("use fewer runs (--runs) or steps ([simulation] steps)")
+    assert not (tmp_path / "out").exists()

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 from utpp.cli import at_least, check_seed
@@ -13,6 +15,7 @@ from utpp.sim.config import json_schema, load_config
 from utpp.sim.output import atomic_file, check_output, claim_output
 from utpp.sim.progress import track, tracker
 from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS
+from utpp.sim.simulate import TooLargeError
 from utpp.study import experiments
 
 __all__ = ["reproduce", "simulate"]
@@ -23,7 +26,7 @@ def simulate(args: argparse.Namespace) -> int:
     check_output(args.out, kind="folder", command="simulate", force=args.force)  # first
     config = load_config(args.config)
     track("simulate", config.simulation["runs"])  # ends when the runs are done
-    with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
+    with claim_output(args.out), _memory_advice(args.trajectories):  # staged from here
         if config.road["type"] == "maneuver":  # cusps: segment by segment
             moves = maneuver.run_maneuver(config)
             written = experiments.write_maneuver(args.out, config, moves, args.trajectories)
@@ -35,6 +38,19 @@ def simulate(args: argparse.Namespace) -> int:
             written = experiments.write_simulation(args.out, config, result, args.trajectories)
     print(f"wrote {len(written)} files to {args.out}")
     return 0
+
+
+@contextlib.contextmanager
+def _memory_advice(trajectories: str) -> Iterator[None]:
+    """A simulation too large for the memory, with the advice of ``utpp simulate``: its
+    fields, and ``--trajectories none`` unless it was given."""
+    try:
+        yield
+    except TooLargeError as exc:
+        advice = "use fewer runs ([simulation] runs) or steps ([simulation] steps)"
+        if trajectories != "none":
+            advice += ", or no trajectory files (--trajectories none)"
+        raise TooLargeError(exc.estimate, exc.kept, advice) from None
 
 
 def reproduce(args: argparse.Namespace) -> int:

@@ -10,6 +10,7 @@ from utpp.cli import at_least, check_seed
 from utpp.sim.config import load_config
 from utpp.sim.output import check_output, claim_output
 from utpp.sim.progress import tracker
+from utpp.sim.simulate import TooLargeError
 from utpp.study import baselines as baseline_study
 from utpp.study import compare as comparing
 from utpp.study import frontier as frontiers
@@ -29,7 +30,11 @@ def compare(args: argparse.Namespace) -> int:
     runs = args.runs if args.runs is not None else config.simulation["runs"]
     total = len(args.controllers.split(",")) * runs
     with claim_output(args.out), tracker("compare", total):
-        comparison = comparing.compare(config, args.controllers, runs=args.runs, seed=args.seed)
+        try:
+            comparison = comparing.compare(config, args.controllers, runs=args.runs, seed=args.seed)
+        except TooLargeError as exc:  # compare keeps every run's trajectories
+            advice = "use fewer runs (--runs) or steps ([simulation] steps)"
+            raise TooLargeError(exc.estimate, exc.kept, advice) from None
         markdown, written = comparing.write_comparison(args.out, comparison)
     print(markdown)
     print(f"wrote {len(written)} files to {args.out}")

@@ -177,7 +177,23 @@ class SimulationResult:
 
 
 class TooLargeError(UtppError, ValueError):
-    """A simulation that would need more memory than the machine has available."""
+    """A simulation that would need more memory than the machine has available.
+
+    ``str(error)`` is the estimate and ``"; use fewer runs or steps"``; a command gives its own
+    options as the advice (``TooLargeError(error.estimate, error.kept, advice)``).
+
+    Attributes
+    ----------
+    estimate : str
+        What the simulation needs and what is available, without advice.
+    kept : int
+        Runs whose trajectories the simulation would keep (0: metrics only).
+    """
+
+    def __init__(self, estimate: str, kept: int = 0, advice: str = "use fewer runs or steps"):
+        self.estimate = estimate
+        self.kept = kept
+        super().__init__(f"{estimate}; {advice}")
 
 
 def available_memory() -> int:
@@ -205,13 +221,18 @@ def _check_memory(runs: int, steps: int, kept: int, samples: int) -> None:
     need += numba.get_num_threads() * ((steps + 1) * kl.R_SIZE + 3 * samples) * 8
     have = available_memory()
     if need > 0.8 * have:
-        what = "with trajectories" if trajectories else "metrics only"
+        if kept == runs:
+            what = f"the trajectories of {runs} runs"
+        elif kept:
+            what = f"metrics, and the trajectories of {kept} runs"
+        else:
+            what = "metrics only"
         raise TooLargeError(
             f"runs = {runs}, steps = {steps}"
             + (f", mc-pp samples = {samples}" if samples else "")
             + f": the simulation ({what}) needs about {need / 2**30:.1f} GiB, and "
-            f"{have / 2**30:.1f} GiB are available; use fewer runs or steps"
-            + (" or no trajectories (--trajectories none)" if trajectories else "")
+            f"{have / 2**30:.1f} GiB are available",
+            kept,
         )
 
 
