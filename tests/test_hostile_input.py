@@ -403,3 +403,44 @@ def test_the_memory_advice_follows_the_command_and_its_options(tmp_path, capsys)
     assert err.startswith("runs = 1000000000000, steps = 5: the simulation (the trajectories")
     assert err.endswith("use fewer runs (--runs) or steps ([simulation] steps)")
     assert not (tmp_path / "out").exists()
+
+
+# -- 14. labels and the report's template ---------------------------------------------------
+
+
+def test_the_report_template_is_filled_in_one_pass():
+    from utpp.viz.report.page import render
+
+    title = "pp vs utpp:ut.alpha=1 #@DATA@ /*@SCRIPT@*/ /*@STYLE@*/ @TITLE@ <b>"
+    page = render({"title": title, "payload": "x" * 1000})
+    # before: the title received the data blob (76 KB for a real folder) and the script
+    assert page.count('"payload":"' + "x" * 1000) == 1
+    escaped = title.replace("<", "&lt;").replace(">", "&gt;")
+    assert page.count(f"<title>{escaped}</title>") == 1
+    # in <title>, in <h1> and in the data's title, as text
+    assert page.count("@DATA@") == 3 and page.count("/*@SCRIPT@*/") == 3
+
+
+@pytest.mark.parametrize(
+    ("spec", "text"),
+    [("utpp:ut.alpha=1 #@DATA@", "1 #@DATA@"), ("pp:controller.lookahead_gain=2#x", "2#x")],
+)
+def test_a_controller_spec_with_text_after_its_value_is_refused(tmp_path, capsys, spec, text):
+    cfg = experiment(tmp_path, QUICK)
+    assert (
+        main(["compare", str(cfg), "--controllers", f"pp,{spec}", "--out", str(tmp_path / "o")])
+        == 2
+    )
+    key = spec.split(":")[1].split("=")[0]
+    assert one_line_error(capsys) == (
+        f"controller spec {spec!r}: {key} = {text!r}: not one TOML value (text after it, such as "
+        "a # comment, is not allowed in a label)"
+    )
+    assert not (tmp_path / "o").exists()
+
+
+def test_toml_scalar_keeps_strings_with_a_hash():
+    from utpp.study.compare import toml_scalar
+
+    assert toml_scalar('"a # b"') == "a # b"
+    assert toml_scalar("1") == 1 and toml_scalar("sigma_points") == "sigma_points"

@@ -173,7 +173,17 @@ def toml_scalar(text: str) -> Any:
         return text  # a bare word: a string; the schema says whether a string is allowed
     if not isinstance(value, bool | int | float | str):
         raise ConfigError(f"{text!r}: must be a TOML scalar (number, true/false or string)")
+    try:  # inside brackets, a comment after the value would swallow the closing one
+        tomllib.loads(f"v = [{text}]")
+    except tomllib.TOMLDecodeError:
+        raise _TrailingText(
+            f"{text!r}: not one TOML value (text after it, such as a # comment, is not allowed)"
+        ) from None
     return value
+
+
+class _TrailingText(ConfigError):
+    """A value followed by more text (a ``# comment``), which the label would carry."""
 
 
 def _split_item(item: str) -> tuple[str, tuple[tuple[str, Any], ...]]:
@@ -192,7 +202,13 @@ def _split_item(item: str) -> tuple[str, tuple[tuple[str, Any], ...]]:
                 )
             if key in dict(overrides):
                 raise ConfigError(f"{key}: given twice")
-            overrides.append((key, toml_scalar(value)))
+            try:
+                overrides.append((key, toml_scalar(value)))
+            except _TrailingText:
+                raise ConfigError(
+                    f"{key} = {value!r}: not one TOML value (text after it, such as a # "
+                    "comment, is not allowed in a label)"
+                ) from None
     return kind, tuple(overrides)
 
 

@@ -420,6 +420,9 @@ def report_data(folder: str | Path, runs: str | None = None) -> dict[str, Any]:
     return data
 
 
+_PLACEHOLDER = re.compile(r"@TITLE@|/\*@STYLE@\*/|/\*@SCRIPT@\*/|@DATA@")
+
+
 def render(data: dict[str, Any]) -> str:
     """The HTML page of :func:`report_data`'s data: the template with the style, the script
     and the data inline (``<`` escaped in the JSON, so no text in it can end the script)."""
@@ -429,12 +432,9 @@ def render(data: dict[str, Any]) -> str:
     script = (here / "page.js").read_text(encoding="utf-8")
     blob = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
     title = data["title"].replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
-    return (
-        template.replace("@TITLE@", title)
-        .replace("/*@STYLE@*/", style)
-        .replace("/*@SCRIPT@*/", script)
-        .replace("@DATA@", blob)
-    )
+    parts = {"@TITLE@": title, "/*@STYLE@*/": style, "/*@SCRIPT@*/": script, "@DATA@": blob}
+    # one pass: a placeholder inside a substituted text (a label's "@DATA@") stays text
+    return _PLACEHOLDER.sub(lambda m: parts[m[0]], template)
 
 
 def write_report(
