@@ -444,3 +444,74 @@ def test_toml_scalar_keeps_strings_with_a_hash():
 
     assert toml_scalar('"a # b"') == "a # b"
     assert toml_scalar("1") == 1 and toml_scalar("sigma_points") == "sigma_points"
+
+
+# -- smaller: --origin, empty experiment files, unread keys, overrides ----------------------
+
+LANELET2 = MAPS / "lanelet2" / "mapping_example.osm"
+
+
+def test_origin_takes_negative_coordinates_with_or_without_equals(capsys):
+    pytest.importorskip("lanelet2")
+    # before: argparse took -60,-170 for an option ("expected one argument", a usage error)
+    results = []
+    for args in (["--origin", "-60,-170"], ["--origin=-60,-170"], ["--origin", "-0.5,8.4"]):
+        code = main(["roads", str(LANELET2), *args])
+        results.append((code, *capsys.readouterr()))
+    assert results[0] == results[1]  # the map is far from there: lanelet2's errors, read alike
+    assert results[2][0] == 0 and results[2][1].startswith("lanelet ")
+
+
+def test_origin_parses_negative_numbers_before_reading_a_map(tmp_path, capsys):
+    # the rewrite of "--origin -60,-170" without lanelet2: the map is missing, the origin read
+    missing = tmp_path / "m.osm"
+    assert main(["roads", str(missing), "--origin", "-60,-170"]) == 2
+    assert one_line_error(capsys) == f"{missing}: no such file"
+    assert main(["roads", str(CURVES), "--origin", "-60,-170"]) == 2  # before: ignored
+    assert one_line_error(capsys) == "--origin is for Lanelet2 maps (.osm), not curves.xodr"
+
+
+@pytest.mark.parametrize("text", ["", "# only a comment\n", "\n\n"])
+def test_an_empty_experiment_file_is_refused(tmp_path, capsys, text):
+    cfg = experiment(tmp_path, text)
+    # before: ran the default experiment
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    assert one_line_error(capsys) == (
+        f"{cfg}: no section: an empty experiment file (write at least one table, e.g. "
+        "[simulation]; `utpp examples` lists complete ones)"
+    )
+    assert not (tmp_path / "out").exists()
+
+
+def test_keys_the_controller_does_not_read_are_warned_about(tmp_path, capsys):
+    cfg = experiment(
+        tmp_path,
+        '[controller]\ntype = "pp"\n[ut]\nmethod = "second_order"\nalpha = 0.001\n' + QUICK,
+    )
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    # alpha = 0.001 is the default: not worth a warning; method is not
+    assert err == (
+        "utpp: warning: [ut] method = 'second_order': not read by [controller] type = 'pp' "
+        "(only by utpp)\n"
+    )
+
+
+def test_overrides_that_are_not_a_mapping_are_refused():
+    from utpp.errors import ConfigError
+    from utpp.sim.config import apply_overrides, parse_config
+    from utpp.sim.tracker import Tracker
+
+    config = parse_config({})
+    for bad in ([1, 2], "ut.alpha=1", 3):
+        with pytest.raises(ConfigError) as info:
+            apply_overrides(config, bad)  # type: ignore[arg-type]
+        assert str(info.value) == (
+            f"overrides = {bad!r}: must be a mapping of dotted keys to values, e.g. "
+            "{'ut.alpha': 1.0}"
+        )
+    with pytest.raises(ConfigError, match=r"^overrides: key 1: must be a dotted key string"):
+        apply_overrides(config, {1: 2})  # type: ignore[dict-item]
+    path = MAPS.parent / "examples" / "paper_circle_utpp.toml"
+    with pytest.raises(ConfigError, match=r"^overrides = \[1, 2\]: must be a mapping"):
+        Tracker.from_config(path, overrides=[1, 2])  # type: ignore[arg-type]

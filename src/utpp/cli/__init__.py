@@ -13,14 +13,16 @@ it refuses, which :func:`main` prints as one line, ``utpp: error: ...``, with ex
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from utpp import __version__
-from utpp.errors import ConfigError, InterruptedRun, UtppError
+from utpp.errors import ConfigError, InterruptedRun, UtppError, UtppWarning
 from utpp.sim.progress import begin
 
 __all__ = ["COMMANDS", "Command", "at_least", "build_parser", "check_seed", "main", "resolve"]
@@ -211,7 +213,8 @@ def _roads_arguments(rds: argparse.ArgumentParser) -> None:
         "--origin",
         default=None,
         metavar="LAT,LON",
-        help="projection origin [deg] of a Lanelet2 map (UtmProjector(Origin(LAT, LON)))",
+        help="projection origin [deg] of a Lanelet2 map (UtmProjector(Origin(LAT, LON))); "
+        "negative values as --origin -60,-170 or --origin=-60,-170",
     )
     rds.add_argument("--road", default=None, metavar="ID", help="road id")
     rds.add_argument(
@@ -417,6 +420,53 @@ def resolve(entry: str) -> Entry:
     return getattr(importlib.import_module(module), name)
 
 
+def _show_warning(
+    shown: Callable[..., None],
+    message: Warning | str,
+    category: type[Warning],
+    *args: object,
+    **kwargs: object,
+) -> None:
+    """A :class:`~utpp.errors.UtppWarning` as one line ``utpp: warning: ...`` on stderr; other
+    warnings as Python shows them."""
+    if issubclass(category, UtppWarning):
+        print(f"utpp: warning: {message}", file=sys.stderr)
+    else:
+        shown(message, category, *args, **kwargs)
+
+
+_NEGATIVE_VALUES = ("--origin",)
+"""Options whose value may start with a minus sign (``--origin -60,-170``)."""
+
+
+def _negative_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--origin -60,-170`` joined into ``--origin=-60,-170``: argparse takes a
+    word that starts with ``-`` and is not a plain negative number for an option."""
+    out: list[str] = []
+    words = iter(argv)
+    for word in words:
+        if word in _NEGATIVE_VALUES:
+            value = next(words, None)
+            if (
+                value is not None
+                and len(value) > 1
+                and value[0] == "-"
+                and value[1] in "0123456789."
+            ):
+                out.append(f"{word}={value}")
+                continue
+            out.append(word)
+            if value is not None:
+                out.append(value)
+            continue
+        if word == "--":
+            out.append(word)
+            out.extend(words)
+            break
+        out.append(word)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``utpp`` console script; returns the exit code.
 
@@ -425,10 +475,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     (:class:`~utpp.errors.InterruptedRun`, its message on stderr). Anything else is a bug and
     surfaces with its traceback.
     """
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_negative_values(sys.argv[1:] if argv is None else argv))
     begin(quiet=getattr(args, "quiet", False))
     try:
-        return resolve(_BY_NAME[args.command].entry)(args)
+        with warnings.catch_warnings():
+            shown = warnings.showwarning
+            warnings.showwarning = functools.partial(_show_warning, shown)
+            return resolve(_BY_NAME[args.command].entry)(args)
     except InterruptedRun as exc:  # what finished is kept; the message says where
         print(f"utpp: {exc}", file=sys.stderr)
         return 130 if exc.keyboard else 1

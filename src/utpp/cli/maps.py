@@ -18,6 +18,8 @@ __all__ = ["plot_road", "roads"]
 def roads(args: argparse.Namespace) -> int:
     """Run ``utpp roads FILE``: the roads of a map, or one lane described or as CSV samples."""
     _check_map(args.file)
+    if args.origin is not None and args.file.suffix.lower() != ".osm":
+        raise ConfigError(f"--origin is for Lanelet2 maps (.osm), not {args.file.name}")
     if args.file.suffix.lower() in (".xml", ".osm"):  # CommonRoad, Lanelet2
         try:
             step = roadtools.parse_step(args.step)

@@ -6,12 +6,14 @@ import argparse
 import contextlib
 import json
 import sys
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
 from utpp.cli import at_least, check_seed
+from utpp.errors import UtppWarning
 from utpp.sim import maneuver
-from utpp.sim.config import json_schema, load_config
+from utpp.sim.config import json_schema, load_config, unread_keys
 from utpp.sim.output import atomic_file, check_output, claim_output
 from utpp.sim.progress import track, tracker
 from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS
@@ -25,6 +27,8 @@ def simulate(args: argparse.Namespace) -> int:
     """Run ``utpp simulate CONFIG --out DIR``: the experiment's runs, written to ``DIR``."""
     check_output(args.out, kind="folder", command="simulate", force=args.force)  # first
     config = load_config(args.config)
+    for line in unread_keys(config):  # not refused: see unread_keys
+        warnings.warn(line, UtppWarning, stacklevel=1)
     track("simulate", config.simulation["runs"])  # ends when the runs are done
     with claim_output(args.out), _memory_advice(args.trajectories):  # staged from here
         if config.road["type"] == "maneuver":  # cusps: segment by segment

@@ -88,6 +88,7 @@ __all__ = [
     "json_schema",
     "load_config",
     "parse_config",
+    "unread_keys",
 ]
 
 
@@ -549,11 +550,54 @@ def load_config(path: str | Path) -> ExperimentConfig:
     except tomllib.TOMLDecodeError as exc:
         message = " ".join(str(exc).split())
         raise ConfigError(f"{p}: not valid TOML ({message})") from None
+    if not raw:  # a file left empty by mistake: running the defaults would hide it
+        raise ConfigError(
+            f"{p}: no section: an empty experiment file (write at least one table, e.g. "
+            "[simulation]; `utpp examples` lists complete ones)"
+        )
     return parse_config(raw, base_dir=p.resolve().parent)
+
+
+def unread_keys(config: ExperimentConfig) -> list[str]:
+    """The ``[controller]`` and ``[ut]`` keys set to other than their default that the
+    config's controller type does not read (``[ut] method`` for ``type = "pp"``), one line
+    each: ``"[ut] method = 'second_order': not read by [controller] type = 'pp' (only by
+    utpp)"``. An experiment file may hold them (a base of ``compare``, or a result's resolved
+    config), so they are not refused; ``utpp simulate`` warns about them."""
+    kind = config.controller["type"]
+    reads = registry.controller_class(kind).keys
+    lines = []
+    for section, table in (("controller", config.controller), ("ut", config.ut)):
+        schema = _schema()[section]
+        for key, value in table.items():
+            if key in ("type", "lookahead_point") or key in reads.get(section, {}):
+                continue
+            if value == schema[key].default:
+                continue
+            readers = [
+                name
+                for name, cls in registry.registered().items()
+                if key in cls.keys.get(section, {})
+            ]
+            lines.append(
+                f"[{section}] {key} = {value!r}: not read by [controller] type = {kind!r} "
+                f"(only by {', '.join(readers)})"
+            )
+    return lines
 
 
 def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> ExperimentConfig:
     """A new config with dotted keys replaced, e.g. ``{"ut.alpha": 1.0}``, re-validated."""
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(
+            f"overrides = {overrides!r}: must be a mapping of dotted keys to values, e.g. "
+            "{'ut.alpha': 1.0}"
+        )
+    for dotted in overrides:
+        if not isinstance(dotted, str):
+            raise ConfigError(
+                f"overrides: key {dotted!r}: must be a dotted key string, e.g. 'ut.alpha'"
+            )
     raw = config.to_dict()
     for dotted, value in overrides.items():
         *path, key = dotted.split(".")
