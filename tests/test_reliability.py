@@ -2,6 +2,7 @@
 unreachable Dask schedulers each end in a correct result or in one line and a known exit code.
 """
 
+import contextlib
 import errno
 import hashlib
 import json
@@ -362,7 +363,17 @@ def test_config_that_is_a_folder(tmp_path, capsys):
 # Runs ``utpp.cli.main`` with the long computation replaced by an endless loop of short chunks
 # of real work, as the simulation runs in compiled chunks: a signal is seen between chunks.
 DRIVER = """
-import sys
+import os, signal, sys, threading, time
+
+def _orphaned(parent=os.getppid()):
+    # pytest killed (a timeout's SIGKILL runs no finalizer): end this process group, the
+    # sweep's workers included, instead of running on at full CPU
+    while os.getppid() == parent:
+        time.sleep(0.2)
+    os.killpg(0, signal.SIGKILL)
+
+threading.Thread(target=_orphaned, daemon=True).start()
+
 import utpp.cli, utpp.study.compare, utpp.study.experiments, utpp.study.sweep
 
 real_run_config, real_compare, real_run_cell = (
@@ -389,7 +400,7 @@ sys.exit(utpp.cli.main(sys.argv[1:]))
 """
 
 
-def start(tmp_path, args):
+def _launch(tmp_path, args):
     driver = tmp_path / "driver.py"
     driver.write_text(DRIVER)
     env = {**os.environ, "MPLBACKEND": "Agg"}
@@ -401,6 +412,32 @@ def start(tmp_path, args):
         env=env,
         start_new_session=True,  # its own process group: killpg is a terminal's Ctrl-C
     )
+
+
+def _end_group(proc):
+    """SIGKILL the process group of ``proc`` (its workers too) if it still runs; reap it."""
+    if proc.poll() is None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.communicate(timeout=TIMEOUT)
+
+
+@pytest.fixture
+def start():
+    """``start(tmp_path, args)``: the driver in its own process group; every group started is
+    killed when the test ends, however it ends (a failed assertion, an error, Ctrl-C). If
+    pytest itself is killed, the driver ends its group (DRIVER's watchdog)."""
+    started = []
+
+    def launch(tmp_path, args):
+        proc = _launch(tmp_path, args)
+        started.append(proc)
+        return proc
+
+    yield launch
+    for proc in started:
+        _end_group(proc)
 
 
 def wait_for(proc, predicate):
@@ -432,7 +469,7 @@ def interrupt(proc):
 
 
 @pytest.mark.parametrize("command", ["simulate", "compare"])
-def test_sigint_leaves_the_output_folder_as_it_was(small, tmp_path, command):
+def test_sigint_leaves_the_output_folder_as_it_was(small, tmp_path, command, start):
     out = tmp_path / "out"
     out.mkdir()
     (out / "metrics.csv").write_text("an older result\n")
@@ -449,7 +486,7 @@ def test_sigint_leaves_the_output_folder_as_it_was(small, tmp_path, command):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["driver.py", "out"]
 
 
-def test_sigint_during_a_sweep_keeps_the_finished_cells(small, tmp_path, capsys):
+def test_sigint_during_a_sweep_keeps_the_finished_cells(small, tmp_path, capsys, start):
     out = tmp_path / "sweep"
     args = sweep_args(small, out)
     proc = start(tmp_path, args)
@@ -467,7 +504,52 @@ def test_sigint_during_a_sweep_keeps_the_finished_cells(small, tmp_path, capsys)
     assert not [p for p in out.rglob(".*")]
 
 
-def test_sigkill_leaves_a_stage_that_the_next_run_removes(small, tmp_path):
+def test_a_driver_whose_parent_is_killed_ends_its_process_group(small, tmp_path):
+    """As when pytest is killed by a timeout: the endless sweep must not run on."""
+    out = tmp_path / "sweep"
+    pid_file = tmp_path / "driver.pid"
+    parent = (
+        "import subprocess, sys, time\n"
+        f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "import pathlib, test_reliability as t\n"
+        f"proc = t._launch(pathlib.Path({str(tmp_path)!r}), {sweep_args(small, out)!r})\n"
+        f"pathlib.Path({str(pid_file)!r}).write_text(str(proc.pid))\n"
+        "time.sleep(600)\n"
+    )
+    middle = subprocess.Popen([PYTHON, "-c", parent], start_new_session=True)
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while not (out / "cells" / "cell_0000.csv").exists():  # the endless cells run
+            assert time.monotonic() < deadline and middle.poll() is None
+            time.sleep(0.1)
+        driver = int(pid_file.read_text())
+        middle.kill()  # SIGKILL: no finalizer of the parent runs
+        middle.wait(timeout=TIMEOUT)
+        deadline = time.monotonic() + 10
+        while _group_alive(driver):
+            assert time.monotonic() < deadline, "the driver's group still runs"
+            time.sleep(0.1)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(middle.pid, signal.SIGKILL)
+        with contextlib.suppress(OSError, ValueError):
+            os.killpg(int(pid_file.read_text()), signal.SIGKILL)
+
+
+def _group_alive(pgid):
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie of the group (the driver, reaped by init soon) still counts: look at its state
+    stat = Path(f"/proc/{pgid}/stat")
+    try:
+        return stat.read_text().split(") ", 1)[1][0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def test_sigkill_leaves_a_stage_that_the_next_run_removes(small, tmp_path, start):
     out = tmp_path / "out"
     proc = start(tmp_path, ["simulate", str(small), "--out", str(out)])
     wait_for(proc, lambda: stages(tmp_path))
