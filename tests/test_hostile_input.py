@@ -515,3 +515,25 @@ def test_overrides_that_are_not_a_mapping_are_refused():
     path = MAPS.parent / "examples" / "paper_circle_utpp.toml"
     with pytest.raises(ConfigError, match=r"^overrides = \[1, 2\]: must be a mapping"):
         Tracker.from_config(path, overrides=[1, 2])  # type: ignore[arg-type]
+
+
+def test_a_sweep_cell_beyond_memory_is_refused_before_the_sweep_starts(tmp_path, capsys):
+    cfg = experiment(tmp_path, QUICK)
+    out = tmp_path / "out"
+    args = [
+        "sweep",
+        str(cfg),
+        "--controllers",
+        "pp",
+        "--param",
+        "simulation.steps=5,10000000000000",
+    ]
+    # before: "stopped after 1 of 2 cells: TooLargeError: ...", a sweep folder left behind
+    assert main([*args, "--workers", "1", "--out", str(out)]) == 2
+    err = one_line_error(capsys)
+    assert err.startswith(
+        "--param cell 1 (simulation.steps=10000000000000), controller 'pp': runs = 2, steps = "
+        "10000000000000: the simulation (the trajectories of 2 runs) needs about "
+    )
+    assert err.endswith("use fewer runs (--runs) or steps ([simulation] steps)")
+    assert not out.exists()

@@ -209,9 +209,15 @@ def available_memory() -> int:
     return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
 
 
-def _check_memory(runs: int, steps: int, kept: int, samples: int) -> None:
+def check_memory(runs: int, steps: int, kept: int, samples: int = 0) -> None:
     """Refuse, before allocating, a batch whose arrays would not fit in the available memory
-    (the ``kept`` runs' trajectories twice: the loop's rows and the result's arrays)."""
+    (the ``kept`` runs' trajectories twice: the loop's rows and the result's arrays;
+    ``samples``: MC-PP's samples per step, 0 for the other controllers).
+
+    Raises
+    ------
+    TooLargeError
+    """
     import numba
 
     need = runs * (kl.N_METRICS + 8) * 8
@@ -452,7 +458,7 @@ def simulate(
     elif keep_runs is not None:
         raise ParameterError("keep_runs needs trajectories=True (trajectories=False keeps none)")
     data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
-    _check_memory(runs, steps, kept, int(data.ctrl[kc.C_SAMPLES]))
+    check_memory(runs, steps, kept, int(data.ctrl[kc.C_SAMPLES]))
     q = as_poses(start, "start")
     if q.ndim == 1:
         starts = np.broadcast_to(q, (runs, 3))

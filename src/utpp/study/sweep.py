@@ -122,6 +122,7 @@ from utpp.sim.output import (
     write_table,
 )
 from utpp.sim.progress import Progress
+from utpp.sim.simulate import TooLargeError, check_memory
 from utpp.study.compare import (
     SUMMARY_COLUMNS,
     compare,
@@ -356,10 +357,21 @@ def plan_sweep(
         assignment = {p.key: v for p, v in zip(plist, combo, strict=True)}
         try:
             cell = apply_overrides(config, assignment)
-            parse_specs(cell, labels, runs=runs)  # every controller of the cell builds
+            built = parse_specs(cell, labels, runs=runs)  # every controller of the cell builds
         except ConfigError as exc:
             where = ", ".join(f"{k}={_text(v)}" for k, v in assignment.items())
             raise ConfigError(f"--param cell {index} ({where}): {exc}") from None
+        for spec in built:  # before any cell runs
+            samples = int(spec.config.controller.get("samples", 0)) if spec.kind == "mc-pp" else 0
+            try:  # a cell's compare keeps the trajectories of every run
+                check_memory(runs, int(spec.config.simulation["steps"]), runs, samples)
+            except TooLargeError as exc:
+                where = ", ".join(f"{k}={_text(v)}" for k, v in assignment.items())
+                raise TooLargeError(
+                    f"--param cell {index} ({where}), controller {spec.label!r}: {exc.estimate}",
+                    exc.kept,
+                    "use fewer runs (--runs) or steps ([simulation] steps)",
+                ) from None
         tasks.append(CellTask(index, cell, labels, runs))
     return SweepPlan(
         base=config,
