@@ -537,3 +537,24 @@ def test_a_sweep_cell_beyond_memory_is_refused_before_the_sweep_starts(tmp_path,
     )
     assert err.endswith("use fewer runs (--runs) or steps ([simulation] steps)")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["metrics.csv", "summary.json", "config.toml"])
+def test_a_one_file_command_does_not_replace_the_data_of_a_result_folder(
+    tmp_path, capsys, quick_cfg, name
+):
+    out = tmp_path / "out"
+    assert main(["simulate", str(quick_cfg), "--out", str(out), "--quiet"]) == 0
+    before = _snapshot(out)
+    # before: report --out DIR/metrics.csv wrote its HTML page over the metrics
+    for args in (
+        ["report", str(out), "--out", str(out / name)],
+        ["schema", "--out", str(out / name)],
+    ):
+        assert main([*args, *(["--quiet"] if args[0] == "report" else [])]) == 2
+        assert one_line_error(capsys) == (
+            f"--out {out / name}: a file of a result folder of utpp simulate (its data, read back "
+            "by report, animate and sweep --resume); choose another file"
+        )
+    assert _snapshot(out) == before
+    assert main(["report", str(out), "--out", str(out / "report.html"), "--quiet"]) == 0

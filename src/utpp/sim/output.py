@@ -105,6 +105,9 @@ RESULT_FILES: Mapping[str, tuple[str, ...]] = {
     "regimes": ("frontier-circle/sweep.json",),
 }
 """The files whose presence marks a folder as the result of a command (all of them)."""
+_VIEW_SUFFIXES = (".html", ".htm", ".gif", ".mp4", ".png", ".svg", ".pdf", ".jpg", ".jpeg")
+# what a one-file command (report, animate, plot-road) may replace inside a result folder:
+# pages and pictures; its tables, experiment files and manifests are its data
 
 _HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:6]
 _TEMP = re.compile(
@@ -216,6 +219,13 @@ def check_output(
             raise OutputError(target, "exists and is not a folder")
         if kind == "file" and is_dir:
             raise OutputError(target, "is a folder, not a file")
+        owner = result_command(target.parent) if kind == "file" else None
+        if owner is not None and target.suffix.lower() not in _VIEW_SUFFIXES:
+            raise OutputError(
+                target,
+                f"a file of a result folder of utpp {owner} (its data, read back by report, "
+                "animate and sweep --resume); choose another file",
+            )
     elif not is_dir:
         raise OutputError(target, f"{found} is a file, not a folder")
     else:
