@@ -13,17 +13,19 @@ it refuses, which :func:`main` prints as one line, ``utpp: error: ...``, with ex
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from utpp import __version__
-from utpp.errors import ConfigError, InterruptedRun, UtppError
+from utpp.errors import ConfigError, InterruptedRun, UtppError, UtppWarning
 from utpp.sim.progress import begin
 
-__all__ = ["COMMANDS", "Command", "at_least", "build_parser", "main", "resolve"]
+__all__ = ["COMMANDS", "Command", "at_least", "build_parser", "check_seed", "main", "resolve"]
 
 Entry = Callable[[argparse.Namespace], int]
 
@@ -65,7 +67,32 @@ def at_least(*checks: tuple[str, int, int]) -> None:
             raise ConfigError(f"{name} = {value}: must be >= {low}")
 
 
+def check_seed(value: int | None, flag: str = "--seed") -> None:
+    """Raise :class:`~utpp.errors.ConfigError` for a root seed outside ``[0, 2**63 - 1]``
+    (the 64-bit seeds of :func:`utpp.sim.simulate`; ``None``: not given)."""
+    if value is not None and not 0 <= value < 2**63:
+        raise ConfigError(f"{flag} = {value}: must be in [0, 2**63 - 1] (a 64-bit seed)")
+
+
 # --- the arguments of each command ---------------------------------------------------------
+
+
+def path_argument(text: str) -> Path:
+    """The ``type`` of every path argument: a path, not an empty string (which ``Path`` reads as
+    the working folder: an unset shell variable would write there)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path (write . for the working folder)")
+    return Path(text)
+
+
+def _force_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into --out even if it is neither empty nor an earlier result of this "
+        "command (files of the same names are replaced)",
+    )
+
 
 _STRICT_HELP = (
     "refuse a file whose geometry jumps (planView gap > 1 mm or kink > 0.5 deg, "
@@ -75,25 +102,29 @@ _REFERENCE_LINE = "lane 0, the centre lane, is the reference line shifted by the
 
 
 def _simulate_arguments(sim: argparse.ArgumentParser) -> None:
-    sim.add_argument("config", type=Path, help="experiment file (TOML)")
-    sim.add_argument("--out", type=Path, required=True, help="output folder")
+    sim.add_argument("config", type=path_argument, help="experiment file (TOML)")
+    sim.add_argument("--out", type=path_argument, required=True, help="output folder")
     sim.add_argument(
         "--trajectories",
         choices=("csv", "npz", "none"),
         default="csv",
         help="how to save the trajectories (default csv)",
     )
+    _force_argument(sim)
 
 
 def _reproduce_arguments(rep: argparse.ArgumentParser) -> None:
-    rep.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
+    rep.add_argument(
+        "--out", type=path_argument, default=Path("results/paper"), help="output folder"
+    )
     rep.add_argument("--runs", type=int, default=100, help="Monte Carlo runs for the table")
     rep.add_argument("--steps", type=int, default=300, help="periods of T = 0.1 s")
     rep.add_argument("--seed", type=int, default=0, help="root seed")
+    _force_argument(rep)
 
 
 def _compare_arguments(cmp_: argparse.ArgumentParser) -> None:
-    cmp_.add_argument("config", type=Path, help="base experiment file (TOML)")
+    cmp_.add_argument("config", type=path_argument, help="base experiment file (TOML)")
     cmp_.add_argument(
         "--controllers",
         required=True,
@@ -104,11 +135,12 @@ def _compare_arguments(cmp_: argparse.ArgumentParser) -> None:
         "--runs", type=int, default=None, help="runs per controller, >= 2 (default: the file's)"
     )
     cmp_.add_argument("--seed", type=int, default=None, help="root seed (default: the file's)")
-    cmp_.add_argument("--out", type=Path, required=True, help="output folder")
+    cmp_.add_argument("--out", type=path_argument, required=True, help="output folder")
+    _force_argument(cmp_)
 
 
 def _sweep_arguments(swp: argparse.ArgumentParser) -> None:
-    swp.add_argument("config", type=Path, help="base experiment file (TOML)")
+    swp.add_argument("config", type=path_argument, help="base experiment file (TOML)")
     swp.add_argument(
         "--param",
         action="append",
@@ -122,7 +154,7 @@ def _sweep_arguments(swp: argparse.ArgumentParser) -> None:
     )
     swp.add_argument("--runs", type=int, default=None, help="runs per controller and cell, >= 2")
     swp.add_argument("--seed", type=int, default=None, help="root seed of every cell")
-    swp.add_argument("--out", type=Path, required=True, help="output folder")
+    swp.add_argument("--out", type=path_argument, required=True, help="output folder")
     swp.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: CPU count)"
     )
@@ -142,10 +174,11 @@ def _sweep_arguments(swp: argparse.ArgumentParser) -> None:
         help="also write frontier.csv / frontier.png (Pareto fronts, smaller is better) and, "
         "when controller.lookahead_gain is swept, the matched-gain check frontier_check.csv",
     )
+    _force_argument(swp)
 
 
 def _study_arguments(study: argparse.ArgumentParser) -> None:
-    study.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
+    study.add_argument("--out", type=path_argument, default=Path("docs"), help="output folder")
     study.add_argument("--runs", type=int, default=None, help="runs per comparison (default 1000)")
     study.add_argument("--sweep-runs", type=int, default=300, help="runs per sweep cell")
     study.add_argument("--seed", type=int, default=0, help="root seed")
@@ -158,25 +191,30 @@ def _study_arguments(study: argparse.ArgumentParser) -> None:
     study.add_argument(
         "--quick", action="store_true", help="with --regimes: a small, fast version (tests)"
     )
+    _force_argument(study)
 
 
 def _baselines_arguments(bas: argparse.ArgumentParser) -> None:
-    bas.add_argument("--out", type=Path, default=Path("docs"), help="output folder")
+    bas.add_argument("--out", type=path_argument, default=Path("docs"), help="output folder")
     bas.add_argument("--runs", type=int, default=100, help="runs per comparison, paper roads")
     bas.add_argument("--curve-runs", type=int, default=20, help="runs per comparison, curves")
     bas.add_argument("--curve-steps", type=int, default=600, help="steps on curves.xodr")
     bas.add_argument("--seed", type=int, default=0, help="root seed")
+    _force_argument(bas)
 
 
 def _roads_arguments(rds: argparse.ArgumentParser) -> None:
     rds.add_argument(
-        "file", type=Path, help="OpenDRIVE (.xodr), CommonRoad (.xml) or Lanelet2 (.osm) file"
+        "file",
+        type=path_argument,
+        help="OpenDRIVE (.xodr), CommonRoad (.xml) or Lanelet2 (.osm) file",
     )
     rds.add_argument(
         "--origin",
         default=None,
         metavar="LAT,LON",
-        help="projection origin [deg] of a Lanelet2 map (UtmProjector(Origin(LAT, LON)))",
+        help="projection origin [deg] of a Lanelet2 map (UtmProjector(Origin(LAT, LON))); "
+        "negative values as --origin -60,-170 or --origin=-60,-170",
     )
     rds.add_argument("--road", default=None, metavar="ID", help="road id")
     rds.add_argument(
@@ -193,7 +231,7 @@ def _roads_arguments(rds: argparse.ArgumentParser) -> None:
 
 
 def _plot_road_arguments(prd: argparse.ArgumentParser) -> None:
-    prd.add_argument("file", type=Path, help="OpenDRIVE file (.xodr)")
+    prd.add_argument("file", type=path_argument, help="OpenDRIVE file (.xodr)")
     prd.add_argument("--road", required=True, metavar="ID", help="road id")
     prd.add_argument(
         "--lane",
@@ -207,22 +245,24 @@ def _plot_road_arguments(prd: argparse.ArgumentParser) -> None:
         action="store_true",
         help=f"also draw the reference line itself (t = 0, dashed); {_REFERENCE_LINE}",
     )
-    prd.add_argument("--out", type=Path, required=True, help="figure file, e.g. road.png")
+    prd.add_argument("--out", type=path_argument, required=True, help="figure file, e.g. road.png")
     prd.add_argument("--step", default="0.5", help="sample spacing [m], > 0 (default 0.5)")
     prd.add_argument("--strict", action="store_true", help=_STRICT_HELP)
 
 
 def _report_arguments(rpt: argparse.ArgumentParser) -> None:
-    rpt.add_argument("folder", type=Path, help="result folder")
-    rpt.add_argument("--out", type=Path, default=None, help="page (default DIR/report.html)")
+    rpt.add_argument("folder", type=path_argument, help="result folder")
+    rpt.add_argument(
+        "--out", type=path_argument, default=None, help="page (default DIR/report.html)"
+    )
     rpt.add_argument(
         "--runs", default=None, help="runs to replay, e.g. 0,3 or 0-49 (default the first 20)"
     )
 
 
 def _animate_arguments(ani: argparse.ArgumentParser) -> None:
-    ani.add_argument("folder", type=Path, help="result folder")
-    ani.add_argument("--out", type=Path, required=True, help="FILE.gif or FILE.mp4")
+    ani.add_argument("folder", type=path_argument, help="result folder")
+    ani.add_argument("--out", type=path_argument, required=True, help="FILE.gif or FILE.mp4")
     ani.add_argument("--runs", default="0", help="runs, one panel each (default 0)")
     ani.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
     ani.add_argument("--follow", action="store_true", help="camera following the vehicle")
@@ -238,13 +278,13 @@ def _animate_arguments(ani: argparse.ArgumentParser) -> None:
 
 def _schema_arguments(sch: argparse.ArgumentParser) -> None:
     sch.add_argument(
-        "--out", type=Path, default=None, help="file to write (default: standard output)"
+        "--out", type=path_argument, default=None, help="file to write (default: standard output)"
     )
 
 
 def _examples_arguments(ex: argparse.ArgumentParser) -> None:
     ex.add_argument("name", nargs="?", default=None, help="example to write (see the list)")
-    ex.add_argument("--out", type=Path, default=None, help="folder to write it to")
+    ex.add_argument("--out", type=path_argument, default=None, help="folder to write it to")
 
 
 def _warmup_arguments(wu: argparse.ArgumentParser) -> None:
@@ -399,6 +439,53 @@ def resolve(entry: str) -> Entry:
     return getattr(importlib.import_module(module), name)
 
 
+def _show_warning(
+    shown: Callable[..., None],
+    message: Warning | str,
+    category: type[Warning],
+    *args: object,
+    **kwargs: object,
+) -> None:
+    """A :class:`~utpp.errors.UtppWarning` as one line ``utpp: warning: ...`` on stderr; other
+    warnings as Python shows them."""
+    if issubclass(category, UtppWarning):
+        print(f"utpp: warning: {message}", file=sys.stderr)
+    else:
+        shown(message, category, *args, **kwargs)
+
+
+_NEGATIVE_VALUES = ("--origin",)
+"""Options whose value may start with a minus sign (``--origin -60,-170``)."""
+
+
+def _negative_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--origin -60,-170`` joined into ``--origin=-60,-170``: argparse takes a
+    word that starts with ``-`` and is not a plain negative number for an option."""
+    out: list[str] = []
+    words = iter(argv)
+    for word in words:
+        if word in _NEGATIVE_VALUES:
+            value = next(words, None)
+            if (
+                value is not None
+                and len(value) > 1
+                and value[0] == "-"
+                and value[1] in "0123456789."
+            ):
+                out.append(f"{word}={value}")
+                continue
+            out.append(word)
+            if value is not None:
+                out.append(value)
+            continue
+        if word == "--":
+            out.append(word)
+            out.extend(words)
+            break
+        out.append(word)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``utpp`` console script; returns the exit code.
 
@@ -407,10 +494,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     (:class:`~utpp.errors.InterruptedRun`, its message on stderr). Anything else is a bug and
     surfaces with its traceback.
     """
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_negative_values(sys.argv[1:] if argv is None else argv))
     begin(quiet=getattr(args, "quiet", False))
     try:
-        return resolve(_BY_NAME[args.command].entry)(args)
+        with warnings.catch_warnings():
+            shown = warnings.showwarning
+            warnings.showwarning = functools.partial(_show_warning, shown)
+            return resolve(_BY_NAME[args.command].entry)(args)
     except InterruptedRun as exc:  # what finished is kept; the message says where
         print(f"utpp: {exc}", file=sys.stderr)
         return 130 if exc.keyboard else 1

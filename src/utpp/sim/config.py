@@ -60,9 +60,9 @@ from utpp.controllers import (
 from utpp.errors import ConfigError
 from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads import Circle, Line, Road
-from utpp.roads.curve import CurveRoad
+from utpp.roads.curve import CurveRoad, Polyline
 from utpp.roads.formats import map_format, map_format_types
-from utpp.roads.keys import LENGTH, MAX_LENGTH
+from utpp.roads.keys import LENGTH, MAX_LENGTH, with_schema
 from utpp.roads.keys import Key as _Field
 from utpp.roads.keys import at_least as _at_least
 from utpp.roads.keys import coordinate as _coordinate
@@ -72,7 +72,7 @@ from utpp.roads.keys import one_of as _one_of
 from utpp.roads.keys import positive as _positive
 from utpp.roads.keys import within as _within
 from utpp.sim.examples import PACKAGE_PREFIX, package_path, portable_file
-from utpp.sim.inputs import file_sha256
+from utpp.sim.inputs import file_problem, file_sha256
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance
@@ -88,6 +88,7 @@ __all__ = [
     "json_schema",
     "load_config",
     "parse_config",
+    "unread_keys",
 ]
 
 
@@ -99,6 +100,14 @@ __all__ = [
 _LENGTH = LENGTH
 _SIGMA_XY = _within(0.0, MAX_LENGTH, "m", "a standard deviation within the 1e7 m of positions")
 _SIGMA_YAW = _within(0.0, 360.0, "deg", "a standard deviation of at most one turn")
+MAX_SEED = 2**63 - 1
+"""Largest root seed: the simulation's Philox keys are 64-bit (:func:`utpp.sim.simulate`)."""
+_SEED = with_schema(
+    lambda v: None if 0 <= v <= MAX_SEED else "must be in [0, 2**63 - 1] (a 64-bit seed)",
+    minimum=0,
+    maximum=MAX_SEED,
+)
+_WAYPOINT_SPACING = 0.5  # [m] of the road table's waypoints (CurveRoad.waypoint_spacing)
 _UT_SCALE = (3e-8, 3e8)  # alpha^2 (3 + kappa): the range of alpha in [1e-4, 1e4] at kappa = 0
 
 
@@ -214,7 +223,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         ),
         steps=_Field(int, 300, _at_least(1)),
         runs=_Field(int, 1, _at_least(1)),
-        seed=_Field(int, 0, _at_least(0)),
+        seed=_Field(int, 0, _SEED),
         start_x=_Field(float, None, _coordinate),
         start_y=_Field(float, None, _coordinate),
         start_yaw_deg=_Field(float, None),
@@ -357,8 +366,9 @@ def _resolve_file(value: str, base_dir: Path | None, sha256: str | None = None) 
     if not path.is_absolute():
         path = (base_dir or Path.cwd()) / path
     path = path.resolve()
-    if not path.is_file():
-        raise ConfigError(f"[road] file = {value!r}: no such file ({path})")
+    problem = file_problem(path)
+    if problem is not None:
+        raise ConfigError(f"[road] file = {value!r}: {problem} ({path})")
     if sha256 is not None:
         found = file_sha256(path)
         if found != sha256:
@@ -518,6 +528,9 @@ def load_config(path: str | Path) -> ExperimentConfig:
         line and column), is not TOML (tomllib's line and column) or breaks the schema.
     """
     p = Path(path)
+    problem = file_problem(p)  # a folder, a named pipe or /dev/zero is not read
+    if problem is not None:
+        raise ConfigError(f"{p}: cannot read ({problem})")
     try:
         data = p.read_bytes()
     except OSError as exc:
@@ -537,11 +550,54 @@ def load_config(path: str | Path) -> ExperimentConfig:
     except tomllib.TOMLDecodeError as exc:
         message = " ".join(str(exc).split())
         raise ConfigError(f"{p}: not valid TOML ({message})") from None
+    if not raw:  # a file left empty by mistake: running the defaults would hide it
+        raise ConfigError(
+            f"{p}: no section: an empty experiment file (write at least one table, e.g. "
+            "[simulation]; `utpp examples` lists complete ones)"
+        )
     return parse_config(raw, base_dir=p.resolve().parent)
+
+
+def unread_keys(config: ExperimentConfig) -> list[str]:
+    """The ``[controller]`` and ``[ut]`` keys set to other than their default that the
+    config's controller type does not read (``[ut] method`` for ``type = "pp"``), one line
+    each: ``"[ut] method = 'second_order': not read by [controller] type = 'pp' (only by
+    utpp)"``. An experiment file may hold them (a base of ``compare``, or a result's resolved
+    config), so they are not refused; ``utpp simulate`` warns about them."""
+    kind = config.controller["type"]
+    reads = registry.controller_class(kind).keys
+    lines = []
+    for section, table in (("controller", config.controller), ("ut", config.ut)):
+        schema = _schema()[section]
+        for key, value in table.items():
+            if key in ("type", "lookahead_point") or key in reads.get(section, {}):
+                continue
+            if value == schema[key].default:
+                continue
+            readers = [
+                name
+                for name, cls in registry.registered().items()
+                if key in cls.keys.get(section, {})
+            ]
+            lines.append(
+                f"[{section}] {key} = {value!r}: not read by [controller] type = {kind!r} "
+                f"(only by {', '.join(readers)})"
+            )
+    return lines
 
 
 def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> ExperimentConfig:
     """A new config with dotted keys replaced, e.g. ``{"ut.alpha": 1.0}``, re-validated."""
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(
+            f"overrides = {overrides!r}: must be a mapping of dotted keys to values, e.g. "
+            "{'ut.alpha': 1.0}"
+        )
+    for dotted in overrides:
+        if not isinstance(dotted, str):
+            raise ConfigError(
+                f"overrides: key {dotted!r}: must be a dotted key string, e.g. 'ut.alpha'"
+            )
     raw = config.to_dict()
     for dotted, value in overrides.items():
         *path, key = dotted.split(".")
@@ -688,9 +744,14 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
         if "slope" in table:
             return Line.from_slope_intercept(table["slope"], table["intercept"])
         return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
+    from utpp.roads.table import check_samples
+
     fmt = map_format(kind)
     try:
-        return CurveRoad(fmt.builder()(table), lookahead_point)
+        curve = fmt.builder()(table)
+        if not isinstance(curve, Polyline):  # the road table's waypoints, before allocating
+            check_samples(curve.length, _WAYPOINT_SPACING)
+        return CurveRoad(curve, lookahead_point, _WAYPOINT_SPACING)
     except ConfigError:
         raise
     except ValueError as exc:  # OpenDriveError included

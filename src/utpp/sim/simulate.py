@@ -178,7 +178,23 @@ class SimulationResult:
 
 
 class TooLargeError(UtppError, ValueError):
-    """A simulation that would need more memory than the machine has available."""
+    """A simulation that would need more memory than the machine has available.
+
+    ``str(error)`` is the estimate and ``"; use fewer runs or steps"``; a command gives its own
+    options as the advice (``TooLargeError(error.estimate, error.kept, advice)``).
+
+    Attributes
+    ----------
+    estimate : str
+        What the simulation needs and what is available, without advice.
+    kept : int
+        Runs whose trajectories the simulation would keep (0: metrics only).
+    """
+
+    def __init__(self, estimate: str, kept: int = 0, advice: str = "use fewer runs or steps"):
+        self.estimate = estimate
+        self.kept = kept
+        super().__init__(f"{estimate}; {advice}")
 
 
 def available_memory() -> int:
@@ -194,9 +210,15 @@ def available_memory() -> int:
     return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
 
 
-def _check_memory(runs: int, steps: int, kept: int, samples: int) -> None:
+def check_memory(runs: int, steps: int, kept: int, samples: int = 0) -> None:
     """Refuse, before allocating, a batch whose arrays would not fit in the available memory
-    (the ``kept`` runs' trajectories twice: the loop's rows and the result's arrays)."""
+    (the ``kept`` runs' trajectories twice: the loop's rows and the result's arrays;
+    ``samples``: MC-PP's samples per step, 0 for the other controllers).
+
+    Raises
+    ------
+    TooLargeError
+    """
     import numba
 
     need = runs * (kl.N_METRICS + 8) * 8
@@ -206,13 +228,18 @@ def _check_memory(runs: int, steps: int, kept: int, samples: int) -> None:
     need += numba.get_num_threads() * ((steps + 1) * kl.R_SIZE + 3 * samples) * 8
     have = available_memory()
     if need > 0.8 * have:
-        what = "with trajectories" if trajectories else "metrics only"
+        if kept == runs:
+            what = f"the trajectories of {runs} runs"
+        elif kept:
+            what = f"metrics, and the trajectories of {kept} runs"
+        else:
+            what = "metrics only"
         raise TooLargeError(
             f"runs = {runs}, steps = {steps}"
             + (f", mc-pp samples = {samples}" if samples else "")
             + f": the simulation ({what}) needs about {need / 2**30:.1f} GiB, and "
-            f"{have / 2**30:.1f} GiB are available; use fewer runs or steps"
-            + (" or no trajectories (--trajectories none)" if trajectories else "")
+            f"{have / 2**30:.1f} GiB are available",
+            kept,
         )
 
 
@@ -432,7 +459,7 @@ def simulate(
     elif keep_runs is not None:
         raise ParameterError("keep_runs needs trajectories=True (trajectories=False keeps none)")
     data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
-    _check_memory(runs, steps, kept, int(data.ctrl[kc.C_SAMPLES]))
+    check_memory(runs, steps, kept, int(data.ctrl[kc.C_SAMPLES]))
     q = as_poses(start, "start")
     if q.ndim == 1:
         starts = np.broadcast_to(q, (runs, 3))
