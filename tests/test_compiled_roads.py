@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from test_curve_roads import CLOTHOID
+from utpp.kernels import lookahead as ka
 from utpp.kernels import road as kr
 from utpp.roads.curve import CurveRoad, LaneCurve, Path, Polyline
 from utpp.roads.opendrive import read_opendrive
@@ -127,7 +128,7 @@ def test_exact_lookahead_is_the_first_crossing_ahead(name):
         x = p + rng.normal(0.0, 0.2, 2)
         d = rng.uniform(0.5, 4.0)
         s0 = kr.project(tab, x[0], x[1], s_true)
-        tx, ty, fb, st = kr.plain_target(tab, x[0], x[1], yaw, d, s0)
+        tx, ty, fb, st = ka.plain_target(tab, x[0], x[1], yaw, d, s0)
         if fb:
             continue
         assert abs(math.hypot(tx, ty) - d) < 1e-12 * max(1.0, d)  # on the look-ahead circle

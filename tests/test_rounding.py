@@ -3,8 +3,8 @@
 With alpha = 1e-3 the sigma points' weights are about 1.7e5, and the sigma points lie within
 about 2e-4 m and 3e-4 rad of the mean pose: each sigma point's rounding is multiplied by the
 weights. The kernels therefore take the road's absolute coordinates once per mean pose and
-put the sigma offsets on small numbers (:func:`utpp.kernels.road.local_frame`,
-:func:`utpp.kernels.road.frame_target`). Checked against an exact computation (mpmath, 50
+put the sigma offsets on small numbers (:func:`utpp.kernels.lookahead.local_frame`,
+:func:`utpp.kernels.lookahead.frame_target`). Checked against an exact computation (mpmath, 50
 digits, the paper's eq. 3-5 with the circle-circle intersection) and by moving the whole
 scene by up to 100 km.
 """

@@ -19,6 +19,7 @@ import pytest
 
 from utpp import Circle, PoseCovariance, PurePursuit, SigmaPoints, UnscentedPurePursuit
 from utpp.kernels import control as kc
+from utpp.kernels import lookahead as ka
 from utpp.kernels import road as kr
 from utpp.roads import Line
 from utpp.roads.table import build_table
@@ -57,7 +58,7 @@ def _path_road(mode="exact"):
 def _compiled(table, pose, d, s0):
     """The compiled law's angle, branch and Hessian (6 entries) at ``pose``."""
     x, y, yaw = pose
-    tx, ty, fb, model = kr.local_model(table, x, y, yaw, d, s0)
+    tx, ty, fb, model = ka.local_model(table, x, y, yaw, d, s0)
     a, _, _, _, h = kc.model_hessian(
         table, model, fb, x, y, math.cos(yaw), math.sin(yaw), tx, ty, s0, d, WHEELBASE
     )

@@ -38,21 +38,17 @@ from utpp.kernels.codes import (
     RoadKind,
 )
 from utpp.kernels.jit import KERNEL
-from utpp.kernels.road import (
+from utpp.kernels.lookahead import (
     M_CIRCLE,
     M_LINE,
     M_SPAN,
-    frame_at,
     frame_target,
-    lateral_at,
     local_frame,
     local_model,
     model_target,
-    piece_of,
     plain_target,
-    project,
-    span_eval,
 )
+from utpp.kernels.road import frame_at, lateral_at, piece_of, project, span_eval
 
 # the layout and the law codes are re-exported for the callers of these kernels
 __all__ = [
@@ -128,7 +124,7 @@ def utpp_angle(tab, ctrl, x, y, yaw, s0, d, factor):
     """The unlimited UT mean of the sigma points' pursuit angles (paper eq. 3-5, 38-39):
     ``delta_0 + W_i sum_i (delta_i - delta_0)`` with ``W_i = 1 / (2 (L + lambda))``, every
     sigma point ``X_0 +- sqrt(L + lambda) S_j`` evaluated on the mean pose's local road model
-    (:func:`utpp.kernels.road.local_model`).
+    (:func:`utpp.kernels.lookahead.local_model`).
 
     Two kinds of columns ``S_j`` need no look-ahead solve: a zero column (its sigma points are
     the mean, their terms zero) and a pure heading column ``(0, 0, s)`` (the last column of
@@ -419,9 +415,9 @@ def _second(f, w, f_x, f_y, f_xx, f_xy, f_yy, ga, gb, tax, tay, tbx, tby, tabx, 
 @njit(**KERNEL)
 def model_hessian(tab, model, fb, x, y, cyaw, syaw, tx, ty, s0, d, wheelbase):
     """:func:`steering_hessian` of a pose whose target ``(tx, ty)`` (vehicle frame) and
-    branch ``fb`` were found on the local road ``model`` (:func:`utpp.kernels.road.local_model`):
-    the road's derivatives at the target from the model's closed form (line, circle) or from
-    the span's polynomial (curves)."""
+    branch ``fb`` were found on the local road ``model``
+    (:func:`utpp.kernels.lookahead.local_model`): the road's derivatives at the target from
+    the model's closed form (line, circle) or from the span's polynomial (curves)."""
     kind, p1, p2, p3, p4, _ = model
     qx, qy = cyaw * tx - syaw * ty, syaw * tx + cyaw * ty
     if kind == M_LINE:

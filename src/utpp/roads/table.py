@@ -20,13 +20,8 @@ from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
 from utpp.kernels.codes import LookaheadPoint, RoadKind
-from utpp.kernels.road import (
-    RoadTable,
-    frame_at,
-    pack_table,
-    plain_target,
-    project,
-)
+from utpp.kernels.lookahead import plain_target
+from utpp.kernels.road import RoadTable, frame_at, pack_table, project
 
 __all__ = [
     "MAX_PIECE",

@@ -59,6 +59,7 @@ from scipy import stats as sstats
 from utpp import PoseCovariance, PurePursuit, SigmaPoints, UnscentedPurePursuit
 from utpp.controllers.compiled import controller_vector, steer_batch
 from utpp.errors import ParameterError
+from utpp.kernels import lookahead as ka
 from utpp.kernels import road as kr
 from utpp.roads import Line
 from utpp.roads.table import build_table
@@ -436,7 +437,7 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
         joints = _curvature_jumps(table)
         classes = []
         for (x, y, yaw), s0 in zip(poses, stations, strict=True):
-            tx, ty, fbm, model = kr.local_model(table, x, y, yaw, d, s0)
+            tx, ty, fbm, model = ka.local_model(table, x, y, yaw, d, s0)
             if fbm:
                 classes.append("fallback branch")
                 continue

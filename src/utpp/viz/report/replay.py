@@ -33,7 +33,8 @@ from numpy.typing import NDArray
 from utpp.controllers.compiled import controller_vector
 from utpp.errors import ResultFolderError
 from utpp.kernels import control as kc
-from utpp.kernels.road import RoadTable, local_model, model_target, plain_target, project
+from utpp.kernels.lookahead import local_model, model_target, plain_target
+from utpp.kernels.road import RoadTable, project
 from utpp.kernels.ukf import cholesky_factor
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, LaneCurve
