@@ -6,7 +6,11 @@ named in a compiled function as a compile-time constant (``kind == ControlLaw.ST
 where a code is passed on to another compiled function, pass ``.value`` (an ``int64``, so
 that the callee keeps one compiled specialization). Codes stored in float arrays (the
 controller vector's :data:`C_TYPE` slot, the vehicle vector's model slot) are written as
-``float(member)`` and read back with ``int(...)``.
+``float(member)`` and read back with ``int(...)``. Where a branch should not even be
+compiled for a case (the dispatch of :func:`utpp.kernels.control.steer_law` in a case's
+block, :func:`utpp.kernels.loop.case_block`), compare with a plain ``int`` copy of the
+member: numba prunes branches on constants it sees before typing, and an enum attribute is
+not one of them.
 
 This module imports nothing heavy: the controller classes pack their parameters with it
 without loading the compiled kernels.
