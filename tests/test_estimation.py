@@ -197,3 +197,14 @@ def test_validation():
         ukf_update(good, np.zeros(3), UkfParameters(Q, R))
     with pytest.raises(ValueError, match="dt"):
         ukf_predict(good, 0.0, SPEED, WHEELBASE, 0.0, UkfParameters(Q, R))
+
+
+def test_a_singular_covariance_does_not_change_its_neighbours_nees():
+    """The jitter of a factor that fails is that matrix's alone: a healthy run's NEES is the
+    same bytes alone and beside a run whose covariance is singular."""
+    healthy = np.array([[4.0, 0.5, 0.01], [0.5, 1.0, 0.0], [0.01, 0.0, 0.01]])
+    singular = np.diag([0.0, 1.0, 0.01])  # an x variance that rounded to 0
+    truth = np.array([[0.3, -0.2, 0.05], [0.0, 0.1, 0.0]])
+    alone = nees(UkfState(np.zeros((1, 3)), healthy[None]), truth[:1])
+    both = nees(UkfState(np.zeros((2, 3)), np.stack([healthy, singular])), truth)
+    assert both[0] == alone[0] and np.isfinite(both[1])

@@ -21,24 +21,22 @@ from utpp.uncertainty.unscented import POSE_DIM, SigmaPoints
 
 
 def _cholesky(matrix: NDArray[np.float64], what: str) -> NDArray[np.float64]:
-    """Lower Cholesky factors; where one fails (a variance that rounded to 0, as the x
-    variance of a filter measuring with the paper's sigma_x = 0), the factor of the matrix
-    plus ``(1e-12 trace + 1e-300) I``; ValueError naming ``what`` if that fails too."""
-    try:
-        return np.linalg.cholesky(matrix)
-    except np.linalg.LinAlgError:
-        pass
-    jitter = 1e-12 * np.trace(matrix, axis1=-2, axis2=-1)[..., None, None] + 1e-300
-    try:
-        return np.linalg.cholesky(matrix + jitter * np.eye(matrix.shape[-1]))
-    except np.linalg.LinAlgError:
-        eig = np.linalg.eigvalsh(matrix).min(axis=-1)
-        bad = np.flatnonzero(np.ravel(eig <= 0.0))
-        raise ValueError(
-            f"{what} is not positive definite (Cholesky failed) for {bad.size} of "
-            f"{np.ravel(eig).size} runs, first flat index {bad[:1].tolist()} with smallest "
-            f"eigenvalue {np.ravel(eig)[bad[:1]].tolist()}"
-        ) from None
+    """Lower Cholesky factors, one matrix at a time; where one fails (a variance that rounded
+    to 0), the factor of that matrix plus ``(1e-12 trace + 1e-300) I``; ValueError naming
+    ``what`` if that fails too."""
+    flat = np.asarray(matrix, dtype=np.float64).reshape(-1, *matrix.shape[-2:])
+    out = np.empty_like(flat)
+    for i, m in enumerate(flat):
+        try:
+            out[i] = np.linalg.cholesky(m)
+        except np.linalg.LinAlgError:
+            try:
+                out[i] = np.linalg.cholesky(m + (1e-12 * np.trace(m) + 1e-300) * np.eye(3))
+            except np.linalg.LinAlgError:
+                raise ValueError(
+                    f"{what} is not positive definite (Cholesky failed) at flat index {i}"
+                ) from None
+    return out.reshape(matrix.shape)
 
 
 def _symmetric(m: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -142,23 +142,34 @@ class UkfState:
 
 def _cholesky(matrix: NDArray[np.float64], what: str) -> NDArray[np.float64]:
     """Lower Cholesky factors; where one fails (a variance that rounded to 0, as the x
-    variance of a filter measuring with the paper's sigma_x = 0), the factor of the matrix
-    plus ``(1e-12 trace + 1e-300) I``; ValueError naming ``what`` if that fails too."""
+    variance of a filter measuring with the paper's sigma_x = 0), the factor of that matrix
+    plus ``(1e-12 trace + 1e-300) I``, the others unchanged (a run's result does not depend
+    on its neighbours in the batch); ValueError naming ``what`` if that fails too."""
     try:
         return np.asarray(np.linalg.cholesky(matrix), dtype=np.float64)
     except np.linalg.LinAlgError:
         pass
-    jitter = 1e-12 * np.trace(matrix, axis1=-2, axis2=-1)[..., None, None] + 1e-300
-    try:
-        return np.linalg.cholesky(matrix + jitter * np.eye(matrix.shape[-1]))
-    except np.linalg.LinAlgError:
-        eig = np.linalg.eigvalsh(matrix).min(axis=-1)
-        bad = np.flatnonzero(np.ravel(eig <= 0.0))
+    flat = np.asarray(matrix, dtype=np.float64).reshape(-1, *matrix.shape[-2:])
+    out = np.empty_like(flat)
+    bad = []
+    for i, m in enumerate(flat):
+        try:
+            out[i] = np.linalg.cholesky(m)
+            continue
+        except np.linalg.LinAlgError:
+            pass
+        jitter = 1e-12 * np.trace(m) + 1e-300
+        try:
+            out[i] = np.linalg.cholesky(m + jitter * np.eye(m.shape[-1]))
+        except np.linalg.LinAlgError:
+            bad.append(i)
+    if bad:
+        eig = float(np.linalg.eigvalsh(flat[bad[0]]).min())
         raise ParameterError(
-            f"{what} is not positive definite (Cholesky failed) for {bad.size} of "
-            f"{np.ravel(eig).size} runs, first flat index {bad[:1].tolist()} with smallest "
-            f"eigenvalue {np.ravel(eig)[bad[:1]].tolist()}"
-        ) from None
+            f"{what} is not positive definite (Cholesky failed) for {len(bad)} of "
+            f"{len(flat)} runs, first flat index [{bad[0]}] with smallest eigenvalue [{eig!r}]"
+        )
+    return out.reshape(matrix.shape)
 
 
 def _batch(state: UkfState) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, ...]]:
