@@ -139,7 +139,7 @@ def test_no_bar_when_stderr_is_a_file_outside_a_notebook():
 
     script = (
         "from utpp.sim import progress\n"
-        "assert not progress._NOTEBOOK\n"
+        "assert not progress._notebook()\n"
         "bar = progress.Progress('simulate', 3, 'runs')\n"
         "bar.add(3)\n"
         "bar.close()\n"

@@ -3,19 +3,15 @@
 This module is the public API: every name of ``__all__`` is importable from ``utpp``; see the
 README for a short example. The names load lazily (PEP 562): ``import utpp`` imports neither
 numba nor matplotlib, and ``utpp.simulate`` imports the simulator on first use. Each name
-lives in the module given by the table below, where its documentation is.
+lives in the module given by the table below, where its documentation is. ``__version__``,
+the installed package's version, is read from its metadata on first use too
+(:mod:`importlib.metadata` takes about a third of NumPy's import time to load).
 """
 
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
-
-try:
-    __version__ = version("utpp")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
 
 # name -> the module that defines it
 _EXPORTS: dict[str, str] = {
@@ -79,17 +75,33 @@ _EXPORTS: dict[str, str] = {
 
 __all__ = sorted([*_EXPORTS, "__version__"])
 
+__version__: str  # set by __getattr__ on first use
+
+
+def _version() -> str:
+    """The installed distribution's version (``0.0.0+unknown`` in a source tree without one)."""
+    from importlib import metadata  # only now: see the module docstring
+
+    try:
+        found: str = metadata.version("utpp")
+    except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree
+        found = "0.0.0+unknown"
+    return found
+
 
 def __getattr__(name: str) -> Any:
     """Import the public ``name`` from its module on first use (PEP 562)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'utpp' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    if name == "__version__":
+        value: Any = _version()
+    else:
+        module = _EXPORTS.get(name)
+        if module is None:
+            raise AttributeError(f"module 'utpp' has no attribute {name!r}")
+        value = getattr(importlib.import_module(module), name)
     globals()[name] = value  # the next lookup is a plain attribute
     return value
 
 
 def __dir__() -> list[str]:
     """The module's attributes, the public names not yet loaded included."""
-    return sorted({*globals(), *_EXPORTS})
+    return sorted({*globals(), *_EXPORTS, "__version__"})

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from utpp import __version__
+import utpp
 from utpp.errors import ConfigError, InterruptedRun, UtppError
 from utpp.sim.progress import begin
 
@@ -63,6 +63,24 @@ def at_least(*checks: tuple[str, int, int]) -> None:
     for name, value, low in checks:
         if value < low:
             raise ConfigError(f"{name} = {value}: must be >= {low}")
+
+
+class _Version(argparse.Action):
+    """``--version``: ``utpp VERSION`` on standard output, then exit 0. The version is read
+    from the package metadata only then (:data:`utpp.__version__`), not for every command."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS) -> None:
+        super().__init__(
+            option_strings,
+            dest,
+            nargs=0,
+            default=argparse.SUPPRESS,
+            help="show program's version number and exit",
+        )
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
+        print(f"utpp {utpp.__version__}")
+        parser.exit()
 
 
 # --- the arguments of each command ---------------------------------------------------------
@@ -361,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="utpp",
         description="Pure pursuit and unscented-transform pure pursuit under uncertainty.",
     )
-    parser.add_argument("--version", action="version", version=f"utpp {__version__}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         kwargs = {} if command.description is None else {"description": command.description}

@@ -57,13 +57,15 @@ import stat
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from utpp import __version__
+import utpp
 from utpp.errors import OutputError, ParameterError
-from utpp.sim.simulate import SimulationResult
+
+if TYPE_CHECKING:  # results are written, never simulated, here
+    from utpp.sim.simulate import SimulationResult
 
 __all__ = [
     "STAGE_PREFIX",
@@ -556,7 +558,7 @@ def provenance() -> dict[str, str]:
 
     return {
         "package": "utpp",
-        "version": __version__,
+        "version": utpp.__version__,
         "python": platform.python_version(),
         "numpy": np.__version__,
     }

@@ -10,6 +10,10 @@ output and logs stay clean.
 The simulator reports the runs it finishes (:func:`runs_done`, the default ``progress``
 callback of :func:`utpp.sim.simulate.simulate`, called once per compiled chunk of about half a
 second); they are counted by the innermost active :func:`tracker` counting runs, if any.
+
+tqdm is imported only for a bar that is drawn (it takes most of NumPy's import time, and the
+command line imports this module for every command), and :mod:`tqdm.auto` only where it can
+choose a notebook widget, in a process that has imported IPython.
 """
 
 from __future__ import annotations
@@ -17,10 +21,10 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Iterator
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
-from tqdm.auto import tqdm
-from tqdm.std import tqdm as _terminal_tqdm
+if TYPE_CHECKING:
+    from tqdm.std import tqdm
 
 __all__ = ["Progress", "begin", "expect_runs", "runs_done", "set_quiet", "track", "tracker"]
 
@@ -29,10 +33,31 @@ DELAY = 2.0
 
 _QUIET = False
 _ACTIVE: list[Progress] = []
-_NOTEBOOK = any(base.__module__ == "tqdm.notebook" for base in tqdm.__mro__)
-"""tqdm.auto chose its notebook widget (an IPython kernel with ipywidgets). Outside a notebook
-its class is tqdm.asyncio's terminal bar, which is not tqdm.std's class itself either, so the
-test looks for the notebook class among its bases."""
+
+
+def _auto_class() -> type[tqdm]:
+    """The bar class for ``sys.stderr``: :mod:`tqdm.auto`'s in a process that has imported
+    IPython (a notebook widget when it runs in a kernel with ipywidgets), else tqdm's terminal
+    bar, what :mod:`tqdm.auto` chooses there too (it looks for IPython in ``sys.modules``)."""
+    if "IPython" in sys.modules:
+        from tqdm.auto import tqdm as auto
+
+        return auto
+    return _terminal_class()
+
+
+def _terminal_class() -> type[tqdm]:
+    """tqdm's terminal bar, for a file or a terminal."""
+    from tqdm.std import tqdm as terminal
+
+    return terminal
+
+
+def _notebook() -> bool:
+    """tqdm.auto chose its notebook widget (an IPython kernel with ipywidgets). Outside a
+    notebook its class is tqdm.asyncio's terminal bar, which is not tqdm.std's class itself
+    either, so the test looks for the notebook class among its bases."""
+    return any(base.__module__ == "tqdm.notebook" for base in _auto_class().__mro__)
 
 
 def set_quiet(quiet: bool) -> None:
@@ -46,7 +71,7 @@ def _visible(stream: IO[str]) -> bool:
     isatty = getattr(stream, "isatty", None)
     if isatty is not None and isatty():
         return True
-    return _NOTEBOOK and stream is sys.stderr
+    return stream is sys.stderr and _notebook()
 
 
 class Progress:
@@ -92,7 +117,8 @@ class Progress:
         self.auto = False  # started by track(): ends itself at its total
         self._bar: tqdm | None = None
         if self.show:
-            kind = tqdm if self.stream is sys.stderr else _terminal_tqdm  # a widget or a file
+            # a widget or a file
+            kind = _auto_class() if self.stream is sys.stderr else _terminal_class()
             self._bar = kind(
                 total=total,
                 desc=label or None,
