@@ -1,19 +1,42 @@
 """Steering controllers: pure pursuit, the unscented-transform pure pursuit and the
 baselines (Monte Carlo PP, confidence-band PP, Stanley), each registered under its
-``[controller] type`` (:mod:`utpp.controllers.registry`)."""
+``[controller] type`` (:mod:`utpp.controllers.registry`).
 
-# Importing a controller module registers its classes; this order is the order of the
-# registered types (pp, utpp, mc-pp, ci-pp, stanley), which error messages list.
-from utpp.controllers.pure_pursuit import (
-    PHYSICAL_STEER_LIMIT,
-    PurePursuit,
-    Steering,
-    pursuit_angle,
-)
-from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit  # isort: split
+The names below load lazily (PEP 562), each from the module the table names: the
+controllers need the compiled code (numba), which the experiment schema, reading the
+registry and the keys of :mod:`utpp.controllers.keys` only, does not.
+"""
 
-from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
-from utpp.controllers.registry import ExperimentSettings, controller_types, register
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
+    from utpp.controllers.pure_pursuit import (
+        PHYSICAL_STEER_LIMIT,
+        PurePursuit,
+        Steering,
+        pursuit_angle,
+    )
+    from utpp.controllers.registry import ExperimentSettings, controller_types, register
+    from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit
+
+# name -> the module that defines it
+_EXPORTS: dict[str, str] = {
+    "PHYSICAL_STEER_LIMIT": "utpp.controllers.pure_pursuit",
+    "ConfidencePurePursuit": "utpp.controllers.baselines",
+    "ExperimentSettings": "utpp.controllers.registry",
+    "MonteCarloPurePursuit": "utpp.controllers.baselines",
+    "PurePursuit": "utpp.controllers.pure_pursuit",
+    "Stanley": "utpp.controllers.baselines",
+    "Steering": "utpp.controllers.pure_pursuit",
+    "UnscentedPurePursuit": "utpp.controllers.ut_pure_pursuit",
+    "controller_types": "utpp.controllers.registry",
+    "pursuit_angle": "utpp.controllers.pure_pursuit",
+    "register": "utpp.controllers.registry",
+}
 
 __all__ = [
     "PHYSICAL_STEER_LIMIT",
@@ -28,3 +51,18 @@ __all__ = [
     "pursuit_angle",
     "register",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import the public ``name`` from its module on first use (PEP 562)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'utpp.controllers' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next lookup is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    """The module's attributes, the public names not yet loaded included."""
+    return sorted({*globals(), *_EXPORTS})

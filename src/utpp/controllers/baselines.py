@@ -15,11 +15,10 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import ndtri  # the standard normal quantile (light to import)
 
+from utpp.controllers.keys import CONTROLLER_KEYS
 from utpp.controllers.pure_pursuit import (
     PHYSICAL_STEER_LIMIT,
-    PURSUIT_KEYS,
     PurePursuit,
     Steering,
     compiled_steer,
@@ -31,7 +30,7 @@ from utpp.errors import ConfigError
 from utpp.frames import as_poses, wrap_angle
 from utpp.kernels import codes
 from utpp.roads.base import Road
-from utpp.roads.keys import Key, at_least, non_negative, with_schema
+from utpp.roads.keys import Key
 from utpp.uncertainty.unscented import PoseCovariance
 
 __all__ = ["ConfidencePurePursuit", "MonteCarloPurePursuit", "Stanley"]
@@ -82,9 +81,7 @@ class MonteCarloPurePursuit:
     """
 
     type: ClassVar[str] = "mc-pp"
-    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {
-        "controller": {**PURSUIT_KEYS, "samples": Key(int, 1000, at_least(1))}
-    }
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = CONTROLLER_KEYS["mc-pp"]
 
     pursuit: PurePursuit = field(default_factory=PurePursuit)
     covariance: PoseCovariance = field(default_factory=PoseCovariance.zero)
@@ -249,20 +246,7 @@ class ConfidencePurePursuit:
     """
 
     type: ClassVar[str] = "ci-pp"
-    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {
-        "controller": {
-            **PURSUIT_KEYS,
-            "confidence": Key(
-                float,
-                0.95,
-                with_schema(
-                    lambda v: None if 0 <= v < 1 else "must be in [0, 1)",
-                    minimum=0,
-                    exclusiveMaximum=1,
-                ),
-            ),
-        }
-    }
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = CONTROLLER_KEYS["ci-pp"]
 
     pursuit: PurePursuit = field(default_factory=PurePursuit)
     covariance: PoseCovariance = field(default_factory=PoseCovariance.zero)
@@ -294,6 +278,8 @@ class ConfidencePurePursuit:
     @property
     def quantile(self) -> float:
         """``z_{(1+c)/2}``, the two-sided standard normal quantile of the confidence."""
+        from scipy.special import ndtri  # here: scipy.special is slow to import, seldom needed
+
         return float(ndtri(0.5 * (1.0 + self.confidence)))
 
     @staticmethod
@@ -424,12 +410,7 @@ class Stanley:
     """
 
     type: ClassVar[str] = "stanley"
-    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {
-        "controller": {
-            "gain": Key(float, 0.5, non_negative),
-            "softening": Key(float, 1.0, non_negative),
-        }
-    }
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = CONTROLLER_KEYS["stanley"]
 
     wheelbase: float = 1.0
     gain: float = 0.5

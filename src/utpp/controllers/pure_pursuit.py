@@ -11,12 +11,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers.compiled import controller_vector, lookahead_batch, steer_batch
+from utpp.controllers.keys import CONTROLLER_KEYS, PURSUIT_KEYS
 from utpp.controllers.registry import ExperimentSettings, register
 from utpp.errors import ConfigError
 from utpp.frames import as_poses
 from utpp.kernels import codes
 from utpp.roads.base import Road
-from utpp.roads.keys import Key, non_negative, positive
+from utpp.roads.keys import Key
 from utpp.roads.table import build_table
 
 __all__ = [
@@ -118,20 +119,6 @@ def pursuit_angle_around(
     return pursuit_angle(road, points, d, pursuit.wheelbase, shared)
 
 
-PURSUIT_KEYS: Mapping[str, Key] = {
-    "lookahead_gain": Key(float, 1.0, non_negative),
-    "min_lookahead": Key(float, 0.0, non_negative),
-    "lateral_gain": Key(float, 0.0, non_negative),
-    "sigma_gain": Key(float, 0.0, non_negative),
-    "curvature_gain": Key(float, 0.0, non_negative),
-    "max_lookahead": Key(float, 1e9, positive),
-}
-"""The ``[controller]`` keys of the look-ahead law (:class:`PurePursuit`), shared by every
-controller built on it: ``lookahead_gain`` ``K_d`` [s], ``min_lookahead`` ``d_min`` [m],
-``lateral_gain`` ``k_e`` [-], ``sigma_gain`` ``k_sigma`` [-], ``curvature_gain`` ``k_kappa``
-[m^2], ``max_lookahead`` ``d_max`` [m]."""
-
-
 @dataclass(frozen=True)
 class PurePursuit:
     """Pure-pursuit controller with look-ahead distance ``d_l = max(K_d v, d_min)`` (eq. 22).
@@ -171,7 +158,7 @@ class PurePursuit:
     """
 
     type: ClassVar[str] = "pp"
-    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {"controller": PURSUIT_KEYS}
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = CONTROLLER_KEYS["pp"]
 
     wheelbase: float = 1.0
     lookahead_gain: float = 1.0

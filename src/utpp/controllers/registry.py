@@ -1,5 +1,5 @@
 """The controller registry: one entry per controller class, read by the experiment schema,
-:func:`utpp.sim.config.build_experiment`, ``utpp compare``'s controller specs and the
+:func:`utpp.sim.experiment.build_experiment`, ``utpp compare``'s controller specs and the
 compiled loop (:func:`utpp.controllers.compiled.controller_vector`).
 
 A controller class declares itself with four members and one call:
@@ -20,17 +20,24 @@ A controller class declares itself with four members and one call:
     the :class:`~utpp.kernels.codes.ControlLaw` of :mod:`utpp.kernels.codes`) and returns its
     own covariance factor (3, 3), or None when it has none.
 
-and ``register(cls)`` (also usable as a class decorator). This module imports no controller:
-each controller module registers its classes, :mod:`utpp.controllers` imports them all.
+and ``register(cls)`` (also usable as a class decorator). This module imports no controller.
+The built-in types are *declared* at its end (:func:`declare`): their name, their keys
+(:mod:`utpp.controllers.keys`) and their class as an entry point ``"module:Class"``, imported
+on the first :func:`controller_class` call. So the experiment schema, which reads the types
+and their keys, needs neither the classes nor the compiled code (numba) behind them; the
+module of a declared class registers the class when it is imported, and
+:func:`register` checks that it declares what its declaration says.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from utpp.controllers.keys import CONTROLLER_KEYS
 from utpp.errors import ConfigError
 from utpp.roads.keys import Key
 
@@ -40,9 +47,11 @@ if TYPE_CHECKING:
 __all__ = [
     "KEY_SECTIONS",
     "REQUIRED",
+    "Declared",
     "ExperimentSettings",
     "controller_class",
     "controller_types",
+    "declare",
     "lookup",
     "register",
     "registered",
@@ -58,7 +67,52 @@ REQUIRED = ("type", "keys", "from_experiment", "pack")
 
 T = TypeVar("T", bound=type)
 
-_BY_NAME: dict[str, type] = {}
+
+@dataclass(frozen=True)
+class Declared:
+    """A controller type known by its name, its keys and the entry point of its class, the
+    class not imported yet (:func:`declare`).
+
+    Attributes
+    ----------
+    type : str
+        The ``[controller] type`` name.
+    keys : Mapping
+        The keys the class declares, by section (as its ``keys``).
+    entry : str
+        ``"module:Class"``: the class, imported by :meth:`load`.
+    """
+
+    type: str
+    keys: Mapping[str, Mapping[str, Key]]
+    entry: str
+
+    @property
+    def name(self) -> str:
+        """The class's name (``Class`` of the entry point), for messages."""
+        return self.entry.partition(":")[2]
+
+    def names(self, cls: type) -> bool:
+        """Whether ``cls`` is the class of the entry point."""
+        return self.entry == f"{cls.__module__}:{cls.__qualname__}"
+
+    def load(self) -> type:
+        """Import the entry point's module (which registers the class) and return the class."""
+        module, _, name = self.entry.partition(":")
+        cls: type = getattr(importlib.import_module(module), name)
+        return cls
+
+
+_BY_NAME: dict[str, type | Declared] = {}
+
+
+def _name(entry: type | Declared) -> str:
+    return entry.name if isinstance(entry, Declared) else entry.__qualname__
+
+
+def _keys(entry: type | Declared) -> Mapping[str, Mapping[str, Key]]:
+    keys: Mapping[str, Mapping[str, Key]] = entry.keys
+    return keys
 
 
 @dataclass(frozen=True)
@@ -101,13 +155,17 @@ def _missing(cls: type) -> list[str]:
 def register(cls: T) -> T:
     """Enter a controller class in the registry under its ``type``; returns the class.
 
+    A class that :func:`declare` declared under its ``type`` (by its entry point) takes the
+    place of its declaration, with the keys declared there.
+
     Raises
     ------
     ConfigError
         Naming the class and what is wrong: a missing member of :data:`REQUIRED`, a ``type``
         that is not a non-empty string or is taken by another class, a key section other
         than :data:`KEY_SECTIONS`, a key that is not a :class:`~utpp.roads.keys.Key`,
-        or a key another controller declares differently.
+        or a key another controller declares differently; for a declared class, keys other
+        than its declaration's.
     """
     where = f"{getattr(cls, '__qualname__', cls)!r}"
     if not isinstance(cls, type):
@@ -116,15 +174,50 @@ def register(cls: T) -> T:
     if missing:
         raise ConfigError(f"{where}: cannot register a controller without {', '.join(missing)}")
     name = cls.type
+    _check(where, name, cls.keys, cls)
+    taken = _BY_NAME.get(name)
+    if isinstance(taken, Declared) and taken.names(cls) and taken.keys != cls.keys:
+        raise ConfigError(
+            f"{where}.keys: not the keys of its declaration {taken.entry!r} (declare them once, "
+            "utpp.controllers.keys)"
+        )
+    _BY_NAME[name] = cls
+    return cls
+
+
+def declare(name: str, keys: Mapping[str, Mapping[str, Key]], entry: str) -> Declared:
+    """Enter the controller type ``name`` in the registry without importing its class: its
+    ``keys`` (by section, as the class's ``keys``) and the class's entry point
+    ``"module:Class"``, imported on the first :func:`controller_class` call. The module must
+    define the class with that ``type`` and those ``keys``; importing it registers the class
+    (:func:`register`), which replaces the declaration.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`register`, or an entry point that is not ``"module:Class"``.
+    """
+    declared = Declared(name, keys, entry)
+    where = f"declare({name!r})"
+    module, _, qualname = entry.partition(":") if isinstance(entry, str) else ("", "", "")
+    if not (module and qualname):
+        raise ConfigError(f"{where}: entry point {entry!r} must be 'module:Class'")
+    _check(where, name, keys, declared)
+    _BY_NAME[name] = declared
+    return declared
+
+
+def _check(where: str, name: object, keys: object, owner: type | Declared) -> None:
+    """The checks of :func:`register` and :func:`declare` on a ``type`` name and ``keys``;
+    ``owner`` is what will hold the name (a declaration of it is not "another class")."""
     if not isinstance(name, str) or not name or name != name.strip() or "," in name or ":" in name:
         raise ConfigError(
             f"{where}.type = {name!r}: must be a non-empty string without spaces at its ends, "
             "',' or ':'"
         )
     taken = _BY_NAME.get(name)
-    if taken is not None and taken is not cls:
-        raise ConfigError(f"{where}.type = {name!r}: already the type of {taken.__qualname__}")
-    keys = cls.keys
+    if taken is not None and not _same(taken, owner):
+        raise ConfigError(f"{where}.type = {name!r}: already the type of {_name(taken)}")
     if not isinstance(keys, Mapping):
         raise ConfigError(f"{where}.keys: must be a mapping of section to keys, got {keys!r}")
     for section, entries in keys.items():
@@ -139,14 +232,22 @@ def register(cls: T) -> T:
                 raise ConfigError(
                     f"{where}.keys['controller'][{key!r}]: reserved by the experiment schema"
                 )
-            other = _declared(section, key, exclude=cls)
+            other = _declared(section, key, exclude=name)
             if other is not None and other[1] != declared:
                 raise ConfigError(
                     f"{where}.keys[{section!r}][{key!r}]: declared differently by "
-                    f"{other[0].__qualname__} (share one Key)"
+                    f"{_name(other[0])} (share one Key)"
                 )
-    _BY_NAME[name] = cls
-    return cls
+
+
+def _same(taken: type | Declared, owner: type | Declared) -> bool:
+    """Whether the registry's ``taken`` is ``owner`` itself, its declaration, or the same
+    declaration again."""
+    if taken is owner:
+        return True
+    if isinstance(taken, Declared):
+        return taken.names(owner) if isinstance(owner, type) else taken == owner
+    return False
 
 
 def unregister(name: str) -> type:
@@ -166,10 +267,12 @@ def unregister(name: str) -> type:
 _RESERVED_KEYS = ("type", "lookahead_point")  # [controller] keys of the schema itself
 
 
-def _declared(section: str, key: str, exclude: type) -> tuple[type, Key] | None:
-    for cls in _BY_NAME.values():
-        if cls is not exclude and key in cls.keys.get(section, {}):
-            return cls, cls.keys[section][key]
+def _declared(section: str, key: str, exclude: str) -> tuple[type | Declared, Key] | None:
+    """A controller other than the type ``exclude`` that declares ``key`` in ``section``,
+    with its :class:`Key`."""
+    for name, entry in _BY_NAME.items():
+        if name != exclude and key in _keys(entry).get(section, {}):
+            return entry, _keys(entry)[section][key]
     return None
 
 
@@ -179,12 +282,12 @@ def controller_types() -> tuple[str, ...]:
 
 
 def registered() -> Mapping[str, type]:
-    """The registered classes by ``type`` name (a read-only copy)."""
-    return dict(_BY_NAME)
+    """The registered classes by ``type`` name (a copy; the declared classes are imported)."""
+    return {name: controller_class(name) for name in tuple(_BY_NAME)}
 
 
 def controller_class(name: str) -> type:
-    """The class registered as ``name``.
+    """The class registered as ``name``; a declared class (:func:`declare`) is imported now.
 
     Raises
     ------
@@ -192,19 +295,28 @@ def controller_class(name: str) -> type:
         ``unknown controller type 'name' (allowed: ...)``.
     """
     try:
-        return _BY_NAME[name]
+        entry = _BY_NAME[name]
     except KeyError:
         raise ConfigError(
             f"unknown controller type {name!r} (allowed: {', '.join(_BY_NAME)})"
         ) from None
+    if isinstance(entry, Declared):
+        cls = entry.load()
+        if getattr(cls, "type", None) != name or not entry.names(cls):
+            raise ConfigError(
+                f"controller type {name!r}: its entry point {entry.entry!r} is not a class "
+                f"of type {name!r}"
+            )
+        return register(cls)  # what importing its module did, unless the module does not
+    return entry
 
 
 def section_keys(section: str) -> dict[str, Key]:
     """The union of the keys the registered controllers declare in ``section``, in
     registration order (a key declared by several controllers once)."""
     out: dict[str, Key] = {}
-    for cls in _BY_NAME.values():
-        for key, declared in cls.keys.get(section, {}).items():
+    for entry in _BY_NAME.values():
+        for key, declared in _keys(entry).get(section, {}).items():
             out.setdefault(key, declared)
     return out
 
@@ -219,7 +331,8 @@ def lookup(controller: object) -> type:
         ``not a utpp controller``: for an object with a ``steer`` method, which of
         :data:`REQUIRED` its class lacks, or that it is not registered.
     """
-    registered_classes = set(_BY_NAME.values())
+    # a declared class whose module is not imported has no objects
+    registered_classes = {entry for entry in _BY_NAME.values() if isinstance(entry, type)}
     for cls in type(controller).__mro__:
         if cls in registered_classes:
             return cls
@@ -238,3 +351,12 @@ def lookup(controller: object) -> type:
         f"loop steers registered controllers only ({what}; see "
         "utpp.controllers.registry and utpp.controllers.register)"
     )
+
+
+# -- the built-in controllers, in the order error messages list them ------------------------
+
+declare("pp", CONTROLLER_KEYS["pp"], "utpp.controllers.pure_pursuit:PurePursuit")
+declare("utpp", CONTROLLER_KEYS["utpp"], "utpp.controllers.ut_pure_pursuit:UnscentedPurePursuit")
+declare("mc-pp", CONTROLLER_KEYS["mc-pp"], "utpp.controllers.baselines:MonteCarloPurePursuit")
+declare("ci-pp", CONTROLLER_KEYS["ci-pp"], "utpp.controllers.baselines:ConfidencePurePursuit")
+declare("stanley", CONTROLLER_KEYS["stanley"], "utpp.controllers.baselines:Stanley")

@@ -9,8 +9,8 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.controllers.keys import CONTROLLER_KEYS, UT_KEYS, UT_METHODS
 from utpp.controllers.pure_pursuit import (
-    PURSUIT_KEYS,
     PurePursuit,
     Steering,
     compiled_steer,
@@ -19,38 +19,10 @@ from utpp.controllers.pure_pursuit import (
 from utpp.controllers.registry import ExperimentSettings, register
 from utpp.kernels import codes
 from utpp.roads.base import Road
-from utpp.roads.keys import Key, one_of, with_schema, within
+from utpp.roads.keys import Key
 from utpp.uncertainty.unscented import PoseCovariance, SigmaPoints
 
 __all__ = ["UT_KEYS", "UT_METHODS", "UnscentedPurePursuit"]
-
-UT_METHODS = ("sigma_points", "second_order")
-"""How UTPP computes its mean: the paper's sigma points, or their ``alpha -> 0`` limit."""
-
-UT_KEYS: Mapping[str, Key] = {
-    "alpha": Key(
-        float,
-        1e-3,
-        within(
-            1e-4,
-            1e4,
-            "",
-            "the UT weights 1/(2 alpha^2 (3 + kappa)) must stay finite and amplify rounding by "
-            "at most ~1e7, and the spread alpha sqrt(3 + kappa) sigma must be representable",
-        ),
-    ),
-    "kappa": Key(
-        float,
-        0.0,
-        with_schema(
-            lambda v: None if v > -3 else "must be > -3 (L + kappa > 0)", exclusiveMinimum=-3
-        ),
-    ),
-    "beta": Key(float, 2.0),
-    "method": Key(str, "sigma_points", one_of(*UT_METHODS)),
-}
-"""The ``[ut]`` keys: the scaled UT's ``alpha``, ``kappa``, ``beta`` [-] and the ``method``
-(:data:`UT_METHODS`)."""
 
 
 @dataclass(frozen=True)
@@ -91,10 +63,7 @@ class UnscentedPurePursuit:
     """
 
     type: ClassVar[str] = "utpp"
-    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = {
-        "controller": PURSUIT_KEYS,
-        "ut": UT_KEYS,
-    }
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]] = CONTROLLER_KEYS["utpp"]
 
     pursuit: PurePursuit = field(default_factory=PurePursuit)
     covariance: PoseCovariance = field(default_factory=PoseCovariance.zero)

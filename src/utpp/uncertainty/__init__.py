@@ -1,15 +1,42 @@
 """Pose uncertainty: covariances and the scaled unscented transform (paper, sections A and D),
-the noise models of a simulation (eq. 46 and a measurement model) and the pose UKF."""
+the noise models of a simulation (eq. 46 and a measurement model) and the pose UKF.
 
-from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
-from utpp.uncertainty.ukf import UkfParameters, UkfState, nees, ukf_predict, ukf_update
-from utpp.uncertainty.unscented import (
-    POSE_DIM,
-    PoseCovariance,
-    SigmaPoints,
-    sqrt_covariance,
-    symmetric_matrix,
-)
+The names below load lazily (PEP 562): the noise models and the UKF need the compiled kernels
+(numba), the covariances of :mod:`utpp.uncertainty.unscented`, which the experiment schema
+checks with, do not.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
+    from utpp.uncertainty.ukf import UkfParameters, UkfState, nees, ukf_predict, ukf_update
+    from utpp.uncertainty.unscented import (
+        POSE_DIM,
+        PoseCovariance,
+        SigmaPoints,
+        sqrt_covariance,
+        symmetric_matrix,
+    )
+
+# name -> the module that defines it
+_EXPORTS: dict[str, str] = {
+    "MeasurementNoise": "utpp.uncertainty.noise",
+    "POSE_DIM": "utpp.uncertainty.unscented",
+    "PaperNoise": "utpp.uncertainty.noise",
+    "PoseCovariance": "utpp.uncertainty.unscented",
+    "SigmaPoints": "utpp.uncertainty.unscented",
+    "UkfParameters": "utpp.uncertainty.ukf",
+    "UkfState": "utpp.uncertainty.ukf",
+    "nees": "utpp.uncertainty.ukf",
+    "sqrt_covariance": "utpp.uncertainty.unscented",
+    "symmetric_matrix": "utpp.uncertainty.unscented",
+    "ukf_predict": "utpp.uncertainty.ukf",
+    "ukf_update": "utpp.uncertainty.ukf",
+}
 
 __all__ = [
     "POSE_DIM",
@@ -25,3 +52,18 @@ __all__ = [
     "ukf_predict",
     "ukf_update",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import the public ``name`` from its module on first use (PEP 562)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'utpp.uncertainty' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next lookup is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    """The module's attributes, the public names not yet loaded included."""
+    return sorted({*globals(), *_EXPORTS})

@@ -1,5 +1,49 @@
-"""Vehicle models: the kinematic bicycle at the rear axle and its actuator limits."""
+"""Vehicle models: the kinematic bicycle at the rear axle and its actuator limits.
 
-from utpp.vehicles.kinematic import Actuator, Vehicle, exact_arc_update, paper_update
+The names below load lazily (PEP 562): the vehicle models need the compiled kernels (numba).
+:data:`REGULATED_MIN_SPEED`, a default of the experiment schema, is defined here so that the
+schema reads it without them.
+"""
 
-__all__ = ["Actuator", "Vehicle", "exact_arc_update", "paper_update"]
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from utpp.vehicles.kinematic import Actuator, Vehicle, exact_arc_update, paper_update
+
+REGULATED_MIN_SPEED = 0.5
+"""Default ``v_min`` [m/s] of the curvature-regulated speed
+(:class:`~utpp.vehicles.kinematic.Actuator`)."""
+
+# name -> the module that defines it
+_EXPORTS: dict[str, str] = {
+    "Actuator": "utpp.vehicles.kinematic",
+    "Vehicle": "utpp.vehicles.kinematic",
+    "exact_arc_update": "utpp.vehicles.kinematic",
+    "paper_update": "utpp.vehicles.kinematic",
+}
+
+__all__ = [
+    "REGULATED_MIN_SPEED",
+    "Actuator",
+    "Vehicle",
+    "exact_arc_update",
+    "paper_update",
+]
+
+
+def __getattr__(name: str) -> Any:
+    """Import the public ``name`` from its module on first use (PEP 562)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'utpp.vehicles' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next lookup is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    """The module's attributes, the public names not yet loaded included."""
+    return sorted({*globals(), *_EXPORTS})

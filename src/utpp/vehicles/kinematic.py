@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from utpp.errors import ParameterError
 from utpp.kernels import vehicle as kv
 from utpp.kernels.codes import VehicleModel
+from utpp.vehicles import REGULATED_MIN_SPEED
 
 __all__ = [
     "REGULATED_MIN_SPEED",
@@ -20,9 +21,6 @@ __all__ = [
     "exact_arc_update",
     "paper_update",
 ]
-
-REGULATED_MIN_SPEED = 0.5
-"""Default ``v_min`` [m/s] of the curvature-regulated speed (:class:`Actuator`)."""
 
 
 def _step(

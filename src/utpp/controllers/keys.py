@@ -1,0 +1,89 @@
+"""The experiment-file keys of the built-in controllers, by controller type and section.
+
+They are declared here, apart from the controller classes, so that the experiment schema
+(:mod:`utpp.sim.config`) reads them without importing the compiled controllers (numba): the
+registry (:mod:`utpp.controllers.registry`) declares each built-in type with its keys and the
+entry point of its class, and each class declares the same mapping as its ``keys``
+(``keys = CONTROLLER_KEYS["pp"]``), which :func:`~utpp.controllers.registry.register` checks
+when the class's module is imported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from utpp.roads.keys import Key, at_least, non_negative, one_of, positive, with_schema, within
+
+__all__ = ["CONTROLLER_KEYS", "PURSUIT_KEYS", "UT_KEYS", "UT_METHODS"]
+
+PURSUIT_KEYS: Mapping[str, Key] = {
+    "lookahead_gain": Key(float, 1.0, non_negative),
+    "min_lookahead": Key(float, 0.0, non_negative),
+    "lateral_gain": Key(float, 0.0, non_negative),
+    "sigma_gain": Key(float, 0.0, non_negative),
+    "curvature_gain": Key(float, 0.0, non_negative),
+    "max_lookahead": Key(float, 1e9, positive),
+}
+"""The ``[controller]`` keys of the look-ahead law
+(:class:`~utpp.controllers.pure_pursuit.PurePursuit`), shared by every controller built on it:
+``lookahead_gain`` ``K_d`` [s], ``min_lookahead`` ``d_min`` [m], ``lateral_gain`` ``k_e``
+[-], ``sigma_gain`` ``k_sigma`` [-], ``curvature_gain`` ``k_kappa`` [m^2], ``max_lookahead``
+``d_max`` [m]."""
+
+UT_METHODS = ("sigma_points", "second_order")
+"""How UTPP computes its mean: the paper's sigma points, or their ``alpha -> 0`` limit."""
+
+UT_KEYS: Mapping[str, Key] = {
+    "alpha": Key(
+        float,
+        1e-3,
+        within(
+            1e-4,
+            1e4,
+            "",
+            "the UT weights 1/(2 alpha^2 (3 + kappa)) must stay finite and amplify rounding by "
+            "at most ~1e7, and the spread alpha sqrt(3 + kappa) sigma must be representable",
+        ),
+    ),
+    "kappa": Key(
+        float,
+        0.0,
+        with_schema(
+            lambda v: None if v > -3 else "must be > -3 (L + kappa > 0)", exclusiveMinimum=-3
+        ),
+    ),
+    "beta": Key(float, 2.0),
+    "method": Key(str, "sigma_points", one_of(*UT_METHODS)),
+}
+"""The ``[ut]`` keys: the scaled UT's ``alpha``, ``kappa``, ``beta`` [-] and the ``method``
+(:data:`UT_METHODS`)."""
+
+CONTROLLER_KEYS: Mapping[str, Mapping[str, Mapping[str, Key]]] = {
+    "pp": {"controller": PURSUIT_KEYS},
+    "utpp": {"controller": PURSUIT_KEYS, "ut": UT_KEYS},
+    "mc-pp": {"controller": {**PURSUIT_KEYS, "samples": Key(int, 1000, at_least(1))}},
+    "ci-pp": {
+        "controller": {
+            **PURSUIT_KEYS,
+            "confidence": Key(
+                float,
+                0.95,
+                with_schema(
+                    lambda v: None if 0 <= v < 1 else "must be in [0, 1)",
+                    minimum=0,
+                    exclusiveMaximum=1,
+                ),
+            ),
+        }
+    },
+    "stanley": {
+        "controller": {
+            "gain": Key(float, 0.5, non_negative),
+            "softening": Key(float, 1.0, non_negative),
+        }
+    },
+}
+"""The keys each built-in controller type reads, by section (``"controller"``, ``"ut"``):
+PP and UTPP the look-ahead law's, UTPP also :data:`UT_KEYS`; MC-PP its ``samples`` ``K``
+[-], CI-PP its ``confidence`` ``c`` [-]; Stanley its ``gain`` ``k`` [1/s] and ``softening``
+``k_s`` [m/s]."""
