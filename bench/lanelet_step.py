@@ -21,7 +21,8 @@ from pathlib import Path
 
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.opendrive import read_opendrive
-from utpp.sim.config import build_road, load_config
+from utpp.sim.config import load_config
+from utpp.sim.experiment import build_road
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import polyline_step  # bench/polyline_step.py, beside this file: the same timed UTPP batch

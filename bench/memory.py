@@ -42,7 +42,8 @@ START_BAR = 2.0
 CHILD = textwrap.dedent(
     """
     import json, sys, time
-    from utpp.sim.config import build_experiment, load_config
+    from utpp.sim.config import load_config
+    from utpp.sim.experiment import build_experiment
     from utpp.sim.simulate import simulate
 
     def hwm():

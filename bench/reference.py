@@ -179,7 +179,8 @@ def check_against_utpp() -> tuple[float, float, bool]:
 
 def consistency(runs: int = 400) -> None:
     """Print the mean metrics over ``runs`` runs here and in ``utpp.sim.simulate`` (not a bar)."""
-    from utpp.sim.config import build_experiment, load_config
+    from utpp.sim.config import load_config
+    from utpp.sim.experiment import build_experiment
     from utpp.sim.simulate import simulate
 
     gauss = random.Random(1).gauss

@@ -32,7 +32,8 @@ from typing import Any
 import numba
 
 from utpp.cli import main as utpp_main
-from utpp.sim.config import apply_overrides, build_experiment, dump_config, load_config
+from utpp.sim.config import apply_overrides, dump_config, load_config
+from utpp.sim.experiment import build_experiment
 from utpp.sim.simulate import simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -19,8 +19,9 @@ import pytest
 from utpp.cli import main
 from utpp.roads.curve import Polyline
 from utpp.roads.opendrive import OpenDriveError, OpenDriveWarning, read_opendrive
-from utpp.sim.config import ConfigError, build_experiment, build_road, dump_config, parse_config
+from utpp.sim.config import ConfigError, dump_config, parse_config
 from utpp.sim.examples import MAPS
+from utpp.sim.experiment import build_experiment, build_road
 from utpp.sim.simulate import result_metrics
 from utpp.study.experiments import run_config, summarize
 

@@ -13,7 +13,8 @@ from utpp.cli import main
 from utpp.controllers import PurePursuit, UnscentedPurePursuit, pursuit_angle
 from utpp.controllers.baselines import MonteCarloPurePursuit
 from utpp.roads import Circle, Line
-from utpp.sim.config import ConfigError, apply_overrides, build_experiment, parse_config
+from utpp.sim.config import ConfigError, apply_overrides, parse_config
+from utpp.sim.experiment import build_experiment
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import simulate
 from utpp.study.compare import CONTROLLER_TYPES

@@ -10,8 +10,9 @@ import pytest
 
 from utpp.errors import RouteError
 from utpp.roads.commonroad import CommonRoadError, commonroad_polyline, read_commonroad
-from utpp.sim.config import ConfigError, build_experiment, load_config
+from utpp.sim.config import ConfigError, load_config
 from utpp.sim.examples import MAPS
+from utpp.sim.experiment import build_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = MAPS / "commonroad"

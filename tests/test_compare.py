@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.sim.config import ConfigError, apply_overrides, build_experiment, dump_config, load_config
+from utpp.sim.config import ConfigError, apply_overrides, dump_config, load_config
+from utpp.sim.experiment import build_experiment
 from utpp.sim.metrics import METRIC_NAMES
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import simulate

@@ -271,7 +271,8 @@ def test_ut_at_a_kink_uses_the_smooth_stretch_of_the_mean_target():
 def test_the_ukf_keeps_tracking_with_the_papers_zero_x_variance():
     # the baseline study's measurement scenario: sigma_x = 0 makes the posterior x variance
     # collapse towards 0; the filter must go on updating (not freeze) and track the truth
-    from utpp.sim.config import apply_overrides, build_experiment
+    from utpp.sim.config import apply_overrides
+    from utpp.sim.experiment import build_experiment
     from utpp.sim.scenarios import paper_config
 
     config = apply_overrides(

@@ -8,8 +8,9 @@ import pytest
 
 from utpp.cli import main
 from utpp.roads.curve import CurveRoad
-from utpp.sim.config import build_experiment, dump_config, load_config, parse_config
+from utpp.sim.config import dump_config, load_config, parse_config
 from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.sim.experiment import build_experiment
 from utpp.study.experiments import run_config
 
 ROOT = Path(__file__).resolve().parents[1]

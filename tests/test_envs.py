@@ -16,8 +16,9 @@ from gymnasium.utils.env_checker import check_env
 import utpp.envs
 from utpp.envs import PathTrackingEnv, PathTrackingVectorEnv, observation_names
 from utpp.envs import batch as kb
-from utpp.sim.config import ConfigError, apply_overrides, build_experiment, load_config
+from utpp.sim.config import ConfigError, apply_overrides, load_config
 from utpp.sim.examples import EXAMPLES
+from utpp.sim.experiment import build_experiment
 from utpp.sim.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

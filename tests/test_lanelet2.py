@@ -11,7 +11,8 @@ import pytest
 from utpp.errors import RouteError
 from utpp.roads.curve import CurveRoad
 from utpp.roads.lanelet2 import Lanelet2Error, lanelet2_polyline, read_lanelet2
-from utpp.sim.config import ConfigError, build_experiment, load_config
+from utpp.sim.config import ConfigError, load_config
+from utpp.sim.experiment import build_experiment
 
 lanelet2 = pytest.importorskip("lanelet2")
 from lanelet2.core import Lanelet, LaneletMap, LineString3d, Point3d, getId  # noqa: E402

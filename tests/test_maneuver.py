@@ -20,8 +20,9 @@ from utpp.controllers.baselines import Stanley
 from utpp.kernels import vehicle as kv
 from utpp.roads import Circle, Line
 from utpp.roads.curve import CurveRoad, Polyline
-from utpp.sim.config import ConfigError, build_experiment, load_config, parse_config
+from utpp.sim.config import ConfigError, load_config, parse_config
 from utpp.sim.examples import EXAMPLES
+from utpp.sim.experiment import build_experiment
 from utpp.sim.maneuver import (
     ManeuverError,
     PathSegment,

@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from utpp.sim.config import ConfigError, apply_overrides, build_experiment, load_config
+from utpp.sim.config import ConfigError, apply_overrides, load_config
 from utpp.sim.examples import EXAMPLES
+from utpp.sim.experiment import build_experiment
 from utpp.sim.simulate import simulate
 from utpp.uncertainty.ukf import UkfParameters, UkfState, ukf_predict
 

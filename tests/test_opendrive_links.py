@@ -24,8 +24,9 @@ from utpp.roads.opendrive import (
     Road,
     read_opendrive,
 )
-from utpp.sim.config import ConfigError, build_experiment, load_config
+from utpp.sim.config import ConfigError, load_config
 from utpp.sim.examples import MAPS
+from utpp.sim.experiment import build_experiment
 from utpp.viz import roads as roadtools
 
 DATA = MAPS / "opendrive"

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from utpp.roads.curve import CurveRoad
-from utpp.sim.config import apply_overrides, build_experiment, load_config
+from utpp.sim.config import apply_overrides, load_config
 from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.sim.experiment import build_experiment
 from utpp.sim.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -30,7 +30,8 @@ from utpp.kernels import codes
 from utpp.roads import Circle, Line
 from utpp.roads.base import Road
 from utpp.roads.keys import Key, positive
-from utpp.sim.config import build_experiment, parse_config
+from utpp.sim.config import parse_config
+from utpp.sim.experiment import build_experiment
 from utpp.sim.simulate import simulate
 from utpp.sim.tracker import Tracker
 from utpp.study.compare import parse_specs

@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
-from utpp.sim.config import apply_overrides, build_experiment, build_road, dump_config, load_config
+from utpp.sim.config import apply_overrides, dump_config, load_config
 from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.sim.experiment import build_experiment, build_road
 from utpp.viz.report import ReportError, replay_controller, report_data, road_outline, write_report
 from utpp.viz.report.page import MM, decode, encode, folder_replays, parse_runs
 

@@ -14,8 +14,9 @@ from utpp.roads.curve import Path as SegPath
 from utpp.roads.opendrive import RouteNetwork, read_opendrive
 from utpp.roads.routes import ChainedCurve, ReversedCurve, opendrive_route_curve
 from utpp.roads.segments import ArcSegment, LineSegment
-from utpp.sim.config import ConfigError, build_experiment, load_config
+from utpp.sim.config import ConfigError, load_config
 from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.sim.experiment import build_experiment
 from utpp.study.experiments import run_config
 
 ROOT = Path(__file__).resolve().parents[1]

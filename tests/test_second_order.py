@@ -22,7 +22,8 @@ from utpp.kernels import control as kc
 from utpp.kernels import road as kr
 from utpp.roads import Line
 from utpp.roads.table import build_table
-from utpp.sim.config import ConfigError, build_experiment, parse_config
+from utpp.sim.config import ConfigError, parse_config
+from utpp.sim.experiment import build_experiment
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import simulate
 

@@ -11,8 +11,9 @@ import pytest
 from utpp.roads.commonroad import read_commonroad
 from utpp.roads.curve import CurveRoad
 from utpp.roads.smoothing import smooth_polyline, steering_jitter
-from utpp.sim.config import apply_overrides, build_experiment, load_config
+from utpp.sim.config import apply_overrides, load_config
 from utpp.sim.examples import EXAMPLES, MAPS
+from utpp.sim.experiment import build_experiment
 from utpp.study.experiments import run_config
 
 ROOT = Path(__file__).resolve().parents[1]

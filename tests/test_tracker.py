@@ -8,8 +8,9 @@ import pytest
 from utpp import Tracker
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.roads import Circle
-from utpp.sim.config import apply_overrides, build_experiment, load_config
+from utpp.sim.config import apply_overrides, load_config
 from utpp.sim.examples import EXAMPLES
+from utpp.sim.experiment import build_experiment
 from utpp.sim.simulate import simulate
 from utpp.uncertainty.unscented import PoseCovariance
 from utpp.vehicles.kinematic import Actuator, Vehicle

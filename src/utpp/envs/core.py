@@ -26,12 +26,11 @@ from utpp.kernels import loop as kl
 from utpp.roads.table import start_stations
 from utpp.sim.config import (
     ConfigError,
-    Experiment,
     ExperimentConfig,
     apply_overrides,
-    build_experiment,
     load_config,
 )
+from utpp.sim.experiment import Experiment, build_experiment
 from utpp.sim.metrics import LANE_HALF_WIDTH
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import LoopData, loop_data

@@ -145,7 +145,7 @@ class PathTrackingEnv(gymnasium.Env):
 
     @property
     def experiment(self) -> Any:
-        """The :class:`utpp.sim.config.Experiment` the environment plays."""
+        """The :class:`utpp.sim.experiment.Experiment` the environment plays."""
         return self.core.experiment
 
     def reset(
@@ -245,7 +245,7 @@ class PathTrackingVectorEnv(VectorEnv):
 
     @property
     def experiment(self) -> Any:
-        """The :class:`utpp.sim.config.Experiment` the environments play."""
+        """The :class:`utpp.sim.experiment.Experiment` the environments play."""
         return self.core.experiment
 
     def reset(

@@ -3,7 +3,7 @@
 A map format is one :class:`MapFormat`: its ``type`` name, the ``[road]`` keys it takes
 (:class:`Key`: value type, default and check), which of them are required and which name
 files, and a builder from the resolved ``[road]`` table to the road's centre line (a
-:class:`~utpp.roads.curve.Curve`, which :func:`utpp.sim.config.build_road` makes a
+:class:`~utpp.roads.curve.Curve`, which :func:`utpp.sim.experiment.build_road` makes a
 :class:`~utpp.roads.curve.CurveRoad`). :func:`register_map_format` adds one;
 :mod:`utpp.sim.config` validates a ``[road]`` table against the keys of its format
 (:func:`map_format`) and builds the road with its builder. The built-in formats (opendrive,

@@ -31,9 +31,12 @@ bounded where it is read, so that a run either starts or is refused with the rea
   overflow) and amplify the rounding of the steering angles by at most about 1e7 (1e-9 rad),
   and the sigma-point spread ``alpha sqrt(3 + kappa) sigma`` stays representable.
 
-Road ends: on an open road the start (``[road] s_start``, or the station the start pose
-projects to) must leave at least one step ``speed * dt`` of road before the end of the road,
-or of the lane for an OpenDRIVE lane that ends early (:func:`build_experiment`).
+The checks that need the objects an experiment describes (the road's length, a map file's
+content) or relate keys of several sections are made when they are built
+(:func:`utpp.sim.experiment.build_experiment`). Reading and checking a file here imports
+neither them nor the compiled code (numba) behind them: the controllers' keys come from the
+registry's declarations (:mod:`utpp.controllers.registry`), the map formats' from theirs
+(:mod:`utpp.roads.formats`).
 """
 
 from __future__ import annotations
@@ -42,25 +45,16 @@ import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import tomli_w
 
-from utpp.controllers import (
-    ConfidencePurePursuit,
-    MonteCarloPurePursuit,
-    PurePursuit,
-    Stanley,
-    UnscentedPurePursuit,
-    registry,
-)
+from utpp.controllers import registry
 from utpp.errors import ConfigError
 from utpp.kernels.codes import LookaheadPoint, VehicleModel
-from utpp.roads import Circle, Line, Road
-from utpp.roads.curve import CurveRoad
 from utpp.roads.formats import map_format, map_format_types
 from utpp.roads.keys import LENGTH, MAX_LENGTH
 from utpp.roads.keys import Key as _Field
@@ -73,17 +67,13 @@ from utpp.roads.keys import positive as _positive
 from utpp.roads.keys import within as _within
 from utpp.sim.examples import PACKAGE_PREFIX, package_path, portable_file
 from utpp.sim.inputs import file_sha256
-from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
-from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance
-from utpp.vehicles.kinematic import REGULATED_MIN_SPEED, Actuator, Vehicle
+from utpp.vehicles import REGULATED_MIN_SPEED
 
 __all__ = [
     "ConfigError",
-    "Experiment",
     "ExperimentConfig",
     "apply_overrides",
-    "build_experiment",
     "dump_config",
     "json_schema",
     "load_config",
@@ -633,217 +623,3 @@ def json_schema() -> dict[str, Any]:
         "properties": sections,
         "additionalProperties": False,
     }
-
-
-# --- building the objects -------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """The objects an :class:`ExperimentConfig` describes, ready for :func:`utpp.sim.simulate`."""
-
-    road: Road
-    controller: (
-        PurePursuit | UnscentedPurePursuit | MonteCarloPurePursuit | ConfidencePurePursuit | Stanley
-    )
-    vehicle: Vehicle
-    noise: PaperNoise | MeasurementNoise | None
-    start: np.ndarray
-    dt: float
-    steps: int
-    runs: int
-    seed: int
-    covariance: PoseCovariance
-    actuator: Actuator | None = None
-    estimator: UkfParameters | None = None
-
-    def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`utpp.sim.simulate.simulate` (``actuator`` and
-        ``estimator`` only when set)."""
-        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "covariance"}
-        for name in ("actuator", "estimator"):
-            if out[name] is None:
-                del out[name]
-        return out
-
-
-def _std(table: Mapping[str, Any]) -> PoseCovariance:
-    if "covariance" in table:
-        return PoseCovariance.from_matrix(table["covariance"])
-    return PoseCovariance.from_std(
-        table["sigma_x"], table["sigma_y"], math.radians(table["sigma_yaw_deg"])
-    )
-
-
-def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road:
-    """The road of a resolved ``[road]`` table.
-
-    ``lookahead_point`` (``"exact"`` or ``"osculating"``) applies to the road types given by
-    stations (opendrive, waypoints, path); lines and circles always use their closed forms.
-    """
-    kind = table["type"]
-    if kind == "circle":
-        return Circle(table["center_x"], table["center_y"], table["radius"], table["direction"])
-    if kind == "line":
-        if "slope" in table:
-            return Line.from_slope_intercept(table["slope"], table["intercept"])
-        return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
-    fmt = map_format(kind)
-    try:
-        return CurveRoad(fmt.builder()(table), lookahead_point)
-    except ConfigError:
-        raise
-    except ValueError as exc:  # OpenDriveError included
-        what = f"file = {table['file']!r}" if "file" in table else "segments"
-        raise ConfigError(f"[road] {what}: {exc}") from None
-
-
-def _start_pose(
-    road: Road, table: Mapping[str, Any], sim: Mapping[str, Any], step: float
-) -> np.ndarray:
-    """The start pose; on an open curve road it must leave one ``step = speed * dt`` [m] of
-    road (of the lane, for an OpenDRIVE lane that ends early) ahead of it."""
-    if "start_x" in sim:
-        pose = np.array([sim["start_x"], sim["start_y"], math.radians(sim["start_yaw_deg"])])
-        where = f"[simulation] start_x = {sim['start_x']!r}, start_y = {sim['start_y']!r}"
-    else:
-        assert isinstance(road, CurveRoad)
-        pose = road.pose_at(
-            _checked_s_start(road, table["s_start"], step),
-            sim["start_lateral"],
-            math.radians(sim["start_heading_deg"]),
-        )
-        where = f"[simulation] start_lateral = {sim['start_lateral']!r}"
-    if isinstance(road, CurveRoad) and not road.closed:
-        # the station the closed loop starts from (a global projection, as utpp.sim.simulate's);
-        # 1 um of slack for its rounding, so that s_start one step before the end still runs
-        station = float(road.project(pose[:2]))
-        if station > road.length - step + 1e-6:
-            start = float(getattr(road.curve, "start", 0.0))
-            raise ConfigError(
-                f"{where}: the start projects onto the road at s = {start + station:.6g} m, "
-                + _end_problem(road, start + station, step)
-            )
-    return pose
-
-
-def _end_problem(road: CurveRoad, s: float, step: float) -> str:
-    """Why road station ``s`` [m] leaves less than one ``step`` [m] of the open ``road``."""
-    start = float(getattr(road.curve, "start", 0.0))
-    end = start + road.length
-    length = float(getattr(getattr(road.curve, "road", None), "length", end))
-    if s >= length:
-        return f"at or beyond the end of the road (length {length:.6g} m)"
-    one_step = f"less than one step (speed * dt = {step:.6g} m) before the end of the"
-    if end < length:  # an OpenDRIVE lane that ends before its road does (no successor)
-        lane = (
-            f"lane: {road.curve.chain} ends at s = {end:.6g} m, before the road's end at "
-            f"{length:.6g} m"
-        )
-        return f"at or beyond the end of the {lane}" if s >= end else f"{one_step} {lane}"
-    return f"{one_step} road at s = {end:.6g} m"
-
-
-def _checked_s_start(road: CurveRoad, s_start: float, step: float) -> float:
-    """The curve station of ``[road] s_start`` (a road station: an OpenDRIVE lane's curve
-    starts at its chain's first station, ``LaneCurve.start``, 0 unless the lane begins
-    later), refused at or within one ``step`` of the end of an open road or lane."""
-    start = float(getattr(road.curve, "start", 0.0))
-    where = f"[road] s_start = {s_start!r}"
-    if road.closed:
-        if s_start > start + road.length:
-            raise ConfigError(
-                f"{where}: beyond the end of the loop (length {start + road.length:.6g} m)"
-            )
-    elif s_start > start + road.length - step:
-        raise ConfigError(f"{where}: {_end_problem(road, s_start, step)}")
-    return s_start - start
-
-
-def build_experiment(config: ExperimentConfig) -> Experiment:
-    """Turn a validated config into roads, controllers, vehicle and noise objects."""
-    v, c, s = config.vehicle, config.controller, config.simulation
-    n = config.noise
-    max_steer = v.get("max_steer_deg")
-    steer_limit = None if max_steer is None else math.radians(max_steer)
-    if c.get("max_lookahead", math.inf) < c.get("min_lookahead", 0.0):
-        raise ConfigError(
-            f"[controller] max_lookahead = {c['max_lookahead']!r}: must be >= min_lookahead "
-            f"{c['min_lookahead']!r}"
-        )
-    ukf = config.estimator["type"] == "ukf"
-    measured = n["enabled"] and n["model"] == "measurement"
-    if ukf and not measured:
-        raise ConfigError(
-            "[estimator] type = 'ukf': needs [noise] model = 'measurement' (and enabled = true)"
-        )
-    every = config.estimator.get("measurement_every", 1)
-    if every != 1 and not ukf:
-        raise ConfigError(
-            f"[estimator] measurement_every = {every!r}: only a filter skips measurements; "
-            "needs type = 'ukf'"
-        )
-    covariance = _std(config.uncertainty_vehicle) + _std(config.uncertainty_road)
-    settings = registry.ExperimentSettings(v, c, config.ut, covariance, filtered=ukf)
-    controller = registry.controller_class(c["type"]).from_experiment(settings)
-    road = build_road(config.road, c["lookahead_point"])
-    if isinstance(road, Circle) and n["lateral_limit"] >= road.radius:
-        raise ConfigError(
-            f"[noise] lateral_limit = {n['lateral_limit']!r}: must be < the circle's radius "
-            f"{road.radius!r}"
-        )
-    noise: PaperNoise | MeasurementNoise | None = None
-    estimator = None
-    if measured:
-        process = PoseCovariance.from_std(
-            n["process_sigma_x"], n["process_sigma_y"], math.radians(n["process_sigma_yaw_deg"])
-        )
-        noise = MeasurementNoise(
-            process=process,
-            vehicle=_std(config.uncertainty_vehicle),
-            road=_std(config.uncertainty_road),
-            correlation_time=n["road_correlation_time"],
-        )
-        if ukf:
-            total = process.matrix + covariance.matrix
-            if float(np.linalg.eigvalsh(total).min()) <= 0.0:
-                raise ConfigError(
-                    "[noise] process_sigma_x/process_sigma_y/process_sigma_yaw_deg: with "
-                    "[estimator] type = 'ukf', process plus measurement covariance must be "
-                    "positive definite (give every coordinate a non-zero variance)"
-                )
-            estimator = UkfParameters(
-                process.matrix,
-                covariance.matrix,
-                measurement_every=config.estimator.get("measurement_every", 1),
-            )
-    elif n["enabled"]:
-        noise = PaperNoise(covariance, n["lateral_limit"])
-    actuator = None
-    rate = v.get("max_steer_rate_deg")
-    if rate is not None or v["regulated_min_radius"] > 0:
-        if v["regulated_min_radius"] > 0 and v["regulated_min_speed"] > v["speed"]:
-            raise ConfigError(
-                f"[vehicle] regulated_min_speed = {v['regulated_min_speed']!r}: must be <= "
-                f"speed {v['speed']!r}"
-            )
-        actuator = Actuator(
-            max_steer=steer_limit,
-            max_steer_rate=None if rate is None else math.radians(rate),
-            regulated_min_radius=v["regulated_min_radius"],
-            regulated_min_speed=v["regulated_min_speed"],
-        )
-    return Experiment(
-        road=road,
-        controller=controller,
-        vehicle=Vehicle(v["wheelbase"], v["speed"], v["model"]),
-        noise=noise,
-        start=_start_pose(road, config.road, s, v["speed"] * s["dt"]),
-        dt=s["dt"],
-        steps=s["steps"],
-        runs=s["runs"],
-        seed=s["seed"],
-        covariance=covariance,
-        actuator=actuator,
-        estimator=estimator,
-    )

@@ -112,7 +112,8 @@ from utpp.frames import as_poses
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, Polyline
 from utpp.roads.files import read_directed_waypoints
-from utpp.sim.config import ConfigError, ExperimentConfig, build_experiment
+from utpp.sim.config import ConfigError, ExperimentConfig
+from utpp.sim.experiment import build_experiment
 from utpp.sim.metrics import RunMetrics, run_metrics
 from utpp.sim.simulate import SimulationResult, simulate
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
@@ -670,7 +671,7 @@ def run_maneuver(config: Any) -> ManeuverResult:
     """Simulate every run of a validated experiment with ``[road] type = "maneuver"``.
 
     The controller, vehicle, noise, actuator and estimator are built by
-    :func:`utpp.sim.config.build_experiment` with its checks: none of them depends on the road,
+    :func:`utpp.sim.experiment.build_experiment` with its checks: none of them depends on the road,
     so they are built for a straight road through the first waypoint (the road itself is
     not used).
     """

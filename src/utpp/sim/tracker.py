@@ -34,7 +34,8 @@ from utpp.kernels.rng import fill_row
 from utpp.kernels.road import RoadTable, project
 from utpp.roads.base import Road
 from utpp.roads.table import build_table
-from utpp.sim.config import apply_overrides, build_experiment, load_config
+from utpp.sim.config import apply_overrides, load_config
+from utpp.sim.experiment import build_experiment
 from utpp.uncertainty.unscented import sqrt_covariance
 from utpp.vehicles.kinematic import Actuator
 

@@ -20,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from utpp import __version__
-from utpp.sim.config import ExperimentConfig, apply_overrides, build_experiment, parse_config
+from utpp.sim.config import ExperimentConfig, apply_overrides, parse_config
 from utpp.sim.examples import MAPS
+from utpp.sim.experiment import build_experiment
 from utpp.sim.progress import expect_runs
 from utpp.sim.scenarios import paper_config
 from utpp.sim.simulate import simulate

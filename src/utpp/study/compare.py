@@ -74,11 +74,10 @@ from utpp.roads.base import Road
 from utpp.sim.config import (
     CONTROLLER_TYPES,  # noqa: F401 - re-exported, the built-in types
     ConfigError,
-    Experiment,
     ExperimentConfig,
     apply_overrides,
-    build_experiment,
 )
+from utpp.sim.experiment import Experiment, build_experiment
 from utpp.sim.inputs import FolderInputs
 from utpp.sim.metrics import METRIC_DISPLAY, METRIC_NAMES, METRIC_UNITS, RunMetrics
 from utpp.sim.output import atomic_output, provenance, sanitize_label, write_json, write_table

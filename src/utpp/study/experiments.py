@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from utpp.errors import ParameterError
-from utpp.sim.config import ExperimentConfig, build_experiment, build_road, dump_config
+from utpp.sim.config import ExperimentConfig, dump_config
+from utpp.sim.experiment import build_experiment, build_road
 from utpp.sim.inputs import FolderInputs
 from utpp.sim.maneuver import ManeuverResult, maneuver_tables, segment_seed
 from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics

@@ -62,8 +62,9 @@ from utpp.errors import ParameterError
 from utpp.kernels import road as kr
 from utpp.roads import Line
 from utpp.roads.table import build_table
-from utpp.sim.config import ExperimentConfig, apply_overrides, build_experiment, parse_config
+from utpp.sim.config import ExperimentConfig, apply_overrides, parse_config
 from utpp.sim.examples import MAPS
+from utpp.sim.experiment import build_experiment
 from utpp.sim.metrics import RunMetrics
 from utpp.sim.progress import expect_runs
 from utpp.sim.scenarios import paper_config

@@ -107,7 +107,8 @@ from typing import Any
 import numpy as np
 
 from utpp.errors import InterruptedRun
-from utpp.sim.config import ConfigError, ExperimentConfig, apply_overrides, build_experiment
+from utpp.sim.config import ConfigError, ExperimentConfig, apply_overrides
+from utpp.sim.experiment import build_experiment
 from utpp.sim.inputs import FolderInputs, file_sha256
 from utpp.sim.output import (
     OutputError,

@@ -38,7 +38,8 @@ from utpp.kernels.ukf import cholesky_factor
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, LaneCurve
 from utpp.roads.table import build_table, frames, project_points
-from utpp.sim.config import ConfigError, ExperimentConfig, build_experiment, load_config
+from utpp.sim.config import ConfigError, ExperimentConfig, load_config
+from utpp.sim.experiment import build_experiment
 from utpp.sim.metrics import LANE_HALF_WIDTH, METRIC_NAMES
 from utpp.sim.simulate import SimulationResult, result_metrics, simulate
 
