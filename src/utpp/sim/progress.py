@@ -56,7 +56,10 @@ def _terminal_class() -> type[tqdm]:
 def _notebook() -> bool:
     """tqdm.auto chose its notebook widget (an IPython kernel with ipywidgets). Outside a
     notebook its class is tqdm.asyncio's terminal bar, which is not tqdm.std's class itself
-    either, so the test looks for the notebook class among its bases."""
+    either, so the test looks for the notebook class among its bases. Without IPython there
+    is no notebook, and tqdm is not imported to say so."""
+    if "IPython" not in sys.modules:
+        return False
     return any(base.__module__ == "tqdm.notebook" for base in _auto_class().__mro__)
 
 
