@@ -1,38 +1,52 @@
-"""``utpp simulate`` and ``utpp reproduce``: entry points of :data:`utpp.cli.COMMANDS`."""
+"""``utpp simulate``, ``utpp reproduce`` and ``utpp schema``: entry points of
+:data:`utpp.cli.COMMANDS`.
+
+A command checks its arguments and its experiment file first, with the light modules imported
+here (the schema, the output checks), and only then imports what runs it: the entry points
+``"module:function"`` below, resolved by :func:`utpp.cli.resolve`, whose modules import numba
+and matplotlib. So an experiment file that is refused (exit 2) imports neither, nor scipy.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import cast
 
-from utpp.cli import at_least
-from utpp.sim import maneuver
-from utpp.sim.config import json_schema, load_config
+from utpp.cli import at_least, resolve
+from utpp.sim.config import ExperimentConfig, json_schema, load_config
 from utpp.sim.output import atomic_file, check_output, claim_output
 from utpp.sim.progress import track, tracker
 from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS
-from utpp.study import experiments
 
-__all__ = ["reproduce", "simulate"]
+__all__ = ["REPRODUCE", "SIMULATE", "SIMULATE_MANEUVER", "reproduce", "schema", "simulate"]
+
+SIMULATE = "utpp.study.experiments:simulate_to"
+"""What ``utpp simulate`` runs for a road that is no manoeuvre:
+``simulate_to(out, config, trajectories) -> (files written, text to print or None)``."""
+SIMULATE_MANEUVER = "utpp.study.maneuvers:simulate_to"
+"""The same for ``[road] type = "maneuver"`` (cusps: driven segment by segment)."""
+REPRODUCE = "utpp.study.experiments:reproduce_paper"
+"""What ``utpp reproduce`` runs: ``reproduce_paper(out, runs=, steps=, seed=) -> table``."""
+
+Simulate = Callable[[Path, ExperimentConfig, str], tuple[list[Path], str | None]]
+Reproduce = Callable[..., str]
 
 
 def simulate(args: argparse.Namespace) -> int:
     """Run ``utpp simulate CONFIG --out DIR``: the experiment's runs, written to ``DIR``."""
     check_output(args.out, kind="folder")  # before anything runs
     config = load_config(args.config)
+    entry = SIMULATE_MANEUVER if config.road["type"] == "maneuver" else SIMULATE
+    run = cast(Simulate, resolve(entry))
     track("simulate", config.simulation["runs"])  # ends when the runs are done
     with claim_output(args.out):  # staged from here: an interrupt leaves --out as it was
-        if config.road["type"] == "maneuver":  # cusps: segment by segment
-            moves = maneuver.run_maneuver(config)
-            written = experiments.write_maneuver(args.out, config, moves, args.trajectories)
-            print(maneuver.describe(moves))
-        else:
-            # without trajectory files only the runs of the figure keep their rows
-            keep = experiments.FIGURE_RUNS if args.trajectories == "none" else None
-            result = experiments.run_config(config, keep_runs=keep)
-            written = experiments.write_simulation(args.out, config, result, args.trajectories)
+        written, text = run(args.out, config, args.trajectories)
+        if text is not None:
+            print(text)
     print(f"wrote {len(written)} files to {args.out}")
     return 0
 
@@ -41,10 +55,9 @@ def reproduce(args: argparse.Namespace) -> int:
     """Run ``utpp reproduce``: the paper's two scenarios in its three cases."""
     check_output(args.out, kind="folder")
     at_least(("--runs", args.runs, 2), ("--steps", args.steps, 1), ("--seed", args.seed, 0))
+    run = cast(Reproduce, resolve(REPRODUCE))
     with tracker("reproduce", len(PAPER_ROADS) * len(PAPER_CASES) * args.runs):
-        table = experiments.reproduce_paper(
-            args.out, runs=args.runs, steps=args.steps, seed=args.seed
-        )
+        table = run(args.out, runs=args.runs, steps=args.steps, seed=args.seed)
     print(table)
     print(f"wrote figures and tables to {args.out}")
     return 0

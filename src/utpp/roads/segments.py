@@ -28,7 +28,6 @@ from typing import ClassVar, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import fresnel
 
 __all__ = [
     "S_TOLERANCE",
@@ -389,6 +388,8 @@ class SpiralSegment(Segment):
         return self._near_arc_point(s)
 
     def _fresnel_point(self, s: FloatArray) -> FloatArray:
+        from scipy.special import fresnel  # here: scipy.special is slow to import
+
         rate = self._rate
         sign = 1.0 if rate > 0.0 else -1.0
         scale = math.sqrt(math.pi / abs(rate))

@@ -1,4 +1,7 @@
-"""Running experiment configurations and writing their outputs."""
+"""Running experiment configurations and writing their outputs.
+
+A manoeuvre (``[road] type = "maneuver"``) is run and written by :mod:`utpp.study.maneuvers`.
+"""
 
 from __future__ import annotations
 
@@ -7,24 +10,22 @@ from typing import Any
 
 import numpy as np
 
-from utpp.errors import ParameterError
 from utpp.sim.config import ExperimentConfig, dump_config
 from utpp.sim.experiment import build_experiment, build_road
 from utpp.sim.inputs import FolderInputs
-from utpp.sim.maneuver import ManeuverResult, maneuver_tables, segment_seed
 from utpp.sim.metrics import METRIC_NAMES, METRIC_UNITS, RunMetrics
 from utpp.sim.output import atomic_output, provenance, write_json, write_table, write_trajectories
 from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS, paper_config
 from utpp.sim.simulate import SimulationResult, result_metrics, simulate
 from utpp.study.stats import mean_ci
-from utpp.viz.plotting import maneuver_figure, paper_figure, save_figure, simulation_figure
+from utpp.viz.plotting import paper_figure, save_figure, simulation_figure
 
 __all__ = [
     "FIGURE_RUNS",
     "reproduce_paper",
     "run_config",
+    "simulate_to",
     "summarize",
-    "write_maneuver",
     "write_simulation",
 ]
 
@@ -38,6 +39,18 @@ def run_config(config: ExperimentConfig, *, keep_runs: int | None = None) -> Sim
     trajectories of the first runs only (:func:`utpp.sim.simulate.simulate`), the metrics of
     all."""
     return simulate(**build_experiment(config).simulate_kwargs(), keep_runs=keep_runs)
+
+
+def simulate_to(
+    out_dir: Path, config: ExperimentConfig, trajectories: str
+) -> tuple[list[Path], str | None]:
+    """``utpp simulate`` of an experiment on a road that is no manoeuvre: its runs
+    (:func:`run_config`) written to ``out_dir`` (:func:`write_simulation`); with
+    ``trajectories="none"`` only the :data:`FIGURE_RUNS` of the figure keep their rows.
+    Returns the files written and no text to print."""
+    keep = FIGURE_RUNS if trajectories == "none" else None
+    result = run_config(config, keep_runs=keep)
+    return write_simulation(out_dir, config, result, trajectories), None
 
 
 def summarize(metrics: RunMetrics) -> dict[str, dict[str, Any]]:
@@ -193,57 +206,3 @@ def _markdown(rows: list[dict[str, Any]], runs: int) -> str:
 
 
 assert set(_TABLE_METRICS) <= set(METRIC_NAMES)
-
-
-def write_maneuver(
-    out_dir: Path, config: Any, result: ManeuverResult, trajectories: str
-) -> list[Path]:
-    """Write ``config.toml``, ``trajectories.csv`` (or ``.npz``, or none), ``metrics.csv``
-    (one row per run and segment), ``summary.json`` (per segment: direction, length, waypoint
-    rows, runs that reached the cusp, means with 95% intervals) and ``maneuver.png``; the
-    waypoint file is copied to ``road/`` and named relative to the folder, with its SHA-256
-    (:mod:`utpp.sim.inputs`)."""
-    if trajectories not in ("csv", "npz", "none"):
-        raise ParameterError(
-            f"trajectory format must be 'csv', 'npz' or 'none', got {trajectories!r}"
-        )
-    traj, metrics = maneuver_tables(result)
-    reached = result.reached_end
-    inputs = FolderInputs()
-    with atomic_output(out_dir) as stage:
-        (stage / "config.toml").write_text(inputs.toml(config), encoding="utf-8")
-        if trajectories == "csv":
-            write_table(stage / "trajectories.csv", traj)
-        elif trajectories == "npz":
-            np.savez_compressed(stage / "trajectories.npz", **traj)
-        write_table(stage / "metrics.csv", metrics)
-        write_json(
-            stage / "summary.json",
-            {
-                **provenance(),
-                "seed": result.seed,
-                "runs": result.runs,
-                "dt": result.dt,
-                "segments": [
-                    {
-                        "segment": j,
-                        "direction": seg.direction,
-                        "length": seg.length,
-                        "waypoint_rows": list(seg.rows),
-                        "seed": segment_seed(result.seed, j),
-                        "runs_reached_end": int(reached[:, j].sum()),
-                        "fallback_steps": int(r.fallback.sum()),
-                        "metrics": summarize(m),
-                    }
-                    for j, (seg, r, m) in enumerate(
-                        zip(result.segments, result.results, result.metrics(), strict=True)
-                    )
-                ],
-                "config": inputs.portable(config),
-            },
-        )
-        label = str(config.controller["type"]).upper()
-        save_figure(maneuver_figure({label: result}), str(stage / "maneuver.png"))
-        inputs.write(stage)
-        written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
-    return [out_dir / name for name in written]

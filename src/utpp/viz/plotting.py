@@ -10,13 +10,13 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from utpp.roads.base import Road
-from utpp.roads.opendrive import SampledLane
 from utpp.sim.metrics import METRIC_UNITS
-from utpp.sim.simulate import SimulationResult
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # figures take roads and results, never the simulator or a map reader
+    from utpp.roads.base import Road
+    from utpp.roads.opendrive import SampledLane
     from utpp.sim.maneuver import ManeuverResult
+    from utpp.sim.simulate import SimulationResult
     from utpp.study.stats import Interval  # intervals are drawn, never computed, here
 
 __all__ = [
