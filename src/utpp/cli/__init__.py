@@ -13,6 +13,7 @@ it refuses, which :func:`main` prints as one line, ``utpp: error: ...``, with ex
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 from collections.abc import Callable, Sequence
@@ -405,7 +406,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     (any :class:`~utpp.errors.UtppError`); 130 after Ctrl-C, 1 for a run stopped otherwise
     (:class:`~utpp.errors.InterruptedRun`, its message on stderr). Anything else is a bug and
     surfaces with its traceback.
+
+    Without ``argv`` (the console script, ``python -m utpp.cli``: the arguments are the
+    program's, and the interpreter exits once this returns), the objects left are frozen
+    before it returns (:func:`_leave`).
     """
+    code = _run(argv)
+    if argv is None:
+        _leave()
+    return code
+
+
+def _leave() -> None:
+    """Prepare the interpreter's exit at the end of the program: freeze the garbage
+    collector's objects (:func:`gc.freeze`).
+
+    On its way out, Python collects garbage, each time over every object the collector
+    tracks: after a simulation (numba, matplotlib) about 180,000 of them, which took about
+    0.4 s, a third of a short ``utpp simulate``. Frozen objects are skipped, and nothing a
+    command writes depends on that collection: every output file is written, closed and moved
+    into place before the command returns (:mod:`utpp.sim.output`), the standard streams are
+    flushed and the ``atexit`` functions (``weakref.finalize`` among them) run as before. What
+    is forgone is the collection of reference cycles that are garbage at exit and the
+    ``__del__`` of objects in them, which Python does not promise at exit either (the
+    reference manual's ``object.__del__``). Only called when the process ends: a caller that
+    goes on (a test, a notebook) passes ``argv``, and its collector stays as it was.
+    """
+    gc.freeze()
+
+
+def _run(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     begin(quiet=getattr(args, "quiet", False))
     try:
