@@ -1,0 +1,164 @@
+"""Start-up: what the command line and the package import before they need it, how the
+program exits, and where numba's compile cache goes.
+
+``utpp --help`` and an experiment file that ``utpp simulate`` refuses (exit 2, one line on
+stderr) import neither numba nor scipy nor matplotlib (bench/startup.py times them); the names
+of the lazy packages resolve.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import utpp
+from utpp.sim.examples import EXAMPLES
+
+PYTHON = sys.executable
+SRC = Path(utpp.__file__).resolve().parents[1]
+HEAVY = ("numba", "scipy", "matplotlib")
+CIRCLE = (EXAMPLES / "paper_circle_utpp.toml").read_text(encoding="utf-8")
+
+
+def run_python(code: str, *args: str, env: dict[str, str] | None = None, **kwargs):
+    return subprocess.run(
+        [PYTHON, "-c", code, *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "PYTHONPATH": str(SRC), **(env or {})},
+        **kwargs,
+    )
+
+
+# --- what is imported ------------------------------------------------------------------------
+
+# one process runs every command line of argv (JSON) with utpp.cli.main, as the console script
+# does, and reports each exit code, stderr and the heavy modules imported so far
+PROBE = f"""
+import contextlib, io, json, sys
+from utpp.cli import main
+out = []
+for argv in json.loads(sys.argv[1]):
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code
+    out.append([code, err.getvalue(), [m for m in {HEAVY!r} if m in sys.modules]])
+print(json.dumps(out))
+"""
+
+REFUSED = {  # file text -> what the one-line message says
+    CIRCLE.replace("radius = 5.0", "radius = -5.0"): "[road] radius = -5.0: must be in (0,",
+    CIRCLE.replace("radius = 5.0", 'radius = "five"'): "[road] radius = 'five': must be a number",
+    CIRCLE.replace("[vehicle]", "[vehicle]\nweelbase = 1.0"): "[vehicle] weelbase: unknown key",
+    CIRCLE.replace('type = "utpp"', 'type = "utp"'): "[controller] type = 'utp': must be one",
+    CIRCLE.replace("alpha = 0.001", "alpha = 0.0"): "[ut] alpha = 0.0: must be in [0.0001,",
+    CIRCLE.replace("[simulation]", "[simulaton]"): "[simulaton]: unknown section",
+    CIRCLE + "\n[noise\n": "not valid TOML",
+    '[road]\ntype = "opendrive"\nfile = "missing.xodr"\n': "[road] file = 'missing.xodr': no",
+    '[road]\ntype = "opendrive"\nfile = "a.xodr"\nroute = []\n': "[road] route = []: must be",
+    '[road]\ntype = "path"\n[[road.segments]]\ntype = "arc"\nlength = 1.0\n': "curvature: miss",
+}
+
+
+def test_help_and_refused_files_import_neither_numba_nor_scipy_nor_matplotlib(tmp_path):
+    commands = [["--help"], ["simulate", "--help"], ["schema"]]
+    for i, text in enumerate(REFUSED):
+        path = tmp_path / f"refused_{i}.toml"
+        path.write_text(text, encoding="utf-8")
+        commands.append(["simulate", str(path), "--out", str(tmp_path / f"out_{i}")])
+    done = run_python(PROBE, json.dumps(commands), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    results = json.loads(done.stdout)
+    for (code, err, heavy), argv in zip(results[:3], commands, strict=False):
+        assert code == 0 and err == "" and heavy == [], argv
+    for (code, err, heavy), expected in zip(results[3:], REFUSED.values(), strict=True):
+        assert code == 2, err
+        assert err.count("\n") == 1 and err.startswith("utpp: error: "), err
+        assert expected in err
+        assert heavy == [], f"{expected!r} imported {heavy}"
+    assert not any(tmp_path.glob("out_*")), "a refused file writes nothing"
+
+
+def test_an_accepted_file_is_checked_by_the_same_light_modules():
+    # reading and checking the paper's circle, dumping it and the JSON Schema: all without numba
+    code = (
+        "import sys\n"
+        "from utpp.sim.config import dump_config, json_schema, load_config\n"
+        f"config = load_config({str(EXAMPLES / 'paper_circle_utpp.toml')!r})\n"
+        "dump_config(config); json_schema()\n"
+        "from utpp.controllers import registry\n"
+        "assert registry.controller_types() == ('pp', 'utpp', 'mc-pp', 'ci-pp', 'stanley')\n"
+        "assert 'alpha' in registry.section_keys('ut')\n"
+        f"print([m for m in {HEAVY!r} + ('utpp.controllers.pure_pursuit',) if m in sys.modules])"
+    )
+    done = run_python(code)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(
+    "package", ["utpp", "utpp.controllers", "utpp.roads", "utpp.uncertainty", "utpp.vehicles"]
+)
+def test_every_name_of_a_lazy_package_resolves(package):
+    module = importlib.import_module(package)
+    assert set(module.__all__) <= set(dir(module))
+    for name in module.__all__:
+        assert getattr(module, name) is not None, name
+    with pytest.raises(AttributeError, match="has no attribute 'nothing'"):
+        module.nothing  # noqa: B018 - the lookup is the test
+
+
+def test_a_declared_controller_must_declare_its_declared_keys():
+    # in a fresh process, where "pp" is still a declaration: a class of that entry point with
+    # other keys is refused, the declared one then imported and registered
+    code = (
+        "import sys\n"
+        "from utpp.controllers import registry\n"
+        "from utpp.errors import ConfigError\n"
+        "members = {'type': 'pp', 'keys': {'controller': {}}, 'from_experiment': None,\n"
+        "           'pack': None, '__module__': 'utpp.controllers.pure_pursuit'}\n"
+        "try:\n"
+        "    registry.register(type('PurePursuit', (), members))\n"
+        "except ConfigError as exc:\n"
+        "    print(exc)\n"
+        "assert 'utpp.controllers.pure_pursuit' not in sys.modules\n"
+        "from utpp.controllers.pure_pursuit import PurePursuit\n"
+        "assert registry.controller_class('pp') is PurePursuit\n"
+        "try:\n"
+        "    registry.declare('elsewhere', {}, 'nowhere')\n"
+        "except ConfigError as exc:\n"
+        "    print(exc)\n"
+        "assert 'elsewhere' not in registry.controller_types()\n"
+    )
+    done = run_python(code)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == [
+        "'PurePursuit'.keys: not the keys of its declaration "
+        "'utpp.controllers.pure_pursuit:PurePursuit' (declare them once, utpp.controllers.keys)",
+        "declare('elsewhere'): entry point 'nowhere' must be 'module:Class'",
+    ]
+
+
+# --- the exit --------------------------------------------------------------------------------
+
+
+def test_the_program_freezes_the_collector_before_it_exits_and_a_caller_does_not():
+    code = (
+        "import gc, sys\n"
+        "from utpp.cli import main\n"
+        "assert main(['schema']) == 0 and gc.get_freeze_count() == 0\n"
+        "sys.argv = ['utpp', 'schema']\n"
+        "assert main() == 0 and gc.get_freeze_count() > 0\n"
+    )
+    done = run_python(code)
+    assert done.returncode == 0, done.stderr
