@@ -6,11 +6,18 @@ numba nor matplotlib, and ``utpp.simulate`` imports the simulator on first use. 
 lives in the module given by the table below, where its documentation is. ``__version__``,
 the installed package's version, is read from its metadata on first use too
 (:mod:`importlib.metadata` takes about a third of NumPy's import time to load).
+
+Every module of the package imports this one first, before any of them imports numba: so
+this is where the folder of numba's compile cache is chosen when numba has none
+(:func:`_numba_cache_fallback`).
 """
 
 from __future__ import annotations
 
 import importlib
+import os
+import stat
+import sys
 from typing import Any
 
 # name -> the module that defines it
@@ -105,3 +112,90 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     """The module's attributes, the public names not yet loaded included."""
     return sorted({*globals(), *_EXPORTS, "__version__"})
+
+
+# --- numba's compile cache -------------------------------------------------------------------
+
+_COMPILED = ("controllers", "envs", "kernels", "roads", "sim", os.path.join("viz", "report"))
+"""The subpackages whose modules hold functions compiled with numba's ``cache=True``."""
+
+
+def _can_write(folder: str) -> bool:
+    """Whether ``folder`` is a folder this process can write in, or could be created (its
+    nearest existing ancestor is one), as numba's :func:`os.makedirs` of a cache folder."""
+    path = os.path.abspath(folder)
+    while not os.path.lexists(path):
+        parent = os.path.dirname(path)
+        if parent == path:
+            return False
+        path = parent
+    return os.path.isdir(path) and os.access(path, os.W_OK | os.X_OK)
+
+
+def _user_cache() -> str | None:
+    """numba's user-wide cache folder (``numba.misc.appdirs.user_cache_dir("numba")``)."""
+    if sys.platform == "win32":
+        local = os.environ.get("LOCALAPPDATA")
+        return os.path.join(local, "numba", "Cache") if local else None
+    if sys.platform == "darwin":
+        return os.path.expanduser("~/Library/Caches/numba")
+    return os.path.join(os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "numba")
+
+
+def _private_temp_folder() -> str | None:
+    """A folder of this user's alone in the system's temporary folder (None if there is none).
+
+    ``utpp-numba-cache-UID``, created with mode 0o700 and reused by later runs, so that the
+    kernels compile once; a new folder instead (:func:`tempfile.mkdtemp`) when that name is
+    anything but a folder of this user's that no one else may write, for numba unpickles
+    what it finds there, or where there are no user ids (Windows).
+    """
+    import contextlib
+    import tempfile  # only here: it imports random and shutil
+
+    try:
+        uid = os.getuid() if hasattr(os, "getuid") else None
+        if uid is not None:
+            path = os.path.join(tempfile.gettempdir(), f"utpp-numba-cache-{uid}")
+            with contextlib.suppress(FileExistsError):  # made by an earlier run, or not: see below
+                os.mkdir(path, 0o700)
+            found = os.lstat(path)
+            if stat.S_ISDIR(found.st_mode) and found.st_uid == uid and not found.st_mode & 0o077:
+                return path
+        return tempfile.mkdtemp(prefix="utpp-numba-cache-")
+    except OSError:
+        return None
+
+
+def _numba_cache_fallback() -> None:
+    """Point ``NUMBA_CACHE_DIR`` at a private temporary folder when numba has nowhere to cache.
+
+    The kernels are compiled with ``cache=True``: numba caches each function in the folder
+    ``NUMBA_CACHE_DIR`` names if it can write there, else in a ``__pycache__`` beside its
+    source, else in the user's cache folder (``~/.cache/numba``, ``$XDG_CACHE_HOME/numba``);
+    a read-only installation falls back to the user's folder by itself. Where none of them
+    can be written (a read-only installation and a read-only or missing home), numba refuses
+    to define a cached function, and importing the kernels fails. Then, and only then, the
+    variable is set to :func:`_private_temp_folder` (replacing an unwritable one); as this
+    runs before the package imports numba, numba reads it (a numba imported earlier is told
+    to read its configuration again).
+    """
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    if given and _can_write(given):
+        return
+    here = os.path.dirname(os.path.abspath(__file__))
+    if all(_can_write(os.path.join(here, sub, "__pycache__")) for sub in _COMPILED):
+        return
+    user = _user_cache()
+    if user is not None and _can_write(user):
+        return
+    folder = _private_temp_folder()
+    if folder is None:
+        return
+    os.environ["NUMBA_CACHE_DIR"] = folder
+    config = sys.modules.get("numba.core.config")
+    if config is not None:
+        config.reload_config()
+
+
+_numba_cache_fallback()
