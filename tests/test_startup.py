@@ -114,6 +114,28 @@ def test_an_accepted_file_is_checked_by_the_same_light_modules():
     assert done.stdout.strip() == "[]"
 
 
+def test_a_simulate_of_the_circle_imports_no_map_reader_and_no_slow_scipy_module(tmp_path):
+    # bench/startup.py's warm run: the paper's circle, one run, --trajectories none
+    text = CIRCLE.replace("runs = 20", "runs = 1")
+    assert text != CIRCLE
+    (tmp_path / "circle.toml").write_text(text, encoding="utf-8")
+    unneeded = (
+        "utpp.roads.curve", "utpp.roads.opendrive", "utpp.roads.files", "utpp.sim.maneuver",
+        "utpp.controllers.baselines", "scipy.special", "scipy.stats", "scipy.interpolate",
+        "tqdm",
+    )  # fmt: skip
+    code = (
+        "import sys\n"
+        "from utpp.cli import main\n"
+        "assert main(['simulate', 'circle.toml', '--out', 'out', '--trajectories', 'none']) == 0\n"
+        f"print([m for m in {unneeded!r} if m in sys.modules])\n"
+    )
+    done = run_python(code, cwd=tmp_path, env={"MPLBACKEND": "Agg"})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "[]"
+    assert (tmp_path / "out" / "simulation.png").is_file()
+
+
 @pytest.mark.parametrize(
     "package", ["utpp", "utpp.controllers", "utpp.roads", "utpp.uncertainty", "utpp.vehicles"]
 )

@@ -38,11 +38,12 @@ from utpp.roads.keys import (
 )
 
 if TYPE_CHECKING:
-    from utpp.roads.curve import Curve
+    from utpp.roads.curve import Curve, CurveRoad
 
 __all__ = [
     "LENGTH",
     "MAX_COORDINATE",
+    "ROAD",
     "Key",
     "MapFormat",
     "coordinate",
@@ -149,6 +150,22 @@ class MapFormat:
         module, _, name = self.build.partition(":")
         built: Callable[[Mapping[str, Any]], Curve] = getattr(importlib.import_module(module), name)
         return built
+
+    def road(self, table: Mapping[str, Any], lookahead_point: str = "exact") -> CurveRoad:
+        """The road of a resolved ``[road]`` table: the :meth:`builder`'s curve as a
+        :class:`~utpp.roads.curve.CurveRoad` with the look-ahead method ``lookahead_point``.
+        Like the builder, that class is imported on the first call (:data:`ROAD`), so that
+        neither a file that is only checked nor a closed-form road (line, circle) imports it
+        or the map readers it needs."""
+        module, _, name = ROAD.partition(":")
+        road: CurveRoad = getattr(importlib.import_module(module), name)(
+            self.builder()(table), lookahead_point
+        )
+        return road
+
+
+ROAD = "utpp.roads.curve:CurveRoad"
+"""The entry point of the class of every map format's road (:meth:`MapFormat.road`)."""
 
 
 _FORMATS: dict[str, MapFormat] = {}

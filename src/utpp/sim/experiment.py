@@ -17,14 +17,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from utpp.controllers import registry
 from utpp.errors import ConfigError
 from utpp.roads.circle import Circle
-from utpp.roads.curve import CurveRoad
 from utpp.roads.formats import map_format
 from utpp.roads.line import Line
 from utpp.sim.config import ExperimentConfig
@@ -38,6 +37,7 @@ if TYPE_CHECKING:  # the controller is built through the registry, by its type
     from utpp.controllers.pure_pursuit import PurePursuit
     from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit
     from utpp.roads.base import Road
+    from utpp.roads.curve import CurveRoad
 
 __all__ = ["Experiment", "build_experiment", "build_road"]
 
@@ -94,7 +94,7 @@ def build_road(table: Mapping[str, Any], lookahead_point: str = "exact") -> Road
         return Line(table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
     fmt = map_format(kind)
     try:
-        return CurveRoad(fmt.builder()(table), lookahead_point)
+        return fmt.road(table, lookahead_point)
     except ConfigError:
         raise
     except ValueError as exc:  # OpenDriveError included
@@ -111,24 +111,32 @@ def _start_pose(
         pose = np.array([sim["start_x"], sim["start_y"], math.radians(sim["start_yaw_deg"])])
         where = f"[simulation] start_x = {sim['start_x']!r}, start_y = {sim['start_y']!r}"
     else:
-        assert isinstance(road, CurveRoad)
-        pose = road.pose_at(
-            _checked_s_start(road, table["s_start"], step),
+        curve = _curve_road(road)
+        pose = curve.pose_at(
+            _checked_s_start(curve, table["s_start"], step),
             sim["start_lateral"],
             math.radians(sim["start_heading_deg"]),
         )
         where = f"[simulation] start_lateral = {sim['start_lateral']!r}"
-    if isinstance(road, CurveRoad) and not road.closed:
+    open_curve = None if isinstance(road, Circle | Line) else _curve_road(road)
+    if open_curve is not None and not open_curve.closed:
         # the station the closed loop starts from (a global projection, as utpp.sim.simulate's);
         # 1 um of slack for its rounding, so that s_start one step before the end still runs
-        station = float(road.project(pose[:2]))
-        if station > road.length - step + 1e-6:
-            start = float(getattr(road.curve, "start", 0.0))
+        station = float(open_curve.project(pose[:2]))
+        if station > open_curve.length - step + 1e-6:
+            start = float(getattr(open_curve.curve, "start", 0.0))
             raise ConfigError(
                 f"{where}: the start projects onto the road at s = {start + station:.6g} m, "
-                + _end_problem(road, start + station, step)
+                + _end_problem(open_curve, start + station, step)
             )
     return pose
+
+
+def _curve_road(road: Road) -> CurveRoad:
+    """``road``, a road of :func:`build_road` that is no line or circle: a map format's
+    :class:`~utpp.roads.curve.CurveRoad` (:meth:`utpp.roads.formats.MapFormat.road`)."""
+    assert not isinstance(road, Circle | Line), road
+    return cast("CurveRoad", road)
 
 
 def _end_problem(road: CurveRoad, s: float, step: float) -> str:
