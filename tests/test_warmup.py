@@ -7,8 +7,8 @@ import re
 from utpp.cli import main
 from utpp.kernels.loop import case_block
 from utpp.sim import warmup as wu
-from utpp.sim.config import build_experiment
 from utpp.sim.examples import examples
+from utpp.sim.experiment import build_experiment
 
 
 def test_usual_cases_are_the_examples_and_the_paper():

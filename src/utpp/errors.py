@@ -19,6 +19,7 @@ __all__ = [
     "ParameterError",
     "ResultFolderError",
     "RouteError",
+    "TooLargeError",
     "UtppError",
     "UtppWarning",
 ]
@@ -92,3 +93,23 @@ class InterruptedRun(UtppError, RuntimeError):
 
 class UtppWarning(UtppError, UserWarning):
     """Base of utpp's warnings (for instance a map's reported discontinuities)."""
+
+
+class TooLargeError(UtppError, ValueError):
+    """A simulation that would need more memory than the machine has available.
+
+    ``str(error)`` is the estimate and ``"; use fewer runs or steps"``; a command gives its own
+    options as the advice (``TooLargeError(error.estimate, error.kept, advice)``).
+
+    Attributes
+    ----------
+    estimate : str
+        What the simulation needs and what is available, without advice.
+    kept : int
+        Runs whose trajectories the simulation would keep (0: metrics only).
+    """
+
+    def __init__(self, estimate: str, kept: int = 0, advice: str = "use fewer runs or steps"):
+        self.estimate = estimate
+        self.kept = kept
+        super().__init__(f"{estimate}; {advice}")

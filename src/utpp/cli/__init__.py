@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import gc
 import importlib
 import sys
 import warnings
@@ -21,7 +22,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from utpp import __version__
+import utpp
 from utpp.errors import ConfigError, InterruptedRun, UtppError, UtppWarning
 from utpp.sim.progress import begin
 
@@ -72,6 +73,24 @@ def check_seed(value: int | None, flag: str = "--seed") -> None:
     (the 64-bit seeds of :func:`utpp.sim.simulate`; ``None``: not given)."""
     if value is not None and not 0 <= value < 2**63:
         raise ConfigError(f"{flag} = {value}: must be in [0, 2**63 - 1] (a 64-bit seed)")
+
+
+class _Version(argparse.Action):
+    """``--version``: ``utpp VERSION`` on standard output, then exit 0. The version is read
+    from the package metadata only then (:data:`utpp.__version__`), not for every command."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS) -> None:
+        super().__init__(
+            option_strings,
+            dest,
+            nargs=0,
+            default=argparse.SUPPRESS,
+            help="show program's version number and exit",
+        )
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
+        print(f"utpp {utpp.__version__}")
+        parser.exit()
 
 
 # --- the arguments of each command ---------------------------------------------------------
@@ -420,7 +439,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="utpp",
         description="Pure pursuit and unscented-transform pure pursuit under uncertainty.",
     )
-    parser.add_argument("--version", action="version", version=f"utpp {__version__}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         kwargs = {} if command.description is None else {"description": command.description}
@@ -493,7 +512,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     (any :class:`~utpp.errors.UtppError`); 130 after Ctrl-C, 1 for a run stopped otherwise
     (:class:`~utpp.errors.InterruptedRun`, its message on stderr). Anything else is a bug and
     surfaces with its traceback.
+
+    Without ``argv`` (the console script, ``python -m utpp.cli``: the arguments are the
+    program's, and the interpreter exits once this returns), the objects left are frozen
+    before it returns (:func:`_leave`).
     """
+    code = _run(argv)
+    if argv is None:
+        _leave()
+    return code
+
+
+def _leave() -> None:
+    """Prepare the interpreter's exit at the end of the program: freeze the garbage
+    collector's objects (:func:`gc.freeze`).
+
+    On its way out, Python collects garbage, each time over every object the collector
+    tracks: after a simulation (numba, matplotlib) about 180,000 of them, which took about
+    0.4 s, a third of a short ``utpp simulate``. Frozen objects are skipped, and nothing a
+    command writes depends on that collection: every output file is written, closed and moved
+    into place before the command returns (:mod:`utpp.sim.output`), the standard streams are
+    flushed and the ``atexit`` functions (``weakref.finalize`` among them) run as before. What
+    is forgone is the collection of reference cycles that are garbage at exit and the
+    ``__del__`` of objects in them, which Python does not promise at exit either (the
+    reference manual's ``object.__del__``). Only called when the process ends: a caller that
+    goes on (a test, a notebook) passes ``argv``, and its collector stays as it was.
+    """
+    gc.freeze()
+
+
+def _run(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(_negative_values(sys.argv[1:] if argv is None else argv))
     begin(quiet=getattr(args, "quiet", False))
     try:

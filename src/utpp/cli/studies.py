@@ -7,10 +7,10 @@ import argparse
 from typing import Any
 
 from utpp.cli import at_least, check_seed
+from utpp.errors import TooLargeError
 from utpp.sim.config import load_config
 from utpp.sim.output import check_output, claim_output
 from utpp.sim.progress import tracker
-from utpp.sim.simulate import TooLargeError
 from utpp.study import baselines as baseline_study
 from utpp.study import compare as comparing
 from utpp.study import frontier as frontiers

@@ -44,7 +44,13 @@ from utpp.kernels.road import RoadTable
 from utpp.roads.base import Lookahead
 from utpp.roads.opendrive import Road as OdrRoad
 from utpp.roads.segments import Segment
-from utpp.roads.table import curve_table, frames, lookahead_points, project_points
+from utpp.roads.table import (
+    check_samples,
+    curve_table,
+    frames,
+    lookahead_points,
+    project_points,
+)
 
 __all__ = [
     "FRAME_NAMES",
@@ -584,9 +590,8 @@ class CurveRoad:
         length = self.curve.length
         if isinstance(self.curve, Polyline):
             ws = self.curve.stations
-        else:
-            n = max(3, math.ceil(length / self.waypoint_spacing) + 1)
-            ws = np.linspace(0.0, length, n)
+        else:  # counted and refused before anything is allocated
+            ws = np.linspace(0.0, length, check_samples(length, self.waypoint_spacing))
         if self.curve.closed:
             ws = ws[:-1]
         wp = self.curve.point(ws)

@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import Steering
 from utpp.controllers.compiled import controller_vector
-from utpp.errors import ParameterError, UtppError
+from utpp.errors import ParameterError, TooLargeError
 from utpp.frames import as_poses
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
@@ -175,26 +175,6 @@ class SimulationResult:
         """Number of rows per kept run that used the look-ahead fallback, shape
         (kept_runs,)."""
         return self.fallback.sum(axis=1)
-
-
-class TooLargeError(UtppError, ValueError):
-    """A simulation that would need more memory than the machine has available.
-
-    ``str(error)`` is the estimate and ``"; use fewer runs or steps"``; a command gives its own
-    options as the advice (``TooLargeError(error.estimate, error.kept, advice)``).
-
-    Attributes
-    ----------
-    estimate : str
-        What the simulation needs and what is available, without advice.
-    kept : int
-        Runs whose trajectories the simulation would keep (0: metrics only).
-    """
-
-    def __init__(self, estimate: str, kept: int = 0, advice: str = "use fewer runs or steps"):
-        self.estimate = estimate
-        self.kept = kept
-        super().__init__(f"{estimate}; {advice}")
 
 
 def available_memory() -> int:

@@ -20,8 +20,9 @@ from dataclasses import dataclass
 from utpp.controllers.registry import controller_types
 from utpp.errors import UtppWarning
 from utpp.sim import progress
-from utpp.sim.config import ExperimentConfig, apply_overrides, build_experiment, load_config
+from utpp.sim.config import ExperimentConfig, apply_overrides, load_config
 from utpp.sim.examples import EXAMPLES, examples
+from utpp.sim.experiment import build_experiment
 from utpp.sim.maneuver import run_maneuver
 from utpp.sim.progress import Progress
 from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS, paper_config
