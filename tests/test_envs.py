@@ -203,13 +203,56 @@ def test_actuator_limits_apply_after_the_action():
     previous = 0.0
     for _ in range(30):
         reference_steer = info["reference_steer"]
-        _, _, _, _, info = env.step(np.array([0.5]))
-        assert info["command"] == pytest.approx(reference_steer + 0.5, abs=1e-15)
+        _, _, _, _, info = env.step(np.array([0.3]))
+        assert info["command"] == pytest.approx(reference_steer + 0.3, abs=1e-15)
         change = info["steer"] - previous
         assert abs(change) <= math.radians(30.0) * 0.1 + 1e-12
         assert abs(info["steer"]) <= math.radians(20.0) + 1e-12
         previous = info["steer"]
     assert previous == pytest.approx(math.radians(20.0))  # held at the angle limit
+
+
+def test_steering_bound_applies_after_a_steer_or_residual_action_without_an_actuator():
+    # vehicle.max_steer_deg alone (no rate limit, so no [actuator] of the experiment): the
+    # angle bound still applies to what the action commands
+    limit = math.radians(30.0)
+    env = PathTrackingEnv(CIRCLE, overrides={"vehicle.max_steer_deg": 30.0})
+    assert env.action_space.high[0] == pytest.approx(limit)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([limit]))
+    assert info["steer"] == pytest.approx(limit, abs=1e-15)
+    env = PathTrackingEnv(CIRCLE, action="residual", overrides={"vehicle.max_steer_deg": 30.0})
+    _, info = env.reset(seed=0)
+    for _ in range(5):
+        reference_steer = info["reference_steer"]
+        _, _, _, _, info = env.step(np.array([limit]))
+        assert info["command"] == pytest.approx(reference_steer + limit, abs=1e-15)
+        assert abs(info["steer"]) <= limit + 1e-15
+
+
+@pytest.mark.parametrize("action", [100.0, -100.0, 0.6])
+def test_an_action_outside_the_action_space_is_refused(action):
+    env = PathTrackingEnv(CIRCLE, overrides={"vehicle.max_steer_deg": 30.0})
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=rf"action = {action!r} rad: must be within the action "):
+        env.step(np.array([action]))
+    env.step(np.array([0.1]))  # the refused step did not advance the episode
+    envs = PathTrackingVectorEnv(3, CIRCLE, **{"vehicle.max_steer_deg": 30.0})
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match=rf"action\[2\] = {action!r} rad: must be within"):
+        envs.step(np.array([[0.0], [0.1], [action]]))
+    _, _, _, _, info = envs.step(np.zeros((3, 1)))
+    np.testing.assert_array_equal(info["step"], [1, 1, 1])
+
+
+def test_reset_options_other_than_the_known_ones_are_refused():
+    env = PathTrackingEnv(CIRCLE)
+    with pytest.raises(ValueError, match=r"options\['start'\]: unknown option of reset"):
+        env.reset(seed=0, options={"start": 3.0})
+    env.reset(seed=0, options={})
+    envs = PathTrackingVectorEnv(2, CIRCLE)
+    with pytest.raises(ValueError, match=r"options\['reset_masks'\]: unknown option of reset"):
+        envs.reset(seed=0, options={"reset_masks": [True, False]})
 
 
 def test_vector_env_sub_environments_are_the_runs_and_autoreset_next_step():

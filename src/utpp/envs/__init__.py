@@ -22,8 +22,10 @@ pose's station (:func:`observation_names`). With the paper's noise model the con
 the (redrawn) pose itself.
 
 Action (``Box`` ``(1,)``, [rad], bounded by the steering limit): the steering command, or
-with ``action="residual"`` a correction added to the configured controller's command. The
-experiment's actuator limits (angle, rate) and regulated speed apply after it.
+with ``action="residual"`` a correction added to the configured controller's command. An
+action outside the space is refused (a ValueError; clip first, ``gymnasium.wrappers.ClipAction``).
+The steering bound, the experiment's actuator limits (angle, rate) and regulated speed apply
+after it.
 
 Reward: ``-(e^2 + w_rate * ((delta_k - delta_{k-1}) / dt)^2)`` with ``e`` the true lateral
 offset [m] after the step and ``delta`` the applied steering (``delta_{-1} = 0``).

@@ -145,6 +145,12 @@ class EnvBatch:
         self.data: LoopData = loop_data(
             e.road, e.controller, e.vehicle, e.dt, e.noise, e.actuator, e.estimator
         )
+        # the steering bound applies after the action (the controllers' own commands are
+        # within it already, so their runs are those of simulate): an angle limit of the
+        # actuator, kept with the experiment's rate limit and regulated speed if it has them
+        v = self.data.vehicle
+        v[kl.V_ACTUATOR] = 1.0
+        v[kl.V_MAX_STEER] = min(float(v[kl.V_MAX_STEER]), self.steer_limit)
         self.num_envs = int(num_envs)
         n = self.num_envs
         self.start = np.ascontiguousarray(e.start, dtype=np.float64)

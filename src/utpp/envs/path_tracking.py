@@ -85,7 +85,10 @@ def _spaces(core: EnvBatch) -> tuple[spaces.Box, spaces.Box]:
     return observation, action
 
 
-def _actions(actions: Any, n: int) -> NDArray[np.float64]:
+def _actions(actions: Any, n: int, limit: float, vector: bool) -> NDArray[np.float64]:
+    """The ``n`` actions [rad] as a flat array, each finite and within ``[-limit, limit]``
+    (the action space); anything else is refused, naming the action (``action[i]`` of a
+    vector environment)."""
     try:
         a = np.asarray(actions, dtype=np.float64)
     except (TypeError, ValueError):
@@ -95,7 +98,29 @@ def _actions(actions: Any, n: int) -> NDArray[np.float64]:
     a = np.ascontiguousarray(a.reshape(n))
     if not np.all(np.isfinite(a)):
         raise ParameterError(f"action must be finite [rad], got {actions!r}")
+    outside = np.abs(a) > limit
+    if np.any(outside):
+        i = int(np.argmax(outside))
+        name = f"action[{i}]" if vector else "action"
+        raise ParameterError(
+            f"{name} = {float(a[i])!r} rad: must be within the action space [{-limit:.6g}, "
+            f"{limit:.6g}] rad (the steering bound; clip actions first, e.g. with "
+            "gymnasium.wrappers.ClipAction)"
+        )
     return a
+
+
+def _options(options: dict[str, Any] | None, known: tuple[str, ...]) -> dict[str, Any]:
+    """``reset``'s options: a mapping of the ``known`` keys only."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ParameterError(f"options = {options!r}: must be a dict or None")
+    for key in options:
+        if key not in known:
+            takes = ", ".join(map(repr, known)) if known else "none"
+            raise ParameterError(f"options[{key!r}]: unknown option of reset (it takes {takes})")
+    return dict(options)
 
 
 class PathTrackingEnv(gymnasium.Env):
@@ -117,6 +142,16 @@ class PathTrackingEnv(gymnasium.Env):
     curvature_ahead : sequence of float
         Distances [m] ahead of the observed pose's station where the curvature is observed.
     render_mode : None or "rgb_array"
+
+    Notes
+    -----
+    Actions: :attr:`action_space` is ``[-b, b]`` rad with ``b`` the steering bound (the
+    controllers' ``vehicle.max_steer_deg``, else 89 deg). An action outside it (or not
+    finite) is refused with a ParameterError (a ValueError) and the episode does not
+    advance; clip an agent's actions first (``gymnasium.wrappers.ClipAction``). After the
+    action (the command itself, or with ``action="residual"`` the controller's command
+    plus the action) the steering bound and the experiment's actuator limits apply: the
+    applied steering never exceeds ``b``. ``reset(options=...)`` takes no option.
     """
 
     metadata: dict[str, Any] = {"render_modes": RENDER_MODES, "render_fps": 10}  # noqa: RUF012
@@ -152,7 +187,9 @@ class PathTrackingEnv(gymnasium.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float64], dict[str, Any]]:
         """Start an episode: with ``seed``, run 0 of ``utpp simulate`` with that seed;
-        without, the next run of the last seed (first: the experiment file's seed)."""
+        without, the next run of the last seed (first: the experiment file's seed).
+        ``options`` takes no key (any is refused)."""
+        _options(options, ())
         if seed is not None:
             seed = _seed(seed)
         super().reset(seed=seed)
@@ -174,7 +211,7 @@ class PathTrackingEnv(gymnasium.Env):
         """Apply ``action`` [rad] for one period ``dt``."""
         if self._done:
             raise RuntimeError("step() called before reset() or after the episode ended")
-        a = _actions(action, 1)
+        a = _actions(action, 1, self.core.steer_limit, vector=False)
         core = self.core
         core.call(np.zeros(1, dtype=np.bool_), a)
         terminated, truncated = bool(core.terminated[0]), bool(core.truncated[0])
@@ -209,7 +246,10 @@ class PathTrackingVectorEnv(VectorEnv):
     episodes are the runs of ``utpp simulate`` with that seed. ``reset(seed=[s_0, ...])``
     gives sub-environment ``i`` seed ``s_i``, runs 0, 1, 2, ...
 
-    Parameters are those of :class:`PathTrackingEnv`, and ``num_envs``.
+    Parameters are those of :class:`PathTrackingEnv`, and ``num_envs``. Actions are
+    checked as there (Notes of :class:`PathTrackingEnv`): one outside the single action
+    space is refused naming its sub-environment (``action[i]``), and no sub-environment
+    steps. ``reset(options=...)`` takes ``reset_mask`` only.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012 (an instance attribute of gymnasium's bases)
@@ -258,7 +298,8 @@ class PathTrackingVectorEnv(VectorEnv):
         n = self.num_envs
         core = self.core
         mask = np.ones(n, dtype=np.bool_)
-        if options and "reset_mask" in options:
+        options = _options(options, ("reset_mask",))
+        if "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=np.bool_)
             if mask.shape != (n,):
                 raise ParameterError(
@@ -294,7 +335,7 @@ class PathTrackingVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("step() called before reset()")
         core = self.core
-        a = _actions(actions, self.num_envs)
+        a = _actions(actions, self.num_envs, core.steer_limit, vector=True)
         reset = self._autoreset.copy()
         core.runs[reset] += self._stride
         core.call(reset, a)
