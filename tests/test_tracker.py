@@ -8,6 +8,8 @@ import pytest
 from utpp import Tracker
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.roads import Circle
+from utpp.roads.curve import CurveRoad, Path
+from utpp.roads.segments import LineSegment
 from utpp.sim.config import apply_overrides, build_experiment, load_config
 from utpp.sim.examples import EXAMPLES
 from utpp.sim.simulate import simulate
@@ -69,7 +71,28 @@ def test_covariance_per_call_is_the_filter_covariance():
     [
         (lambda t: t.steer([0.0, 0.5]), "pose must be three numbers"),
         (lambda t: t.steer([0.0, math.nan, 0.0]), "pose must be finite"),
-        (lambda t: t.steer([0.0, 0.5, 0.0], speed=-1.0), "speed must be a finite number > 0"),
+        (lambda t: t.steer([0.0, 0.5, 0.0], speed=-1.0), r"speed = -1.0: must be in \(0, 1000\]"),
+        (lambda t: t.steer([0.0, 0.5, 0.0], speed=math.nan), r"speed = nan: must be in \(0, 1000"),
+        (lambda t: t.steer([0.0, 0.5, 0.0], speed=1e300), r"speed = 1e\+300: must be in \(0, 1000"),
+        (lambda t: t.steer([0.0, 0.5, 0.0], speed="5"), "speed = '5': must be a number"),
+        (
+            lambda t: t.steer([1e300, 1e300, 0.0]),
+            r"^pose x = 1e\+300: must be in \[-1e\+07, 1e\+07\] m \(a continent",
+        ),
+        (lambda t: t.steer([0.0, -2e7, 0.0]), r"^pose y = -20000000.0: must be in \[-1e\+07"),
+        (lambda t: t.steer([0.0, 0.5, math.inf]), "pose must be finite"),
+        (
+            lambda t: t.steer([0.0, 0.5, 0.0], covariance=np.eye(3) * 1e300),
+            r"^covariance: variance \[0\]\[0\] = 1e\+300 must be <= 1e\+14 m\^2",
+        ),
+        (
+            lambda t: t.steer([0.0, 0.5, 0.0], covariance=np.diag([1.0, 1.0, 40.0])),
+            r"^covariance: variance \[2\]\[2\] = 40 must be <= 39.4784 rad\^2",
+        ),
+        (
+            lambda t: t.steer([0.0, 0.5, 0.0], covariance=np.eye(3) * math.inf),
+            "covariance must be finite",
+        ),
         (lambda t: t.steer([0.0, 0.5, 0.0], covariance=np.eye(2)), "covariance must have"),
         (lambda t: t.steer([0.0, 0.5, 0.0], covariance=-np.eye(3)), "non-negative variances"),
     ],
@@ -78,6 +101,31 @@ def test_bad_calls_are_refused_with_the_field(call, match):
     tracker = Tracker(Circle(0.0, 5.0, 5.0), PurePursuit())
     with pytest.raises(ValueError, match=match):
         call(tracker)
+
+
+def test_a_refused_call_keeps_nothing_and_the_next_call_is_finite():
+    tracker = Tracker(Circle(0.0, 5.0, 5.0), PurePursuit())
+    first = tracker.steer([0.0, 0.5, 0.0])
+    station = tracker.station
+    with pytest.raises(ValueError):
+        tracker.steer([1e300, 1e300, 0.0])
+    assert tracker.station == station
+    assert tracker.steer([0.0, 0.5, 0.0]) == first
+
+
+def test_at_end_turns_true_past_the_end_of_an_open_road():
+    road = CurveRoad(Path((LineSegment(0.0, 0.0, 0.0, 20.0),)))
+    tracker = Tracker(road, PurePursuit())
+    assert not tracker.at_end  # no pose yet
+    tracker.steer([10.0, 0.2, 0.0])
+    assert not tracker.at_end
+    delta = tracker.steer([25.0, 0.2, 0.0])
+    assert tracker.at_end and math.isfinite(delta) and tracker.station > 20.0
+    tracker.reset()
+    assert not tracker.at_end
+    loop = Tracker(Circle(0.0, 5.0, 5.0), PurePursuit())
+    loop.steer([0.0, 0.5, 0.0])
+    assert not loop.at_end
 
 
 def test_bad_construction_is_refused():

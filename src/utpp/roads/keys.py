@@ -12,19 +12,31 @@ the same class, next to its own definition (:mod:`utpp.controllers.registry`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 __all__ = [
+    "CURVATURE_REASON",
     "LENGTH",
     "MAX_COORDINATE",
+    "MAX_CURVATURE",
     "MAX_LENGTH",
+    "MAX_SPEED",
+    "MAX_VARIANCES",
+    "SPEED",
+    "STATION",
     "WHERE_FLOATS",
     "Check",
     "Key",
     "at_least",
     "coordinate",
+    "covariance_problem",
+    "curvature",
+    "first_outside",
     "key_schema",
     "non_negative",
     "object_schema",
@@ -131,9 +143,69 @@ def _coordinate(v: float) -> str | None:
 
 
 coordinate: Check = with_schema(_coordinate, minimum=-MAX_COORDINATE, maximum=MAX_COORDINATE)
-"""Check: a position [m], ``|v| <= MAX_COORDINATE``."""
+"""Check: a position [m], ``|v| <= MAX_COORDINATE`` (NaN is refused too)."""
 LENGTH: Check = within(0.0, MAX_LENGTH, "m", WHERE_FLOATS, open_low=True)
 """Check: a length [m] in ``(0, 1e7]``."""
+STATION: Check = within(0.0, MAX_LENGTH, "m", WHERE_FLOATS)
+"""Check: a station along a road [m] in ``[0, 1e7]``."""
+MAX_SPEED = 1e3
+"""Largest speed [m/s] (about three times the land speed record)."""
+SPEED: Check = within(
+    0.0, MAX_SPEED, "m/s", "about three times the land speed record", open_low=True
+)
+"""Check: a speed [m/s] in ``(0, 1000]``."""
+MAX_VARIANCES = (MAX_LENGTH**2, MAX_LENGTH**2, (2.0 * math.pi) ** 2)
+"""Largest variances of a pose covariance: ``MAX_LENGTH^2`` [m^2] in x and y, one turn
+squared [rad^2] in yaw."""
+MAX_CURVATURE = 1e3
+"""Largest ``|curvature|`` [1/m] of a road (a radius of 1 mm): the compiled road table
+(:mod:`utpp.roads.table`) resolves a curve to 1e-12 m with pieces of at least 1e-6 m, and a
+tighter bend needs shorter pieces, or so many that no table holds them."""
+CURVATURE_REASON = "a radius of at least 1 mm, what the road table resolves"
+
+
+def _curvature(v: float) -> str | None:
+    if abs(v) <= MAX_CURVATURE:
+        return None
+    return f"must be in [-{MAX_CURVATURE:g}, {MAX_CURVATURE:g}] 1/m ({CURVATURE_REASON})"
+
+
+curvature: Check = with_schema(_curvature, minimum=-MAX_CURVATURE, maximum=MAX_CURVATURE)
+"""Check: a curvature [1/m], ``|v| <= MAX_CURVATURE`` (NaN is refused too)."""
+
+
+def first_outside(values: Any, check: Check) -> tuple[int, float, str] | None:
+    """The first of ``values`` (any shape, flattened in C order) that ``check`` refuses, as
+    ``(flat index, value, what it must be)``; None when all pass. Vectorized for the
+    coordinate checks (one comparison per array), element by element for any other check."""
+    flat = np.asarray(values, dtype=np.float64).reshape(-1)
+    if check is coordinate:
+        bad = ~(np.abs(flat) <= MAX_COORDINATE)
+        if not bad.any():
+            return None
+        i = int(np.argmax(bad))
+    else:
+        i = next((k for k, v in enumerate(flat.tolist()) if check(v) is not None), -1)
+        if i < 0:
+            return None
+    value = float(flat[i])
+    return i, value, check(value) or ""
+
+
+def covariance_problem(matrix: Any) -> str | None:
+    """What a finite pose covariance ``(3, 3)`` [m^2, m^2, rad^2] must be when a variance
+    exceeds :data:`MAX_VARIANCES` (``"variance [0][0] = 1e+300 must be <= 1e+14 m^2 ..."``),
+    else None."""
+    diag = np.diagonal(np.asarray(matrix, dtype=np.float64))
+    for i, (variance, limit) in enumerate(zip(diag.tolist(), MAX_VARIANCES, strict=True)):
+        if not variance <= limit:
+            return (
+                f"variance [{i}][{i}] = {variance:g} must be <= {limit:g} "
+                f"{'rad^2' if i == 2 else 'm^2'} (standard deviations of at most "
+                f"{MAX_LENGTH:g} m in x, y and one turn in yaw)"
+            )
+    return None
+
 
 _JSON_TYPES = {float: "number", int: "integer", bool: "boolean", str: "string"}
 

@@ -62,7 +62,7 @@ from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad
 from utpp.roads.formats import map_format, map_format_types
-from utpp.roads.keys import LENGTH, MAX_LENGTH
+from utpp.roads.keys import LENGTH, MAX_LENGTH, SPEED, covariance_problem
 from utpp.roads.keys import Key as _Field
 from utpp.roads.keys import at_least as _at_least
 from utpp.roads.keys import coordinate as _coordinate
@@ -148,11 +148,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
             1.0,
             _within(1e-3, 1e3, "m", "1 mm to 1 km; Stanley and the yaw rate divide by it"),
         ),
-        speed=_Field(
-            float,
-            1.0,
-            _within(0.0, 1e3, "m/s", "about three times the land speed record", open_low=True),
-        ),
+        speed=_Field(float, 1.0, SPEED),
         model=_Field(str, "paper", _one_of(*VEHICLE_MODELS)),
         max_steer_deg=_Field(
             float,
@@ -306,14 +302,9 @@ def _covariance_value(name: str, raw: Any) -> list[list[float]]:
         raise ConfigError(f"{where}: must be symmetric")
     if float(np.linalg.eigvalsh(m).min()) < -1e-12 * max(1.0, float(np.abs(m).max())):
         raise ConfigError(f"{where}: must be positive semidefinite")
-    limits = (MAX_LENGTH**2, MAX_LENGTH**2, (2.0 * math.pi) ** 2)
-    for i, (variance, limit) in enumerate(zip(np.diag(m), limits, strict=True)):
-        if variance > limit:
-            raise ConfigError(
-                f"{where}: variance [{i}][{i}] = {variance:g} must be <= {limit:g} "
-                f"{'rad^2' if i == 2 else 'm^2'} (standard deviations of at most "
-                f"{MAX_LENGTH:g} m in x, y and one turn in yaw)"
-            )
+    problem = covariance_problem(m)
+    if problem is not None:
+        raise ConfigError(f"{where}: {problem}")
     try:
         PoseCovariance.from_matrix(m)
     except ValueError as exc:

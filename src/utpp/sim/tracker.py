@@ -33,6 +33,7 @@ from utpp.kernels.loop import CONTROLLER
 from utpp.kernels.rng import fill_row
 from utpp.kernels.road import RoadTable, project
 from utpp.roads.base import Road
+from utpp.roads.keys import MAX_COORDINATE, MAX_SPEED, SPEED, coordinate, covariance_problem
 from utpp.roads.table import build_table
 from utpp.sim.config import apply_overrides, build_experiment, load_config
 from utpp.uncertainty.unscented import sqrt_covariance
@@ -91,6 +92,8 @@ class Tracker:
         for name, value in (("speed", speed), ("dt", dt)):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ParameterError(f"Tracker.{name} must be a finite number > 0, got {value!r}")
+        if speed > MAX_SPEED:
+            raise ParameterError(f"Tracker.speed = {speed!r}: {_speed_problem(speed)}")
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
             raise ParameterError(f"Tracker.seed must be an integer in [0, 2**63), got {seed!r}")
         if actuator is not None and not isinstance(actuator, Actuator):
@@ -124,6 +127,8 @@ class Tracker:
             pursuit.lookahead_distance(self.speed)
         self._start = None if start_pose is None else _pose(start_pose, "start_pose")
         self._state = np.zeros(4)
+        table = self._table
+        self._end = math.inf if table.closed else float(table.length) - 1e-9
         self.reset()
 
     @classmethod
@@ -158,6 +163,14 @@ class Tracker:
         return float(self._state[0])
 
     @property
+    def at_end(self) -> bool:
+        """Whether the last pose projects onto the end of an open road or beyond it (its
+        station is at least the road's length; always False on a loop and on a line).
+        Past the end the tracker keeps steering toward the road's end tangent: stop the
+        vehicle, or switch to the next road, when this turns True."""
+        return bool(self._state[0] >= self._end)
+
+    @property
     def last_fallback(self) -> bool:
         """Whether the last command used the look-ahead fallback."""
         return bool(self._state[3])
@@ -181,20 +194,36 @@ class Tracker:
         Parameters
         ----------
         pose : array_like, shape (3,)
+            ``x``, ``y`` within ``[-1e7, 1e7]`` m and a finite ``yaw``, the ranges of an
+            experiment file (:mod:`utpp.roads.keys`).
         speed : float, optional
-            Current speed [m/s] for the look-ahead law (default :attr:`speed`).
+            Current speed [m/s] for the look-ahead law (default :attr:`speed`), in
+            ``(0, 1000]``.
         covariance : array_like, shape (3, 3), optional
             The pose covariance [m^2, m^2, rad^2] (for instance from the vehicle's filter);
-            default the controller's own (UTPP, MC-PP, CI-PP).
+            default the controller's own (UTPP, MC-PP, CI-PP). Finite, symmetric, positive
+            semidefinite, variances at most 1e14 m^2 and (2 pi)^2 rad^2.
+
+        Raises
+        ------
+        ParameterError
+            A ValueError naming the argument and the value outside its range; nothing is
+            kept from a refused call.
+
+        Past the end of an open road the command steers toward the end tangent and
+        :attr:`at_end` turns True.
         """
         x, y, yaw = _pose(pose, "pose")
         v = self.speed if speed is None else speed
-        if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v > 0):
-            raise ParameterError(f"speed must be a finite number > 0 m/s, got {speed!r}")
+        if not (isinstance(v, int | float | np.floating) and 0.0 < v <= MAX_SPEED):
+            raise ParameterError(f"speed = {speed!r}: {_speed_problem(v)}")
         if covariance is None:
             factor, has = self._own, self._has_own
         else:
             factor, has = sqrt_covariance(covariance, "covariance"), True
+            problem = covariance_problem(covariance)
+            if problem is not None:
+                raise ParameterError(f"covariance: {problem}")
         if self._ctrl[kc.C_SAMPLES] > 0:
             fill_row(self.seed, 0, self._calls, CONTROLLER, self._z_flat)
         self._calls += 1
@@ -202,6 +231,13 @@ class Tracker:
             self._table, self._ctrl, x, y, yaw, self._state[0], float(v), factor, has,
             self._z, self._limits, self._state,
         )  # fmt: skip
+
+
+def _speed_problem(v: object) -> str:
+    """What a refused speed must be (:data:`utpp.roads.keys.SPEED`)."""
+    if isinstance(v, bool) or not isinstance(v, int | float | np.floating):
+        return "must be a number [m/s]"
+    return SPEED(float(v)) or "must be a finite number > 0 m/s"
 
 
 def _pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
@@ -212,4 +248,7 @@ def _pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
         raise ParameterError(f"{name} must be three numbers (x, y, yaw), got {value!r}") from None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
         raise ParameterError(f"{name} must be finite, got {(x, y, yaw)!r}")
+    if not (abs(x) <= MAX_COORDINATE and abs(y) <= MAX_COORDINATE):
+        axis, value = ("x", x) if coordinate(x) else ("y", y)
+        raise ParameterError(f"{name} {axis} = {value!r}: {coordinate(value)}")
     return x, y, yaw
