@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from utpp.errors import MapError, RouteError
 from utpp.roads.curve import Polyline
 from utpp.roads.joins import join_polylines
-from utpp.roads.keys import MAX_COORDINATE
+from utpp.roads.keys import coordinate
 
 if TYPE_CHECKING:
     from xml.etree.ElementTree import Element
@@ -227,11 +227,13 @@ def _bound(element: Element, tag: str, where: str) -> FloatArray:
                 ) from None
             if node is None:
                 raise CommonRoadError(f"{where}: {tag} point[{j}]: <{axis}> missing")
-            if not (math.isfinite(value) and abs(value) <= MAX_COORDINATE):
+            if not math.isfinite(value):
                 raise CommonRoadError(
-                    f"{where}: {tag} point[{j}]: <{axis}> {text!r} must be a finite number "
-                    f"within [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m"
+                    f"{where}: {tag} point[{j}]: <{axis}> {text!r} must be a finite number [m]"
                 )
+            problem = coordinate(value)
+            if problem is not None:
+                raise CommonRoadError(f"{where}: {tag} point[{j}]: <{axis}> {text!r}: {problem}")
             xy.append(value)
         points.append(xy)
     if len(points) < 2:

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from utpp.errors import RouteError
 from utpp.roads.commonroad import commonroad_polyline
 from utpp.roads.curve import Curve, LaneCurve, Path, Polyline, PolylineError
-from utpp.roads.keys import MAX_COORDINATE
+from utpp.roads.keys import coordinate
 from utpp.roads.lanelet2 import lanelet2_polyline
 from utpp.roads.opendrive import (
     Road,
@@ -49,7 +49,7 @@ def read_waypoints(path: str | FsPath) -> NDArray[np.float64]:
     ------
     ValueError
         Naming the file and the line for a missing column or a value that is not a finite
-        number within ``[-1e7, 1e7]`` m (:data:`MAX_COORDINATE`).
+        number within ``[-1e7, 1e7]`` m (:data:`utpp.roads.keys.MAX_COORDINATE`).
     """
     return _waypoint_rows(FsPath(path))[0]
 
@@ -109,12 +109,9 @@ def _waypoint_rows(
                 ) from None
             if not (math.isfinite(x) and math.isfinite(y)):
                 raise ValueError(f"{p.name}: line {line}: x, y must be finite")
-            if max(abs(x), abs(y)) > MAX_COORDINATE:
-                raise ValueError(
-                    f"{p.name}: line {line}: x = {x!r}, y = {y!r} must be in "
-                    f"[-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m (a continent; at 1e7 m "
-                    "float64 resolves 2e-9 m, the accuracy the road projection needs)"
-                )
+            problem = coordinate(x) or coordinate(y)
+            if problem is not None:
+                raise ValueError(f"{p.name}: line {line}: x = {x!r}, y = {y!r} {problem}")
             if directed:
                 directions.append(_direction(p, line, row["direction"]))
             rows.append((x, y))

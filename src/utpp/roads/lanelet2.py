@@ -18,17 +18,21 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import defusedxml.ElementTree as SafeET
 import numpy as np
+from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
 from utpp.errors import MapError, RouteError
 from utpp.roads.curve import Polyline
 from utpp.roads.joins import join_polylines
+from utpp.roads.keys import coordinate, first_outside
 
 __all__ = ["Lanelet2Error", "Lanelet2Map", "lanelet2_polyline", "read_lanelet2"]
 
@@ -97,8 +101,24 @@ class Lanelet2Map:
         return list(self.graph.following(lanelet))
 
     def centerline(self, lanelet: Any) -> FloatArray:
-        """lanelet2's ``centerline`` of a lanelet, ``(n, 2)`` [m] (x, y; heights dropped)."""
-        return np.array([[p.x, p.y] for p in lanelet.centerline], dtype=np.float64)
+        """lanelet2's ``centerline`` of a lanelet, ``(n, 2)`` [m] (x, y; heights dropped).
+
+        Raises
+        ------
+        Lanelet2Error
+            For a vertex beyond ``[-1e7, 1e7]`` m of the origin (the shared coordinate
+            range, :data:`utpp.roads.keys.MAX_COORDINATE`), naming the lanelet and vertex.
+        """
+        points = np.array([[p.x, p.y] for p in lanelet.centerline], dtype=np.float64)
+        bad = first_outside(points, coordinate)
+        if bad is not None:
+            index, value, problem = bad
+            raise Lanelet2Error(
+                f"{self.path.name}: lanelet {lanelet.id}: centre line vertex {index // 2} at "
+                f"{'xy'[index % 2]} = {value:.6g}: {problem} (the map is projected around "
+                f"origin_lat, origin_lon = {self.origin[0]:g}, {self.origin[1]:g})"
+            )
+        return points.reshape(-1, 2)
 
     def length(self, lanelet: Any) -> float:
         """Length [m] of the centre line polyline in the plane."""
@@ -152,13 +172,18 @@ def read_lanelet2(
     p = Path(path)
     if not p.is_file():
         raise Lanelet2Error(f"{p}: no such file")
+    _check_nodes(p)
     projector = lib.projection.UtmProjector(lib.io.Origin(float(origin_lat), float(origin_lon)))
     try:
         lanelet_map, errors = lib.io.loadRobust(str(p), projector)
     except RuntimeError as exc:
-        raise Lanelet2Error(f"{p.name}: lanelet2 cannot read it: {exc}") from None
+        raise Lanelet2Error(f"{p.name}: lanelet2 cannot read it: {_one_line(str(exc))}") from None
+    # lanelet2 lists a header ("Errors ocurred while parsing Lanelet Map:") and then one
+    # "\t- cause" entry per error
+    causes = [c for c in (_one_line(str(e)) for e in errors) if c and not _HEADER.match(c)]
     if errors:
-        raise Lanelet2Error(f"{p.name}: {len(errors)} parse error(s), first: {errors[0]}")
+        first = causes[0] if causes else _one_line(str(errors[0]))
+        raise Lanelet2Error(f"{p.name}: {len(causes) or 1} parse error(s), first: {first}")
     if len(lanelet_map.laneletLayer) == 0:
         raise Lanelet2Error(f"{p.name}: holds no lanelet")
     rules = lib.traffic_rules.create(
@@ -166,6 +191,42 @@ def read_lanelet2(
     )
     graph = lib.routing.RoutingGraph(lanelet_map, rules)
     return Lanelet2Map(p, (float(origin_lat), float(origin_lon)), lanelet_map, graph)
+
+
+_HEADER = re.compile(r"errors? oc+ur+ed while parsing", re.IGNORECASE)
+
+
+def _one_line(text: str) -> str:
+    """The first line of lanelet2's message that says something (not its header), without
+    the list marker ``- ``; every line joined if none does."""
+    lines = [line.strip().removeprefix("- ").strip() for line in text.splitlines()]
+    lines = [line for line in lines if line]
+    told = [line for line in lines if not _HEADER.match(line)]
+    return (told or lines or [""])[0]
+
+
+def _check_nodes(path: Path) -> None:
+    """Every ``<node>`` of the OSM file has a ``lat`` in [-90, 90] and a ``lon`` in
+    [-180, 180] degrees (lanelet2 reads a latitude it cannot parse as 0, thousands of km
+    away, without a word). Raises :class:`Lanelet2Error` naming the node."""
+    try:
+        for _, element in SafeET.iterparse(str(path), events=("end",)):
+            if element.tag == "node":
+                for name, bound in (("lat", 90.0), ("lon", 180.0)):
+                    text = element.get(name)
+                    try:
+                        value = float(text) if text is not None else math.nan
+                    except ValueError:
+                        value = math.nan
+                    if not abs(value) <= bound:
+                        raise Lanelet2Error(
+                            f"{path.name}: node {element.get('id')}: {name} = {text!r}: must be "
+                            f"a number of degrees in [-{bound:g}, {bound:g}]"
+                        )
+            if element.tag in ("node", "way", "relation"):
+                element.clear()
+    except (DefusedXmlException, SafeET.ParseError):
+        return  # lanelet2 says what is wrong with the file itself
 
 
 def lanelet2_polyline(

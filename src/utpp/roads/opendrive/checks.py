@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Final, TextIO
 
 import numpy as np
 
+from utpp.roads.keys import MAX_COORDINATE, WHERE_FLOATS
 from utpp.roads.opendrive.records import (
     JOIN_TOLERANCE,
     KINK_TOLERANCE_DEG,
@@ -63,6 +64,27 @@ class Discontinuity:
         return f"road {self.road_id}, s = {self.s:.3f} m: {self.kind} {size} {self.where}"
 
 
+def _check_reach(
+    record: str, coefs: tuple[float, float, float, float], s0: float, low: float, high: float
+) -> None:
+    """A lateral cubic (width or lane offset) of ``record`` starting at road station ``s0``
+    must stay within ``MAX_COORDINATE`` on ``ds`` in ``[low, high]`` (its extremes found
+    analytically, as the width minimum); ValueError naming the record, the value and the
+    station where it reaches furthest."""
+    if high < low:
+        return
+    a, b, c, d = coefs
+    ds_low, lowest = cubic_minimum(a, b, c, d, low, high)
+    ds_high, negated = cubic_minimum(-a, -b, -c, -d, low, high)
+    ds, value = (ds_low, lowest) if -lowest >= -negated else (ds_high, -negated)
+    if abs(value) <= MAX_COORDINATE:
+        return
+    raise ValueError(
+        f"{record} reaches {value:.6g} m at s = {s0 + ds:.6g} m: a lateral offset must stay "
+        f"within [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m ({WHERE_FLOATS})"
+    )
+
+
 def border_jump(a: tuple[float, float] | None, b: tuple[float, float] | None) -> float:
     """Largest difference [m] of the inner and outer borders ``a``, ``b`` (inf if unknown)."""
     if a is None or b is None:
@@ -105,6 +127,11 @@ class RoadChecks:
                     high = min(offsets[k + 1] if k + 1 < len(offsets) else span, span) - w.s_offset
                     if high <= low:
                         continue  # a record the section never reaches (or only at a point)
+                    record = (
+                        f"laneSection[{j}] lane {lane.id}: width[{k}] (sOffset = "
+                        f"{w.s_offset!r}, a = {w.a!r}, b = {w.b!r}, c = {w.c!r}, d = {w.d!r})"
+                    )
+                    _check_reach(record, (w.a, w.b, w.c, w.d), section.s + w.s_offset, low, high)
                     ds, width = cubic_minimum(w.a, w.b, w.c, w.d, low, high)
                     if width < -JOIN_TOLERANCE:
                         at = section.s + w.s_offset + ds
@@ -117,6 +144,16 @@ class RoadChecks:
                             f"{section.s + w.s_offset + high:.6g} m (a negative width puts "
                             "the lane's outer border on the other side of its inner one)"
                         )
+
+    def _check_offsets(self) -> None:
+        """Every laneOffset record within ``MAX_COORDINATE`` on the stations it covers (from
+        its ``s`` to the next record's, or the road's end)."""
+        for k, o in enumerate(self.lane_offsets):
+            end = self.length if k + 1 == len(self.lane_offsets) else self.lane_offsets[k + 1].s
+            record = (
+                f"laneOffset[{k}] (s = {o.s!r}, a = {o.a!r}, b = {o.b!r}, c = {o.c!r}, d = {o.d!r})"
+            )
+            _check_reach(record, (o.a, o.b, o.c, o.d), o.s, 0.0, max(end - o.s, 0.0))
 
     @property
     def discontinuities(self) -> tuple[Discontinuity, ...]:

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, BinaryIO, Final
 import defusedxml.ElementTree as SafeET
 from defusedxml import DefusedXmlException, DTDForbidden, EntitiesForbidden
 
+from utpp.roads.keys import LENGTH, STATION, Check, coordinate, curvature
 from utpp.roads.opendrive.checks import metres
 from utpp.roads.opendrive.records import (
     LENGTH_ROUNDING,
@@ -44,6 +45,10 @@ _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
 _GEOMETRY_KINDS: Final[tuple[str, ...]] = ("line", "arc", "spiral", "poly3", "paramPoly3")
 _NON_SHAPE_CHILDREN: Final[frozenset[str]] = frozenset({"userData", "include", "dataQuality"})
+# the shared ranges (utpp.roads.keys) of the records' attributes: stations in [0, 1e7] m,
+# positions and lateral offsets within 1e7 m, curvatures within 1e3 1/m
+_S_AND_A: Final[tuple[Check, Check]] = (STATION, coordinate)
+_CURVATURES: Final[tuple[Check, Check]] = (curvature, curvature)
 
 
 def road_id_of(element: Element, index: int, file: str) -> str:
@@ -146,8 +151,16 @@ def _text(element: Element, attribute: str, where: str) -> str:
     return value
 
 
-def _number(element: Element, attribute: str, where: str, *, positive: bool = False) -> float:
-    """A finite float attribute (``> 0`` if ``positive``)."""
+def _number(
+    element: Element,
+    attribute: str,
+    where: str,
+    *,
+    positive: bool = False,
+    check: Check | None = None,
+) -> float:
+    """A finite float attribute (``> 0`` if ``positive``) that ``check`` allows (the shared
+    ranges of :mod:`utpp.roads.keys`)."""
     text = _text(element, attribute, where)
     value = float(text) if _NUMBER.fullmatch(text.strip()) else math.nan
     if positive and not (math.isfinite(value) and value > 0.0):
@@ -156,6 +169,9 @@ def _number(element: Element, attribute: str, where: str, *, positive: bool = Fa
         raise OpenDriveError(
             f"{where}: attribute '{attribute}' must be a finite number, got {text!r}"
         )
+    problem = None if check is None else check(value)
+    if problem is not None:
+        raise OpenDriveError(f"{where}: attribute '{attribute}' = {text!r}: {problem}")
     return value
 
 
@@ -166,14 +182,21 @@ def _integer(element: Element, attribute: str, where: str) -> int:
     return int(text)
 
 
-def _numbers(element: Element, attributes: Sequence[str], where: str) -> list[float]:
-    return [_number(element, attribute, where) for attribute in attributes]
+def _numbers(
+    element: Element, attributes: Sequence[str], where: str, checks: Sequence[Check | None] = ()
+) -> list[float]:
+    """The finite float ``attributes``, the first ones checked by ``checks`` in order."""
+    padded = [*checks, *([None] * (len(attributes) - len(checks)))]
+    return [
+        _number(element, attribute, where, check=check)
+        for attribute, check in zip(attributes, padded, strict=True)
+    ]
 
 
 def parse_road(element: Element, index: int, file: str) -> Road:
     road_id = road_id_of(element, index, file)
     where = f"{file}: road {road_id}"
-    length = _number(element, "length", where, positive=True)
+    length = _number(element, "length", where, positive=True, check=LENGTH)
     geometries = _parse_plan_view(element, where, length)
     declared = None
     if abs(geometries[-1].end_s - length) > LENGTH_ROUNDING:  # within length_tolerance
@@ -235,9 +258,9 @@ def _parse_geometry(element: Element, where: str) -> GeometryRecord:
         raise OpenDriveError(f"{where} <{kind}>: more than one geometry type")
     where = f"{where} <{kind}>"
     shape = shapes[0]
-    s = _number(element, "s", where)
-    pose = _numbers(element, ("x", "y", "hdg"), where)
-    length = _number(element, "length", where, positive=True)
+    s = _number(element, "s", where, check=STATION)
+    pose = _numbers(element, ("x", "y", "hdg"), where, (coordinate, coordinate))
+    length = _number(element, "length", where, positive=True, check=LENGTH)
     try:
         return GeometryRecord(s, _make_segment(kind, shape, pose, length, where))
     except ValueError as exc:
@@ -253,9 +276,9 @@ def _make_segment(
     if kind == "line":
         return LineSegment(x, y, hdg, length)
     if kind == "arc":
-        return ArcSegment(x, y, hdg, length, _number(shape, "curvature", where))
+        return ArcSegment(x, y, hdg, length, _number(shape, "curvature", where, check=curvature))
     if kind == "spiral":
-        curv_start, curv_end = _numbers(shape, ("curvStart", "curvEnd"), where)
+        curv_start, curv_end = _numbers(shape, ("curvStart", "curvEnd"), where, _CURVATURES)
         return SpiralSegment(x, y, hdg, length, curv_start, curv_end)
     if kind == "poly3":
         return Poly3Segment(x, y, hdg, length, *_numbers(shape, "abcd", where))
@@ -303,7 +326,9 @@ def _parse_lanes(
     if lanes is None:
         raise OpenDriveError(f"{where}: <lanes> missing")
     offsets = tuple(
-        LaneOffset(*_numbers(record, ("s", "a", "b", "c", "d"), f"{where}: laneOffset[{i}]"))
+        LaneOffset(
+            *_numbers(record, ("s", "a", "b", "c", "d"), f"{where}: laneOffset[{i}]", _S_AND_A)
+        )
         for i, record in enumerate(children(lanes, "laneOffset"))
     )
     sections = children(lanes, "laneSection")
@@ -315,7 +340,7 @@ def _parse_lanes(
 
 
 def _parse_section(element: Element, where: str) -> LaneSection:
-    s = _number(element, "s", where)
+    s = _number(element, "s", where, check=STATION)
     left = _parse_side(element, "left", where)
     right = _parse_side(element, "right", where)
     center = _parse_side(element, "center", where)
@@ -348,7 +373,9 @@ def _parse_side(section: Element, side: str, where: str) -> list[Lane]:
             lane_type = _text(element, "type", lane_where)
         widths = tuple(
             LaneWidth(
-                *_numbers(record, ("sOffset", "a", "b", "c", "d"), f"{lane_where}: width[{k}]")
+                *_numbers(
+                    record, ("sOffset", "a", "b", "c", "d"), f"{lane_where}: width[{k}]", _S_AND_A
+                )
             )
             for k, record in enumerate(children(element, "width"))
         )

@@ -108,6 +108,7 @@ class Road(LaneLinks, RoadChecks):
             object.__setattr__(self, attribute, array)
         coefs = np.array([[o.a, o.b, o.c, o.d] for o in self.lane_offsets], dtype=np.float64)
         object.__setattr__(self, "_offset_coefs", coefs.reshape(-1, 4))
+        self._check_offsets()
         self._check_widths()
         forward, backward, border_jumps = self._link_sections()
         object.__setattr__(self, "_forward", forward)

@@ -1,0 +1,224 @@
+"""Hostile maps and roads: positions beyond the shared coordinate range, curvatures and road
+tables beyond what the compiled road model resolves, lanelet maps with broken records, and the
+evaluation of lane ends at lane-section starts. Every refusal is one line naming the field,
+the value and what was expected (exit 2 on the command line), before anything is written.
+
+All maps here are generated; none needs a file outside the repository."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from utpp.cli import main
+from utpp.roads.commonroad import CommonRoadError, read_commonroad
+from utpp.roads.opendrive import OpenDriveError, read_opendrive
+
+RANGE = r"must be in \[-1e\+07, 1e\+07\] m \(a continent"
+
+
+def run(capsys: pytest.CaptureFixture[str], *args: object) -> tuple[int, str, str]:
+    code = main([str(arg) for arg in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def xodr(
+    tmp_path: Path,
+    *,
+    geometry: str = 's="0" x="0" y="0" hdg="0" length="100"',
+    shape: str = "<line/>",
+    length: str = "100",
+    lanes: str = "",
+    section: str = 's="0"',
+    width: str = 'sOffset="0" a="3.5" b="0" c="0" d="0"',
+    name: str = "hostile.xodr",
+) -> Path:
+    """One road 1 of one planView record, lane -1 of ``width``, ``lanes`` before the section."""
+    text = f"""<?xml version="1.0"?>
+<OpenDRIVE><header revMajor="1" revMinor="6"/>
+<road id="1" length="{length}" junction="-1">
+  <planView><geometry {geometry}>{shape}</geometry></planView>
+  <lanes>{lanes}<laneSection {section}><center><lane id="0" type="none"/></center>
+    <right><lane id="-1" type="driving"><width {width}/></lane></right></laneSection></lanes>
+</road></OpenDRIVE>
+"""
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def experiment(tmp_path: Path, road: str, *, name: str = "exp.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(f"[road]\n{road}\n[simulation]\nsteps = 5\n", encoding="utf-8")
+    return path
+
+
+def refused_one_line(capsys: pytest.CaptureFixture[str], tmp_path: Path, config: Path) -> str:
+    """``utpp simulate`` of ``config`` exits 2 with one line on stderr, writing nothing."""
+    out = tmp_path / "out"
+    code, _, err = run(capsys, "simulate", config, "--out", out)
+    assert code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert not out.exists()
+    return err.strip()
+
+
+# -- 8. positions beyond the shared coordinate range, in every map format -----------------------
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "expected"),
+    [
+        (
+            {"geometry": 's="0" x="1e300" y="0" hdg="0" length="100"'},
+            rf"planView geometry\[0\] <line>: attribute 'x' = '1e300': {RANGE}",
+        ),
+        (
+            {"geometry": 's="0" x="0" y="-2e7" hdg="0" length="100"'},
+            rf"planView geometry\[0\] <line>: attribute 'y' = '-2e7': {RANGE}",
+        ),
+        (
+            {"geometry": 's="0" x="0" y="0" hdg="0" length="1e300"', "length": "1e300"},
+            r"road 1: attribute 'length' = '1e300': must be in \(0, 1e\+07\] m",
+        ),
+        (
+            {"section": 's="1e300"'},
+            r"laneSection\[0\]: attribute 's' = '1e300': must be in \[0, 1e\+07\] m",
+        ),
+        (
+            {"width": 'sOffset="0" a="1e300" b="0" c="0" d="0"'},
+            r"lane -1: width\[0\]: attribute 'a' = '1e300': " + RANGE,
+        ),
+        (
+            {"lanes": '<laneOffset s="0" a="1e300" b="0" c="0" d="0"/>'},
+            r"laneOffset\[0\]: attribute 'a' = '1e300': " + RANGE,
+        ),
+        (
+            # 1e3 m^-2 ds^3 reaches 1e9 m at the end of the road: the lane centre's offset
+            {"lanes": '<laneOffset s="0" a="0" b="0" c="0" d="1e3"/>'},
+            r"laneOffset\[0\] \(s = 0.0, a = 0.0, b = 0.0, c = 0.0, d = 1000.0\) reaches "
+            r"1e\+09 m at s = 100 m: a lateral offset must stay within \[-1e\+07, 1e\+07\] m",
+        ),
+        (
+            {"width": 'sOffset="0" a="3.5" b="0" c="0" d="1e5"'},
+            r"laneSection\[0\] lane -1: width\[0\] \(sOffset = 0.0, a = 3.5, b = 0.0, c = 0.0, "
+            r"d = 100000.0\) reaches 1e\+11 m at s = 100 m",
+        ),
+    ],
+)
+def test_opendrive_positions_beyond_the_range_are_refused(tmp_path, kwargs, expected):
+    path = xodr(tmp_path, **kwargs)
+    with pytest.raises(OpenDriveError, match=expected) as info:
+        read_opendrive(path)
+    assert "\n" not in str(info.value)
+
+
+def test_opendrive_beyond_the_range_exits_2_in_one_line(tmp_path, capsys):
+    path = xodr(tmp_path, geometry='s="0" x="1e300" y="0" hdg="0" length="100"')
+    config = experiment(tmp_path, f'type = "opendrive"\nfile = "{path}"\nlane_id = -1')
+    message = refused_one_line(capsys, tmp_path, config)
+    assert re.search(rf"attribute 'x' = '1e300': {RANGE}", message), message
+
+
+def test_opendrive_at_the_range_reads(tmp_path):
+    path = xodr(tmp_path, geometry='s="0" x="-1e7" y="9999000" hdg="0" length="100"')
+    road = read_opendrive(path).road("1")
+    assert road.lane_center(np.array([50.0]), -1)[0][0] == pytest.approx(-1e7 + 50.0)
+
+
+def _commonroad(path: Path, lanelets: list[tuple[str, list, list, list[str]]]) -> Path:
+    def bound(tag, v):
+        pts = "".join(f"<point><x>{x!r}</x><y>{y!r}</y></point>" for x, y in v)
+        return f"<{tag}>{pts}</{tag}>"
+
+    body = "".join(
+        f'<lanelet id="{i}">{bound("leftBound", left)}{bound("rightBound", right)}'
+        + "".join(f'<successor ref="{s}"/>' for s in succ)
+        + "</lanelet>"
+        for i, left, right, succ in lanelets
+    )
+    path.write_text(f"<?xml version='1.0'?><commonRoad>{body}</commonRoad>", encoding="utf-8")
+    return path
+
+
+def test_commonroad_and_waypoints_use_the_shared_range_message(tmp_path):
+    far = _commonroad(
+        tmp_path / "far.xml", [("1", [(0.0, 1.0), (1e300, 1.0)], [(0.0, -1.0), (1.0, -1.0)], [])]
+    )
+    with pytest.raises(CommonRoadError, match=rf"leftBound point\[1\]: <x> '1e\+300': {RANGE}"):
+        read_commonroad(far)
+
+
+def test_a_manoeuvre_file_beyond_the_range_exits_2(tmp_path, capsys):
+    csv = tmp_path / "park.csv"
+    csv.write_text("x,y,direction\n0,0,1\n5,0,1\n2e7,0,-1\n", encoding="utf-8")
+    config = experiment(tmp_path, f'type = "maneuver"\nfile = "{csv}"')
+    message = refused_one_line(capsys, tmp_path, config)
+    assert re.search(rf"park.csv: line 4: x = 20000000.0, y = 0.0 {RANGE}", message), message
+
+
+def _osm(path: Path, second: tuple[str, str] = ("49.0001", "8.4"), extra: str = "") -> Path:
+    """One lanelet 100 of a left way 10 (nodes 1, 2) and a right way 11 (nodes 3, 4);
+    node 2 at ``second`` (lat, lon), node 4 at the same latitude when it is a number."""
+    lat, lon = second
+    try:
+        lat4 = repr(float(lat)) if abs(float(lat)) <= 90 else "49.0001"
+    except ValueError:
+        lat4 = "49.0001"
+    path.write_text(
+        f"""<?xml version='1.0' encoding='UTF-8'?>
+<osm version='0.6'>
+  <node id='1' lat='49.0' lon='8.4' />
+  <node id='2' lat='{lat}' lon='{lon}' />
+  <node id='3' lat='49.0' lon='8.40005' />
+  <node id='4' lat='{lat4}' lon='8.40005' />
+  <way id='10'><nd ref='1'/><nd ref='2'/><tag k='type' v='line_thin'/></way>
+  <way id='11'><nd ref='3'/><nd ref='4'/><tag k='type' v='line_thin'/></way>
+  <relation id='100'><member type='way' ref='10' role='left'/>
+    <member type='way' ref='11' role='right'/><tag k='type' v='lanelet'/>
+    <tag k='subtype' v='road'/><tag k='location' v='urban'/><tag k='one_way' v='yes'/>
+  </relation>{extra}
+</osm>
+""",
+        encoding="utf-8",
+    )
+    return path
+
+
+@pytest.mark.parametrize(
+    ("second", "expected"),
+    [
+        # lanelet2 reads a latitude it cannot parse as 0 (2,700 km south) and says nothing
+        (("abc", "8.4"), r"node 2: lat = 'abc': must be a number of degrees in \[-90, 90\]"),
+        (("49.0001", "nan"), r"node 2: lon = 'nan': must be a number of degrees in \[-180, 180\]"),
+        (("1e300", "8.4"), r"node 2: lat = '1e300': must be a number of degrees in \[-90, 90\]"),
+        # 14,000 km south of the origin after the projection
+        (("-80", "8.4"), r"lanelet 100: centre line vertex \d at y = -1.4\d+e\+07: " + RANGE),
+    ],
+)
+def test_lanelet2_nodes_beyond_the_range_are_refused(tmp_path, second, expected):
+    pytest.importorskip("lanelet2")
+    from utpp.roads.lanelet2 import Lanelet2Error, lanelet2_polyline
+
+    path = _osm(tmp_path / "far.osm", second)
+    with pytest.raises(Lanelet2Error, match=expected) as info:
+        lanelet2_polyline(path, 49.0, 8.4, lanelet_id="100")
+    assert "\n" not in str(info.value)
+
+
+def test_lanelet2_parse_errors_keep_their_first_cause(tmp_path):
+    pytest.importorskip("lanelet2")
+    from utpp.roads.lanelet2 import Lanelet2Error, read_lanelet2
+
+    path = _osm(tmp_path / "dangling.osm")
+    text = path.read_text().replace("ref='11' role='right'", "ref='12' role='right'")
+    path.write_text(text)
+    with pytest.raises(Lanelet2Error) as info:
+        read_lanelet2(path, 49.0, 8.4)
+    message = str(info.value)
+    assert message.startswith("dangling.osm: 2 parse error(s), first: Error reading primitive")
+    assert "Relation has nonexistent member 12" in message and "\n" not in message
