@@ -222,3 +222,108 @@ def test_lanelet2_parse_errors_keep_their_first_cause(tmp_path):
     message = str(info.value)
     assert message.startswith("dangling.osm: 2 parse error(s), first: Error reading primitive")
     assert "Relation has nonexistent member 12" in message and "\n" not in message
+
+
+# -- 6. curvatures and road tables beyond what the compiled road model resolves ---------------
+
+CURVATURE = r"must be in \[-1000, 1000\] 1/m \(a radius of at least 1 mm"
+
+
+@pytest.mark.parametrize(
+    ("shape", "expected"),
+    [
+        ('<arc curvature="1e6"/>', rf"<arc>: attribute 'curvature' = '1e6': {CURVATURE}"),
+        (
+            '<spiral curvStart="0" curvEnd="1e9"/>',
+            rf"<spiral>: attribute 'curvEnd' = '1e9': {CURVATURE}",
+        ),
+        (
+            '<spiral curvStart="-1e300" curvEnd="0"/>',
+            rf"<spiral>: attribute 'curvStart' = '-1e300': {CURVATURE}",
+        ),
+    ],
+)
+def test_opendrive_curvatures_beyond_the_table_are_refused(tmp_path, capsys, shape, expected):
+    path = xodr(tmp_path, shape=shape)
+    with pytest.raises(OpenDriveError, match=expected):
+        read_opendrive(path)
+    config = experiment(tmp_path, f'type = "opendrive"\nfile = "{path}"\nlane_id = -1')
+    assert re.search(expected, refused_one_line(capsys, tmp_path, config))
+
+
+@pytest.mark.parametrize(
+    ("segment", "expected"),
+    [
+        (
+            'type = "arc"\nlength = 100.0\ncurvature = 1e6',
+            rf"\[road.segments\[0\]\] curvature = 1000000.0: {CURVATURE}",
+        ),
+        (
+            'type = "spiral"\nlength = 100.0\ncurv_start = 0.0\ncurv_end = 1e9',
+            rf"\[road.segments\[0\]\] curv_end = 1000000000.0: {CURVATURE}",
+        ),
+    ],
+)
+def test_path_segment_curvatures_beyond_the_table_are_refused(tmp_path, capsys, segment, expected):
+    config = experiment(tmp_path, f'type = "path"\n[[road.segments]]\n{segment}')
+    assert re.search(expected, refused_one_line(capsys, tmp_path, config))
+
+
+def test_segments_refuse_curvatures_beyond_the_table_too():
+    from utpp.roads.segments import ArcSegment, SpiralSegment
+
+    with pytest.raises(ValueError, match=rf"ArcSegment.curv = 1000000.0: {CURVATURE}"):
+        ArcSegment(0.0, 0.0, 0.0, 100.0, 1e6)
+    with pytest.raises(ValueError, match=rf"SpiralSegment.curv_end = -2000.0: {CURVATURE}"):
+        SpiralSegment(0.0, 0.0, 0.0, 100.0, 0.0, -2e3)
+
+
+@pytest.mark.parametrize(
+    ("segments", "expected"),
+    [
+        # 10 km bending at the largest curvature: 1e7 rad of turning, pieces of < 0.5 rad
+        ([("arc", 1e4, 1e3)], r"path of 1 segment \(10000 m\): its road table needs"),
+        # 2,000 km of straight road: a million pieces of 2 m
+        ([("line", 2e6, 0.0)], r"path of 1 segment \(2e\+06 m\): its road table needs"),
+        # a near-arc spiral of 1e6 rad of turning (its curvature changes by 1e-9 1/m)
+        ([("spiral", 1e3, 1e3)], r"turns by 1e\+06 rad"),
+    ],
+)
+def test_a_road_whose_table_would_not_fit_is_refused_quickly(segments, expected):
+    import time
+
+    from utpp.roads.curve import CurveRoad, Path
+    from utpp.roads.files import chain_segments
+    from utpp.roads.table import MAX_PIECES
+
+    pieces = [
+        {"type": "arc", "length": length, "curvature": k}
+        if kind == "arc"
+        else {"type": "spiral", "length": length, "curv_start": k, "curv_end": k - 1e-9}
+        if kind == "spiral"
+        else {"type": "line", "length": length}
+        for kind, length, k in segments
+    ]
+    began = time.perf_counter()
+    with pytest.raises(ValueError, match=expected) as info:
+        CurveRoad(Path(chain_segments((0.0, 0.0, 0.0), pieces)))
+    assert time.perf_counter() - began < 10.0
+    message = str(info.value)
+    assert "\n" not in message
+    if "its road table" in message:
+        assert f"more than {MAX_PIECES:,} pieces" in message
+
+
+def test_a_large_table_within_the_limit_builds_within_the_memory_bound():
+    import resource
+
+    from utpp.roads.curve import CurveRoad, Path
+    from utpp.roads.segments import ArcSegment
+    from utpp.roads.table import MAX_PIECES
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    # 100 m at curvature 1e3: 1e5 rad of turning, about 6 pieces per radian
+    road = CurveRoad(Path((ArcSegment(0.0, 0.0, 0.0, 60.0, 1e3),)))
+    grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024  # MiB
+    assert len(road.table.knots) - 1 <= MAX_PIECES and grown < 1024
+    assert abs(float(road.lateral_offset(np.array([0.001, 0.001])))) < 1e-9  # on the circle

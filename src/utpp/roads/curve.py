@@ -44,7 +44,15 @@ from utpp.kernels.road import RoadTable
 from utpp.roads.base import Lookahead
 from utpp.roads.opendrive import Road as OdrRoad
 from utpp.roads.segments import Segment
-from utpp.roads.table import curve_table, frames, lookahead_points, project_points
+from utpp.roads.table import (
+    MAX_PIECE,
+    MAX_PIECES,
+    RoadTableError,
+    curve_table,
+    frames,
+    lookahead_points,
+    project_points,
+)
 
 __all__ = [
     "FRAME_NAMES",
@@ -102,6 +110,10 @@ class Curve(Protocol):
         ...
 
 
+_MAX_WAYPOINTS = 4 * MAX_PIECES
+"""Most waypoints of the osculating reduction of one road (four per longest table piece at
+the default spacing of 0.5 m)."""
+
 FRAME_NAMES: tuple[str, ...] = ("point", "heading", "curvature", "speed")
 """The quantities of :meth:`CurveBase.frame`, in its order."""
 
@@ -119,6 +131,11 @@ class CurveBase(ABC):
     def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
         """The quantities ``names`` (of :data:`FRAME_NAMES`) at stations ``s``, in order:
         point ``(..., 2)`` [m], heading [rad], curvature [1/m], speed ``|dp/ds|`` [1]."""
+
+    @property
+    def description(self) -> str:
+        """What the curve is, for messages (``"path of 3 segments (120 m)"``)."""
+        return f"{type(self).__name__} ({self.length:.6g} m)"  # type: ignore[attr-defined]  # every curve has a length
 
     def _pick(self, s: ArrayLike, names: tuple[str, ...]) -> list[FloatArray]:
         """``names`` taken from one :meth:`frame` evaluation."""
@@ -232,6 +249,12 @@ class Path(CurveBase):
     def length(self) -> float:
         """Total length [m]."""
         return float(self._starts[-1])
+
+    @property
+    def description(self) -> str:
+        """``path of N segment(s) (LENGTH m)``."""
+        n = len(self.segments)
+        return f"path of {n} segment{'' if n == 1 else 's'} ({self.length:.6g} m)"
 
     def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
         """The named quantities (``point``, ``heading``, ``curvature``, ``speed``) at ``s``,
@@ -464,6 +487,11 @@ class LaneCurve(CurveBase):
             object.__setattr__(self, "closed", bool(closed))
 
     @property
+    def description(self) -> str:
+        """``OpenDRIVE lane ... of road ID (...)``: the lane chain followed."""
+        return f"OpenDRIVE {self.chain}"
+
+    @property
     def start(self) -> float:
         """Road station [m] of curve station 0 (the chain's ``s_start``)."""
         return float(self.chain.s_start)
@@ -589,8 +617,18 @@ class CurveRoad:
             ws = np.linspace(0.0, length, n)
         if self.curve.closed:
             ws = ws[:-1]
+        name = str(getattr(self.curve, "description", type(self.curve).__name__))
+        if len(ws) > _MAX_WAYPOINTS:  # before they are evaluated
+            if length / MAX_PIECE > MAX_PIECES:
+                raise RoadTableError(name, f"{length:.6g} m in pieces of at most {MAX_PIECE:g} m")
+            raise MapError(
+                f"{name}: {len(ws):,} waypoints at waypoint_spacing = {self.waypoint_spacing:g} "
+                f"m, more than {_MAX_WAYPOINTS:,} (make the spacing larger)"
+            )
         wp = self.curve.point(ws)
-        table = curve_table(self.curve, self.lookahead_point, (ws, wp), self.straight_curvature)
+        table = curve_table(
+            self.curve, self.lookahead_point, (ws, wp), self.straight_curvature, name=name
+        )
         object.__setattr__(self, "table", table)
 
     # -- geometry ---------------------------------------------------------------------------

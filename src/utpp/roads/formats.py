@@ -30,6 +30,7 @@ from utpp.roads.keys import (
     MAX_COORDINATE,
     Key,
     coordinate,
+    curvature,
     non_negative,
     object_schema,
     one_of,
@@ -255,11 +256,11 @@ def _route_ids(kind: str) -> Callable[[dict[str, Any], KeyTable], dict[str, Any]
 
 _SEGMENT_KINDS: dict[str, dict[str, Key]] = {
     "line": {"length": Key(float, None, LENGTH)},
-    "arc": {"length": Key(float, None, LENGTH), "curvature": Key(float, None)},
+    "arc": {"length": Key(float, None, LENGTH), "curvature": Key(float, None, curvature)},
     "spiral": {
         "length": Key(float, None, LENGTH),
-        "curv_start": Key(float, None),
-        "curv_end": Key(float, None),
+        "curv_start": Key(float, None, curvature),
+        "curv_end": Key(float, None, curvature),
     },
 }
 

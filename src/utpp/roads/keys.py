@@ -158,10 +158,10 @@ MAX_VARIANCES = (MAX_LENGTH**2, MAX_LENGTH**2, (2.0 * math.pi) ** 2)
 """Largest variances of a pose covariance: ``MAX_LENGTH^2`` [m^2] in x and y, one turn
 squared [rad^2] in yaw."""
 MAX_CURVATURE = 1e3
-"""Largest ``|curvature|`` [1/m] of a road (a radius of 1 mm): the compiled road table
-(:mod:`utpp.roads.table`) resolves a curve to 1e-12 m with pieces of at least 1e-6 m, and a
-tighter bend needs shorter pieces, or so many that no table holds them."""
-CURVATURE_REASON = "a radius of at least 1 mm, what the road table resolves"
+"""Largest ``|curvature|`` [1/m] of a road (a radius of 1 mm, far below any vehicle's): the
+compiled road table (:mod:`utpp.roads.table`) follows a curve within 1e-12 m with pieces of at
+least 1e-6 m, which stops resolving bends near 1e5 1/m; the real maps bend by at most 0.4 1/m."""
+CURVATURE_REASON = "a radius of at least 1 mm; the road table stops resolving bends near 1e5 1/m"
 
 
 def _curvature(v: float) -> str | None:

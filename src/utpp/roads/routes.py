@@ -153,6 +153,13 @@ class ChainedCurve(CurveBase):
         return float(self._offsets[-1])
 
     @property
+    def description(self) -> str:
+        """``route of N pieces (FIRST -> ... -> LAST, LENGTH m)``."""
+        names = list(self.names)
+        shown = " -> ".join(names if len(names) <= 3 else [names[0], "...", names[-1]])
+        return f"route of {len(names)} pieces ({shown}, {self.length:.6g} m)"
+
+    @property
     def closed(self) -> bool:
         return False
 

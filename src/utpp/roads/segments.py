@@ -30,6 +30,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import fresnel
 
+from utpp.roads.keys import curvature
+
 __all__ = [
     "S_TOLERANCE",
     "ArcSegment",
@@ -53,6 +55,9 @@ _CONSTANT_CURVATURE_TOL: Final[float] = 1e-12
 # sqrt(pi / |rate|) [m] bound its rounding error (about 1e-16 times these lengths).
 _FRESNEL_MAX_SHIFT: Final[float] = 1e3
 _FRESNEL_MAX_SCALE: Final[float] = 1e4
+# The largest turning [rad] of a near-arc spiral: a road table (utpp.roads.table) holds at
+# most 2**19 pieces of less than 0.5 rad each, so a record turning more cannot be tracked.
+_MAX_TURN: Final[float] = 2.0**18
 # Gauss-Legendre rule shared by all quadratures of this module.
 _GL_ORDER: Final[int] = 16
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_GL_ORDER)
@@ -114,6 +119,16 @@ def _set_real(obj: object, name: str, unit: str) -> float:
         raise ValueError(f"{owner}.{name} must be finite [{unit}], got {number!r}")
     object.__setattr__(obj, name, number)
     return number
+
+
+def _set_curvature(obj: object, name: str) -> float:
+    """Store ``obj.name`` as a finite curvature [1/m] within the shared range
+    (:data:`utpp.roads.keys.MAX_CURVATURE`) or raise a ValueError naming it."""
+    value = _set_real(obj, name, "1/m")
+    problem = curvature(value)
+    if problem is not None:
+        raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: {problem}")
+    return value
 
 
 def _stack(x: FloatArray, y: FloatArray) -> FloatArray:
@@ -280,7 +295,7 @@ class ArcSegment(Segment):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _set_real(self, "curv", "1/m")
+        _set_curvature(self, "curv")
 
     def _point(self, s: FloatArray) -> FloatArray:
         return _arc_point(self.x0, self.y0, self.heading0, self.curv, s)
@@ -347,11 +362,12 @@ class SpiralSegment(Segment):
     _mode: str = field(init=False, repr=False, compare=False)
     _constant: Segment | None = field(init=False, repr=False, compare=False)
     _panels: int = field(init=False, repr=False, compare=False)
+    _cumulative: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        k0 = _set_real(self, "curv_start", "1/m")
-        k1 = _set_real(self, "curv_end", "1/m")
+        k0 = _set_curvature(self, "curv_start")
+        k1 = _set_curvature(self, "curv_end")
         rate = (k1 - k0) / self.length
         constant: Segment | None = None
         panels = 0
@@ -370,11 +386,19 @@ class SpiralSegment(Segment):
         else:
             mode = "near_arc"
             phase = (abs(k0) + 0.5 * abs(k1 - k0)) * self.length
+            if phase > _MAX_TURN:
+                raise ValueError(
+                    f"SpiralSegment (curv_start = {k0!r}, curv_end = {k1!r}, length = "
+                    f"{self.length!r}) turns by {phase:.3g} rad, more than {_MAX_TURN:.3g} rad "
+                    "(no road table resolves it: its pieces turn by less than 0.5 rad each)"
+                )
             panels = 1 + math.ceil(phase)
         object.__setattr__(self, "_rate", rate)
         object.__setattr__(self, "_mode", mode)
         object.__setattr__(self, "_constant", constant)
         object.__setattr__(self, "_panels", panels)
+        if mode == "near_arc":
+            object.__setattr__(self, "_cumulative", self._near_arc_table())
 
     @property
     def rate(self) -> float:
@@ -403,21 +427,46 @@ class SpiralSegment(Segment):
         y = self.y0 + scale * (sin_phi * d_c + cos_phi * d_s)
         return _stack(x, y)
 
+    def _correction(self, lo: FloatArray, hi: FloatArray) -> FloatArray:
+        """``(..., 2)``: the integral of ``e^{i(theta0 + kappa0 sigma)} (e^{i c sigma^2 / 2}
+        - 1)`` over ``[lo, hi]`` by one 16-point Gauss-Legendre panel."""
+        half = 0.5 * (hi - lo)
+        sigma = (0.5 * (hi + lo))[..., None] + half[..., None] * _GL_X
+        theta = self.heading0 + self.curv_start * sigma
+        q = 0.5 * self._rate * sigma * sigma
+        re = -2.0 * np.sin(0.5 * q) ** 2  # Re(exp(iq) - 1), without cancellation
+        im = np.sin(q)
+        cos_t, sin_t = np.cos(theta), np.sin(theta)
+        return _stack(
+            half * ((cos_t * re - sin_t * im) @ _GL_W), half * ((sin_t * re + cos_t * im) @ _GL_W)
+        )
+
+    def _near_arc_table(self) -> FloatArray:
+        """The correction integral from 0 to each panel break ``j L / panels``, ``(panels +
+        1, 2)``: panels of at most about 1 rad of phase, integrated in chunks (bounded
+        memory)."""
+        n = self._panels
+        width = self.length / n
+        out = np.zeros((n + 1, 2))
+        chunk = 1 << 14
+        total = np.zeros(2)
+        for start in range(0, n, chunk):
+            j = np.arange(start, min(start + chunk, n), dtype=np.float64)
+            part = self._correction(j * width, (j + 1.0) * width)
+            sums = np.cumsum(part, axis=0) + total
+            out[start + 1 : start + 1 + len(j)] = sums
+            total = sums[-1]
+        return out
+
     def _near_arc_point(self, s: FloatArray) -> FloatArray:
+        """The arc of ``curv_start`` plus the correction: its tabulated value at the panel
+        break below ``s`` and one panel from there (the cost of a point does not grow with
+        the spiral's turning)."""
         base = _arc_point(self.x0, self.y0, self.heading0, self.curv_start, s)
-        width = s / self._panels
-        corr_x = np.zeros_like(s)
-        corr_y = np.zeros_like(s)
-        for j in range(self._panels):
-            sigma = width[..., None] * (j + 0.5 * (1.0 + _GL_X))
-            theta = self.heading0 + self.curv_start * sigma
-            q = 0.5 * self._rate * sigma * sigma
-            re = -2.0 * np.sin(0.5 * q) ** 2  # Re(exp(iq) - 1), without cancellation
-            im = np.sin(q)
-            cos_t, sin_t = np.cos(theta), np.sin(theta)
-            corr_x += 0.5 * width * ((cos_t * re - sin_t * im) @ _GL_W)
-            corr_y += 0.5 * width * ((sin_t * re + cos_t * im) @ _GL_W)
-        return base + _stack(corr_x, corr_y)
+        width = self.length / self._panels
+        j = np.clip(np.floor(s / width), 0, self._panels - 1).astype(np.intp)
+        lo = j * width
+        return base + self._cumulative[j] + self._correction(lo, s)
 
     def _heading(self, s: FloatArray) -> FloatArray:
         if self._constant is not None:

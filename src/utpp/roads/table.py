@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import MapError
 from utpp.kernels.codes import LookaheadPoint, RoadKind
 from utpp.kernels.road import (
     RoadTable,
@@ -30,7 +31,9 @@ from utpp.kernels.road import (
 
 __all__ = [
     "MAX_PIECE",
+    "MAX_PIECES",
     "TOLERANCE",
+    "RoadTableError",
     "build_table",
     "circle_table",
     "curve_table",
@@ -48,6 +51,13 @@ quarter points of every piece (or 16 ulp of the coordinates where they exceed ab
 the rounding of the evaluation itself)."""
 MAX_PIECE: Final[float] = 2.0
 """Longest piece [m] of station."""
+MAX_PIECES: Final[int] = 1 << 19
+"""Most pieces of one table (524,288: 1,000 km of straight road, or a road turning by
+2.6e5 rad; building one takes about 420 MB at its peak and the table keeps 80 MB)."""
+_TURN_PER_PIECE: Final[float] = 0.5
+"""More than any piece turns [rad] (at the largest curvature, 1e3 1/m, a piece within
+:data:`TOLERANCE` turns by about 0.18 rad): the turning of a road over this bounds its pieces
+from below."""
 _MIN_PIECE: Final[float] = 1e-6
 _KINK_POSITION: Final[float] = 1e-9  # [m] a jump of position larger than this starts a span
 _KINK_TANGENT: Final[float] = 1e-9  # [rad] a turn of the tangent larger than this, too
@@ -126,8 +136,25 @@ def _pieces(curve: object, lo: FloatArray, hi: FloatArray, last: NDArray[np.bool
     return np.concatenate((cx, cy), axis=1)
 
 
+class RoadTableError(MapError):
+    """A road whose compiled table would exceed :data:`MAX_PIECES` pieces."""
+
+    def __init__(self, name: str, reason: str) -> None:
+        super().__init__(
+            f"{name}: its road table needs more than {MAX_PIECES:,} pieces ({reason}); the "
+            f"compiled model follows a road within {TOLERANCE:g} m with pieces of at most "
+            f"{MAX_PIECE:g} m, shorter where it bends, and a table is bounded to about 420 MB "
+            "while it is built: split the road, or check its lengths and curvatures"
+        )
+
+
+def _too_many(name: str, count: float, reason: str) -> None:
+    if count > MAX_PIECES:
+        raise RoadTableError(name, reason)
+
+
 def _subdivide(
-    curve: object, breaks: FloatArray
+    curve: object, breaks: FloatArray, name: str = "road"
 ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
     """Pieces of every analytic stretch between consecutive ``breaks``, all stretches at
     once: at most :data:`MAX_PIECE` long, each halved while its quarter points miss the exact
@@ -137,7 +164,10 @@ def _subdivide(
     a, b = breaks[:-1], breaks[1:]
     keep = b > a
     a, b = a[keep], b[keep]
-    counts = np.maximum(1, np.ceil((b - a) / MAX_PIECE).astype(np.int64))
+    length = float(np.sum(b - a))
+    ideal = np.maximum(1.0, np.ceil((b - a) / MAX_PIECE))
+    _too_many(name, float(np.sum(ideal)), f"{length:.6g} m in pieces of at most {MAX_PIECE:g} m")
+    counts = ideal.astype(np.int64)
     stretch = np.repeat(np.arange(len(a)), counts)
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     k = np.arange(len(stretch)) - first[stretch]
@@ -147,6 +177,15 @@ def _subdivide(
     last = k == counts[stretch] - 1
     t = np.array([0.25, 0.5, 0.75])
     eps = np.finfo(np.float64).eps
+    # the turning of each piece (its curvature at the middle over its length) bounds the
+    # count from below before any point is evaluated
+    bend = np.abs(curve.curvature(0.5 * (lo + hi))) * (hi - lo)  # type: ignore[attr-defined]  # a Curve
+    _too_many(
+        name,
+        float(np.sum(np.maximum(1.0, np.ceil(bend / _TURN_PER_PIECE)))),
+        f"it turns by about {float(np.sum(bend)):.3g} rad, at most {_TURN_PER_PIECE:g} rad per "
+        "piece",
+    )
     for _ in range(40):
         rows = _pieces(curve, lo, hi, last)
         h = hi - lo
@@ -161,6 +200,7 @@ def _subdivide(
         mid = 0.5 * (lo[bad] + hi[bad])
         # split each bad piece [lo, hi] into [lo, mid] and [mid, hi], keeping the order
         reps = np.where(bad, 2, 1)
+        _too_many(name, len(lo) + int(np.count_nonzero(bad)), "where it is halved to tolerance")
         new_lo = np.repeat(lo, reps)
         new_hi = np.repeat(hi, reps)
         new_last = np.repeat(last, reps)
@@ -178,6 +218,7 @@ def curve_table(
     mode: str = "exact",
     waypoints: tuple[FloatArray, FloatArray] | None = None,
     straight_curvature: float = 1e-4,
+    name: str = "road",
 ) -> RoadTable:
     """The compiled model of a centre line with ``length``, ``closed``, ``derivatives(s)``
     and ``breakpoints()`` (:class:`utpp.roads.curve.Curve`).
@@ -191,11 +232,18 @@ def curve_table(
         Waypoints of the osculating reduction (default: none needed for exact).
     straight_curvature : float
         Menger curvature [1/m] below which the osculating reduction uses a line.
+    name : str
+        What the road is, for messages (``"OpenDRIVE road 1, lane -1"``).
+
+    Raises
+    ------
+    RoadTableError
+        A MapError naming the road, before the table grows past :data:`MAX_PIECES` pieces.
     """
     length = float(curve.length)
     breaks = np.unique(np.clip(np.asarray(curve.breakpoints(), dtype=np.float64), 0.0, length))
     breaks = np.union1d(breaks, [0.0, length])
-    lo, _, coef, worst = _subdivide(curve, breaks)
+    lo, _, coef, worst = _subdivide(curve, breaks, name)
     knots = np.concatenate([lo, [length]])
     coef = np.ascontiguousarray(coef)
     h = np.diff(knots)
