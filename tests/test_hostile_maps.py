@@ -117,6 +117,45 @@ def test_opendrive_positions_beyond_the_range_are_refused(tmp_path, kwargs, expe
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.parametrize(
+    ("shape", "geometry", "expected"),
+    [
+        # the polynomial's own coefficients put the road beyond the range
+        (
+            '<paramPoly3 aU="1e300" bU="1" cU="0" dU="0" aV="0" bV="0" cV="0" dV="0" '
+            'pRange="arcLength"/>',
+            's="0" x="0" y="0" hdg="0" length="100"',
+            r"OpenDRIVE lane -1 of road 1 \(laneSection\[0\], s = 0 to 100 m\): the road reaches "
+            rf"x = 1e\+300 at station 0 m: {RANGE}",
+        ),
+        # 1e10 u^3: a bend of 1e5 1/m and more, with the lane 1.75 m to its side (before: the
+        # table halved every piece at the noise of the poly3's inversion, for minutes)
+        (
+            '<poly3 a="0" b="0" c="0" d="1e10"/>',
+            's="0" x="0" y="0" hdg="0" length="100"',
+            r"the compiled road misses the curve by .* m at station .* m, more than 1e-06 m",
+        ),
+        # every bend of the record rounded away at a heading of 1e300 rad
+        (
+            '<arc curvature="0.01"/>',
+            's="0" x="0" y="0" hdg="1e300" length="100"',
+            r"attribute 'hdg' = '1e300': must be in \[-10000, 10000\] rad",
+        ),
+    ],
+)
+def test_opendrive_records_whose_road_cannot_be_followed_exit_2_quickly(
+    tmp_path, capsys, shape, geometry, expected
+):
+    import time
+
+    path = xodr(tmp_path, shape=shape, geometry=geometry)
+    config = experiment(tmp_path, f'type = "opendrive"\nfile = "{path}"\nlane_id = -1')
+    began = time.perf_counter()
+    message = refused_one_line(capsys, tmp_path, config)
+    assert time.perf_counter() - began < 30.0
+    assert re.search(expected, message), message
+
+
 def test_opendrive_beyond_the_range_exits_2_in_one_line(tmp_path, capsys):
     path = xodr(tmp_path, geometry='s="0" x="1e300" y="0" hdg="0" length="100"')
     config = experiment(tmp_path, f'type = "opendrive"\nfile = "{path}"\nlane_id = -1')

@@ -21,9 +21,11 @@ import numpy as np
 
 __all__ = [
     "CURVATURE_REASON",
+    "HEADING",
     "LENGTH",
     "MAX_COORDINATE",
     "MAX_CURVATURE",
+    "MAX_HEADING",
     "MAX_LENGTH",
     "MAX_SPEED",
     "MAX_VARIANCES",
@@ -157,6 +159,14 @@ SPEED: Check = within(
 MAX_VARIANCES = (MAX_LENGTH**2, MAX_LENGTH**2, (2.0 * math.pi) ** 2)
 """Largest variances of a pose covariance: ``MAX_LENGTH^2`` [m^2] in x and y, one turn
 squared [rad^2] in yaw."""
+MAX_HEADING = 1e4
+"""Largest ``|heading|`` [rad] of a map record's start (1,600 turns): a record's heading is
+its start heading plus ``curvature * s``, which float64 resolves to 2e-12 rad there (at 1e300
+rad every bend of the record rounded away)."""
+HEADING: Check = within(
+    -MAX_HEADING, MAX_HEADING, "rad", "float64 resolves 2e-12 rad there, the bends of a record"
+)
+"""Check: a heading [rad] in ``[-1e4, 1e4]``."""
 MAX_CURVATURE = 1e3
 """Largest ``|curvature|`` [1/m] of a road (a radius of 1 mm, far below any vehicle's): the
 compiled road table (:mod:`utpp.roads.table`) follows a curve within 1e-12 m with pieces of at

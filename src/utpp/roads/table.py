@@ -28,6 +28,7 @@ from utpp.kernels.road import (
     plain_target,
     project,
 )
+from utpp.roads.keys import coordinate, first_outside
 
 __all__ = [
     "MAX_PIECE",
@@ -59,6 +60,10 @@ _TURN_PER_PIECE: Final[float] = 0.5
 :data:`TOLERANCE` turns by about 0.18 rad): the turning of a road over this bounds its pieces
 from below."""
 _MIN_PIECE: Final[float] = 1e-6
+_STALLED: Final[float] = 0.25  # a halved piece whose error is not below this share of its
+# parent's (a smooth piece's falls 64-fold, h^6) is not halved again
+_TURN_START: Final[float] = 1.0  # [rad] most turning of a piece when the halving starts
+_WORST: Final[float] = 1e-6  # [m] largest error of a table that is kept
 _KINK_POSITION: Final[float] = 1e-9  # [m] a jump of position larger than this starts a span
 _KINK_TANGENT: Final[float] = 1e-9  # [rad] a turn of the tangent larger than this, too
 
@@ -153,14 +158,29 @@ def _too_many(name: str, count: float, reason: str) -> None:
         raise RoadTableError(name, reason)
 
 
+def _check_reach(name: str, lo: FloatArray, rows: FloatArray) -> None:
+    """The start of every piece within the shared coordinate range (``|x|, |y| <= 1e7`` m,
+    :data:`utpp.roads.keys.MAX_COORDINATE`): whatever record put the road beyond it (a
+    polynomial's coefficients, an offset), it is refused here, naming the station."""
+    bad = first_outside(rows[:, [0, 6]], coordinate)
+    if bad is not None:
+        index, value, problem = bad
+        raise MapError(
+            f"{name}: the road reaches {'xy'[index % 2]} = {value:.6g} at station "
+            f"{float(lo[index // 2]):.6g} m: {problem}"
+        )
+
+
 def _subdivide(
     curve: object, breaks: FloatArray, name: str = "road"
 ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
     """Pieces of every analytic stretch between consecutive ``breaks``, all stretches at
     once: at most :data:`MAX_PIECE` long, each halved while its quarter points miss the exact
     curve by more than :data:`TOLERANCE` (or 16 ulp of the coordinates where they are large:
-    the rounding of the evaluation itself). Returns the piece starts, ends, coefficient rows
-    and the largest error."""
+    the rounding of the evaluation itself) and the last halving cut its error (a curve
+    evaluated with noise above the tolerance, such as a poly3 whose parameter inversion
+    loses digits, keeps pieces at that noise instead of halving them to 1e-6 m). Returns
+    the piece starts, ends, coefficient rows and the largest error."""
     a, b = breaks[:-1], breaks[1:]
     keep = b > a
     a, b = a[keep], b[keep]
@@ -186,15 +206,28 @@ def _subdivide(
         f"it turns by about {float(np.sum(bend)):.3g} rad, at most {_TURN_PER_PIECE:g} rad per "
         "piece",
     )
+    # pieces that turn by more than a radian are cut into equal parts of at most one before
+    # halving starts (no map bends that tightly in 2 m: their tables are unchanged), so the
+    # halving below sees every piece where its error falls with its length
+    split = np.maximum(1, np.ceil(bend / _TURN_START)).astype(np.int64)
+    if np.any(split > 1):
+        lo, hi, last = _cut(lo, hi, last, split)
+    before = np.full(len(lo), np.inf)  # the error of each piece's parent
+    err = np.zeros(len(lo))
     for _ in range(40):
         rows = _pieces(curve, lo, hi, last)
+        _check_reach(name, lo, rows)
         h = hi - lo
         exact = curve.derivatives((lo[:, None] + t * h[:, None]).reshape(-1))[0]
         exact = exact.reshape(len(lo), 3, 2)
         approx = np.stack((_horner(rows[:, None, 0:6], t), _horner(rows[:, None, 6:12], t)), -1)
         err = np.max(np.hypot(*np.moveaxis(exact - approx, -1, 0)), axis=1)
         tol = np.maximum(TOLERANCE, 16.0 * eps * np.max(np.abs(exact), axis=(1, 2)))
-        bad = (err > tol) & (h > 2.0 * _MIN_PIECE)
+        # a piece whose error halving did not cut (a smooth piece's falls 64-fold) is at the
+        # noise of the curve's own evaluation: halving it further only multiplies pieces
+        # (only below _WORST: a larger error is halved on, to _MIN_PIECE if need be)
+        converging = (err < _STALLED * before) | (err > _WORST)
+        bad = (err > tol) & (h > 2.0 * _MIN_PIECE) & converging
         if not np.any(bad):
             break
         mid = 0.5 * (lo[bad] + hi[bad])
@@ -204,13 +237,36 @@ def _subdivide(
         new_lo = np.repeat(lo, reps)
         new_hi = np.repeat(hi, reps)
         new_last = np.repeat(last, reps)
+        before = np.repeat(err, reps)  # a piece kept whole keeps its own: it stays whole
         at = np.cumsum(reps) - 1  # index of the second half (or the piece itself)
         second = at[bad]
         new_lo[second] = mid
         new_hi[second - 1] = mid
         new_last[second - 1] = False
         lo, hi, last = new_lo, new_hi, new_last
-    return lo, hi, rows, float(np.max(err))
+    worst = int(np.argmax(err))
+    if err[worst] > _WORST:
+        raise MapError(
+            f"{name}: the compiled road misses the curve by {float(err[worst]):.3g} m at "
+            f"station {float(lo[worst] + 0.5 * (hi[worst] - lo[worst])):.6g} m, more than "
+            f"{_WORST:g} m: the geometry there is not smooth enough to follow (a bend far "
+            "tighter than its record's curvature says, or a lane folded over itself)"
+        )
+    return lo, hi, rows, float(err[worst])
+
+
+def _cut(
+    lo: FloatArray, hi: FloatArray, last: NDArray[np.bool_], parts: NDArray[np.int64]
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Each piece ``[lo, hi]`` cut into ``parts`` equal pieces (``last`` kept on the last)."""
+    piece = np.repeat(np.arange(len(lo)), parts)
+    first = np.concatenate(([0], np.cumsum(parts)[:-1]))
+    k = np.arange(len(piece)) - first[piece]
+    width = (hi - lo)[piece] / parts[piece]
+    end = k == parts[piece] - 1
+    new_lo = lo[piece] + k * width
+    new_hi = np.where(end, hi[piece], new_lo + width)
+    return new_lo, new_hi, end & last[piece]
 
 
 def curve_table(

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, BinaryIO, Final
 import defusedxml.ElementTree as SafeET
 from defusedxml import DefusedXmlException, DTDForbidden, EntitiesForbidden
 
-from utpp.roads.keys import LENGTH, STATION, Check, coordinate, curvature
+from utpp.roads.keys import HEADING, LENGTH, STATION, Check, coordinate, curvature
 from utpp.roads.opendrive.checks import metres
 from utpp.roads.opendrive.records import (
     LENGTH_ROUNDING,
@@ -259,7 +259,7 @@ def _parse_geometry(element: Element, where: str) -> GeometryRecord:
     where = f"{where} <{kind}>"
     shape = shapes[0]
     s = _number(element, "s", where, check=STATION)
-    pose = _numbers(element, ("x", "y", "hdg"), where, (coordinate, coordinate))
+    pose = _numbers(element, ("x", "y", "hdg"), where, (coordinate, coordinate, HEADING))
     length = _number(element, "length", where, positive=True, check=LENGTH)
     try:
         return GeometryRecord(s, _make_segment(kind, shape, pose, length, where))
