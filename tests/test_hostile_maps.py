@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from utpp.cli import main
+from utpp.errors import MapError
 from utpp.roads.commonroad import CommonRoadError, read_commonroad
 from utpp.roads.opendrive import OpenDriveError, read_opendrive
 
@@ -366,3 +367,76 @@ def test_a_large_table_within_the_limit_builds_within_the_memory_bound():
     grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024  # MiB
     assert len(road.table.knots) - 1 <= MAX_PIECES and grown < 1024
     assert abs(float(road.lateral_offset(np.array([0.001, 0.001])))) < 1e-9  # on the circle
+
+
+# -- 13. an explicit route drives its lanes in their direction of travel, as route_to does -----
+
+
+def two_roads(tmp_path: Path, rule: str = "") -> Path:
+    """Roads 1 (x 0..100) and 2 (x 100..200), 1's end linked to 2's start; lanes -1 and 1,
+    each linked to the same lane of the other road. ``rule``: the roads' rule attribute."""
+
+    def road(rid: str, x: float, link: str) -> str:
+        lanes = "".join(
+            f'<{side}><lane id="{k}" type="driving"><link>{link_lane(k)}</link>'
+            f'<width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane></{side}>'
+            for side, k in (("left", 1), ("right", -1))
+        )
+        return (
+            f'<road id="{rid}" length="100" junction="-1" {rule}><link>{link}</link>'
+            f'<planView><geometry s="0" x="{x}" y="0" hdg="0" length="100"><line/></geometry>'
+            f'</planView><lanes><laneSection s="0">{lanes}'
+            '<center><lane id="0" type="none"/></center></laneSection></lanes></road>'
+        )
+
+    def link_lane(k: int) -> str:
+        return f'<predecessor id="{k}"/><successor id="{k}"/>'
+
+    text = (
+        '<?xml version="1.0"?><OpenDRIVE><header revMajor="1" revMinor="6"/>'
+        + road("1", 0.0, '<successor elementType="road" elementId="2" contactPoint="start"/>')
+        + road("2", 100.0, '<predecessor elementType="road" elementId="1" contactPoint="end"/>')
+        + "</OpenDRIVE>"
+    )
+    path = tmp_path / "two.xodr"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_an_explicit_route_against_its_lanes_direction_is_refused(tmp_path, capsys):
+    from utpp.roads.opendrive import RouteNetwork
+
+    routes = RouteNetwork(read_opendrive(two_roads(tmp_path)))
+    with pytest.raises(MapError) as info:
+        routes.route(["2", "1"], -1)
+    assert str(info.value) == (
+        "route: lane -1 of road 2 is driven in +s (right of the centre line, right-hand "
+        "traffic), but road 1 is linked to the start of road 2: the route would drive the "
+        "lane against its direction of travel; give lane_id = 1 (the lane driven toward "
+        "road 1) or the roads in driving order"
+    )
+    # the lanes driven their way, and route_to agrees with route
+    assert [leg.forward for leg in routes.route(["2", "1"], 1)] == [False, False]
+    assert [leg.forward for leg in routes.route(["1", "2"], -1)] == [True, True]
+    assert routes.shortest_route("2", 1, "1") == routes.route(["2", "1"], 1)
+    assert routes.shortest_route("1", -1, "2") == routes.route(["1", "2"], -1)
+    config = experiment(
+        tmp_path,
+        f'type = "opendrive"\nfile = "{tmp_path / "two.xodr"}"\nlane_id = -1\nroute = ["2", "1"]',
+    )
+    assert "against its direction of travel" in refused_one_line(capsys, tmp_path, config)
+
+
+def test_left_hand_traffic_roads_drive_their_left_lanes_forward(tmp_path):
+    from utpp.roads.opendrive import RouteNetwork
+
+    routes = RouteNetwork(read_opendrive(two_roads(tmp_path, rule='rule="LHT"')))
+    assert [leg.forward for leg in routes.route(["1", "2"], 1)] == [True, True]
+    assert [leg.forward for leg in routes.route(["2", "1"], -1)] == [False, False]
+    assert routes.shortest_route("2", -1, "1") == routes.route(["2", "1"], -1)
+    with pytest.raises(MapError, match=r"left of the centre line, left-hand traffic"):
+        routes.route(["2", "1"], 1)
+    path = tmp_path / "bad_rule.xodr"
+    path.write_text((tmp_path / "two.xodr").read_text().replace('"LHT"', '"left"', 1))
+    with pytest.raises(OpenDriveError, match=r"road 1: attribute 'rule' must be RHT or LHT"):
+        read_opendrive(path)

@@ -202,6 +202,12 @@ def parse_road(element: Element, index: int, file: str) -> Road:
     if abs(geometries[-1].end_s - length) > LENGTH_ROUNDING:  # within length_tolerance
         declared, length = length, geometries[-1].end_s
     lane_offsets, lane_sections = _parse_lanes(element, where)
+    rule = element.get("rule", "RHT")
+    if rule not in ("RHT", "LHT"):
+        raise OpenDriveError(
+            f"{where}: attribute 'rule' must be RHT or LHT (right- or left-hand traffic), "
+            f"got {rule!r}"
+        )
     link = _child(element, "link")
     try:
         return Road(
@@ -215,6 +221,7 @@ def parse_road(element: Element, index: int, file: str) -> Road:
             lane_sections=lane_sections,
             predecessor=_parse_link(_child(link, "predecessor"), f"{where}: link <predecessor>"),
             successor=_parse_link(_child(link, "successor"), f"{where}: link <successor>"),
+            rule=rule,
         )
     except ValueError as exc:
         raise OpenDriveError(f"{where}: {exc}") from None

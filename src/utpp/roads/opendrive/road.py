@@ -56,6 +56,10 @@ class Road(LaneLinks, RoadChecks):
     declared_length : float or None
         The file's ``length`` attribute [m] where it differs from ``length`` (the end of the
         planView, used instead; reported as a ``length mismatch``); None otherwise.
+    rule : {"RHT", "LHT"}
+        The road's traffic rule (attribute ``rule``, right-hand traffic by default): under
+        RHT the lanes right of the centre line (ids < 0) are driven in increasing ``s``,
+        under LHT those left of it (:meth:`travels_forward`).
 
     Raises
     ------
@@ -80,6 +84,7 @@ class Road(LaneLinks, RoadChecks):
     predecessor: RoadLink | None
     successor: RoadLink | None
     declared_length: float | None = None
+    rule: str = "RHT"
 
     _geometry_starts: FloatArray = field(init=False, repr=False, compare=False)
     _section_starts: FloatArray = field(init=False, repr=False, compare=False)
@@ -89,7 +94,14 @@ class Road(LaneLinks, RoadChecks):
     _backward: tuple[dict[int, int], ...] = field(init=False, repr=False, compare=False)
     _discontinuities: tuple[Discontinuity, ...] = field(init=False, repr=False, compare=False)
 
+    def travels_forward(self, lane_id: int) -> bool:
+        """Whether lane ``lane_id`` is driven in increasing ``s`` under the road's
+        :attr:`rule` (the lane's ``direction`` attribute of OpenDRIVE 1.7 is not read)."""
+        return (lane_id < 0) == (self.rule == "RHT")
+
     def __post_init__(self) -> None:
+        if self.rule not in ("RHT", "LHT"):
+            raise ValueError(f"Road.rule must be 'RHT' or 'LHT', got {self.rule!r}")
         if not (math.isfinite(self.length) and self.length > 0.0):
             raise ValueError(f"Road.length must be > 0 m, got {self.length!r}")
         if not self.geometries:

@@ -163,19 +163,41 @@ class RouteNetwork:
         return out
 
     def start_direction(self, road_id: str, lane_id: int, following: str | None) -> bool:
-        """Whether a route starting on ``road_id`` drives it in increasing ``s``: towards
-        the end linked to ``following`` if given and linked at one end only, otherwise by
-        the lane's side (right-hand traffic: lanes right of the centre, ids < 0, forward)."""
+        """Whether a route starting in lane ``lane_id`` of ``road_id`` drives the road in
+        increasing ``s``: the lane's direction of travel (:meth:`Road.travels_forward`: under
+        right-hand traffic the lanes right of the centre, ids < 0, forward), for ``route_to``
+        and an explicit route alike.
+
+        Raises
+        ------
+        RouteError
+            When the next road of an explicit route (``following``) is linked only to the
+            end the lane drives away from: the route would drive the lane against its
+            direction of travel.
+        """
         road = self._road(road_id)
+        if isinstance(lane_id, str) or lane_id == 0:
+            return True  # refused by leg(): a route follows a lane by its links
+        forward = road.travels_forward(lane_id)
         if following is not None:
             ends = [
                 fwd
                 for fwd in (True, False)
                 if following in {r.id for r, _ in self._next_roads(road, fwd)}
             ]
-            if len(ends) == 1:
-                return ends[0]
-        return not (isinstance(lane_id, int) and lane_id > 0)
+            if ends == [not forward]:
+                side = "right" if lane_id < 0 else "left"
+                rule = "right-hand" if road.rule == "RHT" else "left-hand"
+                end = "end" if ends[0] else "start"
+                raise RouteError(
+                    f"route: lane {lane_id} of road {road_id} is driven in "
+                    f"{'+s' if forward else '-s'} ({side} of the centre line, {rule} traffic), "
+                    f"but road {following} is linked to the {end} of road {road_id}: the "
+                    "route would drive the lane against its direction of travel; give "
+                    f"lane_id = {-lane_id} (the lane driven toward road {following}) or the "
+                    "roads in driving order"
+                )
+        return forward
 
     def route(self, road_ids: Sequence[str], lane_id: int) -> tuple[RouteLeg, ...]:
         """The legs of a route through the roads ``road_ids`` in driving order, starting in
