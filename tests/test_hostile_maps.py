@@ -440,3 +440,43 @@ def test_left_hand_traffic_roads_drive_their_left_lanes_forward(tmp_path):
     path.write_text((tmp_path / "two.xodr").read_text().replace('"LHT"', '"left"', 1))
     with pytest.raises(OpenDriveError, match=r"road 1: attribute 'rule' must be RHT or LHT"):
         read_opendrive(path)
+
+
+# -- CommonRoad lanelets that make no road -----------------------------------------------------
+
+
+def _straight(x0: float, x1: float) -> tuple[list, list]:
+    xs = np.linspace(x0, x1, 5)
+    return [(float(x), 1.0) for x in xs], [(float(x), -1.0) for x in xs]
+
+
+def test_a_dangling_commonroad_link_is_refused(tmp_path):
+    left, right = _straight(0.0, 10.0)
+    path = _commonroad(tmp_path / "dangling.xml", [("1", left, right, ["7"])])
+    with pytest.raises(CommonRoadError) as info:
+        read_commonroad(path)
+    assert str(info.value) == (
+        "dangling.xml: lanelet 1: <successor ref='7'>: the file has no lanelet 7 (lanelets: 1)"
+    )
+
+
+def test_a_self_intersecting_commonroad_lanelet_is_refused(tmp_path):
+    # a loop: the centre line crosses itself between its vertices 0-1 and 3-4
+    centre = [(0.0, 0.0), (10.0, 0.0), (10.0, 5.0), (5.0, 5.0), (5.0, -5.0)]
+    left = [(x, y + 0.1) for x, y in centre]
+    right = [(x, y - 0.1) for x, y in centre]
+    path = _commonroad(tmp_path / "loop.xml", [("3", left, right, [])])
+    with pytest.raises(
+        CommonRoadError,
+        match=r"^loop.xml: lanelet 3: its centre line crosses "
+        r"itself: piece 0 \(vertices 0-1\) and piece 3 \(vertices 3-4\) meet at "
+        r"\(5, 0\)",
+    ):
+        read_commonroad(path)
+
+
+def test_the_bundled_commonroad_files_have_no_dangling_links_or_crossings():
+    from utpp.sim.examples import MAPS
+
+    for path in sorted((MAPS / "commonroad").glob("*.xml")):
+        assert read_commonroad(path).ids

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from utpp.errors import MapError, RouteError
 from utpp.roads.curve import Polyline
-from utpp.roads.joins import join_polylines
+from utpp.roads.joins import first_crossing, join_polylines
 from utpp.roads.keys import coordinate
 
 if TYPE_CHECKING:
@@ -101,6 +101,18 @@ class CommonRoadNetwork:
             if lanelet.id in index:
                 raise CommonRoadError(f"{self.path.name}: duplicate lanelet id {lanelet.id!r}")
             index[lanelet.id] = lanelet
+        for lanelet in self.lanelets:
+            for tag, refs in (
+                ("predecessor", lanelet.predecessors),
+                ("successor", lanelet.successors),
+            ):
+                missing = next((r for r in refs if r not in index), None)
+                if missing is not None:
+                    listed = ", ".join(index) if len(index) <= 20 else f"{len(index)} of them"
+                    raise CommonRoadError(
+                        f"{self.path.name}: lanelet {lanelet.id}: <{tag} ref={missing!r}>: the "
+                        f"file has no lanelet {missing} (lanelets: {listed})"
+                    )
         object.__setattr__(self, "_index", index)
 
     @property
@@ -164,7 +176,9 @@ def read_commonroad(path: str | os.PathLike[str]) -> CommonRoadNetwork:
     CommonRoadError
         For XML that is not well formed or holds a DTD or entity, a ``<lanelet>`` without an
         id, a bound that is missing or has fewer than 2 points, a coordinate that is not a
-        finite number within ``[-1e7, 1e7]`` m, or bounds with different vertex counts.
+        finite number within ``[-1e7, 1e7]`` m, bounds with different vertex counts, a
+        centre line that crosses itself, or a ``<predecessor ref>`` / ``<successor ref>``
+        naming no lanelet of the file (each naming the lanelet).
     """
     p = Path(path)
     try:
@@ -206,7 +220,16 @@ def _lanelet(element: Element, index: int, file: str) -> CommonRoadLanelet:
                 raise CommonRoadError(f"{where}: {tag}[{j}]: attribute 'ref' missing")
             refs.append(ref)
         links[tag] = tuple(refs)
-    return CommonRoadLanelet(lanelet_id, left, right, links["predecessor"], links["successor"])
+    lanelet = CommonRoadLanelet(lanelet_id, left, right, links["predecessor"], links["successor"])
+    crossing = first_crossing(lanelet.center)
+    if crossing is not None:
+        i, j, (x, y) = crossing
+        raise CommonRoadError(
+            f"{where}: its centre line crosses itself: piece {i} (vertices {i}-{i + 1}) and "
+            f"piece {j} (vertices {j}-{j + 1}) meet at ({x:.6g}, {y:.6g}) (a road that runs "
+            "into itself has no direction to follow there)"
+        )
+    return lanelet
 
 
 def _bound(element: Element, tag: str, where: str) -> FloatArray:

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.errors import RouteError
 
-__all__ = ["JOINT_TOLERANCE", "join_polylines"]
+__all__ = ["JOINT_TOLERANCE", "first_crossing", "join_polylines"]
 
 FloatArray = NDArray[np.float64]
 
@@ -62,3 +62,47 @@ def join_polylines(
             v = v[1:]
         out.append(v)
     return np.concatenate(out, axis=0)
+
+
+def first_crossing(points: ArrayLike) -> tuple[int, int, FloatArray] | None:
+    """The first pair of pieces of a polyline ``(n, 2)`` that meet other than at a shared
+    vertex: ``(i, j, point)`` with ``i < j`` the pieces (piece ``i`` joins vertices ``i`` and
+    ``i + 1``) and the point where they meet; None for a simple polyline. Consecutive pieces
+    are not compared (they share a vertex); pieces that touch or overlap count as meeting.
+    Compared in blocks of rows, so the memory stays bounded for long polylines."""
+    p = np.asarray(points, dtype=np.float64)
+    a, b = p[:-1], p[1:]
+    n = len(a)
+    if n < 3:
+        return None
+    d = b - a
+    block = max(1, 4_000_000 // n)
+    for start in range(0, n, block):
+        i = np.arange(start, min(start + block, n))[:, None]
+        j = np.arange(n)[None, :]
+
+        # orientations of each piece's ends against the other piece's line
+        def cross(o: FloatArray, u: FloatArray, q: FloatArray) -> FloatArray:
+            return u[..., 0] * (q[..., 1] - o[..., 1]) - u[..., 1] * (q[..., 0] - o[..., 0])
+
+        ai, di, aj, bj, dj = a[i], d[i], a[j], b[j], d[j]
+        o1, o2 = cross(ai, di, aj), cross(ai, di, bj)
+        o3, o4 = cross(aj, dj, ai), cross(aj, dj, b[i])
+        meet = (o1 * o2 <= 0.0) & (o3 * o4 <= 0.0) & (j > i + 1)
+        # collinear pieces meet only where their extents overlap
+        collinear = (o1 == 0.0) & (o2 == 0.0)
+        if np.any(collinear & meet):
+            lo_i, hi_i = np.minimum(ai, b[i]), np.maximum(ai, b[i])
+            lo_j, hi_j = np.minimum(aj, bj), np.maximum(aj, bj)
+            overlap = np.all((lo_i <= hi_j) & (lo_j <= hi_i), axis=-1)
+            meet &= ~collinear | overlap
+        if p.shape[0] > 3 and np.allclose(p[0], p[-1]):
+            meet[:, :] &= ~((i == 0) & (j == n - 1))  # a closed polyline's seam
+        if np.any(meet):
+            r, c = np.argwhere(meet)[0]
+            k, m = int(i[r, 0]), int(c)
+            denom = float(d[k, 0] * d[m, 1] - d[k, 1] * d[m, 0])
+            w = a[m] - a[k]
+            t = 0.0 if denom == 0.0 else float(w[0] * d[m, 1] - w[1] * d[m, 0]) / denom
+            return k, m, a[k] + np.clip(t, 0.0, 1.0) * d[k]
+    return None
