@@ -480,3 +480,54 @@ def test_the_bundled_commonroad_files_have_no_dangling_links_or_crossings():
 
     for path in sorted((MAPS / "commonroad").glob("*.xml")):
         assert read_commonroad(path).ids
+
+
+# -- a lane that ends where a lane section starts is evaluated at its end in its own section ---
+
+LANE_END = """<?xml version="1.0"?>
+<OpenDRIVE><header revMajor="1" revMinor="6"/>
+<road id="1" length="100" junction="-1">
+  <planView><geometry s="0" x="0" y="0" hdg="0" length="100"><line/></geometry></planView>
+  <lanes>
+    <laneOffset s="0" a="0" b="0" c="0" d="0"/>
+    <laneOffset s="50" a="7" b="0.01" c="0" d="0"/>
+    <laneSection s="0"><center><lane id="0" type="none"/></center>
+      <right>
+        <lane id="-1" type="driving"><link><successor id="-1"/></link>
+          <width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane>
+        <lane id="-2" type="driving"><width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane>
+      </right></laneSection>
+    <laneSection s="50"><center><lane id="0" type="none"/></center>
+      <right>
+        <lane id="-1" type="driving"><link><predecessor id="-1"/></link>
+          <width sOffset="0" a="3.5" b="0" c="0" d="0"/></lane>
+      </right></laneSection>
+  </lanes>
+</road></OpenDRIVE>
+"""
+
+
+def test_a_lane_ending_at_a_section_start_keeps_its_own_lane_offset_at_its_end(tmp_path):
+    # CARLA style: the lane offset jumps by 7 m where the next section starts (Town04 road
+    # 663 lane -2 and others); lane -2 ends there. Before, its last point was evaluated with
+    # the next section's laneOffset record: 7 m off, at y = 1.75 instead of -5.25
+    from utpp.roads.curve import CurveRoad, LaneCurve
+
+    path = tmp_path / "lane_end.xodr"
+    path.write_text(LANE_END, encoding="utf-8")
+    road = read_opendrive(path, warn=False).road("1")
+    curve = LaneCurve(road, -2)
+    assert curve.length == 50.0
+    s = np.array([0.0, 25.0, np.nextafter(50.0, 0.0), 50.0])
+    np.testing.assert_array_equal(curve.point(s)[:, 1], -5.25)
+    x, y, heading, curvature = road.lane_center(np.array([50.0]), curve.chain)
+    assert (x[0], y[0], heading[0], curvature[0]) == (50.0, -5.25, 0.0, 0.0)
+    assert road.sample_lane(curve.chain, 1.0).y[-1] == -5.25
+    assert CurveRoad(curve, "osculating").waypoints[-1].tolist() == [50.0, -5.25]
+    # the centre lane's chain ends at the jump too, at its own offset (0 m); lane -1, which
+    # continues, takes the new record from s = 50 m on
+    centre = LaneCurve(road, 0)
+    assert centre.length == 50.0 and centre.point(np.array([50.0]))[0].tolist() == [50.0, 0.0]
+    through = road.lane_chain(-1, 0.0)
+    assert through.s_end == 100.0
+    assert road.lane_center(np.array([50.0]), through)[1][0] == pytest.approx(7.0 - 1.75)

@@ -180,11 +180,17 @@ class Road(LaneLinks, RoadChecks):
         )
 
     # -- lateral offsets --------------------------------------------------------------------
-    def _lane_offset_terms(self, s: FloatArray) -> Terms:
+    def _lane_offset_terms(self, s: FloatArray, end: float = math.inf) -> Terms:
+        """The lane offset's terms at flat ``s``; from ``end`` on, those of the record in
+        force just below ``end`` (the end of a lane whose section ends there: a record
+        starting at the next section belongs to that section, not to the lane)."""
         zeros = np.zeros_like(s)
         if not self.lane_offsets:
             return zeros, zeros.copy(), zeros.copy()
         k = last_at_or_before(self._offset_starts, s)
+        if end < self.length:
+            below = int(np.searchsorted(self._offset_starts, end, side="left")) - 1
+            k = np.where(s >= end, np.minimum(k, below), k)
         before = k < 0
         k = np.maximum(k, 0)
         terms = cubic_terms(self._offset_coefs[k], s - self._offset_starts[k])
@@ -204,7 +210,9 @@ class Road(LaneLinks, RoadChecks):
         centre lane 0, zero for the reference line)."""
         if chain.reference:
             return np.zeros_like(s), np.zeros_like(s), np.zeros_like(s)
-        t, dt, ddt = (np.array(term, dtype=np.float64) for term in self._lane_offset_terms(s))
+        # a chain that ends before the road does is evaluated at its end in its own section
+        terms = self._lane_offset_terms(s, chain.s_end)
+        t, dt, ddt = (np.array(term, dtype=np.float64) for term in terms)
         if not any(chain.lane_ids):
             return t, dt, ddt
         offset = (t.copy(), dt.copy(), ddt.copy())
@@ -303,7 +311,9 @@ class Road(LaneLinks, RoadChecks):
         laneOffset and width polynomials; :math:`\kappa' = d\kappa/ds` is analytic for every
         geometry type (:meth:`reference_curvature_rate`). At the start of a width, laneOffset,
         lane-section or geometry record the one-sided values of the record starting there
-        are used (at the end of a chain, those of its last lane section).
+        are used (at the end of a chain that ends before the road, those of its last lane section
+        and of the laneOffset record in force in it, not of a record starting at the next
+        section).
         """
         return self.lane_frame(s, lane)[:4]
 
