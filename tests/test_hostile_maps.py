@@ -531,3 +531,37 @@ def test_a_lane_ending_at_a_section_start_keeps_its_own_lane_offset_at_its_end(t
     through = road.lane_chain(-1, 0.0)
     assert through.s_end == 100.0
     assert road.lane_center(np.array([50.0]), through)[1][0] == pytest.approx(7.0 - 1.75)
+
+
+# -- variants: degenerate lanelets, huge waypoint counts ---------------------------------------
+
+
+def test_a_degenerate_commonroad_lanelet_names_the_lanelet(tmp_path, capsys):
+    path = _commonroad(
+        tmp_path / "dot.xml", [("5", [(0.0, 1.0), (0.0, 1.0)], [(0.0, -1.0), (0.0, -1.0)], [])]
+    )
+    config = experiment(tmp_path, f'type = "commonroad"\nfile = "{path}"\nlanelet_id = "5"')
+    message = refused_one_line(capsys, tmp_path, config)
+    assert message.endswith(
+        "dot.xml: lanelet 5: centre line: needs at least 2 distinct waypoints, got 1"
+    ), message
+
+
+def test_a_waypoint_file_too_long_for_a_table_stops_reading(tmp_path, capsys):
+    from utpp.roads.table import MAX_PIECES
+
+    csv = tmp_path / "long.csv"
+    rows = "".join(f"{0.1 * i:.1f},0\n" for i in range(MAX_PIECES + 5))
+    csv.write_text("x,y\n" + rows, encoding="utf-8")
+    config = experiment(tmp_path, f'type = "waypoints"\nfile = "{csv}"')
+    message = refused_one_line(capsys, tmp_path, config)
+    assert f"long.csv: line {MAX_PIECES + 3}: more than 524,289 waypoints" in message, message
+
+
+def test_a_polyline_with_more_breakpoints_than_a_table_holds_is_refused():
+    from utpp.roads.curve import CurveRoad, Polyline
+    from utpp.roads.table import MAX_PIECES, RoadTableError
+
+    x = np.arange(MAX_PIECES + 2, dtype=np.float64) * 0.01
+    with pytest.raises(RoadTableError, match=r"^polyline of 524,290 waypoints \(5242.89 m\): its "):
+        CurveRoad(Polyline(np.column_stack((x, np.zeros_like(x)))))

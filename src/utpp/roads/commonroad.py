@@ -34,7 +34,7 @@ from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
 from utpp.errors import MapError, RouteError
-from utpp.roads.curve import Polyline
+from utpp.roads.curve import Polyline, PolylineError
 from utpp.roads.joins import first_crossing, join_polylines
 from utpp.roads.keys import coordinate
 
@@ -165,7 +165,11 @@ def commonroad_polyline(
     if (lanelet_id is None) == (route is None):
         raise RouteError("give either lanelet_id or route (a list of lanelet ids)")
     ids = [str(lanelet_id)] if route is None else [str(r) for r in route]
-    return Polyline(network.route_centerline(ids))
+    try:
+        return Polyline(network.route_centerline(ids))
+    except PolylineError as exc:
+        which = f"lanelet {ids[0]}" if len(ids) == 1 else f"route {' -> '.join(ids)}"
+        raise CommonRoadError(f"{network.path.name}: {which}: centre line: {exc.reason}") from None
 
 
 def read_commonroad(path: str | os.PathLike[str]) -> CommonRoadNetwork:

@@ -389,6 +389,11 @@ class Polyline(CurveBase):
         """Station [m] of each waypoint."""
         return self._s
 
+    @property
+    def description(self) -> str:
+        """``polyline of N waypoints (LENGTH m)``."""
+        return f"polyline of {len(self._s):,} waypoints ({self.length:.6g} m)"
+
     def _index(self, s: ArrayLike) -> tuple[FloatArray, NDArray[np.intp]]:
         s = _normalize_stations(s, self.length, self.closed)
         i = np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._heading) - 1)

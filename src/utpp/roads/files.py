@@ -30,6 +30,7 @@ from utpp.roads.opendrive import (
 from utpp.roads.routes import opendrive_route_curve
 from utpp.roads.segments import ArcSegment, LineSegment, Segment, SpiralSegment
 from utpp.roads.smoothing import smooth_polyline
+from utpp.roads.table import MAX_PIECES
 
 __all__ = [
     "chain_segments",
@@ -101,6 +102,11 @@ def _waypoint_rows(
         rows, lines, directions = [], [], []
         for row in reader:
             line = reader.line_num  # the file line the row ends on (blank lines are skipped)
+            if len(rows) > MAX_PIECES:  # read no further: no road table would hold them
+                raise ValueError(
+                    f"{p.name}: line {line}: more than {MAX_PIECES + 1:,} waypoints (a road "
+                    f"table holds at most {MAX_PIECES:,} pieces, one between each two)"
+                )
             try:
                 x, y = float(row["x"]), float(row["y"])
             except (TypeError, ValueError):

@@ -30,7 +30,7 @@ from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
 from utpp.errors import MapError, RouteError
-from utpp.roads.curve import Polyline
+from utpp.roads.curve import Polyline, PolylineError
 from utpp.roads.joins import join_polylines
 from utpp.roads.keys import coordinate, first_outside
 
@@ -242,4 +242,10 @@ def lanelet2_polyline(
         raise RouteError("give either lanelet_id or route (a list of lanelet ids)")
     lanelet_map = read_lanelet2(path, origin_lat, origin_lon)
     ids = [str(lanelet_id)] if route is None else [str(r) for r in route]
-    return Polyline(lanelet_map.route_centerline(ids))
+    try:
+        return Polyline(lanelet_map.route_centerline(ids))
+    except PolylineError as exc:
+        which = f"lanelet {ids[0]}" if len(ids) == 1 else f"route {' -> '.join(ids)}"
+        raise Lanelet2Error(
+            f"{lanelet_map.path.name}: {which}: centre line: {exc.reason}"
+        ) from None

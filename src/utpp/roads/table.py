@@ -185,6 +185,7 @@ def _subdivide(
     keep = b > a
     a, b = a[keep], b[keep]
     length = float(np.sum(b - a))
+    _too_many(name, len(a), f"{len(a):,} stretches between its breakpoints, one piece each")
     ideal = np.maximum(1.0, np.ceil((b - a) / MAX_PIECE))
     _too_many(name, float(np.sum(ideal)), f"{length:.6g} m in pieces of at most {MAX_PIECE:g} m")
     counts = ideal.astype(np.int64)
