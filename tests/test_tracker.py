@@ -132,6 +132,10 @@ def test_bad_construction_is_refused():
     road = Circle(0.0, 5.0, 5.0)
     with pytest.raises(ValueError, match=r"Tracker\.dt"):
         Tracker(road, PurePursuit(), dt=0.0)
+    with pytest.raises(ValueError, match=r"Tracker\.dt = 1e-300: must be in \[1e-06, 10\] s"):
+        Tracker(road, PurePursuit(), dt=1e-300)
+    with pytest.raises(ValueError, match=r"Tracker\.speed = 1e\+300: must be in \(0, 1000\]"):
+        Tracker(road, PurePursuit(), speed=1e300)
     with pytest.raises(ValueError, match="not a utpp controller"):
         Tracker(road, object())
     with pytest.raises(ValueError, match="start_pose"):

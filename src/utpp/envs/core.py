@@ -23,6 +23,7 @@ from utpp.envs import batch as kb
 from utpp.errors import UtppError
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
+from utpp.roads.keys import LENGTH, STATION
 from utpp.roads.table import start_stations
 from utpp.sim.config import (
     ConfigError,
@@ -46,6 +47,10 @@ DEFAULT_AHEAD = (0.0, 2.0, 5.0, 10.0)
 
 DEFAULT_RATE_WEIGHT = 0.01
 """Default ``w_rate`` [m^2 s^2 / rad^2] of the steering-rate term of the reward."""
+
+MAX_RATE_WEIGHT = 1e100
+"""Largest ``rate_weight``: its reward term stays finite at any steering rate the loop can
+produce (two steering bounds within the shortest period of 1 us, about 3e6 rad/s)."""
 
 PARALLEL_FROM = 64
 """Smallest number of environments that may be stepped on all cores (fewer: one core)."""
@@ -99,15 +104,25 @@ class EnvOptions:
             if not ok:
                 bound = ">= 0" if name == "rate_weight" else "> 0 m"
                 raise ConfigError(f"{name} = {value!r}: must be a finite number {bound}")
+        # the shared ranges (utpp.roads.keys): a length, and a weight whose reward stays finite
+        # at the largest steering rate (two steering bounds in the shortest period, 3e6 rad/s)
+        problem = LENGTH(self.lane_half_width)
+        if problem is not None:
+            raise ConfigError(f"lane_half_width = {self.lane_half_width!r}: {problem}")
+        if self.rate_weight > MAX_RATE_WEIGHT:
+            raise ConfigError(
+                f"rate_weight = {self.rate_weight!r}: must be <= {MAX_RATE_WEIGHT:g} m^2 s^2/rad^2 "
+                "(the reward stays finite at any steering rate)"
+            )
         ahead = self.curvature_ahead
         good = isinstance(ahead, Sequence) and not isinstance(ahead, str)
         good = good and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+            isinstance(v, int | float) and not isinstance(v, bool) and STATION(v) is None
             for v in ahead
         )
         if not good:
             raise ConfigError(
-                f"curvature_ahead = {ahead!r}: must be a sequence of finite distances >= 0 m"
+                f"curvature_ahead = {ahead!r}: must be a sequence of finite distances in [0, 1e7] m"
             )
         object.__setattr__(self, "curvature_ahead", tuple(float(v) for v in ahead))
 

@@ -29,6 +29,7 @@ __all__ = [
     "MAX_LENGTH",
     "MAX_SPEED",
     "MAX_VARIANCES",
+    "PERIOD",
     "SPEED",
     "STATION",
     "WHERE_FLOATS",
@@ -156,6 +157,10 @@ SPEED: Check = within(
     0.0, MAX_SPEED, "m/s", "about three times the land speed record", open_low=True
 )
 """Check: a speed [m/s] in ``(0, 1000]``."""
+PERIOD: Check = within(
+    1e-6, 10.0, "s", "a control period from 1 us, where steering rates stay finite, to 10 s"
+)
+"""Check: a control period [s] in ``[1e-6, 10]``."""
 MAX_VARIANCES = (MAX_LENGTH**2, MAX_LENGTH**2, (2.0 * math.pi) ** 2)
 """Largest variances of a pose covariance: ``MAX_LENGTH^2`` [m^2] in x and y, one turn
 squared [rad^2] in yaw."""

@@ -62,7 +62,7 @@ from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads import Circle, Line, Road
 from utpp.roads.curve import CurveRoad
 from utpp.roads.formats import map_format, map_format_types
-from utpp.roads.keys import LENGTH, MAX_LENGTH, SPEED, covariance_problem
+from utpp.roads.keys import LENGTH, MAX_LENGTH, PERIOD, SPEED, covariance_problem
 from utpp.roads.keys import Key as _Field
 from utpp.roads.keys import at_least as _at_least
 from utpp.roads.keys import coordinate as _coordinate
@@ -198,16 +198,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         measurement_every=_Field(int, 1, _at_least(1)),
     ),
     "simulation": _spec(
-        dt=_Field(
-            float,
-            0.1,
-            _within(
-                1e-6,
-                10.0,
-                "s",
-                "a control period from 1 us, where steering rates stay finite, to 10 s",
-            ),
-        ),
+        dt=_Field(float, 0.1, PERIOD),
         steps=_Field(int, 300, _at_least(1)),
         runs=_Field(int, 1, _at_least(1)),
         seed=_Field(int, 0, _at_least(0)),

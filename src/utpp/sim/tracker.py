@@ -33,7 +33,14 @@ from utpp.kernels.loop import CONTROLLER
 from utpp.kernels.rng import fill_row
 from utpp.kernels.road import RoadTable, project
 from utpp.roads.base import Road
-from utpp.roads.keys import MAX_COORDINATE, MAX_SPEED, SPEED, coordinate, covariance_problem
+from utpp.roads.keys import (
+    MAX_COORDINATE,
+    MAX_SPEED,
+    PERIOD,
+    SPEED,
+    coordinate,
+    covariance_problem,
+)
 from utpp.roads.table import build_table
 from utpp.sim.config import apply_overrides, build_experiment, load_config
 from utpp.uncertainty.unscented import sqrt_covariance
@@ -94,6 +101,8 @@ class Tracker:
                 raise ParameterError(f"Tracker.{name} must be a finite number > 0, got {value!r}")
         if speed > MAX_SPEED:
             raise ParameterError(f"Tracker.speed = {speed!r}: {_speed_problem(speed)}")
+        if PERIOD(dt) is not None:
+            raise ParameterError(f"Tracker.dt = {dt!r}: {PERIOD(dt)}")
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
             raise ParameterError(f"Tracker.seed must be an integer in [0, 2**63), got {seed!r}")
         if actuator is not None and not isinstance(actuator, Actuator):
