@@ -88,7 +88,7 @@ def refused_one_line(capsys: pytest.CaptureFixture[str], tmp_path: Path, config:
         ),
         (
             {"section": 's="1e300"'},
-            r"laneSection\[0\]: attribute 's' = '1e300': must be in \[0, 1e\+07\] m",
+            r"laneSection\[0\]: attribute 's' = '1e300': must be in \[-0.001, 1e\+07\] m",
         ),
         (
             {"width": 'sOffset="0" a="1e300" b="0" c="0" d="0"'},

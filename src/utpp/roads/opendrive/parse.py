@@ -14,7 +14,16 @@ from typing import TYPE_CHECKING, BinaryIO, Final
 import defusedxml.ElementTree as SafeET
 from defusedxml import DefusedXmlException, DTDForbidden, EntitiesForbidden
 
-from utpp.roads.keys import HEADING, LENGTH, STATION, Check, coordinate, curvature
+from utpp.roads.keys import (
+    HEADING,
+    LENGTH,
+    MAX_LENGTH,
+    WHERE_FLOATS,
+    Check,
+    coordinate,
+    curvature,
+    within,
+)
 from utpp.roads.opendrive.checks import metres
 from utpp.roads.opendrive.records import (
     LENGTH_ROUNDING,
@@ -47,7 +56,9 @@ _GEOMETRY_KINDS: Final[tuple[str, ...]] = ("line", "arc", "spiral", "poly3", "pa
 _NON_SHAPE_CHILDREN: Final[frozenset[str]] = frozenset({"userData", "include", "dataQuality"})
 # the shared ranges (utpp.roads.keys) of the records' attributes: stations in [0, 1e7] m,
 # positions and lateral offsets within 1e7 m, curvatures within 1e3 1/m
-_S_AND_A: Final[tuple[Check, Check]] = (STATION, coordinate)
+# (a station may round to S_TOLERANCE below 0, as the planView's first s may)
+_STATION: Final[Check] = within(-S_TOLERANCE, MAX_LENGTH, "m", WHERE_FLOATS)
+_S_AND_A: Final[tuple[Check, Check]] = (_STATION, coordinate)
 _CURVATURES: Final[tuple[Check, Check]] = (curvature, curvature)
 
 
@@ -265,7 +276,7 @@ def _parse_geometry(element: Element, where: str) -> GeometryRecord:
         raise OpenDriveError(f"{where} <{kind}>: more than one geometry type")
     where = f"{where} <{kind}>"
     shape = shapes[0]
-    s = _number(element, "s", where, check=STATION)
+    s = _number(element, "s", where, check=_STATION)
     pose = _numbers(element, ("x", "y", "hdg"), where, (coordinate, coordinate, HEADING))
     length = _number(element, "length", where, positive=True, check=LENGTH)
     try:
@@ -347,7 +358,7 @@ def _parse_lanes(
 
 
 def _parse_section(element: Element, where: str) -> LaneSection:
-    s = _number(element, "s", where, check=STATION)
+    s = _number(element, "s", where, check=_STATION)
     left = _parse_side(element, "left", where)
     right = _parse_side(element, "right", where)
     center = _parse_side(element, "center", where)
