@@ -346,7 +346,12 @@ class SpiralSegment(Segment):
     ``kappa0**2 / (2 c)``. There the spiral is evaluated as the arc of curvature ``curv_start``
     plus the correction :math:`\int_0^s e^{i(\theta_0 + \kappa_0\sigma)}(e^{ic\sigma^2/2} - 1)
     d\sigma`, a small smooth integral computed by composite 16-point Gauss-Legendre quadrature
-    (panels of at most about 1 rad of phase), which is accurate to rounding.
+    (panels of at most about 1 rad of phase), which is accurate to rounding. Its values at the
+    panel breaks are tabulated once, so a point costs one panel however far the spiral turns;
+    a near-arc spiral turning by more than 2**18 rad is refused (no road table holds it).
+
+    Both curvatures must lie within ``[-1e3, 1e3]`` 1/m
+    (:data:`utpp.roads.keys.MAX_CURVATURE`), as the curvature of an :class:`ArcSegment`.
 
     When ``|curv_end - curv_start| * length < 1e-12`` (esmini writes arcs as such spirals) the
     record is evaluated exactly as an :class:`ArcSegment` of the mean curvature (a
