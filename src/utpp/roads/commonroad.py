@@ -34,9 +34,9 @@ from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
 from utpp.errors import MapError, RouteError
-from utpp.roads.curve import Polyline
-from utpp.roads.joins import join_polylines
-from utpp.roads.keys import MAX_COORDINATE
+from utpp.roads.curve import Polyline, PolylineError
+from utpp.roads.joins import first_crossing, join_polylines
+from utpp.roads.keys import coordinate
 
 if TYPE_CHECKING:
     from xml.etree.ElementTree import Element
@@ -101,6 +101,18 @@ class CommonRoadNetwork:
             if lanelet.id in index:
                 raise CommonRoadError(f"{self.path.name}: duplicate lanelet id {lanelet.id!r}")
             index[lanelet.id] = lanelet
+        for lanelet in self.lanelets:
+            for tag, refs in (
+                ("predecessor", lanelet.predecessors),
+                ("successor", lanelet.successors),
+            ):
+                missing = next((r for r in refs if r not in index), None)
+                if missing is not None:
+                    listed = ", ".join(index) if len(index) <= 20 else f"{len(index)} of them"
+                    raise CommonRoadError(
+                        f"{self.path.name}: lanelet {lanelet.id}: <{tag} ref={missing!r}>: the "
+                        f"file has no lanelet {missing} (lanelets: {listed})"
+                    )
         object.__setattr__(self, "_index", index)
 
     @property
@@ -153,7 +165,11 @@ def commonroad_polyline(
     if (lanelet_id is None) == (route is None):
         raise RouteError("give either lanelet_id or route (a list of lanelet ids)")
     ids = [str(lanelet_id)] if route is None else [str(r) for r in route]
-    return Polyline(network.route_centerline(ids))
+    try:
+        return Polyline(network.route_centerline(ids))
+    except PolylineError as exc:
+        which = f"lanelet {ids[0]}" if len(ids) == 1 else f"route {' -> '.join(ids)}"
+        raise CommonRoadError(f"{network.path.name}: {which}: centre line: {exc.reason}") from None
 
 
 def read_commonroad(path: str | os.PathLike[str]) -> CommonRoadNetwork:
@@ -164,7 +180,9 @@ def read_commonroad(path: str | os.PathLike[str]) -> CommonRoadNetwork:
     CommonRoadError
         For XML that is not well formed or holds a DTD or entity, a ``<lanelet>`` without an
         id, a bound that is missing or has fewer than 2 points, a coordinate that is not a
-        finite number within ``[-1e7, 1e7]`` m, or bounds with different vertex counts.
+        finite number within ``[-1e7, 1e7]`` m, bounds with different vertex counts, a
+        centre line that crosses itself, or a ``<predecessor ref>`` / ``<successor ref>``
+        naming no lanelet of the file (each naming the lanelet).
     """
     p = Path(path)
     try:
@@ -206,7 +224,16 @@ def _lanelet(element: Element, index: int, file: str) -> CommonRoadLanelet:
                 raise CommonRoadError(f"{where}: {tag}[{j}]: attribute 'ref' missing")
             refs.append(ref)
         links[tag] = tuple(refs)
-    return CommonRoadLanelet(lanelet_id, left, right, links["predecessor"], links["successor"])
+    lanelet = CommonRoadLanelet(lanelet_id, left, right, links["predecessor"], links["successor"])
+    crossing = first_crossing(lanelet.center)
+    if crossing is not None:
+        i, j, (x, y) = crossing
+        raise CommonRoadError(
+            f"{where}: its centre line crosses itself: piece {i} (vertices {i}-{i + 1}) and "
+            f"piece {j} (vertices {j}-{j + 1}) meet at ({x:.6g}, {y:.6g}) (a road that runs "
+            "into itself has no direction to follow there)"
+        )
+    return lanelet
 
 
 def _bound(element: Element, tag: str, where: str) -> FloatArray:
@@ -227,11 +254,13 @@ def _bound(element: Element, tag: str, where: str) -> FloatArray:
                 ) from None
             if node is None:
                 raise CommonRoadError(f"{where}: {tag} point[{j}]: <{axis}> missing")
-            if not (math.isfinite(value) and abs(value) <= MAX_COORDINATE):
+            if not math.isfinite(value):
                 raise CommonRoadError(
-                    f"{where}: {tag} point[{j}]: <{axis}> {text!r} must be a finite number "
-                    f"within [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m"
+                    f"{where}: {tag} point[{j}]: <{axis}> {text!r} must be a finite number [m]"
                 )
+            problem = coordinate(value)
+            if problem is not None:
+                raise CommonRoadError(f"{where}: {tag} point[{j}]: <{axis}> {text!r}: {problem}")
             xy.append(value)
         points.append(xy)
     if len(points) < 2:

@@ -45,6 +45,9 @@ from utpp.roads.base import Lookahead
 from utpp.roads.opendrive import Road as OdrRoad
 from utpp.roads.segments import Segment
 from utpp.roads.table import (
+    MAX_PIECE,
+    MAX_PIECES,
+    RoadTableError,
     check_samples,
     curve_table,
     frames,
@@ -108,6 +111,10 @@ class Curve(Protocol):
         ...
 
 
+_MAX_WAYPOINTS = 4 * MAX_PIECES
+"""Most waypoints of the osculating reduction of one road (four per longest table piece at
+the default spacing of 0.5 m)."""
+
 FRAME_NAMES: tuple[str, ...] = ("point", "heading", "curvature", "speed")
 """The quantities of :meth:`CurveBase.frame`, in its order."""
 
@@ -125,6 +132,11 @@ class CurveBase(ABC):
     def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
         """The quantities ``names`` (of :data:`FRAME_NAMES`) at stations ``s``, in order:
         point ``(..., 2)`` [m], heading [rad], curvature [1/m], speed ``|dp/ds|`` [1]."""
+
+    @property
+    def description(self) -> str:
+        """What the curve is, for messages (``"path of 3 segments (120 m)"``)."""
+        return f"{type(self).__name__} ({self.length:.6g} m)"  # type: ignore[attr-defined]  # every curve has a length
 
     def _pick(self, s: ArrayLike, names: tuple[str, ...]) -> list[FloatArray]:
         """``names`` taken from one :meth:`frame` evaluation."""
@@ -238,6 +250,12 @@ class Path(CurveBase):
     def length(self) -> float:
         """Total length [m]."""
         return float(self._starts[-1])
+
+    @property
+    def description(self) -> str:
+        """``path of N segment(s) (LENGTH m)``."""
+        n = len(self.segments)
+        return f"path of {n} segment{'' if n == 1 else 's'} ({self.length:.6g} m)"
 
     def _evaluate(self, s: ArrayLike, *names: str) -> list[FloatArray]:
         """The named quantities (``point``, ``heading``, ``curvature``, ``speed``) at ``s``,
@@ -372,6 +390,11 @@ class Polyline(CurveBase):
         """Station [m] of each waypoint."""
         return self._s
 
+    @property
+    def description(self) -> str:
+        """``polyline of N waypoints (LENGTH m)``."""
+        return f"polyline of {len(self._s):,} waypoints ({self.length:.6g} m)"
+
     def _index(self, s: ArrayLike) -> tuple[FloatArray, NDArray[np.intp]]:
         s = _normalize_stations(s, self.length, self.closed)
         i = np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._heading) - 1)
@@ -468,6 +491,11 @@ class LaneCurve(CurveBase):
                 and abs(float(wrap_angle(h[1] - h[0]))) < 1e-3
             )
             object.__setattr__(self, "closed", bool(closed))
+
+    @property
+    def description(self) -> str:
+        """``OpenDRIVE lane ... of road ID (...)``: the lane chain followed."""
+        return f"OpenDRIVE {self.chain}"
 
     @property
     def start(self) -> float:
@@ -594,8 +622,18 @@ class CurveRoad:
             ws = np.linspace(0.0, length, check_samples(length, self.waypoint_spacing))
         if self.curve.closed:
             ws = ws[:-1]
+        name = str(getattr(self.curve, "description", type(self.curve).__name__))
+        if len(ws) > _MAX_WAYPOINTS:  # before they are evaluated
+            if length / MAX_PIECE > MAX_PIECES:
+                raise RoadTableError(name, f"{length:.6g} m in pieces of at most {MAX_PIECE:g} m")
+            raise MapError(
+                f"{name}: {len(ws):,} waypoints at waypoint_spacing = {self.waypoint_spacing:g} "
+                f"m, more than {_MAX_WAYPOINTS:,} (make the spacing larger)"
+            )
         wp = self.curve.point(ws)
-        table = curve_table(self.curve, self.lookahead_point, (ws, wp), self.straight_curvature)
+        table = curve_table(
+            self.curve, self.lookahead_point, (ws, wp), self.straight_curvature, name=name
+        )
         object.__setattr__(self, "table", table)
 
     # -- geometry ---------------------------------------------------------------------------

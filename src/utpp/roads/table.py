@@ -19,14 +19,18 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
+from utpp.errors import MapError
 from utpp.kernels.codes import LookaheadPoint, RoadKind
 from utpp.kernels.lookahead import plain_target
 from utpp.kernels.road import RoadTable, frame_at, pack_table, project
+from utpp.roads.keys import coordinate, first_outside
 
 __all__ = [
     "MAX_PIECE",
+    "MAX_PIECES",
     "MAX_SAMPLES",
     "TOLERANCE",
+    "RoadTableError",
     "build_table",
     "check_samples",
     "circle_table",
@@ -46,10 +50,21 @@ the rounding of the evaluation itself)."""
 MAX_PIECE: Final[float] = 2.0
 """Longest piece [m] of station."""
 MAX_SAMPLES: Final[int] = 10_000_000
-"""Most waypoints, and most pieces, of one road table (the bound of ``utpp roads --csv``'s
-samples): 5000 km of road at the 0.5 m waypoint spacing, about 1 GB of piece coefficients at
-most. A longer road is refused (:func:`check_samples`) before anything is allocated."""
+"""Most waypoints of one road table (the bound of ``utpp roads --csv``'s samples): 5000 km of
+road at the 0.5 m waypoint spacing. A longer road is refused (:func:`check_samples`) before
+its waypoints are allocated; its pieces are bounded by :data:`MAX_PIECES`."""
+MAX_PIECES: Final[int] = 1 << 19
+"""Most pieces of one table (524,288: 1,000 km of straight road, or a road turning by
+2.6e5 rad; building one takes about 420 MB at its peak and the table keeps 80 MB)."""
+_TURN_PER_PIECE: Final[float] = 0.5
+"""More than any piece turns [rad] (at the largest curvature, 1e3 1/m, a piece within
+:data:`TOLERANCE` turns by about 0.18 rad): the turning of a road over this bounds its pieces
+from below."""
 _MIN_PIECE: Final[float] = 1e-6
+_STALLED: Final[float] = 0.25  # a halved piece whose error is not below this share of its
+# parent's (a smooth piece's falls 64-fold, h^6) is not halved again
+_TURN_START: Final[float] = 1.0  # [rad] most turning of a piece when the halving starts
+_WORST: Final[float] = 1e-6  # [m] largest error of a table that is kept
 _KINK_POSITION: Final[float] = 1e-9  # [m] a jump of position larger than this starts a span
 _KINK_TANGENT: Final[float] = 1e-9  # [rad] a turn of the tangent larger than this, too
 
@@ -147,21 +162,54 @@ def check_samples(length: float, spacing: float, what: str = "waypoints") -> int
     return count
 
 
+class RoadTableError(MapError):
+    """A road whose compiled table would exceed :data:`MAX_PIECES` pieces."""
+
+    def __init__(self, name: str, reason: str) -> None:
+        super().__init__(
+            f"{name}: its road table needs more than {MAX_PIECES:,} pieces ({reason}); the "
+            f"compiled model follows a road within {TOLERANCE:g} m with pieces of at most "
+            f"{MAX_PIECE:g} m, shorter where it bends, and a table is bounded to about 420 MB "
+            "while it is built: split the road, or check its lengths and curvatures"
+        )
+
+
+def _too_many(name: str, count: float, reason: str) -> None:
+    if count > MAX_PIECES:
+        raise RoadTableError(name, reason)
+
+
+def _check_reach(name: str, lo: FloatArray, rows: FloatArray) -> None:
+    """The start of every piece within the shared coordinate range (``|x|, |y| <= 1e7`` m,
+    :data:`utpp.roads.keys.MAX_COORDINATE`): whatever record put the road beyond it (a
+    polynomial's coefficients, an offset), it is refused here, naming the station."""
+    bad = first_outside(rows[:, [0, 6]], coordinate)
+    if bad is not None:
+        index, value, problem = bad
+        raise MapError(
+            f"{name}: the road reaches {'xy'[index % 2]} = {value:.6g} at station "
+            f"{float(lo[index // 2]):.6g} m: {problem}"
+        )
+
+
 def _subdivide(
-    curve: object, breaks: FloatArray
+    curve: object, breaks: FloatArray, name: str = "road"
 ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
     """Pieces of every analytic stretch between consecutive ``breaks``, all stretches at
     once: at most :data:`MAX_PIECE` long, each halved while its quarter points miss the exact
     curve by more than :data:`TOLERANCE` (or 16 ulp of the coordinates where they are large:
-    the rounding of the evaluation itself). Returns the piece starts, ends, coefficient rows
-    and the largest error."""
+    the rounding of the evaluation itself) and the last halving cut its error (a curve
+    evaluated with noise above the tolerance, such as a poly3 whose parameter inversion
+    loses digits, keeps pieces at that noise instead of halving them to 1e-6 m). Returns
+    the piece starts, ends, coefficient rows and the largest error."""
     a, b = breaks[:-1], breaks[1:]
     keep = b > a
     a, b = a[keep], b[keep]
-    pieces = np.ceil((b - a) / MAX_PIECE)
-    if float(np.sum(pieces)) > MAX_SAMPLES:  # before the arrays of the pieces are allocated
-        check_samples(float(breaks[-1] - breaks[0]), MAX_PIECE, "pieces")
-    counts = np.maximum(1, pieces.astype(np.int64))
+    length = float(np.sum(b - a))
+    _too_many(name, len(a), f"{len(a):,} stretches between its breakpoints, one piece each")
+    ideal = np.maximum(1.0, np.ceil((b - a) / MAX_PIECE))
+    _too_many(name, float(np.sum(ideal)), f"{length:.6g} m in pieces of at most {MAX_PIECE:g} m")
+    counts = ideal.astype(np.int64)
     stretch = np.repeat(np.arange(len(a)), counts)
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     k = np.arange(len(stretch)) - first[stretch]
@@ -171,30 +219,76 @@ def _subdivide(
     last = k == counts[stretch] - 1
     t = np.array([0.25, 0.5, 0.75])
     eps = np.finfo(np.float64).eps
+    # the turning of each piece (its curvature at the middle over its length) bounds the
+    # count from below before any point is evaluated
+    bend = np.abs(curve.curvature(0.5 * (lo + hi))) * (hi - lo)  # type: ignore[attr-defined]  # a Curve
+    _too_many(
+        name,
+        float(np.sum(np.maximum(1.0, np.ceil(bend / _TURN_PER_PIECE)))),
+        f"it turns by about {float(np.sum(bend)):.3g} rad, at most {_TURN_PER_PIECE:g} rad per "
+        "piece",
+    )
+    # pieces that turn by more than a radian are cut into equal parts of at most one before
+    # halving starts (no map bends that tightly in 2 m: their tables are unchanged), so the
+    # halving below sees every piece where its error falls with its length
+    split = np.maximum(1, np.ceil(bend / _TURN_START)).astype(np.int64)
+    if np.any(split > 1):
+        lo, hi, last = _cut(lo, hi, last, split)
+    before = np.full(len(lo), np.inf)  # the error of each piece's parent
+    err = np.zeros(len(lo))
     for _ in range(40):
         rows = _pieces(curve, lo, hi, last)
+        _check_reach(name, lo, rows)
         h = hi - lo
         exact = curve.derivatives((lo[:, None] + t * h[:, None]).reshape(-1))[0]
         exact = exact.reshape(len(lo), 3, 2)
         approx = np.stack((_horner(rows[:, None, 0:6], t), _horner(rows[:, None, 6:12], t)), -1)
         err = np.max(np.hypot(*np.moveaxis(exact - approx, -1, 0)), axis=1)
         tol = np.maximum(TOLERANCE, 16.0 * eps * np.max(np.abs(exact), axis=(1, 2)))
-        bad = (err > tol) & (h > 2.0 * _MIN_PIECE)
+        # a piece whose error halving did not cut (a smooth piece's falls 64-fold) is at the
+        # noise of the curve's own evaluation: halving it further only multiplies pieces
+        # (only below _WORST: a larger error is halved on, to _MIN_PIECE if need be)
+        converging = (err < _STALLED * before) | (err > _WORST)
+        bad = (err > tol) & (h > 2.0 * _MIN_PIECE) & converging
         if not np.any(bad):
             break
         mid = 0.5 * (lo[bad] + hi[bad])
         # split each bad piece [lo, hi] into [lo, mid] and [mid, hi], keeping the order
         reps = np.where(bad, 2, 1)
+        _too_many(name, len(lo) + int(np.count_nonzero(bad)), "where it is halved to tolerance")
         new_lo = np.repeat(lo, reps)
         new_hi = np.repeat(hi, reps)
         new_last = np.repeat(last, reps)
+        before = np.repeat(err, reps)  # a piece kept whole keeps its own: it stays whole
         at = np.cumsum(reps) - 1  # index of the second half (or the piece itself)
         second = at[bad]
         new_lo[second] = mid
         new_hi[second - 1] = mid
         new_last[second - 1] = False
         lo, hi, last = new_lo, new_hi, new_last
-    return lo, hi, rows, float(np.max(err))
+    worst = int(np.argmax(err))
+    if err[worst] > _WORST:
+        raise MapError(
+            f"{name}: the compiled road misses the curve by {float(err[worst]):.3g} m at "
+            f"station {float(lo[worst] + 0.5 * (hi[worst] - lo[worst])):.6g} m, more than "
+            f"{_WORST:g} m: the geometry there is not smooth enough to follow (a bend far "
+            "tighter than its record's curvature says, or a lane folded over itself)"
+        )
+    return lo, hi, rows, float(err[worst])
+
+
+def _cut(
+    lo: FloatArray, hi: FloatArray, last: NDArray[np.bool_], parts: NDArray[np.int64]
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Each piece ``[lo, hi]`` cut into ``parts`` equal pieces (``last`` kept on the last)."""
+    piece = np.repeat(np.arange(len(lo)), parts)
+    first = np.concatenate(([0], np.cumsum(parts)[:-1]))
+    k = np.arange(len(piece)) - first[piece]
+    width = (hi - lo)[piece] / parts[piece]
+    end = k == parts[piece] - 1
+    new_lo = lo[piece] + k * width
+    new_hi = np.where(end, hi[piece], new_lo + width)
+    return new_lo, new_hi, end & last[piece]
 
 
 def curve_table(
@@ -202,6 +296,7 @@ def curve_table(
     mode: str = "exact",
     waypoints: tuple[FloatArray, FloatArray] | None = None,
     straight_curvature: float = 1e-4,
+    name: str = "road",
 ) -> RoadTable:
     """The compiled model of a centre line with ``length``, ``closed``, ``derivatives(s)``
     and ``breakpoints()`` (:class:`utpp.roads.curve.Curve`).
@@ -215,11 +310,18 @@ def curve_table(
         Waypoints of the osculating reduction (default: none needed for exact).
     straight_curvature : float
         Menger curvature [1/m] below which the osculating reduction uses a line.
+    name : str
+        What the road is, for messages (``"OpenDRIVE road 1, lane -1"``).
+
+    Raises
+    ------
+    RoadTableError
+        A MapError naming the road, before the table grows past :data:`MAX_PIECES` pieces.
     """
     length = float(curve.length)
     breaks = np.unique(np.clip(np.asarray(curve.breakpoints(), dtype=np.float64), 0.0, length))
     breaks = np.union1d(breaks, [0.0, length])
-    lo, _, coef, worst = _subdivide(curve, breaks)
+    lo, _, coef, worst = _subdivide(curve, breaks, name)
     knots = np.concatenate([lo, [length]])
     coef = np.ascontiguousarray(coef)
     h = np.diff(knots)

@@ -14,6 +14,16 @@ from typing import TYPE_CHECKING, BinaryIO, Final
 import defusedxml.ElementTree as SafeET
 from defusedxml import DefusedXmlException, DTDForbidden, EntitiesForbidden
 
+from utpp.roads.keys import (
+    HEADING,
+    LENGTH,
+    MAX_LENGTH,
+    WHERE_FLOATS,
+    Check,
+    coordinate,
+    curvature,
+    within,
+)
 from utpp.roads.opendrive.checks import metres
 from utpp.roads.opendrive.records import (
     LENGTH_ROUNDING,
@@ -44,6 +54,12 @@ _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
 _GEOMETRY_KINDS: Final[tuple[str, ...]] = ("line", "arc", "spiral", "poly3", "paramPoly3")
 _NON_SHAPE_CHILDREN: Final[frozenset[str]] = frozenset({"userData", "include", "dataQuality"})
+# the shared ranges (utpp.roads.keys) of the records' attributes: stations in [0, 1e7] m,
+# positions and lateral offsets within 1e7 m, curvatures within 1e3 1/m
+# (a station may round to S_TOLERANCE below 0, as the planView's first s may)
+_STATION: Final[Check] = within(-S_TOLERANCE, MAX_LENGTH, "m", WHERE_FLOATS)
+_S_AND_A: Final[tuple[Check, Check]] = (_STATION, coordinate)
+_CURVATURES: Final[tuple[Check, Check]] = (curvature, curvature)
 
 
 def road_id_of(element: Element, index: int, file: str) -> str:
@@ -146,8 +162,16 @@ def _text(element: Element, attribute: str, where: str) -> str:
     return value
 
 
-def _number(element: Element, attribute: str, where: str, *, positive: bool = False) -> float:
-    """A finite float attribute (``> 0`` if ``positive``)."""
+def _number(
+    element: Element,
+    attribute: str,
+    where: str,
+    *,
+    positive: bool = False,
+    check: Check | None = None,
+) -> float:
+    """A finite float attribute (``> 0`` if ``positive``) that ``check`` allows (the shared
+    ranges of :mod:`utpp.roads.keys`)."""
     text = _text(element, attribute, where)
     value = float(text) if _NUMBER.fullmatch(text.strip()) else math.nan
     if positive and not (math.isfinite(value) and value > 0.0):
@@ -156,6 +180,9 @@ def _number(element: Element, attribute: str, where: str, *, positive: bool = Fa
         raise OpenDriveError(
             f"{where}: attribute '{attribute}' must be a finite number, got {text!r}"
         )
+    problem = None if check is None else check(value)
+    if problem is not None:
+        raise OpenDriveError(f"{where}: attribute '{attribute}' = {text!r}: {problem}")
     return value
 
 
@@ -166,19 +193,32 @@ def _integer(element: Element, attribute: str, where: str) -> int:
     return int(text)
 
 
-def _numbers(element: Element, attributes: Sequence[str], where: str) -> list[float]:
-    return [_number(element, attribute, where) for attribute in attributes]
+def _numbers(
+    element: Element, attributes: Sequence[str], where: str, checks: Sequence[Check | None] = ()
+) -> list[float]:
+    """The finite float ``attributes``, the first ones checked by ``checks`` in order."""
+    padded = [*checks, *([None] * (len(attributes) - len(checks)))]
+    return [
+        _number(element, attribute, where, check=check)
+        for attribute, check in zip(attributes, padded, strict=True)
+    ]
 
 
 def parse_road(element: Element, index: int, file: str) -> Road:
     road_id = road_id_of(element, index, file)
     where = f"{file}: road {road_id}"
-    length = _number(element, "length", where, positive=True)
+    length = _number(element, "length", where, positive=True, check=LENGTH)
     geometries = _parse_plan_view(element, where, length)
     declared = None
     if abs(geometries[-1].end_s - length) > LENGTH_ROUNDING:  # within length_tolerance
         declared, length = length, geometries[-1].end_s
     lane_offsets, lane_sections = _parse_lanes(element, where)
+    rule = element.get("rule", "RHT")
+    if rule not in ("RHT", "LHT"):
+        raise OpenDriveError(
+            f"{where}: attribute 'rule' must be RHT or LHT (right- or left-hand traffic), "
+            f"got {rule!r}"
+        )
     link = _child(element, "link")
     try:
         return Road(
@@ -192,6 +232,7 @@ def parse_road(element: Element, index: int, file: str) -> Road:
             lane_sections=lane_sections,
             predecessor=_parse_link(_child(link, "predecessor"), f"{where}: link <predecessor>"),
             successor=_parse_link(_child(link, "successor"), f"{where}: link <successor>"),
+            rule=rule,
         )
     except ValueError as exc:
         raise OpenDriveError(f"{where}: {exc}") from None
@@ -235,9 +276,9 @@ def _parse_geometry(element: Element, where: str) -> GeometryRecord:
         raise OpenDriveError(f"{where} <{kind}>: more than one geometry type")
     where = f"{where} <{kind}>"
     shape = shapes[0]
-    s = _number(element, "s", where)
-    pose = _numbers(element, ("x", "y", "hdg"), where)
-    length = _number(element, "length", where, positive=True)
+    s = _number(element, "s", where, check=_STATION)
+    pose = _numbers(element, ("x", "y", "hdg"), where, (coordinate, coordinate, HEADING))
+    length = _number(element, "length", where, positive=True, check=LENGTH)
     try:
         return GeometryRecord(s, _make_segment(kind, shape, pose, length, where))
     except ValueError as exc:
@@ -253,9 +294,9 @@ def _make_segment(
     if kind == "line":
         return LineSegment(x, y, hdg, length)
     if kind == "arc":
-        return ArcSegment(x, y, hdg, length, _number(shape, "curvature", where))
+        return ArcSegment(x, y, hdg, length, _number(shape, "curvature", where, check=curvature))
     if kind == "spiral":
-        curv_start, curv_end = _numbers(shape, ("curvStart", "curvEnd"), where)
+        curv_start, curv_end = _numbers(shape, ("curvStart", "curvEnd"), where, _CURVATURES)
         return SpiralSegment(x, y, hdg, length, curv_start, curv_end)
     if kind == "poly3":
         return Poly3Segment(x, y, hdg, length, *_numbers(shape, "abcd", where))
@@ -303,7 +344,9 @@ def _parse_lanes(
     if lanes is None:
         raise OpenDriveError(f"{where}: <lanes> missing")
     offsets = tuple(
-        LaneOffset(*_numbers(record, ("s", "a", "b", "c", "d"), f"{where}: laneOffset[{i}]"))
+        LaneOffset(
+            *_numbers(record, ("s", "a", "b", "c", "d"), f"{where}: laneOffset[{i}]", _S_AND_A)
+        )
         for i, record in enumerate(children(lanes, "laneOffset"))
     )
     sections = children(lanes, "laneSection")
@@ -315,7 +358,7 @@ def _parse_lanes(
 
 
 def _parse_section(element: Element, where: str) -> LaneSection:
-    s = _number(element, "s", where)
+    s = _number(element, "s", where, check=_STATION)
     left = _parse_side(element, "left", where)
     right = _parse_side(element, "right", where)
     center = _parse_side(element, "center", where)
@@ -348,7 +391,9 @@ def _parse_side(section: Element, side: str, where: str) -> list[Lane]:
             lane_type = _text(element, "type", lane_where)
         widths = tuple(
             LaneWidth(
-                *_numbers(record, ("sOffset", "a", "b", "c", "d"), f"{lane_where}: width[{k}]")
+                *_numbers(
+                    record, ("sOffset", "a", "b", "c", "d"), f"{lane_where}: width[{k}]", _S_AND_A
+                )
             )
             for k, record in enumerate(children(element, "width"))
         )

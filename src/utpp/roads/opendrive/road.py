@@ -56,6 +56,10 @@ class Road(LaneLinks, RoadChecks):
     declared_length : float or None
         The file's ``length`` attribute [m] where it differs from ``length`` (the end of the
         planView, used instead; reported as a ``length mismatch``); None otherwise.
+    rule : {"RHT", "LHT"}
+        The road's traffic rule (attribute ``rule``, right-hand traffic by default): under
+        RHT the lanes right of the centre line (ids < 0) are driven in increasing ``s``,
+        under LHT those left of it (:meth:`travels_forward`).
 
     Raises
     ------
@@ -80,6 +84,7 @@ class Road(LaneLinks, RoadChecks):
     predecessor: RoadLink | None
     successor: RoadLink | None
     declared_length: float | None = None
+    rule: str = "RHT"
 
     _geometry_starts: FloatArray = field(init=False, repr=False, compare=False)
     _section_starts: FloatArray = field(init=False, repr=False, compare=False)
@@ -89,7 +94,14 @@ class Road(LaneLinks, RoadChecks):
     _backward: tuple[dict[int, int], ...] = field(init=False, repr=False, compare=False)
     _discontinuities: tuple[Discontinuity, ...] = field(init=False, repr=False, compare=False)
 
+    def travels_forward(self, lane_id: int) -> bool:
+        """Whether lane ``lane_id`` is driven in increasing ``s`` under the road's
+        :attr:`rule` (the lane's ``direction`` attribute of OpenDRIVE 1.7 is not read)."""
+        return (lane_id < 0) == (self.rule == "RHT")
+
     def __post_init__(self) -> None:
+        if self.rule not in ("RHT", "LHT"):
+            raise ValueError(f"Road.rule must be 'RHT' or 'LHT', got {self.rule!r}")
         if not (math.isfinite(self.length) and self.length > 0.0):
             raise ValueError(f"Road.length must be > 0 m, got {self.length!r}")
         if not self.geometries:
@@ -108,6 +120,7 @@ class Road(LaneLinks, RoadChecks):
             object.__setattr__(self, attribute, array)
         coefs = np.array([[o.a, o.b, o.c, o.d] for o in self.lane_offsets], dtype=np.float64)
         object.__setattr__(self, "_offset_coefs", coefs.reshape(-1, 4))
+        self._check_offsets()
         self._check_widths()
         forward, backward, border_jumps = self._link_sections()
         object.__setattr__(self, "_forward", forward)
@@ -167,11 +180,17 @@ class Road(LaneLinks, RoadChecks):
         )
 
     # -- lateral offsets --------------------------------------------------------------------
-    def _lane_offset_terms(self, s: FloatArray) -> Terms:
+    def _lane_offset_terms(self, s: FloatArray, end: float = math.inf) -> Terms:
+        """The lane offset's terms at flat ``s``; from ``end`` on, those of the record in
+        force just below ``end`` (the end of a lane whose section ends there: a record
+        starting at the next section belongs to that section, not to the lane)."""
         zeros = np.zeros_like(s)
         if not self.lane_offsets:
             return zeros, zeros.copy(), zeros.copy()
         k = last_at_or_before(self._offset_starts, s)
+        if end < self.length:
+            below = int(np.searchsorted(self._offset_starts, end, side="left")) - 1
+            k = np.where(s >= end, np.minimum(k, below), k)
         before = k < 0
         k = np.maximum(k, 0)
         terms = cubic_terms(self._offset_coefs[k], s - self._offset_starts[k])
@@ -191,7 +210,9 @@ class Road(LaneLinks, RoadChecks):
         centre lane 0, zero for the reference line)."""
         if chain.reference:
             return np.zeros_like(s), np.zeros_like(s), np.zeros_like(s)
-        t, dt, ddt = (np.array(term, dtype=np.float64) for term in self._lane_offset_terms(s))
+        # a chain that ends before the road does is evaluated at its end in its own section
+        terms = self._lane_offset_terms(s, chain.s_end)
+        t, dt, ddt = (np.array(term, dtype=np.float64) for term in terms)
         if not any(chain.lane_ids):
             return t, dt, ddt
         offset = (t.copy(), dt.copy(), ddt.copy())
@@ -290,7 +311,9 @@ class Road(LaneLinks, RoadChecks):
         laneOffset and width polynomials; :math:`\kappa' = d\kappa/ds` is analytic for every
         geometry type (:meth:`reference_curvature_rate`). At the start of a width, laneOffset,
         lane-section or geometry record the one-sided values of the record starting there
-        are used (at the end of a chain, those of its last lane section).
+        are used (at the end of a chain that ends before the road, those of its last lane section
+        and of the laneOffset record in force in it, not of a record starting at the next
+        section).
         """
         return self.lane_frame(s, lane)[:4]
 
