@@ -21,6 +21,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import utpp
 from utpp.errors import ConfigError, InterruptedRun, UtppError, UtppWarning
@@ -442,7 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
-        kwargs = {} if command.description is None else {"description": command.description}
+        kwargs: dict[str, Any] = (
+            {} if command.description is None else {"description": command.description}
+        )
         sub_parser = sub.add_parser(command.name, help=command.help, **kwargs)
         command.add_arguments(sub_parser)
         if command.quiet:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import registry
 from utpp.kernels import codes
@@ -81,7 +81,7 @@ def steer_batch(
     stations: NDArray[np.float64] | None,
     factors: NDArray[np.float64],
     has_factor: bool,
-    normals: NDArray[np.float64] | None = None,
+    normals: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Steering of a batch of poses ``(..., 3)``: angles and fallback flags ``(...)``.
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Protocol, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -297,6 +297,10 @@ class PurePursuit:
         return compiled_steer(self, road, poses, speed, station, factor)
 
 
+class _LookaheadLaw(Protocol):
+    def lookahead_distance(self, speed: float) -> float: ...
+
+
 def compiled_steer(
     controller: object,
     road: Road,
@@ -329,7 +333,9 @@ def compiled_steer(
             )
         has = True
     if ctrl[codes.C_TYPE] != codes.ControlLaw.STANLEY:
-        getattr(controller, "pursuit", controller).lookahead_distance(speed)  # d_l > 0
+        # a pursuit law's controller is a PurePursuit or holds one as ``pursuit``
+        law = cast(_LookaheadLaw, getattr(controller, "pursuit", controller))
+        law.lookahead_distance(speed)  # d_l > 0
     st = None if station is None else np.asarray(station, dtype=np.float64)
     angle, fallback = steer_batch(build_table(road), ctrl, q, float(speed), st, f, has, normals)
     return Steering(angle, fallback)

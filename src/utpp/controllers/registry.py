@@ -31,17 +31,21 @@ module of a declared class registers the class when it is imported, and
 
 from __future__ import annotations
 
+import builtins
 import importlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar, cast
 
 from utpp.controllers.keys import CONTROLLER_KEYS
 from utpp.errors import ConfigError
 from utpp.roads.keys import Key
 
 if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
     from utpp.uncertainty.unscented import PoseCovariance
 
 __all__ = [
@@ -68,6 +72,22 @@ REQUIRED = ("type", "keys", "from_experiment", "pack")
 T = TypeVar("T", bound=type)
 
 
+class Controller(Protocol):
+    """What a registered controller class declares (module docstring)."""
+
+    type: ClassVar[str]
+    keys: ClassVar[Mapping[str, Mapping[str, Key]]]
+
+    @classmethod
+    def from_experiment(cls, settings: ExperimentSettings) -> Any:
+        """An instance of the class (``Any``: the registry is open to other classes)."""
+        ...
+
+    def pack(self, ctrl: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Write the parameters into ``ctrl``; the covariance factor (3, 3) or None."""
+        ...
+
+
 @dataclass(frozen=True)
 class Declared:
     """A controller type known by its name, its keys and the entry point of its class, the
@@ -92,25 +112,25 @@ class Declared:
         """The class's name (``Class`` of the entry point), for messages."""
         return self.entry.partition(":")[2]
 
-    def names(self, cls: type) -> bool:
+    def names(self, cls: builtins.type) -> bool:
         """Whether ``cls`` is the class of the entry point."""
         return self.entry == f"{cls.__module__}:{cls.__qualname__}"
 
-    def load(self) -> type:
+    def load(self) -> builtins.type:
         """Import the entry point's module (which registers the class) and return the class."""
         module, _, name = self.entry.partition(":")
-        cls: type = getattr(importlib.import_module(module), name)
+        cls: builtins.type = getattr(importlib.import_module(module), name)
         return cls
 
 
-_BY_NAME: dict[str, type | Declared] = {}
+_BY_NAME: dict[str, type[Controller] | Declared] = {}
 
 
-def _name(entry: type | Declared) -> str:
+def _name(entry: type[Controller] | Declared) -> str:
     return entry.name if isinstance(entry, Declared) else entry.__qualname__
 
 
-def _keys(entry: type | Declared) -> Mapping[str, Mapping[str, Key]]:
+def _keys(entry: type[Controller] | Declared) -> Mapping[str, Mapping[str, Key]]:
     keys: Mapping[str, Mapping[str, Key]] = entry.keys
     return keys
 
@@ -173,15 +193,17 @@ def register(cls: T) -> T:
     missing = _missing(cls)
     if missing:
         raise ConfigError(f"{where}: cannot register a controller without {', '.join(missing)}")
-    name = cls.type
-    _check(where, name, cls.keys, cls)
+    # _missing found every member of REQUIRED on the class
+    controller = cast("type[Controller]", cls)
+    name = controller.type
+    _check(where, name, controller.keys, controller)
     taken = _BY_NAME.get(name)
-    if isinstance(taken, Declared) and taken.names(cls) and taken.keys != cls.keys:
+    if isinstance(taken, Declared) and taken.names(cls) and taken.keys != controller.keys:
         raise ConfigError(
             f"{where}.keys: not the keys of its declaration {taken.entry!r} (declare them once, "
             "utpp.controllers.keys)"
         )
-    _BY_NAME[name] = cls
+    _BY_NAME[name] = controller
     return cls
 
 
@@ -207,7 +229,7 @@ def declare(name: str, keys: Mapping[str, Mapping[str, Key]], entry: str) -> Dec
     return declared
 
 
-def _check(where: str, name: object, keys: object, owner: type | Declared) -> None:
+def _check(where: str, name: object, keys: object, owner: type[Controller] | Declared) -> None:
     """The checks of :func:`register` and :func:`declare` on a ``type`` name and ``keys``;
     ``owner`` is what will hold the name (a declaration of it is not "another class")."""
     if not isinstance(name, str) or not name or name != name.strip() or "," in name or ":" in name:
@@ -240,7 +262,7 @@ def _check(where: str, name: object, keys: object, owner: type | Declared) -> No
                 )
 
 
-def _same(taken: type | Declared, owner: type | Declared) -> bool:
+def _same(taken: type[Controller] | Declared, owner: type[Controller] | Declared) -> bool:
     """Whether the registry's ``taken`` is ``owner`` itself, its declaration, or the same
     declaration again."""
     if taken is owner:
@@ -250,7 +272,7 @@ def _same(taken: type | Declared, owner: type | Declared) -> bool:
     return False
 
 
-def unregister(name: str) -> type:
+def unregister(name: str) -> type[Controller]:
     """Remove the controller type ``name`` from the registry (a test's own controller, for
     instance); returns its class.
 
@@ -267,7 +289,9 @@ def unregister(name: str) -> type:
 _RESERVED_KEYS = ("type", "lookahead_point")  # [controller] keys of the schema itself
 
 
-def _declared(section: str, key: str, exclude: str) -> tuple[type | Declared, Key] | None:
+def _declared(
+    section: str, key: str, exclude: str
+) -> tuple[type[Controller] | Declared, Key] | None:
     """A controller other than the type ``exclude`` that declares ``key`` in ``section``,
     with its :class:`Key`."""
     for name, entry in _BY_NAME.items():
@@ -281,12 +305,12 @@ def controller_types() -> tuple[str, ...]:
     return tuple(_BY_NAME)
 
 
-def registered() -> Mapping[str, type]:
+def registered() -> Mapping[str, type[Controller]]:
     """The registered classes by ``type`` name (a copy; the declared classes are imported)."""
     return {name: controller_class(name) for name in tuple(_BY_NAME)}
 
 
-def controller_class(name: str) -> type:
+def controller_class(name: str) -> type[Controller]:
     """The class registered as ``name``; a declared class (:func:`declare`) is imported now.
 
     Raises
@@ -307,7 +331,9 @@ def controller_class(name: str) -> type:
                 f"controller type {name!r}: its entry point {entry.entry!r} is not a class "
                 f"of type {name!r}"
             )
-        return register(cls)  # what importing its module did, unless the module does not
+        # what importing its module did, unless the module does not; register raises for a
+        # class without every member of REQUIRED
+        return register(cast("type[Controller]", cls))
     return entry
 
 

@@ -43,6 +43,7 @@ from utpp.frames import wrap_angle
 from utpp.kernels.road import RoadTable
 from utpp.roads.base import Lookahead
 from utpp.roads.opendrive import Road as OdrRoad
+from utpp.roads.opendrive.records import LaneChain
 from utpp.roads.segments import Segment
 from utpp.roads.table import (
     MAX_PIECE,
@@ -464,11 +465,11 @@ class LaneCurve(CurveBase):
     on their side.
     """
 
-    road: object
+    road: OdrRoad
     lane_id: int = 0
     closed: bool | None = None
     station: float = 0.0
-    chain: object = field(init=False, repr=False, compare=False)
+    chain: LaneChain = field(init=False, repr=False, compare=False)
     _breaks: tuple[FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

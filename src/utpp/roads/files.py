@@ -10,7 +10,7 @@ import hashlib
 import math
 from collections.abc import Mapping
 from pathlib import Path as FsPath
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -99,7 +99,8 @@ def _waypoint_rows(
             raise ValueError(f"{p.name}: needs a header with columns x and y, got {names}")
         reader.fieldnames = names
         directed = "direction" in names
-        rows, lines, directions = [], [], []
+        rows: list[tuple[float, float]] = []
+        lines, directions = [], []
         for row in reader:
             line = reader.line_num  # the file line the row ends on (blank lines are skipped)
             if len(rows) > MAX_PIECES:  # read no further: no road table would hold them
@@ -296,12 +297,14 @@ def curve_from_table(table: Mapping[str, Any]) -> Curve:
         road = _opendrive_road(table["file"], table.get("road_id"), bool(table.get("strict")))
         # the lane is named at s_start (clipped: an s_start beyond the end is reported later)
         station = min(float(table.get("s_start", 0.0)), road.length)
-        return LaneCurve(road, table["lane_id"], station=station)
+        # LaneCurve and Path resolve ``closed`` to a bool when built: each is a Curve
+        return cast(Curve, LaneCurve(road, table["lane_id"], station=station))
     if kind == "waypoints":
         return waypoint_polyline(table["file"], closed=table["closed"])
     if kind == "path":
         start = (table["point_x"], table["point_y"], math.radians(table["heading_deg"]))
-        return Path(chain_segments(start, table["segments"]), closed=table.get("closed"))
+        segments = tuple(chain_segments(start, table["segments"]))
+        return cast(Curve, Path(segments, closed=table.get("closed")))
     raise ValueError(f"road type {kind!r} is not given by stations")
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,6 +24,9 @@ from utpp.errors import RouteError
 from utpp.frames import wrap_angle
 from utpp.roads.curve import FRAME_NAMES, Curve, CurveBase, LaneCurve
 from utpp.roads.joins import JOINT_TOLERANCE
+
+if TYPE_CHECKING:
+    from utpp.roads.opendrive.routes import RouteLeg
 
 __all__ = [
     "ChainedCurve",
@@ -126,7 +130,9 @@ class ChainedCurve(CurveBase):
     names: tuple[str, ...]
     start: float = 0.0
     _offsets: FloatArray = field(init=False, repr=False, compare=False)
-    _table: tuple[FloatArray, ...] = field(init=False, repr=False, compare=False)
+    _table: tuple[FloatArray, NDArray[np.intp], FloatArray, FloatArray, NDArray[np.bool_]] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         if not self.pieces or len(self.names) != len(self.pieces):
@@ -204,7 +210,7 @@ class ChainedCurve(CurveBase):
         return self._table[0].copy()
 
 
-def opendrive_route_curve(network: object, legs: Sequence[object]) -> ChainedCurve:
+def opendrive_route_curve(network: object, legs: Sequence[RouteLeg]) -> ChainedCurve:
     """The centre line of an OpenDRIVE route (:meth:`utpp.roads.opendrive.RouteNetwork.route`):
     each leg's lane as a :class:`~utpp.roads.curve.LaneCurve` named at the road end where the
     route enters it, reversed (:class:`ReversedCurve`) where the route drives the road in
@@ -222,7 +228,9 @@ def opendrive_route_curve(network: object, legs: Sequence[object]) -> ChainedCur
         road = network.road(leg.road_id)  # type: ignore[attr-defined]  # network: object, lazy import
         station = 0.0 if leg.forward else road.length
         lane = LaneCurve(road, leg.entry_lane, closed=False, station=station)
-        piece: Curve = lane if leg.forward else ReversedCurve(lane)
+        # closed=False: a LaneCurve's closed is a bool (Curve) once built
+        lane_curve = cast(Curve, lane)
+        piece: Curve = lane_curve if leg.forward else ReversedCurve(lane_curve)
         if pieces:
             end = pieces[-1].point(np.array([pieces[-1].length]))[0]
             begin = piece.point(np.array([0.0]))[0]

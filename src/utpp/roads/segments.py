@@ -470,8 +470,9 @@ class SpiralSegment(Segment):
         the spiral's turning)."""
         base = _arc_point(self.x0, self.y0, self.heading0, self.curv_start, s)
         width = self.length / self._panels
-        j = np.clip(np.floor(s / width), 0, self._panels - 1).astype(np.intp)
-        lo = j * width
+        panel = np.clip(np.floor(s / width), 0, self._panels - 1)
+        j = panel.astype(np.intp)
+        lo = panel * width
         return base + self._cumulative[j] + self._correction(lo, s)
 
     def _heading(self, s: FloatArray) -> FloatArray:

@@ -13,7 +13,7 @@ piece (the error of a quintic Hermite piece of length ``h`` is ``O(h^6)``).
 from __future__ import annotations
 
 import math
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 from numba import njit, prange
@@ -24,6 +24,9 @@ from utpp.kernels.codes import LookaheadPoint, RoadKind
 from utpp.kernels.lookahead import plain_target
 from utpp.kernels.road import RoadTable, frame_at, pack_table, project
 from utpp.roads.keys import coordinate, first_outside
+
+if TYPE_CHECKING:
+    from utpp.roads.curve import Curve
 
 __all__ = [
     "MAX_PIECE",
@@ -130,7 +133,7 @@ def circle_table(xc: float, yc: float, radius: float, sense: float) -> RoadTable
     return _closed_form(RoadKind.CIRCLE, True, 2.0 * math.pi * radius, geo)
 
 
-def _pieces(curve: object, lo: FloatArray, hi: FloatArray, last: NDArray[np.bool_]) -> FloatArray:
+def _pieces(curve: Curve, lo: FloatArray, hi: FloatArray, last: NDArray[np.bool_]) -> FloatArray:
     """Coefficient rows ``(n, 12)`` of the pieces ``[lo, hi]``; where ``last`` (the piece
     ends a stretch at a breakpoint) the end values are the one-sided limits from below."""
     ends = np.where(last, _left_limit(hi), hi)
@@ -193,7 +196,7 @@ def _check_reach(name: str, lo: FloatArray, rows: FloatArray) -> None:
 
 
 def _subdivide(
-    curve: object, breaks: FloatArray, name: str = "road"
+    curve: Curve, breaks: FloatArray, name: str = "road"
 ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
     """Pieces of every analytic stretch between consecutive ``breaks``, all stretches at
     once: at most :data:`MAX_PIECE` long, each halved while its quarter points miss the exact
@@ -221,7 +224,7 @@ def _subdivide(
     eps = np.finfo(np.float64).eps
     # the turning of each piece (its curvature at the middle over its length) bounds the
     # count from below before any point is evaluated
-    bend = np.abs(curve.curvature(0.5 * (lo + hi))) * (hi - lo)  # type: ignore[attr-defined]  # a Curve
+    bend = np.abs(curve.curvature(0.5 * (lo + hi))) * (hi - lo)
     _too_many(
         name,
         float(np.sum(np.maximum(1.0, np.ceil(bend / _TURN_PER_PIECE)))),
@@ -292,7 +295,7 @@ def _cut(
 
 
 def curve_table(
-    curve: object,
+    curve: Curve,
     mode: str = "exact",
     waypoints: tuple[FloatArray, FloatArray] | None = None,
     straight_curvature: float = 1e-4,

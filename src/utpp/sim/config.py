@@ -361,11 +361,11 @@ def _road(raw: Mapping[str, Any], base_dir: Path | None = None) -> dict[str, Any
         # every format read from a file takes the file's SHA-256, as result folders record
         # it (utpp.sim.inputs): a file whose bytes differ is refused; absent: not checked
         keys = {**fmt.keys, "sha256": _Field(str, None, _sha256)} if fmt.files else fmt.keys
-        extra = fmt.prepare(rest, _key_table) if fmt.prepare is not None else {}
+        prepared = fmt.prepare(rest, _key_table) if fmt.prepare is not None else {}
         table = _key_table("road", rest, keys, fmt.required)
         for key in fmt.files:
             table[key] = _resolve_file(table[key], base_dir, table.get("sha256"))
-        return {"type": kind, **table, **extra}
+        return {"type": kind, **table, **prepared}
     if set(rest) & set(_LINE_SLOPE) and set(rest) & set(_LINE_POINT):
         raise ConfigError(
             "[road] give a line either as slope/intercept or as point_x/point_y/heading_deg, "

@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # the controller is built through the registry, by its type
     from utpp.controllers.pure_pursuit import PurePursuit
     from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit
     from utpp.roads.base import Road
-    from utpp.roads.curve import CurveRoad
+    from utpp.roads.curve import CurveRoad, LaneCurve
 
 __all__ = ["Experiment", "build_experiment", "build_road"]
 
@@ -148,10 +148,9 @@ def _end_problem(road: CurveRoad, s: float, step: float) -> str:
         return f"at or beyond the end of the road (length {length:.6g} m)"
     one_step = f"less than one step (speed * dt = {step:.6g} m) before the end of the"
     if end < length:  # an OpenDRIVE lane that ends before its road does (no successor)
-        lane = (
-            f"lane: {road.curve.chain} ends at s = {end:.6g} m, before the road's end at "
-            f"{length:.6g} m"
-        )
+        # only a LaneCurve's road is longer than the curve's end
+        chain = cast("LaneCurve", road.curve).chain
+        lane = f"lane: {chain} ends at s = {end:.6g} m, before the road's end at {length:.6g} m"
         return f"at or beyond the end of the {lane}" if s >= end else f"{one_step} {lane}"
     return f"{one_step} road at s = {end:.6g} m"
 

@@ -576,7 +576,8 @@ def write_comparison(out_dir: str | Path, comparison: Comparison) -> tuple[str, 
     markdown = summary_markdown(comparison)
     colors = {label: f"C{i % 10}" for i, label in enumerate(comparison.labels)}
     with atomic_output(out) as stage:
-        labels, runs, columns = [], [], {name: [] for name in METRIC_NAMES}
+        labels, runs = [], []
+        columns: dict[str, list[np.ndarray]] = {name: [] for name in METRIC_NAMES}
         for r in comparison.results:
             labels += [r.label] * r.metrics.runs
             runs.append(np.arange(r.metrics.runs))

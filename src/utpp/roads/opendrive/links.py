@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import operator
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,9 +37,13 @@ class LaneLinks:
     _forward: tuple[dict[int, int], ...]
     _backward: tuple[dict[int, int], ...]
 
+    if TYPE_CHECKING:
+
+        def _stations(self, s: ArrayLike) -> FloatArray: ...
+
     def _offset_limit(self, s: float, *, before: bool) -> float:
         """Lane offset [m] at ``s``: of the record ending there if ``before``."""
-        side = "left" if before else "right"
+        side: Literal["left", "right"] = "left" if before else "right"
         k = int(np.searchsorted(self._offset_starts, s, side=side)) - 1
         if k < 0:
             return 0.0

@@ -307,7 +307,10 @@ def _make_segment(
             f"{where}: attribute 'pRange' must be one of {ParamPoly3Segment.P_RANGES}, "
             f"got {p_range!r}"
         )
-    return ParamPoly3Segment(x, y, hdg, length, *_numbers(shape, names, where), p_range=p_range)
+    a_u, b_u, c_u, d_u, a_v, b_v, c_v, d_v = _numbers(shape, names, where)  # one per name
+    return ParamPoly3Segment(
+        x, y, hdg, length, a_u, b_u, c_u, d_u, a_v, b_v, c_v, d_v, p_range=p_range
+    )
 
 
 def _check_stations(records: tuple[GeometryRecord, ...], length: float, where: str) -> None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import operator
 from dataclasses import dataclass, field
-from typing import Final
+from typing import Final, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -202,7 +202,7 @@ class Lane:
         starting there (as :meth:`width`); ``None`` without width records."""
         if not self.widths:
             return None
-        side = "left" if before else "right"
+        side: Literal["left", "right"] = "left" if before else "right"
         k = max(int(np.searchsorted(self._offsets, ds, side=side)) - 1, 0)
         return float(cubic_terms(self._coefs[k], np.asarray(ds - self._offsets[k]))[0])
 
