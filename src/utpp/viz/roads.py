@@ -194,6 +194,8 @@ def lane_chain(road: Road, lane_id: int | str) -> LaneChain:
     (:data:`~utpp.roads.opendrive.REFERENCE_LINE`: the reference line)."""
     if lane_id == REFERENCE_LINE:
         return road.lane_chain(REFERENCE_LINE)
+    if not isinstance(lane_id, int):
+        raise RoadToolError(f"lane {lane_id!r}: a lane id is an int, or the reference line")
     check_lane(road, lane_id)
     return road.lane_chain(lane_id, 0.0)
 
@@ -250,8 +252,8 @@ def lane_type(road: Road, lane: int | str | LaneChain) -> str:
         return "centre lane"
     if isinstance(lane, LaneChain):
         found = [road.lane_sections[j].lane(i) for j, i in lane.sections]
-    else:
-        found = [section.lane(lane) for section in road.lane_sections]
+    else:  # an int id: REFERENCE_LINE (the one str) returned above
+        found = [section.lane(int(lane)) for section in road.lane_sections]
     types: list[str] = []
     for item in found:
         if item is not None and item.type not in types:
@@ -333,9 +335,11 @@ def lane_csv(lane: SampledLane) -> str:
     gives back the sampled value. Lines end with ``\\n``.
     """
     columns = np.column_stack([lane.s, lane.x, lane.y, lane.heading, lane.curvature])
+    ids = lane.lane_ids
+    assert ids is not None  # SampledLane fills it in when built
     rows = (
         ",".join(f"{value:.17g}" for value in row) + f",{lane_id}"
-        for row, lane_id in zip(columns.tolist(), lane.lane_ids.tolist(), strict=True)
+        for row, lane_id in zip(columns.tolist(), ids.tolist(), strict=True)
     )
     return ",".join(CSV_COLUMNS) + "\n" + "".join(row + "\n" for row in rows)
 
