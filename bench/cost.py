@@ -10,9 +10,11 @@ Total and outside
     (``numba.set_num_threads(1)``), after a small warm-up call: wall time / (runs x steps),
     best of ``--repeat``. *outside*: ``utpp simulate FILE --out DIR --trajectories none``
     (in-process, one thread, warm) on the case's resolved file at ``--runs`` and at a
-    quarter of it: the wall time per added run-step, minus the total. It is what the command
-    adds per run-step around the compiled loop; its fixed costs (reading the map, building
-    the road table, the figure of the first 50 runs) cancel in the difference.
+    quarter of it; of each call, its wall time minus the time spent in the compiled loop
+    (``utpp.kernels.loop.simulate_runs``, wrapped by a timer for the call); the difference
+    of the two, per added run-step (best of ``--repeat`` each). It is what the command adds
+    per run-step around the compiled loop; its fixed costs (reading the map, building the
+    road table, the figure of the first 50 runs) cancel in the difference.
 
 Phases
     A small compiled driver per phase calls the kernels' own functions exactly as
@@ -30,7 +32,10 @@ Phases
     latency of its phase, which is what the loop's one chain of dependent periods pays, not
     the throughput of independent calls that the processor overlaps (three independent
     ``fill_row`` a step cost about 1.6 times three times one, unchained). The chain itself
-    costs a multiply and an add per evaluation.
+    costs a multiply and an add per evaluation. All items of a case (drivers, floors, the
+    total, the command at both sizes) are timed in ``--repeat`` rounds, each item once a
+    round (a driver call lasts about 30 ms), and each keeps its best: the machine's other
+    jobs come and go, and every item sees the same spells of load.
 
     * projection: every ``utpp.kernels.road.project`` of the step: the paper redraw's of the
       drawn pose, and of the undrawn pose where the drawn one lies beyond the lateral limit;
@@ -38,12 +43,14 @@ Phases
       perceived (filtered) pose and the true pose.
     * look-ahead: the target search of the law: ``plain_target`` (PP, each MC-PP sample) or,
       for UTPP, ``local_model`` of the mean pose and the sigma points' ``frame_target`` /
-      ``model_target`` as ``utpp_angle`` makes them (the cos and sin of the frames included).
+      ``model_target`` as ``utpp_angle`` makes them (the cos and sin of the frames included);
+      MC-PP's on the sample poses as ``mcpp_angle`` forms them (forming them is the law's).
     * steering law: the rest of ``steer_law``: a driver of the whole ``steer_law`` (its output
       compared with the recorded steering) minus the look-ahead and the law's projections.
       The sigma points and MC-PP samples, the pursuit angles' ``atan``, the pure heading
       column's turned targets, the UT mean or Monte Carlo mean, the look-ahead distance, the
-      clip; Stanley's whole law but its projection.
+      clip; Stanley's whole law but its projection. Being a difference, it also holds what
+      the law costs beyond its parts timed alone.
     * random numbers: every ``utpp.kernels.rng.fill_row`` of the step (noise, MC-PP samples,
       measurement, road error).
     * vehicle: ``utpp.kernels.vehicle.step``.
@@ -1570,15 +1577,24 @@ def osculating_waypoints(tab, cs, dl, out):
 
 
 class Job:
-    """A timed item: ``call(passes)``; ``per_pass`` run-steps in one pass (0: a whole call of
-    ``simulate`` or ``utpp simulate``, timed once per round)."""
+    """A timed item: ``run(passes)`` returns the seconds it measured; ``per_pass`` run-steps
+    in one pass (0: a whole ``simulate`` or ``utpp simulate``, one pass a call)."""
 
-    def __init__(self, call: Callable[[int], Any], per_pass: int) -> None:
-        self.call, self.per_pass, self.passes, self.best = call, per_pass, 1, math.inf
+    def __init__(self, run: Callable[[int], float], per_pass: int) -> None:
+        self.run, self.per_pass, self.passes, self.best = run, per_pass, 1, math.inf
+
+
+def wall(call: Callable[[int], Any]) -> Callable[[int], float]:
+    def run(passes: int) -> float:
+        began = time.perf_counter()
+        call(passes)
+        return time.perf_counter() - began
+
+    return run
 
 
 def driver_job(fn: Callable[..., Any], args: tuple[Any, ...], per_pass: int) -> Job:
-    return Job(lambda passes: fn(*args, passes), per_pass)
+    return Job(wall(lambda passes: fn(*args, passes)), per_pass)
 
 
 def time_jobs(jobs: dict[str, Job], repeat: int) -> None:
@@ -1587,14 +1603,35 @@ def time_jobs(jobs: dict[str, Job], repeat: int) -> None:
     here their passes are calibrated to about ``MIN_CALL`` seconds a call."""
     for job in jobs.values():
         if job.per_pass:
-            began = time.perf_counter()
-            job.call(1)
-            job.passes = max(1, round(MIN_CALL / max(time.perf_counter() - began, 1e-7)))
+            job.passes = max(1, round(MIN_CALL / max(job.run(1), 1e-7)))
     for _ in range(repeat):
         for job in jobs.values():
+            job.best = min(job.best, job.run(job.passes) / job.passes)
+
+
+class KernelClock:
+    """Seconds spent in ``utpp.kernels.loop.simulate_runs`` (the compiled loop) while
+    active: the function is wrapped for the time of a ``with`` block (``simulate`` looks it
+    up on the module at every chunk)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+
+    def __enter__(self) -> KernelClock:
+        self.inner = kl.simulate_runs
+
+        def timed(*args: Any, **kwargs: Any) -> None:
             began = time.perf_counter()
-            job.call(job.passes)
-            job.best = min(job.best, (time.perf_counter() - began) / job.passes)
+            try:
+                self.inner(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - began
+
+        kl.simulate_runs = timed
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        kl.simulate_runs = self.inner
 
 
 def worst(a: Any, b: Any) -> float:
@@ -1603,9 +1640,10 @@ def worst(a: Any, b: Any) -> float:
     return float(np.max(d)) if d.size else 0.0
 
 
-def cli_call(path: Path, overrides: dict[str, Any], runs: int, steps: int, tmp: str):
+def cli_job(path: Path, overrides: dict[str, Any], runs: int, steps: int, tmp: str) -> Job:
     """``utpp simulate FILE --trajectories none`` on the case resized to ``runs`` x ``steps``,
-    in-process, as a callable (each call writes a new folder under ``tmp``)."""
+    in-process (each call writes a new folder under ``tmp``): a job measuring its wall time
+    minus the time spent in the compiled loop, after one untimed call."""
     config = apply_overrides(
         load_config(path), {**overrides, "simulation.runs": runs, "simulation.steps": steps}
     )
@@ -1613,14 +1651,18 @@ def cli_call(path: Path, overrides: dict[str, Any], runs: int, steps: int, tmp: 
     toml.write_text(dump_config(config), encoding="utf-8")
     calls = iter(range(1 << 30))
 
-    def call(_passes: int) -> None:
+    def run(_passes: int) -> float:
         argv = ["simulate", str(toml), "--out", f"{tmp}/out{runs}_{next(calls)}"]
-        with contextlib.redirect_stdout(io.StringIO()):
+        with KernelClock() as kernel, contextlib.redirect_stdout(io.StringIO()):
+            began = time.perf_counter()
             code = utpp_main([*argv, "--trajectories", "none"])
+            elapsed = time.perf_counter() - began
         if code != 0:
             raise RuntimeError(f"utpp {' '.join(argv)} exited with {code}")
+        return elapsed - kernel.seconds
 
-    return call
+    run(1)
+    return Job(run, 0)
 
 
 def measure_case(
@@ -1855,7 +1897,7 @@ def measure_case(
         per,
     )
     for job in jobs.values():  # compile, and the outputs for the checks
-        job.call(1)
+        job.run(1)
     ok = ~np.isnan(proj_ref)
     checks.append(f"projection {worst(proj_out[ok], proj_ref[ok]):.1e} m")
     checks.append(f"steering {worst(law_out, D.reshape(-1)):.1e} rad")
@@ -2088,7 +2130,7 @@ def measure_case(
         per,
     )
     for job in floors.values():
-        job.call(1)
+        job.run(1)
     floor_checks.append(f"projection {worst(fp_out, proj_out):.1e} m")
     floor_checks.append(f"steering {worst(law_floor, D.reshape(-1)):.1e} rad")
     floor_checks.append(f"normals {check_random(seed, 4000):.1e}")
@@ -2114,13 +2156,11 @@ def measure_case(
     simulate(**{**kw, "runs": 16, "steps": 3}, trajectories=False)  # warm
     everything = {f"kernel {k}": v for k, v in jobs.items()}
     everything.update({f"floor {k}": v for k, v in floors.items()})
-    everything["total"] = Job(lambda _p: simulate(**big, trajectories=False), 0)
+    everything["total"] = Job(wall(lambda _p: simulate(**big, trajectories=False)), 0)
     small = max(1, runs // 4)
     with tempfile.TemporaryDirectory(prefix="utpp-cost-") as tmp:
         for size in (runs, small):
-            call = cli_call(path, overrides, size, steps, tmp)
-            call(1)  # warm: compiled, the map read once
-            everything[f"cli {size}"] = Job(call, 0)
+            everything[f"cli {size}"] = cli_job(path, overrides, size, steps, tmp)
         time_jobs(everything, repeat)
     t = {k: v.best for k, v in everything.items()}
 
@@ -2150,7 +2190,7 @@ def measure_case(
         ph["noise / meas. / UKF"] = ns(t["kernel noise"] - t["kernel projection"])
     total = 1e9 * t["total"] / (runs * steps)
     if runs > small:
-        outside = 1e9 * (t[f"cli {runs}"] - t[f"cli {small}"]) / ((runs - small) * steps) - total
+        outside = 1e9 * (t[f"cli {runs}"] - t[f"cli {small}"]) / ((runs - small) * steps)
     else:
         outside = math.nan
     return {
