@@ -9,12 +9,15 @@ Total and outside
     with ``--runs`` x ``--steps`` (default 2000 x 300) on one thread
     (``numba.set_num_threads(1)``), after a small warm-up call: wall time / (runs x steps),
     best of ``--repeat``. *outside*: ``utpp simulate FILE --out DIR --trajectories none``
-    (in-process, one thread, warm) on the case's resolved file at ``--runs`` and at a
-    quarter of it; of each call, its wall time minus the time spent in the compiled loop
+    (in-process, one thread, warm) on the case's resolved file at ``--runs`` and at an
+    eighth of it; of each call, its wall time minus the time spent in the compiled loop
     (``utpp.kernels.loop.simulate_runs``, wrapped by a timer for the call); the difference
     of the two, per added run-step (best of ``--repeat`` each). It is what the command adds
     per run-step around the compiled loop; its fixed costs (reading the map, building the
-    road table, the figure of the first 50 runs) cancel in the difference.
+    road table, the figure of the first 50 runs) cancel in the difference. The last column
+    compares one core with the scalar-Python reference of ``bench/throughput.py``'s ratios
+    (``bench/reference.py``, timed for 1 s before and after the cases): the run-steps per
+    second of the total, and those the sum of the floors would give.
 
 Phases
     A small compiled driver per phase calls the kernels' own functions exactly as
@@ -169,7 +172,8 @@ from utpp.sim.config import apply_overrides, dump_config, load_config
 from utpp.sim.simulate import LANE_HALF_WIDTH, SETTLE_BAND, loop_data, simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import throughput  # bench/throughput.py, beside this file: the cases
+import reference  # bench/reference.py: the scalar-Python reference
+import throughput  # bench/throughput.py: the cases
 
 RECORDED_RUNS = 8  # runs replayed through the phase drivers
 MIN_CALL = 0.03  # [s] a timed driver call lasts about this long
@@ -1582,6 +1586,8 @@ class Job:
 
     def __init__(self, run: Callable[[int], float], per_pass: int) -> None:
         self.run, self.per_pass, self.passes, self.best = run, per_pass, 1, math.inf
+        self.spread = 0.0  # the range of the timed calls' figures [s]
+        self.seen: list[float] = []
 
 
 def wall(call: Callable[[int], Any]) -> Callable[[int], float]:
@@ -1606,7 +1612,9 @@ def time_jobs(jobs: dict[str, Job], repeat: int) -> None:
             job.passes = max(1, round(MIN_CALL / max(job.run(1), 1e-7)))
     for _ in range(repeat):
         for job in jobs.values():
-            job.best = min(job.best, job.run(job.passes) / job.passes)
+            job.seen.append(job.run(job.passes) / job.passes)
+    for job in jobs.values():
+        job.best, job.spread = min(job.seen), max(job.seen) - min(job.seen)
 
 
 class KernelClock:
@@ -2157,7 +2165,7 @@ def measure_case(
     everything = {f"kernel {k}": v for k, v in jobs.items()}
     everything.update({f"floor {k}": v for k, v in floors.items()})
     everything["total"] = Job(wall(lambda _p: simulate(**big, trajectories=False)), 0)
-    small = max(1, runs // 4)
+    small = max(1, runs // 8)
     with tempfile.TemporaryDirectory(prefix="utpp-cost-") as tmp:
         for size in (runs, small):
             everything[f"cli {size}"] = cli_job(path, overrides, size, steps, tmp)
@@ -2189,14 +2197,15 @@ def measure_case(
     if not use_ukf:  # the redraw driver's projections are the projection phase's
         ph["noise / meas. / UKF"] = ns(t["kernel noise"] - t["kernel projection"])
     total = 1e9 * t["total"] / (runs * steps)
-    if runs > small:
-        outside = 1e9 * (t[f"cli {runs}"] - t[f"cli {small}"]) / ((runs - small) * steps)
-    else:
-        outside = math.nan
+    added = (runs - small) * steps
+    outside = 1e9 * (t[f"cli {runs}"] - t[f"cli {small}"]) / added if added else math.nan
+    spread = everything[f"cli {runs}"].spread + everything[f"cli {small}"].spread
+    outside_spread = 1e9 * 0.5 * spread / added if added else math.nan
     return {
         "name": name,
         "total": total,
         "outside": outside,
+        "outside_spread": outside_spread,
         "phases": ph,
         "floors": fl,
         "checks": checks,
@@ -2213,14 +2222,17 @@ def cell(value: float | None) -> str:
     return f"{value:.0f}" if abs(value) >= 10 else f"{value:.1f}"
 
 
-def report(accounts: list[dict[str, Any]], runs: int, steps: int) -> None:
+def report(accounts: list[dict[str, Any]], runs: int, steps: int, ref: float) -> None:
+    """The table, its legend and the line naming each case's phase furthest above its
+    floor; ``ref``: the reference's run-steps per second."""
     print()
     print(
         "| case | total ns/step | "
         + " | ".join(PHASES)
-        + " | loop overhead | outside the kernel | sum of floors | total / sum of floors |"
+        + " | loop overhead | outside the kernel | sum of floors | total / sum of floors "
+        "| x reference, one core: as is / at the floors |"
     )
-    print("|---|---:|" + "---:|" * (len(PHASES) + 4))
+    print("|---|---:|" + "---:|" * (len(PHASES) + 5))
     for a in accounts:
         ph, fl = a["phases"], a["floors"]
         cells = ["-" if ph[p] is None else f"{cell(ph[p])} ({cell(fl[p])})" for p in PHASES]
@@ -2229,15 +2241,18 @@ def report(accounts: list[dict[str, Any]], runs: int, steps: int) -> None:
         print(
             f"| {a['name']} | {cell(a['total'])} | "
             + " | ".join(cells)
-            + f" | {cell(a['total'] - measured)} | {cell(a['outside'])} | {cell(floors)} | "
-            f"{a['total'] / floors:.1f}x |"
+            + f" | {cell(a['total'] - measured)} | {cell(a['outside'])} +- "
+            f"{cell(a['outside_spread'])} | {cell(floors)} | {a['total'] / floors:.1f}x | "
+            f"{1e9 / a['total'] / ref:.1f}x / {1e9 / floors / ref:.1f}x |"
         )
     print()
     print(
-        f"ns per run-step on one core; total: simulate(..., trajectories=False), {runs} runs x "
-        f"{steps} steps, 1 thread; each phase: measured (floor); loop overhead: total minus "
-        "the sum of the phases; outside the kernel: `utpp simulate FILE --trajectories none` "
-        "per added run-step minus the total."
+        f"ns per run-step on one core. total: simulate(..., trajectories=False), {runs} runs x "
+        f"{steps} steps, 1 thread. Each phase: measured (floor). loop overhead: the total minus "
+        "the sum of the phases. outside the kernel: what `utpp simulate FILE --trajectories "
+        "none` spends outside the compiled loop, per added run-step (+- half the range of its "
+        "rounds). x reference: run-steps per second on one core over the scalar-Python "
+        "reference's, as measured and at the sum of the floors."
     )
     print()
     for a in accounts:
@@ -2270,6 +2285,7 @@ def main() -> None:
         f"cost account: {os.cpu_count()}-core machine, load average {before:.2f} at the start; "
         f"{runs} runs x {steps} steps, 1 thread"
     )
+    ref_before = reference.steps_per_second(1.0)
     accounts = []
     for name, path, overrides, _ in cases:
         began = time.perf_counter()
@@ -2278,7 +2294,10 @@ def main() -> None:
         print(f"{name} ({time.perf_counter() - began:.0f} s)")
         print("  checks, kernels' drivers vs the recorded run: " + "; ".join(account["checks"]))
         print("  floors vs the kernels: " + "; ".join(account["floor_checks"]))
-    report(accounts, runs, steps)
+    ref_after = reference.steps_per_second(1.0)
+    print()
+    ref = reference.bracketed_rate(ref_before, ref_after)
+    report(accounts, runs, steps, ref)
     after = os.getloadavg()[0]
     print()
     print(f"load average {before:.2f} at the start, {after:.2f} at the end")
