@@ -99,8 +99,9 @@ Floors
       ``cos``/``sin``, its lateral offset (one ``sqrt``), the road heading from the station,
       the wrap and one ``atan``.
     * random numbers: the same Philox4x64-10 blocks and Box-Muller normals, with a native
-      64 x 64 -> 128-bit multiply instead of the 32-bit halves of ``rng._mulhilo``; the road
-      error's block once per hold period (not at all when its factor is zero).
+      64 x 64 -> 128-bit multiply instead of the 32-bit halves of ``rng._mulhilo``; no road
+      error block (its factor is zero in the filter's case; the kernel draws one every step,
+      the same numbers for the 20 steps they are held).
     * vehicle: paper update: ``tan``, ``cos``, ``sin`` (the kernel's own formula); exact arc:
       ``tan`` and the ``cos``/``sin`` pairs of half the turn and of the yaw.
     * noise / meas. / UKF: the redraw's lower-triangular factor times ``z`` and the drawn
