@@ -7,17 +7,23 @@ are those of ``bench/throughput.py`` (the same experiment files and overrides).
 Total and outside
     *total*: ``simulate(**build_experiment(config).simulate_kwargs(), trajectories=False)``
     with ``--runs`` x ``--steps`` (default 2000 x 300) on one thread
-    (``numba.set_num_threads(1)``), after a small warm-up call: wall time / (runs x steps),
-    best of ``--repeat``. *outside*: ``utpp simulate FILE --out DIR --trajectories none``
-    (in-process, one thread, warm) on the case's resolved file at ``--runs`` and at an
-    eighth of it; of each call, its wall time minus the time spent in the compiled loop
-    (``utpp.kernels.loop.simulate_runs``, wrapped by a timer for the call); the difference
-    of the two, per added run-step (best of ``--repeat`` each). It is what the command adds
-    per run-step around the compiled loop; its fixed costs (reading the map, building the
-    road table, the figure of the first 50 runs) cancel in the difference. The last column
-    compares one core with the scalar-Python reference of ``bench/throughput.py``'s ratios
-    (``bench/reference.py``, timed for 1 s before and after the cases): the run-steps per
-    second of the total, and those the sum of the floors would give.
+    (``numba.set_num_threads(1)``), after a small warm-up call, in four calls of a quarter of
+    the runs each (``first_run`` set, so that they are the same runs): the sum of the four
+    calls' best wall times over ``--repeat`` rounds / (runs x steps). Shorter calls find the
+    quiet spells of a shared machine that one long call would not.
+
+    *outside*: ``utpp simulate FILE --out DIR --trajectories none`` (in-process, one thread,
+    warm) on the case's resolved file at ``--runs`` and at an eighth of it; of each call, its
+    wall time minus the time spent in the compiled loop (``utpp.kernels.loop.simulate_runs``,
+    wrapped by a timer for the call); the difference of the two, per added run-step (best of
+    ``--repeat`` each). It is what the command adds per run-step around the compiled loop; its
+    fixed costs (reading the map, building the road table, the figure of the first 50 runs)
+    cancel in the difference.
+
+    The last column compares one core with the scalar-Python reference of
+    ``bench/throughput.py``'s ratios (``bench/reference.py``, timed for 1 s before and after
+    the cases): the run-steps per second of the total, and those the sum of the floors would
+    give.
 
 Phases
     A small compiled driver per phase calls the kernels' own functions exactly as
@@ -125,6 +131,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import itertools
 import math
 import os
 import sys
@@ -178,6 +185,7 @@ import throughput  # bench/throughput.py: the cases
 
 RECORDED_RUNS = 8  # runs replayed through the phase drivers
 MIN_CALL = 0.03  # [s] a timed driver call lasts about this long
+TOTAL_PIECES = 4  # the total's runs are timed in this many calls of simulate
 PP, UTPP, MCPP, STANLEY = (
     int(c) for c in (ControlLaw.PP, ControlLaw.UTPP, ControlLaw.MCPP, ControlLaw.STANLEY)
 )
@@ -2161,11 +2169,18 @@ def measure_case(
     floor_checks.append(f"metrics {worst(fmo, ref_metrics):.1e}")
 
     # --- the whole loop, and the command around it
-    big = {**kw, "runs": runs, "steps": steps}
     simulate(**{**kw, "runs": 16, "steps": 3}, trajectories=False)  # warm
     everything = {f"kernel {k}": v for k, v in jobs.items()}
     everything.update({f"floor {k}": v for k, v in floors.items()})
-    everything["total"] = Job(wall(lambda _p: simulate(**big, trajectories=False)), 0)
+    if np.ndim(kw["start"]) != 1:
+        raise ValueError("the total's pieces need one start pose for every run")
+    bounds = [runs * b // TOTAL_PIECES for b in range(TOTAL_PIECES + 1)]
+    for lo, hi in itertools.pairwise(bounds):
+        if hi > lo:
+            piece = {**kw, "runs": hi - lo, "steps": steps, "first_run": lo}
+            everything[f"total {lo}"] = Job(
+                wall(lambda _p, piece=piece: simulate(**piece, trajectories=False)), 0
+            )
     small = max(1, runs // 8)
     with tempfile.TemporaryDirectory(prefix="utpp-cost-") as tmp:
         for size in (runs, small):
@@ -2197,7 +2212,7 @@ def measure_case(
         fl[phase] = ns(t[f"floor {key}"])
     if not use_ukf:  # the redraw driver's projections are the projection phase's
         ph["noise / meas. / UKF"] = ns(t["kernel noise"] - t["kernel projection"])
-    total = 1e9 * t["total"] / (runs * steps)
+    total = 1e9 * sum(v for k, v in t.items() if k.startswith("total ")) / (runs * steps)
     added = (runs - small) * steps
     outside = 1e9 * (t[f"cli {runs}"] - t[f"cli {small}"]) / added if added else math.nan
     spread = everything[f"cli {runs}"].spread + everything[f"cli {small}"].spread
