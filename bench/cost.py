@@ -21,9 +21,9 @@ Total and outside
     cancel in the difference.
 
     The last column compares one core with the scalar-Python reference of
-    ``bench/throughput.py``'s ratios (``bench/reference.py``, timed for 1 s before and after
-    the cases): the run-steps per second of the total, and those the sum of the floors would
-    give.
+    ``bench/throughput.py``'s ratios (``bench/reference.py``, timed in windows of 0.1 s, one in
+    every round of every case, the best of them all): the run-steps per second of the total,
+    and those the sum of the floors would give.
 
 Phases
     A small compiled driver per phase calls the kernels' own functions exactly as
@@ -2181,6 +2181,8 @@ def measure_case(
             everything[f"total {lo}"] = Job(
                 wall(lambda _p, piece=piece: simulate(**piece, trajectories=False)), 0
             )
+    # the reference's seconds per run-step, in windows of 0.1 s
+    everything["reference"] = Job(lambda _p: 1.0 / reference.steps_per_second(0.1), 0)
     small = max(1, runs // 8)
     with tempfile.TemporaryDirectory(prefix="utpp-cost-") as tmp:
         for size in (runs, small):
@@ -2222,6 +2224,7 @@ def measure_case(
         "total": total,
         "outside": outside,
         "outside_spread": outside_spread,
+        "reference": 1.0 / t["reference"],
         "phases": ph,
         "floors": fl,
         "checks": checks,
@@ -2301,7 +2304,6 @@ def main() -> None:
         f"cost account: {os.cpu_count()}-core machine, load average {before:.2f} at the start; "
         f"{runs} runs x {steps} steps, 1 thread"
     )
-    ref_before = reference.steps_per_second(1.0)
     accounts = []
     for name, path, overrides, _ in cases:
         began = time.perf_counter()
@@ -2310,9 +2312,12 @@ def main() -> None:
         print(f"{name} ({time.perf_counter() - began:.0f} s)")
         print("  checks, kernels' drivers vs the recorded run: " + "; ".join(account["checks"]))
         print("  floors vs the kernels: " + "; ".join(account["floor_checks"]))
-    ref_after = reference.steps_per_second(1.0)
+    ref = max(a["reference"] for a in accounts)
     print()
-    ref = reference.bracketed_rate(ref_before, ref_after)
+    print(
+        f"reference (bench/reference.py, scalar Python UTPP on the paper's circle): {ref:,.0f} "
+        "run-steps/s, the best of its 0.1 s windows in every case's rounds"
+    )
     report(accounts, runs, steps, ref)
     after = os.getloadavg()[0]
     print()
