@@ -2305,13 +2305,22 @@ def main() -> None:
         f"{runs} runs x {steps} steps, 1 thread"
     )
     accounts = []
+    failed = []
     for name, path, overrides, _ in cases:
         began = time.perf_counter()
-        account = measure_case(name, path, overrides, runs, steps, repeat)
+        try:
+            account = measure_case(name, path, overrides, runs, steps, repeat)
+        except Exception as exc:  # report and go on: the other cases still mean something
+            failed.append(name)
+            print(f"{name}: FAILED ({type(exc).__name__}: {exc})")
+            continue
         accounts.append(account)
         print(f"{name} ({time.perf_counter() - began:.0f} s)")
         print("  checks, kernels' drivers vs the recorded run: " + "; ".join(account["checks"]))
         print("  floors vs the kernels: " + "; ".join(account["floor_checks"]))
+    if not accounts:
+        print("no case was measured")
+        return
     ref = max(a["reference"] for a in accounts)
     print()
     print(
@@ -2321,6 +2330,8 @@ def main() -> None:
     report(accounts, runs, steps, ref)
     after = os.getloadavg()[0]
     print()
+    if failed:
+        print(f"failed: {'; '.join(failed)}")
     print(f"load average {before:.2f} at the start, {after:.2f} at the end")
 
 
