@@ -137,19 +137,30 @@ def test_a_road_too_long_for_the_road_table_is_refused_before_allocating(tmp_pat
     assert main([command, str(cfg), *extra, "--out", str(tmp_path / "out")]) == 2
     prefix = "controller spec 'pp': " if command == "compare" else ""
     assert one_line_error(capsys) == prefix + (
-        f"[road] file = '{tmp_path.resolve() / 'long.xodr'}': a road of length 1e+12 m needs "
-        "2000000000001 waypoints 0.5 m apart, more than the 10000000 of a road table (roads "
-        "up to 5000 km)"
-    )
+        f"[road] file = '{tmp_path.resolve() / 'long.xodr'}': long.xodr: road 7: attribute "
+        "'length' = '1e12': must be in (0, 1e+07] m (at 1e7 m float64 resolves 2e-9 m, the "
+        "accuracy the road projection needs)"
+    )  # the reader's range, before any table is built
     assert not (tmp_path / "out").exists()
+
+
+def test_a_curve_road_counts_its_waypoints_before_allocating_them():
+    """Within the coordinate range (8,000 km) a road still needs more waypoints than a
+    table holds: refused by the count, before the waypoints are allocated."""
+    from utpp.roads.curve import CurveRoad, Path
+    from utpp.roads.segments import LineSegment
+
+    road = Path((LineSegment(0.0, 0.0, 0.0, 8e6),))
+    with pytest.raises(ValueError, match=r"needs 16000001 waypoints 0\.5 m apart, more than "):
+        CurveRoad(road)
 
 
 def test_the_road_table_refuses_too_many_pieces_itself():
     from utpp.roads.curve import Polyline
-    from utpp.roads.table import MAX_SAMPLES, curve_table
+    from utpp.roads.table import MAX_PIECES, curve_table
 
     line = Polyline([[0.0, 0.0], [1e7, 0.0], [1e7, 1e7], [0.0, 1e7], [0.0, 2e6]])
-    with pytest.raises(ValueError, match=f"more than the {MAX_SAMPLES} of a road table"):
+    with pytest.raises(ValueError, match=f"needs more than {MAX_PIECES:,} pieces"):
         curve_table(line)
 
 
