@@ -150,9 +150,9 @@ def test_every_name_of_a_lazy_package_resolves(package):
 
 def test_the_compiled_subpackages_are_those_the_cache_check_knows():
     # _numba_cache_fallback checks the __pycache__ of these folders: every module that compiles
-    # with numba's cache must be in one of them
+    # with numba's cache must be in one of them (a BatchKernel compiles with the cache)
     package = SRC / "utpp"
-    cached = re.compile(r"njit\((\*\*KERNEL|[^)]*cache=True)")
+    cached = re.compile(r"njit\((\*\*KERNEL|[^)]*cache=True)|BatchKernel\(")
     compiled = {
         path.parent.relative_to(package).as_posix()
         for path in package.rglob("*.py")

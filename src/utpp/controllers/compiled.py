@@ -10,12 +10,13 @@ poses for the public ``steer`` methods.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import registry
 from utpp.kernels import codes
 from utpp.kernels import control as kc
+from utpp.kernels.jit import BatchKernel
 from utpp.kernels.road import RoadTable, project
 
 __all__ = ["controller_vector", "lookahead_batch", "steer_batch"]
@@ -41,8 +42,7 @@ def controller_vector(controller: object) -> tuple[NDArray[np.float64], NDArray[
     return v, np.ascontiguousarray(factor, dtype=np.float64)
 
 
-@njit(cache=True, parallel=True)
-def _steer_many(tab, ctrl, poses, stations, speed, factors, has_factor, normals, angle, fb):
+def _steer_loop(tab, ctrl, poses, stations, speed, factors, has_factor, normals, angle, fb):
     for i in prange(poses.shape[0]):
         s0 = stations[i]
         if np.isnan(s0):
@@ -53,6 +53,9 @@ def _steer_many(tab, ctrl, poses, stations, speed, factors, has_factor, normals,
         )  # fmt: skip
         angle[i] = a
         fb[i] = f
+
+
+_steer_many = BatchKernel(_steer_loop)
 
 
 def _flat_batch(
@@ -97,12 +100,11 @@ def steer_batch(
         z = np.array(np.asarray(normals, dtype=np.float64).reshape(n, samples, 3))
     angle = np.empty(n)
     fb = np.empty(n, dtype=np.bool_)
-    _steer_many(table, ctrl, flat, st, float(speed), f, bool(has_factor), z, angle, fb)
+    _steer_many(n, table, ctrl, flat, st, float(speed), f, bool(has_factor), z, angle, fb)
     return angle.reshape(shape), fb.reshape(shape)
 
 
-@njit(cache=True, parallel=True)
-def _distances_many(tab, ctrl, poses, stations, speed, factors, has_factor, out):
+def _distances_loop(tab, ctrl, poses, stations, speed, factors, has_factor, out):
     for i in prange(poses.shape[0]):
         s0 = stations[i]
         if np.isnan(s0):
@@ -112,6 +114,9 @@ def _distances_many(tab, ctrl, poses, stations, speed, factors, has_factor, out)
         out[i] = kc.lookahead_distance(
             tab, ctrl, poses[i, 0], poses[i, 1], s0, speed, factors[i], has_factor
         )
+
+
+_distances_many = BatchKernel(_distances_loop)
 
 
 def lookahead_batch(
@@ -129,5 +134,5 @@ def lookahead_batch(
     shape, flat, st, f = _flat_batch(poses, stations, factors)
     n = flat.shape[0]
     out = np.empty(n)
-    _distances_many(table, ctrl, flat, st, float(speed), f, bool(has_factor), out)
+    _distances_many(n, table, ctrl, flat, st, float(speed), f, bool(has_factor), out)
     return out.reshape(shape)

@@ -16,7 +16,6 @@ covariance, the steering law's covariance factor) and ``extra[i, X_*]``.
 from __future__ import annotations
 
 import math
-import types
 
 import numpy as np
 from numba import njit, prange
@@ -24,7 +23,7 @@ from numba import njit, prange
 from utpp.kernels import loop as kl
 from utpp.kernels.angles import wrap_angle
 from utpp.kernels.codes import RoadKind
-from utpp.kernels.jit import KERNEL
+from utpp.kernels.jit import KERNEL, BatchKernel
 from utpp.kernels.road import frame_at, lateral_at
 
 __all__ = ["OBS_FIXED", "X_SIZE", "step_parallel", "step_serial"]
@@ -180,19 +179,8 @@ def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, acti
             _observe(tab, noise, sv_l, cov_l, std0, ahead, e, psi_r, obs, i)
 
 
-def _named(function, name):
-    """A copy of ``function`` under another name: numba's on-disk cache is keyed by the
-    function's name and line, so two compilations of one function (serial and parallel)
-    need two names, or one would load the other's machine code."""
-    copy = types.FunctionType(
-        function.__code__, function.__globals__, name, function.__defaults__, function.__closure__
-    )
-    copy.__qualname__ = name
-    copy.__doc__ = function.__doc__
-    return copy
-
-
-step_parallel = njit(cache=True, parallel=True)(_named(_step_envs, "_step_envs_parallel"))
+_STEP = BatchKernel(_step_envs)
+step_parallel = _STEP.parallel
 """:func:`_step_envs` spread over the cores (``prange`` over chunks of environments)."""
-step_serial = njit(cache=True)(_named(_step_envs, "_step_envs_serial"))
+step_serial = _STEP.serial
 """:func:`_step_envs` on one core, for small batches."""

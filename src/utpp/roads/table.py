@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.errors import MapError
 from utpp.kernels.codes import LookaheadPoint, RoadKind
+from utpp.kernels.jit import BatchKernel
 from utpp.kernels.lookahead import plain_target
 from utpp.kernels.road import RoadTable, frame_at, pack_table, project
 from utpp.roads.keys import coordinate, first_outside
@@ -53,9 +54,10 @@ the rounding of the evaluation itself)."""
 MAX_PIECE: Final[float] = 2.0
 """Longest piece [m] of station."""
 MAX_SAMPLES: Final[int] = 10_000_000
-"""Most waypoints of one road table (the bound of ``utpp roads --csv``'s samples): 5000 km of
-road at the 0.5 m waypoint spacing. A longer road is refused (:func:`check_samples`) before
-its waypoints are allocated; its pieces are bounded by :data:`MAX_PIECES`."""
+"""Most waypoints of one road (also the bound of ``utpp roads --csv``'s samples): 5000 km of
+road at the 0.5 m waypoint spacing, refused (:func:`check_samples`) before its waypoints are
+allocated. A road that is simulated meets the bound of its table's pieces first,
+:data:`MAX_PIECES` (about 1,000 km)."""
 MAX_PIECES: Final[int] = 1 << 19
 """Most pieces of one table (524,288: 1,000 km of straight road, or a road turning by
 2.6e5 rad; building one takes about 420 MB at its peak and the table keeps 80 MB)."""
@@ -152,15 +154,15 @@ def check_samples(length: float, spacing: float, what: str = "waypoints") -> int
     Raises
     ------
     ValueError
-        ``"a road of length L m needs N waypoints S m apart, more than the M of a road table
-        (roads up to K km)"``.
+        ``"a road of length L m needs N waypoints S m apart, more than the M of one road (at
+        most K km at this spacing)"``.
     """
     count = max(3, math.ceil(length / spacing) + 1)
     if count > MAX_SAMPLES:
         longest = (MAX_SAMPLES - 1) * spacing / 1000.0
         raise ValueError(
             f"a road of length {length:.6g} m needs {count} {what} {spacing:g} m apart, more "
-            f"than the {MAX_SAMPLES} of a road table (roads up to {longest:.6g} km)"
+            f"than the {MAX_SAMPLES} of one road (at most {longest:.6g} km at this spacing)"
         )
     return count
 
@@ -409,21 +411,24 @@ def build_table(road: object) -> RoadTable:
 # --- batch evaluation for the public road objects -------------------------------------------
 
 
-@njit(cache=True, parallel=True)
-def _project_many(tab: RoadTable, xy: FloatArray, hint: FloatArray, out: FloatArray) -> None:
+def _project_loop(tab: RoadTable, xy: FloatArray, hint: FloatArray, out: FloatArray) -> None:
     for i in prange(xy.shape[0]):
         out[i] = project(tab, xy[i, 0], xy[i, 1], hint[i])
 
 
-@njit(cache=True, parallel=True)
-def _frame_many(tab: RoadTable, s: FloatArray, out: FloatArray) -> None:
+_project_many = BatchKernel(_project_loop)
+
+
+def _frame_loop(tab: RoadTable, s: FloatArray, out: FloatArray) -> None:
     for i in prange(s.shape[0]):
         x, y, tx, ty, kappa = frame_at(tab, s[i])
         out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4] = x, y, tx, ty, kappa
 
 
-@njit(cache=True, parallel=True)
-def _lookahead_many(
+_frame_many = BatchKernel(_frame_loop)
+
+
+def _lookahead_loop(
     tab: RoadTable, q: FloatArray, d: FloatArray, s0: FloatArray, out: FloatArray
 ) -> None:
     for i in prange(q.shape[0]):
@@ -434,6 +439,9 @@ def _lookahead_many(
             s = project(tab, q[i, 0], q[i, 1], s)
         tx, ty, fb, _ = plain_target(tab, q[i, 0], q[i, 1], q[i, 2], d[i], s)
         out[i, 0], out[i, 1], out[i, 2] = tx, ty, 1.0 if fb else 0.0
+
+
+_lookahead_many = BatchKernel(_lookahead_loop)
 
 
 def _flat(values: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
@@ -448,7 +456,7 @@ def project_points(table: RoadTable, points: ArrayLike, hint: ArrayLike | None) 
     xy = np.ascontiguousarray(p.reshape(-1, 2))
     h = _flat(np.nan if hint is None else hint, shape).reshape(-1)
     out = np.empty(xy.shape[0])
-    _project_many(table, xy, np.ascontiguousarray(h), out)
+    _project_many(xy.shape[0], table, xy, np.ascontiguousarray(h), out)
     return out.reshape(shape)
 
 
@@ -457,7 +465,7 @@ def frames(table: RoadTable, stations: ArrayLike) -> FloatArray:
     the stations (open roads: on the tangent extensions beyond the ends)."""
     s = np.asarray(stations, dtype=np.float64)
     out = np.empty((s.size, 5))
-    _frame_many(table, np.ascontiguousarray(s.reshape(-1)), out)
+    _frame_many(s.size, table, np.ascontiguousarray(s.reshape(-1)), out)
     return out.reshape(*s.shape, 5)
 
 
@@ -473,5 +481,6 @@ def lookahead_points(
     d = _flat(distance, shape).reshape(-1)
     s0 = _flat(np.nan if station is None else station, shape).reshape(-1)
     out = np.empty((flat.shape[0], 3))
-    _lookahead_many(table, flat, np.ascontiguousarray(d), np.ascontiguousarray(s0), out)
+    d, s0 = np.ascontiguousarray(d), np.ascontiguousarray(s0)
+    _lookahead_many(flat.shape[0], table, flat, d, s0, out)
     return out[:, :2].reshape(*shape, 2), (out[:, 2] == 1.0).reshape(shape)
