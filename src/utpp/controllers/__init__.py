@@ -9,8 +9,9 @@ registry and the keys of :mod:`utpp.controllers.keys` only, does not.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from utpp.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
@@ -53,16 +54,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """Import the public ``name`` from its module on first use (PEP 562)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'utpp.controllers' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value  # the next lookup is a plain attribute
-    return value
-
-
-def __dir__() -> list[str]:
-    """The module's attributes, the public names not yet loaded included."""
-    return sorted({*globals(), *_EXPORTS})
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
