@@ -444,14 +444,22 @@ def _circle_plain(tab, x, y, yaw, d, s0):
 
 
 @njit(**KERNEL, inline="always")
+def _osculating_target(tab, x, y, cyaw, syaw, d, s0):
+    """The look-ahead point on the osculating line or circle at ``s0`` (``mode =
+    "osculating"``) and that model: ``(tx, ty, fallback, kind, p1, p2, p3, p4)``."""
+    kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
+    if kind == M_LINE:
+        tx, ty, fb = line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
+    else:
+        tx, ty, fb = circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
+    return tx, ty, fb, kind, p1, p2, p3, p4
+
+
+@njit(**KERNEL, inline="always")
 def _curve_plain(tab, x, y, yaw, d, s0):
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
     if tab.mode == LookaheadPoint.OSCULATING:
-        kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
-        if kind == M_LINE:
-            tx, ty, fb = line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
-        else:
-            tx, ty, fb = circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
+        tx, ty, fb, _, _, _, _, _ = _osculating_target(tab, x, y, cyaw, syaw, d, s0)
         return tx, ty, fb, s0
     return curve_exact(tab, x, y, cyaw, syaw, d, s0)
 
@@ -497,11 +505,7 @@ def _circle_model(tab, x, y, yaw, d, s0):
 def _curve_model(tab, x, y, yaw, d, s0):
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
     if tab.mode == LookaheadPoint.OSCULATING:
-        kind, p1, p2, p3, p4 = osculating_model(tab, d, s0)
-        if kind == M_LINE:
-            tx, ty, fb = line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
-        else:
-            tx, ty, fb = circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, False)
+        tx, ty, fb, kind, p1, p2, p3, p4 = _osculating_target(tab, x, y, cyaw, syaw, d, s0)
     else:
         tx, ty, fb, st = curve_exact(tab, x, y, cyaw, syaw, d, s0)
         if tab.closed:
