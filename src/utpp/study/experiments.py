@@ -6,7 +6,7 @@ A manoeuvre (``[road] type = "maneuver"``) is run and written by :mod:`utpp.stud
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from utpp.sim.scenarios import PAPER_CASES, PAPER_ROADS, paper_config
 from utpp.sim.simulate import SimulationResult, result_metrics, simulate
 from utpp.study.stats import mean_ci
 from utpp.viz.plotting import paper_figure, save_figure, simulation_figure
+
+if TYPE_CHECKING:
+    from utpp.roads.base import Road
 
 __all__ = [
     "FIGURE_RUNS",
@@ -49,8 +52,9 @@ def simulate_to(
     ``trajectories="none"`` only the :data:`FIGURE_RUNS` of the figure keep their rows.
     Returns the files written and no text to print."""
     keep = FIGURE_RUNS if trajectories == "none" else None
-    result = run_config(config, keep_runs=keep)
-    return write_simulation(out_dir, config, result, trajectories), None
+    experiment = build_experiment(config)
+    result = simulate(**experiment.simulate_kwargs(), keep_runs=keep)
+    return write_simulation(out_dir, config, result, trajectories, road=experiment.road), None
 
 
 def summarize(metrics: RunMetrics) -> dict[str, dict[str, Any]]:
@@ -72,7 +76,12 @@ def summarize(metrics: RunMetrics) -> dict[str, dict[str, Any]]:
 
 
 def write_simulation(
-    out_dir: Path, config: ExperimentConfig, result: SimulationResult, trajectories: str
+    out_dir: Path,
+    config: ExperimentConfig,
+    result: SimulationResult,
+    trajectories: str,
+    *,
+    road: Road | None = None,
 ) -> list[Path]:
     """Write ``config.toml``, trajectories, ``metrics.csv``, ``summary.json`` and a figure.
 
@@ -81,11 +90,13 @@ def write_simulation(
     is moved; ``summary.json`` holds the same configuration. The metrics and summary cover
     every run of ``result.metrics``; the trajectories and the figure, the runs whose rows
     ``result`` kept (all but for ``run_config(keep_runs=...)``, which
-    ``trajectories="none"`` needs only :data:`FIGURE_RUNS` of).
+    ``trajectories="none"`` needs only :data:`FIGURE_RUNS` of). ``road``, the road the runs
+    were simulated on, is built from ``config`` when not given.
     """
 
     metrics = result_metrics(result)
-    road = build_road(config.road)
+    if road is None:
+        road = build_road(config.road)
     inputs = FolderInputs()
     with atomic_output(out_dir) as stage:
         (stage / "config.toml").write_text(inputs.toml(config), encoding="utf-8")

@@ -41,6 +41,11 @@ __all__ = [
 
 CASE_COLORS = {"PP w/o noise": "tab:red", "PP w/ noise": "tab:blue", "UTPP w/ noise": "m"}
 ROAD_COLOR = "tab:green"
+# axis labels in plain text (Unicode superscripts), not mathtext: the first mathtext label of
+# a process builds matplotlib's TeX parser, a tenth of a second of every one-run command
+X_LABEL = "x\u1d33 [m]"  # x^G, the global frame's x of the paper
+Y_LABEL = "y\u1d33 [m]"
+STEER_LABEL = "\u03b4 [deg]"  # delta, the steering angle
 
 
 def _bounds(
@@ -71,8 +76,8 @@ def plot_paths(
         xy = result.poses[run, :, :2]
         ax.plot(xy[:, 0], xy[:, 1], color=CASE_COLORS.get(label), lw=1.2, label=label)
     ax.plot(*results[next(iter(results))].poses[run, 0, :2], "ko", ms=4, label="start")
-    ax.set_xlabel("$x^G$ [m]")
-    ax.set_ylabel("$y^G$ [m]")
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel(Y_LABEL)
     if equal_aspect:
         ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
@@ -94,8 +99,8 @@ def plot_steering(
             label=label,
         )
     ax.axhline(0.0, color="k", lw=0.5)
-    ax.set_xlabel("$x^G$ [m]" if over == "x" else "t [s]")
-    ax.set_ylabel(r"$\delta$ [deg]")
+    ax.set_xlabel(X_LABEL if over == "x" else "t [s]")
+    ax.set_ylabel(STEER_LABEL)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     return ax
@@ -145,16 +150,18 @@ def simulation_figure(road: Road, result: SimulationResult, *, max_runs: int = 5
             label="path" if k == 0 else None,
         )
         bottom.plot(result.time, np.degrees(result.steer[k]), color="tab:blue", lw=0.8, alpha=alpha)
-    top.set_xlabel("$x^G$ [m]")
-    top.set_ylabel("$y^G$ [m]")
+    top.set_xlabel(X_LABEL)
+    top.set_ylabel(Y_LABEL)
     top.set_aspect("equal", adjustable="datalim")
     top.grid(True, alpha=0.3)
     top.legend(loc="best", fontsize=8)
     top.set_title(f"{shown} of {result.runs} run(s)")
     bottom.set_xlabel("t [s]")
-    bottom.set_ylabel(r"$\delta$ [deg]")
+    bottom.set_ylabel(STEER_LABEL)
     bottom.grid(True, alpha=0.3)
-    fig.tight_layout()
+    # fixed margins [fraction of 8 in] that fit tick labels of up to 7 characters: the figure
+    # of every `utpp simulate`, where tight_layout's text measuring doubles the drawing time
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.07, top=0.95, hspace=0.22)
     return fig
 
 
@@ -264,9 +271,9 @@ def comparison_paths_figure(
         ax.set_ylim(bounds[2], bounds[3])
         ax.set_aspect("equal", adjustable="box")
         ax.grid(True, alpha=0.3)
-        ax.set_xlabel("$x^G$ [m]")
+        ax.set_xlabel(X_LABEL)
         if i % cols == 0:
-            ax.set_ylabel("$y^G$ [m]")
+            ax.set_ylabel(Y_LABEL)
         if i == 0:
             ax.legend(loc="best", fontsize=8)
     for ax in axes.flat[n:]:
@@ -564,13 +571,13 @@ def road_lanes_figure(
         plan.plot(lane.x[0], lane.y[0], "o", color=color, ms=6, mfc="white", mew=1.5, zorder=4)
     plan.plot([], [], "o", color="0.3", mfc="white", mew=1.5, label="start")
     plan.set_aspect("equal", adjustable="datalim")
-    plan.set_xlabel("$x$ [m]")
-    plan.set_ylabel("$y$ [m]")
+    plan.set_xlabel("x [m]")
+    plan.set_ylabel("y [m]")
     plan.set_title("plan view (arrows: direction of s)", fontsize=9)
     plan.legend(fontsize=7, loc="best")
     plan.grid(alpha=0.3)
     curv.axhline(0.0, color="0.6", lw=0.8)
-    curv.set_xlabel("station $s$ [m]")
+    curv.set_xlabel("station s [m]")
     curv.set_ylabel("curvature [1/m]")
     curv.set_title("curvature of each centre line (> 0: turning left)", fontsize=9)
     curv.legend(fontsize=7, loc="best")
@@ -622,8 +629,8 @@ def plot_maneuver(
                 scale=3.0, width=0.004, zorder=4,
             )  # fmt: skip
     ax.plot(*first.results[0].poses[run, 0, :2], "ko", ms=4, label="start")
-    ax.set_xlabel("$x^G$ [m]")
-    ax.set_ylabel("$y^G$ [m]")
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel(Y_LABEL)
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
@@ -644,7 +651,7 @@ def maneuver_figure(
         track = result.track(run)
         axes[1].plot(track["t"], track["lateral"], color=color, lw=1.0, label=label)
         axes[2].plot(track["t"], np.degrees(track["steer"]), color=color, lw=1.0, label=label)
-    for ax, ylabel in zip(axes[1:], ("lateral offset [m]", r"$\delta$ [deg]"), strict=True):
+    for ax, ylabel in zip(axes[1:], ("lateral offset [m]", STEER_LABEL), strict=True):
         for t in first.start_times[run, 1:]:
             ax.axvline(t, color="k", ls=":", lw=0.8)
         ax.axhline(0.0, color="k", lw=0.5)
