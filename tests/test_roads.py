@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from utpp.frames import to_vehicle
 from utpp.roads import Circle, Line
@@ -46,9 +46,17 @@ def brute_force_circle(circle, pose, d):
     vals = f(grid)
     sign = np.nonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))[0]
     if len(sign) == 0:
-        # no intersection: the road point whose distance is closest to d
-        full = np.linspace(-math.pi, math.pi, 200001)
-        best = full[np.argmin(np.abs(f(full)))]
+        # no intersection: the road point whose distance is closest to d, on a grid over
+        # the whole circle refined by a bounded scalar minimization around its best node
+        full = np.linspace(-math.pi, math.pi, 4001)
+        k = int(np.argmin(np.abs(f(full))))
+        step = full[1] - full[0]
+        best = minimize_scalar(
+            lambda x: abs(float(f(x))),
+            bounds=(full[k] - step, full[k] + step),
+            method="bounded",
+            options={"xatol": 1e-12},
+        ).x
         return to_vehicle(points(best), pose), True
     k = sign[0]
     a = brentq(lambda x: float(f(x)), grid[k], grid[k + 1], xtol=1e-15, rtol=1e-15)
