@@ -4,6 +4,9 @@
 # version is made anew).
 PYTHON ?= python3.11
 SMOKE_PYTHON ?= $(PYTHON)
+# test processes (pytest-xdist; each test file runs whole in one, so its compiled cases are
+# shared by its tests): one per core
+TEST_WORKERS ?= auto
 VENV := .venv
 BIN := $(VENV)/bin
 LINTED := src tests tools $(wildcard bench examples)
@@ -36,11 +39,12 @@ typecheck: $(STAMP)
 	$(BIN)/mypy  # the files and options are in pyproject.toml
 
 test: lint typecheck
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 	$(MAKE) smoke
 
 # the wheel built, installed into a fresh venv in a temporary folder and every command run
-# from an empty folder (tools/smoke.py); SMOKE_PYTHON is the venv's interpreter
+# from an empty folder (tools/smoke.py); SMOKE_PYTHON is the venv's interpreter, or several
+# (SMOKE_PYTHON="python3.11 python3.13"), whose smoke tests then run side by side
 smoke:
 	$(PYTHON) tools/smoke.py --python $(SMOKE_PYTHON)
 

@@ -2,13 +2,16 @@
 environment outside the checkout, and run every ``utpp`` command on the bundled examples from
 an empty folder, checking what each writes.
 
-    python tools/smoke.py [--python python3.13] [--keep] [--only-wheel]
+    python tools/smoke.py [--python python3.13 ...] [--keep] [--only-wheel]
 
 Only the standard library is used here, so any Python >= 3.11 runs the script; ``--python``
-is the interpreter of the fresh environment (default: the one running this script). Every step
-is timed and reported as ``ok`` or ``FAIL <step>: <why>``; the script goes on after a failed
-step where it can and exits 1 if any step failed. pip's cache is used as usual, so a second
-run installs without downloading.
+is the interpreter of the fresh environment (default: the one running this script). Given
+several interpreters (``--python python3.11 python3.13``), the script runs one smoke test per
+interpreter at the same time, each in its own process and temporary folder (a smoke test
+compiles on one core), prints each one's report whole when it ends, and fails if any fails.
+Every step is timed and reported as ``ok`` or ``FAIL <step>: <why>``; the script goes on after
+a failed step where it can and exits 1 if any step failed. pip's cache is used as usual, so a
+second run installs without downloading.
 """
 
 from __future__ import annotations
@@ -417,15 +420,22 @@ def files_summary(folder: Path, minimum: int) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--python", default=sys.executable, help="interpreter of the venv")
+    parser.add_argument(
+        "--python",
+        nargs="+",
+        default=[sys.executable],
+        help="interpreter of the venv; several: one smoke test each, side by side",
+    )
     parser.add_argument("--keep", action="store_true", help="keep the temporary folder")
     parser.add_argument(
         "--only-wheel", action="store_true", help="build, list and install the wheel only"
     )
     args = parser.parse_args(argv)
+    if len(args.python) > 1:
+        return side_by_side(args.python, args.keep, args.only_wheel)
     tmp = Path(tempfile.mkdtemp(prefix=PREFIX))
     (tmp / "work").mkdir()
-    s = Smoke(tmp, args.python)
+    s = Smoke(tmp, args.python[0])
     start = time.perf_counter()
     print(f"smoke test in {tmp} with {args.python}", flush=True)
     try:
@@ -449,6 +459,39 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"kept {tmp}")
         else:
             shutil.rmtree(tmp, ignore_errors=True)
+    return 1 if failed else 0
+
+
+def side_by_side(pythons: Sequence[str], keep: bool, only_wheel: bool) -> int:
+    """One smoke test per interpreter, each in a process of its own, all at once; their
+    reports printed whole, in the order given, as each ends. 1 if any failed."""
+    flags = [*(["--keep"] if keep else []), *(["--only-wheel"] if only_wheel else [])]
+    start = time.perf_counter()
+    children = [
+        subprocess.Popen(
+            [sys.executable, __file__, "--python", python, *flags],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for python in pythons
+    ]
+    failed = []
+    try:
+        for python, child in zip(pythons, children, strict=True):
+            out, _ = child.communicate()
+            print(out, end="", flush=True)
+            if child.returncode != 0:
+                failed.append(python)
+    finally:
+        for child in children:  # an interrupt ends the other smoke tests too
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+    took = time.perf_counter() - start
+    print(f"smoke: {len(pythons) - len(failed)} of {len(pythons)} interpreters ok in {took:.0f} s")
+    if failed:
+        print("smoke: FAILED with " + ", ".join(failed))
     return 1 if failed else 0
 
 
