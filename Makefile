@@ -13,7 +13,7 @@ LINTED := src tests tools $(wildcard bench examples)
 PYVER := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])')
 STAMP := $(VENV)/.installed-$(PYVER)
 
-.PHONY: demo test lint typecheck smoke format bench clean
+.PHONY: demo test unit lint typecheck smoke format bench clean
 
 $(STAMP): pyproject.toml
 	@test -n "$(PYVER)" || { echo "make: $(PYTHON) does not run" >&2; exit 1; }
@@ -38,9 +38,13 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy  # the files and options are in pyproject.toml
 
+# the test suite and the smoke test side by side (each prints its output when it ends): the
+# smoke test compiles on one core, the suite uses what it leaves
 test: lint typecheck
+	$(MAKE) --no-print-directory -j 2 --output-sync=target unit smoke
+
+unit: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
-	$(MAKE) smoke
 
 # the wheel built, installed into a fresh venv in a temporary folder and every command run
 # from an empty folder (tools/smoke.py); SMOKE_PYTHON is the venv's interpreter, or several
@@ -63,6 +67,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/polyline_step.py
 	$(BIN)/python bench/lanelet_step.py
 	$(BIN)/python bench/gym_throughput.py
+	$(BIN)/python bench/cost.py
 
 clean:
 	rm -rf $(VENV) results build dist .pytest_cache .mypy_cache .ruff_cache

@@ -437,7 +437,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     (tmp / "work").mkdir()
     s = Smoke(tmp, args.python[0])
     start = time.perf_counter()
-    print(f"smoke test in {tmp} with {args.python}", flush=True)
+    print(f"smoke test in {tmp} with {s.python}", flush=True)
     try:
         ready = s.step("build the wheel in a fresh venv", s.build)
         if ready:
