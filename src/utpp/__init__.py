@@ -18,6 +18,7 @@ import importlib
 import os
 import stat
 import sys
+from collections.abc import Callable, Mapping
 from typing import Any
 
 # name -> the module that defines it
@@ -96,22 +97,51 @@ def _version() -> str:
     return found
 
 
-def __getattr__(name: str) -> Any:
-    """Import the public ``name`` from its module on first use (PEP 562)."""
-    if name == "__version__":
-        value: Any = _version()
-    else:
-        module = _EXPORTS.get(name)
-        if module is None:
-            raise AttributeError(f"module 'utpp' has no attribute {name!r}")
-        value = getattr(importlib.import_module(module), name)
-    globals()[name] = value  # the next lookup is a plain attribute
-    return value
+def lazy_exports(
+    package: str,
+    exports: Mapping[str, str],
+    computed: Mapping[str, Callable[[], Any]] | None = None,
+) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+    """The module-level ``__getattr__`` and ``__dir__`` of a package whose names load on
+    first use (PEP 562); a package ends with
+    ``__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)``.
+
+    Parameters
+    ----------
+    package : str
+        The package's ``__name__``.
+    exports : Mapping[str, str]
+        Public name -> the module that defines it.
+    computed : Mapping[str, Callable[[], Any]], optional
+        Names whose value a function gives on first use (``__version__``).
+
+    Returns
+    -------
+    tuple
+        ``__getattr__(name)``, which imports ``name`` from its module (or computes it) on
+        first use and keeps it as a plain attribute of the package (an unknown name raises
+        ``AttributeError``), and ``__dir__()``, the package's attributes with the names not
+        yet loaded.
+    """
+    extra = dict(computed or {})
+
+    def __getattr__(name: str) -> Any:
+        if name in extra:
+            value = extra[name]()
+        elif name in exports:
+            value = getattr(importlib.import_module(exports[name]), name)
+        else:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        setattr(sys.modules[package], name, value)  # the next lookup is a plain attribute
+        return value
+
+    def __dir__() -> list[str]:
+        return sorted({*vars(sys.modules[package]), *exports, *extra})
+
+    return __getattr__, __dir__
 
 
-def __dir__() -> list[str]:
-    """The module's attributes, the public names not yet loaded included."""
-    return sorted({*globals(), *_EXPORTS, "__version__"})
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, {"__version__": _version})
 
 
 # --- numba's compile cache -------------------------------------------------------------------

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from utpp.lazy import lazy_exports
+from utpp import lazy_exports
 
 if TYPE_CHECKING:
     from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from utpp.lazy import lazy_exports
+from utpp import lazy_exports
 
 if TYPE_CHECKING:
     from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
