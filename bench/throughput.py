@@ -1,20 +1,21 @@
-"""Closed-loop throughput of ``utpp.sim.simulate``, as ratios to the scalar-Python reference.
+"""Closed-loop throughput of ``utpp simulate``, as ratios to the scalar-Python reference.
 
 Run with ``python bench/throughput.py [--repeat N]``. Each case is an experiment file with
-dotted overrides (as ``utpp compare``'s specs), run as
-``simulate(**build_experiment(config).simulate_kwargs(), trajectories=False)`` with
-2000 runs x 300 steps: metrics only, on all cores. One small call (16 runs x 3 steps) warms
-up each case first, so numba's compilation or cache load is excluded; the figure is the best
-of ``--repeat`` timed calls. It is divided by the run-steps per second of the plain scalar
-Python transcription of UTPP on the paper's circle (``bench/reference.py``), measured in the
-same process before and after the table (their mean), because the two cores are shared and
-absolute numbers are noisy. The bars are those of the issue "One compiled closed loop".
+dotted overrides (as ``utpp compare``'s specs), timed two ways, on all cores:
 
-The first case is also timed end to end through the command line, ``utpp simulate FILE
---out DIR --trajectories none``, in-process (``utpp.cli.main``, warm: a first call is not
-timed) on a copy of the case's resolved configuration with the same runs and steps. That
-figure includes reading the OpenDRIVE file, the trajectories the command keeps in memory,
-its metrics, ``summary.json`` and the figure ``simulation.png``; it has no bar.
+- ``simulate(**build_experiment(config).simulate_kwargs(), trajectories=False)`` with 2000
+  runs x 300 steps, metrics only, after a small warm-up call (numba's compilation or cache
+  load excluded), best of ``--repeat``: the compiled loop and its Python driver;
+- ``utpp simulate FILE --out DIR --trajectories none``, in-process (``utpp.cli.main``, warm)
+  on the case's resolved configuration at 200 and at 2000 runs of 300 steps: the run-steps
+  per second *per added run-step* (the added run-steps over the added time), so the fixed
+  costs of reading the files, drawing the figure and writing cancel and the per-run costs
+  (metrics, the kept rows, ``metrics.csv``) count. The bars apply to this figure.
+
+Each is divided by the run-steps per second of the plain scalar Python transcription of UTPP
+on the paper's circle (``bench/reference.py``), measured in the same process before and after
+the table (their mean), because the two cores are shared and absolute numbers are noisy. The
+bars are those of the issue "Speed where the time goes". Exits 1 if a bar fails.
 """
 
 from __future__ import annotations
@@ -51,24 +52,27 @@ UKF = {
     "uncertainty.vehicle.sigma_x": 0.1,  # as tests/test_beyond.py's in-loop UKF test
 }
 CASES: list[tuple[str, Path, dict[str, Any], float]] = [
-    ("curves.xodr lane -1, UTPP, exact look-ahead", CURVES, {}, 40.0),
+    ("curves.xodr lane -1, UTPP, exact look-ahead", CURVES, {}, 25.0),
     (
         "curves.xodr lane -1, UTPP, osculating",
         CURVES,
         {"controller.lookahead_point": "osculating"},
-        40.0,
+        30.0,
     ),
-    ("curves.xodr lane -1, PP", CURVES, {"controller.type": "pp"}, 100.0),
-    ("paper circle, Stanley", CIRCLE, {"controller.type": "stanley"}, 100.0),
-    ("paper circle, UTPP, measurement model + UKF", CIRCLE, UKF, 15.0),
+    ("curves.xodr lane -1, PP", CURVES, {"controller.type": "pp"}, 40.0),
+    ("paper circle, Stanley", CIRCLE, {"controller.type": "stanley"}, 60.0),
+    ("paper circle, UTPP, measurement model + UKF", CIRCLE, UKF, 20.0),
     (
-        "paper circle, mc-pp, 100 samples",
+        "paper circle, MC-PP with 100 samples",
         CIRCLE,
         {"controller.type": "mc-pp", "controller.samples": 100},
         3.0,
     ),
-    ("paper circle, UTPP", CIRCLE, {}, 75.0),
+    ("paper circle, UTPP, the whole command (metrics and files included)", CIRCLE, {}, 50.0),
 ]
+"""(case, experiment file, overrides, bar): the bars of the issue "Speed where the time goes",
+each a ratio of the command's run-steps per second per added run-step to the reference's."""
+SMALL_RUNS = 200  # the smaller of the two command sizes whose difference is timed
 
 
 def case_kwargs(path: Path, overrides: dict[str, Any]) -> dict[str, Any]:
@@ -96,83 +100,85 @@ def simulate_rate(kwargs: dict[str, Any], repeat: int) -> float:
     return RUNS * STEPS / best_time(lambda: simulate(**big, trajectories=False), repeat)
 
 
-def cli_rate(path: Path, repeat: int) -> tuple[float, float]:
-    """``utpp simulate`` end to end on ``path`` resized to ``RUNS`` x ``STEPS``: (wall [s],
-    run-steps/s), best of ``repeat`` after one untimed call."""
-    config = apply_overrides(
-        load_config(path), {"simulation.runs": RUNS, "simulation.steps": STEPS}
-    )
+def command_rate(path: Path, overrides: dict[str, Any], repeat: int) -> tuple[float, float]:
+    """``utpp simulate FILE --out DIR --trajectories none``, in-process, on the case's
+    resolved configuration at ``SMALL_RUNS`` and at ``RUNS`` runs of ``STEPS`` steps: (wall
+    [s] of the larger, run-steps/s per added run-step, (RUNS - SMALL_RUNS) x STEPS over the
+    difference of the two best-of-``repeat`` walls), after one untimed call of each size."""
+    config = load_config(path)
+    if overrides:
+        config = apply_overrides(config, overrides)
     with tempfile.TemporaryDirectory(prefix="utpp-bench-") as tmp:
-        toml = Path(tmp) / "case.toml"
-        toml.write_text(dump_config(config), encoding="utf-8")
-        calls = iter(range(repeat + 1))
+        calls = iter(range(10**6))
 
-        def call() -> None:
-            argv = ["simulate", str(toml), "--out", f"{tmp}/out{next(calls)}"]
-            with contextlib.redirect_stdout(io.StringIO()):
-                code = utpp_main([*argv, "--trajectories", "none"])
-            if code != 0:
-                raise RuntimeError(f"utpp {' '.join(argv)} exited with {code}")
+        def timed(runs: int) -> float:
+            sized = apply_overrides(config, {"simulation.runs": runs, "simulation.steps": STEPS})
+            toml = Path(tmp) / f"case{runs}.toml"
+            toml.write_text(dump_config(sized), encoding="utf-8")
 
-        call()
-        wall = best_time(call, repeat)
-    return wall, RUNS * STEPS / wall
+            def call() -> None:
+                argv = ["simulate", str(toml), "--out", f"{tmp}/out{next(calls)}", "--quiet"]
+                with contextlib.redirect_stdout(io.StringIO()):
+                    code = utpp_main([*argv, "--trajectories", "none"])
+                if code != 0:
+                    raise RuntimeError(f"utpp {' '.join(argv)} exited with {code}")
+
+            call()
+            return best_time(call, repeat)
+
+        small, big = timed(SMALL_RUNS), timed(RUNS)
+    return big, (RUNS - SMALL_RUNS) * STEPS / max(big - small, 1e-9)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3, help="timed calls per case (best of)")
+    parser.add_argument("--repeat", type=int, default=3, help="timed calls per size (best of)")
     parser.add_argument("--seconds", type=float, default=1.0, help="reference timing [s]")
     args = parser.parse_args()
     repeat = max(1, args.repeat)
 
-    print(
-        f"throughput: {RUNS} runs x {STEPS} steps, metrics only, {numba.get_num_threads()} threads"
-    )
+    print(f"throughput: {RUNS} runs x {STEPS} steps, {numba.get_num_threads()} threads")
     ref_before = reference.steps_per_second(args.seconds)
-    rows = []
+    rows: list[tuple[str, float, float, float, float, str]] = []
     for name, path, overrides, bar in CASES:
         try:
-            rate = simulate_rate(case_kwargs(path, overrides), repeat)
+            kernel = simulate_rate(case_kwargs(path, overrides), repeat)
+            wall, command = command_rate(path, overrides, repeat)
         except Exception as exc:  # report and go on: the other cases still mean something
-            rows.append((name, None, bar, f"{type(exc).__name__}: {exc}"))
+            rows.append((name, math.nan, math.nan, math.nan, bar, f"{type(exc).__name__}: {exc}"))
             continue
-        rows.append((name, rate, bar, ""))
-    try:
-        cli_wall, cli = cli_rate(CURVES, repeat)
-        cli_error = ""
-    except Exception as exc:
-        cli_wall, cli, cli_error = math.nan, math.nan, f"{type(exc).__name__}: {exc}"
+        rows.append((name, kernel, wall, command, bar, ""))
     ref_after = reference.steps_per_second(args.seconds)
     ref = reference.bracketed_rate(ref_before, ref_after)
     print()
-    print("| case | run-steps/s | ratio | bar | result |")
-    print("|---|---:|---:|---:|---|")
+    print(
+        "| case | `simulate()`, metrics only: run-steps/s (ratio) | `utpp simulate`: wall "
+        f"at {RUNS} runs, run-steps/s per added run-step | ratio | bar | result |"
+    )
+    print("|---|---:|---:|---:|---:|---|")
     failed = 0
-    for name, rate, bar, error in rows:
-        if rate is None:
+    for name, kernel, wall, command, bar, error in rows:
+        if error:
             failed += 1
-            print(f"| {name} | - | - | >= {bar:g}x | FAIL (error: {error}) |")
+            print(f"| {name} | - | - | - | >= {bar:g}x | FAIL (error: {error}) |")
             continue
-        ratio = rate / ref
+        ratio = command / ref
         ok = ratio >= bar
         failed += not ok
-        print(f"| {name} | {rate:,.0f} | {ratio:.1f}x | >= {bar:g}x | {'pass' if ok else 'FAIL'} |")
-    if cli_error:
-        print(f"| `utpp simulate` end to end, case 1 | - | - | (none) | error: {cli_error} |")
-    else:
         print(
-            f"| `utpp simulate` end to end, case 1 ({cli_wall:.2f} s) | {cli:,.0f} | "
-            f"{cli / ref:.1f}x | (none) | - |"
+            f"| {name} | {kernel:,.0f} ({kernel / ref:.1f}x) | {wall:.2f} s, {command:,.0f} | "
+            f"{ratio:.1f}x | >= {bar:g}x | {'pass' if ok else 'FAIL'} |"
         )
     print()
     print(
-        "`utpp simulate ... --trajectories none` on curves_utpp.toml resized to "
-        f"{RUNS} x {STEPS}, in-process, warm: it also reads the OpenDRIVE file, keeps the "
-        "trajectories, computes the metrics from them and writes summary.json, metrics.csv "
-        "and simulation.png"
+        f"`simulate()`: {RUNS} x {STEPS} metrics-only runs, best of {repeat}; `utpp simulate "
+        f"FILE --trajectories none`, in-process and warm, at {SMALL_RUNS} and {RUNS} runs: "
+        "the added run-steps over the added time, so that reading the experiment and the "
+        "map, the figure and the files' fixed costs cancel, and the metrics and the files' "
+        "per-run costs count"
     )
     print(f"{failed} of {len(rows)} bars failed" if failed else f"all {len(rows)} bars passed")
+    sys.exit(1 if failed else 0)
 
 
 if __name__ == "__main__":
