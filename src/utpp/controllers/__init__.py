@@ -21,6 +21,7 @@ if TYPE_CHECKING:
         pursuit_angle,
     )
     from utpp.controllers.registry import ExperimentSettings, controller_types, register
+    from utpp.controllers.trackers import LqrSteering, RearWheelFeedback
     from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit
 
 # name -> the module that defines it
@@ -28,6 +29,8 @@ _EXPORTS: dict[str, str] = {
     "PHYSICAL_STEER_LIMIT": "utpp.controllers.pure_pursuit",
     "ConfidencePurePursuit": "utpp.controllers.baselines",
     "ExperimentSettings": "utpp.controllers.registry",
+    "LqrSteering": "utpp.controllers.trackers",
+    "RearWheelFeedback": "utpp.controllers.trackers",
     "MonteCarloPurePursuit": "utpp.controllers.baselines",
     "PurePursuit": "utpp.controllers.pure_pursuit",
     "Stanley": "utpp.controllers.baselines",
@@ -42,8 +45,10 @@ __all__ = [
     "PHYSICAL_STEER_LIMIT",
     "ConfidencePurePursuit",
     "ExperimentSettings",
+    "LqrSteering",
     "MonteCarloPurePursuit",
     "PurePursuit",
+    "RearWheelFeedback",
     "Stanley",
     "Steering",
     "UnscentedPurePursuit",

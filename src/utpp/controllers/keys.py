@@ -82,8 +82,27 @@ CONTROLLER_KEYS: Mapping[str, Mapping[str, Mapping[str, Key]]] = {
             "softening": Key(float, 1.0, non_negative),
         }
     },
+    "rear-wheel": {
+        "controller": {
+            "rw_heading_gain": Key(float, 1.0, non_negative),
+            "rw_lateral_gain": Key(float, 0.5, non_negative),
+        }
+    },
+    "lqr": {
+        "controller": {
+            "q_lateral": Key(float, 1.0, non_negative),
+            "q_lateral_rate": Key(float, 1.0, non_negative),
+            "q_heading": Key(float, 1.0, non_negative),
+            "q_heading_rate": Key(float, 1.0, non_negative),
+            "r_steer": Key(float, 1.0, positive),
+        }
+    },
 }
 """The keys each built-in controller type reads, by section (``"controller"``, ``"ut"``):
 PP and UTPP the look-ahead law's, UTPP also :data:`UT_KEYS`; MC-PP its ``samples`` ``K``
 [-], CI-PP its ``confidence`` ``c`` [-]; Stanley its ``gain`` ``k`` [1/s] and ``softening``
-``k_s`` [m/s]."""
+``k_s`` [m/s]; rear-wheel feedback its ``rw_heading_gain`` ``k_theta`` [1/m] and
+``rw_lateral_gain`` ``k_e`` [1/m^2] (PythonRobotics' ``KTH = 1``, ``KE = 0.5``); LQR the
+diagonal of ``Q`` on ``(e, e', theta_e, theta_e')`` (``q_lateral`` [1/m^2],
+``q_lateral_rate`` [s^2/m^2], ``q_heading`` [1/rad^2], ``q_heading_rate`` [s^2/rad^2]) and
+``R`` (``r_steer`` [1/rad^2]), PythonRobotics' ``Q = I``, ``R = I``."""

@@ -332,7 +332,7 @@ def compiled_steer(
                 f"factor must be finite with shape (3, 3) or (..., 3, 3), got {f.shape}"
             )
         has = True
-    if ctrl[codes.C_TYPE] != codes.ControlLaw.STANLEY:
+    if int(ctrl[codes.C_TYPE]) not in codes.NO_LOOKAHEAD:
         # a pursuit law's controller is a PurePursuit or holds one as ``pursuit``
         law = cast(_LookaheadLaw, getattr(controller, "pursuit", controller))
         law.lookahead_distance(speed)  # d_l > 0

@@ -153,6 +153,8 @@ class ExperimentSettings:
         [m, m, rad] (paper eq. 3).
     filtered : bool
         Whether a filter (``[estimator] type = "ukf"``) supplies the pose covariance.
+    dt : float
+        ``[simulation] dt``, the control period [s] (the discrete LQR's step).
     """
 
     vehicle: Mapping[str, Any]
@@ -160,6 +162,7 @@ class ExperimentSettings:
     ut: Mapping[str, Any]
     covariance: PoseCovariance
     filtered: bool = False
+    dt: float = 0.1
 
     @property
     def steer_limit(self) -> float | None:
@@ -386,3 +389,7 @@ declare("utpp", CONTROLLER_KEYS["utpp"], "utpp.controllers.ut_pure_pursuit:Unsce
 declare("mc-pp", CONTROLLER_KEYS["mc-pp"], "utpp.controllers.baselines:MonteCarloPurePursuit")
 declare("ci-pp", CONTROLLER_KEYS["ci-pp"], "utpp.controllers.baselines:ConfidencePurePursuit")
 declare("stanley", CONTROLLER_KEYS["stanley"], "utpp.controllers.baselines:Stanley")
+declare(
+    "rear-wheel", CONTROLLER_KEYS["rear-wheel"], "utpp.controllers.trackers:RearWheelFeedback"
+)
+declare("lqr", CONTROLLER_KEYS["lqr"], "utpp.controllers.trackers:LqrSteering")

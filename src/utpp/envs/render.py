@@ -17,6 +17,7 @@ from utpp.envs import batch as kb
 from utpp.envs.core import EnvBatch
 from utpp.kernels import control as kc
 from utpp.kernels import loop as kl
+from utpp.kernels.codes import NO_LOOKAHEAD
 from utpp.viz.plotting import ROAD_COLOR
 from utpp.viz.report.replay import lookahead_targets
 
@@ -33,7 +34,7 @@ def targets(core: EnvBatch, i: int) -> tuple[NDArray[np.float64], NDArray[np.flo
     computes them (:func:`utpp.viz.report.replay.lookahead_targets`). Empty for Stanley."""
 
     e = core.experiment
-    if int(core.data.ctrl[kc.C_TYPE]) == kc.ControlLaw.STANLEY:
+    if int(core.data.ctrl[kc.C_TYPE]) in NO_LOOKAHEAD:
         return np.empty(0), None
     s = core.sv[i]
     view = np.array([s[kl.S_CX], s[kl.S_CY], s[kl.S_CYAW]])

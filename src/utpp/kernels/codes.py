@@ -29,7 +29,10 @@ __all__ = [
     "C_KKAPPA",
     "C_KSIGMA",
     "C_LIMIT",
+    "C_LQR_K",
     "C_QUANTILE",
+    "C_RW_HEADING",
+    "C_RW_LATERAL",
     "C_SAMPLES",
     "C_SIZE",
     "C_ST_GAIN",
@@ -38,6 +41,7 @@ __all__ = [
     "C_UT_SCALE",
     "C_WHEELBASE",
     "ControlLaw",
+    "NO_LOOKAHEAD",
     "LookaheadPoint",
     "RoadKind",
     "VehicleModel",
@@ -60,6 +64,14 @@ class ControlLaw(IntEnum):
     """Stanley (Thrun et al. 2006) on the front axle."""
     UTPP_SECOND_ORDER = 5
     """UTPP's ``alpha -> 0`` limit, ``delta + 1/2 tr(Sigma H)``."""
+    REAR_WHEEL = 6
+    """Rear-wheel feedback (Samson 1992) on the road's curvature, heading and lateral error."""
+    LQR = 7
+    """LQR steering on the kinematic error model with curvature feed-forward."""
+
+
+NO_LOOKAHEAD = frozenset({ControlLaw.STANLEY, ControlLaw.REAR_WHEEL, ControlLaw.LQR})
+"""The laws without a look-ahead point (no look-ahead distance to check or draw)."""
 
 
 class LookaheadPoint(IntEnum):
@@ -105,4 +117,7 @@ C_QUANTILE = 11  # CI-PP's z_{(1+c)/2} [-]
 C_ST_GAIN = 12  # Stanley's k [1/s]
 C_ST_SOFT = 13  # Stanley's k_s [m/s]
 C_ADAPTIVE = 14  # 1.0: the adaptive look-ahead law, 0.0: the paper's
-C_SIZE = 15
+C_RW_HEADING = 15  # rear-wheel feedback's k_theta [1/m]
+C_RW_LATERAL = 16  # rear-wheel feedback's k_e [1/m^2]
+C_LQR_K = 17  # LQR's gains K (4 slots: e [rad/m], e' [rad s/m], theta_e [-], theta_e' [s])
+C_SIZE = 21

@@ -49,6 +49,7 @@ from utpp.kernels.lookahead import (
     plain_target,
 )
 from utpp.kernels.road import frame_at, lateral_at, piece_of, project, span_eval
+from utpp.kernels.tracking import lqr_angle, rear_wheel_angle
 
 # the layout and the law codes are re-exported for the callers of these kernels
 __all__ = [
@@ -246,6 +247,7 @@ def stanley_angle(tab, ctrl, x, y, yaw, s0, speed):
 
 _PP, _UTPP, _MCPP = int(ControlLaw.PP), int(ControlLaw.UTPP), int(ControlLaw.MCPP)
 _STANLEY, _SECOND_ORDER = int(ControlLaw.STANLEY), int(ControlLaw.UTPP_SECOND_ORDER)
+_REAR_WHEEL, _LQR = int(ControlLaw.REAR_WHEEL), int(ControlLaw.LQR)
 # plain ints: numba prunes a branch on ``law == _PP`` when ``law`` is a compile-time constant
 # (a closure's variable, through calls inlined into the closure); a comparison with the
 # enum's attribute (``ControlLaw.PP``) is a constant only once typed, after the pruning
@@ -257,7 +259,8 @@ def steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
 
     ``factor`` is the pose's covariance factor (the controller's own, or a filter's);
     ``has_factor`` False means PP's adaptive ``k_sigma`` term sees no covariance. ``z``
-    holds MC-PP's standard normal draws ``(K, 3)`` for this step.
+    holds MC-PP's standard normal draws ``(K, 3)`` for this step; for LQR, ``z[0, 0]`` is the
+    steering [rad] on the wheels when the decision is taken.
     """
     law = int(ctrl[C_TYPE])
     return steer_law(law, tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z)
@@ -270,6 +273,12 @@ def steer_law(law, tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z):
     limit = ctrl[C_LIMIT]
     if law == _STANLEY:
         a, fb = stanley_angle(tab, ctrl, x, y, yaw, s0, speed)
+        return _clip(a, limit), fb
+    if law == _REAR_WHEEL:
+        a, fb = rear_wheel_angle(tab, ctrl, x, y, yaw, s0, speed)
+        return _clip(a, limit), fb
+    if law == _LQR:
+        a, fb = lqr_angle(tab, ctrl, x, y, yaw, s0, speed, z[0, 0])
         return _clip(a, limit), fb
     d = lookahead_distance(tab, ctrl, x, y, s0, speed, factor, has_factor)
     if law == _PP:

@@ -33,6 +33,7 @@ from numba import njit
 from utpp.kernels import vehicle as veh
 from utpp.kernels.angles import wrap_angle
 from utpp.kernels.codes import VehicleModel
+from utpp.kernels.codes import ControlLaw
 from utpp.kernels.control import C_SAMPLES, C_TYPE, steer_law
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
@@ -62,6 +63,7 @@ S_COMMAND, S_FALLBACK, S_USED, S_SIZE = 8, 9, 10, 11
 # rows of the scratch array ``work`` (W_ORIGIN stays zero)
 W_Z, W_NEW, W_SEEN, W_MEAS, W_ROAD, W_ORIGIN, W_UKF = range(7)
 W_SIZE = W_UKF + SCRATCH_ROWS
+_LQR = int(ControlLaw.LQR)
 # what the action does to the command of a resumed period
 ACT_NONE, ACT_STEER, ACT_RESIDUAL = 0, 1, 2
 
@@ -233,6 +235,8 @@ def periods_of_case(
                 cx, cy, cyaw, cs = pose[0], pose[1], pose[2], station
             if samples > 0:
                 fill_row(seed, run, k, CONTROLLER, z_flat)
+            elif law == _LQR:
+                z_mc[0, 0] = applied  # LQR's heading-error rate needs the wheels' steering
             command, fb = steer_law(law, tab, ctrl, cx, cy, cyaw, cs, v0, factor, has_factor, z_mc)
             if k == pause:
                 break

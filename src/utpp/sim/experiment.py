@@ -195,7 +195,9 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
             "needs type = 'ukf'"
         )
     covariance = _std(config.uncertainty_vehicle) + _std(config.uncertainty_road)
-    settings = registry.ExperimentSettings(v, c, config.ut, covariance, filtered=ukf)
+    settings = registry.ExperimentSettings(
+        v, c, config.ut, covariance, filtered=ukf, dt=s["dt"]
+    )
     controller = registry.controller_class(c["type"]).from_experiment(settings)
     road = build_road(config.road, c["lookahead_point"])
     if isinstance(road, Circle) and n["lateral_limit"] >= road.radius:

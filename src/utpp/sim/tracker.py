@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike
 
 from utpp.controllers.compiled import controller_vector
 from utpp.errors import ParameterError
+from utpp.kernels import codes
 from utpp.kernels import control as kc
 from utpp.kernels import vehicle as kv
 from utpp.kernels.loop import CONTROLLER
@@ -49,12 +50,16 @@ from utpp.vehicles.kinematic import Actuator
 
 __all__ = ["Tracker"]
 
+_LQR = int(codes.ControlLaw.LQR)
+
 
 @njit(cache=True)
 def _tracker_step(tab, ctrl, x, y, yaw, hint, speed, factor, has_factor, z, limits, state):
     """Project from ``hint``, steer, apply the actuator limits ``(active, max_steer,
     max_rate, dt)``; writes ``state = (station, applied, command, fallback)``."""
     s0 = project(tab, x, y, hint)
+    if int(ctrl[kc.C_TYPE]) == _LQR:
+        z[0, 0] = state[1]  # LQR's heading-error rate: the steering on the wheels
     command, fb = kc.steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z)
     applied = command
     if limits[0] != 0.0:
@@ -132,7 +137,7 @@ class Tracker:
             limits[2] = math.inf if actuator.max_steer_rate is None else actuator.max_steer_rate
         limits[3] = self.dt
         self._limits = limits
-        if self._ctrl[kc.C_TYPE] != kc.ControlLaw.STANLEY:
+        if int(self._ctrl[kc.C_TYPE]) not in codes.NO_LOOKAHEAD:
             pursuit: Any = getattr(controller, "pursuit", controller)
             pursuit.lookahead_distance(self.speed)
         self._start = None if start_pose is None else _pose(start_pose, "start_pose")

@@ -56,6 +56,9 @@ __all__ = [
 SIGMA_POINTS = 7
 """Sigma points of the 3-dimensional pose (2 L + 1)."""
 
+_STANLEY, _REAR_WHEEL = int(kc.ControlLaw.STANLEY), int(kc.ControlLaw.REAR_WHEEL)
+_LQR = int(kc.ControlLaw.LQR)  # the laws without a look-ahead point
+
 
 class ReportError(ResultFolderError):
     """A result folder that cannot be reported or animated (missing or inconsistent files)."""
@@ -72,7 +75,7 @@ def _targets(tab, ctrl, poses, stations, speed, factors, has_factor, out):
         for c in range(out.shape[1]):
             out[i, c] = np.nan
         x, y, yaw = poses[i, 0], poses[i, 1], poses[i, 2]
-        if np.isnan(x) or kind == kc.ControlLaw.STANLEY:
+        if np.isnan(x) or kind == _STANLEY or kind == _REAR_WHEEL or kind == _LQR:
             continue
         s0 = project(tab, x, y, stations[i])
         d = kc.lookahead_distance(tab, ctrl, x, y, s0, speed, factors[i], has_factor)
