@@ -25,6 +25,7 @@ from oracle.numpy_simulate import simulate as oracle_simulate
 from test_curve_roads import CLOTHOID
 from utpp.controllers import PurePursuit, UnscentedPurePursuit
 from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
+from utpp.controllers.trackers import LqrSteering, RearWheelFeedback
 from utpp.roads import Circle, Line
 from utpp.roads.curve import CurveRoad, LaneCurve, Path, Polyline
 from utpp.roads.opendrive import read_opendrive
@@ -81,6 +82,8 @@ CONTROLLERS = {
     "ci-pp": ConfidencePurePursuit(PP, COV, 0.9),
     "stanley": Stanley(1.0, 0.8, 1.0),
     "pp adaptive": PurePursuit(1.0, 1.0, 0.5, None, 0.5, 0.0, 0.4, 5.0),
+    "rear-wheel": RearWheelFeedback(1.0, 1.0, 0.5),
+    "lqr": LqrSteering(1.0, 1.0, 0.1, (1.0, 0.5, 2.0, 0.3), 0.7),
 }
 
 
@@ -152,6 +155,10 @@ CLOSED_LOOP = [
     ("circle", "mc-pp", {"steps": 60}),
     ("circle", "ci-pp", {}),
     ("circle", "stanley", {}),
+    ("circle", "rear-wheel", {}),
+    ("clothoid", "rear-wheel", {}),
+    ("circle", "lqr", {}),
+    ("clothoid", "lqr", {"actuator": Actuator(0.6, 1.0, 3.0, 0.4)}),
     ("clothoid", "pp adaptive", {}),
     ("circle", "utpp", {"actuator": Actuator(0.6, 1.0, 3.0, 0.4)}),
 ]

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
 from utpp.controllers.pure_pursuit import PurePursuit
+from utpp.controllers.trackers import LqrSteering, RearWheelFeedback, lqr_gains
 from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit
 from utpp.frames import as_poses, wrap_angle
 
@@ -89,9 +90,13 @@ class OracleController:
 
     controller: object
 
-    def steer(self, road, poses, speed, rng=None, factor=None, station=None, normals=None):
+    def steer(
+        self, road, poses, speed, rng=None, factor=None, station=None, normals=None, applied=0.0
+    ):
         c = self.controller
         q = as_poses(poses)
+        if isinstance(c, RearWheelFeedback | LqrSteering):
+            return _error_model(c, road, q, float(speed), station, applied)
         if isinstance(c, Stanley):
             yaw = q[..., 2]
             front = q[..., :2] + c.wheelbase * np.stack((np.cos(yaw), np.sin(yaw)), axis=-1)
@@ -134,6 +139,30 @@ class OracleController:
             mean = 0.5 * (angles[..., 0] + angles[..., 1])
             return Steering(pp.limit(mean), np.any(fallback, axis=-1))
         raise TypeError(c)
+
+
+def _error_model(c, road, q, v, station, applied):
+    """Rear-wheel feedback (Samson) and LQR steering on the path errors at the nearest road
+    point: ``e`` (left positive), ``theta_e = wrap(yaw - psi_r)``, ``kappa``."""
+    if station is None:
+        station = road.project(q[..., :2])
+    e = road.lateral_offset(q[..., :2], station)
+    theta = wrap_angle(q[..., 2] - road.heading_at(q[..., :2], station))
+    kappa = road.curvature_at(station)
+    scale = 1.0 - kappa * e
+    ok = scale > 0
+    feed = np.where(ok, v * kappa * np.cos(theta) / np.where(ok, scale, 1.0), 0.0)
+    big_l = c.wheelbase
+    if isinstance(c, RearWheelFeedback):
+        sinc = np.sinc(theta / np.pi)  # sin(theta) / theta, 1 at 0
+        omega = feed - c.heading_gain * abs(v) * theta - c.lateral_gain * v * sinc * e
+        angle = np.arctan(big_l * omega / v) if v != 0 else np.zeros_like(e)
+    else:
+        k = np.array(c.gains if v == c.speed else lqr_gains(v, c.dt, big_l, c.q, c.r))
+        x = np.stack((e, v * np.sin(theta), theta, v * np.tan(applied) / big_l - feed), -1)
+        angle = np.arctan(big_l * kappa) + wrap_angle(-(x @ k))
+    lim = c.steer_limit
+    return Steering(np.clip(angle, -lim, lim), ~ok)
 
 
 def oracle_controller(controller: object) -> OracleController:

@@ -247,6 +247,10 @@ class CurveRoad:
         """The road point [m] nearest to each global point."""
         return self._point(self._station(points, station))
 
+    def curvature_at(self, station: ArrayLike) -> FloatArray:
+        """Signed curvature [1/m] at stations (the frame's ``k``; 0 beyond an open end)."""
+        return self._frame(np.asarray(station, dtype=np.float64))[2]
+
     def heading_at(self, points: ArrayLike, station: ArrayLike | None = None) -> FloatArray:
         """Road heading [rad] at the road point nearest to each point."""
         t = self._frame(self._station(points, station))[1]

@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from oracle.numpy_controllers import Steering, is_monte_carlo, oracle_controller, samples_of
 from oracle.numpy_roads import oracle_road
 from oracle.numpy_ukf import ukf_predict, ukf_update
+from utpp.controllers.trackers import LqrSteering
 from oracle.numpy_vehicle import actuator_steering, exact_arc_update, paper_update, regulated_speed
 from utpp.frames import as_poses, wrap_angle
 from utpp.kernels.rng import normals as philox_normals
@@ -112,7 +113,10 @@ def _command(
     station: NDArray[np.float64],
     factor: NDArray[np.float64] | None,
     sampler: list[np.random.Generator] | None,
+    applied: NDArray[np.float64],
 ) -> Steering:
+    if isinstance(getattr(controller, "controller", None), LqrSteering):
+        return controller.steer(road, pose, speed, station=station, applied=applied)  # type: ignore[call-arg]
     if is_monte_carlo(controller):
         assert sampler is not None
         return controller.steer(road, pose, speed, None, factor, station, normals=sampler)
@@ -260,6 +264,7 @@ def simulate(
                 obs_station,
                 factor,
                 None if sampler is None else sampler[:, k],
+                applied,
             )
         else:
             command = _command(
@@ -270,6 +275,7 @@ def simulate(
                 station,
                 None,
                 None if sampler is None else sampler[:, k],
+                applied,
             )
         if actuator is not None:
             commands[:, k] = command.angle
