@@ -11,10 +11,27 @@ when the class's module is imported.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 
 from utpp.roads.keys import Key, at_least, non_negative, one_of, positive, with_schema, within
 
-__all__ = ["CONTROLLER_KEYS", "PURSUIT_KEYS", "UT_KEYS", "UT_METHODS"]
+__all__ = ["CONTROLLER_KEYS", "PURSUIT_KEYS", "USER_TYPE", "UT_KEYS", "UT_METHODS", "resolve_entry"]
+
+USER_TYPE = "python"
+"""The ``[controller] type`` of a user's own controller (:mod:`utpp.controllers.python`),
+whose ``[controller]`` table may hold keys of its own besides ``entry``."""
+
+
+def resolve_entry(entry: str, base_dir: Path | None) -> str:
+    """``entry`` with a ``FILE.py`` part made absolute (relative to ``base_dir``, default the
+    working directory); a ``package.module`` entry unchanged."""
+    where, _, name = entry.rpartition(":")
+    if not where.endswith(".py"):
+        return entry
+    path = Path(where).expanduser()
+    if not path.is_absolute():
+        path = (base_dir if base_dir is not None else Path.cwd()) / path
+    return f"{path.resolve()}:{name}"
 
 PURSUIT_KEYS: Mapping[str, Key] = {
     "lookahead_gain": Key(float, 1.0, non_negative),
@@ -58,6 +75,14 @@ UT_KEYS: Mapping[str, Key] = {
 """The ``[ut]`` keys: the scaled UT's ``alpha``, ``kappa``, ``beta`` [-] and the ``method``
 (:data:`UT_METHODS`)."""
 
+def _entry_problem(value: str) -> str | None:
+    """Why ``[controller] entry`` is not ``"FILE.py:Class"`` or ``"package.module:Class"``."""
+    where, sep, name = value.rpartition(":")
+    if not (sep and where.strip() and name.strip().isidentifier()):
+        return "must be 'FILE.py:Class' or 'package.module:Class'"
+    return None
+
+
 CONTROLLER_KEYS: Mapping[str, Mapping[str, Mapping[str, Key]]] = {
     "pp": {"controller": PURSUIT_KEYS},
     "utpp": {"controller": PURSUIT_KEYS, "ut": UT_KEYS},
@@ -97,6 +122,7 @@ CONTROLLER_KEYS: Mapping[str, Mapping[str, Mapping[str, Key]]] = {
             "r_steer": Key(float, 1.0, positive),
         }
     },
+    USER_TYPE: {"controller": {"entry": Key(str, None, lambda v: _entry_problem(v))}},
 }
 """The keys each built-in controller type reads, by section (``"controller"``, ``"ut"``):
 PP and UTPP the look-ahead law's, UTPP also :data:`UT_KEYS`; MC-PP its ``samples`` ``K``
@@ -105,4 +131,5 @@ PP and UTPP the look-ahead law's, UTPP also :data:`UT_KEYS`; MC-PP its ``samples
 ``rw_lateral_gain`` ``k_e`` [1/m^2] (PythonRobotics' ``KTH = 1``, ``KE = 0.5``); LQR the
 diagonal of ``Q`` on ``(e, e', theta_e, theta_e')`` (``q_lateral`` [1/m^2],
 ``q_lateral_rate`` [s^2/m^2], ``q_heading`` [1/rad^2], ``q_heading_rate`` [s^2/rad^2]) and
-``R`` (``r_steer`` [1/rad^2]), PythonRobotics' ``Q = I``, ``R = I``."""
+``R`` (``r_steer`` [1/rad^2]), PythonRobotics' ``Q = I``, ``R = I``; a user's controller
+(``type = "python"``) its ``entry`` (:mod:`utpp.controllers.python`) and any keys of its own."""

@@ -155,6 +155,9 @@ class ExperimentSettings:
         Whether a filter (``[estimator] type = "ukf"``) supplies the pose covariance.
     dt : float
         ``[simulation] dt``, the control period [s] (the discrete LQR's step).
+    experiment : Mapping, optional
+        The whole resolved experiment as nested tables (what a user's controller's
+        ``reset`` gets).
     """
 
     vehicle: Mapping[str, Any]
@@ -163,6 +166,7 @@ class ExperimentSettings:
     covariance: PoseCovariance
     filtered: bool = False
     dt: float = 0.1
+    experiment: Mapping[str, Any] | None = None
 
     @property
     def steer_limit(self) -> float | None:
@@ -393,3 +397,4 @@ declare(
     "rear-wheel", CONTROLLER_KEYS["rear-wheel"], "utpp.controllers.trackers:RearWheelFeedback"
 )
 declare("lqr", CONTROLLER_KEYS["lqr"], "utpp.controllers.trackers:LqrSteering")
+declare("python", CONTROLLER_KEYS["python"], "utpp.controllers.python:PythonController")

@@ -53,6 +53,7 @@ import numpy as np
 import tomli_w
 
 from utpp.controllers import registry
+from utpp.controllers.keys import USER_TYPE, resolve_entry
 from utpp.errors import ConfigError
 from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads.formats import map_format, map_format_types
@@ -436,6 +437,30 @@ class ExperimentConfig:
         }
 
 
+def _own_controller_keys(raw: Mapping[str, Any]) -> tuple[Mapping[str, Any], dict[str, Any]]:
+    """For ``[controller] type = "python"`` (a user's controller), the ``[controller]`` keys
+    outside the schema, which are the controller's own: ``raw`` without them, and them."""
+    table = raw.get("controller")
+    if not isinstance(table, Mapping) or table.get("type") != USER_TYPE:
+        return raw, {}
+    spec = _schema()["controller"]
+    own = {k: v for k, v in table.items() if k not in spec}
+    return {**raw, "controller": {k: v for k, v in table.items() if k in spec}}, own
+
+
+def _user_controller(
+    controller: dict[str, Any], own: Mapping[str, Any], base_dir: str | Path | None
+) -> None:
+    """A user's controller's table: its own keys kept, its ``entry`` file made absolute."""
+    if controller["type"] != USER_TYPE:
+        return
+    controller.update(own)
+    if "entry" in controller:
+        controller["entry"] = resolve_entry(
+            controller["entry"], None if base_dir is None else Path(base_dir)
+        )
+
+
 def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> ExperimentConfig:
     """Validate a nested mapping (as read from TOML) against the schema.
 
@@ -457,12 +482,14 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
     for name in ("vehicle", "road"):
         if not isinstance(unc.get(name, {}), Mapping):
             raise ConfigError(f"[uncertainty] {name}: must be a table [uncertainty.{name}]")
+    raw, own = _own_controller_keys(raw)
     parsed = {
         name.replace(".", "_"): (_uncertainty if name in _UNCERTAINTY else _section)(
             name, _lookup(raw, name), spec
         )
         for name, spec in _schema().items()
     }
+    _user_controller(parsed["controller"], own, base_dir)
     _check_ut_scale(parsed["ut"])
     road = _road(raw.get("road", {}), None if base_dir is None else Path(base_dir))
     _start(parsed["simulation"], road["type"])
@@ -542,6 +569,8 @@ def unread_keys(config: ExperimentConfig) -> list[str]:
         schema = _schema()[section]
         for key, value in table.items():
             if key in ("type", "lookahead_point") or key in reads.get(section, {}):
+                continue
+            if key not in schema:  # a user's controller's own key
                 continue
             if value == schema[key].default:
                 continue

@@ -196,7 +196,7 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
         )
     covariance = _std(config.uncertainty_vehicle) + _std(config.uncertainty_road)
     settings = registry.ExperimentSettings(
-        v, c, config.ut, covariance, filtered=ukf, dt=s["dt"]
+        v, c, config.ut, covariance, filtered=ukf, dt=s["dt"], experiment=config.to_dict()
     )
     controller = registry.controller_class(c["type"]).from_experiment(settings)
     road = build_road(config.road, c["lookahead_point"])

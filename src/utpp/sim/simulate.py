@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers import Steering
 from utpp.controllers.compiled import controller_vector
+from utpp.controllers.python import PythonController
 from utpp.errors import ParameterError, TooLargeError
 from utpp.frames import as_poses
 from utpp.kernels import control as kc
@@ -49,6 +50,7 @@ from utpp.sim.metrics import (
     metrics_from_columns,
     run_metrics,
 )
+from utpp.sim.pausing import simulate_paused
 from utpp.sim.progress import compile_notice, runs_done
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
@@ -454,10 +456,17 @@ def simulate(
     n_rows = np.empty(runs, dtype=np.int64)
     metrics = np.empty((runs, kl.N_METRICS))
     params = np.array([float(dt), float(settle_band), float(lane_half_width)])
-    _run_chunks(
-        data, seed, first_run, steps, starts, s_starts, rows, n_rows, metrics, params,
-        runs_done if progress is None else progress,
-    )  # fmt: skip
+    if isinstance(controller, PythonController):  # a user's: the loop pauses every period
+        check_memory(runs, steps, runs)
+        simulate_paused(
+            controller, road, data, seed, first_run, steps, starts, s_starts, rows, n_rows,
+            metrics, params,
+        )  # fmt: skip
+    else:
+        _run_chunks(
+            data, seed, first_run, steps, starts, s_starts, rows, n_rows, metrics, params,
+            runs_done if progress is None else progress,
+        )  # fmt: skip
     if np.any(n_rows < 1):
         k = int(np.argmax(n_rows < 1))
         raise ParameterError(

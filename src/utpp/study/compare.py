@@ -191,7 +191,9 @@ def _split_item(item: str) -> tuple[str, tuple[tuple[str, Any], ...]]:
     registry.controller_class(kind)  # unknown controller type 'kind' (allowed: ...)
     overrides: list[tuple[str, Any]] = []
     if sep:
-        for part in re.split(r"[;:]", rest):
+        # a ':' inside a value (entry=my.py:Mine) does not start an override: only one
+        # followed by key=
+        for part in re.split(r"[;:](?=\s*[\w.]+\s*=)", rest):
             key, eq, value = (s.strip() for s in part.partition("="))
             if not eq or not key:
                 raise ConfigError(f"{part.strip()!r}: expected an override key=value")
