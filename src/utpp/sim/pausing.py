@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -110,29 +111,36 @@ def simulate_paused(
             first_run, steps)  # fmt: skip
     advance_runs(*args, -1, starts, s_starts, actions, active, pose, sv, mean, cov, factor, z,
                  work, full, n_rows)  # fmt: skip
-    for k in range(steps + 1):
-        if not np.any(active):
-            break
-        obs = Observation(
-            t=k * dt,
-            period=k,
-            pose=sv[:, kl.S_CX : kl.S_CYAW + 1].copy(),
-            covariance=cov.copy() if use_ukf else own.copy(),
-            speed=speed.copy(),
-            station=sv[:, kl.S_CS].copy(),
-            active=active.copy(),
-            runs=run_ids.copy(),
-        )
-        try:
-            out = user.steer(obs)
-        except Exception as exc:
-            raise ControllerFailed(
-                f"controller {controller.name} ({controller.entry}), period {k} "
-                f"(t = {k * dt:g} s): steer raised {type(exc).__name__}: {exc} for "
-                f"{_runs_text(run_ids[active])}"
-            ) from exc
-        actions = _check_steering(controller, out, runs, active, run_ids, k, dt)
-        advance_runs(*args, k, starts, s_starts, actions, active, pose, sv, mean, cov, factor,
-                     z, work, full, n_rows)  # fmt: skip
+    threads = numba.get_num_threads()
+    # one period's road queries are too short to pay for the thread pool (on shared cores
+    # its threads wait for a core): the user's steer runs the parallel kernels on one
+    numba.set_num_threads(1)
+    try:
+        for k in range(steps + 1):
+            if not np.any(active):
+                break
+            obs = Observation(
+                t=k * dt,
+                period=k,
+                pose=sv[:, kl.S_CX : kl.S_CYAW + 1].copy(),
+                covariance=cov.copy() if use_ukf else own.copy(),
+                speed=speed.copy(),
+                station=sv[:, kl.S_CS].copy(),
+                active=active.copy(),
+                runs=run_ids.copy(),
+            )
+            try:
+                out = user.steer(obs)
+            except Exception as exc:
+                raise ControllerFailed(
+                    f"controller {controller.name} ({controller.entry}), period {k} "
+                    f"(t = {k * dt:g} s): steer raised {type(exc).__name__}: {exc} for "
+                    f"{_runs_text(run_ids[active])}"
+                ) from exc
+            actions = _check_steering(controller, out, runs, active, run_ids, k, dt)
+            advance_runs(*args, k, starts, s_starts, actions, active, pose, sv, mean, cov, factor,
+                         z, work, full, n_rows)  # fmt: skip
+    finally:
+        numba.set_num_threads(threads)
     finish_runs(full, n_rows, params, metrics)
     rows[:] = full[: rows.shape[0]]
