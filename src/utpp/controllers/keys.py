@@ -122,6 +122,15 @@ CONTROLLER_KEYS: Mapping[str, Mapping[str, Mapping[str, Key]]] = {
             "r_steer": Key(float, 1.0, positive),
         }
     },
+    "mpc": {
+        "controller": {
+            "mpc_horizon": Key(int, 10, at_least(1)),
+            "mpc_q_lateral": Key(float, 1.0, non_negative),
+            "mpc_q_heading": Key(float, 0.5, non_negative),
+            "mpc_r_steer": Key(float, 0.01, non_negative),
+            "mpc_r_rate": Key(float, 1.0, positive),
+        }
+    },
     USER_TYPE: {"controller": {"entry": Key(str, None, lambda v: _entry_problem(v))}},
 }
 """The keys each built-in controller type reads, by section (``"controller"``, ``"ut"``):
@@ -131,5 +140,7 @@ PP and UTPP the look-ahead law's, UTPP also :data:`UT_KEYS`; MC-PP its ``samples
 ``rw_lateral_gain`` ``k_e`` [1/m^2] (PythonRobotics' ``KTH = 1``, ``KE = 0.5``); LQR the
 diagonal of ``Q`` on ``(e, e', theta_e, theta_e')`` (``q_lateral`` [1/m^2],
 ``q_lateral_rate`` [s^2/m^2], ``q_heading`` [1/rad^2], ``q_heading_rate`` [s^2/rad^2]) and
-``R`` (``r_steer`` [1/rad^2]), PythonRobotics' ``Q = I``, ``R = I``; a user's controller
-(``type = "python"``) its ``entry`` (:mod:`utpp.controllers.python`) and any keys of its own."""
+``R`` (``r_steer`` [1/rad^2]), PythonRobotics' ``Q = I``, ``R = I``; MPC
+(:mod:`utpp.controllers.mpc`) its ``mpc_horizon`` ``N`` [periods], the weights
+``mpc_q_lateral`` [1/m^2], ``mpc_q_heading`` [1/rad^2], ``mpc_r_steer`` and ``mpc_r_rate``
+[1/rad^2]; a user's controller (``type = "python"``) its ``entry`` (:mod:`utpp.controllers.python`) and any keys of its own."""

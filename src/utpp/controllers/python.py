@@ -73,6 +73,9 @@ class Observation:
         Its covariance: the UKF's, or else the experiment's ``Sigma_V + Sigma_R``.
     speed : ndarray, shape (runs,)
         The speed [m/s] the built-in controllers use for their look-ahead (``[vehicle] speed``).
+    steering : ndarray, shape (runs,)
+        The steering angle [rad] on the wheels now (the last period's, after the actuator
+        limits; 0 at the start).
     station : ndarray, shape (runs,)
         Road station [m] of the view's nearest road point (a hint for ``road.project``).
     active : ndarray of bool, shape (runs,)
@@ -87,6 +90,7 @@ class Observation:
     pose: NDArray[np.float64]
     covariance: NDArray[np.float64]
     speed: NDArray[np.float64]
+    steering: NDArray[np.float64]
     station: NDArray[np.float64]
     active: NDArray[np.bool_]
     runs: NDArray[np.int64]

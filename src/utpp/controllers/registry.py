@@ -397,4 +397,5 @@ declare(
     "rear-wheel", CONTROLLER_KEYS["rear-wheel"], "utpp.controllers.trackers:RearWheelFeedback"
 )
 declare("lqr", CONTROLLER_KEYS["lqr"], "utpp.controllers.trackers:LqrSteering")
+declare("mpc", CONTROLLER_KEYS["mpc"], "utpp.controllers.mpc:ModelPredictive")
 declare("python", CONTROLLER_KEYS["python"], "utpp.controllers.python:PythonController")

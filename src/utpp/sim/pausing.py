@@ -125,6 +125,7 @@ def simulate_paused(
                 pose=sv[:, kl.S_CX : kl.S_CYAW + 1].copy(),
                 covariance=cov.copy() if use_ukf else own.copy(),
                 speed=speed.copy(),
+                steering=sv[:, kl.S_APPLIED].copy(),
                 station=sv[:, kl.S_CS].copy(),
                 active=active.copy(),
                 runs=run_ids.copy(),
