@@ -53,7 +53,7 @@ import numpy as np
 import tomli_w
 
 from utpp.controllers import registry
-from utpp.controllers.keys import USER_TYPE, resolve_entry
+from utpp.controllers.keys import resolve_entry
 from utpp.errors import ConfigError
 from utpp.kernels.codes import LookaheadPoint, VehicleModel
 from utpp.roads.formats import map_format, map_format_types
@@ -438,10 +438,11 @@ class ExperimentConfig:
 
 
 def _own_controller_keys(raw: Mapping[str, Any]) -> tuple[Mapping[str, Any], dict[str, Any]]:
-    """For ``[controller] type = "python"`` (a user's controller), the ``[controller]`` keys
-    outside the schema, which are the controller's own: ``raw`` without them, and them."""
+    """For a ``[controller]`` table naming a user's controller (``entry``), the keys outside
+    the schema, which are that controller's own: ``raw`` without them, and them. They stay
+    when another type is chosen (``utpp compare --controllers python,pp`` on such a file)."""
     table = raw.get("controller")
-    if not isinstance(table, Mapping) or table.get("type") != USER_TYPE:
+    if not isinstance(table, Mapping) or "entry" not in table:
         return raw, {}
     spec = _schema()["controller"]
     own = {k: v for k, v in table.items() if k not in spec}
@@ -452,8 +453,6 @@ def _user_controller(
     controller: dict[str, Any], own: Mapping[str, Any], base_dir: str | Path | None
 ) -> None:
     """A user's controller's table: its own keys kept, its ``entry`` file made absolute."""
-    if controller["type"] != USER_TYPE:
-        return
     controller.update(own)
     if "entry" in controller:
         controller["entry"] = resolve_entry(

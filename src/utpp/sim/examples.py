@@ -152,12 +152,15 @@ def example_files(name: str) -> tuple[str | None, list[tuple[Path, PurePosixPath
         The ``[road] file`` of the written experiment (``None`` for a road without a file),
         and every file to copy: its place in the package and its path relative to the
         written experiment. A map comes with the ``LICENSE`` and ``README.md`` of its folder
-        and of its parents up to :data:`MAPS`.
+        and of its parents up to :data:`MAPS`; a user's controller's Python file
+        (``[controller] entry``) goes beside the experiment.
     """
     ex = example(name)
     value = _road_file(ex.path)
+    code = _controller_file(ex.path)
+    beside = [] if code is None else [(code, PurePosixPath(code.name))]
     if value is None:
-        return None, []
+        return None, beside
     source = (ex.path.parent / value).resolve()
     if not source.is_file():
         raise ConfigError(f"{ex.path}: [road] file = {value!r}: no such file ({source})")
@@ -168,7 +171,20 @@ def example_files(name: str) -> tuple[str | None, list[tuple[Path, PurePosixPath
         while folder.is_relative_to(MAPS.resolve()) and folder != MAPS.resolve():
             out += [(folder / n, rel / n) for n in _NOTES if (folder / n).is_file()]
             folder, rel = folder.parent, rel.parent
-    return dest.as_posix(), out
+    return dest.as_posix(), out + beside
+
+
+def _controller_file(path: Path) -> Path | None:
+    """The Python file of a user's controller (``[controller] entry = "FILE.py:Class"``),
+    which lies beside the experiment in the package."""
+    raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    entry = raw.get("controller", {}).get("entry")
+    if not isinstance(entry, str) or not entry.rpartition(":")[0].endswith(".py"):
+        return None
+    source = path.parent / entry.rpartition(":")[0]
+    if source.parent.resolve() != path.parent.resolve() or not source.is_file():
+        raise ConfigError(f"{path}: [controller] entry = {entry!r}: not a file beside it")
+    return source
 
 
 _FILE_LINE = re.compile(r"^(?P<head>\s*file\s*=\s*)(?P<q>[\"'])(?P<value>[^\"']*)(?P=q)", re.M)
