@@ -24,7 +24,7 @@ import numpy as np
 from utpp.sim.scenarios import paper_config
 from utpp.study.compare import compare
 
-CLONE = '''
+CLONE = """
 import numpy as np
 
 
@@ -42,7 +42,7 @@ class PurePursuitClone:
         x, y = target.point[..., 0], target.point[..., 1]
         r2 = np.where(target.fallback, x * x + y * y, d * d)
         return np.arctan(2.0 * self.wheelbase * y / r2)
-'''
+"""
 
 
 def main() -> None:
@@ -79,7 +79,9 @@ def main() -> None:
     run_steps = args.runs * steps
     for name in specs:
         print(f"{name:6s} {best[name]:8.3f} s  {run_steps / best[name]:12.0f} run-steps/s")
-    print(f"ratio clone/pp: {best['pp'] / best['clone']:.3f} of the built-in's run-steps per second")
+    print(
+        f"ratio clone/pp: {best['pp'] / best['clone']:.3f} of the built-in's run-steps per second"
+    )
     print(f"largest relative difference of the per-run metrics: {worst:.3g}")
 
 

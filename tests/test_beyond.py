@@ -145,7 +145,17 @@ def test_default_pursuit_law_is_kd_v():
 
 
 def test_compare_all_controller_types(tmp_path, capsys):
-    assert set(CONTROLLER_TYPES) == {"pp", "utpp", "mc-pp", "ci-pp", "stanley", "rear-wheel", "lqr", "mpc", "python"}
+    assert set(CONTROLLER_TYPES) == {
+        "pp",
+        "utpp",
+        "mc-pp",
+        "ci-pp",
+        "stanley",
+        "rear-wheel",
+        "lqr",
+        "mpc",
+        "python",
+    }
     path = tmp_path / "exp.toml"
     path.write_text(BASE_TOML.replace("steps = 5", "steps = 20") + "[controller]\nsamples = 20\n")
     out = tmp_path / "cmp"

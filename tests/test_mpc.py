@@ -85,7 +85,7 @@ def test_converges_from_half_a_metre_off_the_paper_circle():
     result, dt = _run({"noise.enabled": False})
     lateral = result.lateral[0]
     assert lateral[0] == pytest.approx(0.5)
-    late = np.abs(lateral[int(round(20.0 / dt)) :])
+    late = np.abs(lateral[round(20.0 / dt) :])
     assert late.size > 50 and late.max() < 0.05
 
 

@@ -105,7 +105,8 @@ def test_an_accepted_file_is_checked_by_the_same_light_modules():
         f"config = load_config({str(EXAMPLES / 'paper_circle_utpp.toml')!r})\n"
         "dump_config(config); json_schema()\n"
         "from utpp.controllers import registry\n"
-        "assert registry.controller_types() == ('pp', 'utpp', 'mc-pp', 'ci-pp', 'stanley', 'rear-wheel', 'lqr', 'mpc', 'python')\n"
+        "assert registry.controller_types() == ('pp', 'utpp', 'mc-pp', 'ci-pp', 'stanley', "
+        "'rear-wheel', 'lqr', 'mpc', 'python')\n"
         "assert 'alpha' in registry.section_keys('ut')\n"
         f"print([m for m in {HEAVY!r} + ('utpp.controllers.pure_pursuit',) if m in sys.modules])"
     )

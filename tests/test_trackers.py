@@ -96,7 +96,7 @@ def circle_states(rng, n, max_offset=0.4, max_heading=0.4):
 def test_rear_wheel_matches_its_anchor():
     rw = load_anchor("PathTracking/rear_wheel_feedback_control/rear_wheel_feedback_control.py")
     road = Circle(0.0, 5.0, RADIUS, "ccw")
-    poses, e, theta, phi = circle_states(np.random.default_rng(3), 200)
+    poses, e, _, phi = circle_states(np.random.default_rng(3), 200)
     v = 2.5
     ours = RearWheelFeedback(rw.L, rw.KTH, rw.KE).steer(road, poses, v).angle
     want = [
@@ -243,6 +243,6 @@ def test_converges_from_half_a_metre_off_the_paper_circle(kind):
     result = simulate(**e.simulate_kwargs())
     lateral = np.asarray(result.lateral)[0]
     assert lateral[0] == pytest.approx(0.5)
-    late = np.abs(lateral[int(round(20.0 / e.dt)) :])
+    late = np.abs(lateral[round(20.0 / e.dt) :])
     assert late.size > 50 and np.all(np.isfinite(late))
     assert late.max() < 0.05

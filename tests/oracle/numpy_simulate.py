@@ -36,8 +36,8 @@ from numpy.typing import ArrayLike, NDArray
 from oracle.numpy_controllers import Steering, is_monte_carlo, oracle_controller, samples_of
 from oracle.numpy_roads import oracle_road
 from oracle.numpy_ukf import ukf_predict, ukf_update
-from utpp.controllers.trackers import LqrSteering
 from oracle.numpy_vehicle import actuator_steering, exact_arc_update, paper_update, regulated_speed
+from utpp.controllers.trackers import LqrSteering
 from utpp.frames import as_poses, wrap_angle
 from utpp.kernels.rng import normals as philox_normals
 from utpp.roads.base import Road

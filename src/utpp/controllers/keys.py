@@ -33,6 +33,7 @@ def resolve_entry(entry: str, base_dir: Path | None) -> str:
         path = (base_dir if base_dir is not None else Path.cwd()) / path
     return f"{path.resolve()}:{name}"
 
+
 PURSUIT_KEYS: Mapping[str, Key] = {
     "lookahead_gain": Key(float, 1.0, non_negative),
     "min_lookahead": Key(float, 0.0, non_negative),
@@ -74,6 +75,7 @@ UT_KEYS: Mapping[str, Key] = {
 }
 """The ``[ut]`` keys: the scaled UT's ``alpha``, ``kappa``, ``beta`` [-] and the ``method``
 (:data:`UT_METHODS`)."""
+
 
 def _entry_problem(value: str) -> str | None:
     """Why ``[controller] entry`` is not ``"FILE.py:Class"`` or ``"package.module:Class"``."""
@@ -143,4 +145,5 @@ diagonal of ``Q`` on ``(e, e', theta_e, theta_e')`` (``q_lateral`` [1/m^2],
 ``R`` (``r_steer`` [1/rad^2]), PythonRobotics' ``Q = I``, ``R = I``; MPC
 (:mod:`utpp.controllers.mpc`) its ``mpc_horizon`` ``N`` [periods], the weights
 ``mpc_q_lateral`` [1/m^2], ``mpc_q_heading`` [1/rad^2], ``mpc_r_steer`` and ``mpc_r_rate``
-[1/rad^2]; a user's controller (``type = "python"``) its ``entry`` (:mod:`utpp.controllers.python`) and any keys of its own."""
+[1/rad^2]; a user's controller (``type = "python"``) its ``entry``
+(:mod:`utpp.controllers.python`) and any keys of its own."""

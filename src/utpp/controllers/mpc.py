@@ -122,8 +122,14 @@ class LinearMpc:
         hi = np.concatenate((np.full(n, self.max_steer), d0 + self.max_step))
         return h, f, lo, hi
 
-    def _solve(self, i: int, h: NDArray[np.float64], f: NDArray[np.float64],
-               lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.float64]:  # fmt: skip
+    def _solve(
+        self,
+        i: int,
+        h: NDArray[np.float64],
+        f: NDArray[np.float64],
+        lo: NDArray[np.float64],
+        hi: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
         import osqp  # here: only the MPC needs it
         import scipy.sparse as sparse
 

@@ -6,9 +6,9 @@ experiment file; on the command line relative to the working directory) or
 protocol::
 
     class MyController:
-        def __init__(self, config: dict): ...              # the [controller] table, its own keys too
-        def reset(self, runs: int, road, config: dict): ...  # before the first period; the whole experiment
-        def steer(self, obs) -> numpy.ndarray: ...         # shape (runs,), steering [rad], left positive
+        def __init__(self, config: dict): ...  # the [controller] table, own keys too
+        def reset(self, runs: int, road, config: dict): ...  # the whole experiment
+        def steer(self, obs) -> numpy.ndarray: ...  # (runs,) steering [rad], left +
 
 ``obs`` is an :class:`Observation` of every run of the batch at one period; ``road`` is the
 experiment's :class:`utpp.roads.base.Road` (``project(points, hint)`` stations of points,

@@ -393,9 +393,7 @@ declare("utpp", CONTROLLER_KEYS["utpp"], "utpp.controllers.ut_pure_pursuit:Unsce
 declare("mc-pp", CONTROLLER_KEYS["mc-pp"], "utpp.controllers.baselines:MonteCarloPurePursuit")
 declare("ci-pp", CONTROLLER_KEYS["ci-pp"], "utpp.controllers.baselines:ConfidencePurePursuit")
 declare("stanley", CONTROLLER_KEYS["stanley"], "utpp.controllers.baselines:Stanley")
-declare(
-    "rear-wheel", CONTROLLER_KEYS["rear-wheel"], "utpp.controllers.trackers:RearWheelFeedback"
-)
+declare("rear-wheel", CONTROLLER_KEYS["rear-wheel"], "utpp.controllers.trackers:RearWheelFeedback")
 declare("lqr", CONTROLLER_KEYS["lqr"], "utpp.controllers.trackers:LqrSteering")
 declare("mpc", CONTROLLER_KEYS["mpc"], "utpp.controllers.mpc:ModelPredictive")
 declare("python", CONTROLLER_KEYS["python"], "utpp.controllers.python:PythonController")

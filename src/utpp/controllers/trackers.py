@@ -205,9 +205,7 @@ class LqrSteering:
         q = tuple(self.q)
         if len(q) != 4:
             raise ValueError(f"{owner}.q must have 4 entries, got {self.q!r}")
-        object.__setattr__(
-            self, "q", tuple(_finite(owner, "q", v, strict=False) for v in q)
-        )
+        object.__setattr__(self, "q", tuple(_finite(owner, "q", v, strict=False) for v in q))
         _limit(owner, self.max_steer)
         lqr_gains(self.speed, self.dt, self.wheelbase, self.q, self.r)  # solvable
 

@@ -32,8 +32,7 @@ from numba import njit
 
 from utpp.kernels import vehicle as veh
 from utpp.kernels.angles import wrap_angle
-from utpp.kernels.codes import VehicleModel
-from utpp.kernels.codes import ControlLaw
+from utpp.kernels.codes import ControlLaw, VehicleModel
 from utpp.kernels.control import C_SAMPLES, C_TYPE, steer_law
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into

@@ -75,7 +75,8 @@ def _targets(tab, ctrl, poses, stations, speed, factors, has_factor, out):
         for c in range(out.shape[1]):
             out[i, c] = np.nan
         x, y, yaw = poses[i, 0], poses[i, 1], poses[i, 2]
-        if np.isnan(x) or kind == _STANLEY or kind == _REAR_WHEEL or kind == _LQR:
+        # plain comparisons: numba prunes them for a constant ``kind``
+        if np.isnan(x) or kind == _STANLEY or kind == _REAR_WHEEL or kind == _LQR:  # noqa: SIM109
             continue
         s0 = project(tab, x, y, stations[i])
         d = kc.lookahead_distance(tab, ctrl, x, y, s0, speed, factors[i], has_factor)
