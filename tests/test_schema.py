@@ -27,7 +27,7 @@ from utpp.sim.scenarios import paper_config
 KEYWORDS = {
     "$schema", "title", "type", "properties", "additionalProperties", "required", "enum",
     "const", "default", "minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum", "anyOf",
-    "items", "minItems", "maxItems",
+    "items", "minItems", "maxItems", "if", "else", "propertyNames",
 }  # fmt: skip
 _TYPES = {
     "object": lambda v: isinstance(v, dict),
@@ -71,6 +71,10 @@ def errors(schema: dict[str, Any], value: Any, where: str = "") -> list[str]:
                 out += errors(props[key], item, f"{where}.{key}")
             elif schema.get("additionalProperties", True) is False:
                 out.append(f"{where}.{key}: not allowed")
+        names = schema.get("propertyNames", {}).get("enum")
+        out += [f"{where}.{k}: not allowed" for k in value if names is not None and k not in names]
+    if "if" in schema and errors(schema["if"], value, where):  # the condition fails: else
+        out += errors(schema.get("else", {}), value, where)
     if isinstance(value, list):
         if len(value) < schema.get("minItems", 0) or len(value) > schema.get("maxItems", math.inf):
             out.append(f"{where}: {len(value)} items")
@@ -94,7 +98,9 @@ def test_the_schema_is_draft_2020_12_with_every_section(schema) -> None:
         "road", "vehicle", "controller", "ut", "uncertainty", "noise", "estimator", "simulation",
     }  # fmt: skip
     controller = schema["properties"]["controller"]["properties"]
-    assert controller["type"]["enum"] == ["pp", "utpp", "mc-pp", "ci-pp", "stanley"]
+    assert controller["type"]["enum"] == [
+        "pp", "utpp", "mc-pp", "ci-pp", "stanley", "rear-wheel", "lqr", "mpc", "python",
+    ]  # fmt: skip
     assert controller["samples"] == {"type": "integer", "minimum": 1, "default": 1000}
     assert controller["confidence"]["exclusiveMaximum"] == 1
     alpha = schema["properties"]["ut"]["properties"]["alpha"]
@@ -120,7 +126,7 @@ def test_the_paper_scenarios_validate(schema, road) -> None:
 @pytest.mark.parametrize(
     ("text", "problem"),
     [
-        ('[controller]\ntype = "mpc"', ".controller.type: 'mpc' not in"),
+        ('[controller]\ntype = "nmpc"', ".controller.type: 'nmpc' not in"),
         ("[controller]\nsamples = 0", ".controller.samples: 0 breaks minimum 1"),
         ("[controller]\nsamples = 1.5", ".controller.samples: 1.5 is not ['integer']"),
         ("[vehicle]\nspeed = 0", ".vehicle.speed: 0 breaks exclusiveMinimum"),

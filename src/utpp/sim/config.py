@@ -673,6 +673,11 @@ def json_schema() -> dict[str, Any]:
         if name.startswith("uncertainty."):
             continue
         sections[name] = _object(spec)
+    # a table naming a user's controller (entry) may hold that controller's own keys
+    controller = sections["controller"]
+    del controller["additionalProperties"]
+    controller["if"] = {"required": ["entry"]}
+    controller["else"] = {"propertyNames": {"enum": sorted(schema["controller"])}}
     sections["uncertainty"] = {
         "type": "object",
         "properties": {
