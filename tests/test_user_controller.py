@@ -210,3 +210,14 @@ def test_a_package_module_entry_and_the_errors_of_a_bad_entry(tmp_path, monkeypa
             )
     with pytest.raises(ConfigError, match="entry: required"):
         build_experiment(apply_overrides(base, {"controller.type": "python"}))
+
+
+def test_a_sweep_on_worker_processes_imports_the_file(tmp_path, monkeypatch):
+    assert main(["examples", "user_controller_pp_feedforward", "--out", str(tmp_path)]) == 0
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "sw"
+    argv = ["sweep", "user_controller_pp_feedforward.toml", "--param",
+            "controller.feedforward_gain=0.0,0.4", "--controllers", "python,pp", "--runs", "2",
+            "--workers", "2", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    assert any(out.iterdir())
