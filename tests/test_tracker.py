@@ -25,6 +25,8 @@ from utpp.vehicles.kinematic import Actuator, Vehicle
         ("curves_utpp.toml", {"controller.type": "pp", "vehicle.max_steer_rate_deg": 40.0}),
         ("paper_circle_utpp.toml", {"controller.type": "mc-pp", "controller.samples": 7}),
         ("paper_circle_utpp.toml", {"controller.type": "stanley"}),
+        ("paper_circle_utpp.toml", {"controller.type": "rear-wheel"}),
+        ("curves_utpp.toml", {"controller.type": "lqr", "vehicle.max_steer_rate_deg": 40.0}),
     ],
 )
 def test_a_tracker_loop_reproduces_the_noise_free_simulation(name, overrides):
