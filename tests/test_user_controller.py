@@ -153,6 +153,9 @@ def test_the_command_line_compares_it_with_the_built_ins(tmp_path, clone, monkey
     table = (out / "metrics.csv").read_text().splitlines()
     assert table[0].split(",")[0:2] == ["controller", "run"] or "controller" in table[0]
     assert sum("python:" in line for line in table[1:]) == 3
+    page = tmp_path / "report.html"
+    assert main(["report", str(out), "--out", str(page)]) == 0  # replays it, too
+    assert "python:controller.entry" in page.read_text()
 
 
 @pytest.mark.parametrize(
