@@ -224,3 +224,21 @@ def test_a_sweep_on_worker_processes_imports_the_file(tmp_path, monkeypatch):
             "--workers", "2", "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     assert any(out.iterdir())
+
+
+def test_the_tracker_and_the_environment_refuse_a_python_controller(clone, tmp_path):
+    from utpp.envs.core import EnvBatch, EnvOptions
+    from utpp.sim.config import dump_config
+    from utpp.sim.tracker import Tracker
+
+    config = apply_overrides(
+        paper_config("circle", "utpp_with_noise"),
+        {"controller.type": "python", "controller.entry": f"{clone}:PurePursuitClone"},
+    )
+    path = tmp_path / "exp.toml"
+    path.write_text(dump_config(config))
+    with pytest.raises(ValueError, match="steers from Python"):
+        Tracker.from_config(path)
+    for kind in ("python", "mpc"):
+        with pytest.raises(ConfigError, match="reference steering must be a compiled"):
+            EnvBatch(apply_overrides(config, {"controller.type": kind}), EnvOptions(), 1)

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from utpp.controllers.python import PythonController
 from utpp.envs import batch as kb
 from utpp.errors import UtppError
 from utpp.kernels import control as kc
@@ -156,6 +157,11 @@ class EnvBatch:
         self.options = options
         self.experiment: Experiment = build_experiment(config)
         e = self.experiment
+        if isinstance(e.controller, PythonController):
+            raise ConfigError(
+                f"[controller] type = {e.controller.type!r}: the environment's reference "
+                "steering must be a compiled controller (the agent is the Python controller)"
+            )
         self.data: LoopData = loop_data(
             e.road, e.controller, e.vehicle, e.dt, e.noise, e.actuator, e.estimator
         )

@@ -26,6 +26,7 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from utpp.controllers.compiled import controller_vector
+from utpp.controllers.python import PythonController
 from utpp.errors import ParameterError
 from utpp.kernels import codes
 from utpp.kernels import control as kc
@@ -120,6 +121,11 @@ class Tracker:
         self.actuator = actuator
         self.seed = int(seed)
         self._table: RoadTable = build_table(road)
+        if isinstance(controller, PythonController):
+            raise ParameterError(
+                f"Tracker: [controller] type = {controller.type!r} steers from Python (call its "
+                "class yourself); Tracker steers the compiled controllers"
+            )
         self._ctrl, self._own = controller_vector(controller)
         self._has_own = self._ctrl[kc.C_TYPE] in (
             kc.ControlLaw.UTPP,
