@@ -1,5 +1,5 @@
 """Command line: ``utpp simulate``, ``reproduce``, ``compare``, ``sweep``, ``study``,
-``baselines``, ``roads``, ``plot-road``, ``report`` and ``animate``. Wiring only.
+``baselines``, ``replay``, ``roads``, ``plot-road``, ``report`` and ``animate``. Wiring only.
 
 Each subcommand is one :class:`Command` of :data:`COMMANDS`: its name, its help, a function
 that adds its arguments, and its entry point as a ``"module:function"`` string. The entry
@@ -296,6 +296,36 @@ def _animate_arguments(ani: argparse.ArgumentParser) -> None:
     ani.add_argument("--max-frames", type=int, default=200, help="frame budget (default 200)")
 
 
+def _replay_arguments(rp: argparse.ArgumentParser) -> None:
+    rp.add_argument("bag", type=path_argument, help="ROS 2 bag folder or ROS 1 .bag file")
+    rp.add_argument("config", type=path_argument, help="experiment file (TOML)")
+    rp.add_argument("--pose-topic", required=True, help="PoseWithCovarianceStamped or Odometry")
+    rp.add_argument("--path-topic", default=None, help="nav_msgs/Path (default: the [road])")
+    rp.add_argument(
+        "--controllers", required=True, help="controller specs as for 'compare', e.g. pp,utpp"
+    )
+    rp.add_argument("--out", type=path_argument, required=True, help="output folder")
+    rp.add_argument(
+        "--command-topic", default=None, help="recorded AckermannDriveStamped or Twist command"
+    )
+    rp.add_argument(
+        "--speed-topic", default=None, help="Odometry, TwistStamped or Float64 speed [m/s]"
+    )
+    rp.add_argument(
+        "--path", choices=("first", "latest"), default="first", help="which path message"
+    )
+    rp.add_argument(
+        "--assume-same-frame",
+        action="store_true",
+        help="accept pose and path frame_ids that differ",
+    )
+    rp.add_argument(
+        "--write-bag", type=path_argument, default=None, metavar="OUT",
+        help="also write a copy of the bag with each controller's steering topic",
+    )  # fmt: skip
+    _force_argument(rp)
+
+
 def _schema_arguments(sch: argparse.ArgumentParser) -> None:
     sch.add_argument(
         "--out", type=path_argument, default=None, help="file to write (default: standard output)"
@@ -391,6 +421,16 @@ COMMANDS: tuple[Command, ...] = (
         "the bundled examples and of 'utpp reproduce' once, one short run, so that numba "
         "compiles its closed loop and caches it on disk; later runs load it from the cache. "
         "--all compiles every combination.",
+    ),
+    Command(
+        "replay",
+        "what each controller would have steered on a recorded ROS 1 / ROS 2 bag",
+        _replay_arguments,
+        "utpp.cli.bags:replay",
+        description="Open-loop replay of a recorded drive (needs pip install 'utpp[ros]'): "
+        "for each pose message, each controller's steering from that pose and that "
+        "message's covariance; writes steering.csv, summary.json and steering.png "
+        "(docs/replay.md).",
     ),
     Command(
         "roads",

@@ -105,6 +105,7 @@ RESULT_FILES: Mapping[str, tuple[str, ...]] = {
     "study": ("straight/compare/comparison.json",),
     "baselines": ("straight-paper/comparison.json",),
     "regimes": ("frontier-circle/sweep.json",),
+    "replay": ("steering.csv", "summary.json"),
 }
 """The files whose presence marks a folder as the result of a command (all of them)."""
 _VIEW_SUFFIXES = (".html", ".htm", ".gif", ".mp4", ".png", ".svg", ".pdf", ".jpg", ".jpeg")

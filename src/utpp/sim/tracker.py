@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 from numba import njit
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers.compiled import controller_vector
 from utpp.errors import ParameterError
@@ -61,6 +61,23 @@ def _tracker_step(tab, ctrl, x, y, yaw, hint, speed, factor, has_factor, z, limi
         applied = kv.actuator_steering(command, state[1], limits[3], limits[1], limits[2])
     state[0], state[1], state[2], state[3] = s0, applied, command, 1.0 if fb else 0.0
     return applied
+
+
+@njit(cache=True)
+def _tracker_steps(tab, ctrl, poses, speeds, factors, has_factor, seed, first, limits, state, out):
+    """:func:`_tracker_step` for each pose in turn, as consecutive calls of
+    :meth:`Tracker.steer` from call number ``first``; ``out[i]`` the state after pose ``i``."""
+    samples = max(int(ctrl[kc.C_SAMPLES]), 1)
+    z_flat = np.zeros(3 * samples)
+    z = z_flat.reshape(samples, 3)
+    for i in range(poses.shape[0]):
+        if ctrl[kc.C_SAMPLES] > 0:
+            fill_row(seed, 0, first + i, CONTROLLER, z_flat)
+        _tracker_step(
+            tab, ctrl, poses[i, 0], poses[i, 1], poses[i, 2], state[0], speeds[i], factors[i],
+            has_factor, z, limits, state,
+        )  # fmt: skip
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = state[0], state[1], state[2], state[3]
 
 
 class Tracker:
@@ -241,6 +258,85 @@ class Tracker:
             self._table, self._ctrl, x, y, yaw, self._state[0], float(v), factor, has,
             self._z, self._limits, self._state,
         )  # fmt: skip
+
+    def steer_sequence(
+        self,
+        poses: ArrayLike,
+        speeds: ArrayLike,
+        factors: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
+        """:meth:`steer` for each of a sequence of poses in turn, in one compiled call.
+
+        The result is that of calling :meth:`steer` once per pose (the station of each call
+        searched from the previous one's, MC-PP's draws of the same call numbers), with the
+        covariance given by its lower-triangular factor.
+
+        Parameters
+        ----------
+        poses : array_like, shape (n, 3)
+            Rear-axle poses ``(x, y, yaw)`` [m, m, rad], in the ranges of :meth:`steer`.
+        speeds : array_like, shape (n,)
+            Speed [m/s] of each call, in ``[0, 1000]``; the look-ahead distance of the
+            smallest must be > 0.
+        factors : array_like, shape (n, 3, 3), optional
+            Lower-triangular factors ``S`` (``S S^T`` the pose covariance [m^2, m^2, rad^2],
+            :func:`utpp.uncertainty.unscented.sqrt_covariance`); default the controller's own.
+
+        Returns
+        -------
+        ndarray, shape (n, 4)
+            Per pose: the station [m], the applied steering [rad] (after the actuator
+            limits), the controller's command [rad] and the fallback flag (0 or 1).
+
+        Raises
+        ------
+        ParameterError
+            A pose, speed or factor outside its range; nothing is kept from a refused call.
+        """
+        q = np.ascontiguousarray(poses, dtype=np.float64)
+        n = q.shape[0] if q.ndim == 2 else -1
+        if q.ndim != 2 or q.shape[1] != 3:
+            raise ParameterError(f"poses must have shape (n, 3), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ParameterError(f"poses must be finite; pose {_first_bad(np.isfinite(q))} is not")
+        if not np.all(np.abs(q[:, :2]) <= MAX_COORDINATE):
+            i = _first_bad(np.abs(q[:, :2]) <= MAX_COORDINATE)
+            raise ParameterError(f"pose {i} = {q[i].tolist()}: {coordinate(1e300)}")
+        v = np.ascontiguousarray(speeds, dtype=np.float64)
+        if v.shape != (n,):
+            raise ParameterError(f"speeds must have shape ({n},), got {v.shape}")
+        ok = (v >= 0.0) & (v <= MAX_SPEED)
+        if not np.all(ok):
+            i = _first_bad(ok)
+            raise ParameterError(f"speed {i} = {v[i]!r}: must be in [0, {MAX_SPEED:g}] m/s")
+        if n and self._ctrl[kc.C_TYPE] != kc.ControlLaw.STANLEY:
+            pursuit: Any = getattr(self.controller, "pursuit", self.controller)
+            pursuit.lookahead_distance(float(v.min()))
+        if factors is None:
+            f = np.ascontiguousarray(np.broadcast_to(self._own, (n, 3, 3)))
+            has = self._has_own
+        else:
+            f = np.ascontiguousarray(factors, dtype=np.float64)
+            if f.shape != (n, 3, 3):
+                raise ParameterError(f"factors must have shape ({n}, 3, 3), got {f.shape}")
+            if not np.all(np.isfinite(f)):
+                raise ParameterError(
+                    f"factors must be finite; factor {_first_bad(np.isfinite(f))} is not"
+                )
+            has = True
+        out = np.empty((n, 4))
+        if n:
+            _tracker_steps(
+                self._table, self._ctrl, q, v, f, has, self.seed, self._calls, self._limits,
+                self._state, out,
+            )  # fmt: skip
+            self._calls += n
+        return out
+
+
+def _first_bad(ok: NDArray[np.bool_]) -> int:
+    """The first row of ``ok`` (n, ...) that is not all True."""
+    return int(np.argmax(~ok.reshape(ok.shape[0], -1).all(axis=1)))
 
 
 def _speed_problem(v: object) -> str:
