@@ -489,7 +489,7 @@ def _read(
         command_t = _topic(topics, command_topic, "--command-topic", COMMAND_TYPES)
     wanted = {t.name for t in (pose, path_t, speed_t, command_t) if t is not None}
     connections = [c for c in reader.connections if c.topic in wanted]
-    deserialize = reader.deserialize
+    deserialize: Callable[[Any, str], Any] = reader.deserialize
 
     rows = _Columns(6)  # x, y, yaw, speed, command, path
     covs = _Columns(36)
