@@ -332,7 +332,7 @@ def _check_covariances(
         k = int(np.argmin(finite))
         bad = np.argwhere(~np.isfinite(cov[k]))[0]
         raise BagError(
-            f"{where(k)} [{_FULL[bad[0]]}][{_FULL[bad[1]]}] = {cov[k][tuple(bad)]!r}, expected "
+            f"{where(k)} [{_FULL[bad[0]]}][{_FULL[bad[1]]}] = {float(cov[k][tuple(bad)])!r}, expected "
             "a finite number"
         )
     scale = np.maximum(np.abs(np.diagonal(cov, axis1=1, axis2=2)).max(axis=1), 1e-300)
@@ -342,8 +342,8 @@ def _check_covariances(
         k = int(np.argmax(bad_sym))
         i, j = np.unravel_index(np.argmax(np.abs(cov[k] - cov[k].T)), (3, 3))
         raise BagError(
-            f"{where(k)} is not symmetric: [{_FULL[i]}][{_FULL[j]}] = {cov[k, i, j]!r} but "
-            f"[{_FULL[j]}][{_FULL[i]}] = {cov[k, j, i]!r} (of the row-major 6x6 matrix)"
+            f"{where(k)} is not symmetric: [{_FULL[i]}][{_FULL[j]}] = {float(cov[k, i, j])!r} but "
+            f"[{_FULL[j]}][{_FULL[i]}] = {float(cov[k, j, i])!r} (of the row-major 6x6 matrix)"
         )
     low = np.linalg.eigvalsh(cov)[:, 0]
     bad_psd = low < -PSD_TOLERANCE * scale
@@ -666,12 +666,14 @@ def drive_messages(
     odometry_speeds: NDArray[np.float64] | None = None,
     commands: NDArray[np.float64] | None = None,
     command_topic: str = "/cmd",
+    times: NDArray[np.int64] | None = None,
 ) -> Iterator[tuple[str, str, int, Any]]:
     """The messages of a recorded drive, for :func:`write_bag`: the path first (at the first
     stamp), then per pose its ``PoseWithCovarianceStamped`` (or, with ``odometry_speeds``
     [m/s], an ``Odometry`` moving at that speed along its yaw) with the ``x, y, yaw``
     covariance ``(n, 3, 3)`` in its 6x6 matrix, and the command ``AckermannDriveStamped``
-    [rad] when given; each at its header stamp [ns]."""
+    [rad] when given; each at its header stamp [ns] (or at ``times`` [ns] in the bag)."""
+    at = stamps if times is None else times
     ros1 = "seq" in store.types["std_msgs/msg/Header"].__dataclass_fields__
     t = store.types
     Point, Quat = t["geometry_msgs/msg/Point"], t["geometry_msgs/msg/Quaternion"]
@@ -711,12 +713,12 @@ def drive_messages(
             )
             tw = t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36))
             msg = t[msgtype](header=header, child_frame_id="base_link", pose=body, twist=tw)
-        yield pose_topic, msgtype, stamp, msg
+        yield pose_topic, msgtype, int(at[i]), msg
         if commands is not None:
             yield (
                 command_topic,
                 ACKERMANN,
-                stamp,
+                int(at[i]),
                 ackermann_message(store, stamp, "base_link", float(commands[i]), 0.0),
             )
 
