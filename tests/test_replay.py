@@ -13,19 +13,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rosbags.highlevel import AnyReader
 
-pytest.importorskip("rosbags")
-
-from rosbags.highlevel import AnyReader  # noqa: E402
-
-from utpp.cli import main  # noqa: E402
-from utpp.controllers.pure_pursuit import PurePursuit  # noqa: E402
-from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit  # noqa: E402
-from utpp.errors import ConfigError  # noqa: E402
-from utpp.roads import Line  # noqa: E402
-from utpp.sim import bag as bags  # noqa: E402
-from utpp.sim.tracker import Tracker  # noqa: E402
-from utpp.uncertainty.unscented import PoseCovariance  # noqa: E402
+from utpp.cli import main
+from utpp.controllers.pure_pursuit import PurePursuit
+from utpp.controllers.ut_pure_pursuit import UnscentedPurePursuit
+from utpp.errors import ConfigError
+from utpp.roads import Line
+from utpp.sim import bag as bags
+from utpp.sim.tracker import Tracker
+from utpp.uncertainty.unscented import PoseCovariance
 
 FORMATS = ("ros1", "sqlite3", "mcap")
 WHEELBASE, SPEED, D = 1.5, 2.0, 2.0  # d_l = K_d v = 1 s * 2 m/s

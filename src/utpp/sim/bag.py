@@ -332,8 +332,8 @@ def _check_covariances(
         k = int(np.argmin(finite))
         bad = np.argwhere(~np.isfinite(cov[k]))[0]
         raise BagError(
-            f"{where(k)} [{_FULL[bad[0]]}][{_FULL[bad[1]]}] = {float(cov[k][tuple(bad)])!r}, expected "
-            "a finite number"
+            f"{where(k)} [{_FULL[bad[0]]}][{_FULL[bad[1]]}] = "
+            f"{float(cov[k][tuple(bad)])!r}, expected a finite number"
         )
     scale = np.maximum(np.abs(np.diagonal(cov, axis1=1, axis2=2)).max(axis=1), 1e-300)
     asym = np.abs(cov - np.swapaxes(cov, 1, 2)).max(axis=(1, 2))
