@@ -210,6 +210,32 @@ def test_the_three_formats_give_the_same_table(capsys, tmp_path, bag_dir, experi
         assert texts[0] == texts[1] == texts[2]
 
 
+@pytest.mark.parametrize("fmt", FORMATS)
+@pytest.mark.parametrize("odometry", [False, True])
+def test_bytes_decoded_as_rosbags_deserializes(tmp_path, monkeypatch, fmt, odometry) -> None:
+    """A chunk of messages of one layout is decoded from its bytes at once; the result is
+    what rosbags' deserialization of each message gives."""
+    stamps, poses, cov, plan = drive_arrays(10.0)
+    speeds = np.linspace(0.3, 3.0, N) if odometry else None
+    store = bags.ros_typestore(ros1=fmt == "ros1")
+    bag = tmp_path / _name(fmt)
+    messages = bags.drive_messages(
+        store, stamps, poses, cov, path=plan, frame="world_frame", odometry_speeds=speeds
+    )
+    bags.write_bag(bag, fmt, messages)
+    fast = bags.read_drive(bag, "/amcl_pose", "/plan")
+    calls = []
+    monkeypatch.setattr(bags._PoseChunks, "_fast", lambda self, raws: calls.append(1))
+    slow = bags.read_drive(bag, "/amcl_pose", "/plan")
+    assert calls and fast.frame == slow.frame == "world_frame"
+    for name in ("stamps", "times", "poses", "covariances", "speeds", "path_index", "commands"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+    np.testing.assert_allclose(fast.poses, poses, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(fast.covariances, cov, rtol=0, atol=0)
+    if odometry:
+        np.testing.assert_allclose(fast.speeds, speeds, rtol=0, atol=0)
+
+
 # --- the sequence is Tracker's ------------------------------------------------------------
 
 

@@ -280,79 +280,8 @@ def _topic(
     return topic
 
 
-class _Columns:
-    """Growing float64 columns, kept as a list of full chunks and one chunk being filled."""
-
-    def __init__(self, width: int) -> None:
-        self.width = width
-        self.chunks: list[NDArray[np.float64]] = []
-        self.buf = np.empty((_CHUNK, width))
-        self.n = 0
-
-    def row(self) -> NDArray[np.float64]:
-        if self.n == _CHUNK:
-            self.chunks.append(self.buf)
-            self.buf = np.empty((_CHUNK, self.width))
-            self.n = 0
-        out = self.buf[self.n]
-        self.n += 1
-        return out
-
-    def array(self) -> NDArray[np.float64]:
-        return np.concatenate([*self.chunks, self.buf[: self.n]]).reshape(-1, self.width)
-
-
 def _stamp(header: Any) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-
-
-def _yaw(topic: str, i: int, stamp: int, w: float, x: float, y: float, z: float) -> float:
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:
-        raise BagError(
-            f"{topic} message {i} (stamp {stamp_text(stamp)} s): orientation quaternion "
-            f"(x, y, z, w) = ({x:g}, {y:g}, {z:g}, {w:g}) has norm {norm:.9g}, expected 1 "
-            f"(within {QUATERNION_TOLERANCE:g})"
-        )
-    # yaw of the z-y-x Euler angles; both arguments scale with |q|^2, so the angle needs no
-    # normalization
-    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
-
-
-def _check_covariances(
-    topic: str, first: int, stamps: NDArray[np.int64], cov: NDArray[np.float64]
-) -> None:
-    """Refuse a block that is not finite, not symmetric or not positive semidefinite."""
-
-    def where(k: int) -> str:
-        return f"{topic} message {first + k} (stamp {stamp_text(int(stamps[k]))} s): covariance"
-
-    finite = np.isfinite(cov).all(axis=(1, 2))
-    if not finite.all():
-        k = int(np.argmin(finite))
-        bad = np.argwhere(~np.isfinite(cov[k]))[0]
-        raise BagError(
-            f"{where(k)} [{_FULL[bad[0]]}][{_FULL[bad[1]]}] = "
-            f"{float(cov[k][tuple(bad)])!r}, expected a finite number"
-        )
-    scale = np.maximum(np.abs(np.diagonal(cov, axis1=1, axis2=2)).max(axis=1), 1e-300)
-    asym = np.abs(cov - np.swapaxes(cov, 1, 2)).max(axis=(1, 2))
-    bad_sym = asym > SYMMETRY_TOLERANCE * scale
-    if bad_sym.any():
-        k = int(np.argmax(bad_sym))
-        i, j = np.unravel_index(np.argmax(np.abs(cov[k] - cov[k].T)), (3, 3))
-        raise BagError(
-            f"{where(k)} is not symmetric: [{_FULL[i]}][{_FULL[j]}] = {float(cov[k, i, j])!r} but "
-            f"[{_FULL[j]}][{_FULL[i]}] = {float(cov[k, j, i])!r} (of the row-major 6x6 matrix)"
-        )
-    low = np.linalg.eigvalsh(cov)[:, 0]
-    bad_psd = low < -PSD_TOLERANCE * scale
-    if bad_psd.any():
-        k = int(np.argmax(bad_psd))
-        raise BagError(
-            f"{where(k)} (x, y, yaw block) is not positive semidefinite: smallest eigenvalue "
-            f"{low[k]:.6g}, expected >= 0"
-        )
 
 
 _FULL = (0, 1, 5)  # the 6x6 index of each row of the x, y, yaw block, for messages
@@ -490,65 +419,29 @@ def _read(
     wanted = {t.name for t in (pose, path_t, speed_t, command_t) if t is not None}
     connections = [c for c in reader.connections if c.topic in wanted]
     deserialize: Callable[[Any, str], Any] = reader.deserialize
-
-    rows = _Columns(6)  # x, y, yaw, speed, command, path
-    covs = _Columns(36)
-    stamps: list[NDArray[np.int64]] = []
-    times: list[NDArray[np.int64]] = []
-    st_buf = np.empty(_CHUNK, dtype=np.int64)
-    tm_buf = np.empty(_CHUNK, dtype=np.int64)
+    poses = _PoseChunks(pose_topic, pose.msgtype, storage == "ros1", deserialize)
+    raws: list[bytes] = []
+    times: list[int] = []
+    holds: list[tuple[float, float, float]] = []
     paths: list[NDArray[np.float64]] = []
     path_stamps: list[int] = []
     path_frame: str | None = None
-    frame: str | None = None
     speed = math.nan
     command = math.nan
     current = -1.0
     n_path = 0
-    i = 0
-    last = -(2**63)
-    pose_type = pose.msgtype
-    checked = 0
+    hold = (speed, command, current)
     for conn, t, raw in reader.messages(connections=connections):
         topic = conn.topic
         if topic == pose_topic:
-            msg = deserialize(raw, pose_type)
-            h = msg.header
-            stamp = h.stamp.sec * 1_000_000_000 + h.stamp.nanosec
-            if stamp < last:
-                raise BagError(
-                    f"{pose_topic} message {i} (stamp {stamp_text(stamp)} s): stamp goes back "
-                    f"in time from message {i - 1} (stamp {stamp_text(last)} s)"
-                )
-            last = stamp
-            if h.frame_id != frame:
-                if frame is not None:
-                    raise BagError(
-                        f"{pose_topic} message {i} (stamp {stamp_text(stamp)} s): frame_id "
-                        f"{h.frame_id!r}, message 0 has {frame!r}"
-                    )
-                frame = h.frame_id
-            pw = msg.pose
-            q = pw.pose.orientation
-            pos = pw.pose.position
-            row = rows.row()
-            row[0] = pos.x
-            row[1] = pos.y
-            row[2] = _yaw(pose_topic, i, stamp, q.w, q.x, q.y, q.z)
-            row[3] = _speed_of(msg, pose_type) if odometry else speed
-            row[4] = command
-            row[5] = current
-            covs.row()[:] = pw.covariance
-            k = i % _CHUNK
-            st_buf[k] = stamp
-            tm_buf[k] = t
-            i += 1
-            if k == _CHUNK - 1:
-                stamps.append(st_buf.copy())
-                times.append(tm_buf.copy())
-                _check_block(pose_topic, checked, stamps[-1], covs.buf)
-                checked = i
-        elif path_t is not None and topic == path_topic:
+            raws.append(raw)
+            times.append(t)
+            holds.append(hold)
+            if len(raws) == _CHUNK:
+                poses.add(raws, times, holds)
+                raws, times, holds = [], [], []
+            continue
+        if path_t is not None and topic == path_topic:
             n_path += 1
             if path_mode == "first" and paths:
                 continue
@@ -565,32 +458,28 @@ def _read(
             paths.append(pts)
             path_stamps.append(_stamp(msg.header))
             current = float(len(paths) - 1)
-            if path_mode == "first":  # every pose, earlier ones too, follows the first path
-                current = 0.0
         elif speed_t is not None and topic == speed_topic:
             speed = _speed_of(deserialize(raw, speed_t.msgtype), speed_t.msgtype)
         elif command_t is not None and topic == command_topic:
             command = _command_of(deserialize(raw, command_t.msgtype), command_t.msgtype, wheelbase)
-    k = i % _CHUNK
-    if k:
-        stamps.append(st_buf[:k].copy())
-        times.append(tm_buf[:k].copy())
-        _check_block(pose_topic, checked, stamps[-1], covs.buf[: covs.n])
-    if i == 0:
+        hold = (speed, command, current)
+    if raws:
+        poses.add(raws, times, holds)
+    if poses.n == 0:
         raise BagError(f"--pose-topic {pose_topic}: no message in the bag")
     if path_t is not None and not paths:
         raise BagError(f"--path-topic {path_topic}: no message in the bag")
-    table = rows.array()
-    full = covs.array().reshape(-1, 6, 6)
-    cov = np.ascontiguousarray(full[:, _BLOCK][:, :, _BLOCK])
+    frame = poses.frame
     assert frame is not None
     if path_frame is not None and path_frame != frame and not assume_same_frame:
         raise BagError(
             f"--pose-topic {pose_topic} is in frame {frame!r} but --path-topic {path_topic} in "
             f"{path_frame!r}: transform one into the other, or pass --assume-same-frame"
         )
-    index = table[:, 5].astype(np.int64)
-    if path_mode == "first" and paths:
+    table = np.concatenate(poses.rows)
+    held = np.concatenate(poses.held)
+    index = held[:, 2].astype(np.int64)
+    if path_mode == "first":  # every pose, earlier ones too, follows the first path
         index[:] = 0
     return Drive(
         bag=bag,
@@ -600,29 +489,217 @@ def _read(
         path_topic=path_topic,
         speed_topic=pose_topic if odometry else speed_topic,
         command_topic=command_topic,
-        pose_type=pose_type,
+        pose_type=pose.msgtype,
         command_type=None if command_t is None else command_t.msgtype,
         frame=frame,
-        stamps=np.concatenate(stamps),
-        times=np.concatenate(times),
+        stamps=np.concatenate(poses.stamps),
+        times=np.concatenate(poses.times),
         poses=np.ascontiguousarray(table[:, :3]),
-        covariances=cov,
-        speeds=np.ascontiguousarray(table[:, 3]),
+        covariances=np.concatenate(poses.covariances),
+        speeds=np.ascontiguousarray(table[:, 3]) if odometry else held[:, 0].copy(),
         path_index=index,
         paths=tuple(paths),
         path_stamps=tuple(path_stamps),
-        commands=np.ascontiguousarray(table[:, 4]),
+        commands=held[:, 1].copy(),
         path_messages=n_path,
     )
 
 
-def _check_block(
-    topic: str, first: int, stamps: NDArray[np.int64], full: NDArray[np.float64]
-) -> None:
-    """Check the covariance blocks of a chunk of pose messages (as they are read: a bad one
-    stops the reading there)."""
-    block = full.reshape(-1, 6, 6)[:, _BLOCK][:, :, _BLOCK]
-    _check_covariances(topic, first, stamps, block)
+class _PoseChunks:
+    """The pose messages of a bag, decoded and checked a chunk at a time.
+
+    A chunk whose messages all have the same layout (the same length, hence the same
+    ``frame_id`` length: the usual case) is decoded from the serialized bytes at once,
+    little-endian CDR (ROS 2) or ROS 1, as rosbags would deserialize it (the tests compare
+    the two); any other chunk message by message with rosbags."""
+
+    def __init__(
+        self, topic: str, msgtype: str, ros1: bool, deserialize: Callable[[Any, str], Any]
+    ) -> None:
+        self.topic = topic
+        self.msgtype = msgtype
+        self.odometry = msgtype == "nav_msgs/msg/Odometry"
+        self.ros1 = ros1
+        self.deserialize = deserialize
+        self.width = 43 + (42 if self.odometry else 0)  # pose 7, cov 36, (twist 6, cov 36)
+        self.frame: str | None = None
+        self.last: int | None = None
+        self.n = 0
+        self.stamps: list[NDArray[np.int64]] = []
+        self.times: list[NDArray[np.int64]] = []
+        self.rows: list[NDArray[np.float64]] = []
+        self.covariances: list[NDArray[np.float64]] = []
+        self.held: list[NDArray[np.float64]] = []
+
+    def _fast(
+        self, raws: list[bytes]
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], list[str]] | None:
+        size = len(raws[0])
+        if size < 16 or any(len(r) != size for r in raws):
+            return None
+        b = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), size)
+        if not self.ros1 and not (np.all(b[:, 0] == 0) and np.all(b[:, 1] == 1)):
+            return None  # not little-endian CDR
+
+        def u32(col: NDArray[np.uint8]) -> NDArray[np.int64]:
+            return np.ascontiguousarray(col).view("<u4").reshape(-1).astype(np.int64)
+
+        sec = u32(b[:, 4:8])
+        if not self.ros1:
+            sec = np.where(sec >= 2**31, sec - 2**32, sec)  # int32 in ROS 2
+        nsec = u32(b[:, 8:12])
+        n_frame = int(b[0, 12:16].view("<u4")[0])
+        p = 16 + n_frame
+        if p > size or not np.all(u32(b[:, 12:16]) == n_frame):
+            return None
+        frame_bytes = b[:, 16 : 16 + n_frame]
+        if self.odometry:
+            if not self.ros1:
+                p = 4 + -(-(p - 4) // 4) * 4
+            if p + 4 > size:
+                return None
+            n_child = int(b[0, p : p + 4].view("<u4")[0])
+            if not np.all(u32(b[:, p : p + 4]) == n_child):
+                return None
+            p += 4 + n_child
+        if not self.ros1:
+            p = 4 + -(-(p - 4) // 8) * 8
+        if p + 8 * self.width != size:
+            return None
+        values = np.ascontiguousarray(b[:, p:]).view("<f8").reshape(len(raws), self.width)
+        same = np.all(frame_bytes == frame_bytes[0], axis=1)
+        first = bytes(frame_bytes[0])
+        name = first[:-1] if not self.ros1 else first
+        frames = [name.decode("utf-8", "replace")] * len(raws)
+        if not same.all():
+            k = int(np.argmin(same))
+            other = bytes(frame_bytes[k])
+            frames[k] = (other[:-1] if not self.ros1 else other).decode("utf-8", "replace")
+            frames[k + 1 :] = frames[k : k + 1] * (len(raws) - k - 1)
+        return sec * 1_000_000_000 + nsec, values, frames
+
+    def _slow(self, raws: list[bytes]) -> tuple[NDArray[np.int64], NDArray[np.float64], list[str]]:
+        values = np.empty((len(raws), self.width))
+        stamps = np.empty(len(raws), dtype=np.int64)
+        frames: list[str] = []
+        for k, raw in enumerate(raws):
+            msg = self.deserialize(raw, self.msgtype)
+            stamps[k] = _stamp(msg.header)
+            frames.append(msg.header.frame_id)
+            pose = msg.pose.pose
+            row = values[k]
+            row[0:3] = (pose.position.x, pose.position.y, pose.position.z)
+            o = pose.orientation
+            row[3:7] = (o.x, o.y, o.z, o.w)
+            row[7:43] = msg.pose.covariance
+            if self.odometry:
+                tw = msg.twist.twist
+                row[43:49] = (tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x,
+                              tw.angular.y, tw.angular.z)  # fmt: skip
+                row[49:85] = msg.twist.covariance
+        return stamps, values, frames
+
+    def add(self, raws: list[bytes], times: list[int], holds: Sequence[tuple[float, ...]]) -> None:
+        """Decode and check a chunk of pose messages (a bad one stops the reading)."""
+        decoded = self._fast(raws)
+        stamps, values, frames = decoded if decoded is not None else self._slow(raws)
+        first = self.n
+        topic = self.topic
+        if self.frame is None:
+            self.frame = frames[0]
+        problems: list[tuple[int, str]] = []
+        prev = np.concatenate(([stamps[0] if self.last is None else self.last], stamps[:-1]))
+        back = np.flatnonzero(stamps < prev)
+        if back.size:
+            k = int(back[0])
+            problems.append((k, f"stamp goes back in time from message {first + k - 1} "
+                                f"(stamp {stamp_text(int(prev[k]))} s)"))  # fmt: skip
+        k = next((j for j, f in enumerate(frames) if f != self.frame), -1)
+        if k >= 0:
+            problems.append((k, f"frame_id {frames[k]!r}, message 0 has {self.frame!r}"))
+        quat = values[:, 3:7]
+        norm = np.sqrt(np.einsum("ij,ij->i", quat, quat))
+        bad_q = ~(np.abs(norm - 1.0) <= QUATERNION_TOLERANCE)
+        if bad_q.any():
+            k = int(np.argmax(bad_q))
+            x, y, z, w = quat[k].tolist()
+            problems.append((k, f"orientation quaternion (x, y, z, w) = ({x:g}, {y:g}, {z:g}, "
+                                f"{w:g}) has norm {norm[k]:.9g}, expected 1 (within "
+                                f"{QUATERNION_TOLERANCE:g})"))  # fmt: skip
+        pos_ok = np.all(np.abs(values[:, :2]) <= MAX_COORDINATE, axis=1)
+        if not pos_ok.all():
+            k = int(np.argmin(pos_ok))
+            where = f"position (x, y) = ({values[k, 0]!r}, {values[k, 1]!r})"
+            problems.append((k, f"{where}, expected coordinates within {MAX_COORDINATE:g} m"))
+        cov = values[:, 7:43].reshape(-1, 6, 6)[:, _BLOCK][:, :, _BLOCK]
+        problem = _covariance_problem(cov)
+        if problem is not None:
+            problems.append(problem)
+        if self.odometry:
+            speed = np.hypot(values[:, 43], values[:, 44])
+            ok = np.isfinite(speed)
+            if not ok.all():
+                k = int(np.argmin(ok))
+                problems.append((k, f"twist linear (x, y) = ({values[k, 43]!r}, "
+                                    f"{values[k, 44]!r}), expected finite numbers"))  # fmt: skip
+        else:
+            speed = np.full(len(raws), math.nan)
+        if problems:
+            k, what = min(problems, key=lambda p: p[0])
+            raise BagError(
+                f"{topic} message {first + k} (stamp {stamp_text(int(stamps[k]))} s): {what}"
+            )
+        x, y, z, w = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+        # yaw of the z-y-x Euler angles; both arguments scale with |q|^2 (no normalization)
+        yaw = np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+        self.rows.append(np.column_stack((values[:, 0], values[:, 1], yaw, speed)))
+        self.covariances.append(np.ascontiguousarray(cov))
+        self.stamps.append(stamps)
+        self.times.append(np.asarray(times, dtype=np.int64))
+        self.held.append(np.asarray(holds, dtype=np.float64).reshape(-1, 3))
+        self.last = int(stamps[-1])
+        self.n += len(raws)
+
+
+def _covariance_problem(cov: NDArray[np.float64]) -> tuple[int, str] | None:
+    """The first block ``(m, 3, 3)`` that is not finite, not symmetric or not positive
+    semidefinite, and what it is; None when all are."""
+    finite = np.isfinite(cov).all(axis=(1, 2))
+    if not finite.all():
+        k = int(np.argmin(finite))
+        bad = np.argwhere(~np.isfinite(cov[k]))[0]
+        return k, (
+            f"covariance [{_FULL[bad[0]]}][{_FULL[bad[1]]}] = {float(cov[k][tuple(bad)])!r}, "
+            "expected a finite number"
+        )
+    scale = np.maximum(np.abs(np.diagonal(cov, axis1=1, axis2=2)).max(axis=1), 1e-300)
+    asym = np.abs(cov - np.swapaxes(cov, 1, 2)).max(axis=(1, 2))
+    bad_sym = asym > SYMMETRY_TOLERANCE * scale
+    if bad_sym.any():
+        k = int(np.argmax(bad_sym))
+        i, j = np.unravel_index(np.argmax(np.abs(cov[k] - cov[k].T)), (3, 3))
+        return k, (
+            f"covariance is not symmetric: [{_FULL[i]}][{_FULL[j]}] = {float(cov[k, i, j])!r} "
+            f"but [{_FULL[j]}][{_FULL[i]}] = {float(cov[k, j, i])!r} (of the row-major 6x6 "
+            "matrix)"
+        )
+    # positive semidefinite within the tolerance <=> C + tol * scale * I positive definite
+    shifted = 0.5 * (cov + np.swapaxes(cov, 1, 2))
+    shifted = shifted + (2.0 * PSD_TOLERANCE * scale)[:, None, None] * np.eye(3)
+    try:
+        np.linalg.cholesky(shifted)
+        return None
+    except np.linalg.LinAlgError:
+        pass
+    low = np.linalg.eigvalsh(cov)[:, 0]
+    bad_psd = low < -PSD_TOLERANCE * scale
+    if not bad_psd.any():
+        return None
+    k = int(np.argmax(bad_psd))
+    return k, (
+        f"covariance (x, y, yaw block) is not positive semidefinite: smallest eigenvalue "
+        f"{low[k]:.6g}, expected >= 0"
+    )
 
 
 # --- writing --------------------------------------------------------------------------------

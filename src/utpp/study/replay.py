@@ -127,6 +127,10 @@ def pose_factors(
     out = np.zeros_like(total)
     if n == 0:
         return out
+    try:
+        return np.asarray(np.linalg.cholesky(total), dtype=np.float64)  # the usual case
+    except np.linalg.LinAlgError:
+        pass
     low = np.linalg.eigvalsh(total)[:, 0]
     scale = np.abs(np.diagonal(total, axis1=1, axis2=2)).max(axis=1)
     pd = low > 1e-12 * scale
@@ -175,18 +179,25 @@ def replay(drive: Drive, config: ExperimentConfig, controllers: str | Sequence[s
     ends = np.concatenate((cuts, [rows.size]))
     out: dict[str, dict[str, Any]] = {k: {} for k in ("steer", "lateral", "station", "speed")}
     fallback: dict[str, NDArray[np.bool_]] = {}
-    roads_cache: dict[int, list[Road]] = {}
+    roads_cache: dict[str, list[Road]] = {}
+    factor_cache: dict[bytes, NDArray[np.float64]] = {}
+    lateral_cache: dict[str, NDArray[np.float64]] = {}
     for spec in specs:
         experiment = spec.built()
-        key = hash((spec.config.controller["lookahead_point"],))
+        point = str(spec.config.controller["lookahead_point"])
+        # the experiment's road when there is no path topic: its own key
+        key = point if drive.path_topic else f"{point}:{spec.label}"
         roads = roads_cache.get(key)
         if roads is None:
             roads = roads_cache[key] = _roads(drive, spec.config, experiment.road)
-        factors = pose_factors(drive.covariances[rows], _road_covariance(spec.config), drive, rows)
+        road_cov = _road_covariance(spec.config)
+        factors = factor_cache.get(road_cov.tobytes())
+        if factors is None:
+            factors = pose_factors(drive.covariances[rows], road_cov, drive, rows)
+            factor_cache[road_cov.tobytes()] = factors
         v = drive.speeds[rows]
         v = np.where(np.isnan(v), float(experiment.vehicle.speed), v)
         result = np.empty((rows.size, 4))
-        lateral = np.empty(rows.size)
         for a, b in zip(starts, ends, strict=True):
             road = roads[int(index[a])]
             tracker = Tracker(
@@ -197,7 +208,13 @@ def replay(drive: Drive, config: ExperimentConfig, controllers: str | Sequence[s
                 result[a:b] = tracker.steer_sequence(poses[a:b], v[a:b], factors[a:b])
             except ValueError as exc:
                 raise ConfigError(f"controller {spec.label!r}: {exc}") from None
-            lateral[a:b] = road.lateral_offset(poses[a:b, :2], result[a:b, 0])
+        lateral = lateral_cache.get(key)
+        if lateral is None:  # the pose's offset from its road, the same for every controller
+            lateral = np.empty(rows.size)
+            for a, b in zip(starts, ends, strict=True):
+                road = roads[int(index[a])]
+                lateral[a:b] = road.lateral_offset(poses[a:b, :2], result[a:b, 0])
+            lateral_cache[key] = lateral
         label = spec.label
         out["station"][label] = result[:, 0]
         out["steer"][label] = result[:, 2]
