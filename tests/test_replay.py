@@ -289,10 +289,9 @@ def test_odometry_speed_command_and_write_bag(capsys, tmp_path, experiment) -> N
     assert code == 0, err
     got = table(out)
     np.testing.assert_allclose(got["pp"]["speed"], speeds, rtol=1e-15)
-    # the command of message i is written after pose i at the same time: pose i sees i - 1
+    # the command of message i is written after pose i, before pose i + 1: pose i's command
     recorded = got["pp"]["recorded"]
-    assert np.isnan(recorded[0])
-    np.testing.assert_allclose(recorded[1:], commands[:-1].astype(np.float32), rtol=0, atol=0)
+    np.testing.assert_allclose(recorded, commands.astype(np.float32), rtol=0, atol=0)
     d = np.clip(1.0 * speeds, 0.5, None)
     lat = poses[:, 1] - 2.0
     y_e = -lat * np.cos(-poses[:, 2]) + np.sqrt(d * d - lat * lat) * np.sin(-poses[:, 2])
@@ -466,3 +465,22 @@ def test_without_rosbags_the_message_names_the_extra(monkeypatch, tmp_path) -> N
     monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)
     with pytest.raises(ConfigError, match=r"pip install 'utpp\[ros\]'"):
         bags.read_drive(tmp_path, "/amcl_pose", "/plan")
+
+
+def test_the_bundled_drive_replays_to_its_recorded_command(capsys, tmp_path) -> None:
+    """``utpp examples recorded_drive``: the bag is run 0 of its experiment, so UTPP with that
+    experiment steers, from every recorded pose and its covariance, the recorded command
+    (stored as float32 in AckermannDriveStamped)."""
+    assert main(["examples", "recorded_drive", "--out", str(tmp_path / "ex")]) == 0
+    bag = tmp_path / "ex" / "recorded_drive.bag"
+    assert bag.stat().st_size < 200_000
+    code, err = run(
+        capsys, "replay", bag, tmp_path / "ex" / "recorded_drive.toml", "--pose-topic",
+        "/amcl_pose", "--path-topic", "/plan", "--command-topic", "/cmd", "--controllers",
+        "pp,utpp", "--out", tmp_path / "out",
+    )  # fmt: skip
+    assert code == 0, err
+    got = table(tmp_path / "out")
+    assert got["utpp"]["steer"].size == 301
+    np.testing.assert_allclose(got["utpp"]["steer"], got["utpp"]["recorded"], rtol=0, atol=1e-7)
+    assert np.abs(got["pp"]["steer"] - got["pp"]["recorded"]).max() > 0.01

@@ -15,9 +15,11 @@ the bag in its time order, what an open-loop replay needs (:mod:`utpp.study.repl
   ``x, y``), else the latest message of ``speed_topic`` (``Odometry``,
   ``geometry_msgs/TwistStamped``, ``std_msgs/Float64`` or ``Float32``) before each pose,
   else none (the experiment's ``[vehicle] speed``);
-- the **recorded command** [rad], the latest message of ``command_topic`` before each pose:
-  ``ackermann_msgs/AckermannDriveStamped`` (``drive.steering_angle``) or
-  ``geometry_msgs/Twist`` (the kinematic bicycle's ``atan(L omega / v)``, NaN at ``v = 0``).
+- the **recorded command** [rad] of each pose, the latest message of ``command_topic``
+  before the next pose message (the command the vehicle applied from that pose on; for the
+  last pose, the last command): ``ackermann_msgs/AckermannDriveStamped``
+  (``drive.steering_angle``) or ``geometry_msgs/Twist`` (the kinematic bicycle's
+  ``atan(L omega / v)``, NaN at ``v = 0``).
 
 "Before" is the bag's order of reception; the table's times are the pose messages' header
 stamps. Memory: the bag is streamed, and what is kept is a few numbers per pose message
@@ -150,7 +152,8 @@ class Drive:
     path_stamps : tuple of int
         Their header stamps [ns].
     commands : ndarray, shape (n,)
-        Recorded steering [rad]; NaN before the first command (or without a command topic).
+        Recorded steering [rad]: the latest command before the next pose message; NaN where
+        there is none (or without a command topic).
     path_messages : int
         Path messages in the bag (all of them, used or not).
     """
@@ -500,7 +503,7 @@ def _read(
         path_index=index,
         paths=tuple(paths),
         path_stamps=tuple(path_stamps),
-        commands=held[:, 1].copy(),
+        commands=np.append(held[1:, 1], command),  # in force until the next pose
         path_messages=n_path,
     )
 

@@ -152,12 +152,15 @@ def example_files(name: str) -> tuple[str | None, list[tuple[Path, PurePosixPath
         The ``[road] file`` of the written experiment (``None`` for a road without a file),
         and every file to copy: its place in the package and its path relative to the
         written experiment. A map comes with the ``LICENSE`` and ``README.md`` of its folder
-        and of its parents up to :data:`MAPS`.
+        and of its parents up to :data:`MAPS`; a recorded drive ``NAME.bag`` beside the
+        experiment goes beside the written one.
     """
     ex = example(name)
     value = _road_file(ex.path)
+    drive = ex.path.with_suffix(".bag")  # a recorded drive of the experiment (utpp replay)
+    recorded = [(drive, PurePosixPath(drive.name))] if drive.is_file() else []
     if value is None:
-        return None, []
+        return None, recorded
     source = (ex.path.parent / value).resolve()
     if not source.is_file():
         raise ConfigError(f"{ex.path}: [road] file = {value!r}: no such file ({source})")
@@ -168,7 +171,7 @@ def example_files(name: str) -> tuple[str | None, list[tuple[Path, PurePosixPath
         while folder.is_relative_to(MAPS.resolve()) and folder != MAPS.resolve():
             out += [(folder / n, rel / n) for n in _NOTES if (folder / n).is_file()]
             folder, rel = folder.parent, rel.parent
-    return dest.as_posix(), out
+    return dest.as_posix(), out + recorded
 
 
 _FILE_LINE = re.compile(r"^(?P<head>\s*file\s*=\s*)(?P<q>[\"'])(?P<value>[^\"']*)(?P=q)", re.M)

@@ -22,8 +22,9 @@ Outputs (:func:`write_replay`)
     ``stamp`` [ns], ``controller``, ``steer`` [rad], ``lateral`` [m] (signed offset of the
     pose from the road, left positive), ``station`` [m], ``fallback`` (0/1: the look-ahead
     circle missed the road), ``speed`` [m/s] (the speed the look-ahead law used) and, with
-    a command topic, ``recorded`` [rad] (the latest command before the pose message; NaN
-    before the first one, or for a ``Twist`` at zero speed).
+    a command topic, ``recorded`` [rad] (the latest command received before the next pose
+    message: the one the vehicle applied from this pose on; NaN where there is none yet, or
+    for a ``Twist`` at zero speed).
 ``summary.json``
     The bag, its format and topics with their types and counts, the topics used, the
     message counts, the time span, the controllers with their steering statistics and
