@@ -149,7 +149,7 @@ def test_cli_maps_any_utpp_error_and_lets_a_bug_through(monkeypatch, tmp_path, c
 
 def test_every_command_entry_point_resolves():
     names = [command.name for command in cli.COMMANDS]
-    assert len(set(names)) == len(names) == 13
+    assert len(set(names)) == len(names) == 14
     for command in cli.COMMANDS:
         assert callable(cli.resolve(command.entry)), command.entry
         assert command.add_arguments.__module__ == "utpp.cli"

@@ -484,3 +484,18 @@ def test_the_bundled_drive_replays_to_its_recorded_command(capsys, tmp_path) -> 
     assert got["utpp"]["steer"].size == 301
     np.testing.assert_allclose(got["utpp"]["steer"], got["utpp"]["recorded"], rtol=0, atol=1e-7)
     assert np.abs(got["pp"]["steer"] - got["pp"]["recorded"]).max() > 0.01
+
+
+def test_the_writer_rule_and_an_existing_bag(capsys, tmp_path, bag_dir, experiment) -> None:
+    bag = bag_dir / "0" / _name("mcap")
+    out = tmp_path / "out"
+    args = ("replay", bag, experiment, *COMMON, "--out", out)
+    assert run(capsys, *args) == (0, "")
+    assert run(capsys, *args) == (0, "")  # an earlier replay folder is replaced
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    code, err = run(capsys, "replay", bag, experiment, *COMMON, "--out", other)
+    assert code == 2 and "not empty (notes.txt) and not a result folder of utpp replay" in err
+    code, err = run(capsys, *args, "--write-bag", bag)
+    assert code == 2 and "exists; a bag is written new" in err and err.count("\n") == 1
