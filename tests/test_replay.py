@@ -268,20 +268,21 @@ def test_steer_sequence_is_one_tracker_call_per_pose(kind) -> None:
 # --- recorded commands, Odometry, latest paths, the copy of the bag --------------------------
 
 
-def test_odometry_speed_command_and_write_bag(capsys, tmp_path, experiment) -> None:
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_odometry_speed_command_and_write_bag(capsys, tmp_path, experiment, fmt) -> None:
     stamps, poses, cov, plan = drive_arrays(0.0)
     speeds = np.linspace(1.0, 6.0, N)
     commands = np.linspace(-0.2, 0.2, N)
-    src = tmp_path / "odom"
+    src = tmp_path / _name(fmt)
     bags.write_bag(
         src,
-        "mcap",
+        fmt,
         bags.drive_messages(
-            bags.ros_typestore(), stamps, poses, cov, path=plan, pose_topic="/odom",
+            bags.ros_typestore(ros1=fmt == "ros1"), stamps, poses, cov, path=plan, pose_topic="/odom",
             odometry_speeds=speeds, commands=commands,
         ),
     )  # fmt: skip
-    out, copy = tmp_path / "out", tmp_path / "copy"
+    out, copy = tmp_path / "out", tmp_path / ("copy.bag" if fmt == "ros1" else "copy")
     code, err = run(
         capsys, "replay", src, experiment, "--pose-topic", "/odom", "--path-topic", "/plan",
         "--controllers", "pp,utpp", "--command-topic", "/cmd", "--out", out, "--write-bag", copy,
