@@ -274,11 +274,12 @@ def test_odometry_speed_command_and_write_bag(capsys, tmp_path, experiment, fmt)
     speeds = np.linspace(1.0, 6.0, N)
     commands = np.linspace(-0.2, 0.2, N)
     src = tmp_path / _name(fmt)
+    store = bags.ros_typestore(ros1=fmt == "ros1")
     bags.write_bag(
         src,
         fmt,
         bags.drive_messages(
-            bags.ros_typestore(ros1=fmt == "ros1"), stamps, poses, cov, path=plan, pose_topic="/odom",
+            store, stamps, poses, cov, path=plan, pose_topic="/odom",
             odometry_speeds=speeds, commands=commands,
         ),
     )  # fmt: skip
