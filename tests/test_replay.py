@@ -501,3 +501,29 @@ def test_the_writer_rule_and_an_existing_bag(capsys, tmp_path, bag_dir, experime
     assert code == 2 and "not empty (notes.txt) and not a result folder of utpp replay" in err
     code, err = run(capsys, *args, "--write-bag", bag)
     assert code == 2 and "exists; a bag is written new" in err and err.count("\n") == 1
+
+
+def test_report_shows_the_drive_on_its_path(capsys, tmp_path, bag_dir, experiment) -> None:
+
+    from utpp.viz.report import report_data
+    from utpp.viz.report.page import decode
+
+    out = tmp_path / "out"
+    code, err = run(
+        capsys, "replay", bag_dir / "45" / _name("sqlite3"), experiment, *COMMON, "--out", out
+    )
+    assert code == 0, err
+    data = report_data(out)
+    assert data["kind"] == "replay" and [c["label"] for c in data["controllers"]] == ["pp", "utpp"]
+    got = table(out)
+    _, poses, _, _ = drive_arrays(45.0)
+    for c in data["controllers"]:
+        (r,) = c["runs"]
+        np.testing.assert_allclose(decode(r["steer"], 1e4), got[c["label"]]["steer"], atol=1e-4)
+        np.testing.assert_allclose(decode(r["x"], 1e3), poses[:, 0], atol=1e-3)
+    centre = np.column_stack((decode(data["road"]["cx"], 1e3), decode(data["road"]["cy"], 1e3)))
+    assert np.allclose(centre[:, 1] - 2.0, centre[:, 0] - 1.0, atol=1e-3)  # the 45 deg path
+    assert abs(data["dt"] - 0.02) < 1e-12
+    assert main(["report", str(out)]) == 0
+    html = (out / "report.html").read_text()
+    assert "utpp replay: pp, utpp" in html

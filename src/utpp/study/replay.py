@@ -33,6 +33,9 @@ Outputs (:func:`write_replay`)
     The steering of each controller over time, with the recorded command.
 ``experiment.toml``
     The experiment file the replay used (its resolved configuration).
+``drive.npz``
+    The poses steered (``stamps`` [ns], ``poses`` (n, 3) [m, m, rad], ``path_index``) and the
+    paths used (``path_points`` [m], split at ``path_offsets``), for ``utpp report``.
 """
 
 from __future__ import annotations
@@ -347,4 +350,14 @@ def write_files(
     write_json(folder / "summary.json", summary(result, experiment_file))
     (folder / "experiment.toml").write_text(dump_config(config), encoding="utf-8")
     steering_figure(result, folder / "steering.png")
-    return ["experiment.toml", "steering.csv", "steering.png", "summary.json"]
+    d = result.drive
+    paths = d.paths if d.paths else (np.zeros((0, 2)),)
+    np.savez_compressed(
+        folder / "drive.npz",
+        stamps=d.stamps[result.rows],
+        poses=d.poses[result.rows],
+        path_index=d.path_index[result.rows],
+        path_points=np.concatenate(paths),
+        path_offsets=np.cumsum([0] + [len(p) for p in paths]),
+    )
+    return ["drive.npz", "experiment.toml", "steering.csv", "steering.png", "summary.json"]

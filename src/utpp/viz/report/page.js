@@ -182,8 +182,9 @@
       legend.append(el("span", {}, i, c.label));
     });
     legend.append(el("span", { class: "note" },
-      "box: vehicle footprint (wheelbase long, illustrative width); ring: look-ahead point" +
-      (ctrls.some((c) => c.kind === "utpp") ? "; dots: the 7 sigma points' look-ahead targets (UTPP)" : "") +
+      "box: vehicle footprint (wheelbase long, illustrative width)" +
+      (ctrls.some((c) => c.runs[0].tx) ? "; ring: look-ahead point" : "") +
+      (ctrls.some((c) => c.kind === "utpp" && c.runs[0].sig) ? "; dots: the 7 sigma points' look-ahead targets (UTPP)" : "") +
       (ctrls.some((c) => c.runs[0].ox) ? "; cross: the pose the controller saw (measurement model)" : "") +
       (R.lx ? "; grey lines: lane edges" : R.band ? `; dashed: +-${R.band} m band of the lane metric` : "")));
     sec.append(el("div", { class: "controls" }, runSel, playBtn, slider, tLabel,

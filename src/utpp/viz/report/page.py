@@ -29,6 +29,7 @@ from utpp import __version__
 from utpp.errors import ParameterError
 from utpp.sim.metrics import LANE_HALF_WIDTH, METRIC_DISPLAY, METRIC_NAMES
 from utpp.sim.output import atomic_file, sanitize_label
+from utpp.viz.report.recorded import replay_page_data
 from utpp.viz.report.replay import (
     ControllerReplay,
     ReportError,
@@ -59,6 +60,8 @@ def folder_kind(folder: Path) -> str:
         return "sweep"
     if (folder / "comparison.json").is_file():
         return "compare"
+    if (folder / "steering.csv").is_file() and (folder / "drive.npz").is_file():
+        return "replay"
     if (folder / "summary.json").is_file() and (folder / "config.toml").is_file():
         return "simulate"
     raise ReportError(
@@ -391,6 +394,14 @@ def report_data(folder: str | Path, runs: str | None = None) -> dict[str, Any]:
     """
     folder = Path(folder)
     kind = folder_kind(folder)
+    if kind == "replay":  # a recorded drive: its poses, no re-simulation, no metrics
+        scales = {"mm": MM, "steer": STEER, "yaw": YAW}
+        page = replay_page_data(folder, encode, scales)
+        return {
+            "kind": kind, "title": page.pop("title"), "folder": folder.resolve().name,
+            "version": __version__, "metrics": _metric_info(), "summary": [], "perrun": {},
+            "scales": scales, **page,
+        }  # fmt: skip
     if kind == "sweep":
         raw = _sweep_data(folder)
     elif kind == "compare":
