@@ -52,6 +52,7 @@ def _steering_messages(result: replaying.Replay, store: Any) -> Iterator[tuple[s
 def _bag_output(target: Path) -> Iterator[Path]:
     """A new bag path of ``target``'s name in a hidden folder beside it, moved onto
     ``target`` on success (the ROS 2 storage file is named after the bag's folder)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
         yield stage / target.name
@@ -71,7 +72,6 @@ def replay(args: argparse.Namespace) -> int:
         if storage == "ros1" and out_bag.suffix != ".bag":
             raise OutputError(out_bag, "the copy of a ROS 1 bag is a .bag file")
         check_output(out_bag, kind="file" if storage == "ros1" else "folder")
-        out_bag.parent.mkdir(parents=True, exist_ok=True)
     config = load_config(args.config)
     drive = read_drive(
         args.bag,

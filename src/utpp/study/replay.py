@@ -176,6 +176,11 @@ def replay(drive: Drive, config: ExperimentConfig, controllers: str | Sequence[s
     specs = tuple(parse_specs(config, controllers, runs=runs))
     rows = np.flatnonzero(drive.path_index >= 0) if drive.path_topic else np.arange(len(drive))
     rows = rows.astype(np.int64)
+    if rows.size == 0:
+        raise ConfigError(
+            f"--path-topic {drive.path_topic}: no pose message of {drive.pose_topic} comes after "
+            "the first path message (with --path latest a pose needs an earlier path)"
+        )
     poses = drive.poses[rows]
     index = drive.path_index[rows] if drive.path_topic else np.zeros(rows.size, dtype=np.int64)
     cuts = np.flatnonzero(np.diff(index)) + 1
