@@ -200,10 +200,9 @@ def _rosbags() -> Any:
 
 def ros_typestore(ros1: bool = False) -> Any:
     """The rosbags typestore of ROS 1 Noetic or ROS 2 Humble with ``ackermann_msgs``."""
-    rosbags = _rosbags()
+    _rosbags()
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    del rosbags
     store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
     _add_ackermann(store, get_types_from_msg)
     return store

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
@@ -58,6 +59,7 @@ from utpp.sim.output import atomic_output, provenance, write_json, write_table
 from utpp.sim.tracker import Tracker
 from utpp.study.compare import ControllerSpec, parse_specs
 from utpp.uncertainty.unscented import PoseCovariance, sqrt_covariance
+from utpp.viz.plotting import save_figure
 
 __all__ = [
     "Replay",
@@ -311,10 +313,6 @@ def summary(result: Replay, experiment_file: str | None = None) -> dict[str, Any
 def steering_figure(result: Replay, path: Path) -> None:
     """``steering.png``: each controller's steering [deg] over time [s], and the recorded
     command (at most 20,000 points a line: every k-th message of a longer drive)."""
-    import matplotlib.pyplot as plt
-
-    from utpp.viz.plotting import save_figure
-
     d = result.drive
     t = (d.stamps[result.rows] - d.stamps[0]).astype(np.float64) * 1e-9
     step = max(1, t.size // 20_000)
