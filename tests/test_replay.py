@@ -527,3 +527,39 @@ def test_report_shows_the_drive_on_its_path(capsys, tmp_path, bag_dir, experimen
     assert main(["report", str(out)]) == 0
     html = (out / "report.html").read_text()
     assert "utpp replay: pp, utpp" in html
+
+
+def test_speed_topic_and_twist_command(capsys, tmp_path, experiment) -> None:
+    """``--speed-topic`` (``std_msgs/Float64``) and a ``geometry_msgs/Twist`` command, whose
+    steering is the kinematic bicycle's atan(L omega / v); each the latest before the pose
+    (the command: before the next pose)."""
+    stamps, poses, cov, plan = drive_arrays(0.0)
+    store = bags.ros_typestore()
+    t = store.types
+    msgs = list(bags.drive_messages(store, stamps, poses, cov, path=plan))
+    speeds = np.linspace(1.0, 4.0, N)
+    omega = np.linspace(-0.5, 0.5, N)
+    extra = []
+    for i in range(N):
+        at = int(stamps[i])
+        extra.append(
+            ("/speed", "std_msgs/msg/Float64", at - 1, t["std_msgs/msg/Float64"](data=speeds[i]))
+        )
+        vec = t["geometry_msgs/msg/Vector3"]
+        twist = t["geometry_msgs/msg/Twist"](
+            linear=vec(x=2.0 if i % 10 else 0.0, y=0.0, z=0.0),
+            angular=vec(x=0.0, y=0.0, z=omega[i]),
+        )
+        extra.append(("/cmd_vel", "geometry_msgs/msg/Twist", at + 1, twist))
+    bag = tmp_path / "twist"
+    bags.write_bag(bag, "mcap", iter(sorted(msgs + extra, key=lambda m: m[2])))
+    out = tmp_path / "out"
+    code, err = run(
+        capsys, "replay", bag, experiment, *COMMON, "--speed-topic", "/speed",
+        "--command-topic", "/cmd_vel", "--out", out,
+    )  # fmt: skip
+    assert code == 0, err
+    got = table(out)["pp"]
+    np.testing.assert_array_equal(got["speed"], speeds)
+    expected = np.where(np.arange(N) % 10, np.arctan(1.5 * omega / 2.0), np.nan)
+    np.testing.assert_allclose(got["recorded"], expected, rtol=0, atol=1e-15)
