@@ -14,6 +14,10 @@ sine) is written with rosbags into a temporary folder. Then, in each round, side
 - **files**: :func:`utpp.study.replay.write_replay` of that result (``steering.csv`` of
   360,000 rows, ``summary.json``, the figure), reported beside it, not part of the ratio.
 
+``--memory`` also replays, each in a fresh process, the MCAP bags of ``--poses / 10`` and
+``--poses`` messages and reports the growth of the peak resident memory over the process's
+before reading (``VmHWM``): a streamed bag grows it by the table's numbers per message only.
+
 Each figure is the best of ``--rounds`` rounds (the cores are shared, so only the ratio in
 one run means something); numba's compilation or cache load happens on a short bag before.
 The bar: replay / rosbags alone <= 1.5. ``--figure`` writes a bar chart of the figures.
@@ -24,6 +28,7 @@ from __future__ import annotations
 import argparse
 import math
 import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -79,12 +84,42 @@ def rosbags_alone(path: Path, ros1: bool) -> int:
     return count
 
 
+_MEMORY = """
+import sys, tomllib
+sys.path.insert(0, {bench!r})
+import replay as b
+from utpp.sim import bag as bags
+from utpp.sim.config import parse_config
+from utpp.study import replay as replaying
+
+
+def peak():  # VmHWM [MB]: the peak RSS of this process image (ru_maxrss keeps the parent's)
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+
+
+config = parse_config(tomllib.loads(b.EXPERIMENT))
+before = peak()
+replaying.replay(bags.read_drive({bag!r}, "/amcl_pose", "/plan"), config, "pp,utpp")
+print(peak() - before)
+"""
+
+
+def memory_growth(bag: Path) -> float:
+    """Peak RSS growth [MB] of reading and replaying ``bag`` in a fresh process."""
+    code = _MEMORY.format(bench=str(Path(__file__).parent), bag=str(bag))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.split()[-1])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=180_000)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--formats", default="ros1,sqlite3,mcap")
     parser.add_argument("--figure", type=Path, default=None)
+    parser.add_argument("--memory", action="store_true")
     args = parser.parse_args()
     config = parse_config(tomllib.loads(EXPERIMENT))
     rows = []
@@ -115,6 +150,19 @@ def main() -> int:
                 print(f"  round {r}: rosbags alone {t1 - t0:.2f} s, replay {t2 - t1:.2f} s, "
                       f"files {t3 - t2:.2f} s", flush=True)  # fmt: skip
             rows.append((fmt, alone, rep, files))
+        if args.memory:
+            small = root / "small_mcap"
+            write_drive(small, "mcap", args.poses // 10)
+            big = root / "drive_mcap"
+            if not big.exists():
+                write_drive(big, "mcap", args.poses)
+            sizes = {}
+            for p, n in ((small, args.poses // 10), (big, args.poses)):
+                sizes[n] = memory_growth(p)
+                bag_mb = sum(f.stat().st_size for f in p.iterdir()) / 1e6
+                print(f"memory: {n:,} poses ({bag_mb:.0f} MB bag): peak RSS +{sizes[n]:.0f} MB")
+            (n0, m0), (n1, m1) = sizes.items()
+            print(f"memory: {(m1 - m0) * 1024 * 1024 / (n1 - n0):.0f} bytes per further message")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(
         f"\n{args.poses:,} poses, PP and UTPP, best of {args.rounds} rounds; peak RSS {peak:.0f} MB"
