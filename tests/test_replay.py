@@ -563,3 +563,23 @@ def test_speed_topic_and_twist_command(capsys, tmp_path, experiment) -> None:
     np.testing.assert_array_equal(got["speed"], speeds)
     expected = np.where(np.arange(N) % 10, np.arctan(1.5 * omega / 2.0), np.nan)
     np.testing.assert_allclose(got["recorded"], expected, rtol=0, atol=1e-15)
+
+
+def test_without_a_path_topic_the_experiments_road(capsys, tmp_path, bag_dir) -> None:
+    exp = tmp_path / "road.toml"
+    exp.write_text(
+        EXPERIMENT.format(road_sigma=0.0).replace(
+            'type = "line"', 'type = "line"\nintercept = 2.0', 1
+        )
+    )
+    out = tmp_path / "out"
+    code, err = run(
+        capsys, "replay", bag_dir / "0" / _name("ros1"), exp, "--pose-topic", "/amcl_pose",
+        "--controllers", "pp", "--out", out,
+    )  # fmt: skip
+    assert code == 0, err
+    _, poses, _, _ = drive_arrays(0.0)
+    got = table(out)["pp"]
+    np.testing.assert_allclose(got["lateral"], poses[:, 1] - 2.0, atol=1e-9)  # y = 2
+    np.testing.assert_allclose(got["steer"], pp_closed_form(poses, 0.0), atol=1e-9)
+    assert main(["report", str(out)]) == 0
