@@ -153,12 +153,15 @@ def example_files(name: str) -> tuple[str | None, list[tuple[Path, PurePosixPath
         and every file to copy: its place in the package and its path relative to the
         written experiment. A map comes with the ``LICENSE`` and ``README.md`` of its folder
         and of its parents up to :data:`MAPS`; a user's controller's Python file
-        (``[controller] entry``) goes beside the experiment.
+        (``[controller] entry``) and a recorded drive ``NAME.bag`` go beside the experiment.
     """
     ex = example(name)
     value = _road_file(ex.path)
     code = _controller_file(ex.path)
     beside = [] if code is None else [(code, PurePosixPath(code.name))]
+    drive = ex.path.with_suffix(".bag")  # a recorded drive of the experiment (utpp replay)
+    if drive.is_file():
+        beside.append((drive, PurePosixPath(drive.name)))
     if value is None:
         return None, beside
     source = (ex.path.parent / value).resolve()
