@@ -33,7 +33,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCE_DATA = ROOT / "src" / "utpp" / "data"
-EXTRAS = "maps"  # the CommonRoad and Lanelet2 examples need commonroad-io and lanelet2
+EXTRAS = "maps,ros"  # the CommonRoad and Lanelet2 examples, and utpp replay (rosbags)
 PREFIX = "utpp-smoke-"  # every temporary folder of the script starts with this
 
 
@@ -347,6 +347,22 @@ class Smoke:
             raise StepFailed(f"{gif} is no GIF")
         return f"{gif.stat().st_size} bytes"
 
+    def replay(self) -> str:
+        toml = self.experiments["recorded_drive"]
+        out = self.work / "results" / "replay"
+        self.utpp(
+            "replay", toml.with_suffix(".bag"), toml, "--pose-topic", "/amcl_pose",
+            "--path-topic", "/plan", "--command-topic", "/cmd", "--controllers", "pp,utpp",
+            "--out", out, "--quiet",
+        )  # fmt: skip
+        self.result_folders.append(out)
+        rows = csv_rows(out / "steering.csv")
+        labels = {r.get("controller") for r in rows}
+        if labels != {"pp", "utpp"} or len(rows) % 2:
+            raise StepFailed(f"steering.csv has controllers {sorted(map(str, labels))}")
+        self.report(out)
+        return f"{len(rows) // 2} poses per controller, and its report"
+
     def sweep(self) -> str:
         config = self.shrink("paper_circle_utpp", 2, 30)
         out = self.work / "results" / "sweep"
@@ -512,6 +528,7 @@ def commands(s: Smoke) -> None:
         s.step("utpp report", lambda: s.report(s.compare_folder))
         s.step("utpp animate", s.animate)
     s.step("utpp sweep", s.sweep)
+    s.step("utpp replay of the recorded drive", s.replay)
     s.step("utpp study --runs 2 --sweep-runs 2", s.study)
     s.step("utpp study --regimes --quick", s.regimes)
     s.step("utpp baselines --runs 2 --curve-runs 2 --curve-steps 101", s.baselines)

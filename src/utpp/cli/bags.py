@@ -92,8 +92,9 @@ def replay(args: argparse.Namespace) -> int:
                 store = ros_typestore(ros1=storage == "ros1")
                 write_bag(tmp, storage, _steering_messages(result, store), copy_of=args.bag)
     n = int(result.rows.size)
+    span = (drive.stamps[-1] - drive.stamps[0]) / 1e9
     print(
-        f"replayed {n} poses of {drive.pose_topic} ({drive.stamps[-1] - drive.stamps[0]:,} ns) "
+        f"replayed {n} poses of {drive.pose_topic} ({span:g} s of stamps) "
         f"with {len(result.specs)} controllers; wrote {args.out}"
         + (f" and {out_bag}" if out_bag is not None else "")
     )
