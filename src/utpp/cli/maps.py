@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 from utpp.errors import ConfigError, MapError
-from utpp.roads import listing
 from utpp.sim.inputs import file_problem
 from utpp.sim.output import check_output
 from utpp.viz import roads as roadtools
@@ -21,6 +20,10 @@ def roads(args: argparse.Namespace) -> int:
     if args.origin is not None and args.file.suffix.lower() != ".osm":
         raise ConfigError(f"--origin is for Lanelet2 maps (.osm), not {args.file.name}")
     if args.file.suffix.lower() in (".xml", ".osm"):  # CommonRoad, Lanelet2
+        # imported here: the CommonRoad and Lanelet2 readers import numba, and an OpenDRIVE
+        # listing needs neither (its memory is then that of the reader and the file)
+        from utpp.roads import listing
+
         try:
             step = roadtools.parse_step(args.step)
             text = listing.map_roads_command(args.file, args.road, step, args.csv, args.origin)

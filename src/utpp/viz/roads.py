@@ -47,7 +47,6 @@ from utpp.roads.opendrive import (
     report_discontinuities,
     stream_roads,
 )
-from utpp.viz import plotting
 
 __all__ = [
     "DEFAULT_STEP",
@@ -525,6 +524,8 @@ def write_road_figure(
         "reference line" if chain.reference else f"lane {lane_id} ({lane_type(road, chain)})"
         for lane_id, chain in zip(ids, chains, strict=True)
     ]
+
+    from utpp.viz import plotting  # matplotlib: only for a figure, not for a listing
 
     fig = plotting.road_lanes_figure(
         lanes, labels, title=title or f"road {road.id} {road.name}".strip()

@@ -1,7 +1,8 @@
 """Safe reader of ASAM OpenDRIVE (.xodr) road networks and their lane centre lines.
 
-The reader parses with :mod:`defusedxml` (no DTD, no entity expansion, no external or network
-access) and keeps the records a path tracker needs: the planView of each road (ASAM OpenDRIVE
+The reader parses with expat, refusing any DTD as :mod:`defusedxml` does (no entity expansion,
+no external or network access), streaming (the XML of a road is dropped once the road is built)
+and keeps the records a path tracker needs: the planView of each road (ASAM OpenDRIVE
 1.8 section "Reference line", geometry records of :mod:`utpp.roads.segments`), its road links
 ("Road linkage"), its laneOffset records ("Lane offset") and its lane sections with the lane
 widths ("Lane sections", "Lane width") and lane links ("Lane linkage"). Everything else
@@ -89,12 +90,12 @@ such a gap would belong to no record.
 
 Big maps
 --------
-:func:`read_opendrive` parses the whole file and builds every road. For big maps,
+:func:`read_opendrive` builds every road (keeping the roads, not the XML). For big maps,
 :func:`stream_roads` yields the roads one at a time (the XML of each ``<road>`` dropped once
 it is built) and :func:`scan_opendrive` reads only the road ids in one streaming pass and
-builds the roads asked for (:class:`LazyOpenDriveNetwork`); both use the same safe parser
-(``defusedxml.ElementTree.iterparse``) and run the validation and the discontinuity checks
-above on each road they build, and only on those.
+builds the roads asked for (:class:`LazyOpenDriveNetwork`); all three use the same safe
+streaming parser (:func:`utpp.roads.opendrive.parse.iter_top_elements`) and run the validation
+and the discontinuity checks above on each road they build, and only on those.
 """
 
 from utpp.roads.opendrive.checks import Discontinuity, report_discontinuities

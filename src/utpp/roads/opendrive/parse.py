@@ -10,9 +10,15 @@ import re
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, BinaryIO, Final
+from xml.etree.ElementTree import TreeBuilder
+from xml.parsers import expat
 
-import defusedxml.ElementTree as SafeET
-from defusedxml import DefusedXmlException, DTDForbidden, EntitiesForbidden
+from defusedxml import (
+    DefusedXmlException,
+    DTDForbidden,
+    EntitiesForbidden,
+    ExternalReferenceForbidden,
+)
 
 from utpp.roads.keys import (
     HEADING,
@@ -70,73 +76,113 @@ def road_id_of(element: Element, index: int, file: str) -> str:
 
 
 def iter_road_elements(path: Path) -> Iterator[tuple[int, Element]]:
-    """``(index, element)`` of each ``<road>`` child of the root, parsed safely and streaming;
-    each element is cleared once the consumer moves on."""
+    """``(index, element)`` of each ``<road>`` child of the root, parsed safely and streaming
+    (:func:`iter_top_elements`); each element is dropped once the consumer moves on."""
     name = path.name
-    with path.open("rb") as source:
-        yield from _road_events(source, name)
-
-
-def _road_events(source: BinaryIO, name: str) -> Iterator[tuple[int, Element]]:
     index = 0
-    depth = 0
-    root: Element | None = None
-    try:
-        events = SafeET.iterparse(
-            source,
-            events=("start", "end"),
-            forbid_dtd=True,
-            forbid_entities=True,
-            forbid_external=True,
-        )
-        for event, element in events:
-            if event == "start":
-                depth += 1
-                if depth == 1:
-                    root = element
-                    if local_name(root.tag) != "OpenDRIVE":
-                        raise OpenDriveError(
-                            f"{name}: root element is <{local_name(root.tag)}>, not <OpenDRIVE>"
-                        )
-                continue
-            depth -= 1
-            if depth != 1:
-                continue
-            if local_name(element.tag) == "road":
+    with path.open("rb") as source:
+        for depth, element in iter_top_elements(source, name):
+            if depth == 0:
+                check_root(element, name)
+            elif local_name(element.tag) == "road":
                 yield index, element
                 index += 1
-            element.clear()
-            if root is not None:
-                root.clear()
-    except DTDForbidden:
-        raise OpenDriveError(
-            f"{name}: XML document type declaration (DTD) rejected: DTDs and entities are not "
-            "allowed"
-        ) from None
-    except EntitiesForbidden as exc:
-        raise OpenDriveError(f"{name}: XML entity {exc.name!r} rejected: not allowed") from None
-    except DefusedXmlException as exc:
-        raise OpenDriveError(f"{name}: unsafe XML rejected: {exc}") from None
-    except SafeET.ParseError as exc:
-        raise OpenDriveError(f"{name}: not well-formed XML: {exc}") from None
     if index == 0:
         raise OpenDriveError(f"{name}: no <road> records")
 
 
-def parse_xml(data: bytes, name: str) -> Element:
-    try:
-        return SafeET.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
-    except DTDForbidden:
-        raise OpenDriveError(
-            f"{name}: XML document type declaration (DTD) rejected: DTDs and entities are not "
-            "allowed"
-        ) from None
-    except EntitiesForbidden as exc:
-        raise OpenDriveError(f"{name}: XML entity {exc.name!r} rejected: not allowed") from None
-    except DefusedXmlException as exc:
-        raise OpenDriveError(f"{name}: unsafe XML rejected: {exc}") from None
-    except SafeET.ParseError as exc:
-        raise OpenDriveError(f"{name}: not well-formed XML: {exc}") from None
+def check_root(root: Element, name: str) -> None:
+    """Refuse a root element that is not ``<OpenDRIVE>``."""
+    if local_name(root.tag) != "OpenDRIVE":
+        raise OpenDriveError(f"{name}: root element is <{local_name(root.tag)}>, not <OpenDRIVE>")
+
+
+# bytes read per call of the XML parser; a token longer than that (a comment, an attribute value)
+# makes each later call read at least as much again as the token's part seen so far
+CHUNK: Final[int] = 1 << 16
+
+
+def iter_top_elements(source: BinaryIO, name: str) -> Iterator[tuple[int, Element]]:
+    """The root element of an XML file (``(0, root)``, when it starts: its children not read yet)
+    and then each child of the root when it is complete (``(1, child)``), in file order.
+
+    Safe: a document type declaration (DTD) is refused when it starts, so no entity can be
+    declared (no entity expansion, no external or network access), as by :mod:`defusedxml`'s
+    ``forbid_dtd``. Each child is removed from the root once the consumer moves on, so memory
+    holds the children of one read (:data:`CHUNK` bytes) at a time. The elements carry their
+    tags, attributes and child elements; text and tails are not kept (OpenDRIVE records carry
+    their data in attributes) and comments and processing instructions are skipped. Errors in
+    the XML are raised after the elements that precede them (:class:`OpenDriveError`).
+
+    The file is fed in reads of :data:`CHUNK` bytes, growing to the size of a token that spans
+    reads (a 50 MB comment): the expat parser scans such a token again from its start at every
+    read, which at a fixed read size takes a time quadratic in the token's length.
+    """
+    builder = TreeBuilder()
+    parser = expat.ParserCreate(None, "}")
+    top: list[Element] = []
+    done: list[Element] = []
+
+    def start_root(tag: str, attributes: dict[str, str]) -> None:
+        top.append(builder.start(tag, attributes))
+        parser.StartElementHandler = builder.start
+
+    def end(tag: str) -> None:
+        element = builder.end(tag)
+        if top and len(top[0]) and top[0][-1] is element:
+            done.append(element)
+
+    def forbid_dtd(name: str, sysid: str | None, pubid: str | None, subset: bool) -> None:
+        raise DTDForbidden(name, sysid, pubid)
+
+    def forbid_entity(name: str, *args: object) -> None:
+        raise EntitiesForbidden(name, *([None] * 5))
+
+    def forbid_external(
+        context: str, base: str | None, sysid: str | None, pubid: str | None
+    ) -> int:
+        raise ExternalReferenceForbidden(context, base, sysid, pubid)
+
+    parser.StartElementHandler = start_root
+    parser.EndElementHandler = end
+    parser.StartDoctypeDeclHandler = forbid_dtd
+    parser.EntityDeclHandler = forbid_entity
+    parser.UnparsedEntityDeclHandler = forbid_entity
+    parser.ExternalEntityRefHandler = forbid_external
+    fed = 0
+    size = CHUNK
+    reported = False
+    while True:
+        data = source.read(size)
+        error: OpenDriveError | None = None
+        try:
+            parser.Parse(data, not data)
+        except expat.ExpatError as exc:
+            error = OpenDriveError(f"{name}: not well-formed XML: {exc}")
+        except DTDForbidden:
+            raise OpenDriveError(
+                f"{name}: XML document type declaration (DTD) rejected: DTDs and entities are "
+                "not allowed"
+            ) from None
+        except EntitiesForbidden as exc:
+            raise OpenDriveError(f"{name}: XML entity {exc.name!r} rejected: not allowed") from None
+        except DefusedXmlException as exc:
+            raise OpenDriveError(f"{name}: unsafe XML rejected: {exc}") from None
+        if top and not reported:
+            reported = True
+            yield 0, top[0]
+        if done:
+            for element in done:
+                yield 1, element
+            del top[0][: len(done)]
+            done.clear()
+        if error is not None:
+            raise error
+        if not data:
+            return
+        fed += len(data)
+        index = parser.CurrentByteIndex
+        size = max(CHUNK, fed - index if index >= 0 else fed)
 
 
 def local_name(tag: str) -> str:

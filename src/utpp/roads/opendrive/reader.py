@@ -12,11 +12,11 @@ from pathlib import Path
 from utpp.roads.opendrive.checks import Discontinuity
 from utpp.roads.opendrive.network import OpenDriveNetwork
 from utpp.roads.opendrive.parse import (
-    children,
+    check_root,
     iter_road_elements,
+    iter_top_elements,
     local_name,
     parse_road,
-    parse_xml,
     road_id_of,
 )
 from utpp.roads.opendrive.records import OpenDriveError, OpenDriveWarning
@@ -60,18 +60,32 @@ def read_opendrive(
     """
     path = Path(path)
     name = path.name
-    root = parse_xml(path.read_bytes(), name)
-    if local_name(root.tag) != "OpenDRIVE":
-        raise OpenDriveError(f"{name}: root element is <{local_name(root.tag)}>, not <OpenDRIVE>")
-    elements = children(root, "road")
-    if not elements:
-        raise OpenDriveError(f"{name}: no <road> records")
+    # streaming, keeping the roads and not the XML; an error of the records is raised once the
+    # XML has been read to its end, so an XML error anywhere in the file comes first
     roads: list[Road] = []
-    for index, element in enumerate(elements):
-        road = parse_road(element, index, name)
-        if any(other.id == road.id for other in roads):
-            raise OpenDriveError(f"{name}: road {road.id}: duplicate road id")
-        roads.append(road)
+    seen: set[str] = set()
+    problem: OpenDriveError | None = None
+    index = 0
+    with path.open("rb") as source:
+        for depth, element in iter_top_elements(source, name):
+            if problem is not None:
+                continue
+            try:
+                if depth == 0:
+                    check_root(element, name)
+                elif local_name(element.tag) == "road":
+                    road = parse_road(element, index, name)
+                    index += 1
+                    if road.id in seen:
+                        raise OpenDriveError(f"{name}: road {road.id}: duplicate road id")
+                    seen.add(road.id)
+                    roads.append(road)
+            except OpenDriveError as exc:
+                problem = exc
+    if problem is not None:
+        raise problem
+    if not roads:
+        raise OpenDriveError(f"{name}: no <road> records")
     network = OpenDriveNetwork(path, tuple(roads))
     lines = network.warning_lines()
     if strict and lines:
@@ -89,8 +103,9 @@ def read_opendrive(
 def stream_roads(path: str | os.PathLike[str]) -> Iterator[Road]:
     """The roads of an OpenDRIVE file in file order, parsed one ``<road>`` at a time.
 
-    The file is read with the safe streaming parser (``defusedxml.ElementTree.iterparse``: no
-    DTD, no entities, no external access) and each ``<road>`` element is dropped once its
+    The file is read with the safe streaming parser
+    (:func:`~utpp.roads.opendrive.parse.iter_top_elements`: no DTD, no entities, no external
+    access) and each ``<road>`` element is dropped once its
     :class:`Road` is built, so memory stays that of one road (plus the caller's). Each road is
     validated as by :func:`read_opendrive`, which raises the same :class:`OpenDriveError`;
     discontinuities are not reported here (see :attr:`Road.discontinuities`). As the file is
