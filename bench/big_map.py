@@ -3,7 +3,7 @@
 Run with ``python bench/big_map.py [--roads N] [--out FILE]``. The map repeats the road of
 ``data/opendrive/esmini/curves.xodr`` N times (default 6,400, about 60 MB) with new ids, each
 linked to the next. Measured, each in a fresh subprocess (wall time and peak memory
-``ru_maxrss``): plain ``xml.etree.ElementTree.parse`` of the file, the listing
+``VmHWM``): plain ``xml.etree.ElementTree.parse`` of the file, the listing
 (``utpp roads FILE``, :func:`utpp.viz.roads.roads_command`) and a 1-road build (the
 ``[road] type = "opendrive"`` path of ``utpp simulate``:
 :func:`utpp.roads.files.curve_from_table` for one lane of one road). Bars: listing and
@@ -51,7 +51,7 @@ def make_big_map(out: Path, roads: int, source: Path = SOURCE) -> Path:
 
 
 CHILD = r"""
-import json, resource, sys, time, warnings
+import json, sys, time, warnings
 warnings.simplefilter("ignore")
 mode, path = sys.argv[1], sys.argv[2]
 if mode == "parse":
@@ -71,7 +71,8 @@ else:
     curve = curve_from_table({"type": "opendrive", "file": path, "road_id": sys.argv[3],
                               "lane_id": -1, "s_start": 0.0})
     t = time.perf_counter() - t0
-kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+with open("/proc/self/status") as f:  # VmHWM: ru_maxrss keeps the parent's peak at exec
+    kb = next(int(line.split()[1]) for line in f if line.startswith("VmHWM:"))
 print(json.dumps({"time": t, "peak_mb": kb / 1024}))
 """
 

@@ -11,7 +11,7 @@ a cold process (imports, first file access) is excluded.
 Then the bar on big files, measured side by side in the same run: the 59 MB map of 6,400 roads
 of ``bench/big_map.py`` (curves.xodr's road tiled) and a 50 MiB file made of curves.xodr with
 one 50 MiB comment before its first road. For each file, each in a fresh subprocess (wall time
-of the call, peak resident memory ``ru_maxrss`` of the whole process, imports included):
+of the call, peak resident memory ``VmHWM`` of the whole process, imports included):
 ``xml.etree.ElementTree.parse`` of the file (the reference), the listing (``utpp roads FILE``,
 :func:`utpp.viz.roads.roads_command`), a 1-road build (the ``[road] type = "opendrive"`` path of
 ``utpp simulate``, :func:`utpp.roads.files.curve_from_table`) and the whole read
@@ -84,7 +84,7 @@ def make_padded(out: Path, padding: int = PADDING, source: Path = TARGET_FILE) -
 
 
 CHILD = r"""
-import json, resource, sys, time, warnings
+import json, sys, time, warnings
 warnings.simplefilter("ignore")
 mode, path, road_id = sys.argv[1], sys.argv[2], sys.argv[3]
 if mode == "parse":
@@ -103,11 +103,14 @@ elif mode == "build":
 else:
     from utpp.roads.opendrive import read_opendrive
     call = lambda: read_opendrive(path, warn=False)
-imported = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+def hwm():  # peak resident set of this process [MiB] (ru_maxrss keeps the parent's at exec)
+    with open("/proc/self/status") as f:
+        return next(int(l.split()[1]) for l in f if l.startswith("VmHWM:")) / 1024
+imported = hwm()
 t0 = time.perf_counter()
 call()
 t = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+peak = hwm()
 print(json.dumps({"time": t, "peak_mb": peak, "imported_mb": imported}))
 """
 

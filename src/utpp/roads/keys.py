@@ -113,9 +113,10 @@ def within(low: float, high: float, unit: str, reason: str, *, open_low: bool = 
     bracket = "(" if open_low else "["
 
     def check(v: float) -> str | None:
-        ok = (v > low if open_low else v >= low) and v <= high
+        if (v > low if open_low else v >= low) and v <= high:
+            return None
         bounds = f"{bracket}{low:g}, {high:g}]" + (f" {unit}" if unit else "")
-        return None if ok else f"must be in {bounds} ({reason})"
+        return f"must be in {bounds} ({reason})"
 
     limits = {"exclusiveMinimum" if open_low else "minimum": low, "maximum": high}
     return with_schema(check, **limits)

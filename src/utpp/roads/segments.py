@@ -131,7 +131,15 @@ def _set_curvature(obj: object, name: str) -> float:
 
 
 def _stack(x: FloatArray, y: FloatArray) -> FloatArray:
-    return np.stack([x, y], axis=-1)
+    """``np.stack([x, y], axis=-1)``, filled in place (a road's reading evaluates thousands of
+    single points, where ``np.stack``'s own work dominates)."""
+    shape = np.shape(x)
+    if shape != np.shape(y):
+        return np.stack([x, y], axis=-1)  # raises as np.stack does
+    out = np.empty((*shape, 2), dtype=np.result_type(x, y))
+    out[..., 0] = x
+    out[..., 1] = y
+    return out
 
 
 def _arc_point(

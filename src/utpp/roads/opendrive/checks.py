@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Final, TextIO
 
@@ -17,8 +18,10 @@ from utpp.roads.opendrive.records import (
     KINK_TOLERANCE_DEG,
     FloatArray,
     GeometryRecord,
+    Lane,
     LaneOffset,
     LaneSection,
+    LaneWidth,
     cubic_minimum,
     cubic_terms,
 )
@@ -65,7 +68,11 @@ class Discontinuity:
 
 
 def _check_reach(
-    record: str, coefs: tuple[float, float, float, float], s0: float, low: float, high: float
+    record: Callable[[], str],
+    coefs: tuple[float, float, float, float],
+    s0: float,
+    low: float,
+    high: float,
 ) -> None:
     """A lateral cubic (width or lane offset) of ``record`` starting at road station ``s0``
     must stay within ``MAX_COORDINATE`` on ``ds`` in ``[low, high]`` (its extremes found
@@ -80,7 +87,7 @@ def _check_reach(
     if abs(value) <= MAX_COORDINATE:
         return
     raise ValueError(
-        f"{record} reaches {value:.6g} m at s = {s0 + ds:.6g} m: a lateral offset must stay "
+        f"{record()} reaches {value:.6g} m at s = {s0 + ds:.6g} m: a lateral offset must stay "
         f"within [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] m ({WHERE_FLOATS})"
     )
 
@@ -127,10 +134,13 @@ class RoadChecks:
                     high = min(offsets[k + 1] if k + 1 < len(offsets) else span, span) - w.s_offset
                     if high <= low:
                         continue  # a record the section never reaches (or only at a point)
-                    record = (
-                        f"laneSection[{j}] lane {lane.id}: width[{k}] (sOffset = "
-                        f"{w.s_offset!r}, a = {w.a!r}, b = {w.b!r}, c = {w.c!r}, d = {w.d!r})"
-                    )
+
+                    def record(j: int = j, lane: Lane = lane, k: int = k, w: LaneWidth = w) -> str:
+                        return (
+                            f"laneSection[{j}] lane {lane.id}: width[{k}] (sOffset = "
+                            f"{w.s_offset!r}, a = {w.a!r}, b = {w.b!r}, c = {w.c!r}, d = {w.d!r})"
+                        )
+
                     _check_reach(record, (w.a, w.b, w.c, w.d), section.s + w.s_offset, low, high)
                     ds, width = cubic_minimum(w.a, w.b, w.c, w.d, low, high)
                     if width < -JOIN_TOLERANCE:
@@ -150,9 +160,13 @@ class RoadChecks:
         its ``s`` to the next record's, or the road's end)."""
         for k, o in enumerate(self.lane_offsets):
             end = self.length if k + 1 == len(self.lane_offsets) else self.lane_offsets[k + 1].s
-            record = (
-                f"laneOffset[{k}] (s = {o.s!r}, a = {o.a!r}, b = {o.b!r}, c = {o.c!r}, d = {o.d!r})"
-            )
+
+            def record(k: int = k, o: LaneOffset = o) -> str:
+                return (
+                    f"laneOffset[{k}] (s = {o.s!r}, a = {o.a!r}, b = {o.b!r}, c = {o.c!r}, "
+                    f"d = {o.d!r})"
+                )
+
             _check_reach(record, (o.a, o.b, o.c, o.d), o.s, 0.0, max(end - o.s, 0.0))
 
     @property
@@ -177,6 +191,8 @@ class RoadChecks:
             gap = float(np.hypot(*(end - start)))
             turn = float(following.segment._heading(np.asarray(0.0)) - record.segment._heading(ds))
             kink = math.degrees(abs((turn + math.pi) % (2.0 * math.pi) - math.pi))
+            if gap <= JOIN_TOLERANCE and kink <= KINK_TOLERANCE_DEG:
+                continue
             where = f"between records {i} and {i + 1}"
             if gap > JOIN_TOLERANCE:
                 found.append(Discontinuity(self.id, following.s, "planView gap", gap, where))

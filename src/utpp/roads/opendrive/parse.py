@@ -242,12 +242,20 @@ def _integer(element: Element, attribute: str, where: str) -> int:
 def _numbers(
     element: Element, attributes: Sequence[str], where: str, checks: Sequence[Check | None] = ()
 ) -> list[float]:
-    """The finite float ``attributes``, the first ones checked by ``checks`` in order."""
+    """The finite float ``attributes``, the first ones checked by ``checks`` in order (as
+    :func:`_number` for each, which raises for the first one refused)."""
     padded = [*checks, *([None] * (len(attributes) - len(checks)))]
-    return [
-        _number(element, attribute, where, check=check)
-        for attribute, check in zip(attributes, padded, strict=True)
-    ]
+    values = []
+    get, match, isfinite = element.get, _NUMBER.fullmatch, math.isfinite
+    for attribute, check in zip(attributes, padded, strict=True):
+        text = get(attribute)
+        if text is not None and match(text.strip()):
+            value = float(text)
+            if isfinite(value) and (check is None or check(value) is None):
+                values.append(value)
+                continue
+        values.append(_number(element, attribute, where, check=check))  # raises its error
+    return values
 
 
 def parse_road(element: Element, index: int, file: str) -> Road:

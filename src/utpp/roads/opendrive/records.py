@@ -4,6 +4,7 @@ error and warning classes of the reader (package docstring of :mod:`utpp.roads.o
 
 from __future__ import annotations
 
+import itertools
 import math
 import operator
 from dataclasses import dataclass, field
@@ -74,7 +75,9 @@ def cubic_minimum(
         candidates.append(-b / (2.0 * c))
     inside = [x for x in candidates if low <= x <= high]
     values = [a + x * (b + x * (c + x * d)) for x in inside]
-    k = int(np.argmin(values))
+    # the first smallest (the first NaN if any), as np.argmin, without building an array
+    nan = any(v != v for v in values)
+    k = int(np.argmin(values)) if nan else values.index(min(values))
     return inside[k], values[k]
 
 
@@ -178,7 +181,7 @@ class Lane:
 
     def __post_init__(self) -> None:
         offsets = np.array([w.s_offset for w in self.widths], dtype=np.float64)
-        if np.any(np.diff(offsets) < 0.0):
+        if any(b - a < 0.0 for a, b in itertools.pairwise(offsets.tolist())):  # np.diff < 0
             raise ValueError(f"lane {self.id}: width records must have increasing sOffset")
         coefs = np.array([[w.a, w.b, w.c, w.d] for w in self.widths], dtype=np.float64)
         object.__setattr__(self, "_offsets", offsets)

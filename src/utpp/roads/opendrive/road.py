@@ -3,6 +3,7 @@ evaluated at road stations (package docstring of :mod:`utpp.roads.opendrive`).""
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import Counter
 from collections.abc import Callable
@@ -115,7 +116,7 @@ class Road(LaneLinks, RoadChecks):
         }
         for name, (attribute, values) in starts.items():
             array = np.array(values, dtype=np.float64)
-            if np.any(np.diff(array) < 0.0):
+            if any(b - a < 0.0 for a, b in itertools.pairwise(array.tolist())):  # np.diff < 0
                 raise ValueError(f"Road.{name} must be in increasing s, got s = {values}")
             object.__setattr__(self, attribute, array)
         coefs = np.array([[o.a, o.b, o.c, o.d] for o in self.lane_offsets], dtype=np.float64)
