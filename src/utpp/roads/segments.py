@@ -133,6 +133,8 @@ def _set_curvature(obj: object, name: str) -> float:
 def _stack(x: FloatArray, y: FloatArray) -> FloatArray:
     """``np.stack([x, y], axis=-1)``, filled in place (a road's reading evaluates thousands of
     single points, where ``np.stack``'s own work dominates)."""
+    if type(x) is np.float64 and type(y) is np.float64:  # one point
+        return np.array((x, y))
     shape = np.shape(x)
     if shape != np.shape(y):
         return np.stack([x, y], axis=-1)  # raises as np.stack does

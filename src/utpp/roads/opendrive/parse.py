@@ -191,7 +191,9 @@ def local_name(tag: str) -> str:
 
 
 def children(element: Element, tag: str) -> list[Element]:
-    return [child for child in element if local_name(child.tag) == tag]
+    """The children whose :func:`local_name` is ``tag`` (a name without ``}``)."""
+    suffix = "}" + tag
+    return [child for child in element if child.tag == tag or child.tag.endswith(suffix)]
 
 
 def _child(element: Element | None, tag: str) -> Element | None:
