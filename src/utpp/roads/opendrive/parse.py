@@ -110,8 +110,9 @@ def iter_top_elements(source: BinaryIO, name: str) -> Iterator[tuple[int, Elemen
     declared (no entity expansion, no external or network access), as by :mod:`defusedxml`'s
     ``forbid_dtd``. Each child is removed from the root once the consumer moves on, so memory
     holds the children of one read (:data:`CHUNK` bytes) at a time. The elements carry their
-    tags, attributes and child elements; text and tails are not kept (OpenDRIVE records carry
-    their data in attributes) and comments and processing instructions are skipped. Errors in
+    tags (a namespaced one as ``uri}name``: compare :func:`local_name`), attributes and child
+    elements; text and tails are not kept (OpenDRIVE records carry their data in attributes)
+    and comments and processing instructions are skipped. Errors in
     the XML are raised after the elements that precede them (:class:`OpenDriveError`).
 
     The file is fed in reads of :data:`CHUNK` bytes, growing to the size of a token that spans
