@@ -185,3 +185,22 @@ def test_no_trajectories_keeps_only_the_figure_runs_and_writes_the_same_metrics(
     assert kept == [(2, 5), (5, 5)]
     for name in ("metrics.csv", "summary.json"):
         assert (a / name).read_bytes() == (b / name).read_bytes()
+
+
+class _ClosedPipe:
+    """A standard output whose reader has gone (``utpp roads FILE | head``)."""
+
+    def write(self, text: str) -> int:
+        raise BrokenPipeError(32, "Broken pipe")
+
+    def flush(self) -> None:
+        raise BrokenPipeError(32, "Broken pipe")
+
+    def fileno(self) -> int:
+        raise ValueError("no file descriptor")
+
+
+def test_a_closed_pipe_ends_the_command_quietly_with_141(monkeypatch, capsys):
+    monkeypatch.setattr("sys.stdout", _ClosedPipe())
+    assert main(["examples"]) == 141  # 128 + SIGPIPE, no traceback
+    assert capsys.readouterr().err == ""

@@ -13,9 +13,11 @@ it refuses, which :func:`main` prints as one line, ``utpp: error: ...``, with ex
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import gc
 import importlib
+import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -601,3 +603,8 @@ def _run(argv: Sequence[str] | None) -> int:
     except KeyboardInterrupt:  # staged outputs are removed on the way up; see utpp.sim.output
         print("utpp: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `utpp roads FILE | head`: the reader left, which is no error
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            # Python would report the failed flush of stdout at exit: point it at nothing
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a command killed by a closed pipe
