@@ -11,6 +11,7 @@ import pytest
 from scipy import stats as sstats
 
 from utpp.cli import main
+from utpp.sim.examples import EXAMPLES
 from utpp.study.regimes import REGIMES, holm_levels, holm_verdicts, regime_config
 from utpp.study.stats import mean_ci
 
@@ -167,3 +168,38 @@ def test_short_answer_with_a_win_keeps_the_parting_rows():
     text = "\n".join(_short_answer([win], [], _cells((0.0, 0.0)), {}, parts))
     assert "in 1 of 2 regimes: `a` (CI-PP: -1.00 mm, -1.0% of PP's 100.0 mm)" in text
     assert "part most at poses 'near tangency'" in text
+
+
+def test_quick_study_with_extra_controllers(tmp_path):
+    # a user's controller and a built-in one beside the study's: judged against PP in every
+    # cell, in the same Holm family, and named in the document
+    entry = f"{EXAMPLES / 'pp_feedforward.py'}:PurePursuitFeedForward"
+    user = f"python:controller.entry={entry}"
+    code = main(
+        ["study", "--regimes", "--quick", "--runs", "20", "--out", str(tmp_path),
+         "--controllers", f"{user},rear-wheel"]
+    )  # fmt: skip
+    assert code == 0
+    with open(tmp_path / "regimes" / "cells.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    cells = {r["cell"] for r in rows}
+    for name in (user, "rear-wheel"):
+        assert {(r["cell"], r["metric"]) for r in rows if r["controller"] == name} == {
+            (c, m) for c in cells for m in ("rms_lateral", "rms_steer_rate")
+        }
+    levels = {float(r["holm_level"]) for r in rows if r["metric"] == "rms_lateral"}
+    assert len(levels) == len(cells) * 8  # one Holm family: 8 comparisons a cell, all ranked
+    text = (tmp_path / "regimes.md").read_text(encoding="utf-8")
+    assert f"`{user}`" in text and "`rear-wheel`" in text
+
+
+def test_an_extra_controller_that_does_not_resolve_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["study", "--regimes", "--quick", "--out", str(out), "--controllers"]
+    assert main([*argv, "python:controller.entry=missing.py:Nope"]) == 2
+    assert main([*argv, "pp"]) == 2  # already one of the study's
+    assert main(["study", "--out", str(out), "--controllers", "rear-wheel"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith("utpp: error:") for line in err)
+    assert "only with --regimes" in err[2]
+    assert not out.exists()

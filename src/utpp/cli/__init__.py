@@ -213,6 +213,13 @@ def _study_arguments(study: argparse.ArgumentParser) -> None:
     study.add_argument(
         "--quick", action="store_true", help="with --regimes: a small, fast version (tests)"
     )
+    study.add_argument(
+        "--controllers",
+        default=None,
+        metavar="SPEC[,SPEC...]",
+        help="with --regimes: more controllers in every cell, as compare's specs (a user's "
+        "own: python:controller.entry=mine.py:Mine, relative to the working directory)",
+    )
     _force_argument(study)
 
 

@@ -7,7 +7,7 @@ import argparse
 from typing import Any
 
 from utpp.cli import at_least, check_seed
-from utpp.errors import TooLargeError
+from utpp.errors import ParameterError, TooLargeError
 from utpp.sim.config import load_config
 from utpp.sim.output import check_output, claim_output
 from utpp.sim.progress import tracker
@@ -97,6 +97,9 @@ def matched_line(check: frontiers.MatchedGain) -> str:
 
 def study(args: argparse.Namespace) -> int:
     """Run ``utpp study``: the PP vs UTPP study, or with --regimes the regime search."""
+    extra = [] if args.controllers is None else args.controllers.split(",")
+    if extra and not args.regimes:
+        raise ParameterError(f"--controllers {args.controllers!r}: only with --regimes")
     check_output(args.out, kind="folder")
     check_seed(args.seed)
     if args.regimes:
@@ -104,7 +107,12 @@ def study(args: argparse.Namespace) -> int:
             at_least(("--runs", args.runs, 2))
         with tracker("regimes"):
             path = regime_document.run_regimes(
-                args.out, runs=args.runs, seed=args.seed, quick=args.quick, force=args.force
+                args.out,
+                runs=args.runs,
+                seed=args.seed,
+                quick=args.quick,
+                force=args.force,
+                extra=extra,
             )
         print(f"wrote {path}")
         return 0

@@ -16,6 +16,7 @@ from utpp import __version__
 from utpp.controllers.pure_pursuit import PHYSICAL_STEER_LIMIT
 from utpp.sim.output import atomic_file, check_result_folder, write_table
 from utpp.sim.progress import expect_runs
+from utpp.study.compare import parse_specs
 from utpp.study.regimes import (
     ALPHA,
     CONTROLLERS,
@@ -29,9 +30,11 @@ from utpp.study.regimes import (
     Judged,
     judge,
     parting,
+    regime_config,
     regime_frontier,
     run_cell,
     tangency_probe,
+    with_extra,
 )
 from utpp.study.stats import Interval, paired_difference_ci
 
@@ -279,10 +282,11 @@ def _document(
     runs: int,
     seed: int,
     quick: bool,
+    controllers: Sequence[tuple[str, str]] = CONTROLLERS,
 ) -> str:
     by_lat = {(j.cell, j.controller): j for j in lat}
     by_rate = {(j.cell, j.controller): j for j in rate}
-    names = [n for _, n in CONTROLLERS]
+    names = list(cells[0].metrics)
     lines = ["# Where does uncertainty-aware steering pay?", ""]
     if quick:
         lines += ["**Quick mode** (`--quick`): a few cells and runs, for tests; not the study.", ""]
@@ -298,7 +302,7 @@ def _document(
         f"Every cell: {runs} runs of {STEPS} steps (dt = 0.1 s) per controller, seed {seed}, "
         "all controllers on common random numbers (run k of every controller draws the same "
         "noise). Controllers: "
-        + ", ".join(f"`{s}` ({n})" for s, n in CONTROLLERS)
+        + ", ".join(f"`{s}` ({n})" if s != n else f"`{s}`" for s, n in controllers)
         + "; MC-PP with "
         + _samples_text(cells)
         + " (a cheap MC-PP: its own sampling noise is part of its result). The UKF's "
@@ -484,6 +488,7 @@ def run_regimes(
     quick: bool = False,
     log: Callable[[str], None] | None = None,
     force: bool = False,
+    extra: Sequence[str] = (),
 ) -> Path:
     """Run the regime search and write ``out_dir/regimes.md`` (module docstring).
 
@@ -500,11 +505,21 @@ def run_regimes(
     force : bool
         Replace ``out_dir/regimes`` even if it is not an earlier result of this function
         (:func:`utpp.sim.output.check_result_folder`).
+    extra : sequence of str
+        More controllers for every cell, as ``utpp compare``'s specs (a user's controller:
+        ``python:controller.entry=mine.py:Mine``), judged against PP with the others (one
+        Holm family over all comparisons of a metric); the frontiers and the parting
+        analysis stay PP's and UTPP's.
     """
     import sys
 
     say = log if log is not None else (lambda s: print(s, file=sys.stderr, flush=True))
     runs = (200 if quick else 10_000) if runs is None else int(runs)
+    controllers = with_extra(extra)
+    if extra:  # every spec resolved on the first cell before the folder is touched
+        first = REGIMES[0]
+        base = regime_config(first, runs=runs, steps=STEPS, seed=seed)
+        parse_specs(base, [s for s, _ in controllers[len(CONTROLLERS) :]], runs=runs)
     out = Path(out_dir)
     folder = out / "regimes"
     check_result_folder(folder, "regimes", force=force, out=out)  # before removing it
@@ -516,10 +531,10 @@ def run_regimes(
     # the cells and the frontier sweeps; the matched-gain refinements and the parting
     # analysis announce their runs when they start
     gains = len(FRONTIER_GAINS.split("=")[1].split(","))
-    expect_runs(len(regimes) * len(CONTROLLERS) * runs + len(roads) * gains * 2 * runs)
+    expect_runs(len(regimes) * len(controllers) * runs + len(roads) * gains * 2 * runs)
     cells = []
     for r in regimes:
-        cells.append(run_cell(r, runs=runs, steps=STEPS, seed=seed))
+        cells.append(run_cell(r, runs=runs, steps=STEPS, seed=seed, controllers=controllers))
         say(f"regimes: {r.key} done in {cells[-1].seconds:.1f} s")
     lat = judge(cells, "rms_lateral")
     rate = judge(cells, "rms_steer_rate")
@@ -539,7 +554,7 @@ def run_regimes(
     with atomic_file(path, out=folder) as tmp:
         write_table(tmp, {k: np.asarray([p[k] for p in probe]) for k in probe[0]})
     text = _document(cells, lat, rate, frontier, parts, probe, runs=runs, seed=seed,
-                     quick=quick)  # fmt: skip
+                     quick=quick, controllers=controllers)  # fmt: skip
     target = out / "regimes.md"
     with atomic_file(target, out=out) as tmp:
         tmp.write_text(text, encoding="utf-8")

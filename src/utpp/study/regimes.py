@@ -83,6 +83,7 @@ __all__ = [
     "holm_verdicts",
     "regime_config",
     "regime_frontier",
+    "with_extra",
 ]
 
 ALPHA = 0.05
@@ -268,10 +269,31 @@ def regime_config(regime: Regime, *, runs: int, steps: int, seed: int) -> Experi
     return apply_overrides(base, overrides) if overrides else base
 
 
-def _specs(regime: Regime) -> list[str]:
+def _specs(regime: Regime, controllers: Sequence[tuple[str, str]]) -> list[str]:
     return [
-        f"mc-pp:controller.samples={regime.samples}" if s == "mc-pp" else s for s, _ in CONTROLLERS
+        f"mc-pp:controller.samples={regime.samples}" if s == "mc-pp" else s for s, _ in controllers
     ]
+
+
+def with_extra(extra: Sequence[str]) -> tuple[tuple[str, str], ...]:
+    """:data:`CONTROLLERS` and the ``extra`` specs (``utpp compare``'s, e.g. a user's
+    controller, ``python:controller.entry=mine.py:Mine``), each named by its spec.
+
+    Raises
+    ------
+    ParameterError
+        An extra spec that is empty or already one of the study's.
+    """
+    out = list(CONTROLLERS)
+    for spec in extra:
+        spec = spec.strip()
+        if not spec or spec in {s for s, _ in out} or spec in {n for _, n in out}:
+            raise ParameterError(
+                f"extra controller {spec!r}: a spec that is not one of the study's "
+                f"({', '.join(s for s, _ in out)}) was expected"
+            )
+        out.append((spec, spec))
+    return tuple(out)
 
 
 # --- multiple comparisons -------------------------------------------------------------------
@@ -329,13 +351,21 @@ class CellResult:
     seconds: float
 
 
-def run_cell(regime: Regime, *, runs: int, steps: int, seed: int) -> CellResult:
-    """Simulate every controller of ``regime`` on common random numbers (metrics only)."""
+def run_cell(
+    regime: Regime,
+    *,
+    runs: int,
+    steps: int,
+    seed: int,
+    controllers: Sequence[tuple[str, str]] = CONTROLLERS,
+) -> CellResult:
+    """Simulate every controller of ``regime`` on common random numbers (metrics only);
+    ``controllers``: (spec, name) pairs, PP first (:func:`with_extra`)."""
     t0 = time.perf_counter()
     base = regime_config(regime, runs=runs, steps=steps, seed=seed)
     out: dict[str, RunMetrics] = {}
-    for (_, name), spec in zip(CONTROLLERS, parse_specs(base, _specs(regime), runs=runs),
-                               strict=True):  # fmt: skip
+    specs = parse_specs(base, _specs(regime, controllers), runs=runs)
+    for (_, name), spec in zip(controllers, specs, strict=True):
         kwargs = spec.built().simulate_kwargs()  # built once, by parse_specs
         out[name] = simulate(**kwargs, trajectories=False)
     return CellResult(regime, out, time.perf_counter() - t0)
@@ -356,7 +386,7 @@ def _comparisons(cells: Sequence[CellResult], metric: str) -> list[_Comparison]:
     out = []
     for c in cells:
         ref = getattr(c.metrics["PP"], metric)
-        for _, name in CONTROLLERS[1:]:
+        for name in list(c.metrics)[1:]:  # the cell's controllers after PP, in order
             x = getattr(c.metrics[name], metric)
             d = x - ref
             out.append(_Comparison(c.regime.key, name, metric, float(np.mean(x)),
