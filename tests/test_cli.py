@@ -85,7 +85,7 @@ BAD = [
     ("[road]\ntype = 'spiral'\n", "[road] type"),
     ("[road]\nslope = 1.0\nheading_deg = 3.0\n", "[road]"),
     ("[road]\ntype = 'circle'\nradius = 0.0\n", "[road] radius"),
-    ("[controller]\ntype = 'mpc'\n", "[controller] type"),
+    ("[controller]\ntype = 'fuzzy'\n", "[controller] type"),
     ("[ut]\nalpha = 0.0\n", "[ut] alpha"),
     ("[uncertainty.vehicle]\nsigma_y = -0.1\n", "[uncertainty.vehicle] sigma_y"),
     ("[uncertainty.sensor]\nsigma_y = 0.1\n", "[uncertainty.sensor]"),

@@ -251,7 +251,7 @@ def test_cli_end_to_end(tmp_path: Path, config_file: Path, capsys) -> None:
 @pytest.mark.parametrize(
     ("controllers", "runs", "message"),
     [
-        ("pp,mpc", "4", "unknown controller type 'mpc'"),
+        ("pp,fuzzy", "4", "unknown controller type 'fuzzy'"),
         ("pp,utpp:ut.alfa=1", "4", "alfa"),
         ("pp,utpp:ut.alpha=fast", "4", "alpha = 'fast': must be a number"),
         ("pp,pp", "4", "duplicate label"),

@@ -36,7 +36,7 @@ def _write_examples():
 
 
 def test_readme_python_example_runs(capsys):
-    block = _blocks("python")[0]
+    block = next(b for b in _blocks("python") if "result = simulate(" in b)  # the API example
     exec(compile(block, "README.md", "exec"), {})
     out = capsys.readouterr().out.splitlines()
     assert out[1].startswith("(200, 301, 3)")

@@ -21,8 +21,10 @@ def test_usual_cases_are_the_examples_and_the_paper():
 
 def test_every_case_is_every_combination_and_each_builds():
     cases = wu.every_case()
-    # 3 road kinds x (5 controllers + UTPP's second order) x 4 noise models x 2 models
-    assert len(cases) == len({c.name for c in cases}) == 3 * 6 * 4 * 2
+    # 3 road kinds x (pp, utpp, its second order, mc-pp, ci-pp, stanley, rear-wheel, lqr,
+    # mpc: the registered types but a user's own) x 4 noise models x 2 models
+    assert len(cases) == len({c.name for c in cases}) == 3 * 9 * 4 * 2
+    assert not any(", python," in c.name for c in cases)
     keys = set()
     for case in cases[::7]:  # a spread of them: each is a valid experiment
         exp = build_experiment(case.config)

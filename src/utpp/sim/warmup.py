@@ -70,6 +70,8 @@ def usual_cases() -> list[WarmCase]:
 
 def _laws() -> Iterator[tuple[str, dict[str, object]]]:
     for name in controller_types():
+        if name == "python":  # a user's controller needs its entry; mpc runs the same
+            continue  # paused loop
         yield name, {"controller.type": name}
         if name == "utpp":
             yield "utpp second order", {"controller.type": name, "ut.method": "second_order"}
@@ -78,7 +80,8 @@ def _laws() -> Iterator[tuple[str, dict[str, object]]]:
 def every_case() -> list[WarmCase]:
     """Every combination of the road kinds (the paper's straight road and circle, the
     curved OpenDRIVE lane of ``curves_utpp``), the registered controllers (UTPP also in its
-    second-order limit), :data:`NOISES` and the vehicle models ``paper`` and ``exact``."""
+    second-order limit; not ``python``, which needs a user's entry: ``mpc`` runs the same
+    paused loop), :data:`NOISES` and the vehicle models ``paper`` and ``exact``."""
     roads = {
         "line": paper_config("straight", "utpp_with_noise"),
         "circle": paper_config("circle", "utpp_with_noise"),
