@@ -40,6 +40,7 @@ __all__ = [
     "ControlLaw",
     "LookaheadPoint",
     "RoadKind",
+    "VEHICLE_PARAMETERS",
     "VehicleModel",
 ]
 
@@ -78,6 +79,12 @@ class VehicleModel(IntEnum):
     """The paper's first-order update (eq. 30-33, :func:`~utpp.kernels.vehicle.paper_update`)."""
     EXACT = 1
     """The exact kinematic-bicycle arc (:func:`~utpp.kernels.vehicle.exact_arc_update`)."""
+    KS = 2
+    """CommonRoad's kinematic single track at the rear axle (:mod:`utpp.kernels.dynamics`)."""
+    ST = 3
+    """CommonRoad's single track with linear tyres and load transfer (centre of gravity)."""
+    STD = 4
+    """CommonRoad's single-track drift model: Pacejka tyres and wheel speeds."""
 
 
 class RoadKind(IntEnum):
@@ -106,3 +113,19 @@ C_ST_GAIN = 12  # Stanley's k [1/s]
 C_ST_SOFT = 13  # Stanley's k_s [m/s]
 C_ADAPTIVE = 14  # 1.0: the adaptive look-ahead law, 0.0: the paper's
 C_SIZE = 15
+
+# The parameter vector of the CommonRoad models (KS, ST, STD): slot i holds the parameter
+# VEHICLE_PARAMETERS[i] (utpp.vehicles.parameters fills it; utpp.kernels.dynamics reads it).
+VEHICLE_PARAMETERS = (
+    "a", "b", "m", "I_z", "h_s", "R_w", "I_y_w", "T_sb", "T_se",
+    "steering_min", "steering_max", "steering_v_min", "steering_v_max",
+    "a_max", "v_switch", "v_min", "v_max", "mu",
+    "p_cx1", "p_dx1", "p_dx3", "p_ex1", "p_kx1", "p_hx1", "p_vx1",
+    "r_bx1", "r_bx2", "r_cx1", "r_ex1", "r_hx1",
+    "p_cy1", "p_dy1", "p_dy3", "p_ey1", "p_ky1", "p_hy1", "p_hy3", "p_vy1", "p_vy3",
+    "r_by1", "r_by2", "r_by3", "r_cy1", "r_ey1", "r_hy1",
+    "r_vy1", "r_vy3", "r_vy4", "r_vy5", "r_vy6",
+)  # fmt: skip
+"""Names of the CommonRoad parameter vector's slots (units as the vehiclemodels package: m,
+kg, kg m^2, rad, rad/s, m/s, m/s^2; tyre coefficients dimensionless); ``mu`` is the
+friction coefficient of the ``st`` model (CommonRoad's ``p_dy1`` by default)."""

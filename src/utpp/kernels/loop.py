@@ -6,6 +6,8 @@ actuator limits and regulated speed, the vehicle model, then the noise (the pape
 redraw with its lateral bound, or process noise on the true pose). Row ``j`` of a run holds
 the pose at ``t = j dt`` and the steering computed from it; a run on an open road ends at the
 first row whose station reaches the road's end (its own end: runs are independent).
+The CommonRoad models (``ks``, ``st``, ``std``) keep their velocity states in the run's
+scalar state (``S_DYN``..) and move its rear-axle pose: the noise moves the pose only.
 
 One compiled function, :func:`run_periods`, runs any span of periods of a run from a state
 kept in arrays, and may pause right after a decision: :func:`run_one` runs a whole run with
@@ -30,9 +32,10 @@ import numba
 import numpy as np
 from numba import njit
 
+from utpp.kernels import dynamics as dyn
 from utpp.kernels import vehicle as veh
 from utpp.kernels.angles import wrap_angle
-from utpp.kernels.codes import VehicleModel
+from utpp.kernels.codes import VEHICLE_PARAMETERS, VehicleModel
 from utpp.kernels.control import C_SAMPLES, C_TYPE, steer_law
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
@@ -47,7 +50,11 @@ NO_NOISE, PAPER_NOISE, MEASUREMENT_NOISE = 0, 1, 2
 
 # vehicle vector
 V_MODEL, V_WHEELBASE, V_SPEED, V_DT, V_MAX_STEER, V_MAX_RATE = 0, 1, 2, 3, 4, 5
-V_MIN_RADIUS, V_MIN_SPEED, V_ACTUATOR, V_SIZE = 6, 7, 8, 9
+V_MIN_RADIUS, V_MIN_SPEED, V_ACTUATOR, V_DYN = 6, 7, 8, 9
+# V_DYN..: the CommonRoad models' parameters (utpp.kernels.codes.VEHICLE_PARAMETERS)
+V_SIZE = V_DYN + len(VEHICLE_PARAMETERS)
+_DYNAMIC = int(VehicleModel.KS)  # models from KS on keep velocity states (plain int: pruned)
+_R_W = V_DYN + VEHICLE_PARAMETERS.index("R_w")
 # noise vector
 N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA = range(7)
 N_MEAS_EVERY, N_SIZE = 7, 8
@@ -58,7 +65,10 @@ R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_COV, R_SIZE = 9, 10, 11, 12, 13, 22
 # pose, applied steering and speed of the last period, the last view and its command and
 # fallback flag, the command given to the actuator in the last period
 S_STATION, S_OBS_STATION, S_APPLIED, S_SPEED, S_CX, S_CY, S_CYAW, S_CS = range(8)
-S_COMMAND, S_FALLBACK, S_USED, S_SIZE = 8, 9, 10, 11
+S_COMMAND, S_FALLBACK, S_USED, S_DYN = 8, 9, 10, 11
+# S_DYN..: the CommonRoad models' velocity states (utpp.kernels.dynamics.DYNAMIC_STATES:
+# steering angle, speed, yaw rate, slip angle, wheel speeds), which the noise leaves alone
+S_SIZE = S_DYN + dyn.DYNAMIC_STATES
 # rows of the scratch array ``work`` (W_ORIGIN stays zero)
 W_Z, W_NEW, W_SEEN, W_MEAS, W_ROAD, W_ORIGIN, W_UKF = range(7)
 W_SIZE = W_UKF + SCRATCH_ROWS
@@ -270,7 +280,12 @@ def periods_of_case(
         if k == steps or (open_end and station >= end):
             rows = k + 1
             break
-        nx, ny, nyaw = veh.step(model, pose[0], pose[1], pose[2], applied, speed, wheelbase, dt)
+        if model >= _DYNAMIC:  # towards the applied steering and speed, from its own states
+            nx, ny, nyaw = dyn.dynamic_step(
+                model, pose[0], pose[1], pose[2], sv[S_DYN:], applied, speed, vehicle[V_DYN:], dt
+            )
+        else:
+            nx, ny, nyaw = veh.step(model, pose[0], pose[1], pose[2], applied, speed, wheelbase, dt)
         new[0], new[1], new[2] = nx, ny, nyaw
         if kind == MEASUREMENT_NOISE:
             fill_row(seed, run, k, NOISE, z3)
@@ -300,7 +315,9 @@ def periods_of_case(
 @njit(cache=True)
 def start_state(vehicle, factors, start, s_start, pose, factor, sv):
     """The state of a run at its start: the pose ``start`` at station ``s_start`` [m], the
-    wheels straight, the speed of the vehicle, the controller's own covariance factor."""
+    wheels straight, the speed of the vehicle, the controller's own covariance factor; for
+    the CommonRoad models no yaw rate or slip and the wheels rolling (``v / R_w``, as
+    CommonRoad's ``init_std``)."""
     for i in range(3):  # element copies: slice assignment costs seconds of compile time
         pose[i] = start[i]
         for j in range(3):
@@ -310,6 +327,9 @@ def start_state(vehicle, factors, start, s_start, pose, factor, sv):
     sv[S_STATION] = s_start
     sv[S_OBS_STATION] = s_start
     sv[S_SPEED] = vehicle[V_SPEED]
+    sv[S_DYN + 1] = vehicle[V_SPEED]
+    if vehicle[_R_W] > 0.0:
+        sv[S_DYN + 4] = sv[S_DYN + 5] = vehicle[V_SPEED] / vehicle[_R_W]
 
 
 @njit(cache=True)

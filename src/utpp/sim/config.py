@@ -69,6 +69,7 @@ from utpp.sim.examples import PACKAGE_PREFIX, package_path, portable_file
 from utpp.sim.inputs import file_problem, file_sha256
 from utpp.uncertainty.unscented import PoseCovariance
 from utpp.vehicles import REGULATED_MIN_SPEED
+from utpp.vehicles.parameters import PARAMETER_SETS, VehicleParameters, parameter_problem
 
 __all__ = [
     "ConfigError",
@@ -133,7 +134,8 @@ registered later (:func:`utpp.controllers.register`) is allowed too
 (:func:`utpp.controllers.controller_types`)."""
 VEHICLE_MODELS = tuple(m.name.lower() for m in VehicleModel)
 """``[vehicle] model``: the vehicle models of :class:`utpp.kernels.codes.VehicleModel`
-(``"paper"``, ``"exact"``)."""
+(``"paper"``, ``"exact"``, and CommonRoad's ``"ks"``, ``"st"``, ``"std"``)."""
+_DYNAMIC_MODELS = ("ks", "st", "std")
 LOOKAHEAD_POINTS = tuple(m.name.lower() for m in LookaheadPoint)
 """``[controller] lookahead_point``: how curve roads find the look-ahead point
 (:class:`utpp.kernels.codes.LookaheadPoint`)."""
@@ -170,6 +172,8 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         ),
         regulated_min_radius=_Field(float, 0.0, _non_negative),
         regulated_min_speed=_Field(float, REGULATED_MIN_SPEED, _positive),
+        # ks, st, std: CommonRoad's vehicle (utpp.vehicles.parameters), with [vehicle.overrides]
+        parameters=_Field(str, None, _one_of(*PARAMETER_SETS)),
     ),
     "uncertainty.vehicle": _spec(
         sigma_x=_Field(float, 0.0, _SIGMA_XY),
@@ -299,6 +303,32 @@ def _covariance_value(name: str, raw: Any) -> list[list[float]]:
     except ValueError as exc:
         raise ConfigError(f"{where}: {exc}") from None
     return m.tolist()
+
+
+def _vehicle(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> dict[str, Any]:
+    """``[vehicle]`` and its ``[vehicle.overrides]`` table of CommonRoad parameters. For
+    ``ks``, ``st`` and ``std``: ``parameters`` defaults to ``"bmw_320i"``, ``wheelbase``
+    becomes the parameters' ``a + b`` and ``max_steer_deg`` defaults to their
+    ``steering_max``; ``paper`` and ``exact`` do not read them."""
+    overrides = raw.get("overrides", {})
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"[vehicle] overrides = {overrides!r}: must be a table [vehicle.overrides]")
+    table = _section(name, {k: v for k, v in raw.items() if k != "overrides"}, spec)
+    for key, value in overrides.items():
+        problem = parameter_problem(key, value)
+        if problem is not None:
+            raise ConfigError(f"[vehicle.overrides] {key} = {value!r}: {problem}")
+    if overrides:
+        table["overrides"] = {k: float(v) for k, v in overrides.items()}
+    if table["model"] in _DYNAMIC_MODELS:
+        table.setdefault("parameters", "bmw_320i")
+        try:
+            params = VehicleParameters(table["parameters"], table.get("overrides", {}))
+        except ValueError as exc:
+            raise ConfigError(f"[vehicle.overrides]: {exc}") from None
+        table["wheelbase"] = params.wheelbase
+        table.setdefault("max_steer_deg", math.degrees(params.values["steering_max"]))
+    return table
 
 
 def _uncertainty(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> dict[str, Any]:
@@ -458,9 +488,9 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
         if not isinstance(unc.get(name, {}), Mapping):
             raise ConfigError(f"[uncertainty] {name}: must be a table [uncertainty.{name}]")
     parsed = {
-        name.replace(".", "_"): (_uncertainty if name in _UNCERTAINTY else _section)(
-            name, _lookup(raw, name), spec
-        )
+        name.replace(".", "_"): (
+            _uncertainty if name in _UNCERTAINTY else _vehicle if name == "vehicle" else _section
+        )(name, _lookup(raw, name), spec)
         for name, spec in _schema().items()
     }
     _check_ut_scale(parsed["ut"])
@@ -645,6 +675,8 @@ def json_schema() -> dict[str, Any]:
         if name.startswith("uncertainty."):
             continue
         sections[name] = _object(spec)
+    overrides = {"type": "object", "additionalProperties": {"type": "number"}}
+    sections["vehicle"]["properties"]["overrides"] = overrides
     sections["uncertainty"] = {
         "type": "object",
         "properties": {

@@ -30,7 +30,8 @@ from utpp.sim.config import ExperimentConfig
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance
-from utpp.vehicles.kinematic import Actuator, Vehicle
+from utpp.vehicles.kinematic import DYNAMIC_MODELS, Actuator, Vehicle
+from utpp.vehicles.parameters import VehicleParameters
 
 if TYPE_CHECKING:  # the controller is built through the registry, by its type
     from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
@@ -171,6 +172,13 @@ def _checked_s_start(road: CurveRoad, s_start: float, step: float) -> float:
     return s_start - start
 
 
+def _parameters(v: Mapping[str, Any]) -> VehicleParameters | None:
+    """The CommonRoad parameters of a ``ks``, ``st`` or ``std`` ``[vehicle]`` table."""
+    if v["model"] not in DYNAMIC_MODELS:
+        return None
+    return VehicleParameters(v["parameters"], v.get("overrides", {}))
+
+
 def build_experiment(config: ExperimentConfig) -> Experiment:
     """Turn a validated config into roads, controllers, vehicle and noise objects."""
     v, c, s = config.vehicle, config.controller, config.simulation
@@ -247,7 +255,7 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
     return Experiment(
         road=road,
         controller=controller,
-        vehicle=Vehicle(v["wheelbase"], v["speed"], v["model"]),
+        vehicle=Vehicle(v["wheelbase"], v["speed"], v["model"], _parameters(v)),
         noise=noise,
         start=_start_pose(road, config.road, s, v["speed"] * s["dt"]),
         dt=s["dt"],

@@ -259,6 +259,8 @@ def loop_data(
     v[kl.V_WHEELBASE], v[kl.V_SPEED], v[kl.V_DT] = vehicle.wheelbase, vehicle.speed, dt
     v[kl.V_MAX_STEER] = v[kl.V_MAX_RATE] = math.inf
     v[kl.V_MIN_SPEED] = 0.5
+    if vehicle.parameters is not None and vehicle.dynamic:
+        v[kl.V_DYN :] = vehicle.parameters.vector()
     if actuator is not None:
         v[kl.V_ACTUATOR] = 1.0
         if actuator.max_steer is not None:

@@ -13,9 +13,11 @@ from utpp.errors import ParameterError
 from utpp.kernels import vehicle as kv
 from utpp.kernels.codes import VehicleModel
 from utpp.vehicles import REGULATED_MIN_SPEED
+from utpp.vehicles.parameters import VehicleParameters
 
 __all__ = [
     "REGULATED_MIN_SPEED",
+    "DYNAMIC_MODELS",
     "Actuator",
     "Vehicle",
     "exact_arc_update",
@@ -98,27 +100,37 @@ def exact_arc_update(
     return _step(VehicleModel.EXACT, poses, steer, speed, wheelbase, dt)
 
 
-_MODELS = {"paper": VehicleModel.PAPER, "exact": VehicleModel.EXACT}
+_MODELS = {m.name.lower(): m for m in VehicleModel}
+DYNAMIC_MODELS = ("ks", "st", "std")
+"""The CommonRoad models: they keep velocity states between periods
+(:mod:`utpp.kernels.dynamics`), so only the closed loop runs them."""
 
 
 @dataclass(frozen=True)
 class Vehicle:
-    """A kinematic bicycle at constant speed.
+    """A vehicle at a commanded speed: a kinematic bicycle or one of CommonRoad's models.
 
     Parameters
     ----------
     wheelbase : float
-        ``L_V`` [m], > 0.
+        ``L_V`` [m], > 0; for ``ks``, ``st`` and ``std`` it must be the parameters' ``a + b``
+        (to 1e-9 m).
     speed : float
-        ``v_V`` [m/s], > 0.
-    model : {"paper", "exact"}
+        ``v_V`` [m/s], > 0: the commanded speed (the start speed of the CommonRoad models).
+    model : {"paper", "exact", "ks", "st", "std"}
         ``"paper"``: eq. 30-33 (:func:`paper_update`); ``"exact"``: the exact arc
-        (:func:`exact_arc_update`).
+        (:func:`exact_arc_update`); ``"ks"``, ``"st"``, ``"std"``: CommonRoad's kinematic
+        single track, single track and single-track drift models
+        (:mod:`utpp.kernels.dynamics`), whose rear-axle pose the rows report.
+    parameters : VehicleParameters or None
+        The CommonRoad parameter set of ``ks``, ``st`` and ``std`` (default ``bmw_320i``);
+        not read by ``paper`` and ``exact``.
     """
 
     wheelbase: float = 1.0
     speed: float = 1.0
-    model: Literal["paper", "exact"] = "paper"
+    model: Literal["paper", "exact", "ks", "st", "std"] = "paper"
+    parameters: VehicleParameters | None = None
 
     def __post_init__(self) -> None:
         for name in ("wheelbase", "speed"):
@@ -129,6 +141,20 @@ class Vehicle:
             raise ParameterError(
                 f"Vehicle.model must be one of {sorted(_MODELS)}, got {self.model!r}"
             )
+        if self.model in DYNAMIC_MODELS:
+            if self.parameters is None:
+                object.__setattr__(self, "parameters", VehicleParameters())
+            assert self.parameters is not None
+            if abs(self.parameters.wheelbase - self.wheelbase) > 1e-9:
+                raise ParameterError(
+                    f"Vehicle.wheelbase = {self.wheelbase!r}: the {self.model!r} model's is a + b "
+                    f"= {self.parameters.wheelbase!r} m of its parameters"
+                )
+
+    @property
+    def dynamic(self) -> bool:
+        """Whether the model keeps velocity states (``ks``, ``st``, ``std``)."""
+        return self.model in DYNAMIC_MODELS
 
     def step(
         self, poses: ArrayLike, steer: ArrayLike, dt: float, speed: ArrayLike | None = None
@@ -139,6 +165,12 @@ class Vehicle:
         vehicle's constant :attr:`speed` for this step (a regulated speed); default the
         constant speed.
         """
+        if self.dynamic:
+            raise ParameterError(
+                f"Vehicle.step: the {self.model!r} model keeps velocity states between "
+                "periods; simulate it (utpp.sim.simulate) or integrate its state with "
+                "utpp.vehicles.dynamics.integrate"
+            )
         v = self.speed if speed is None else np.asarray(speed, dtype=np.float64)
         return _step(_MODELS[self.model], poses, steer, v, self.wheelbase, dt)
 
