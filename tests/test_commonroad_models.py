@@ -199,9 +199,11 @@ def test_redraw_moves_the_pose_and_keeps_the_velocity_states():
     state = np.zeros(kd.DYNAMIC_STATES)
     state[1] = 15.0
     state[4] = state[5] = 15.0 / e.vehicle.parameters.values["R_w"]
-    z = np.empty(3)
+    z, scratch = np.empty(3), np.empty((kd.SCRATCH_ROWS, 3))
     for k in range(60):
-        new = kd.dynamic_step(int(VehicleModel.ST), *poses[k], state, steer[k], 15.0, p, dt)
+        new = kd.dynamic_step(
+            int(VehicleModel.ST), *poses[k], state, steer[k], 15.0, p, dt, scratch
+        )
         fill_row(result.seed, 0, k, kl.NOISE, z)
         np.testing.assert_allclose(poses[k + 1], np.asarray(new) + factor @ z, atol=1e-9)
     assert state[3] != 0.0 and state[2] != 0.0  # slip and yaw rate built up

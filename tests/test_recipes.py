@@ -240,8 +240,8 @@ def test_registration_checks_what_a_class_declares(fixed_pp) -> None:
 
 # --- "Add a vehicle model" -------------------------------------------------------------------
 # A model is a code of the compiled loop, so the recipe edits source files: the test follows it
-# on a copy of the package (the enum member, the kernel and its dispatch line, the entry of
-# _MODELS) and runs the copy in a subprocess.
+# on a copy of the package (the enum member, the kernel and its dispatch line, the Literal of
+# Vehicle.model) and runs the copy in a subprocess.
 
 _MIDPOINT_KERNEL = '''
 
@@ -278,11 +278,11 @@ def _add_midpoint_model(package: Path) -> None:
     """The recipe's three edits, on a copy of the package."""
     codes = package / "kernels" / "codes.py"
     text = codes.read_text()
-    anchor = '    EXACT = 1\n    """The exact kinematic-bicycle arc'
+    anchor = '    STD = 4\n    """'
     assert anchor in text
-    end = text.index('"""', text.index(anchor) + len('    EXACT = 1\n    """')) + 3
+    end = text.index('"""', text.index(anchor) + len(anchor)) + 3
     codes.write_text(
-        text[:end] + '\n    MIDPOINT = 2\n    """The mid-period heading."""' + text[end:]
+        text[:end] + '\n    MIDPOINT = 5\n    """The mid-period heading."""' + text[end:]
     )
 
     vehicle = package / "kernels" / "vehicle.py"
@@ -299,12 +299,9 @@ def _add_midpoint_model(package: Path) -> None:
 
     kinematic = package / "vehicles" / "kinematic.py"
     text = kinematic.read_text()
-    entry = '_MODELS = {"paper": VehicleModel.PAPER, "exact": VehicleModel.EXACT}'
-    assert entry in text
-    text = text.replace(entry, entry[:-1] + ', "midpoint": VehicleModel.MIDPOINT}')
-    kinematic.write_text(
-        text.replace('Literal["paper", "exact"]', 'Literal["paper", "exact", "midpoint"]')
-    )
+    entry = 'Literal["paper", "exact", "ks", "st", "std"]'
+    assert entry in text  # _MODELS reads the enum
+    kinematic.write_text(text.replace(entry, entry[:-1] + ', "midpoint"]'))
 
 
 def test_add_a_vehicle_model_by_the_recipe(tmp_path):

@@ -38,6 +38,7 @@ __all__ = [
     "G",
     "H_LAMBDA",
     "H_MAX",
+    "SCRATCH_ROWS",
     "acceleration_constraints",
     "cg_to_rear",
     "dynamic_step",
@@ -54,6 +55,8 @@ H_MAX = 0.005
 """Largest RK4 sub-step [s]."""
 H_LAMBDA = 0.5
 """RK4 sub-step times the fastest mode's rate, ``h lambda`` [-] (stable below 2.78)."""
+SCRATCH_ROWS = 18
+"""Rows of 3 of :func:`dynamic_step`'s scratch: the state (9) and RK4's stages (5 x 9)."""
 DYNAMIC_STATES = 6
 """The states a run keeps beside its rear-axle pose: ``delta, v, psi_dot, beta, omega_f,
 omega_r`` (:func:`dynamic_step`)."""
@@ -393,10 +396,10 @@ def integrate(
     return n
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def dynamic_step(
     model: int, x: float, y: float, yaw: float, state: np.ndarray, steer: float,
-    speed: float, p: np.ndarray, dt: float,
+    speed: float, p: np.ndarray, dt: float, scratch: np.ndarray,
 ) -> tuple[float, float, float]:  # fmt: skip
     """Advance one run's rear-axle pose ``(x, y, yaw)`` [m, m, rad] and its velocity states
     ``state`` (:data:`DYNAMIC_STATES`: ``delta, v, psi_dot, beta, omega_f, omega_r``, in
@@ -406,9 +409,10 @@ def dynamic_step(
     limits the wheels and the speed reach them at its end). ``st`` and ``std`` run at the
     centre of gravity, ``b`` ahead of the rear axle (:func:`rear_to_cg`, :func:`cg_to_rear`);
     ``ks`` at the rear axle. Returns the new rear-axle pose (the yaw is not wrapped).
-    Allocates its scratch (about 0.1 us a period), so it is no ``KERNEL``."""
-    q = np.empty(9)
-    work = np.empty((5, 9))
+    ``scratch``: a C-contiguous ``(SCRATCH_ROWS, 3)`` array (the loop's work rows)."""
+    flat = scratch[:SCRATCH_ROWS].reshape(3 * SCRATCH_ROWS)
+    q = flat[:9]
+    work = flat[9:].reshape((5, 9))
     lr = 0.0 if model == _KS else p[_B]
     q[0], q[1] = rear_to_cg(x, y, yaw, lr)
     q[2], q[3], q[4] = state[0], state[1], yaw

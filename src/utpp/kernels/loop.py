@@ -3,7 +3,11 @@
 Every period of run ``k``: the controller's view of the pose (the truth, a perceived
 measurement, or a UKF's mean), the steering law (:func:`utpp.kernels.control.steer`), the
 actuator limits and regulated speed, the vehicle model, then the noise (the paper's eq. 46
-redraw with its lateral bound, or process noise on the true pose). Row ``j`` of a run holds
+redraw with its lateral bound, or process noise on the true pose). The actuators: the
+steering command through a dead time, a first-order lag and the angle and rate limits; the
+commanded (or regulated) speed through a dead time, a lag and the acceleration and braking
+limits (:func:`utpp.kernels.vehicle.lagged_steering`, ``lagged_speed``, ``delayed``; each
+off unless set). Row ``j`` of a run holds
 the pose at ``t = j dt`` and the steering computed from it; a run on an open road ends at the
 first row whose station reaches the road's end (its own end: runs are independent).
 The CommonRoad models (``ks``, ``st``, ``std``) keep their velocity states in the run's
@@ -52,8 +56,14 @@ NO_NOISE, PAPER_NOISE, MEASUREMENT_NOISE = 0, 1, 2
 V_MODEL, V_WHEELBASE, V_SPEED, V_DT, V_MAX_STEER, V_MAX_RATE = 0, 1, 2, 3, 4, 5
 V_MIN_RADIUS, V_MIN_SPEED, V_ACTUATOR, V_DYN = 6, 7, 8, 9
 # V_DYN..: the CommonRoad models' parameters (utpp.kernels.codes.VEHICLE_PARAMETERS)
-V_SIZE = V_DYN + len(VEHICLE_PARAMETERS)
-_DYNAMIC = int(VehicleModel.KS)  # models from KS on keep velocity states (plain int: pruned)
+V_STEER_TAU = V_DYN + len(VEHICLE_PARAMETERS)  # the actuators' lags [s], dead times [periods]
+V_STEER_DELAY, V_SPEED_TAU, V_SPEED_DELAY = V_STEER_TAU + 1, V_STEER_TAU + 2, V_STEER_TAU + 3
+V_MAX_ACCEL, V_MAX_BRAKE, V_SPEED_ACTUATOR = V_STEER_TAU + 4, V_STEER_TAU + 5, V_STEER_TAU + 6
+V_SIZE = V_STEER_TAU + 7
+MAX_DELAY = 100
+"""Longest dead time of an actuator [periods]: the length of its ring in the run's state."""
+# the models that keep velocity states (plain ints: a case's block compiles only its model)
+_KS, _ST, _STD = int(VehicleModel.KS), int(VehicleModel.ST), int(VehicleModel.STD)
 _R_W = V_DYN + VEHICLE_PARAMETERS.index("R_w")
 # noise vector
 N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA = range(7)
@@ -68,10 +78,14 @@ S_STATION, S_OBS_STATION, S_APPLIED, S_SPEED, S_CX, S_CY, S_CYAW, S_CS = range(8
 S_COMMAND, S_FALLBACK, S_USED, S_DYN = 8, 9, 10, 11
 # S_DYN..: the CommonRoad models' velocity states (utpp.kernels.dynamics.DYNAMIC_STATES:
 # steering angle, speed, yaw rate, slip angle, wheel speeds), which the noise leaves alone
-S_SIZE = S_DYN + dyn.DYNAMIC_STATES
+# then the rings of the steering and the speed commands of the actuators' dead times
+S_STEER_FIFO = S_DYN + dyn.DYNAMIC_STATES
+S_SPEED_FIFO = S_STEER_FIFO + MAX_DELAY
+S_SIZE = S_SPEED_FIFO + MAX_DELAY
 # rows of the scratch array ``work`` (W_ORIGIN stays zero)
 W_Z, W_NEW, W_SEEN, W_MEAS, W_ROAD, W_ORIGIN, W_UKF = range(7)
-W_SIZE = W_UKF + SCRATCH_ROWS
+W_DYN = W_UKF + SCRATCH_ROWS  # the CommonRoad models' RK4 scratch (dyn.SCRATCH_ROWS)
+W_SIZE = W_DYN + dyn.SCRATCH_ROWS
 # what the action does to the command of a resumed period
 ACT_NONE, ACT_STEER, ACT_RESIDUAL = 0, 1, 2
 
@@ -191,7 +205,7 @@ def periods_of_case(
         The run's scalar state (``S_*``), read at the start and written at the end.
     z_flat, work : ndarray
         Scratch: MC-PP's normals ``(3 max(K, 1),)`` and ``(W_SIZE, 3)`` (row W_ORIGIN zeros;
-        rows W_UKF on the UKF's).
+        rows W_UKF on the UKF's, rows W_DYN on the CommonRoad models').
 
     Returns
     -------
@@ -205,7 +219,7 @@ def periods_of_case(
     z_mc = z_flat.reshape((max(samples, 1), 3))
     z3, new, seen = work[W_Z], work[W_NEW], work[W_SEEN]
     zmeas, road_err, origin = work[W_MEAS], work[W_ROAD], work[W_ORIGIN]
-    ukf_work = work[W_UKF:]
+    ukf_work = work[W_UKF:W_DYN]
     hold = int(noise[N_HOLD])
     every = int(noise[N_MEAS_EVERY])  # the UKF's correction period (1 without a filter)
     open_end = (not tab.closed) and math.isfinite(tab.length)
@@ -253,16 +267,28 @@ def periods_of_case(
             elif mode == ACT_RESIDUAL:
                 used = command + action
         if vehicle[V_ACTUATOR] != 0.0:
-            applied = veh.actuator_steering(
-                used, applied, dt, vehicle[V_MAX_STEER], vehicle[V_MAX_RATE]
+            target = used
+            if vehicle[V_STEER_DELAY] > 0.0:
+                n_d = int(vehicle[V_STEER_DELAY])
+                target = veh.delayed(sv[S_STEER_FIFO:], n_d, k, used)
+            applied = veh.lagged_steering(
+                target, applied, dt, vehicle[V_MAX_STEER], vehicle[V_MAX_RATE], vehicle[V_STEER_TAU]
             )
         else:
             applied = used
+        previous_speed = speed
         speed = v0
         if vehicle[V_MIN_RADIUS] > 0.0:
             speed = veh.regulated_speed(
                 applied, v0, wheelbase, vehicle[V_MIN_RADIUS], vehicle[V_MIN_SPEED]
             )
+        if vehicle[V_SPEED_ACTUATOR] != 0.0:
+            if vehicle[V_SPEED_DELAY] > 0.0:
+                speed = veh.delayed(sv[S_SPEED_FIFO:], int(vehicle[V_SPEED_DELAY]), k, speed)
+            speed = veh.lagged_speed(
+                speed, previous_speed, dt, vehicle[V_SPEED_TAU], vehicle[V_MAX_ACCEL],
+                vehicle[V_MAX_BRAKE],
+            )  # fmt: skip
         if keep:
             row = out[k]
             row[R_X], row[R_Y], row[R_YAW] = pose[0], pose[1], pose[2]
@@ -280,9 +306,10 @@ def periods_of_case(
         if k == steps or (open_end and station >= end):
             rows = k + 1
             break
-        if model >= _DYNAMIC:  # towards the applied steering and speed, from its own states
+        if model == _KS or model == _ST or model == _STD:  # from their own velocity states
             nx, ny, nyaw = dyn.dynamic_step(
-                model, pose[0], pose[1], pose[2], sv[S_DYN:], applied, speed, vehicle[V_DYN:], dt
+                model, pose[0], pose[1], pose[2], sv[S_DYN:], applied, speed, vehicle[V_DYN:], dt,
+                work[W_DYN:],
             )
         else:
             nx, ny, nyaw = veh.step(model, pose[0], pose[1], pose[2], applied, speed, wheelbase, dt)
@@ -328,6 +355,8 @@ def start_state(vehicle, factors, start, s_start, pose, factor, sv):
     sv[S_OBS_STATION] = s_start
     sv[S_SPEED] = vehicle[V_SPEED]
     sv[S_DYN + 1] = vehicle[V_SPEED]
+    for i in range(MAX_DELAY):  # the speed commanded before the start: the start speed
+        sv[S_SPEED_FIFO + i] = vehicle[V_SPEED]
     if vehicle[_R_W] > 0.0:
         sv[S_DYN + 4] = sv[S_DYN + 5] = vehicle[V_SPEED] / vehicle[_R_W]
 

@@ -22,6 +22,10 @@ from utpp.kernels.jit import KERNEL
 
 __all__ = [
     "actuator_steering",
+    "delayed",
+    "first_order_lag",
+    "lagged_speed",
+    "lagged_steering",
     "apply_chord",
     "arc_chord",
     "exact_arc_update",
@@ -220,6 +224,85 @@ def actuator_steering(
         limit = max_rate * dt
         delta = previous + _clip(delta - previous, -limit, limit)
     return delta
+
+
+@njit(**KERNEL)
+def first_order_lag(target: float, previous: float, dt: float, tau: float) -> float:
+    """A first-order lag ``tau y' = u - y`` over one period ``dt`` [s] with its input ``u =
+    target`` held: ``y_k = u + (y_{k-1} - u) exp(-dt / tau)``, exact for the held input, so
+    that a unit step gives ``1 - exp(-t / tau)`` at the periods' ends. ``tau = 0``: ``u``
+    itself (no lag, no arithmetic).
+
+    Parameters
+    ----------
+    target, previous : float
+        ``u`` and ``y_{k-1}`` (any unit: rad, m/s).
+    dt, tau : float
+        Period and time constant [s], ``tau >= 0``.
+
+    Returns
+    -------
+    float
+        ``y_k``.
+
+    References
+    ----------
+    The delay-and-lag actuator of Autoware's ``simple_planning_simulator``
+    (``SimModelDelaySteerAccGeared``: ``d delta / dt = (delta_cmd(t - T_d) - delta) / tau``).
+    """
+    if tau == 0.0:
+        return target
+    return target + (previous - target) * math.exp(-dt / tau)
+
+
+@njit(**KERNEL)
+def lagged_steering(
+    command: float, previous: float, dt: float, max_steer: float, max_rate: float, tau: float
+) -> float:
+    """:func:`actuator_steering` with a first-order lag of time constant ``tau`` [s] between
+    its angle limit and its rate limit: ``clip(u, -max_steer, max_steer)``, then
+    :func:`first_order_lag`, then the rate limit (the result stays within the angle limit,
+    between two values within it). ``tau = 0`` is :func:`actuator_steering` itself."""
+    if tau == 0.0:
+        return actuator_steering(command, previous, dt, max_steer, max_rate)
+    delta = command
+    if max_steer != math.inf:
+        delta = _clip(delta, -max_steer, max_steer)
+    delta = first_order_lag(delta, previous, dt, tau)
+    if max_rate != math.inf:
+        limit = max_rate * dt
+        delta = previous + _clip(delta - previous, -limit, limit)
+    return delta
+
+
+@njit(**KERNEL)
+def lagged_speed(
+    target: float, previous: float, dt: float, tau: float, max_accel: float, max_brake: float
+) -> float:
+    """The speed [m/s] of one period from the (delayed) commanded speed ``target`` and the
+    previous period's ``previous``: :func:`first_order_lag` of time constant ``tau`` [s],
+    then the change limited to ``[-max_brake dt, max_accel dt]`` (``inf``: no limit)
+    [m/s^2]."""
+    v = first_order_lag(target, previous, dt, tau)
+    low = -max_brake * dt if max_brake != math.inf else -math.inf
+    high = max_accel * dt if max_accel != math.inf else math.inf
+    change = v - previous
+    if change < low:
+        return previous + low
+    if change > high:
+        return previous + high
+    return v
+
+
+@njit(**KERNEL)
+def delayed(fifo: np.ndarray, n: int, k: int, value: float) -> float:
+    """A dead time of ``n`` periods: the value given ``n`` periods before period ``k`` (the
+    FIFO's start content before that), with ``value`` stored in its place. ``fifo``: the
+    run's ring of at least ``n`` entries, slot ``k mod n``."""
+    i = k % n
+    out = fifo[i]
+    fifo[i] = value
+    return out
 
 
 @njit(**KERNEL)

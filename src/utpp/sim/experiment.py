@@ -30,7 +30,7 @@ from utpp.sim.config import ExperimentConfig
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance
-from utpp.vehicles.kinematic import DYNAMIC_MODELS, Actuator, Vehicle
+from utpp.vehicles.kinematic import DYNAMIC_MODELS, MAX_DELAY, Actuator, Vehicle
 from utpp.vehicles.parameters import VehicleParameters
 
 if TYPE_CHECKING:  # the controller is built through the registry, by its type
@@ -179,6 +179,24 @@ def _parameters(v: Mapping[str, Any]) -> VehicleParameters | None:
     return VehicleParameters(v["parameters"], v.get("overrides", {}))
 
 
+_ACTUATOR_KEYS = ("steer_time_constant", "steer_delay", "speed_time_constant", "speed_delay")
+_ACTUATOR_KEYS += ("max_acceleration", "max_braking")
+
+
+def _delays(actuator: Actuator, dt: float) -> tuple[str | None, str | None]:
+    """Why each dead time of ``actuator`` is no whole number of periods ``dt`` (None if it
+    is)."""
+    out: list[str | None] = []
+    for name in ("steer_delay", "speed_delay"):
+        periods = getattr(actuator, name) / dt
+        ok = abs(periods - round(periods)) <= 1e-6 and round(periods) <= MAX_DELAY
+        out.append(
+            None if ok else f"must be a whole number of periods ([simulation] dt = {dt!r} s), "
+            f"at most {MAX_DELAY}"
+        )
+    return out[0], out[1]
+
+
 def build_experiment(config: ExperimentConfig) -> Experiment:
     """Turn a validated config into roads, controllers, vehicle and noise objects."""
     v, c, s = config.vehicle, config.controller, config.simulation
@@ -240,7 +258,8 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
         noise = PaperNoise(covariance, n["lateral_limit"])
     actuator = None
     rate = v.get("max_steer_rate_deg")
-    if rate is not None or v["regulated_min_radius"] > 0:
+    shaped = {k: v[k] for k in _ACTUATOR_KEYS if v.get(k)}
+    if rate is not None or v["regulated_min_radius"] > 0 or shaped:
         if v["regulated_min_radius"] > 0 and v["regulated_min_speed"] > v["speed"]:
             raise ConfigError(
                 f"[vehicle] regulated_min_speed = {v['regulated_min_speed']!r}: must be <= "
@@ -251,7 +270,13 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
             max_steer_rate=None if rate is None else math.radians(rate),
             regulated_min_radius=v["regulated_min_radius"],
             regulated_min_speed=v["regulated_min_speed"],
+            **shaped,
         )
+        for key, periods in zip(
+            ("steer_delay", "speed_delay"), _delays(actuator, s["dt"]), strict=True
+        ):
+            if periods is not None:
+                raise ConfigError(f"[vehicle] {key} = {v[key]!r}: {periods}")
     return Experiment(
         road=road,
         controller=controller,

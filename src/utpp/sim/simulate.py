@@ -111,7 +111,8 @@ class SimulationResult:
     command : ndarray, shape (kept_runs, steps + 1), or None
         The controller's command [rad] where an actuator changed it into :attr:`steer`.
     speed : ndarray, shape (kept_runs, steps + 1), or None
-        The regulated speed [m/s] applied after each row; None at constant speed.
+        The speed [m/s] applied after each row (regulated, or through the speed actuator);
+        None at constant speed.
     observed : ndarray, shape (kept_runs, steps + 1, 3), or None
         The pose the controller was given (measurement model: the perceived measurement, or
         the filter's mean with an estimator); None when it saw the true pose.
@@ -260,7 +261,7 @@ def loop_data(
     v[kl.V_MAX_STEER] = v[kl.V_MAX_RATE] = math.inf
     v[kl.V_MIN_SPEED] = 0.5
     if vehicle.parameters is not None and vehicle.dynamic:
-        v[kl.V_DYN :] = vehicle.parameters.vector()
+        v[kl.V_DYN : kl.V_STEER_TAU] = vehicle.parameters.vector()
     if actuator is not None:
         v[kl.V_ACTUATOR] = 1.0
         if actuator.max_steer is not None:
@@ -269,6 +270,15 @@ def loop_data(
             v[kl.V_MAX_RATE] = actuator.max_steer_rate
         v[kl.V_MIN_RADIUS] = actuator.regulated_min_radius
         v[kl.V_MIN_SPEED] = actuator.regulated_min_speed
+        steer_delay, speed_delay = actuator.delay_periods(dt)
+        v[kl.V_STEER_TAU], v[kl.V_STEER_DELAY] = actuator.steer_time_constant, steer_delay
+        v[kl.V_SPEED_TAU], v[kl.V_SPEED_DELAY] = actuator.speed_time_constant, speed_delay
+        v[kl.V_MAX_ACCEL] = v[kl.V_MAX_BRAKE] = math.inf
+        if actuator.max_acceleration is not None:
+            v[kl.V_MAX_ACCEL] = actuator.max_acceleration
+        if actuator.max_braking is not None:
+            v[kl.V_MAX_BRAKE] = actuator.max_braking
+        v[kl.V_SPEED_ACTUATOR] = 1.0 if actuator.shapes_speed else 0.0
     n = np.zeros(kl.N_SIZE)
     n[kl.N_HOLD] = 1.0
     n[kl.N_MEAS_EVERY] = 1.0
@@ -523,7 +533,7 @@ def _result(
     r = rows[:, :longest]
     valid = np.arange(longest)[None, :] < kept_rows[:, None]
     measured = isinstance(noise, MeasurementNoise)
-    regulated = actuator is not None and actuator.regulates_speed
+    regulated = actuator is not None and (actuator.regulates_speed or actuator.shapes_speed)
     return SimulationResult(
         poses=np.ascontiguousarray(r[..., kl.R_X : kl.R_YAW + 1]),
         steer=np.ascontiguousarray(r[..., kl.R_STEER]),

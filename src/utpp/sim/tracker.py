@@ -45,20 +45,26 @@ from utpp.roads.table import build_table
 from utpp.sim.config import apply_overrides, load_config
 from utpp.sim.experiment import build_experiment
 from utpp.uncertainty.unscented import sqrt_covariance
-from utpp.vehicles.kinematic import Actuator
+from utpp.vehicles.kinematic import MAX_DELAY, Actuator
 
 __all__ = ["Tracker"]
 
 
 @njit(cache=True)
-def _tracker_step(tab, ctrl, x, y, yaw, hint, speed, factor, has_factor, z, limits, state):
-    """Project from ``hint``, steer, apply the actuator limits ``(active, max_steer,
-    max_rate, dt)``; writes ``state = (station, applied, command, fallback)``."""
+def _tracker_step(tab, ctrl, x, y, yaw, hint, speed, factor, has_factor, z, limits, state, k):
+    """Project from ``hint``, steer, apply the actuator ``(active, max_steer, max_rate, dt,
+    time constant, dead time [periods])`` at call ``k``; writes ``state = (station,
+    applied, command, fallback, ring of the dead time...)``."""
     s0 = project(tab, x, y, hint)
     command, fb = kc.steer(tab, ctrl, x, y, yaw, s0, speed, factor, has_factor, z)
     applied = command
     if limits[0] != 0.0:
-        applied = kv.actuator_steering(command, state[1], limits[3], limits[1], limits[2])
+        target = command
+        if limits[5] > 0.0:
+            target = kv.delayed(state[4:], int(limits[5]), k, command)
+        applied = kv.lagged_steering(
+            target, state[1], limits[3], limits[1], limits[2], limits[4]
+        )
     state[0], state[1], state[2], state[3] = s0, applied, command, 1.0 if fb else 0.0
     return applied
 
@@ -78,7 +84,8 @@ class Tracker:
     dt : float
         Control period [s] (the steering-rate limit allows ``max_steer_rate * dt`` per call).
     actuator : Actuator, optional
-        Steering-angle and steering-rate limits applied after the controller.
+        Applied after the controller: the steering's dead time and lag, then its angle and
+        rate limits (the speed settings of the Actuator are the vehicle's, not read here).
     seed : int
         Seed of MC-PP's samples (call ``k`` draws ``(seed, 0, k, 1, ...)`` as run 0 of
         :func:`utpp.sim.simulate`).
@@ -125,18 +132,20 @@ class Tracker:
         samples = max(int(self._ctrl[kc.C_SAMPLES]), 1)
         self._z_flat = np.zeros(3 * samples)
         self._z = self._z_flat.reshape(samples, 3)
-        limits = np.zeros(4)
+        limits = np.zeros(6)
         if actuator is not None:
             limits[0] = 1.0
             limits[1] = math.inf if actuator.max_steer is None else actuator.max_steer
             limits[2] = math.inf if actuator.max_steer_rate is None else actuator.max_steer_rate
+            limits[4] = actuator.steer_time_constant
+            limits[5] = actuator.delay_periods(self.dt)[0]
         limits[3] = self.dt
         self._limits = limits
         if self._ctrl[kc.C_TYPE] != kc.ControlLaw.STANLEY:
             pursuit: Any = getattr(controller, "pursuit", controller)
             pursuit.lookahead_distance(self.speed)
         self._start = None if start_pose is None else _pose(start_pose, "start_pose")
-        self._state = np.zeros(4)
+        self._state = np.zeros(4 + MAX_DELAY)
         table = self._table
         self._end = math.inf if table.closed else float(table.length) - 1e-9
         self.reset()
@@ -191,9 +200,10 @@ class Tracker:
         return float(self._state[2])
 
     def reset(self) -> None:
-        """Forget the station, the previous steering (0: wheels straight) and the step
-        count, as at the start of a run."""
-        self._state[:] = (np.nan, 0.0, 0.0, 0.0)
+        """Forget the station, the previous steering (0: wheels straight), the commands in
+        the dead time (0) and the step count, as at the start of a run."""
+        self._state[:] = 0.0
+        self._state[0] = np.nan
         self._calls = 0
 
     def steer(
@@ -236,10 +246,11 @@ class Tracker:
                 raise ParameterError(f"covariance: {problem}")
         if self._ctrl[kc.C_SAMPLES] > 0:
             fill_row(self.seed, 0, self._calls, CONTROLLER, self._z_flat)
+        k = self._calls
         self._calls += 1
         return _tracker_step(
             self._table, self._ctrl, x, y, yaw, self._state[0], float(v), factor, has,
-            self._z, self._limits, self._state,
+            self._z, self._limits, self._state, k,
         )  # fmt: skip
 
 

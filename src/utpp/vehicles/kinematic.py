@@ -101,6 +101,8 @@ def exact_arc_update(
 
 
 _MODELS = {m.name.lower(): m for m in VehicleModel}
+MAX_DELAY = 100
+"""Longest actuator dead time [periods] (``utpp.kernels.loop.MAX_DELAY``)."""
 DYNAMIC_MODELS = ("ks", "st", "std")
 """The CommonRoad models: they keep velocity states between periods
 (:mod:`utpp.kernels.dynamics`), so only the closed loop runs them."""
@@ -195,6 +197,17 @@ class Actuator:
        :attr:`regulated_min_radius`, ``v_min`` = :attr:`regulated_min_speed`; off when
        ``R_min = 0``).
 
+    With a dead time or a lag (the delay-and-lag actuator of Autoware's
+    ``simple_planning_simulator``): the command of period ``k`` reaches the steering at period
+    ``k + n`` (``n = steer_delay / dt``; 0 before), is clipped to the angle limit, then
+    lags, ``delta_k = u + (delta_{k-1} - u) exp(-dt / tau)`` (``tau`` =
+    :attr:`steer_time_constant`, exact for a held input: a step gives ``1 - exp(-t / tau)``
+    at the end of each period after the dead time), then the rate limit applies. The speed
+    (the vehicle's, or the regulated one) goes the same way through :attr:`speed_delay` and
+    :attr:`speed_time_constant`, its change per period then within ``[-max_braking dt,
+    max_acceleration dt]``. The closed loop (:func:`utpp.sim.simulate`, the Gymnasium
+    environment) runs all of it; :meth:`steering` and :meth:`speed` are the delay-free limits.
+
     Parameters
     ----------
     max_steer : float or None
@@ -205,6 +218,13 @@ class Actuator:
         ``R_min`` [m], >= 0; 0 disables the speed regulation.
     regulated_min_speed : float
         ``v_min`` [m/s], > 0.
+    steer_time_constant, speed_time_constant : float
+        ``tau`` [s], >= 0; 0: no lag.
+    steer_delay, speed_delay : float
+        Dead times [s], >= 0, whole periods of at most :data:`MAX_DELAY` ``dt``
+        (:meth:`delay_periods`).
+    max_acceleration, max_braking : float or None
+        [m/s^2], > 0; None: no limit.
 
     References
     ----------
@@ -216,8 +236,22 @@ class Actuator:
     max_steer_rate: float | None = None
     regulated_min_radius: float = 0.0
     regulated_min_speed: float = REGULATED_MIN_SPEED
+    steer_time_constant: float = 0.0
+    steer_delay: float = 0.0
+    speed_time_constant: float = 0.0
+    speed_delay: float = 0.0
+    max_acceleration: float | None = None
+    max_braking: float | None = None
 
     def __post_init__(self) -> None:
+        for name in ("steer_time_constant", "steer_delay", "speed_time_constant", "speed_delay"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterError(f"Actuator.{name} must be a finite number >= 0, got {value!r}")
+        for name in ("max_acceleration", "max_braking"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"Actuator.{name} must be a finite number > 0, got {value!r}")
         if self.max_steer is not None and not (0.0 < self.max_steer < math.pi / 2):
             raise ParameterError(f"Actuator.max_steer must be in (0, pi/2), got {self.max_steer!r}")
         if self.max_steer_rate is not None and not (
@@ -236,6 +270,31 @@ class Actuator:
                 "Actuator.regulated_min_speed must be a finite number > 0, "
                 f"got {self.regulated_min_speed!r}"
             )
+
+    def delay_periods(self, dt: float) -> tuple[int, int]:
+        """The steering and speed dead times in periods of ``dt`` [s]; each must be a whole
+        number of periods (to 1e-6) and at most :data:`MAX_DELAY`."""
+        out = []
+        for name in ("steer_delay", "speed_delay"):
+            value = getattr(self, name)
+            n = round(value / dt)
+            if abs(value / dt - n) > 1e-6 or n > MAX_DELAY:
+                raise ParameterError(
+                    f"Actuator.{name} = {value!r}: must be a whole number of periods dt = "
+                    f"{dt!r} s, at most {MAX_DELAY}"
+                )
+            out.append(int(n))
+        return out[0], out[1]
+
+    @property
+    def shapes_speed(self) -> bool:
+        """Whether the speed has a dead time, a lag or an acceleration limit."""
+        return (
+            self.speed_delay > 0.0
+            or self.speed_time_constant > 0.0
+            or self.max_acceleration is not None
+            or self.max_braking is not None
+        )
 
     @property
     def regulates_speed(self) -> bool:
