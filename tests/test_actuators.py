@@ -54,7 +54,7 @@ def saturated(model="exact", **vehicle):
         {
             "road": {"type": "line", "slope": 0.0, "intercept": 0.0},
             "vehicle": {"model": model, "speed": 5.0, **vehicle},
-            "controller": {"type": "pp", "gain": 1.0, "min_lookahead": 3.0},
+            "controller": {"type": "pp", "lookahead_gain": 1.0, "min_lookahead": 3.0},
             "noise": {"enabled": False},
             "simulation": {"dt": DT, "steps": 30, "start_x": 0.0, "start_y": 3.0,
                            "start_yaw_deg": 60.0},
@@ -102,7 +102,7 @@ def test_st_follows_the_lagged_speed():
             "road": {"type": "line", "slope": 0.0, "intercept": 0.0},
             "vehicle": {"model": "st", "speed": 5.0, "speed_time_constant": 0.4,
                         "max_acceleration": 1.5},
-            "controller": {"type": "pp", "gain": 1.0, "min_lookahead": 3.0},
+            "controller": {"type": "pp", "lookahead_gain": 1.0, "min_lookahead": 3.0},
             "noise": {"enabled": False},
             "simulation": {"dt": DT, "steps": 40, "start_x": 0.0, "start_y": 0.0,
                            "start_yaw_deg": 0.0},

@@ -129,7 +129,7 @@ def circle_config(model, speed, start_y, radius, steps, **vehicle):
         {
             "road": {"type": "circle", "center_x": 0.0, "center_y": radius, "radius": radius},
             "vehicle": {"model": model, "speed": speed, **vehicle},
-            "controller": {"type": "pp", "gain": 1.0, "min_lookahead": 3.0},
+            "controller": {"type": "pp", "lookahead_gain": 1.0, "min_lookahead": 3.0},
             "noise": {"enabled": False},
             "simulation": {"dt": 0.1, "steps": steps, "start_x": 0.0, "start_y": start_y,
                            "start_yaw_deg": 0.0},
