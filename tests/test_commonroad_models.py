@@ -67,18 +67,23 @@ def start_state(model, v, p):
 
 
 @pytest.mark.parametrize(
-    ("model", "name", "seed"),
-    [("ks", "bmw_320i", 0), ("st", "bmw_320i", 1), ("st", "ford_escort", 2),
-     ("std", "bmw_320i", 3), ("std", "vw_vanagon", 4)],
+    ("model", "name", "seed", "speed"),
+    [("ks", "bmw_320i", 0, 12.0), ("st", "bmw_320i", 1, 12.0), ("st", "ford_escort", 2, 12.0),
+     ("st", "bmw_320i", 6, 1.0), ("std", "bmw_320i", 3, 12.0), ("std", "vw_vanagon", 4, 12.0),
+     ("std", "ford_escort", 7, 25.0)],
 )  # fmt: skip
-def test_models_follow_the_package_through_solve_ivp(model, name, seed):
+def test_models_follow_the_package_through_solve_ivp(model, name, seed, speed):
+    """Random steering velocities (uniform in +-0.5 rad/s, so the package's 0.4 rad/s limit
+    clips some) and accelerations (+-2 m/s^2, scaled down below 5 m/s so that the speed
+    stays positive); std at 25 m/s drifts (slip angles to 0.17 rad)."""
     rng = np.random.default_rng(seed)
     dt, periods = 0.1, 100  # 10 s
-    # steering velocities within the package's rate limit most of the time (a few clipped),
-    # accelerations that keep the speed between about 5 and 20 m/s
-    inputs = np.column_stack([rng.uniform(-0.5, 0.5, periods), rng.uniform(-2.0, 2.0, periods)])
+    scale = min(1.0, speed / 12.0)
+    inputs = np.column_stack(
+        [rng.uniform(-0.5, 0.5, periods), scale * rng.uniform(-2.0, 2.0, periods)]
+    )
     p = PACKAGE[name]()
-    q0 = start_state(model, 12.0, p)
+    q0 = start_state(model, speed, p)
     ref = reference(model, q0, inputs, p, dt)
     ours = VehicleParameters(name)
     q = np.array(q0)
@@ -88,7 +93,7 @@ def test_models_follow_the_package_through_solve_ivp(model, name, seed):
         worst = max(worst, float(np.hypot(*(q[:2] - ref[k + 1, :2]))))
         np.testing.assert_allclose(q[2:], ref[k + 1, 2:], rtol=0, atol=100 * BAR[model])
     assert worst <= BAR[model], (model, worst)
-    assert ref[-1, 3] > 3.0  # the random speeds stayed in the tested range
+    assert ref[:, 3].min() > 0.5 * speed  # the random speeds stayed in the tested range
 
 
 def test_parameters_are_the_package_values():
