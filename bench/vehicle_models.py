@@ -62,7 +62,7 @@ def main() -> None:
     print("|---:|---|---:|---:|")
     for speed in SPEEDS:
         cases = {m: kwargs(m, speed, args.runs, args.steps) for m in MODELS}
-        for m, kw in cases.items():  # compile (or load the cache) outside the timing
+        for kw in cases.values():  # compile (or load the cache) outside the timing
             simulate(**{**kw, "runs": 2, "steps": 5}, trajectories=False)
         best = dict.fromkeys(MODELS, float("inf"))
         for _ in range(args.repeat):

@@ -138,11 +138,11 @@ def test_gym_environment_reproduces_simulate_with_actuators():
     )  # fmt: skip
     ref = simulate(**build_experiment(config).simulate_kwargs())
     env = PathTrackingEnv(config, action="residual", lane_half_width=100.0)
-    obs, info = env.reset(seed=0)
+    _, info = env.reset(seed=0)
     poses = [info["pose"]]
     done = False
     while not done:
-        obs, _, terminated, truncated, info = env.step(np.array([0.0]))
+        _, _, terminated, truncated, info = env.step(np.array([0.0]))
         poses.append(info["pose"])
         done = terminated or truncated
     assert isinstance(env, gymnasium.Env)

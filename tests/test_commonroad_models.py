@@ -150,7 +150,7 @@ def run(config):
 def test_closed_loop_st_replays_with_the_package_at_the_rear_axle():
     """The loop's rear-axle rows from the package's st model driven by the rows' steering
     and speed (the steering velocity ``(delta_k - delta) / dt`` of the kernels)."""
-    result, e = run(circle_config("st", 10.0, 0.3, 30.0, 100, parameters="ford_escort"))
+    result, _ = run(circle_config("st", 10.0, 0.3, 30.0, 100, parameters="ford_escort"))
     p = parameters_vehicle1()
     poses, steer, dt = result.poses[0], result.steer[0], result.dt
     x, y, yaw = poses[0]

@@ -37,10 +37,10 @@ __all__ = [
     "C_TYPE",
     "C_UT_SCALE",
     "C_WHEELBASE",
+    "VEHICLE_PARAMETERS",
     "ControlLaw",
     "LookaheadPoint",
     "RoadKind",
-    "VEHICLE_PARAMETERS",
     "VehicleModel",
 ]
 

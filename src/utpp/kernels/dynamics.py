@@ -35,10 +35,10 @@ from utpp.kernels.jit import KERNEL
 
 __all__ = [
     "DYNAMIC_STATES",
-    "G",
     "H_LAMBDA",
     "H_MAX",
     "SCRATCH_ROWS",
+    "G",
     "acceleration_constraints",
     "cg_to_rear",
     "dynamic_step",
@@ -100,10 +100,7 @@ def acceleration_constraints(v: float, acc: float, p: np.ndarray) -> float:
     """The acceleration [m/s^2] allowed at speed ``v`` [m/s]: 0 at a speed limit when
     pushing beyond it, else ``acc`` within ``-a_max`` and ``a_max`` (``a_max v_switch / v``
     above ``v_switch``, the engine's power limit) (CommonRoad ``acceleration_constraints``)."""
-    if v > p[_VSW]:
-        pos = p[_AMAX] * p[_VSW] / v
-    else:
-        pos = p[_AMAX]
+    pos = p[_AMAX] * p[_VSW] / v if v > p[_VSW] else p[_AMAX]
     if (v <= p[_VMIN] and acc <= 0.0) or (v >= p[_VMAX] and acc >= 0.0):
         return 0.0
     if acc <= -p[_AMAX]:
@@ -194,7 +191,9 @@ def _lateral_comb(
     d = f0 / math.cos(c * math.atan(b * sh - e * (b * sh - math.atan(b * sh))))
     dv = mu_y * fz * p[_RVY1] * math.cos(math.atan(p[_RVY4] * alpha))
     sv = dv * math.sin(p[_RVY5] * math.atan(p[_RVY6] * kappa))
-    return d * math.cos(c * math.atan(b * kappa_s - e * (b * kappa_s - math.atan(b * kappa_s)))) + sv
+    return (
+        d * math.cos(c * math.atan(b * kappa_s - e * (b * kappa_s - math.atan(b * kappa_s)))) + sv
+    )
 
 
 @njit(**KERNEL)
@@ -272,11 +271,15 @@ def _std(q: np.ndarray, u0: float, u1: float, p: np.ndarray, out: np.ndarray) ->
     scale = p[_MU] / p[_PDY1]
     delta, v, r, beta = q[2], q[3], q[5], q[6]
     fast = v > _V_LOW
-    alpha_f = math.atan((v * math.sin(beta) + r * lf) / (v * math.cos(beta))) - delta if fast else 0.0
+    alpha_f = (
+        math.atan((v * math.sin(beta) + r * lf) / (v * math.cos(beta))) - delta if fast else 0.0
+    )
     alpha_r = math.atan((v * math.sin(beta) - r * lr) / (v * math.cos(beta))) if fast else 0.0
     fzf = m * (-u1 * p[_HS] + G * lr) / lwb
     fzr = m * (u1 * p[_HS] + G * lf) / lwb
-    uwf = max(0.0, v * math.cos(beta) * math.cos(delta) + (v * math.sin(beta) + lf * r) * math.sin(delta))
+    uwf = max(
+        0.0, v * math.cos(beta) * math.cos(delta) + (v * math.sin(beta) + lf * r) * math.sin(delta)
+    )
     uwr = max(0.0, v * math.cos(beta))
     sf = 1.0 - p[_RW] * q[7] / max(uwf, _V_LOW)
     sr = 1.0 - p[_RW] * q[8] / max(uwr, _V_LOW)
@@ -330,9 +333,7 @@ def _std(q: np.ndarray, u0: float, u1: float, p: np.ndarray, out: np.ndarray) ->
 
 
 @njit(**KERNEL)
-def rhs(
-    model: int, q: np.ndarray, rate: float, acc: float, p: np.ndarray, out: np.ndarray
-) -> None:
+def rhs(model: int, q: np.ndarray, rate: float, acc: float, p: np.ndarray, out: np.ndarray) -> None:
     """The time derivative of CommonRoad state ``q`` under the inputs ``rate`` (steering
     velocity [rad/s]) and ``acc`` [m/s^2], bounded by :func:`steering_constraints` and
     :func:`acceleration_constraints` at ``q``, into ``out`` (5, 7 or 9 entries for ``ks``,
@@ -377,7 +378,7 @@ def integrate(
     n_states = _N_STATES[model]
     lam = fastest_mode(model, q[3], p)
     h = H_MAX if lam * H_MAX <= H_LAMBDA else H_LAMBDA / lam
-    n = max(1, int(math.ceil(dt / h - 1e-9)))
+    n = max(1, math.ceil(dt / h - 1e-9))
     h = dt / n
     k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
     for _ in range(n):

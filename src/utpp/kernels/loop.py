@@ -306,9 +306,18 @@ def periods_of_case(
         if k == steps or (open_end and station >= end):
             rows = k + 1
             break
-        if model == _KS or model == _ST or model == _STD:  # from their own velocity states
+        # from their own velocity states; == on plain ints, which numba prunes (not `in`)
+        if model == _KS or model == _ST or model == _STD:  # noqa: SIM109
             nx, ny, nyaw = dyn.dynamic_step(
-                model, pose[0], pose[1], pose[2], sv[S_DYN:], applied, speed, vehicle[V_DYN:], dt,
+                model,
+                pose[0],
+                pose[1],
+                pose[2],
+                sv[S_DYN:],
+                applied,
+                speed,
+                vehicle[V_DYN:],
+                dt,
                 work[W_DYN:],
             )
         else:

@@ -22,13 +22,13 @@ from utpp.kernels.jit import KERNEL
 
 __all__ = [
     "actuator_steering",
+    "apply_chord",
+    "arc_chord",
     "delayed",
+    "exact_arc_update",
     "first_order_lag",
     "lagged_speed",
     "lagged_steering",
-    "apply_chord",
-    "arc_chord",
-    "exact_arc_update",
     "paper_update",
     "regulated_speed",
     "sinc",

@@ -319,7 +319,9 @@ def _vehicle(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> d
     ``steering_max``; ``paper`` and ``exact`` do not read them."""
     overrides = raw.get("overrides", {})
     if not isinstance(overrides, Mapping):
-        raise ConfigError(f"[vehicle] overrides = {overrides!r}: must be a table [vehicle.overrides]")
+        raise ConfigError(
+            f"[vehicle] overrides = {overrides!r}: must be a table [vehicle.overrides]"
+        )
     table = _section(name, {k: v for k, v in raw.items() if k != "overrides"}, spec)
     for key, value in overrides.items():
         problem = parameter_problem(key, value)

@@ -179,7 +179,12 @@ def _parameters(v: Mapping[str, Any]) -> VehicleParameters | None:
     return VehicleParameters(v["parameters"], v.get("overrides", {}))
 
 
-_ACTUATOR_KEYS = ("steer_time_constant", "steer_delay", "speed_time_constant", "speed_delay")
+_ACTUATOR_KEYS: tuple[str, ...] = (
+    "steer_time_constant",
+    "steer_delay",
+    "speed_time_constant",
+    "speed_delay",
+)
 _ACTUATOR_KEYS += ("max_acceleration", "max_braking")
 
 
@@ -191,7 +196,9 @@ def _delays(actuator: Actuator, dt: float) -> tuple[str | None, str | None]:
         periods = getattr(actuator, name) / dt
         ok = abs(periods - round(periods)) <= 1e-6 and round(periods) <= MAX_DELAY
         out.append(
-            None if ok else f"must be a whole number of periods ([simulation] dt = {dt!r} s), "
+            None
+            if ok
+            else f"must be a whole number of periods ([simulation] dt = {dt!r} s), "
             f"at most {MAX_DELAY}"
         )
     return out[0], out[1]

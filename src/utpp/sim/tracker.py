@@ -62,9 +62,7 @@ def _tracker_step(tab, ctrl, x, y, yaw, hint, speed, factor, has_factor, z, limi
         target = command
         if limits[5] > 0.0:
             target = kv.delayed(state[4:], int(limits[5]), k, command)
-        applied = kv.lagged_steering(
-            target, state[1], limits[3], limits[1], limits[2], limits[4]
-        )
+        applied = kv.lagged_steering(target, state[1], limits[3], limits[1], limits[2], limits[4])
     state[0], state[1], state[2], state[3] = s0, applied, command, 1.0 if fb else 0.0
     return applied
 

@@ -16,8 +16,8 @@ from utpp.vehicles import REGULATED_MIN_SPEED
 from utpp.vehicles.parameters import VehicleParameters
 
 __all__ = [
-    "REGULATED_MIN_SPEED",
     "DYNAMIC_MODELS",
+    "REGULATED_MIN_SPEED",
     "Actuator",
     "Vehicle",
     "exact_arc_update",

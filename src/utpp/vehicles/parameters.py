@@ -32,7 +32,16 @@ DATA_FILE = Path(__file__).resolve().parent.parent / "data" / "vehicles" / "comm
 PARAMETER_SETS = ("ford_escort", "bmw_320i", "vw_vanagon")
 """``[vehicle] parameters``: CommonRoad's vehicles 1, 2 and 3."""
 
-_POSITIVE = ("a", "b", "m", "I_z", "R_w", "I_y_w", "steering_max", "steering_v_max")
+_POSITIVE: tuple[str, ...] = (
+    "a",
+    "b",
+    "m",
+    "I_z",
+    "R_w",
+    "I_y_w",
+    "steering_max",
+    "steering_v_max",
+)
 _POSITIVE += ("a_max", "v_switch", "v_max", "mu", "h_s")
 _NEGATIVE = ("steering_min", "steering_v_min")
 _UNIT = ("T_sb", "T_se")
