@@ -172,11 +172,12 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         ),
         regulated_min_radius=_Field(float, 0.0, _non_negative),
         regulated_min_speed=_Field(float, REGULATED_MIN_SPEED, _positive),
-        # the actuators (utpp.vehicles.kinematic.Actuator): dead times and lags [s], limits
-        steer_time_constant=_Field(float, 0.0, _within(0.0, 100.0, "s", "a lag of 100 s at most")),
-        steer_delay=_Field(float, 0.0, _within(0.0, 100.0, "s", "whole periods, at most 100")),
-        speed_time_constant=_Field(float, 0.0, _within(0.0, 100.0, "s", "a lag of 100 s at most")),
-        speed_delay=_Field(float, 0.0, _within(0.0, 100.0, "s", "whole periods, at most 100")),
+        # the actuators (utpp.vehicles.kinematic.Actuator): dead times and lags [s], limits;
+        # absent (so not in a resolved config) unless given: none
+        steer_time_constant=_Field(float, None, _within(0.0, 100.0, "s", "a lag of 100 s at most")),
+        steer_delay=_Field(float, None, _within(0.0, 100.0, "s", "whole periods, at most 100")),
+        speed_time_constant=_Field(float, None, _within(0.0, 100.0, "s", "a lag of 100 s at most")),
+        speed_delay=_Field(float, None, _within(0.0, 100.0, "s", "whole periods, at most 100")),
         max_acceleration=_Field(float, None, _positive),
         max_braking=_Field(float, None, _positive),
         # ks, st, std: CommonRoad's vehicle (utpp.vehicles.parameters), with [vehicle.overrides]
