@@ -1,4 +1,6 @@
-"""Vehicle models: the kinematic bicycle at the rear axle and its actuator limits.
+"""Vehicle models: the kinematic bicycle at the rear axle, CommonRoad's ks, st and std
+(:mod:`utpp.vehicles.dynamics`, parameters in :mod:`utpp.vehicles.parameters`) and the
+actuators.
 
 The names below load lazily (PEP 562): the vehicle models need the compiled kernels (numba).
 :data:`REGULATED_MIN_SPEED`, a default of the experiment schema, is defined here so that the
@@ -12,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from utpp.vehicles.kinematic import Actuator, Vehicle, exact_arc_update, paper_update
+    from utpp.vehicles.parameters import VehicleParameters
 
 REGULATED_MIN_SPEED = 0.5
 """Default ``v_min`` [m/s] of the curvature-regulated speed
@@ -23,12 +26,14 @@ _EXPORTS: dict[str, str] = {
     "Vehicle": "utpp.vehicles.kinematic",
     "exact_arc_update": "utpp.vehicles.kinematic",
     "paper_update": "utpp.vehicles.kinematic",
+    "VehicleParameters": "utpp.vehicles.parameters",
 }
 
 __all__ = [
     "REGULATED_MIN_SPEED",
     "Actuator",
     "Vehicle",
+    "VehicleParameters",
     "exact_arc_update",
     "paper_update",
 ]
