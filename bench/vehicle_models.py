@@ -9,9 +9,9 @@ at 20 m/s. Each figure is ``simulate(..., trajectories=False)`` of ``--runs`` ru
 interleaved in every round (the cores are shared, so only the ratios mean something);
 compilation is excluded (one small call first). Target: st within 2x of exact.
 
-The sub-steps of the models' RK4 (``utpp.kernels.dynamics``): at most 5 ms, fewer where the
+The sub-steps of the models' RK4 (``utpp.kernels.dynamics``): at most 8 ms, shorter where the
 model's fastest mode is quick; std's wheel-spin mode makes it stiff, the more so the slower
-the car (``h lambda = 0.5``: about 0.2 ms a sub-step at 5 m/s, 0.6 ms at 20 m/s), so std's
+the car (``h lambda = 0.5``: about 0.15 ms a sub-step at 5 m/s, 0.6 ms at 20 m/s), so std's
 ratio grows as the speed falls.
 
 Run: ``.venv/bin/python bench/vehicle_models.py [--runs N] [--steps N] [--repeat N]``.

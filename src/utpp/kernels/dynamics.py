@@ -51,7 +51,7 @@ __all__ = [
 
 G = 9.81
 """Gravity [m/s^2], as the vehiclemodels package."""
-H_MAX = 0.005
+H_MAX = 0.008
 """Largest RK4 sub-step [s]."""
 H_LAMBDA = 0.5
 """RK4 sub-step times the fastest mode's rate, ``h lambda`` [-] (stable below 2.78)."""
