@@ -70,6 +70,7 @@ from utpp.sim.examples import PACKAGE_PREFIX, package_path, portable_file
 from utpp.sim.inputs import file_problem, file_sha256
 from utpp.uncertainty.unscented import PoseCovariance
 from utpp.vehicles import REGULATED_MIN_SPEED
+from utpp.vehicles.parameters import PARAMETER_SETS, VehicleParameters, parameter_problem
 
 __all__ = [
     "ConfigError",
@@ -134,7 +135,8 @@ registered later (:func:`utpp.controllers.register`) is allowed too
 (:func:`utpp.controllers.controller_types`)."""
 VEHICLE_MODELS = tuple(m.name.lower() for m in VehicleModel)
 """``[vehicle] model``: the vehicle models of :class:`utpp.kernels.codes.VehicleModel`
-(``"paper"``, ``"exact"``)."""
+(``"paper"``, ``"exact"``, and CommonRoad's ``"ks"``, ``"st"``, ``"std"``)."""
+_DYNAMIC_MODELS = ("ks", "st", "std")
 LOOKAHEAD_POINTS = tuple(m.name.lower() for m in LookaheadPoint)
 """``[controller] lookahead_point``: how curve roads find the look-ahead point
 (:class:`utpp.kernels.codes.LookaheadPoint`)."""
@@ -171,6 +173,16 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         ),
         regulated_min_radius=_Field(float, 0.0, _non_negative),
         regulated_min_speed=_Field(float, REGULATED_MIN_SPEED, _positive),
+        # the actuators (utpp.vehicles.kinematic.Actuator): dead times and lags [s], limits;
+        # absent (so not in a resolved config) unless given: none
+        steer_time_constant=_Field(float, None, _within(0.0, 100.0, "s", "a lag of 100 s at most")),
+        steer_delay=_Field(float, None, _within(0.0, 100.0, "s", "whole periods, at most 100")),
+        speed_time_constant=_Field(float, None, _within(0.0, 100.0, "s", "a lag of 100 s at most")),
+        speed_delay=_Field(float, None, _within(0.0, 100.0, "s", "whole periods, at most 100")),
+        max_acceleration=_Field(float, None, _positive),
+        max_braking=_Field(float, None, _positive),
+        # ks, st, std: CommonRoad's vehicle (utpp.vehicles.parameters), with [vehicle.overrides]
+        parameters=_Field(str, None, _one_of(*PARAMETER_SETS)),
     ),
     "uncertainty.vehicle": _spec(
         sigma_x=_Field(float, 0.0, _SIGMA_XY),
@@ -300,6 +312,34 @@ def _covariance_value(name: str, raw: Any) -> list[list[float]]:
     except ValueError as exc:
         raise ConfigError(f"{where}: {exc}") from None
     return m.tolist()
+
+
+def _vehicle(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> dict[str, Any]:
+    """``[vehicle]`` and its ``[vehicle.overrides]`` table of CommonRoad parameters. For
+    ``ks``, ``st`` and ``std``: ``parameters`` defaults to ``"bmw_320i"``, ``wheelbase``
+    becomes the parameters' ``a + b`` and ``max_steer_deg`` defaults to their
+    ``steering_max``; ``paper`` and ``exact`` do not read them."""
+    overrides = raw.get("overrides", {})
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(
+            f"[vehicle] overrides = {overrides!r}: must be a table [vehicle.overrides]"
+        )
+    table = _section(name, {k: v for k, v in raw.items() if k != "overrides"}, spec)
+    for key, value in overrides.items():
+        problem = parameter_problem(key, value)
+        if problem is not None:
+            raise ConfigError(f"[vehicle.overrides] {key} = {value!r}: {problem}")
+    if overrides:
+        table["overrides"] = {k: float(v) for k, v in overrides.items()}
+    if table["model"] in _DYNAMIC_MODELS:
+        table.setdefault("parameters", "bmw_320i")
+        try:
+            params = VehicleParameters(table["parameters"], table.get("overrides", {}))
+        except ValueError as exc:
+            raise ConfigError(f"[vehicle.overrides]: {exc}") from None
+        table["wheelbase"] = params.wheelbase
+        table.setdefault("max_steer_deg", math.degrees(params.values["steering_max"]))
+    return table
 
 
 def _uncertainty(name: str, raw: Mapping[str, Any], spec: Mapping[str, _Field]) -> dict[str, Any]:
@@ -483,9 +523,9 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
             raise ConfigError(f"[uncertainty] {name}: must be a table [uncertainty.{name}]")
     raw, own = _own_controller_keys(raw)
     parsed = {
-        name.replace(".", "_"): (_uncertainty if name in _UNCERTAINTY else _section)(
-            name, _lookup(raw, name), spec
-        )
+        name.replace(".", "_"): (
+            _uncertainty if name in _UNCERTAINTY else _vehicle if name == "vehicle" else _section
+        )(name, _lookup(raw, name), spec)
         for name, spec in _schema().items()
     }
     _user_controller(parsed["controller"], own, base_dir)
@@ -678,6 +718,8 @@ def json_schema() -> dict[str, Any]:
     del controller["additionalProperties"]
     controller["if"] = {"required": ["entry"]}
     controller["else"] = {"propertyNames": {"enum": sorted(schema["controller"])}}
+    overrides = {"type": "object", "additionalProperties": {"type": "number"}}
+    sections["vehicle"]["properties"]["overrides"] = overrides
     sections["uncertainty"] = {
         "type": "object",
         "properties": {

@@ -13,8 +13,10 @@ from utpp.errors import ParameterError
 from utpp.kernels import vehicle as kv
 from utpp.kernels.codes import VehicleModel
 from utpp.vehicles import REGULATED_MIN_SPEED
+from utpp.vehicles.parameters import VehicleParameters
 
 __all__ = [
+    "DYNAMIC_MODELS",
     "REGULATED_MIN_SPEED",
     "Actuator",
     "Vehicle",
@@ -98,27 +100,39 @@ def exact_arc_update(
     return _step(VehicleModel.EXACT, poses, steer, speed, wheelbase, dt)
 
 
-_MODELS = {"paper": VehicleModel.PAPER, "exact": VehicleModel.EXACT}
+_MODELS = {m.name.lower(): m for m in VehicleModel}
+MAX_DELAY = 100
+"""Longest actuator dead time [periods] (``utpp.kernels.loop.MAX_DELAY``)."""
+DYNAMIC_MODELS = ("ks", "st", "std")
+"""The CommonRoad models: they keep velocity states between periods
+(:mod:`utpp.kernels.dynamics`), so only the closed loop runs them."""
 
 
 @dataclass(frozen=True)
 class Vehicle:
-    """A kinematic bicycle at constant speed.
+    """A vehicle at a commanded speed: a kinematic bicycle or one of CommonRoad's models.
 
     Parameters
     ----------
     wheelbase : float
-        ``L_V`` [m], > 0.
+        ``L_V`` [m], > 0; for ``ks``, ``st`` and ``std`` it must be the parameters' ``a + b``
+        (to 1e-9 m).
     speed : float
-        ``v_V`` [m/s], > 0.
-    model : {"paper", "exact"}
+        ``v_V`` [m/s], > 0: the commanded speed (the start speed of the CommonRoad models).
+    model : {"paper", "exact", "ks", "st", "std"}
         ``"paper"``: eq. 30-33 (:func:`paper_update`); ``"exact"``: the exact arc
-        (:func:`exact_arc_update`).
+        (:func:`exact_arc_update`); ``"ks"``, ``"st"``, ``"std"``: CommonRoad's kinematic
+        single track, single track and single-track drift models
+        (:mod:`utpp.kernels.dynamics`), whose rear-axle pose the rows report.
+    parameters : VehicleParameters or None
+        The CommonRoad parameter set of ``ks``, ``st`` and ``std`` (default ``bmw_320i``);
+        not read by ``paper`` and ``exact``.
     """
 
     wheelbase: float = 1.0
     speed: float = 1.0
-    model: Literal["paper", "exact"] = "paper"
+    model: Literal["paper", "exact", "ks", "st", "std"] = "paper"
+    parameters: VehicleParameters | None = None
 
     def __post_init__(self) -> None:
         for name in ("wheelbase", "speed"):
@@ -129,6 +143,20 @@ class Vehicle:
             raise ParameterError(
                 f"Vehicle.model must be one of {sorted(_MODELS)}, got {self.model!r}"
             )
+        if self.model in DYNAMIC_MODELS:
+            if self.parameters is None:
+                object.__setattr__(self, "parameters", VehicleParameters())
+            assert self.parameters is not None
+            if abs(self.parameters.wheelbase - self.wheelbase) > 1e-9:
+                raise ParameterError(
+                    f"Vehicle.wheelbase = {self.wheelbase!r}: the {self.model!r} model's is a + b "
+                    f"= {self.parameters.wheelbase!r} m of its parameters"
+                )
+
+    @property
+    def dynamic(self) -> bool:
+        """Whether the model keeps velocity states (``ks``, ``st``, ``std``)."""
+        return self.model in DYNAMIC_MODELS
 
     def step(
         self, poses: ArrayLike, steer: ArrayLike, dt: float, speed: ArrayLike | None = None
@@ -139,6 +167,12 @@ class Vehicle:
         vehicle's constant :attr:`speed` for this step (a regulated speed); default the
         constant speed.
         """
+        if self.dynamic:
+            raise ParameterError(
+                f"Vehicle.step: the {self.model!r} model keeps velocity states between "
+                "periods; simulate it (utpp.sim.simulate) or integrate its state with "
+                "utpp.vehicles.dynamics.integrate"
+            )
         v = self.speed if speed is None else np.asarray(speed, dtype=np.float64)
         return _step(_MODELS[self.model], poses, steer, v, self.wheelbase, dt)
 
@@ -163,6 +197,17 @@ class Actuator:
        :attr:`regulated_min_radius`, ``v_min`` = :attr:`regulated_min_speed`; off when
        ``R_min = 0``).
 
+    With a dead time or a lag (the delay-and-lag actuator of Autoware's
+    ``simple_planning_simulator``): the command of period ``k`` reaches the steering at period
+    ``k + n`` (``n = steer_delay / dt``; 0 before), is clipped to the angle limit, then
+    lags, ``delta_k = u + (delta_{k-1} - u) exp(-dt / tau)`` (``tau`` =
+    :attr:`steer_time_constant`, exact for a held input: a step gives ``1 - exp(-t / tau)``
+    at the end of each period after the dead time), then the rate limit applies. The speed
+    (the vehicle's, or the regulated one) goes the same way through :attr:`speed_delay` and
+    :attr:`speed_time_constant`, its change per period then within ``[-max_braking dt,
+    max_acceleration dt]``. The closed loop (:func:`utpp.sim.simulate`, the Gymnasium
+    environment) runs all of it; :meth:`steering` and :meth:`speed` are the delay-free limits.
+
     Parameters
     ----------
     max_steer : float or None
@@ -173,6 +218,13 @@ class Actuator:
         ``R_min`` [m], >= 0; 0 disables the speed regulation.
     regulated_min_speed : float
         ``v_min`` [m/s], > 0.
+    steer_time_constant, speed_time_constant : float
+        ``tau`` [s], >= 0; 0: no lag.
+    steer_delay, speed_delay : float
+        Dead times [s], >= 0, whole periods of at most :data:`MAX_DELAY` ``dt``
+        (:meth:`delay_periods`).
+    max_acceleration, max_braking : float or None
+        [m/s^2], > 0; None: no limit.
 
     References
     ----------
@@ -184,8 +236,22 @@ class Actuator:
     max_steer_rate: float | None = None
     regulated_min_radius: float = 0.0
     regulated_min_speed: float = REGULATED_MIN_SPEED
+    steer_time_constant: float = 0.0
+    steer_delay: float = 0.0
+    speed_time_constant: float = 0.0
+    speed_delay: float = 0.0
+    max_acceleration: float | None = None
+    max_braking: float | None = None
 
     def __post_init__(self) -> None:
+        for name in ("steer_time_constant", "steer_delay", "speed_time_constant", "speed_delay"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterError(f"Actuator.{name} must be a finite number >= 0, got {value!r}")
+        for name in ("max_acceleration", "max_braking"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"Actuator.{name} must be a finite number > 0, got {value!r}")
         if self.max_steer is not None and not (0.0 < self.max_steer < math.pi / 2):
             raise ParameterError(f"Actuator.max_steer must be in (0, pi/2), got {self.max_steer!r}")
         if self.max_steer_rate is not None and not (
@@ -204,6 +270,31 @@ class Actuator:
                 "Actuator.regulated_min_speed must be a finite number > 0, "
                 f"got {self.regulated_min_speed!r}"
             )
+
+    def delay_periods(self, dt: float) -> tuple[int, int]:
+        """The steering and speed dead times in periods of ``dt`` [s]; each must be a whole
+        number of periods (to 1e-6) and at most :data:`MAX_DELAY`."""
+        out = []
+        for name in ("steer_delay", "speed_delay"):
+            value = getattr(self, name)
+            n = round(value / dt)
+            if abs(value / dt - n) > 1e-6 or n > MAX_DELAY:
+                raise ParameterError(
+                    f"Actuator.{name} = {value!r}: must be a whole number of periods dt = "
+                    f"{dt!r} s, at most {MAX_DELAY}"
+                )
+            out.append(int(n))
+        return out[0], out[1]
+
+    @property
+    def shapes_speed(self) -> bool:
+        """Whether the speed has a dead time, a lag or an acceleration limit."""
+        return (
+            self.speed_delay > 0.0
+            or self.speed_time_constant > 0.0
+            or self.max_acceleration is not None
+            or self.max_braking is not None
+        )
 
     @property
     def regulates_speed(self) -> bool:
