@@ -1,5 +1,6 @@
-# Two entry points: `make demo` (reproduce the paper's figures) and `make test` (lint, type
-# check, tests, and the smoke test of the built wheel). Each creates the virtual environment
+# Three entry points: `make demo` (reproduce the paper's figures), `make test` (lint, type
+# check, tests, and the smoke test of the built wheel) and `make docs` (the documentation site
+# in site/, its tutorials executed). Each creates the virtual environment
 # .venv on first use, with $(PYTHON) (`make test PYTHON=python3.12`; a .venv of another Python
 # version is made anew).
 PYTHON ?= python3.11
@@ -12,8 +13,9 @@ BIN := $(VENV)/bin
 LINTED := src tests tools $(wildcard bench examples)
 PYVER := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])')
 STAMP := $(VENV)/.installed-$(PYVER)
+DOCS_STAMP := $(VENV)/.installed-docs-$(PYVER)
 
-.PHONY: demo test unit lint typecheck smoke format bench clean
+.PHONY: demo test unit lint typecheck smoke format bench docs clean
 
 $(STAMP): pyproject.toml
 	@test -n "$(PYVER)" || { echo "make: $(PYTHON) does not run" >&2; exit 1; }
@@ -52,6 +54,15 @@ unit: $(STAMP)
 smoke:
 	$(PYTHON) tools/smoke.py --python $(SMOKE_PYTHON)
 
+# the site with mkdocs --strict (a broken link, a missing reference or a docstring that fails
+# to render fails it); the tutorials run in a Jupyter kernel of the venv while it builds
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict --site-dir site
+
 format: $(STAMP)
 	$(BIN)/ruff check --fix $(LINTED)
 	$(BIN)/ruff format $(LINTED)
@@ -70,6 +81,6 @@ bench: $(STAMP)
 	$(BIN)/python bench/cost.py
 
 clean:
-	rm -rf $(VENV) results build dist .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) results build dist site .pytest_cache .mypy_cache .ruff_cache
 	rm -rf $${TMPDIR:-/tmp}/utpp-smoke-*  # folders of a smoke test that was killed or --keep
 	find src tests -name __pycache__ -prune -exec rm -rf {} +  # numba's compiled caches too
