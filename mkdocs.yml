@@ -1,8 +1,9 @@
 # The documentation site: `make docs` builds it into site/ with --strict (a broken link, a
 # missing reference or a docstring that fails to render fails the build). The home page is
-# README.md and the experiment-file reference is rendered from utpp.sim.config.json_schema,
-# both while the site builds (tools/docs_hooks.py); the tutorials in docs/tutorials are
-# jupytext percent-format notebooks, stored without outputs and executed by the build.
+# README.md, the changelog is CHANGELOG.md and the experiment-file reference is rendered from
+# utpp.sim.config.json_schema, all while the site builds (tools/docs_hooks.py). The tutorials
+# in docs/tutorials are jupytext percent-format notebooks, stored without outputs and executed
+# by the build (mkdocs-jupyter, no cache: every build runs them).
 site_name: utpp
 site_description: "Unscented-transform pure pursuit: path tracking of autonomous vehicles under uncertainty"
 docs_dir: docs
@@ -107,3 +108,4 @@ nav:
       - Gymnasium environment: api/envs.md
       - Errors: api/errors.md
       - Experiment files: reference/schema.md
+  - Changelog: changelog.md

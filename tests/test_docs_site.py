@@ -5,6 +5,7 @@ the changelog, checked without building the site (``make docs`` builds it with `
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import re
 import tomllib
 from pathlib import Path
@@ -87,3 +88,34 @@ def test_changelog_check_can_fail(bad, monkeypatch, tmp_path):
     monkeypatch.setattr(f"{__name__}.ROOT", tmp_path)
     with pytest.raises(AssertionError, match="top version"):
         test_changelog_top_version_is_the_package_version()
+
+
+def _keys(spec: dict) -> set[str]:
+    """Every property name of a JSON schema, at any depth."""
+    found: set[str] = set()
+    if isinstance(spec, dict):
+        for key, sub in spec.get("properties", {}).items():
+            found.add(key)
+            found |= _keys(sub)
+        for sub in spec.get("anyOf", ()):
+            found |= _keys(sub)
+        if "items" in spec:
+            found |= _keys(spec["items"])
+    return found
+
+
+def test_schema_page_names_every_section_and_key():
+    from utpp.sim.config import json_schema
+
+    spec = importlib.util.spec_from_file_location("schema_page", ROOT / "tools" / "schema_page.py")
+    assert spec is not None and spec.loader is not None
+    schema_page = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(schema_page)
+    schema = json_schema()
+    page = schema_page.render(schema)
+    for section in schema["properties"]:
+        assert f"## [{section}]" in page, section
+    keys = set().union(*(_keys(section) for section in schema["properties"].values()))
+    missing = sorted(k for k in keys if f"| `{k}` |" not in page)
+    assert not missing, f"keys of the schema missing from the page: {missing}"
+    assert "| `radius` | number | `5.0` | 0.0 < x <= 1e7 |" in page  # a range, as the key declares

@@ -1,10 +1,10 @@
 """mkdocs hooks of the documentation site (``hooks:`` in ``mkdocs.yml``).
 
-Two pages are made while the site builds, never stored: the home page, from ``README.md``
-(its links into ``docs/`` made relative to the site), and ``reference/schema.md``, the
-experiment-file reference rendered from :func:`utpp.sim.config.json_schema` by
-``tools/schema_page.py``. Links from the pages in ``docs/`` to ``../README.md`` point at the
-home page.
+Three pages are made while the site builds, never stored: the home page, from ``README.md``
+(its links into ``docs/`` made relative to the site), ``changelog.md`` from ``CHANGELOG.md``,
+and ``reference/schema.md``, the experiment-file reference rendered from
+:func:`utpp.sim.config.json_schema` by ``tools/schema_page.py``. Links from the pages in
+``docs/`` to ``../README.md`` point at the home page.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from mkdocs.structure.files import File, Files
 ROOT = Path(__file__).resolve().parent.parent
 _README_LINK = re.compile(r"\]\(\.\./README\.md")
 _DOCS_LINK = re.compile(r"\]\(docs/")
+_CHANGELOG_LINK = re.compile(r"\]\(CHANGELOG\.md")
 
 
 def _schema_page() -> str:
@@ -34,7 +35,10 @@ def _schema_page() -> str:
 
 def on_files(files: Files, config: Any) -> Files:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    files.append(File.generated(config, "index.md", content=_DOCS_LINK.sub("](", readme)))
+    home = _CHANGELOG_LINK.sub("](changelog.md", _DOCS_LINK.sub("](", readme))
+    files.append(File.generated(config, "index.md", content=home))
+    changelog = (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")
+    files.append(File.generated(config, "changelog.md", content=changelog))
     files.append(File.generated(config, "reference/schema.md", content=_schema_page()))
     return files
 
