@@ -70,7 +70,8 @@ for ax, (name, comparison) in zip(axes, comparisons.items(), strict=True):
     ax.set_title(f"{name} road")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_aspect("equal", adjustable="datalim")
+    if name == "circle":
+        ax.set_aspect("equal", adjustable="datalim")
     ax.legend()
 fig.tight_layout()
 plt.show()
@@ -107,16 +108,16 @@ def verdict(diff: utpp.Interval) -> str:
     return "excludes 0" if diff.low > 0 or diff.high < 0 else "holds 0"
 
 
+print(f"{'road':8s} {'metric':22s} {'PP':>8s} {'UTPP':>8s}   UTPP - PP [95% paired]")
 for name, comparison in comparisons.items():
     for metric, unit, scale in (("rms_lateral", "mm", 1e3), ("rms_steer_rate", "deg/s", 180 / np.pi)):
         pp = getattr(comparison["pp"].metrics, metric)
         ut = getattr(comparison["utpp"].metrics, metric)
         d = utpp.paired_difference_ci(ut, pp)
         print(
-            f"{name:8s} {metric:15s} PP {scale * utpp.mean_ci(pp).mean:7.2f} {unit},"
-            f" UTPP {scale * utpp.mean_ci(ut).mean:7.2f} {unit};"
-            f" UTPP - PP = {scale * d.mean:+.2f} [{scale * d.low:+.2f}, {scale * d.high:+.2f}]"
-            f" {unit} ({verdict(d)})"
+            f"{name:8s} {metric + ' [' + unit + ']':22s} {scale * utpp.mean_ci(pp).mean:8.2f}"
+            f" {scale * utpp.mean_ci(ut).mean:8.2f}   {scale * d.mean:+.2f}"
+            f" [{scale * d.low:+.2f}, {scale * d.high:+.2f}] {verdict(d)}"
         )
 
 # %% [markdown]

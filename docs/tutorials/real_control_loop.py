@@ -94,9 +94,8 @@ for label, runs in cases.items():
     rms = [1e3 * np.sqrt(np.mean(e**2)) for e in settled]
     rate = [np.degrees(np.sqrt(np.mean((np.diff(run["delta"]) / DT) ** 2))) for run in runs]
     print(
-        f"{label:24s} RMS |e| after {SETTLED:g} s: {np.mean(rms):5.1f} mm"
-        f" (seeds: {', '.join(f'{r:.1f}' for r in rms)}),"
-        f" RMS steering rate {np.mean(rate):5.2f} deg/s"
+        f"{label:22s} RMS |e| from {SETTLED:g} s {np.mean(rms):5.1f} mm"
+        f" ({', '.join(f'{r:.1f}' for r in rms)}), steering rate {np.mean(rate):4.1f} deg/s"
     )
 
 # %%
