@@ -32,7 +32,9 @@ import numpy as np
 import utpp
 from utpp.sim.examples import EXAMPLES
 
-folder = tempfile.TemporaryDirectory(prefix="utpp-tutorial-compare-")  # removed when the kernel ends
+folder = tempfile.TemporaryDirectory(
+    prefix="utpp-tutorial-compare-"
+)  # removed when the kernel ends
 work = Path(folder.name)
 circle = EXAMPLES / "paper_circle_utpp.toml"
 config = utpp.load_config(circle)
@@ -113,7 +115,9 @@ for controller, marker in (("pp", "o"), ("utpp", "s")):
     y = 1e3 * np.array([float(r["rms_lateral_mean"]) for r in mine])
     ax.plot(np.degrees(x), y, marker=marker, label=controller)
     for r, xi, yi in zip(mine, x, y, strict=True):
-        ax.annotate(f"K_d={float(r['controller.lookahead_gain']):g}", (np.degrees(xi), yi), fontsize=7)
+        ax.annotate(
+            f"K_d={float(r['controller.lookahead_gain']):g}", (np.degrees(xi), yi), fontsize=7
+        )
 front = [r for r in rows if r["dominated"] == "no"]
 ax.scatter(
     [np.degrees(float(r["rms_steer_rate_mean"])) for r in front],
@@ -128,16 +132,16 @@ plt.show()
 
 with open(work / "front" / "frontier_check.csv", newline="") as f:
     check = next(csv.DictReader(f))
+mm = {k: 1e3 * float(check[f"lateral_{k}"]) for k in ("difference", "low", "high")}
 print(
     f"PP at K_d = {float(check['matched_pp_gain']):.3f} s steers as fast as UTPP at"
-    f" K_d = {check['utpp_gain']} s; UTPP - PP lateral: {1e3 * float(check['lateral_difference']):+.2f}"
-    f" [{1e3 * float(check['lateral_low']):+.2f}, {1e3 * float(check['lateral_high']):+.2f}] mm"
-    f" ({check['verdict']})"
+    f" K_d = {check['utpp_gain']} s; UTPP - PP lateral: {mm['difference']:+.2f}"
+    f" [{mm['low']:+.2f}, {mm['high']:+.2f}] mm ({check['verdict']})"
 )
 
 # %% [markdown]
 # At the same gain UTPP tracks a little worse than PP but steers more smoothly; compared at the
 # same steering rate, the question becomes whether UTPP's point lies below PP's curve. The
 # check answers it with a paired interval on fresh runs (the last line above): a controller
-# that is worse at one setting of a knob can be better at equal cost. The full version of this question over
-# 19 designed regimes, with 10^4 runs each, is [Regimes](../regimes.md).
+# that is worse at one setting of a knob can be better at equal cost. The full version of
+# this question over 19 designed regimes, with 10^4 runs each, is [Regimes](../regimes.md).

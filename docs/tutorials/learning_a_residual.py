@@ -33,7 +33,9 @@ from utpp.sim.examples import EXAMPLES
 CONFIG = EXAMPLES / "paper_circle_utpp.toml"
 env = gymnasium.make(utpp.envs.ENV_ID, config=CONFIG, action="residual")
 obs, info = env.reset(seed=0)
-print({name: round(float(v), 3) for name, v in zip(utpp.envs.observation_names(), obs, strict=True)})
+print(
+    {name: round(float(v), 3) for name, v in zip(utpp.envs.observation_names(), obs, strict=True)}
+)
 obs, reward, terminated, truncated, info = env.step([0.0])  # a zero residual: UTPP itself
 print(f"reward {reward:.4f}, true offset {info['lateral_true']:.4f} m")
 
@@ -44,6 +46,7 @@ print(f"reward {reward:.4f}, true offset {info['lateral_true']:.4f} m")
 # builds) steps all its environments in one compiled call. Each sub-environment here runs the
 # linear residual `a = theta . (e, psi, kappa, 1)` with its own `theta`. The reward is
 # `-(e^2 + w_rate rate^2)`; `rate_weight=0` trains on the offset alone.
+
 
 # %%
 def features(obs: np.ndarray) -> np.ndarray:

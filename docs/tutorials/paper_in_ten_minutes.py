@@ -103,6 +103,7 @@ plt.show()
 # difference at the 5% level; one whose interval holds 0 is not evidence either way at this
 # number of runs.
 
+
 # %%
 def verdict(diff: utpp.Interval) -> str:
     return "excludes 0" if diff.low > 0 or diff.high < 0 else "holds 0"
@@ -110,7 +111,10 @@ def verdict(diff: utpp.Interval) -> str:
 
 print(f"{'road':8s} {'metric':22s} {'PP':>8s} {'UTPP':>8s}   UTPP - PP [95% paired]")
 for name, comparison in comparisons.items():
-    for metric, unit, scale in (("rms_lateral", "mm", 1e3), ("rms_steer_rate", "deg/s", 180 / np.pi)):
+    for metric, unit, scale in (
+        ("rms_lateral", "mm", 1e3),
+        ("rms_steer_rate", "deg/s", 180 / np.pi),
+    ):
         pp = getattr(comparison["pp"].metrics, metric)
         ut = getattr(comparison["utpp"].metrics, metric)
         d = utpp.paired_difference_ci(ut, pp)

@@ -15,9 +15,10 @@
 # `utpp.Tracker` is that step: one pose in, one steering angle out, with the road station,
 # the previous command (for the rate limit) and the controller's state kept between calls. This
 # is what a ROS 2 node or a CARLA client calls every cycle. Here the loop runs at 100 Hz on a
-# curved OpenDRIVE lane (esmini's `curves.xodr`, lane -1, 5 m/s, 30 s of driving, 3 seeds of the localization noise per case), with a
-# simulated localization that is noisy, slower than the loop (20 Hz) and late (300 ms), and
-# the vehicle is a stand-in kinematic bicycle (`utpp.exact_arc_update`).
+# curved OpenDRIVE lane (esmini's `curves.xodr`, lane -1, 5 m/s, 30 s of driving, 3 seeds of
+# the localization noise per case), with a simulated localization that is noisy, slower than
+# the loop (20 Hz) and late (300 ms), and the vehicle is a stand-in kinematic bicycle
+# (`utpp.exact_arc_update`).
 
 # %%
 # %matplotlib inline
@@ -47,7 +48,12 @@ print(type(controller).__name__, f"{road.length:.0f} m lane")
 
 # %%
 SIGMA = np.array([0.05, 0.05, math.radians(1.0)])
-FIX_EVERY, DELAY, SECONDS, SETTLED = 5, 0.30, 30.0, 8.0  # SETTLED: metrics from then on [s]  # loop periods per fix, [s], [s]
+FIX_EVERY, DELAY, SECONDS, SETTLED = (
+    5,
+    0.30,
+    30.0,
+    8.0,
+)  # SETTLED: metrics from then on [s]  # loop periods per fix, [s], [s]
 GROWTH = np.array([0.02, 0.02, math.radians(0.5)]) ** 2  # variance added per second of age
 
 

@@ -41,7 +41,9 @@ import numpy as np
 import utpp
 from utpp.sim.examples import EXAMPLES
 
-folder = tempfile.TemporaryDirectory(prefix="utpp-tutorial-controller-")  # removed when the kernel ends
+folder = tempfile.TemporaryDirectory(
+    prefix="utpp-tutorial-controller-"
+)  # removed when the kernel ends
 work = Path(folder.name)
 (work / "mine.py").write_text(
     '''
@@ -118,9 +120,11 @@ for label in comparison.labels[1:]:
     r = utpp.paired_difference_ci(
         comparison[label].metrics.rms_steer_rate, comparison.reference.metrics.rms_steer_rate
     )
+    e_mm = [1e3 * v for v in (d.mean, d.low, d.high)]
+    rate = [np.degrees(v) for v in (r.mean, r.low, r.high)]
     print(
-        f"{label:36s} - pp: RMS |e| {1e3 * d.mean:+6.2f} [{1e3 * d.low:+6.2f}, {1e3 * d.high:+6.2f}] mm,"
-        f" RMS steering rate {np.degrees(r.mean):+6.2f} [{np.degrees(r.low):+6.2f}, {np.degrees(r.high):+6.2f}] deg/s"
+        f"{label:36s} - pp: RMS |e| {e_mm[0]:+6.2f} [{e_mm[1]:+6.2f}, {e_mm[2]:+6.2f}] mm,"
+        f" RMS steering rate {rate[0]:+6.2f} [{rate[1]:+6.2f}, {rate[2]:+6.2f}] deg/s"
     )
 
 # %%

@@ -97,6 +97,7 @@ print(f"RMS lateral offset {1e3 * np.sqrt(np.mean(opendrive.lateral[0] ** 2)):.1
 # the bundled files given as `base_dir` so that their relative map paths resolve: the same way
 # you would change a key from a script before running.
 
+
 # %%
 def bundled(name: str) -> utpp.ExperimentConfig:
     with open(EXAMPLES / f"{name}.toml", "rb") as f:
@@ -105,7 +106,10 @@ def bundled(name: str) -> utpp.ExperimentConfig:
 
 
 runs = {"OpenDRIVE lane (curves.xodr)": opendrive}
-for label, name in (("CommonRoad route", "commonroad_route_pp"), ("Lanelet2 route", "lanelet2_route_pp")):
+for label, name in (
+    ("CommonRoad route", "commonroad_route_pp"),
+    ("Lanelet2 route", "lanelet2_route_pp"),
+):
     runs[label] = utpp.run_config(bundled(name))
 
 # %%
@@ -133,6 +137,7 @@ for label, result in runs.items():
 # `utpp examples NAME --out DIR` writes a bundled experiment with its map beside it, ready to
 # edit; `utpp simulate` runs it into a result folder (which keeps a copy of the map with its
 # SHA-256); `utpp report` writes a self-contained HTML page of the runs.
+
 
 # %%
 def cli(*args: str) -> str:
