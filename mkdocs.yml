@@ -82,6 +82,7 @@ nav:
       - A real control loop: tutorials/real_control_loop.py
       - Learning a residual: tutorials/learning_a_residual.py
       - Your own controller: tutorials/your_own_controller.py
+      - A dynamic vehicle: tutorials/a_dynamic_vehicle.py
   - Design:
       - Architecture: architecture.md
   - Guides:
