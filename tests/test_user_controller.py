@@ -7,6 +7,7 @@ per-run metrics to 1e-9 relative (its speed is measured by ``bench/user_controll
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
 import textwrap
@@ -215,15 +216,29 @@ def test_a_package_module_entry_and_the_errors_of_a_bad_entry(tmp_path, monkeypa
         build_experiment(apply_overrides(base, {"controller.type": "python"}))
 
 
-def test_a_sweep_on_worker_processes_imports_the_file(tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    "backend",
+    [["--workers", "2"], ["--dask", "local", "--workers", "2"]],
+    ids=["processes", "dask"],
+)
+def test_a_sweep_on_worker_processes_imports_the_file(tmp_path, monkeypatch, backend):
     assert main(["examples", "user_controller_pp_feedforward", "--out", str(tmp_path)]) == 0
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "sw"
     argv = ["sweep", "user_controller_pp_feedforward.toml", "--param",
             "controller.feedforward_gain=0.0,0.4", "--controllers", "python,pp", "--runs", "2",
-            "--workers", "2", "--out", str(out)]  # fmt: skip
+            *backend, "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
-    assert any(out.iterdir())
+    with open(out / "sweep.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    # both cells of both controllers, each with its own steering: the gain reached the workers
+    means = [r for r in rows if r["kind"] == "mean" and r["metric"] == "rms_steer"]
+    assert {(r["controller"], r["controller.feedforward_gain"]) for r in means} == {
+        (c, g) for c in ("python", "pp") for g in ("0.0", "0.4")
+    }
+    user = {r["controller.feedforward_gain"]: float(r["mean"]) for r in means
+            if r["controller"] == "python"}  # fmt: skip
+    assert user["0.0"] != user["0.4"]
 
 
 def test_the_tracker_and_the_environment_refuse_a_python_controller(clone, tmp_path):
