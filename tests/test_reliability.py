@@ -468,15 +468,28 @@ def interrupt(proc):
     return proc.returncode, out, err, time.monotonic() - sent
 
 
+@pytest.fixture(scope="module")
+def long_write(tmp_path_factory):
+    """400 runs of 300 steps: a simulate whose files (trajectories.csv, 15 MB) take longer to
+    write than the interrupt waits, however fast the machine and warm the compile cache."""
+    path = tmp_path_factory.mktemp("cfg") / "exp.toml"
+    path.write_text(EXAMPLE.read_text().replace("runs = 20", "runs = 400"))
+    return path
+
+
 @pytest.mark.parametrize("command", ["simulate", "compare"])
-def test_sigint_leaves_the_output_folder_as_it_was(small, tmp_path, command, start):
+def test_sigint_leaves_the_output_folder_as_it_was(small, long_write, tmp_path, command, start):
     out = tmp_path / "out"
     out.mkdir()
     (out / "metrics.csv").write_text("an older result\n")
     (out / "notes.txt").write_text("mine\n")
     before = snapshot(out)
     # not a result folder of the command: written into with --force
-    proc = start(tmp_path, [*commands(small, str(out))[command], "--force"])
+    if command == "simulate":  # the stage appears when the runs are done: a long write
+        args = [*commands(long_write, str(out))["simulate"], "--trajectories", "csv"]
+    else:
+        args = commands(small, str(out))[command]
+    proc = start(tmp_path, [*args, "--force"])
     wait_for(proc, lambda: stages(tmp_path))
     code, stdout, stderr, seconds = interrupt(proc)
     assert (code, stdout, stderr) == (130, "", "utpp: interrupted\n")
@@ -677,3 +690,22 @@ def test_dask_address_that_is_not_an_address(small, tmp_path, capsys, address):
     err = one_line(capsys.readouterr().err)
     assert err.startswith(f"utpp: error: --dask {address}: not a scheduler address")
     assert not out.exists()
+
+
+def test_an_interrupt_lost_on_the_way_is_raised_before_the_commit(tmp_path):
+    # C code that swallows the KeyboardInterrupt of a SIGINT (the CSV writer's interrupted
+    # write does): the count the command line's handler keeps still stops the commit
+    from utpp.sim import interrupts
+
+    target = tmp_path / "out"
+    with interrupts.counting():
+        with pytest.raises(KeyboardInterrupt), output.atomic_output(target) as stage:
+            (stage / "metrics.csv").write_text("run\n0\n")
+            with contextlib.suppress(KeyboardInterrupt):  # the lost exception
+                interrupts.count_interrupt(signal.SIGINT, None)
+        with pytest.raises(KeyboardInterrupt), output.atomic_file(tmp_path / "page.html") as tmp:
+            tmp.write_text("<html>")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    with output.atomic_output(target) as stage:  # outside the command line: no count
+        (stage / "metrics.csv").write_text("run\n0\n")
+    assert (target / "metrics.csv").exists()

@@ -27,6 +27,7 @@ from typing import Any
 
 import utpp
 from utpp.errors import ConfigError, InterruptedRun, UtppError, UtppWarning
+from utpp.sim import interrupts
 from utpp.sim.progress import begin
 
 __all__ = ["COMMANDS", "Command", "at_least", "build_parser", "check_seed", "main", "resolve"]
@@ -597,7 +598,7 @@ def _run(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(_negative_values(sys.argv[1:] if argv is None else argv))
     begin(quiet=getattr(args, "quiet", False))
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), interrupts.counting():
             shown = warnings.showwarning
             warnings.showwarning = functools.partial(_show_warning, shown)
             return resolve(_BY_NAME[args.command].entry)(args)

@@ -71,6 +71,7 @@ import numpy as np
 
 import utpp
 from utpp.errors import OutputError, ParameterError
+from utpp.sim import interrupts
 
 if TYPE_CHECKING:  # results are written, never simulated, here
     from utpp.sim.simulate import SimulationResult
@@ -475,7 +476,10 @@ def _staging(target: Path) -> Iterator[Path]:
 
 
 def _commit(stage: Path, target: Path) -> None:
-    """Move every file of ``stage`` into ``target`` (renames), SIGINT held back meanwhile."""
+    """Move every file of ``stage`` into ``target`` (renames), SIGINT held back meanwhile;
+    not after a SIGINT that was lost on the way (:mod:`utpp.sim.interrupts`)."""
+    if interrupts.received():
+        raise KeyboardInterrupt
     final = target.resolve()
     created = not final.exists()
     with _interrupts_deferred():
@@ -594,6 +598,8 @@ def atomic_file(
     tmp = target.with_name(f".{stem}.{_tag()}{secrets.token_hex(4)}.tmp{target.suffix}")
     try:
         yield tmp
+        if interrupts.received():  # a SIGINT lost on the way: not committed
+            raise KeyboardInterrupt
         os.replace(tmp, target)
     except OSError as exc:
         where = target.relative_to(root) if target.is_relative_to(root) else target
@@ -632,8 +638,11 @@ def write_table(path: Path, columns: Mapping[str, Sequence[Any] | np.ndarray]) -
     with path.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(names)
+        # format(value, ".17g") per element, in Python: numpy.char.mod does the same in C but
+        # loses a SIGINT that arrives during it (the command would finish and exit 0)
         formatted = [
-            np.char.mod("%.17g", col) if col.dtype.kind == "f" else col.astype(str) for col in data
+            [format(v, ".17g") for v in col.tolist()] if col.dtype.kind == "f" else col.astype(str)
+            for col in data
         ]
         writer.writerows(zip(*formatted, strict=True))
 
