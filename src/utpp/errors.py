@@ -107,9 +107,20 @@ class TooLargeError(UtppError, ValueError):
         What the simulation needs and what is available, without advice.
     kept : int
         Runs whose trajectories the simulation would keep (0: metrics only).
+    fewer_trajectories : bool
+        Whether keeping fewer trajectories (``--trajectories none``) would help; False for a
+        user's controller, whose loop keeps every run's rows.
     """
 
-    def __init__(self, estimate: str, kept: int = 0, advice: str = "use fewer runs or steps"):
+    def __init__(
+        self,
+        estimate: str,
+        kept: int = 0,
+        advice: str = "use fewer runs or steps",
+        *,
+        fewer_trajectories: bool = True,
+    ):
         self.estimate = estimate
         self.kept = kept
+        self.fewer_trajectories = fewer_trajectories
         super().__init__(f"{estimate}; {advice}")

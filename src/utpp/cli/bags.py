@@ -67,11 +67,22 @@ def replay(args: argparse.Namespace) -> int:
     out_bag: Path | None = args.write_bag
     storage = bag_format(args.bag) if args.bag.exists() else "ros1"
     if out_bag is not None:
+        flag = "--write-bag"
         if out_bag.exists():
-            raise OutputError(out_bag, "exists; a bag is written new (choose another path)")
+            raise OutputError(
+                out_bag, "exists; a bag is written new (choose another path)", flag=flag
+            )
         if storage == "ros1" and out_bag.suffix != ".bag":
-            raise OutputError(out_bag, "the copy of a ROS 1 bag is a .bag file")
-        check_output(out_bag, kind="file" if storage == "ros1" else "folder")
+            raise OutputError(out_bag, "the copy of a ROS 1 bag is a .bag file", flag=flag)
+        target, source = out_bag.resolve(), Path(args.bag).resolve()
+        if target == Path(args.out).resolve():
+            raise OutputError(out_bag, f"is --out {args.out}; choose another path", flag=flag)
+        if source.is_dir() and target.is_relative_to(source):
+            raise OutputError(out_bag, f"is inside the bag {args.bag} it copies", flag=flag)
+        try:
+            check_output(out_bag, kind="file" if storage == "ros1" else "folder")
+        except OutputError as exc:  # named by its own option
+            raise OutputError(exc.path, exc.reason, flag=flag) from None
     config = load_config(args.config)
     drive = read_drive(
         args.bag,

@@ -64,9 +64,11 @@ def _memory_advice(trajectories: str) -> Iterator[None]:
         yield
     except TooLargeError as exc:
         advice = "use fewer runs ([simulation] runs) or steps ([simulation] steps)"
-        if trajectories != "none":
+        if trajectories != "none" and exc.fewer_trajectories:
             advice += ", or no trajectory files (--trajectories none)"
-        raise TooLargeError(exc.estimate, exc.kept, advice) from None
+        raise TooLargeError(
+            exc.estimate, exc.kept, advice, fewer_trajectories=exc.fewer_trajectories
+        ) from None
 
 
 def reproduce(args: argparse.Namespace) -> int:

@@ -85,6 +85,20 @@ def _entry_problem(value: str) -> str | None:
     return None
 
 
+MAX_WEIGHT = 1e12
+"""The largest weight of the LQR's and the MPC's costs [-]: their Riccati solve and QP
+work in float64 on sums of weighted squares, and at 1e300 those overflow (scipy and OSQP then
+fail); a ratio of 1e12 between two weights is still solved."""
+
+WEIGHT_REASON = "a larger weight overflows the float64 solve; weights act by their ratios"
+weight = within(0.0, MAX_WEIGHT, "", WEIGHT_REASON)
+positive_weight = within(0.0, MAX_WEIGHT, "", WEIGHT_REASON, open_low=True)
+
+MAX_HORIZON = 500
+"""The longest MPC horizon [periods]: its QP is dense, an ``N x N`` Hessian from a ``2N x N``
+prediction per run and period (about 0.1 s per run and period at 500)."""
+
+
 CONTROLLER_KEYS: Mapping[str, Mapping[str, Mapping[str, Key]]] = {
     "pp": {"controller": PURSUIT_KEYS},
     "utpp": {"controller": PURSUIT_KEYS, "ut": UT_KEYS},
@@ -117,20 +131,24 @@ CONTROLLER_KEYS: Mapping[str, Mapping[str, Mapping[str, Key]]] = {
     },
     "lqr": {
         "controller": {
-            "q_lateral": Key(float, 1.0, non_negative),
-            "q_lateral_rate": Key(float, 1.0, non_negative),
-            "q_heading": Key(float, 1.0, non_negative),
-            "q_heading_rate": Key(float, 1.0, non_negative),
-            "r_steer": Key(float, 1.0, positive),
+            "q_lateral": Key(float, 1.0, weight),
+            "q_lateral_rate": Key(float, 1.0, weight),
+            "q_heading": Key(float, 1.0, weight),
+            "q_heading_rate": Key(float, 1.0, weight),
+            "r_steer": Key(float, 1.0, positive_weight),
         }
     },
     "mpc": {
         "controller": {
-            "mpc_horizon": Key(int, 10, at_least(1)),
-            "mpc_q_lateral": Key(float, 1.0, non_negative),
-            "mpc_q_heading": Key(float, 0.5, non_negative),
-            "mpc_r_steer": Key(float, 0.01, non_negative),
-            "mpc_r_rate": Key(float, 1.0, positive),
+            "mpc_horizon": Key(
+                int,
+                10,
+                within(1, MAX_HORIZON, "periods", "the QP is dense: N x N per run and period"),
+            ),
+            "mpc_q_lateral": Key(float, 1.0, weight),
+            "mpc_q_heading": Key(float, 0.5, weight),
+            "mpc_r_steer": Key(float, 0.01, weight),
+            "mpc_r_rate": Key(float, 1.0, positive_weight),
         }
     },
     USER_TYPE: {"controller": {"entry": Key(str, None, lambda v: _entry_problem(v))}},

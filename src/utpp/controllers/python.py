@@ -131,7 +131,7 @@ def load_entry(entry: str) -> type:
             module = importlib.import_module(where)
     except ConfigError:
         raise
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # sys.exit() at import too
         raise ConfigError(
             f"{head}: cannot be imported here ({type(exc).__name__}: {exc}); the module must "
             "be importable where the runs are simulated (worker processes too)"
@@ -241,7 +241,7 @@ class PythonController:
         cls = load_entry(self.entry)
         try:
             return cls(dict(self.options))
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # sys.exit() in user code is its failure
             raise ControllerFailed(
                 f"controller {self.name} ({self.entry}): __init__ raised "
                 f"{type(exc).__name__}: {exc}"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import ClassVar
@@ -19,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from utpp.controllers.keys import CONTROLLER_KEYS
 from utpp.controllers.pure_pursuit import PHYSICAL_STEER_LIMIT, Steering, compiled_steer
 from utpp.controllers.registry import ExperimentSettings, register
+from utpp.errors import ConfigError
 from utpp.frames import as_poses
 from utpp.kernels import codes
 from utpp.roads.base import Road
@@ -123,6 +125,10 @@ class RearWheelFeedback:
         return compiled_steer(self, road, poses, speed, station, None)
 
 
+LQR_Q_KEYS = ("q_lateral", "q_lateral_rate", "q_heading", "q_heading_rate")
+"""The ``[controller]`` keys of ``Q``'s diagonal, in the order of the state."""
+
+
 @functools.lru_cache(maxsize=256)
 def lqr_gains(
     speed: float, dt: float, wheelbase: float, q: tuple[float, float, float, float], r: float
@@ -148,14 +154,16 @@ def lqr_gains(
     b[3, 0] = speed / wheelbase
     qm, rm = np.diag(q), np.array([[r]])
     try:
-        x = solve_discrete_are(a, b, qm, rm)
+        with warnings.catch_warnings():  # scipy's casts warn on tiny weights; checked below
+            warnings.simplefilter("ignore", RuntimeWarning)
+            x = solve_discrete_are(a, b, qm, rm)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ValueError(
             f"LQR at speed {speed!r} m/s, dt {dt!r} s: the Riccati equation has no stabilizing "
             f"solution ({exc})"
         ) from None
     k = np.linalg.solve(rm + b.T @ x @ b, b.T @ x @ a)[0]
-    if not np.all(np.isfinite(k)):
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(k))):
         raise ValueError(f"LQR at speed {speed!r} m/s, dt {dt!r} s: gains are not finite")
     return float(k[0]), float(k[1]), float(k[2]), float(k[3])
 
@@ -216,7 +224,15 @@ class LqrSteering:
         ``q_heading_rate`` and ``r_steer``."""
         c, v = settings.controller, settings.vehicle
         q = (c["q_lateral"], c["q_lateral_rate"], c["q_heading"], c["q_heading_rate"])
-        return cls(v["wheelbase"], v["speed"], settings.dt, q, c["r_steer"], settings.steer_limit)
+        try:
+            return cls(
+                v["wheelbase"], v["speed"], settings.dt, q, c["r_steer"], settings.steer_limit
+            )
+        except ValueError as exc:  # no stabilizing solution for these weights
+            keys = ", ".join(f"{k} = {c[k]!r}" for k in (*LQR_Q_KEYS, "r_steer"))
+            raise ConfigError(
+                f"[controller] {keys}: {exc}; weights closer to each other are solved"
+            ) from None
 
     @property
     def steer_limit(self) -> float:

@@ -49,7 +49,9 @@ from numpy.typing import NDArray
 
 from utpp.errors import ConfigError
 from utpp.roads.curve import Polyline, PolylineError
-from utpp.roads.keys import MAX_COORDINATE
+from utpp.roads.keys import MAX_COORDINATE, MAX_LENGTH, MAX_VARIANCES
+from utpp.roads.table import MAX_PIECES
+from utpp.sim.inputs import file_problem
 
 __all__ = [
     "ACKERMANN",
@@ -289,8 +291,19 @@ def _stamp(header: Any) -> int:
 _FULL = (0, 1, 5)  # the 6x6 index of each row of the x, y, yaw block, for messages
 
 
+MAX_PATH_POINTS = MAX_PIECES + 1
+"""The most points of a path message: one road-table piece per stretch between two points
+(:data:`utpp.roads.table.MAX_PIECES`)."""
+
+
 def _path_points(topic: str, i: int, msg: Any) -> NDArray[np.float64]:
     stamp = _stamp(msg.header)
+    if len(msg.poses) > MAX_PATH_POINTS:  # before converting them: 600,000 points take 10 s
+        raise BagError(
+            f"{topic} message {i} (stamp {stamp_text(stamp)} s): {len(msg.poses):,} points, "
+            f"expected at most {MAX_PATH_POINTS:,} (one road-table piece per stretch between "
+            "two points); thin the path out"
+        )
     pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses], dtype=float)
     pts = pts.reshape(-1, 2)
     where = f"{topic} message {i} (stamp {stamp_text(stamp)} s)"
@@ -373,6 +386,15 @@ def read_drive(
         raise BagError(f"--path {path!r}: expected 'first' or 'latest'")
     if not p.exists():
         raise BagError(f"{p}: no such bag (a ROS 2 bag folder or a ROS 1 .bag file)")
+    problem = None if p.is_dir() else file_problem(p)
+    if problem is not None:  # a named pipe or a device would be read forever
+        raise BagError(f"{p}: {problem}, expected a ROS 2 bag folder or a ROS 1 .bag file")
+    if p.is_dir() and not (p / "metadata.yaml").is_file():
+        # rosbags: "Expected metadata file 'bag' does not exist."
+        raise BagError(
+            f"{p}: a folder without metadata.yaml, expected a ROS 2 bag folder (metadata.yaml "
+            "and its .db3 or .mcap files) or a ROS 1 .bag file"
+        )
     storage = bag_format(p) if p.is_dir() or p.suffix == ".bag" else "ros1"
     errors = _reader_errors()
     try:
@@ -631,7 +653,7 @@ class _PoseChunks:
         pos_ok = np.all(np.abs(values[:, :2]) <= MAX_COORDINATE, axis=1)
         if not pos_ok.all():
             k = int(np.argmin(pos_ok))
-            where = f"position (x, y) = ({values[k, 0]!r}, {values[k, 1]!r})"
+            where = f"position (x, y) = ({float(values[k, 0])!r}, {float(values[k, 1])!r})"
             problems.append((k, f"{where}, expected coordinates within {MAX_COORDINATE:g} m"))
         cov = values[:, 7:43].reshape(-1, 6, 6)[:, _BLOCK][:, :, _BLOCK]
         problem = _covariance_problem(cov)
@@ -642,8 +664,8 @@ class _PoseChunks:
             ok = np.isfinite(speed)
             if not ok.all():
                 k = int(np.argmin(ok))
-                problems.append((k, f"twist linear (x, y) = ({values[k, 43]!r}, "
-                                    f"{values[k, 44]!r}), expected finite numbers"))  # fmt: skip
+                vx, vy = float(values[k, 43]), float(values[k, 44])
+                problems.append((k, f"twist linear (x, y) = ({vx!r}, {vy!r}), expected finite"))
         else:
             speed = np.full(len(raws), math.nan)
         if problems:
@@ -673,6 +695,16 @@ def _covariance_problem(cov: NDArray[np.float64]) -> tuple[int, str] | None:
         return k, (
             f"covariance [{_FULL[bad[0]]}][{_FULL[bad[1]]}] = {float(cov[k][tuple(bad)])!r}, "
             "expected a finite number"
+        )
+    diag = np.diagonal(cov, axis1=1, axis2=2)
+    large = diag > np.asarray(MAX_VARIANCES)  # the range of utpp.Tracker and the config
+    if large.any():
+        k, c = (int(a) for a in np.argwhere(large)[0])
+        unit = "rad^2" if c == 2 else "m^2"
+        return k, (
+            f"covariance [{_FULL[c]}][{_FULL[c]}] = {float(diag[k, c]):g}, expected a variance "
+            f"<= {MAX_VARIANCES[c]:g} {unit} (standard deviations of at most {MAX_LENGTH:g} m "
+            "in x, y and one turn in yaw)"
         )
     scale = np.maximum(np.abs(np.diagonal(cov, axis1=1, axis2=2)).max(axis=1), 1e-300)
     asym = np.abs(cov - np.swapaxes(cov, 1, 2)).max(axis=(1, 2))

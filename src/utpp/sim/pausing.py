@@ -10,6 +10,7 @@ controllers' runs (common random numbers) and of no other run.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numba
@@ -41,17 +42,24 @@ def _check_steering(
     """The user's steering as a float64 ``(runs,)`` array within the limit, or
     :class:`ControllerFailed` naming the controller, the period and the runs."""
     where = f"controller {controller.name} ({controller.entry}), period {k} (t = {k * dt:g} s)"
+    expected = f"expected ({runs},) real angles [rad] for {_runs_text(run_ids[active])}"
+    if out is None or isinstance(out, str | bytes | Mapping) or not hasattr(out, "__len__"):
+        # None, a number, a string, a dict, a generator: not one angle per run
+        raise ControllerFailed(f"{where}: steer returned {type(out).__name__}, {expected}")
     try:
-        angle = np.asarray(out, dtype=np.float64)
+        raw = np.asarray(out)
     except (TypeError, ValueError) as exc:
         raise ControllerFailed(
-            f"{where}: steer returned {type(out).__name__}, not numbers ({exc}) for "
-            f"{_runs_text(run_ids[active])}"
+            f"{where}: steer returned {type(out).__name__}, not numbers ({exc}); {expected}"
         ) from None
+    if raw.dtype.kind not in "iuf":  # bools, complex numbers, strings, objects
+        raise ControllerFailed(
+            f"{where}: steer returned {type(out).__name__} of dtype {raw.dtype}, {expected}"
+        )
+    angle = raw.astype(np.float64)
     if angle.shape != (runs,):
         raise ControllerFailed(
-            f"{where}: steer returned shape {angle.shape}, expected ({runs},) for "
-            f"{_runs_text(run_ids[active])}"
+            f"{where}: steer returned {type(out).__name__} of shape {angle.shape}, {expected}"
         )
     bad = active & ~np.isfinite(angle)
     if np.any(bad):
@@ -92,7 +100,7 @@ def simulate_paused(
     user = controller.instance()
     try:
         user.reset(runs, road, dict(controller.experiment))
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         raise ControllerFailed(
             f"controller {controller.name} ({controller.entry}): reset raised "
             f"{type(exc).__name__}: {exc}"
@@ -132,7 +140,7 @@ def simulate_paused(
             )
             try:
                 out = user.steer(obs)
-            except Exception as exc:
+            except (Exception, SystemExit) as exc:
                 raise ControllerFailed(
                     f"controller {controller.name} ({controller.entry}), period {k} "
                     f"(t = {k * dt:g} s): steer raised {type(exc).__name__}: {exc} for "

@@ -192,10 +192,14 @@ def available_memory() -> int:
     return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
 
 
-def check_memory(runs: int, steps: int, kept: int, samples: int = 0) -> None:
+def check_memory(
+    runs: int, steps: int, kept: int, samples: int = 0, every_run: bool = False
+) -> None:
     """Refuse, before allocating, a batch whose arrays would not fit in the available memory
     (the ``kept`` runs' trajectories twice: the loop's rows and the result's arrays;
-    ``samples``: MC-PP's samples per step, 0 for the other controllers).
+    ``samples``: MC-PP's samples per step, 0 for the other controllers; ``every_run``: a
+    user's controller, whose paused loop keeps the rows of every run whatever is kept, so
+    that keeping fewer trajectories is no remedy).
 
     Raises
     ------
@@ -210,7 +214,9 @@ def check_memory(runs: int, steps: int, kept: int, samples: int = 0) -> None:
     need += numba.get_num_threads() * ((steps + 1) * kl.R_SIZE + 3 * samples) * 8
     have = available_memory()
     if need > 0.8 * have:
-        if kept == runs:
+        if every_run:
+            what = f"the trajectories of all {runs} runs, which a Python controller's loop keeps"
+        elif kept == runs:
             what = f"the trajectories of {runs} runs"
         elif kept:
             what = f"metrics, and the trajectories of {kept} runs"
@@ -222,6 +228,7 @@ def check_memory(runs: int, steps: int, kept: int, samples: int = 0) -> None:
             + f": the simulation ({what}) needs about {need / 2**30:.1f} GiB, and "
             f"{have / 2**30:.1f} GiB are available",
             kept,
+            fewer_trajectories=not every_run,
         )
 
 
@@ -441,7 +448,8 @@ def simulate(
     elif keep_runs is not None:
         raise ParameterError("keep_runs needs trajectories=True (trajectories=False keeps none)")
     data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
-    check_memory(runs, steps, kept, int(data.ctrl[kc.C_SAMPLES]))
+    paused = isinstance(controller, PythonController)  # its loop keeps every run's rows
+    check_memory(runs, steps, runs if paused else kept, int(data.ctrl[kc.C_SAMPLES]), paused)
     q = as_poses(start, "start")
     if q.ndim == 1:
         starts = np.broadcast_to(q, (runs, 3))
@@ -457,7 +465,6 @@ def simulate(
     metrics = np.empty((runs, kl.N_METRICS))
     params = np.array([float(dt), float(settle_band), float(lane_half_width)])
     if isinstance(controller, PythonController):  # a user's: the loop pauses every period
-        check_memory(runs, steps, runs)
         simulate_paused(
             controller, road, data, seed, first_run, steps, starts, s_starts, rows, n_rows,
             metrics, params,

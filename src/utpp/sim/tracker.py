@@ -320,7 +320,7 @@ class Tracker:
         if not np.all(ok):
             i = _first_bad(ok)
             raise ParameterError(f"speed {i} = {v[i]!r}: must be in [0, {MAX_SPEED:g}] m/s")
-        if n and self._ctrl[kc.C_TYPE] != kc.ControlLaw.STANLEY:
+        if n and int(self._ctrl[kc.C_TYPE]) not in codes.NO_LOOKAHEAD:  # as __init__'s
             pursuit: Any = getattr(self.controller, "pursuit", self.controller)
             pursuit.lookahead_distance(float(v.min()))
         if factors is None:

@@ -50,7 +50,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
-from utpp.errors import ConfigError
+from utpp.controllers.python import PythonController
+from utpp.errors import ConfigError, MapError
 from utpp.roads.base import Road
 from utpp.roads.curve import CurveRoad, Polyline
 from utpp.sim.bag import Drive, stamp_text
@@ -163,7 +164,14 @@ def _roads(drive: Drive, config: ExperimentConfig, road: Road) -> list[Road]:
     if drive.path_topic is None:
         return [road]
     point = config.controller["lookahead_point"]
-    return [CurveRoad(Polyline(p), point) for p in drive.paths]
+    roads: list[Road] = []
+    for p, stamp in zip(drive.paths, drive.path_stamps, strict=True):
+        try:
+            roads.append(CurveRoad(Polyline(p), point))
+        except MapError as exc:  # a path too long or too dense for a road table
+            where = f"{drive.path_topic} message of stamp {stamp_text(int(stamp))} s"
+            raise ConfigError(f"{where}: {exc}") from None
+    return roads
 
 
 def replay(drive: Drive, config: ExperimentConfig, controllers: str | Sequence[str]) -> Replay:
@@ -176,6 +184,13 @@ def replay(drive: Drive, config: ExperimentConfig, controllers: str | Sequence[s
     """
     runs = max(int(config.simulation["runs"]), 2)  # a comparison's; one pass here
     specs = tuple(parse_specs(config, controllers, runs=runs))
+    for spec in specs:
+        if isinstance(spec.built().controller, PythonController):  # "python" and "mpc"
+            raise ConfigError(
+                f"controller spec {spec.label!r}: type = {spec.kind!r} steers from Python in "
+                "the closed loop only (utpp simulate, compare); utpp replay steers the "
+                "compiled controllers (pp, utpp, mc-pp, ci-pp, stanley, rear-wheel, lqr)"
+            )
     rows = np.flatnonzero(drive.path_index >= 0) if drive.path_topic else np.arange(len(drive))
     rows = rows.astype(np.int64)
     if rows.size == 0:

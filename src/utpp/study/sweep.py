@@ -94,6 +94,7 @@ import json
 import math
 import multiprocessing
 import os
+import shutil
 import signal
 import socket
 import sys
@@ -106,7 +107,7 @@ from typing import Any
 
 import numpy as np
 
-from utpp.errors import InterruptedRun
+from utpp.errors import InterruptedRun, UtppError
 from utpp.sim.config import ConfigError, ExperimentConfig, apply_overrides
 from utpp.sim.experiment import build_experiment
 from utpp.sim.inputs import FolderInputs, file_sha256
@@ -137,6 +138,7 @@ from utpp.viz.plotting import save_figure, sweep_heatmap_figure, sweep_metric_fi
 __all__ = [
     "MANIFEST",
     "CellTask",
+    "SweepCellFailed",
     "SweepInterrupted",
     "SweepParam",
     "SweepPlan",
@@ -176,6 +178,13 @@ class SweepInterrupted(InterruptedRun):
         self.done = done
         self.total = total
         self.keyboard = keyboard
+
+
+class SweepCellFailed(UtppError, RuntimeError):
+    """A cell refused its input (a user's controller that raised or returned a bad steering,
+    a UKF that lost positive definiteness): rerunning would fail the same way, so the sweep
+    stops with this error (exit code 2), and a sweep in which no cell finished leaves nothing
+    in ``--out``."""
 
 
 # --- parameters and cells -------------------------------------------------------------------
@@ -757,8 +766,11 @@ def run_sweep(
         differs with ``resume``.
     OutputError
         ``out`` cannot be written (checked before anything runs).
+    SweepCellFailed
+        A cell refused its input (:class:`~utpp.errors.UtppError`, e.g. a user's controller
+        that failed); the finished cells are kept, and nothing is left if none finished.
     SweepInterrupted
-        Ctrl-C, a lost worker or a failing cell; the finished cells are kept.
+        Ctrl-C, a lost worker or a cell that failed otherwise; the finished cells are kept.
     """
     t0 = time.perf_counter()
     out = Path(out)
@@ -808,6 +820,9 @@ def run_sweep(
     show = sys.stderr.isatty() if progress is None else progress
     bar: Progress | None = None
     ran: list[int] = []
+    # a new sweep into a missing or empty folder: what it wrote goes if no cell finishes
+    fresh = not resume and not (out.is_dir() and any(out.iterdir()))
+    existed = out.is_dir()
     try:
         make_folder(out / CELLS, out=out)
         _write_road(out, plan)
@@ -844,6 +859,20 @@ def run_sweep(
                 ) from None
             except OutputError:
                 raise
+            except UtppError as exc:  # the cell's input: the same on a rerun
+                finished = len(done) + len(ran)
+                if fresh and finished == 0:
+                    _remove_written(out, existed)
+                    kept = "nothing was written"
+                else:
+                    kept = (
+                        f"the {finished} finished cells are kept in {out}: fix the cause, then "
+                        "rerun with --resume"
+                    )
+                raise SweepCellFailed(
+                    f"a cell failed after {finished} of {len(plan.tasks)} cells: "
+                    f"{_one_line(exc)}; {kept}"
+                ) from exc
             except Exception as exc:
                 raise SweepInterrupted(
                     f"stopped after {len(done) + len(ran)} of {len(plan.tasks)} cells: "
@@ -871,6 +900,18 @@ def run_sweep(
         backend=backend_name,
         damaged=tuple(index for index, _ in damaged),
     )
+
+
+def _remove_written(out: Path, existed: bool) -> None:
+    """Remove what a new sweep wrote into ``out`` (missing or empty before it began)."""
+    if not existed:
+        shutil.rmtree(out, ignore_errors=True)
+        return
+    for entry in out.iterdir():
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
 
 
 def _stderr_line(message: str) -> None:
