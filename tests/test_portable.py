@@ -63,6 +63,24 @@ def test_compare_folder_moved_without_its_inputs_still_reports_and_animates(tmp_
     assert gif.stat().st_size > 0
 
 
+def test_a_user_controller_file_travels_with_its_result_folders(tmp_path):
+    # its [controller] entry names a copy in controller/, relative to the folder's files
+    exp = _inputs(tmp_path, "user_controller_pp_feedforward", runs=2, steps=30)
+    sim, cmp = tmp_path / "inputs" / "sim", tmp_path / "inputs" / "cmp"
+    assert main(["simulate", str(exp), "--out", str(sim), "--quiet"]) == 0
+    assert main(["compare", str(exp), "--controllers", "python,pp", "--out", str(cmp)]) == 0
+    for config in (sim / "config.toml", cmp / "config_python.toml"):
+        entry = tomllib.loads(config.read_text())["controller"]["entry"]
+        assert entry == "controller/pp_feedforward.py:PurePursuitFeedForward"
+    assert (sim / "controller" / "pp_feedforward.py").read_bytes() == (
+        exp.parent / "pp_feedforward.py"
+    ).read_bytes()
+    _no_machine_path(sim, tmp_path)
+    _no_machine_path(cmp, tmp_path)
+    moved = _move(cmp, tmp_path)
+    assert main(["report", str(moved), "--quiet"]) == 0
+
+
 def test_simulate_folder_reruns_from_its_new_place_with_the_same_metrics(tmp_path):
     exp = _inputs(tmp_path)
     out = tmp_path / "inputs" / "results"

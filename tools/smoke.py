@@ -348,7 +348,8 @@ class Smoke:
         return f"{gif.stat().st_size} bytes"
 
     def replay(self) -> str:
-        toml = self.experiments["recorded_drive"]
+        # relative to the work folder, as a user types them: summary.json records the bag so
+        toml = self.experiments["recorded_drive"].relative_to(self.work)
         out = self.work / "results" / "replay"
         self.utpp(
             "replay", toml.with_suffix(".bag"), toml, "--pose-topic", "/amcl_pose",

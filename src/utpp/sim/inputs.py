@@ -12,6 +12,10 @@ with its digest::
     file = "road/curves.xodr"
     sha256 = "4f1c..."
 
+A user's controller given by its Python file (``[controller] entry = "FILE.py:Class"``) is
+copied the same way, into ``DIR/controller/``, and named relative to the experiment file
+(``entry = "controller/mine.py:Mine"``).
+
 A road file of the package itself (a bundled map, :mod:`utpp.sim.examples`) is not copied:
 it is named ``utpp:data/maps/...`` with its digest, which resolves wherever utpp is
 installed. No absolute path of the machine is written. Reading such a file checks the digest
@@ -32,10 +36,12 @@ from typing import Any
 from utpp.errors import ConfigError
 from utpp.sim.examples import portable_file
 
-__all__ = ["ROAD_FOLDER", "FolderInputs", "file_problem", "file_sha256"]
+__all__ = ["CONTROLLER_FOLDER", "ROAD_FOLDER", "FolderInputs", "file_problem", "file_sha256"]
 
 ROAD_FOLDER = "road"
 """The folder of a result folder that holds the copies of its road files."""
+CONTROLLER_FOLDER = "controller"
+"""The folder of a result folder that holds the copies of its users' controller files."""
 
 _DIGESTS: dict[tuple[str, int, int], str] = {}
 
@@ -104,16 +110,31 @@ class FolderInputs:
 
     def __init__(self) -> None:
         self._copies: dict[str, tuple[Path, str]] = {}  # name in road/ -> (source, sha256)
+        self._code: dict[str, tuple[Path, str]] = {}  # name in controller/ -> (source, sha256)
 
-    def _name(self, source: Path, digest: str) -> str:
-        for name, (_, known) in self._copies.items():
+    def _name(self, source: Path, digest: str, copies: dict[str, tuple[Path, str]]) -> str:
+        for name, (_, known) in copies.items():
             if known == digest:
                 return name
         name = source.name
-        if name in self._copies:
+        if name in copies:
             name = f"{digest[:12]}_{name}"
-        self._copies[name] = (source, digest)
+        copies[name] = (source, digest)
         return name
+
+    def _portable_entry(self, raw: dict[str, Any]) -> None:
+        """A user's controller file (``[controller] entry = "/abs/FILE.py:Class"``) named
+        by its copy in ``controller/``; a ``package.module`` entry is left as it is."""
+        table = raw.get("controller", {})
+        entry = table.get("entry")
+        if not isinstance(entry, str):
+            return
+        where, _, name = entry.rpartition(":")
+        if not where.endswith(".py") or not Path(where).is_absolute():
+            return
+        source = Path(where)
+        copy = self._name(source, file_sha256(source), self._code)
+        table["entry"] = f"{PurePosixPath(CONTROLLER_FOLDER, copy)}:{name}"
 
     def portable(self, config: Any) -> dict[str, Any]:
         """``config.to_dict()`` with its road file replaced by the folder's copy.
@@ -131,6 +152,7 @@ class FolderInputs:
             returned unchanged.
         """
         raw = config.to_dict()
+        self._portable_entry(raw)
         road: Mapping[str, Any] = raw["road"]
         if "file" not in road:
             return raw
@@ -140,7 +162,7 @@ class FolderInputs:
         if bundled != str(source):  # a map of the package: named, not copied
             raw["road"] = {**road, "file": bundled, "sha256": digest}
             return raw
-        name = self._name(source, digest)
+        name = self._name(source, digest, self._copies)
         raw["road"] = {**road, "file": str(PurePosixPath(ROAD_FOLDER, name)), "sha256": digest}
         return raw
 
@@ -152,21 +174,26 @@ class FolderInputs:
         return tomli_w.dumps(self.portable(config))
 
     def write(self, stage: str | Path) -> list[Path]:
-        """Copy every road file named so far into ``stage/road/``; returns the copies.
+        """Copy every road file named so far into ``stage/road/``, every controller file into
+        ``stage/controller/``; returns the copies.
 
         The copy must hold the recorded bytes: a file changed between reading the experiment
         and this copy is refused (:class:`~utpp.errors.ConfigError`).
         """
 
         out = []
-        for name, (source, digest) in sorted(self._copies.items()):
-            target = Path(stage) / ROAD_FOLDER / name
-            target.parent.mkdir(exist_ok=True)
-            shutil.copyfile(source, target)
-            if file_sha256(target) != digest:
-                raise ConfigError(
-                    f"[road] file = {str(source)!r}: changed while the experiment ran "
-                    f"(sha256 {digest} when read)"
-                )
-            out.append(target)
+        for folder, key, copies in (
+            (ROAD_FOLDER, "[road] file", self._copies),
+            (CONTROLLER_FOLDER, "[controller] entry", self._code),
+        ):
+            for name, (source, digest) in sorted(copies.items()):
+                target = Path(stage) / folder / name
+                target.parent.mkdir(exist_ok=True)
+                shutil.copyfile(source, target)
+                if file_sha256(target) != digest:
+                    raise ConfigError(
+                        f"{key} = {str(source)!r}: changed while the experiment ran "
+                        f"(sha256 {digest} when read)"
+                    )
+                out.append(target)
         return out
