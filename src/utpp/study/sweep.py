@@ -871,7 +871,7 @@ def run_sweep(
                     )
                 raise SweepCellFailed(
                     f"a cell failed after {finished} of {len(plan.tasks)} cells: "
-                    f"{_one_line(exc)}; {kept}"
+                    f"{_one_line(exc, limit=1000)}; {kept}"  # our own message: whole
                 ) from exc
             except Exception as exc:
                 raise SweepInterrupted(
