@@ -16,6 +16,7 @@ import pytest
 from utpp.cli import main
 from utpp.roads.opendrive import read_opendrive
 from utpp.sim.examples import MAPS
+from utpp.viz import road_figure
 from utpp.viz import roads as roadtools
 from utpp.viz.plotting import road_lanes_figure
 
@@ -200,7 +201,7 @@ def test_lanes_are_named_at_the_road_start(tmp_path: Path) -> None:
     path.write_text(TWO_SECTIONS)
     road = read_opendrive(path).road("s2")
     assert roadtools.lane_ids_on_road(road) == (0, -1)
-    assert roadtools.default_plot_lanes(road) == [0, -1]
+    assert road_figure.default_plot_lanes(road) == [0, -1]
     with pytest.raises(roadtools.RoadToolError) as excinfo:
         roadtools.sample_lane(road, -2, 0.5)
     assert str(excinfo.value) == (
@@ -211,8 +212,8 @@ def test_lanes_are_named_at_the_road_start(tmp_path: Path) -> None:
 
 
 def test_default_plot_lanes() -> None:
-    assert roadtools.default_plot_lanes(read_opendrive(VELODROME).road("1")) == [0, -1, -2, -3]
-    assert roadtools.default_plot_lanes(read_opendrive(PARKING).road("1")) == [0, 2, 1, -1]
+    assert road_figure.default_plot_lanes(read_opendrive(VELODROME).road("1")) == [0, -1, -2, -3]
+    assert road_figure.default_plot_lanes(read_opendrive(PARKING).road("1")) == [0, 2, 1, -1]
 
 
 # -- errors ---------------------------------------------------------------------------------
@@ -316,11 +317,11 @@ def test_figure_is_replaced_atomically(tmp_path: Path, monkeypatch: pytest.Monke
 
     monkeypatch.setattr(utpp.viz.plotting, "save_figure", failing_save)
     with pytest.raises(roadtools.RoadToolError, match="cannot write: No space left on device"):
-        roadtools.write_road_figure(road, [-1], out, step=5.0)
+        road_figure.write_road_figure(road, [-1], out, step=5.0)
     assert out.read_bytes() == b"old figure"
     assert [p.name for p in tmp_path.iterdir()] == ["road.png"]
     monkeypatch.undo()
-    roadtools.write_road_figure(road, [-1], out, step=5.0)
+    road_figure.write_road_figure(road, [-1], out, step=5.0)
     assert out.read_bytes().startswith(PNG_MAGIC)
     assert [p.name for p in tmp_path.iterdir()] == ["road.png"]
 

@@ -97,6 +97,27 @@ def _version() -> str:
     return found
 
 
+def load_entry(entry: str) -> Any:
+    """The object an entry point ``"module:name"`` names, importing its module now.
+
+    utpp's registries (commands, controllers, map formats, map listings) name what they
+    dispatch to this way, so that a module is imported only when it is used: a command
+    line's start-up then pays only for what the command runs.
+
+    Parameters
+    ----------
+    entry : str
+        ``"package.module:name"``.
+
+    Returns
+    -------
+    object
+        ``getattr(importlib.import_module("package.module"), "name")``.
+    """
+    module, _, name = entry.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
 def lazy_exports(
     package: str,
     exports: Mapping[str, str],

@@ -22,6 +22,7 @@ __all__ = [
     "TooLargeError",
     "UtppError",
     "UtppWarning",
+    "one_line",
 ]
 
 
@@ -124,3 +125,10 @@ class TooLargeError(UtppError, ValueError):
         self.kept = kept
         self.fewer_trajectories = fewer_trajectories
         super().__init__(f"{estimate}; {advice}")
+
+
+def one_line(exc: BaseException | str, limit: int = 160) -> str:
+    """An error's message on one line (whitespace runs become one space), at most ``limit``
+    characters (cut with ``...``); the exception's class name when it has no message."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."

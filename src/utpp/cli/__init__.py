@@ -16,7 +16,6 @@ import argparse
 import contextlib
 import functools
 import gc
-import importlib
 import os
 import sys
 import warnings
@@ -457,7 +456,7 @@ COMMANDS: tuple[Command, ...] = (
         "plot-road",
         "figure of an OpenDRIVE road's lane centre lines",
         _plot_road_arguments,
-        "utpp.cli.maps:plot_road",
+        "utpp.cli.road_figure:plot_road",
         quiet=False,
     ),
     Command(
@@ -507,8 +506,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def resolve(entry: str) -> Entry:
     """The function named by ``"module:function"``, importing its module now."""
-    module, _, name = entry.partition(":")
-    return getattr(importlib.import_module(module), name)
+    found: Entry = utpp.load_entry(entry)
+    return found
 
 
 def _show_warning(

@@ -32,12 +32,12 @@ module of a declared class registers the class when it is imported, and
 from __future__ import annotations
 
 import builtins
-import importlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar, cast
 
+from utpp import load_entry
 from utpp.controllers.keys import CONTROLLER_KEYS
 from utpp.errors import ConfigError
 from utpp.roads.keys import Key
@@ -118,8 +118,7 @@ class Declared:
 
     def load(self) -> builtins.type:
         """Import the entry point's module (which registers the class) and return the class."""
-        module, _, name = self.entry.partition(":")
-        cls: builtins.type = getattr(importlib.import_module(module), name)
+        cls: builtins.type = load_entry(self.entry)
         return cls
 
 

@@ -17,13 +17,13 @@ experiment-file reader turns it into ``[road] KEY = VALUE: REASON``.
 
 from __future__ import annotations
 
-import importlib
 import re
 import types
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from utpp import load_entry
 from utpp.errors import ConfigError
 from utpp.roads.keys import (
     LENGTH,
@@ -148,8 +148,7 @@ class MapFormat:
         """The builder: ``build`` itself, or the function its entry point names."""
         if not isinstance(self.build, str):
             return self.build
-        module, _, name = self.build.partition(":")
-        built: Callable[[Mapping[str, Any]], Curve] = getattr(importlib.import_module(module), name)
+        built: Callable[[Mapping[str, Any]], Curve] = load_entry(self.build)
         return built
 
     def road(self, table: Mapping[str, Any], lookahead_point: str = "exact") -> CurveRoad:
@@ -158,10 +157,7 @@ class MapFormat:
         Like the builder, that class is imported on the first call (:data:`ROAD`), so that
         neither a file that is only checked nor a closed-form road (line, circle) imports it
         or the map readers it needs."""
-        module, _, name = ROAD.partition(":")
-        road: CurveRoad = getattr(importlib.import_module(module), name)(
-            self.builder()(table), lookahead_point
-        )
+        road: CurveRoad = load_entry(ROAD)(self.builder()(table), lookahead_point)
         return road
 
 

@@ -92,22 +92,18 @@ import io
 import itertools
 import json
 import math
-import multiprocessing
 import os
 import shutil
-import signal
-import socket
 import sys
 import time
-from collections.abc import Callable, Generator, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from utpp.errors import InterruptedRun, UtppError
+from utpp.errors import InterruptedRun, UtppError, one_line
 from utpp.sim.config import ConfigError, ExperimentConfig, apply_overrides
 from utpp.sim.experiment import build_experiment
 from utpp.sim.inputs import FolderInputs, file_sha256
@@ -132,6 +128,7 @@ from utpp.study.compare import (
     summary_table,
     toml_scalar,
 )
+from utpp.study.executors import DaskBackend, Results, in_process, in_processes
 from utpp.study.stats import Interval
 from utpp.viz.plotting import save_figure, sweep_heatmap_figure, sweep_metric_figure
 
@@ -154,9 +151,7 @@ MANIFEST = "sweep.json"
 CELLS = "cells"
 TABLE = "sweep.csv"
 CHECKSUMS = "cell_checksums"
-DASK_CONNECT_TIMEOUT = 5.0
 """Seconds to wait for a ``--dask`` scheduler before giving up."""
-_Results = Generator[tuple[int, dict[str, np.ndarray]], None, None]
 _RESERVED = {
     "controller.type": "given by --controllers",
     "simulation.runs": "given by --runs",
@@ -490,128 +485,6 @@ def _where(plan: SweepPlan, index: int) -> str:
     return ", ".join(f"{k}={_text(v)}" for k, v in zip(plan.keys, values, strict=True))
 
 
-# --- execution backends ---------------------------------------------------------------------
-
-
-def _inline(tasks: Sequence[CellTask]) -> _Results:
-    for task in tasks:
-        yield task.index, run_cell(task)
-
-
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C (sent to the whole process group) is the parent's to
-    handle; it stops the workers itself, so they print no traceback of their own."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _processes(tasks: Sequence[CellTask], workers: int) -> _Results:
-    context = multiprocessing.get_context("spawn")  # no fork of a threaded parent
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(tasks)), mp_context=context, initializer=_ignore_sigint
-    )
-    try:
-        futures = {pool.submit(run_cell, task): task.index for task in tasks}
-        for future in as_completed(futures):
-            yield futures[future], future.result()
-    except BaseException:
-        # Stop at once: terminate the busy workers rather than wait for their cells.
-        processes = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for process in processes:
-            process.terminate()
-        for process in processes:
-            process.join(timeout=5)
-        raise
-    pool.shutdown(wait=True)
-
-
-def _import_dask() -> Any:
-    try:
-        import dask.distributed as distributed
-    except ImportError:
-        raise ConfigError(
-            "--dask needs dask.distributed, which is not installed: "
-            "pip install 'utpp[dask]' (or 'dask[distributed]')"
-        ) from None
-    return distributed
-
-
-@dataclass
-class _DaskBackend:
-    address: str
-    workers: int
-    client: Any = None
-    cluster: Any = None
-
-    def start(self) -> None:
-        distributed = _import_dask()
-        if self.address == "local":
-            self.cluster = distributed.LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-            )
-            self.client = distributed.Client(self.cluster)
-        else:
-            self.client = _connect(distributed, self.address, DASK_CONNECT_TIMEOUT)
-
-    def run(self, tasks: Sequence[CellTask]) -> _Results:
-        distributed = _import_dask()
-        token = f"{os.getpid()}-{time.time_ns()}"
-        futures = [
-            self.client.submit(run_cell, task, key=f"utpp-sweep-{token}-{task.index}", pure=False)
-            for task in tasks
-        ]
-        index = {f.key: t.index for f, t in zip(futures, tasks, strict=True)}
-        try:
-            for future in distributed.as_completed(futures):
-                yield index[future.key], future.result()
-        finally:
-            self.client.cancel(futures)
-
-    def close(self) -> None:
-        if self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
-
-
-def _connect(distributed: Any, address: str, timeout: float) -> Any:
-    """A Client of the scheduler at ``address``, or ConfigError in one line.
-
-    A TCP address is probed with a plain connection first, so an address where nothing
-    listens fails at once; anything else that does not answer as a scheduler within
-    ``timeout`` seconds (another server, a firewall) fails after it.
-    """
-
-    def fail(why: str) -> ConfigError:
-        return ConfigError(f"--dask {address}: {why}")
-
-    try:
-        scheme, location = distributed.comm.parse_address(address)
-        distributed.comm.registry.get_backend(scheme)  # a known scheme
-        if scheme == "tcp":
-            host, port = distributed.comm.parse_host_port(location)
-    except (ValueError, TypeError) as exc:
-        raise fail(f"not a scheduler address ({_one_line(exc)})") from None
-    if scheme == "tcp":
-        try:
-            socket.create_connection((host, port), timeout=timeout).close()
-        except OSError as exc:
-            raise fail(f"no scheduler there ({_one_line(exc)})") from None
-    try:
-        return distributed.Client(address, timeout=f"{timeout}s")
-    except Exception as exc:  # a server that is not a scheduler fails in many ways
-        why = "its reply is not Dask's protocol" if isinstance(exc, MemoryError) else exc
-        raise fail(f"not a Dask scheduler, or not answering ({_one_line(why)})") from None
-
-
-def _one_line(exc: BaseException | str, limit: int = 160) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
 # --- the sweep ------------------------------------------------------------------------------
 
 
@@ -669,7 +542,7 @@ def _check_manifest(out: Path, plan: SweepPlan) -> dict[str, Any]:
     try:
         old = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise ConfigError(f"--resume: cannot read {path} ({_one_line(exc)})") from None
+        raise ConfigError(f"--resume: cannot read {path} ({one_line(exc)})") from None
     if not isinstance(old, dict):
         raise ConfigError(f"--resume: {path} is not a sweep manifest")
     new = _normalize(plan.manifest())
@@ -808,9 +681,9 @@ def run_sweep(
     manifest = {**manifest, CHECKSUMS: checksums}
     pending = [t for t in plan.tasks if t.index not in cells]
     backend_name = "in-process"
-    backend: _DaskBackend | None = None
+    backend: DaskBackend | None = None
     if pending and dask is not None:
-        backend = _DaskBackend(dask, workers)
+        backend = DaskBackend(dask, workers)
         backend_name = f"dask {dask}" + (f" ({workers} workers)" if dask == "local" else "")
         backend.start()  # before writing anything: a bad address writes nothing
     elif pending and workers > 1:
@@ -832,13 +705,13 @@ def run_sweep(
         else:
             _write_manifest(out, manifest)
         if pending:
-            results: _Results
+            results: Results[dict[str, np.ndarray]]
             if backend is not None:
-                results = backend.run(pending)
+                results = backend.run(run_cell, pending)
             elif workers > 1:
-                results = _processes(pending, workers)
+                results = in_processes(run_cell, pending, workers)
             else:
-                results = _inline(pending)
+                results = in_process(run_cell, pending)
             if show:
                 bar = Progress("sweep", len(plan.tasks), "cells", show=True, delay=0.0)
                 bar.update(len(done))
@@ -871,12 +744,12 @@ def run_sweep(
                     )
                 raise SweepCellFailed(
                     f"a cell failed after {finished} of {len(plan.tasks)} cells: "
-                    f"{_one_line(exc, limit=1000)}; {kept}"  # our own message: whole
+                    f"{one_line(exc, limit=1000)}; {kept}"  # our own message: whole
                 ) from exc
             except Exception as exc:
                 raise SweepInterrupted(
                     f"stopped after {len(done) + len(ran)} of {len(plan.tasks)} cells: "
-                    f"{type(exc).__name__}: {_one_line(exc)}",
+                    f"{type(exc).__name__}: {one_line(exc)}",
                     done=len(done) + len(ran),
                     total=len(plan.tasks),
                 ) from exc

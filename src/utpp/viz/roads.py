@@ -1,11 +1,12 @@
-"""Logic of ``utpp roads`` and ``utpp plot-road``: road listings, lane CSV, lane figures.
+"""Logic of ``utpp roads``: road listings, lane descriptions and lane CSV of OpenDRIVE maps.
 
 The functions turn an :class:`~utpp.roads.opendrive.OpenDriveNetwork` into text (one line per
-road, a short description of one lane, the CSV of a sampled lane centre line) and write the
-two-panel figure of :func:`utpp.viz.plotting.road_lanes_figure` atomically. Every problem with the
-user's arguments (a missing file, road or lane, a bad step or output path) raises
-:class:`RoadToolError` with a one-line message naming the value and what exists instead;
-problems inside the file raise :class:`~utpp.roads.opendrive.OpenDriveError` (from the reader).
+road, a short description of one lane, the CSV of a sampled lane centre line); the lane
+figure of ``utpp plot-road`` is :mod:`utpp.viz.road_figure`, which alone imports matplotlib.
+Every problem with the user's arguments (a missing file, road or lane, a bad step or output
+path) raises :class:`RoadToolError` with a one-line message naming the value and what exists
+instead; problems inside the file raise :class:`~utpp.roads.opendrive.OpenDriveError`
+(from the reader).
 
 Lane ids follow ASAM OpenDRIVE (> 0 left, < 0 right of the centre lane); lane 0 is the centre
 lane, the reference line shifted by the laneOffset, as in
@@ -27,9 +28,8 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import secrets
 import sys
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Final
 
@@ -53,7 +53,6 @@ __all__ = [
     "RECORD_KINDS",
     "RoadToolError",
     "check_lane",
-    "default_plot_lanes",
     "find_road",
     "lane_chain",
     "lane_csv",
@@ -61,16 +60,16 @@ __all__ = [
     "lane_end_notes",
     "lane_ids_on_road",
     "lane_type",
+    "naming_errors",
     "parse_lane_id",
     "parse_step",
-    "plot_road_command",
+    "print_lane_notes",
     "read_network",
     "road_line",
     "road_listing",
     "roads_command",
     "sample_lane",
     "stream_listing",
-    "write_road_figure",
 ]
 
 RECORD_KINDS: Final[tuple[str, ...]] = ("line", "arc", "spiral", "poly3", "paramPoly3")
@@ -236,7 +235,8 @@ def lane_end_notes(road: Road, chain: LaneChain) -> list[str]:
     return notes
 
 
-def _print_notes(road: Road, chain: LaneChain, file: str) -> None:
+def print_lane_notes(road: Road, chain: LaneChain, file: str) -> None:
+    """Write a ``note:`` line to stderr for each place where the lane ends early."""
     for note in lane_end_notes(road, chain):
         sys.stderr.write(f"note: {file}: {note}; the samples stop there\n")
 
@@ -435,17 +435,17 @@ def roads_command(
         return road_listing(network)
     road = find_road(network, road_id)
     name: int | str = REFERENCE_LINE if reference_line else lane_value or 0
-    with _naming(network):
+    with naming_errors(network):
         chain = lane_chain(road, name)
         lane = sample_lane(road, name, step_value)
-    _print_notes(road, chain, network.path.name)
+    print_lane_notes(road, chain, network.path.name)
     if csv:
         return lane_csv(lane)
     return lane_description(road, lane, network.path.name, chain) + "\n"
 
 
 @contextlib.contextmanager
-def _naming(network: OpenDriveNetwork) -> Iterator[None]:
+def naming_errors(network: OpenDriveNetwork) -> Iterator[None]:
     """Prefix ``road ...`` errors with the file name, as the reader's messages are."""
     try:
         yield
@@ -454,136 +454,3 @@ def _naming(network: OpenDriveNetwork) -> Iterator[None]:
         if message.startswith("road "):
             raise RoadToolError(f"{network.path.name}: {message}") from None
         raise
-
-
-# -- figure ---------------------------------------------------------------------------------
-
-
-def default_plot_lanes(road: Road) -> list[int]:
-    """The centre lane 0 and the driving lanes of the first lane section."""
-    whole = set(lane_ids_on_road(road))
-    driving = [
-        lane.id
-        for lane in road.lane_sections[0].lanes
-        if lane.type == "driving" and lane.id != 0 and lane.id in whole
-    ]
-    return [0, *driving]
-
-
-def _check_figure_path(out: Path) -> None:
-    """Errors that are known before anything is computed (the format is checked on saving)."""
-    if not out.suffix:
-        raise RoadToolError(f"--out {out}: needs a figure file extension such as .png")
-    if out.is_dir():
-        raise RoadToolError(f"--out {out}: is a folder, not a figure file")
-    existing = next(parent for parent in (*out.parents, Path(".")) if parent.exists())
-    if not existing.is_dir():
-        raise RoadToolError(f"--out {out}: {existing} is not a folder")
-
-
-def write_road_figure(
-    road: Road,
-    lane_ids: Sequence[int] | None,
-    out: str | os.PathLike[str],
-    step: float = DEFAULT_STEP,
-    *,
-    title: str = "",
-    reference_line: bool = False,
-) -> Path:
-    """Write :func:`utpp.viz.plotting.road_lanes_figure` of the road's lanes to ``out``.
-
-    The centre lane 0 is always drawn; ``lane_ids`` adds lane centre lines (``None``: the
-    driving lanes of :func:`default_plot_lanes`) and ``reference_line`` the reference line
-    itself (``t = 0``, black and dashed). Every lane is checked and sampled before
-    anything is written; the figure is saved to a temporary file in the target folder and
-    moved over ``out`` with :func:`os.replace`, so ``out`` is either the complete new figure
-    or unchanged (and no temporary file is left). Missing parent folders are created.
-
-    Returns
-    -------
-    pathlib.Path
-        ``out``.
-
-    Raises
-    ------
-    RoadToolError
-        For a lane that does not exist on the whole road, an output path without an
-        extension or with one matplotlib cannot write, or a file that cannot be written.
-        Nothing is created (no folder either) when a check fails.
-    """
-    out = Path(out)
-    _check_figure_path(out)
-    requested = default_plot_lanes(road) if lane_ids is None else [0, *lane_ids]
-    ids: list[int | str] = [
-        *([REFERENCE_LINE] if reference_line else []),
-        *dict.fromkeys(requested),  # unique, in order
-    ]
-    chains = [lane_chain(road, lane_id) for lane_id in ids]
-    lanes = [sample_lane(road, lane_id, step) for lane_id in ids]
-    labels = [
-        "reference line" if chain.reference else f"lane {lane_id} ({lane_type(road, chain)})"
-        for lane_id, chain in zip(ids, chains, strict=True)
-    ]
-
-    from utpp.viz import plotting  # matplotlib: only for a figure, not for a listing
-
-    fig = plotting.road_lanes_figure(
-        lanes, labels, title=title or f"road {road.id} {road.name}".strip()
-    )
-    if reference_line:  # black like lane 0 (both have lane_id 0): dashed, legends redrawn
-        for axes in fig.axes:
-            for line in axes.get_lines():
-                if line.get_label() == "reference line":
-                    line.set_linestyle("--")
-            if axes.get_legend() is not None:
-                axes.legend(fontsize=7, loc="best")
-    formats = fig.canvas.get_supported_filetypes()
-    if out.suffix.lower().lstrip(".") not in formats:
-        raise RoadToolError(
-            f"--out {out}: cannot write {out.suffix!r} figures; "
-            f"formats: {', '.join('.' + name for name in sorted(formats))}"
-        )
-    temp = out.with_name(f".{out.stem}.{secrets.token_hex(6)}.tmp{out.suffix}")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        plotting.save_figure(fig, str(temp))
-        os.replace(temp, out)
-    except OSError as exc:
-        raise RoadToolError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            temp.unlink()
-    return out
-
-
-def plot_road_command(
-    path: str | os.PathLike[str],
-    road_id: str,
-    lane_ids: Sequence[str | int] | None,
-    out: str | os.PathLike[str],
-    step: str | float = DEFAULT_STEP,
-    *,
-    strict: bool = False,
-    reference_line: bool = False,
-) -> Path:
-    """What ``utpp plot-road`` does: check every argument, then write the figure.
-
-    Lanes are named at ``s = 0`` and followed by their links; a lane that ends early gets a
-    ``note:`` line on stderr, and ``strict`` refuses a file with discontinuities
-    (:func:`read_network`). The centre lane 0 is always drawn, the reference line itself with
-    ``reference_line``.
-    """
-    step_value = parse_step(step)
-    lanes = None if not lane_ids else [parse_lane_id(lane_id) for lane_id in lane_ids]
-    _check_figure_path(Path(out))
-    network = read_network(path, strict=strict)
-    road = find_road(network, road_id)
-    title = f"{network.path.name}: road {road.id} {road.name}".strip()
-    with _naming(network):
-        written = write_road_figure(
-            road, lanes, out, step_value, title=title, reference_line=reference_line
-        )
-    requested = default_plot_lanes(road) if lanes is None else [0, *lanes]
-    for lane_id in dict.fromkeys(requested):
-        _print_notes(road, road.lane_chain(lane_id, 0.0), network.path.name)
-    return written
