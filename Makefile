@@ -5,6 +5,9 @@
 # version is made anew).
 PYTHON ?= python3.11
 SMOKE_PYTHON ?= $(PYTHON)
+# options of tools/smoke.py; make test leaves out its two long studies (CI runs them on the
+# other interpreters)
+SMOKE_FLAGS ?=
 # test processes (pytest-xdist; each test file runs whole in one, so its compiled cases are
 # shared by its tests): one per core
 TEST_WORKERS ?= auto
@@ -41,9 +44,11 @@ typecheck: $(STAMP)
 	$(BIN)/mypy  # the files and options are in pyproject.toml
 
 # the test suite and the smoke test side by side (each prints its output when it ends): the
-# smoke test compiles on one core, the suite uses what it leaves
+# smoke test compiles on one core, the suite uses what it leaves; the smoke test without its
+# two long studies (study --regimes --quick and baselines), which the suite runs from the
+# source tree and `make smoke` from the wheel
 test: lint typecheck
-	$(MAKE) --no-print-directory -j 2 --output-sync=target unit smoke
+	$(MAKE) --no-print-directory -j 2 --output-sync=target unit smoke SMOKE_FLAGS=--no-studies
 
 unit: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
@@ -52,7 +57,7 @@ unit: $(STAMP)
 # from an empty folder (tools/smoke.py); SMOKE_PYTHON is the venv's interpreter, or several
 # (SMOKE_PYTHON="python3.11 python3.13"), whose smoke tests then run side by side
 smoke:
-	$(PYTHON) tools/smoke.py --python $(SMOKE_PYTHON)
+	$(PYTHON) tools/smoke.py --python $(SMOKE_PYTHON) $(SMOKE_FLAGS)
 
 # the site with mkdocs --strict (a broken link, a missing reference or a docstring that fails
 # to render fails it); the tutorials run in a Jupyter kernel of the venv while it builds

@@ -2,7 +2,7 @@
 environment outside the checkout, and run every ``utpp`` command on the bundled examples from
 an empty folder, checking what each writes.
 
-    python tools/smoke.py [--python python3.13 ...] [--keep] [--only-wheel]
+    python tools/smoke.py [--python python3.13 ...] [--keep] [--only-wheel] [--no-studies]
 
 Only the standard library is used here, so any Python >= 3.11 runs the script; ``--python``
 is the interpreter of the fresh environment (default: the one running this script). Given
@@ -11,7 +11,10 @@ interpreter at the same time, each in its own process and temporary folder (a sm
 compiles on one core), prints each one's report whole when it ends, and fails if any fails.
 Every step is timed and reported as ``ok`` or ``FAIL <step>: <why>``; the script goes on after
 a failed step where it can and exits 1 if any step failed. pip's cache is used as usual, so a
-second run installs without downloading.
+second run installs without downloading. ``--no-studies`` leaves out the two long studies
+(``study --regimes --quick`` and ``baselines``, which compile many cases: about 40 % of the
+smoke test's CPU time); ``make test`` passes it, and CI's smoke tests on the other
+interpreters run every step.
 """
 
 from __future__ import annotations
@@ -447,9 +450,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--only-wheel", action="store_true", help="build, list and install the wheel only"
     )
+    parser.add_argument(
+        "--no-studies",
+        action="store_true",
+        help="leave out study --regimes --quick and baselines (the long steps)",
+    )
     args = parser.parse_args(argv)
     if len(args.python) > 1:
-        return side_by_side(args.python, args.keep, args.only_wheel)
+        return side_by_side(args.python, args.keep, args.only_wheel, args.no_studies)
     tmp = Path(tempfile.mkdtemp(prefix=PREFIX))
     (tmp / "work").mkdir()
     s = Smoke(tmp, args.python[0])
@@ -464,7 +472,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print("FAIL: no installed package to run the commands of", flush=True)
             return 1
         if not args.only_wheel:
-            commands(s)
+            commands(s, studies=not args.no_studies)
     finally:
         failed = [name for name, ok, _, _ in s.results if not ok]
         total, cpu = time.perf_counter() - start, _children_cpu()
@@ -479,10 +487,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 1 if failed else 0
 
 
-def side_by_side(pythons: Sequence[str], keep: bool, only_wheel: bool) -> int:
+def side_by_side(
+    pythons: Sequence[str], keep: bool, only_wheel: bool, no_studies: bool = False
+) -> int:
     """One smoke test per interpreter, each in a process of its own, all at once; their
     reports printed whole, in the order given, as each ends. 1 if any failed."""
-    flags = [*(["--keep"] if keep else []), *(["--only-wheel"] if only_wheel else [])]
+    flags = [
+        *(["--keep"] if keep else []),
+        *(["--only-wheel"] if only_wheel else []),
+        *(["--no-studies"] if no_studies else []),
+    ]
     start = time.perf_counter()
     children = [
         subprocess.Popen(
@@ -512,7 +526,7 @@ def side_by_side(pythons: Sequence[str], keep: bool, only_wheel: bool) -> int:
     return 1 if failed else 0
 
 
-def commands(s: Smoke) -> None:
+def commands(s: Smoke, *, studies: bool = True) -> None:
     s.step("utpp --version", s.version)
     s.step("utpp examples", s.list_examples)
     s.step("utpp warmup", s.warmup)
@@ -531,8 +545,9 @@ def commands(s: Smoke) -> None:
     s.step("utpp sweep", s.sweep)
     s.step("utpp replay of the recorded drive", s.replay)
     s.step("utpp study --runs 2 --sweep-runs 2", s.study)
-    s.step("utpp study --regimes --quick", s.regimes)
-    s.step("utpp baselines --runs 2 --curve-runs 2 --curve-steps 101", s.baselines)
+    if studies:
+        s.step("utpp study --regimes --quick", s.regimes)
+        s.step("utpp baselines --runs 2 --curve-runs 2 --curve-steps 101", s.baselines)
     s.step("result folders hold no temporary path", s.portable)
     if hasattr(s, "compare_folder"):
         s.step("utpp report on a moved compare folder without its inputs", s.moved_report)
