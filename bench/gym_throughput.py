@@ -12,7 +12,7 @@ Python side of every call (the action check, the observation, reward and flag co
 the ``info`` dict). It is divided by the run-steps per second of the plain scalar Python
 transcription of UTPP on the paper's circle (``bench/reference.py``), measured in the same
 process before and after (their mean), as ``bench/throughput.py`` does. The bar is the
-issue's: at least 20x with N = 1024.
+issue's: at least 30x with N = 1024.
 
 The scalar environment (``gymnasium.make``, one vehicle, with Gymnasium's checking wrappers)
 is timed too, for information (no bar).
@@ -39,7 +39,7 @@ from utpp.sim.examples import EXAMPLES
 
 ROOT = Path(__file__).resolve().parents[1]
 CIRCLE = EXAMPLES / "paper_circle_utpp.toml"
-BAR = 20.0
+BAR = 30.0
 
 
 def vector_rate(num_envs: int, calls: int, repeat: int) -> float:

@@ -133,9 +133,9 @@ def test_gym_environment_reproduces_simulate_with_actuators():
     from utpp.envs import PathTrackingEnv
 
     config = saturated(
-        steer_delay=0.2, steer_time_constant=0.3, speed_time_constant=0.5,
+        steer_delay=0.2, steer_time_constant=0.3, speed_time_constant=0.5, speed_delay=0.3,
         regulated_min_radius=20.0,
-    )  # fmt: skip
+    )  # fmt: skip  (both dead times: the environment keeps both FIFOs between its calls)
     ref = simulate(**build_experiment(config).simulate_kwargs())
     env = PathTrackingEnv(config, action="residual", lane_half_width=100.0)
     _, info = env.reset(seed=0)

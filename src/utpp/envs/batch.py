@@ -79,30 +79,59 @@ def _observe(tab, noise, sv_i, cov_i, std0, ahead, e_true, psi_true, obs, i):
 
 
 @njit(**KERNEL)
-def _load(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l):
+def _spans(vehicle):
+    """The parts of a run's state ``sv`` (``utpp.kernels.loop.S_*``) that a period reads or
+    writes: ``(a, b, c, d)`` for ``[0, a)``, ``[b, c)`` and ``[d, S_SIZE)``. The dead-time
+    FIFOs of the steering and the speed take ``MAX_DELAY`` slots each, of which a delay of
+    ``n`` periods uses the first ``n`` (:func:`utpp.kernels.vehicle.delayed`, slot ``k mod
+    n``); the unused slots are left out of the copies between calls, which took more than
+    half of a step without an actuator's dead time."""
+    n_steer = int(vehicle[kl.V_STEER_DELAY]) if vehicle[kl.V_STEER_DELAY] > 0.0 else 0
+    n_speed = int(vehicle[kl.V_SPEED_DELAY]) if vehicle[kl.V_SPEED_DELAY] > 0.0 else 0
+    return (
+        kl.S_STEER_FIFO + n_steer,
+        kl.S_SPEED_FIFO,
+        kl.S_SPEED_FIFO + n_speed,
+        kl.S_SPEED_FIFO + kl.MAX_DELAY,
+    )
+
+
+@njit(**KERNEL)
+def _load(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, factor_l):
     """Copy environment ``i``'s state into the chunk's own arrays (element by element: a
     view of the shared arrays would cost an atomic reference count per use, contended
-    between the threads)."""
+    between the threads); of ``sv``, the parts in use (:func:`_spans`)."""
     for j in range(3):
         pose_l[j] = pose[i, j]
         mean_l[j] = mean[i, j]
         for m in range(3):
             cov_l[j, m] = cov[i, j, m]
             factor_l[j, m] = factor[i, j, m]
-    for j in range(sv_l.shape[0]):
+    a, b, c, d = spans
+    for j in range(a):
+        sv_l[j] = sv[i, j]
+    for j in range(b, c):
+        sv_l[j] = sv[i, j]
+    for j in range(d, sv_l.shape[0]):
         sv_l[j] = sv[i, j]
 
 
 @njit(**KERNEL)
-def _store(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l):
-    """Copy the chunk's arrays back into environment ``i``'s state."""
+def _store(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, factor_l):
+    """Copy the chunk's arrays back into environment ``i``'s state (the parts of ``sv`` in
+    use, :func:`_spans`)."""
     for j in range(3):
         pose[i, j] = pose_l[j]
         mean[i, j] = mean_l[j]
         for m in range(3):
             cov[i, j, m] = cov_l[j, m]
             factor[i, j, m] = factor_l[j, m]
-    for j in range(sv_l.shape[0]):
+    a, b, c, d = spans
+    for j in range(a):
+        sv[i, j] = sv_l[j]
+    for j in range(b, c):
+        sv[i, j] = sv_l[j]
+    for j in range(d, sv_l.shape[0]):
         sv[i, j] = sv_l[j]
 
 
@@ -131,6 +160,7 @@ def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, acti
     end = tab.length - 1e-9
     samples = max(int(ctrl[kl.C_SAMPLES]), 1)
     chunks = min(n, CHUNKS)
+    spans = _spans(vehicle)
     for c in prange(chunks):
         z = np.zeros(3 * samples)
         work = np.zeros((kl.W_SIZE, 3))
@@ -148,7 +178,7 @@ def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, acti
                 extra[i, X_STEP] = 0.0
                 first, resume = 0, False
             else:
-                _load(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l)
+                _load(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, factor_l)
                 first, resume = int(extra[i, X_STEP]), True
                 prev = sv_l[kl.S_APPLIED]
                 extra[i, X_STEP] = first + 1
@@ -159,7 +189,7 @@ def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, acti
                 pause, pause, resume, mode, actions[i], pose_l, mean_l, cov_l, factor_l, sv_l,
                 z, work, False, no_rows,
             )  # fmt: skip
-            _store(pose, sv, mean, cov, factor, i, pose_l, sv_l, mean_l, cov_l, factor_l)
+            _store(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, factor_l)
             if r < 0:
                 code[i] = UKF_FAILED
                 continue
