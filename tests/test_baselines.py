@@ -56,10 +56,10 @@ def test_monte_carlo_agrees_with_ut_alpha_1(road, pose):
     speed = 3.0
     mc = MonteCarloPurePursuit(pp, MODERATE, samples=1_000_000)
     ut = UnscentedPurePursuit(pp, MODERATE, SigmaPoints(alpha=1.0))
-    angles, fallback = mc.sample_angles(road, pose, speed, np.random.default_rng(11))
+    angles, fallback = mc.sample_angles(road, pose, speed, rng=np.random.default_rng(11))
     assert not fallback.any()
     se = float(np.std(angles, ddof=1)) / math.sqrt(angles.size)
-    got = float(mc.steer(road, pose, speed, np.random.default_rng(11)).angle)
+    got = float(mc.steer(road, pose, speed, rng=np.random.default_rng(11)).angle)
     # compiled compensated mean vs numpy's pairwise mean of 1e6 angles: rounding only
     assert got == pytest.approx(float(np.mean(angles)), abs=1e-13)
     ut_mean = float(ut.steer(road, pose, speed).angle)
@@ -81,7 +81,7 @@ def test_monte_carlo_zero_covariance_is_exactly_pure_pursuit():
     mc = MonteCarloPurePursuit(pp, PoseCovariance.zero(), samples=37)
     for road in (Line(0.0, 0.0, 0.2), Circle(0.0, 5.0, 5.0)):
         want = pp.steer(road, poses, 2.0)
-        got = mc.steer(road, poses, 2.0, np.random.default_rng(0))
+        got = mc.steer(road, poses, 2.0, rng=np.random.default_rng(0))
         np.testing.assert_array_equal(got.angle, want.angle)
         np.testing.assert_array_equal(got.fallback, want.fallback)
         assert want.fallback.any() and not want.fallback.all()
@@ -91,30 +91,30 @@ def test_monte_carlo_same_seed_same_output_and_other_seed_differs():
     mc = MonteCarloPurePursuit(PurePursuit(), MODERATE, samples=200)
     road = Circle(0.0, 5.0, 5.0)
     poses = np.array([[0.0, 0.1, 0.0], [1.0, 0.2, 0.3], [-0.5, -0.2, -0.1]])
-    a = mc.steer(road, poses, 1.0, np.random.default_rng(42)).angle
-    b = mc.steer(road, poses, 1.0, np.random.default_rng(42)).angle
-    c = mc.steer(road, poses, 1.0, np.random.default_rng(43)).angle
+    a = mc.steer(road, poses, 1.0, rng=np.random.default_rng(42)).angle
+    b = mc.steer(road, poses, 1.0, rng=np.random.default_rng(42)).angle
+    c = mc.steer(road, poses, 1.0, rng=np.random.default_rng(43)).angle
     np.testing.assert_array_equal(a, b)
     assert np.all(a != c)
     # A generator carries on: a second call on the same generator draws new samples.
     rng = np.random.default_rng(42)
-    first = mc.steer(road, poses, 1.0, rng).angle
+    first = mc.steer(road, poses, 1.0, rng=rng).angle
     np.testing.assert_array_equal(first, a)
-    assert np.all(mc.steer(road, poses, 1.0, rng).angle != a)
+    assert np.all(mc.steer(road, poses, 1.0, rng=rng).angle != a)
 
 
 def test_monte_carlo_per_pose_factor_broadcasts_like_the_shared_one():
     mc = MonteCarloPurePursuit(PurePursuit(), MODERATE, samples=50)
     road = Line(0.0, 0.0, 0.0)
     poses = np.array([[0.0, 0.1, 0.0], [1.0, 0.2, 0.3]])
-    shared = mc.steer(road, poses, 1.0, np.random.default_rng(5)).angle
+    shared = mc.steer(road, poses, 1.0, rng=np.random.default_rng(5)).angle
     per_pose = np.broadcast_to(MODERATE.factor, (2, 3, 3))
-    got = mc.steer(road, poses, 1.0, np.random.default_rng(5), factor=per_pose).angle
+    got = mc.steer(road, poses, 1.0, rng=np.random.default_rng(5), factor=per_pose).angle
     np.testing.assert_array_equal(got, shared)
     # A different factor for the second pose only changes the second command.
     other = per_pose.copy()
     other[1] *= 3.0
-    changed = mc.steer(road, poses, 1.0, np.random.default_rng(5), factor=other).angle
+    changed = mc.steer(road, poses, 1.0, rng=np.random.default_rng(5), factor=other).angle
     assert changed[0] == shared[0]
     assert changed[1] != shared[1]
 
@@ -126,10 +126,10 @@ def test_monte_carlo_limits_after_averaging():
     pp = PurePursuit(max_steer=0.1)
     mc = MonteCarloPurePursuit(pp, PoseCovariance.from_std(0.0, 0.0, 0.3), samples=2000)
     road = Line(0.0, 0.0, 0.0)
-    angles, _ = mc.sample_angles(road, [0.0, 0.3, 0.1], 1.0, np.random.default_rng(1))
+    angles, _ = mc.sample_angles(road, [0.0, 0.3, 0.1], 1.0, rng=np.random.default_rng(1))
     assert np.mean(angles) < -0.15
     assert np.mean(np.clip(angles, -0.1, 0.1)) > -0.1 + 1e-3
-    assert mc.steer(road, [0.0, 0.3, 0.1], 1.0, np.random.default_rng(1)).angle == -0.1
+    assert mc.steer(road, [0.0, 0.3, 0.1], 1.0, rng=np.random.default_rng(1)).angle == -0.1
 
 
 def test_monte_carlo_validation():
@@ -139,9 +139,36 @@ def test_monte_carlo_validation():
         MonteCarloPurePursuit(PurePursuit(), np.eye(3))
     mc = MonteCarloPurePursuit(PurePursuit(), MODERATE, samples=3)
     with pytest.raises(ValueError, match="Generator"):
-        mc.steer(Line(0, 0, 0), [0.0, 0.0, 0.0], 1.0, 0)
+        mc.steer(Line(0, 0, 0), [0.0, 0.0, 0.0], 1.0, rng=0)
     with pytest.raises(ValueError, match="factor"):
-        mc.steer(Line(0, 0, 0), [0.0, 0.0, 0.0], 1.0, np.random.default_rng(), np.eye(2))
+        mc.steer(Line(0, 0, 0), [0.0, 0.0, 0.0], 1.0, factor=np.eye(2), rng=np.random.default_rng())
+
+
+def test_every_controller_steers_by_the_controller_protocol() -> None:
+    """``steer(road, poses, speed, station, factor)`` by position, as the Controller protocol
+    says, for every built-in controller (MC-PP without ``rng`` draws from a fresh generator),
+    and the reversing manoeuvre's steering, which calls it that way, works with each."""
+    import inspect
+
+    from utpp import ConfidencePurePursuit, Stanley, UnscentedPurePursuit
+    from utpp.controllers import LqrSteering, RearWheelFeedback
+    from utpp.sim.maneuver import reversing_steer
+
+    road, pose = Line(0, 0, 0), np.array([[1.0, 0.3, 0.1]])
+    pursuers = [
+        PurePursuit(),
+        UnscentedPurePursuit(PurePursuit(), MODERATE),
+        MonteCarloPurePursuit(PurePursuit(), MODERATE, samples=8),
+        ConfidencePurePursuit(PurePursuit(), MODERATE),
+    ]
+    for controller in [*pursuers, Stanley(), RearWheelFeedback(), LqrSteering()]:
+        names = list(inspect.signature(type(controller).steer).parameters)[:6]
+        assert names == ["self", "road", "poses", "speed", "station", "factor"], controller
+        out = controller.steer(road, pose, 1.0, np.array([1.0]), None)
+        assert np.all(np.isfinite(out.angle)), controller
+    for controller in pursuers:
+        back = reversing_steer(controller, road, pose, 1.0, -1)
+        assert np.all(np.isfinite(back.angle)), controller
 
 
 # --------------------------------------------------------------------------- confidence PP

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -26,7 +26,7 @@ from utpp.controllers.pure_pursuit import (
     pursuit_from_experiment,
 )
 from utpp.controllers.registry import ExperimentSettings, register
-from utpp.errors import ConfigError
+from utpp.errors import ConfigError, ParameterError
 from utpp.frames import as_poses, wrap_angle
 from utpp.kernels import codes
 from utpp.roads.base import Road
@@ -113,9 +113,10 @@ class MonteCarloPurePursuit:
         road: Road,
         poses: ArrayLike,
         speed: float,
-        rng: np.random.Generator | None,
-        factor: ArrayLike | None = None,
         station: ArrayLike | None = None,
+        factor: ArrayLike | None = None,
+        *,
+        rng: np.random.Generator | None = None,
         normals: ArrayLike | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Unlimited pure-pursuit steering at ``K`` sampled poses around each pose.
@@ -127,18 +128,20 @@ class MonteCarloPurePursuit:
             Mean rear-axle poses ``(x, y, yaw)`` [m, m, rad].
         speed : float
             Vehicle speed [m/s] for the look-ahead law.
-        rng : numpy.random.Generator
-            Source of the standard normal draws ``z``, shape ``(..., K, 3)``.
-        factor : array_like, shape (3, 3) or (..., 3, 3), optional
-            Lower-triangular covariance factor per pose; default the controller's own.
         station : array_like, optional
             Road station [m] of each mean pose: every sample's road search starts there (as
             UTPP's sigma points), and an adaptive look-ahead distance is computed from the
             mean pose and shared by its samples.
+        factor : array_like, shape (3, 3) or (..., 3, 3), optional
+            Lower-triangular covariance factor per pose; default the controller's own.
+        rng : numpy.random.Generator, optional
+            Source of the standard normal draws ``z``, shape ``(..., K, 3)``; default a
+            generator seeded from the operating system (``numpy.random.default_rng()``), so
+            pass one for reproducible samples.
         normals : array_like, shape (..., K, 3), optional
             The standard normal draws ``z`` themselves, instead of drawing them from ``rng``
             (the simulator draws them from a per-run stream, so that a run's samples do not
-            depend on the batch size); ``rng`` may then be None.
+            depend on the batch size).
 
         Returns
         -------
@@ -148,28 +151,37 @@ class MonteCarloPurePursuit:
             Where a sample used the look-ahead fallback.
         """
         q = as_poses(poses)
-        if normals is None:
-            if not isinstance(rng, np.random.Generator):
-                raise ValueError(f"rng must be a numpy.random.Generator, got {rng!r}")
-            z = rng.standard_normal((*q.shape[:-1], self.samples, 3))
-        else:
-            z = np.asarray(normals, dtype=np.float64)
-            if z.shape != (*q.shape[:-1], self.samples, 3):
-                raise ValueError(
-                    f"normals must have shape {(*q.shape[:-1], self.samples, 3)}, got {z.shape}"
-                )
+        z = self._normals(q, rng, normals)
         s = _factor(self.covariance, factor)
         points = q[..., None, :] + z @ np.swapaxes(s, -1, -2)
         return pursuit_angle_around(self.pursuit, road, q, points, speed, station, s)
+
+    def _normals(
+        self, q: NDArray[np.float64], rng: Any, normals: ArrayLike | None
+    ) -> NDArray[np.float64]:
+        """The standard normal draws ``(..., K, 3)`` of the poses ``q``: ``normals``, or drawn
+        from ``rng`` (a fresh generator when None)."""
+        shape = (*q.shape[:-1], self.samples, 3)
+        if normals is not None:
+            z = np.asarray(normals, dtype=np.float64)
+            if z.shape != shape:
+                raise ParameterError(f"normals must have shape {shape}, got {z.shape}")
+            return z
+        if rng is None:
+            rng = np.random.default_rng()
+        if not isinstance(rng, np.random.Generator):
+            raise ParameterError(f"rng must be a numpy.random.Generator, got {rng!r}")
+        return rng.standard_normal(shape)
 
     def steer(
         self,
         road: Road,
         poses: ArrayLike,
         speed: float,
-        rng: np.random.Generator | None,
-        factor: ArrayLike | None = None,
         station: ArrayLike | None = None,
+        factor: ArrayLike | None = None,
+        *,
+        rng: np.random.Generator | None = None,
         normals: ArrayLike | None = None,
     ) -> Steering:
         """Sample-mean steering for each rear-axle pose.
@@ -184,15 +196,7 @@ class MonteCarloPurePursuit:
             is available from :meth:`sample_angles`).
         """
         q = as_poses(poses)
-        shape = (*q.shape[:-1], self.samples, 3)
-        if normals is None:
-            if not isinstance(rng, np.random.Generator):
-                raise ValueError(f"rng must be a numpy.random.Generator, got {rng!r}")
-            z = rng.standard_normal(shape)
-        else:
-            z = np.asarray(normals, dtype=np.float64)
-            if z.shape != shape:
-                raise ValueError(f"normals must have shape {shape}, got {z.shape}")
+        z = self._normals(q, rng, normals)
         return compiled_steer(self, road, q, speed, station, factor, own=True, normals=z)
 
 
@@ -345,8 +349,8 @@ class ConfidencePurePursuit:
         road: Road,
         poses: ArrayLike,
         speed: float,
-        factor: ArrayLike | None = None,
         station: ArrayLike | None = None,
+        factor: ArrayLike | None = None,
     ) -> Steering:
         """Mean of the two boundary steerings, limited, for each rear-axle pose.
 
@@ -357,6 +361,9 @@ class ConfidencePurePursuit:
             Mean rear-axle poses ``(x, y, yaw)`` [m, m, rad].
         speed : float
             Vehicle speed [m/s] for the look-ahead law.
+        station : array_like, optional
+            Road station [m] of each mean pose, where the road searches of both boundary
+            pursuits start (computed from the poses when omitted).
         factor : array_like, shape (3, 3) or (..., 3, 3), optional
             Lower-triangular covariance factor per pose; default the controller's own.
 
