@@ -163,8 +163,9 @@ class EnvBatch:
                 "steering must be a compiled controller (the agent is the Python controller)"
             )
         self.data: LoopData = loop_data(
-            e.road, e.controller, e.vehicle, e.dt, e.noise, e.actuator, e.estimator
-        )
+            e.road, e.controller, e.vehicle, e.dt, e.noise, e.actuator, e.estimator,
+            e.speed_profile, e.localization_delay,
+        )  # fmt: skip
         # the steering bound applies after the action (the controllers' own commands are
         # within it already, so their runs are those of simulate): an angle limit of the
         # actuator, kept with the experiment's rate limit and regulated speed if it has them

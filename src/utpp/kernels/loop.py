@@ -7,7 +7,13 @@ redraw with its lateral bound, or process noise on the true pose). The actuators
 steering command through a dead time, a first-order lag and the angle and rate limits; the
 commanded (or regulated) speed through a dead time, a lag and the acceleration and braking
 limits (:func:`utpp.kernels.vehicle.lagged_steering`, ``lagged_speed``, ``delayed``; each
-off unless set). Row ``j`` of a run holds
+off unless set). With a speed profile (``vehicle[V_PROFILE] > 0``, its station-speed table
+after the fixed slots, :mod:`utpp.kernels.profile`) the commanded speed is the profile's at
+the station the controller sees, and the steering law is given the actual speed (the last
+period's, or the CommonRoad model's speed state) instead of ``vehicle[V_SPEED]``. With a
+localization delay of ``d = noise[N_LOC_DELAY]`` periods the controller sees the view of
+``d`` periods ago (the UKF, if on, is corrected with the measurement of ``d`` periods ago),
+the start pose before that (:func:`delayed_view`). Row ``j`` of a run holds
 the pose at ``t = j dt`` and the steering computed from it; a run on an open road ends at the
 first row whose station reaches the road's end (its own end: runs are independent).
 The CommonRoad models (``ks``, ``st``, ``std``) keep their velocity states in the run's
@@ -43,6 +49,7 @@ from utpp.kernels.codes import VEHICLE_PARAMETERS, ControlLaw, VehicleModel
 from utpp.kernels.control import C_SAMPLES, C_TYPE, steer_law
 from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
+from utpp.kernels.profile import profile_speed
 from utpp.kernels.rng import fill_row
 from utpp.kernels.road import frame_at, lateral_at, project
 from utpp.kernels.ukf import SCRATCH_ROWS, cholesky_factor, ukf_predict_into, ukf_update_into
@@ -59,7 +66,10 @@ V_MIN_RADIUS, V_MIN_SPEED, V_ACTUATOR, V_DYN = 6, 7, 8, 9
 V_STEER_TAU = V_DYN + len(VEHICLE_PARAMETERS)  # the actuators' lags [s], dead times [periods]
 V_STEER_DELAY, V_SPEED_TAU, V_SPEED_DELAY = V_STEER_TAU + 1, V_STEER_TAU + 2, V_STEER_TAU + 3
 V_MAX_ACCEL, V_MAX_BRAKE, V_SPEED_ACTUATOR = V_STEER_TAU + 4, V_STEER_TAU + 5, V_STEER_TAU + 6
-V_SIZE = V_STEER_TAU + 7
+# the speed profile (utpp.kernels.profile): its number of stations n (0: none) and their
+# step [m]; its speeds [m/s] follow the fixed slots, vehicle[V_SIZE:V_SIZE + n]
+V_PROFILE, V_PROFILE_STEP = V_STEER_TAU + 7, V_STEER_TAU + 8
+V_SIZE = V_STEER_TAU + 9
 MAX_DELAY = 100
 """Longest dead time of an actuator [periods]: the length of its ring in the run's state."""
 # the models that keep velocity states (plain ints: a case's block compiles only its model)
@@ -67,7 +77,7 @@ _KS, _ST, _STD = int(VehicleModel.KS), int(VehicleModel.ST), int(VehicleModel.ST
 _R_W = V_DYN + VEHICLE_PARAMETERS.index("R_w")
 # noise vector
 N_KIND, N_LATERAL_LIMIT, N_HOLD, N_UKF, N_UT_ALPHA, N_UT_BETA, N_UT_KAPPA = range(7)
-N_MEAS_EVERY, N_SIZE = 7, 8
+N_MEAS_EVERY, N_LOC_DELAY, N_SIZE = 7, 8, 9  # N_LOC_DELAY: the localization's dead time [periods]
 # outputs per row (float), columns of ``rows_out``
 R_X, R_Y, R_YAW, R_STEER, R_COMMAND, R_SPEED, R_STATION, R_LATERAL, R_HEADING = range(9)
 R_OBS_X, R_OBS_Y, R_OBS_YAW, R_FALLBACK, R_COV, R_SIZE = 9, 10, 11, 12, 13, 22
@@ -78,10 +88,12 @@ S_STATION, S_OBS_STATION, S_APPLIED, S_SPEED, S_CX, S_CY, S_CYAW, S_CS = range(8
 S_COMMAND, S_FALLBACK, S_USED, S_DYN = 8, 9, 10, 11
 # S_DYN..: the CommonRoad models' velocity states (utpp.kernels.dynamics.DYNAMIC_STATES:
 # steering angle, speed, yaw rate, slip angle, wheel speeds), which the noise leaves alone
-# then the rings of the steering and the speed commands of the actuators' dead times
+# then the rings of the steering and the speed commands of the actuators' dead times, and
+# the ring of the controller's views (x, y, yaw, station) of the localization's dead time
 S_STEER_FIFO = S_DYN + dyn.DYNAMIC_STATES
 S_SPEED_FIFO = S_STEER_FIFO + MAX_DELAY
-S_SIZE = S_SPEED_FIFO + MAX_DELAY
+S_VIEW_FIFO = S_SPEED_FIFO + MAX_DELAY
+S_SIZE = S_VIEW_FIFO + 4 * MAX_DELAY
 # rows of the scratch array ``work`` (W_ORIGIN stays zero)
 W_Z, W_NEW, W_SEEN, W_MEAS, W_ROAD, W_ORIGIN, W_UKF = range(7)
 W_DYN = W_UKF + SCRATCH_ROWS  # the CommonRoad models' RK4 scratch (dyn.SCRATCH_ROWS)
@@ -148,6 +160,28 @@ def perceived_pose(tab, z, station, error, out):
     out[0] = px + cp * dx + sp * dy
     out[1] = py - sp * dx + cp * dy
     out[2] = z[2] - phi
+
+
+@njit(**KERNEL)
+def delayed_view(fifo, n, k, x, y, yaw, s):
+    """The localization's dead time of ``n`` periods: the view ``(x, y, yaw, s)`` given
+    ``n`` periods before period ``k`` (the start pose before that), with this one stored in
+    its place (:func:`utpp.kernels.vehicle.delayed` for four values: slot ``k mod n`` of the
+    ring ``fifo``)."""
+    i = 4 * (k % n)
+    ox, oy, oyaw, os = fifo[i], fifo[i + 1], fifo[i + 2], fifo[i + 3]
+    fifo[i], fifo[i + 1], fifo[i + 2], fifo[i + 3] = x, y, yaw, s
+    return ox, oy, oyaw, os
+
+
+@njit(**KERNEL)
+def start_speed(vehicle, s_start):
+    """The speed [m/s] a run starts with: the profile's at ``s_start`` [m] if the vehicle
+    has one, else ``vehicle[V_SPEED]``."""
+    n = int(vehicle[V_PROFILE])
+    if n == 0:
+        return vehicle[V_SPEED]
+    return profile_speed(vehicle[V_SIZE : V_SIZE + n], vehicle[V_PROFILE_STEP], s_start, False)
 
 
 @njit(**KERNEL)
@@ -227,6 +261,9 @@ def periods_of_case(
     end = tab.length - 1e-9
     wheelbase, v0, dt = vehicle[V_WHEELBASE], vehicle[V_SPEED], vehicle[V_DT]
     alpha, beta, kappa = noise[N_UT_ALPHA], noise[N_UT_BETA], noise[N_UT_KAPPA]
+    n_view = int(noise[N_LOC_DELAY])
+    n_profile = int(vehicle[V_PROFILE])
+    profile = vehicle[V_SIZE : V_SIZE + n_profile]
     station, obs_station = sv[S_STATION], sv[S_OBS_STATION]
     applied, speed = sv[S_APPLIED], sv[S_SPEED]
     cx, cy, cyaw, cs = sv[S_CX], sv[S_CY], sv[S_CYAW], sv[S_CS]
@@ -241,6 +278,10 @@ def periods_of_case(
                 fill_row(seed, run, k // hold, ROAD_ERROR, z3)
                 _add_factor(origin, factors[3], z3, road_err)
                 perceived_pose(tab, zmeas, z_station, road_err, seen)
+                if use_ukf and n_view > 0:  # the filter is corrected with the late view
+                    seen[0], seen[1], seen[2], _ = delayed_view(
+                        sv[S_VIEW_FIFO:], n_view, k, seen[0], seen[1], seen[2], z_station
+                    )
                 if use_ukf:
                     if k == 0:
                         _copy3(seen, mean)
@@ -256,11 +297,20 @@ def periods_of_case(
                 cx, cy, cyaw, cs = seen[0], seen[1], seen[2], obs_station
             else:
                 cx, cy, cyaw, cs = pose[0], pose[1], pose[2], station
+            if n_view > 0 and not use_ukf:  # the controller sees the late view
+                cx, cy, cyaw, cs = delayed_view(sv[S_VIEW_FIFO:], n_view, k, cx, cy, cyaw, cs)
+            v_law = v0
+            if n_profile > 0:  # the actual speed: the last period's, or the model's state
+                v_law = speed
+                if model == _KS or model == _ST or model == _STD:  # noqa: SIM109
+                    v_law = sv[S_DYN + 1]
             if samples > 0:
                 fill_row(seed, run, k, CONTROLLER, z_flat)
             elif law == _LQR:
                 z_mc[0, 0] = applied  # LQR's heading-error rate needs the wheels' steering
-            command, fb = steer_law(law, tab, ctrl, cx, cy, cyaw, cs, v0, factor, has_factor, z_mc)
+            command, fb = steer_law(
+                law, tab, ctrl, cx, cy, cyaw, cs, v_law, factor, has_factor, z_mc
+            )
             if k == pause:
                 break
         used = command
@@ -281,9 +331,11 @@ def periods_of_case(
             applied = used
         previous_speed = speed
         speed = v0
+        if n_profile > 0:  # the profile's speed at the station the controller sees
+            speed = profile_speed(profile, vehicle[V_PROFILE_STEP], cs, tab.closed)
         if vehicle[V_MIN_RADIUS] > 0.0:
             speed = veh.regulated_speed(
-                applied, v0, wheelbase, vehicle[V_MIN_RADIUS], vehicle[V_MIN_SPEED]
+                applied, speed, wheelbase, vehicle[V_MIN_RADIUS], vehicle[V_MIN_SPEED]
             )
         if vehicle[V_SPEED_ACTUATOR] != 0.0:
             if vehicle[V_SPEED_DELAY] > 0.0:
@@ -354,7 +406,9 @@ def periods_of_case(
 @njit(cache=True)
 def start_state(vehicle, factors, start, s_start, pose, factor, sv):
     """The state of a run at its start: the pose ``start`` at station ``s_start`` [m], the
-    wheels straight, the speed of the vehicle, the controller's own covariance factor; for
+    wheels straight, the speed of the vehicle (of its speed profile at ``s_start``, if it has
+    one), the controller's own covariance factor, the localization's earlier views the start
+    pose; for
     the CommonRoad models no yaw rate or slip and the wheels rolling (``v / R_w``, as
     CommonRoad's ``init_std``)."""
     for i in range(3):  # element copies: slice assignment costs seconds of compile time
@@ -363,14 +417,17 @@ def start_state(vehicle, factors, start, s_start, pose, factor, sv):
             factor[i, j] = factors[0, i, j]
     for i in range(sv.shape[0]):
         sv[i] = 0.0
+    v = start_speed(vehicle, s_start)
     sv[S_STATION] = s_start
     sv[S_OBS_STATION] = s_start
-    sv[S_SPEED] = vehicle[V_SPEED]
-    sv[S_DYN + 1] = vehicle[V_SPEED]
+    sv[S_SPEED] = v
+    sv[S_DYN + 1] = v
     for i in range(MAX_DELAY):  # the speed commanded before the start: the start speed
-        sv[S_SPEED_FIFO + i] = vehicle[V_SPEED]
+        sv[S_SPEED_FIFO + i] = v
+        j = S_VIEW_FIFO + 4 * i  # the views before the start: the start pose
+        sv[j], sv[j + 1], sv[j + 2], sv[j + 3] = start[0], start[1], start[2], s_start
     if vehicle[_R_W] > 0.0:
-        sv[S_DYN + 4] = sv[S_DYN + 5] = vehicle[V_SPEED] / vehicle[_R_W]
+        sv[S_DYN + 4] = sv[S_DYN + 5] = v / vehicle[_R_W]
 
 
 @njit(cache=True)

@@ -202,6 +202,10 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         process_sigma_y=_Field(float, 0.01, _SIGMA_XY),
         process_sigma_yaw_deg=_Field(float, 0.2, _SIGMA_YAW),
         road_correlation_time=_Field(float, 2.0, _non_negative),
+        # the dead time of the pose the controller sees [s]; absent unless given: none
+        localization_delay=_Field(
+            float, None, _within(0.0, 100.0, "s", "whole periods, at most 100")
+        ),
     ),
     "estimator": _spec(
         type=_Field(str, "none", _one_of("none", "ukf")),
@@ -219,7 +223,17 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         start_lateral=_Field(float, None, _coordinate),
         start_heading_deg=_Field(float, None),
     ),
+    # optional: absent, the vehicle drives at [vehicle] speed (utpp.vehicles.speed_profile)
+    "speed_profile": _spec(
+        max_lateral_accel=_Field(float, None, _positive),
+        max_accel=_Field(float, None, _positive),
+        max_brake=_Field(float, None, _positive),
+        max_speed=_Field(float, None, SPEED),  # absent: [vehicle] speed
+        station_step=_Field(float, None, _within(1e-3, 1e3, "m", "1 mm to 1 km")),
+    ),
 }
+_REQUIRED = {"speed_profile": ("max_lateral_accel", "max_accel", "max_brake")}
+"""The keys a section must have when it is given (:data:`_SECTIONS`)."""
 
 
 def _schema() -> dict[str, dict[str, _Field]]:
@@ -459,9 +473,12 @@ class ExperimentConfig:
     noise: Mapping[str, Any]
     simulation: Mapping[str, Any]
     estimator: Mapping[str, Any] = dataclasses.field(default_factory=lambda: {"type": "none"})
+    speed_profile: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved configuration as nested TOML tables."""
+        """The resolved configuration as nested TOML tables (``[speed_profile]`` only when
+        given)."""
+        optional = {"speed_profile": dict(self.speed_profile)} if self.speed_profile else {}
         return {
             "road": dict(self.road),
             "vehicle": dict(self.vehicle),
@@ -474,6 +491,7 @@ class ExperimentConfig:
             "noise": dict(self.noise),
             "estimator": dict(self.estimator),
             "simulation": dict(self.simulation),
+            **optional,
         }
 
 
@@ -507,7 +525,7 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
     file's folder; default the working directory). The resolved config holds absolute paths.
     """
     top = {"road", "vehicle", "controller", "ut", "uncertainty", "noise", "estimator"}
-    top.add("simulation")
+    top.update(("simulation", "speed_profile"))
     unknown = sorted(set(raw) - top)
     if unknown:
         raise ConfigError(f"[{unknown[0]}]: unknown section (allowed: {', '.join(sorted(top))})")
@@ -528,6 +546,11 @@ def parse_config(raw: Mapping[str, Any], base_dir: str | Path | None = None) -> 
         )(name, _lookup(raw, name), spec)
         for name, spec in _schema().items()
     }
+    for name, keys in _REQUIRED.items():
+        if name in raw:
+            for key in keys:
+                if key not in parsed[name]:
+                    raise ConfigError(f"[{name}] {key}: missing (required in [{name}])")
     _user_controller(parsed["controller"], own, base_dir)
     _check_ut_scale(parsed["ut"])
     road = _road(raw.get("road", {}), None if base_dir is None else Path(base_dir))
@@ -641,6 +664,8 @@ def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> E
     for dotted, value in overrides.items():
         *path, key = dotted.split(".")
         table = raw
+        if path and path[0] in _REQUIRED:  # an optional section: the override gives it
+            raw.setdefault(path[0], {})
         for part in path:
             if not isinstance(table.get(part), dict):
                 raise ConfigError(f"{dotted}: unknown section [{'.'.join(path)}]")
@@ -712,7 +737,7 @@ def json_schema() -> dict[str, Any]:
     for name, spec in schema.items():
         if name.startswith("uncertainty."):
             continue
-        sections[name] = _object(spec)
+        sections[name] = _object(spec, _REQUIRED.get(name, ()))
     # a table naming a user's controller (entry) may hold that controller's own keys
     controller = sections["controller"]
     del controller["additionalProperties"]

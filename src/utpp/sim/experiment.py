@@ -32,6 +32,7 @@ from utpp.uncertainty.ukf import UkfParameters
 from utpp.uncertainty.unscented import PoseCovariance
 from utpp.vehicles.kinematic import DYNAMIC_MODELS, MAX_DELAY, Actuator, Vehicle
 from utpp.vehicles.parameters import VehicleParameters
+from utpp.vehicles.speed_profile import SpeedProfile
 
 if TYPE_CHECKING:  # the controller is built through the registry, by its type
     from utpp.controllers.baselines import ConfidencePurePursuit, MonteCarloPurePursuit, Stanley
@@ -61,14 +62,18 @@ class Experiment:
     covariance: PoseCovariance
     actuator: Actuator | None = None
     estimator: UkfParameters | None = None
+    speed_profile: SpeedProfile | None = None
+    localization_delay: float = 0.0
 
     def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`utpp.sim.simulate.simulate` (``actuator`` and
-        ``estimator`` only when set)."""
+        """Keyword arguments of :func:`utpp.sim.simulate.simulate` (``actuator``,
+        ``estimator``, ``speed_profile`` and ``localization_delay`` only when set)."""
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "covariance"}
-        for name in ("actuator", "estimator"):
+        for name in ("actuator", "estimator", "speed_profile"):
             if out[name] is None:
                 del out[name]
+        if not out["localization_delay"]:
+            del out["localization_delay"]
         return out
 
 
@@ -204,6 +209,32 @@ def _delays(actuator: Actuator, dt: float) -> tuple[str | None, str | None]:
     return out[0], out[1]
 
 
+def _speed_profile(table: Mapping[str, Any], speed: float) -> SpeedProfile | None:
+    """The :class:`SpeedProfile` of a resolved ``[speed_profile]`` table (None if absent);
+    ``max_speed`` defaults to ``[vehicle] speed``."""
+    if not table:
+        return None
+    return SpeedProfile(
+        table["max_lateral_accel"],
+        table["max_accel"],
+        table["max_brake"],
+        table.get("max_speed", speed),
+        table.get("station_step", 0.5),
+    )
+
+
+def _localization_delay(noise: Mapping[str, Any], dt: float) -> float:
+    """``[noise] localization_delay`` [s] (0 if absent), a whole number of periods."""
+    delay = float(noise.get("localization_delay", 0.0))
+    periods = delay / dt
+    if abs(periods - round(periods)) > 1e-6 or round(periods) > MAX_DELAY:
+        raise ConfigError(
+            f"[noise] localization_delay = {delay!r}: must be a whole number of periods "
+            f"([simulation] dt = {dt!r} s), at most {MAX_DELAY}"
+        )
+    return delay
+
+
 def build_experiment(config: ExperimentConfig) -> Experiment:
     """Turn a validated config into roads, controllers, vehicle and noise objects."""
     v, c, s = config.vehicle, config.controller, config.simulation
@@ -299,4 +330,6 @@ def build_experiment(config: ExperimentConfig) -> Experiment:
         covariance=covariance,
         actuator=actuator,
         estimator=estimator,
+        speed_profile=_speed_profile(config.speed_profile, v["speed"]),
+        localization_delay=_localization_delay(n, s["dt"]),
     )

@@ -113,6 +113,7 @@ def simulate_paused(
     actions = np.zeros(runs)
     run_ids = np.arange(first_run, first_run + runs, dtype=np.int64)
     speed = np.full(runs, v0)
+    profiled = data.vehicle[kl.V_PROFILE] > 0.0  # the actual speed, as the compiled laws'
     use_ukf = data.noise[kl.N_UKF] != 0.0
     own = np.broadcast_to(controller.covariance.matrix, (runs, 3, 3))
     args = (data.table, data.ctrl, data.vehicle, data.noise, data.factors, data.covs, seed,
@@ -132,7 +133,7 @@ def simulate_paused(
                 period=k,
                 pose=sv[:, kl.S_CX : kl.S_CYAW + 1].copy(),
                 covariance=cov.copy() if use_ukf else own.copy(),
-                speed=speed.copy(),
+                speed=sv[:, kl.S_SPEED].copy() if profiled else speed.copy(),
                 steering=sv[:, kl.S_APPLIED].copy(),
                 station=sv[:, kl.S_CS].copy(),
                 active=active.copy(),

@@ -55,6 +55,7 @@ from utpp.sim.progress import compile_notice, runs_done
 from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
 from utpp.uncertainty.ukf import UkfParameters
 from utpp.vehicles.kinematic import Actuator, Vehicle
+from utpp.vehicles.speed_profile import SpeedProfile
 
 __all__ = [
     "Controller",
@@ -113,8 +114,8 @@ class SimulationResult:
     command : ndarray, shape (kept_runs, steps + 1), or None
         The controller's command [rad] where an actuator changed it into :attr:`steer`.
     speed : ndarray, shape (kept_runs, steps + 1), or None
-        The speed [m/s] applied after each row (regulated, or through the speed actuator);
-        None at constant speed.
+        The speed [m/s] applied after each row (regulated, the speed profile's, or through
+        the speed actuator); None at constant speed.
     observed : ndarray, shape (kept_runs, steps + 1, 3), or None
         The pose the controller was given (measurement model: the perceived measurement, or
         the filter's mean with an estimator); None when it saw the true pose.
@@ -252,6 +253,21 @@ class LoopData:
     covs: NDArray[np.float64]
 
 
+def delay_periods(name: str, delay: float, dt: float) -> int:
+    """A dead time ``delay`` [s] in whole periods of ``dt`` [s] (to 1e-6), at most
+    :data:`utpp.kernels.loop.MAX_DELAY`; else :class:`ParameterError` naming ``name``."""
+    ok = isinstance(delay, int | float) and not isinstance(delay, bool)
+    if not (ok and math.isfinite(delay) and delay >= 0.0):
+        raise ParameterError(f"{name} must be a finite number >= 0 s, got {delay!r}")
+    periods = delay / dt
+    if abs(periods - round(periods)) > 1e-6 or round(periods) > kl.MAX_DELAY:
+        raise ParameterError(
+            f"{name} = {delay!r}: must be a whole number of periods dt = {dt!r} s, at most "
+            f"{kl.MAX_DELAY}"
+        )
+    return round(periods)
+
+
 def loop_data(
     road: Road,
     controller: object,
@@ -260,11 +276,21 @@ def loop_data(
     noise: PaperNoise | MeasurementNoise | None = None,
     actuator: Actuator | None = None,
     estimator: UkfParameters | None = None,
+    speed_profile: SpeedProfile | None = None,
+    localization_delay: float = 0.0,
 ) -> LoopData:
-    """The flat arrays of the compiled loop for this road, controller, vehicle and noise."""
+    """The flat arrays of the compiled loop for this road, controller, vehicle and noise
+    (the speed profile's speeds after the vehicle vector's fixed slots, ``kl.V_SIZE``)."""
     table = build_table(road)
     ctrl, own = controller_vector(controller)
-    v = np.zeros(kl.V_SIZE)
+    if speed_profile is not None and not isinstance(speed_profile, SpeedProfile):
+        raise ParameterError(f"speed_profile must be a SpeedProfile, got {speed_profile!r}")
+    view_delay = delay_periods("localization_delay", localization_delay, dt)
+    ds, speeds = speed_profile.speeds(table) if speed_profile is not None else (0.0, None)
+    v = np.zeros(kl.V_SIZE + (0 if speeds is None else speeds.size))
+    if speeds is not None:
+        v[kl.V_PROFILE], v[kl.V_PROFILE_STEP] = speeds.size, ds
+        v[kl.V_SIZE :] = speeds
     v[kl.V_MODEL] = float(VehicleModel[vehicle.model.upper()])  # "paper" -> PAPER
     v[kl.V_WHEELBASE], v[kl.V_SPEED], v[kl.V_DT] = vehicle.wheelbase, vehicle.speed, dt
     v[kl.V_MAX_STEER] = v[kl.V_MAX_RATE] = math.inf
@@ -291,6 +317,7 @@ def loop_data(
     n = np.zeros(kl.N_SIZE)
     n[kl.N_HOLD] = 1.0
     n[kl.N_MEAS_EVERY] = 1.0
+    n[kl.N_LOC_DELAY] = view_delay
     factors = np.zeros((4, 3, 3))
     covs = np.zeros((3, 3, 3))
     factors[0] = own
@@ -336,6 +363,8 @@ def simulate(
     first_run: int = ...,
     actuator: Actuator | None = ...,
     estimator: UkfParameters | None = ...,
+    speed_profile: SpeedProfile | None = ...,
+    localization_delay: float = ...,
     trajectories: Literal[True] = ...,
     keep_runs: int | None = ...,
     settle_band: float = ...,
@@ -359,6 +388,8 @@ def simulate(
     first_run: int = ...,
     actuator: Actuator | None = ...,
     estimator: UkfParameters | None = ...,
+    speed_profile: SpeedProfile | None = ...,
+    localization_delay: float = ...,
     trajectories: Literal[False],
     keep_runs: None = ...,
     settle_band: float = ...,
@@ -381,6 +412,8 @@ def simulate(
     first_run: int = 0,
     actuator: Actuator | None = None,
     estimator: UkfParameters | None = None,
+    speed_profile: SpeedProfile | None = None,
+    localization_delay: float = 0.0,
     trajectories: bool = True,
     keep_runs: int | None = None,
     settle_band: float = SETTLE_BAND,
@@ -424,6 +457,16 @@ def simulate(
     estimator : UkfParameters, optional
         A pose UKF in the loop; needs ``noise`` to be a MeasurementNoise. UTPP, MC-PP, CI-PP
         and the adaptive look-ahead's ``k_sigma`` term then use its covariance.
+    speed_profile : SpeedProfile, optional
+        The speed commanded along the road (:class:`~utpp.vehicles.speed_profile.SpeedProfile`,
+        computed once on this road): the profile's speed at the station the controller sees,
+        through the actuator's speed dead time, lag and limits; the steering law is given the
+        actual speed. Runs start at the profile's speed. Default: ``vehicle.speed`` throughout.
+    localization_delay : float
+        Dead time [s] of the pose the controller sees (whole periods of ``dt``, at most
+        :data:`utpp.kernels.loop.MAX_DELAY`): the view of that many periods ago (with an
+        estimator: the filter is corrected with the measurement of that many periods ago),
+        the start pose before that.
     trajectories : bool
         False: return only the per-run metrics (memory independent of ``steps``).
     keep_runs : int, optional
@@ -459,7 +502,10 @@ def simulate(
         kept = runs if keep_runs is None else min(_check("keep_runs", keep_runs, 1), runs)
     elif keep_runs is not None:
         raise ParameterError("keep_runs needs trajectories=True (trajectories=False keeps none)")
-    data = loop_data(road, controller, vehicle, float(dt), noise, actuator, estimator)
+    data = loop_data(
+        road, controller, vehicle, float(dt), noise, actuator, estimator, speed_profile,
+        localization_delay,
+    )  # fmt: skip
     paused = isinstance(controller, PythonController)  # its loop keeps every run's rows
     check_memory(runs, steps, runs if paused else kept, int(data.ctrl[kc.C_SAMPLES]), paused)
     q = as_poses(start, "start")
@@ -550,6 +596,7 @@ def _result(
     valid = np.arange(longest)[None, :] < kept_rows[:, None]
     measured = isinstance(noise, MeasurementNoise)
     regulated = actuator is not None and (actuator.regulates_speed or actuator.shapes_speed)
+    regulated = regulated or data.vehicle[kl.V_PROFILE] > 0.0
     return SimulationResult(
         poses=np.ascontiguousarray(r[..., kl.R_X : kl.R_YAW + 1]),
         steer=np.ascontiguousarray(r[..., kl.R_STEER]),

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from utpp.controllers.compiled import controller_vector
 from utpp.controllers.python import PythonController
-from utpp.errors import ParameterError
+from utpp.errors import ConfigError, ParameterError
 from utpp.kernels import codes
 from utpp.kernels import control as kc
 from utpp.kernels import vehicle as kv
@@ -185,6 +185,13 @@ class Tracker:
         if overrides:
             config = apply_overrides(config, overrides)
         e = build_experiment(config)
+        if e.speed_profile is not None or e.localization_delay:
+            key = "[speed_profile]" if e.speed_profile is not None else "[noise] localization_delay"
+            raise ConfigError(
+                f"{key}: Tracker steers the pose and speed it is given, one call at a time, "
+                "and keeps neither a speed profile nor a localization delay (use "
+                "utpp.sim.simulate or the Gymnasium environment)"
+            )
         return cls(
             e.road,
             e.controller,
