@@ -139,6 +139,7 @@ def simulate(
     first_run: int = 0,
     actuator: Actuator | None = None,
     estimator: UkfParameters | None = None,
+    localization_delay: int = 0,
 ) -> SimulationResult:
     """Simulate the closed loop for a batch of runs.
 
@@ -192,6 +193,11 @@ def simulate(
         Steering, steering-rate and speed limits applied after the controller.
     estimator : UkfParameters, optional
         A pose UKF in the loop; needs ``noise`` to be a MeasurementNoise.
+    localization_delay : int
+        Dead time [periods] of what the controller sees: the pose and station it would have
+        seen that many periods before (the start pose and its station before the start);
+        with ``estimator`` the filter is updated with the perceived measurement of that many
+        periods before instead.
 
     Returns
     -------
@@ -240,6 +246,15 @@ def simulate(
     applied = np.zeros(runs)
     state: UkfState | None = None
     obs_station = station
+    # what the controller saw in the last localization_delay periods, oldest first
+    history = [(pose.copy(), station.copy()) for _ in range(localization_delay)]
+
+    def late(view: NDArray[np.float64], at: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+        if not history:
+            return view, at
+        history.append((view.copy(), at.copy()))
+        return history.pop(0)
+
     for k in range(steps + 1):
         factor = None
         if measured:
@@ -247,6 +262,7 @@ def simulate(
             z_station = road.project(z[:, :2], hint=obs_station)
             seen = perceived_pose(road, z, road_error[:, k // hold], z_station)
             if estimator is not None:
+                seen, _ = late(seen, z_station)
                 if state is None:
                     state = UkfState.from_prior(seen, obs_cov + estimator.process_cov, runs)
                 else:
@@ -255,24 +271,28 @@ def simulate(
                 factor = _cholesky(state.cov)
                 covs[:, k] = state.cov
             obs_station = road.project(seen[:, :2], hint=z_station)
-            observed[:, k] = seen
+            view, view_station = seen, obs_station
+            if estimator is None:
+                view, view_station = late(seen, obs_station)
+            observed[:, k] = view
             command = _command(
                 controller,
                 road,
-                seen,
+                view,
                 vehicle.speed,
-                obs_station,
+                view_station,
                 factor,
                 None if sampler is None else sampler[:, k],
                 applied,
             )
         else:
+            view, view_station = late(pose, station)
             command = _command(
                 controller,
                 road,
-                pose,
+                view,
                 vehicle.speed,
-                station,
+                view_station,
                 None,
                 None if sampler is None else sampler[:, k],
                 applied,
