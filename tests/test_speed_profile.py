@@ -34,13 +34,13 @@ def brute_force(cap, arc, closed, a, b):
     if closed:
         s, cap = s[:-1], cap[:-1]
         length = float(np.sum(arc))
-    u = cap[None, :] ** 2 + np.zeros((s.size, s.size))
+    c2 = cap[None, :] ** 2
     d = s[:, None] - s[None, :]  # d[i, j] = s_i - s_j
     if closed:
-        ahead = np.mod(d, length)  # from j forward to i
-        u = np.minimum(cap[None, :] ** 2 + 2 * a * ahead, cap[None, :] ** 2 + 2 * b * np.mod(-d, length))
+        # accelerating from j forward to i, or braking from i forward to j
+        u = np.minimum(c2 + 2 * a * np.mod(d, length), c2 + 2 * b * np.mod(-d, length))
     else:
-        u = np.where(d >= 0, cap[None, :] ** 2 + 2 * a * d, cap[None, :] ** 2 - 2 * b * d)
+        u = np.where(d >= 0, c2 + 2 * a * d, c2 - 2 * b * d)
     v = np.sqrt(u.min(axis=1))
     return np.append(v, v[0]) if closed else v
 
@@ -78,7 +78,7 @@ def test_on_a_circle_the_profile_is_the_constant_cap():
 
 
 def test_on_a_line_the_profile_is_the_largest_speed():
-    ds, v = SpeedProfile(2.0, 1.0, 3.0, 7.0).speeds(build_table(Line(0, 0, 0.3)))
+    _, v = SpeedProfile(2.0, 1.0, 3.0, 7.0).speeds(build_table(Line(0, 0, 0.3)))
     assert v.tolist() == [7.0]
 
 
