@@ -96,6 +96,7 @@ def test_the_schema_is_draft_2020_12_with_every_section(schema) -> None:
     assert JSON_SCHEMA_DIALECT == "https://json-schema.org/draft/2020-12/schema"
     assert set(schema["properties"]) == {
         "road", "vehicle", "controller", "ut", "uncertainty", "noise", "estimator", "simulation",
+        "speed_profile",
     }  # fmt: skip
     controller = schema["properties"]["controller"]["properties"]
     assert controller["type"]["enum"] == [
