@@ -9,9 +9,9 @@ import math
 
 import numpy as np
 import pytest
+
 from oracle.numpy_simulate import simulate as oracle_simulate
 from test_compiled_oracle import COV, PP, ROADS, UT1, start_of
-
 from utpp.errors import ConfigError, ParameterError
 from utpp.roads import Line
 from utpp.sim.config import apply_overrides, dump_config, parse_config
