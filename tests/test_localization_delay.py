@@ -120,3 +120,27 @@ def test_the_file_runs_as_the_direct_call():
                       noise=e.noise, localization_delay=0.2)  # fmt: skip
     np.testing.assert_array_equal(got.poses, direct.poses)
     assert math.isfinite(float(got.metrics.rms_lateral[0]))
+
+
+BOTH = {
+    "speed_profile.max_lateral_accel": 0.1,
+    "speed_profile.max_accel": 0.5,
+    "speed_profile.max_brake": 1.0,
+    "noise.localization_delay": 0.3,
+    "simulation.steps": 600,
+}
+
+
+def test_the_gymnasium_environment_reproduces_simulate_with_a_profile_and_a_delay():
+    pytest.importorskip("gymnasium")
+    from test_envs import CURVES, TOL, play, reference
+    from utpp.envs import PathTrackingEnv
+
+    env = PathTrackingEnv(CURVES, overrides=BOTH, lane_half_width=100.0)
+    poses, steer, _, observations, _, _ = play(env, seed=4)
+    ref = reference(CURVES, BOTH, seed=4)
+    rows = int(ref.row_counts[0])
+    assert np.abs(poses - ref.poses[0, :rows]).max() <= TOL
+    assert np.abs(steer[1:] - ref.steer[0, : rows - 1]).max() <= 1e-12
+    np.testing.assert_allclose(observations[1:, 2], ref.speed[0, : rows - 1], rtol=0, atol=1e-12)
+    assert np.ptp(ref.speed[0, :rows]) > 0.5  # the profile changes the speed

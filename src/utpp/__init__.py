@@ -48,6 +48,7 @@ _EXPORTS: dict[str, str] = {
     "read_opendrive": "utpp.roads.opendrive",
     # vehicles
     "Actuator": "utpp.vehicles.kinematic",
+    "SpeedProfile": "utpp.vehicles.speed_profile",
     "Vehicle": "utpp.vehicles.kinematic",
     "exact_arc_update": "utpp.vehicles.kinematic",
     "paper_update": "utpp.vehicles.kinematic",

@@ -16,6 +16,7 @@ from utpp import lazy_exports
 if TYPE_CHECKING:
     from utpp.vehicles.kinematic import Actuator, Vehicle, exact_arc_update, paper_update
     from utpp.vehicles.parameters import VehicleParameters
+    from utpp.vehicles.speed_profile import SpeedProfile
 
 REGULATED_MIN_SPEED = 0.5
 """Default ``v_min`` [m/s] of the curvature-regulated speed
@@ -28,11 +29,13 @@ _EXPORTS: dict[str, str] = {
     "exact_arc_update": "utpp.vehicles.kinematic",
     "paper_update": "utpp.vehicles.kinematic",
     "VehicleParameters": "utpp.vehicles.parameters",
+    "SpeedProfile": "utpp.vehicles.speed_profile",
 }
 
 __all__ = [
     "REGULATED_MIN_SPEED",
     "Actuator",
+    "SpeedProfile",
     "Vehicle",
     "VehicleParameters",
     "exact_arc_update",
