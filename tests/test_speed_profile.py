@@ -19,9 +19,10 @@ from utpp.roads.curve import CurveRoad, LaneCurve, Path
 from utpp.roads.files import chain_segments
 from utpp.roads.opendrive import read_opendrive
 from utpp.roads.table import build_table
-from utpp.sim.config import apply_overrides, dump_config, json_schema, parse_config
-from utpp.sim.examples import MAPS
+from utpp.sim.config import apply_overrides, dump_config, json_schema, load_config, parse_config
+from utpp.sim.examples import EXAMPLES, MAPS
 from utpp.sim.experiment import build_experiment
+from utpp.sim.maneuver import run_maneuver
 from utpp.sim.simulate import simulate
 from utpp.sim.tracker import Tracker
 from utpp.vehicles.speed_profile import SpeedProfile
@@ -247,3 +248,17 @@ def test_a_lane_curve_profile_uses_the_lane_arc_length():
     chords = np.hypot(*np.diff(fine, axis=0).T).reshape(n - 1, 40).sum(axis=1)
     np.testing.assert_allclose(arc, chords, rtol=3e-3)  # Simpson across the lane's kinks
     assert np.sum(arc) == pytest.approx(np.sum(chords), rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key"),
+    [
+        ({"speed_profile.max_lateral_accel": 2.0, "speed_profile.max_accel": 1.0,
+          "speed_profile.max_brake": 1.0}, r"\[speed_profile\]"),
+        ({"noise.localization_delay": 0.1}, r"\[noise\] localization_delay"),
+    ],
+)  # fmt: skip
+def test_a_maneuver_refuses_both_in_one_line(overrides, key):
+    config = apply_overrides(load_config(EXAMPLES / "parallel_parking.toml"), overrides)
+    with pytest.raises(ConfigError, match=rf"^{key}: not on a manoeuvre"):
+        run_maneuver(config)
