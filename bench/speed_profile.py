@@ -1,0 +1,83 @@
+"""Per-step cost of a speed profile and of a localization delay against the same case without
+them, timed in the same run.
+
+The case is ``examples/curves_utpp.toml`` (UTPP with the paper's noise on esmini's
+curves.xodr, lane -1, the exact bicycle at 5 m/s) as it is, with ``[speed_profile]``
+(``max_lateral_accel = 0.5``, ``max_accel = 1``, ``max_brake = 2``: slower in the curves), with
+``[noise] localization_delay = 0.3`` (3 periods), and with both. Each figure is
+``simulate(..., trajectories=False)`` of ``--runs`` runs x ``--steps`` steps on one thread, the
+best of ``--repeat`` rounds, the cases interleaved in every round (the cores are shared, so
+only the ratios mean something); compilation is excluded (one small call first). The
+profile's computation (once per simulation, in the figure) is timed on its own too.
+
+Run: ``.venv/bin/python bench/speed_profile.py [--runs N] [--steps N] [--repeat N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numba
+
+from utpp.roads.table import build_table
+from utpp.sim.config import apply_overrides, load_config
+from utpp.sim.examples import EXAMPLES
+from utpp.sim.experiment import build_experiment
+from utpp.sim.simulate import simulate
+
+PROFILE = {
+    "speed_profile.max_lateral_accel": 0.5,
+    "speed_profile.max_accel": 1.0,
+    "speed_profile.max_brake": 2.0,
+}
+CASES = {
+    "as it is": {},
+    "speed profile": PROFILE,
+    "localization delay": {"noise.localization_delay": 0.3},
+    "both": {**PROFILE, "noise.localization_delay": 0.3},
+}
+
+
+def kwargs(keys: dict[str, object], runs: int, steps: int) -> dict[str, object]:
+    config = load_config(EXAMPLES / "curves_utpp.toml")
+    keys = {**keys, "simulation.runs": runs, "simulation.steps": steps, "vehicle.model": "exact"}
+    return build_experiment(apply_overrides(config, keys)).simulate_kwargs()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args()
+    numba.set_num_threads(1)
+    print(f"UTPP on curves.xodr lane -1, {args.runs} runs x {args.steps} steps, one thread, "
+          f"best of {args.repeat}")  # fmt: skip
+    cases = {name: kwargs(keys, args.runs, args.steps) for name, keys in CASES.items()}
+    for keys in CASES.values():  # compile each case first
+        simulate(**kwargs(keys, 2, 5), trajectories=False, progress=lambda *_: None)
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(args.repeat):
+        for name, kw in cases.items():
+            began = time.perf_counter()
+            simulate(**kw, trajectories=False, progress=lambda *_: None)
+            best[name] = min(best[name], time.perf_counter() - began)
+    base = best["as it is"]
+    print("| case | ns per run-step | x as it is |")
+    print("|---|---:|---:|")
+    for name, seconds in best.items():
+        ns = seconds / (args.runs * args.steps) * 1e9
+        print(f"| {name} | {ns:,.0f} | {seconds / base:.2f}x |")
+    e = cases["speed profile"]
+    table = build_table(e["road"])
+    profile = e["speed_profile"]
+    began = time.perf_counter()
+    for _ in range(args.repeat):
+        _, speeds = profile.speeds(table)  # type: ignore[attr-defined]
+    each = (time.perf_counter() - began) / args.repeat
+    print(f"the profile of the lane ({speeds.size} stations): {each * 1e3:.2f} ms")
+
+
+if __name__ == "__main__":
+    main()
