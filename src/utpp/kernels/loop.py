@@ -406,11 +406,10 @@ def periods_of_case(
 @njit(cache=True)
 def start_state(vehicle, factors, start, s_start, pose, factor, sv):
     """The state of a run at its start: the pose ``start`` at station ``s_start`` [m], the
-    wheels straight, the speed of the vehicle (of its speed profile at ``s_start``, if it has
-    one), the controller's own covariance factor, the localization's earlier views the start
-    pose; for
-    the CommonRoad models no yaw rate or slip and the wheels rolling (``v / R_w``, as
-    CommonRoad's ``init_std``)."""
+    wheels straight, the speed of the vehicle (its speed profile's at ``s_start``, if it has
+    one), the controller's own covariance factor, the start pose as the localization's earlier
+    views; for the CommonRoad models no yaw rate or slip and the wheels rolling (``v / R_w``,
+    as CommonRoad's ``init_std``)."""
     for i in range(3):  # element copies: slice assignment costs seconds of compile time
         pose[i] = start[i]
         for j in range(3):
