@@ -79,20 +79,24 @@ def _observe(tab, noise, sv_i, cov_i, std0, ahead, e_true, psi_true, obs, i):
 
 
 @njit(**KERNEL)
-def _spans(vehicle):
+def _spans(vehicle, noise):
     """The parts of a run's state ``sv`` (``utpp.kernels.loop.S_*``) that a period reads or
-    writes: ``(a, b, c, d)`` for ``[0, a)``, ``[b, c)`` and ``[d, S_SIZE)``. The dead-time
-    FIFOs of the steering and the speed take ``MAX_DELAY`` slots each, of which a delay of
-    ``n`` periods uses the first ``n`` (:func:`utpp.kernels.vehicle.delayed`, slot ``k mod
-    n``); the unused slots are left out of the copies between calls, which took more than
-    half of a step without an actuator's dead time."""
+    writes: ``(a, b, c, d, e, f)`` for ``[0, a)``, ``[b, c)``, ``[d, e)`` and ``[f,
+    S_SIZE)``. The dead-time rings of the steering and the speed take ``MAX_DELAY`` slots
+    each and that of the localization's views ``4 MAX_DELAY``, of which a delay of ``n``
+    periods uses the first ``n`` (four values each for the views;
+    :func:`utpp.kernels.vehicle.delayed`, slot ``k mod n``); the unused slots are left out
+    of the copies between calls, which took more than half of a step without a delay."""
     n_steer = int(vehicle[kl.V_STEER_DELAY]) if vehicle[kl.V_STEER_DELAY] > 0.0 else 0
     n_speed = int(vehicle[kl.V_SPEED_DELAY]) if vehicle[kl.V_SPEED_DELAY] > 0.0 else 0
+    n_view = int(noise[kl.N_LOC_DELAY]) if noise[kl.N_LOC_DELAY] > 0.0 else 0
     return (
         kl.S_STEER_FIFO + n_steer,
         kl.S_SPEED_FIFO,
         kl.S_SPEED_FIFO + n_speed,
-        kl.S_SPEED_FIFO + kl.MAX_DELAY,
+        kl.S_VIEW_FIFO,
+        kl.S_VIEW_FIFO + 4 * n_view,
+        kl.S_VIEW_FIFO + 4 * kl.MAX_DELAY,
     )
 
 
@@ -107,12 +111,14 @@ def _load(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, fa
         for m in range(3):
             cov_l[j, m] = cov[i, j, m]
             factor_l[j, m] = factor[i, j, m]
-    a, b, c, d = spans
+    a, b, c, d, e, f = spans
     for j in range(a):
         sv_l[j] = sv[i, j]
     for j in range(b, c):
         sv_l[j] = sv[i, j]
-    for j in range(d, sv_l.shape[0]):
+    for j in range(d, e):
+        sv_l[j] = sv[i, j]
+    for j in range(f, sv_l.shape[0]):
         sv_l[j] = sv[i, j]
 
 
@@ -126,12 +132,14 @@ def _store(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, f
         for m in range(3):
             cov[i, j, m] = cov_l[j, m]
             factor[i, j, m] = factor_l[j, m]
-    a, b, c, d = spans
+    a, b, c, d, e, f = spans
     for j in range(a):
         sv[i, j] = sv_l[j]
     for j in range(b, c):
         sv[i, j] = sv_l[j]
-    for j in range(d, sv_l.shape[0]):
+    for j in range(d, e):
+        sv[i, j] = sv_l[j]
+    for j in range(f, sv_l.shape[0]):
         sv[i, j] = sv_l[j]
 
 
@@ -160,7 +168,7 @@ def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, acti
     end = tab.length - 1e-9
     samples = max(int(ctrl[kl.C_SAMPLES]), 1)
     chunks = min(n, CHUNKS)
-    spans = _spans(vehicle)
+    spans = _spans(vehicle, noise)
     for c in prange(chunks):
         z = np.zeros(3 * samples)
         work = np.zeros((kl.W_SIZE, 3))
