@@ -41,6 +41,7 @@ registry's declarations (:mod:`utpp.controllers.registry`), the map formats' fro
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import tomllib
@@ -626,7 +627,11 @@ def unread_keys(config: ExperimentConfig) -> list[str]:
 
 
 def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> ExperimentConfig:
-    """A new config with dotted keys replaced, e.g. ``{"ut.alpha": 1.0}``, re-validated."""
+    """A new config with dotted keys replaced, e.g. ``{"ut.alpha": 1.0}``, re-validated.
+
+    A table below a section that the config does not have yet is created
+    (``{"vehicle.overrides.mu": 0.5}`` on a config without ``[vehicle.overrides]``); the
+    re-validation judges its keys. ``config`` itself is left unchanged."""
     if not isinstance(overrides, Mapping):
         raise ConfigError(
             f"overrides = {overrides!r}: must be a mapping of dotted keys to values, e.g. "
@@ -637,13 +642,16 @@ def apply_overrides(config: ExperimentConfig, overrides: Mapping[str, Any]) -> E
             raise ConfigError(
                 f"overrides: key {dotted!r}: must be a dotted key string, e.g. 'ut.alpha'"
             )
-    raw = config.to_dict()
+    raw = copy.deepcopy(config.to_dict())  # nested tables are not shared with ``config``
     for dotted, value in overrides.items():
         *path, key = dotted.split(".")
         table = raw
-        for part in path:
-            if not isinstance(table.get(part), dict):
-                raise ConfigError(f"{dotted}: unknown section [{'.'.join(path)}]")
+        for depth, part in enumerate(path):
+            if depth > 0 and part not in table:  # a sub-table, e.g. [vehicle.overrides]
+                table[part] = {}
+            if not isinstance(table.get(part), Mapping):
+                raise ConfigError(f"{dotted}: unknown section [{'.'.join(path[: depth + 1])}]")
+            table[part] = dict(table[part])
             table = table[part]
         table[key] = value
     return parse_config(raw)
