@@ -203,3 +203,118 @@ def test_an_extra_controller_that_does_not_resolve_writes_nothing(tmp_path, caps
     assert len(err) == 3 and all(line.startswith("utpp: error:") for line in err)
     assert "only with --regimes" in err[2]
     assert not out.exists()
+
+
+def _differences(config, anchor):
+    """The dotted keys where two resolved configs differ (``wheelbase`` and the steering
+    limits follow the model's parameters and are not factors of their own)."""
+    out = set()
+    a, b = config.to_dict(), anchor.to_dict()
+    for section in a:
+        for key in set(a[section]) | set(b[section]):
+            if a[section].get(key) != b[section].get(key):
+                out.add(f"{section}.{key}")
+    return out
+
+
+def test_vehicle_cells_move_the_dynamic_anchor_one_or_two_factors():
+    from utpp.study.regimes import QUICK, STD_RUNS, VEHICLE_CELLS, VEHICLE_RUNS
+
+    cells = {r.key: r for r in REGIMES}
+    assert VEHICLE_CELLS == tuple(k for k, r in cells.items() if r.axis)
+    assert len(set(VEHICLE_CELLS)) == len(VEHICLE_CELLS)
+    configs = {k: regime_config(cells[k], runs=2, steps=5, seed=0) for k in VEHICLE_CELLS}
+    anchor = configs["st"]
+    assert anchor.vehicle["model"] == "st" and anchor.vehicle["parameters"] == "bmw_320i"
+    assert anchor.vehicle["speed"] == 15.0 and anchor.road["file"].endswith("curves.xodr")
+    assert anchor.controller["lookahead_gain"] == 1.0
+    assert anchor.controller["min_lookahead"] == 3.0
+    factors = {
+        "vehicle.model", "vehicle.speed", "vehicle.overrides", "vehicle.steer_time_constant",
+        "vehicle.steer_delay", "road.file", "noise.model", "estimator.type",
+    }  # fmt: skip
+    limits = {"vehicle.wheelbase", "vehicle.max_steer_deg", "vehicle.max_steer_rate_deg"}
+    road = {"road.road_id", "road.route", "road.s_start"}  # the Town03 route
+    seen: dict[str, set] = {}
+    for key, config in configs.items():
+        moved = _differences(config, anchor) - limits - road
+        assert moved <= factors, (key, moved)
+        groups = {"road" if m == "road.file" else m for m in moved}
+        groups -= {"estimator.type"}  # the UKF comes with the measurement model
+        assert len(groups) <= 2, (key, moved)
+        seen.setdefault("model", set()).add(config.vehicle["model"])
+        seen.setdefault(config.road["file"].rsplit("/", 1)[-1], set()).add(config.vehicle["speed"])
+        seen.setdefault("mu", set()).add(config.vehicle.get("overrides", {}).get("mu", 1.0))
+        seen.setdefault("lag", set()).add(config.vehicle.get("steer_time_constant", 0.0))
+        seen.setdefault("delay", set()).add(config.vehicle.get("steer_delay", 0.0))
+    assert seen["model"] == {"exact", "st", "std"}
+    assert min(seen["curves.xodr"]) == 5.0 and max(seen["curves.xodr"]) == 30.0
+    assert min(seen["Town03.xodr"]) == 5.0 and max(seen["Town03.xodr"]) == 30.0
+    assert seen["mu"] == {1.0, 0.5, 0.3}
+    assert min(seen["lag"]) == 0.0 and max(seen["lag"]) == 0.3
+    assert min(seen["delay"]) == 0.0 and max(seen["delay"]) == 0.3
+    # the exact bicycle with the BMW's wheelbase and steering limits
+    exact = configs["st-exact"]
+    assert exact.vehicle["wheelbase"] == anchor.vehicle["wheelbase"]
+    assert exact.vehicle["max_steer_deg"] == anchor.vehicle["max_steer_deg"]
+    # fewer runs where a run is dear
+    assert cells["st-std"].cell_runs(10_000) == STD_RUNS < VEHICLE_RUNS
+    assert cells["st-std"].steps < cells["st"].steps
+    assert cells["st"].cell_runs(10_000) == VEHICLE_RUNS and cells["st"].cell_runs(40) == 40
+    assert cells["circle"].cell_runs(10_000) == 10_000
+    # the quick design holds the dynamic anchor
+    assert "st" in QUICK and set(QUICK) <= set(cells)
+
+
+def test_town03_runs_stay_on_the_route():
+    from utpp.sim.experiment import build_experiment
+
+    town = {r.key: r for r in REGIMES if r.road == "town03"}
+    for r in town.values():
+        config = regime_config(r, runs=2, steps=r.steps, seed=0)
+        road = build_experiment(config).road
+        travel = config.vehicle["speed"] * config.simulation["dt"] * r.steps
+        assert config.road["s_start"] + travel < road.length, r.key
+
+
+def _judged(cell, controller, mean, ref, low, high, verdict):
+    from utpp.study.regimes import Judged
+    from utpp.study.stats import Interval
+
+    ci = Interval(mean - ref, low, high, 2000, 0.95, "t")
+    return Judged(cell, controller, "rms_lateral", mean, ref, ci, 0.99, ci, verdict)
+
+
+def test_vehicle_section_counts_the_verdicts():
+    from types import SimpleNamespace
+
+    from utpp.study.regime_document import _AWARE, _vehicle_section
+
+    def cell(key, axis):
+        return SimpleNamespace(regime=SimpleNamespace(key=key, axis=axis, steps=150,
+                                                      cell_runs=lambda n: min(n, 2000)))  # fmt: skip
+
+    cells = [cell("a", "anchor"), cell("m1", "friction"), cell("m2", "friction"), cell("p", "")]
+    by = {}
+    ut = {"a": (0.101, "larger"), "m1": (0.098, "smaller"), "m2": (0.1, "not distinguishable")}
+    for k, (mean, verdict) in ut.items():
+        by[(k, "UTPP alpha 0.001")] = _judged(k, "UTPP alpha 0.001", mean, 0.1, mean - 0.1001,
+                                              mean - 0.0999, verdict)  # fmt: skip
+        for name in _AWARE[1:]:
+            by[(k, name)] = _judged(k, name, 0.1005, 0.1, 0.0004, 0.0006, "larger")
+        stanley = 4.0 if k == "m2" else 0.2
+        by[(k, "Stanley")] = _judged(k, "Stanley", stanley, 0.1, stanley - 0.11,
+                                     stanley - 0.09, "larger")  # fmt: skip
+    text = "\n".join(_vehicle_section(cells, by, 10_000))
+    assert "## Vehicles as they are" in text and "`p`" not in text
+    assert (
+        "In the 3 vehicle cells UTPP at alpha = 0.001 has a significantly smaller RMS lateral "
+        "offset than PP in 1 (`m1`), a larger one in 1 (`a`) and is not distinguishable from PP "
+        "in 1 (`m2`)."
+    ) in text
+    assert "Its largest difference from PP is -2.00 mm in `m1` (-2.00% of PP's 100.0 mm)" in text
+    assert "beats PP significantly in 1 of the 3: `m1` (UTPP alpha 0.001: -2.00 mm" in text
+    assert "- friction (`m1`, `m2`): UTPP - PP smaller in 1, not distinguishable in 1 of 2." in text
+    assert "up to 40.0 times PP's (`m2`); in 1 cells (`m2`) it is 3.5 m or more" in text
+    assert "| `m1` | friction | 2000 x 150 | 100.0 |" in text
+    assert _vehicle_section([cells[-1]], by, 10_000) == []  # no vehicle cells: no section

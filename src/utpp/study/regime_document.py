@@ -25,7 +25,6 @@ from utpp.study.regimes import (
     PROBE_SIGMA,
     QUICK,
     REGIMES,
-    STEPS,
     CellResult,
     Judged,
     judge,
@@ -265,6 +264,149 @@ def _samples_text(cells: Sequence[CellResult]) -> str:
     return "; ".join(parts)
 
 
+def _runs_text(cells: Sequence[CellResult], runs: int) -> str:
+    """``"10000 runs of 150 steps; 2000 runs of 150 steps in `a`, `b`"``: the cells' runs and
+    steps, the most common first without its cells."""
+    groups: dict[tuple[int, int], list[str]] = {}
+    for c in cells:
+        groups.setdefault((c.regime.cell_runs(runs), c.regime.steps), []).append(c.regime.key)
+    order = sorted(groups, key=lambda g: -len(groups[g]))
+    parts = [f"{order[0][0]} runs of {order[0][1]} steps"]
+    parts += [
+        f"{n} runs of {k} steps in " + ", ".join(f"`{c}`" for c in groups[(n, k)])
+        for n, k in order[1:]
+    ]
+    return "; ".join(parts)
+
+
+def _vehicle_design(cells: Sequence[CellResult]) -> str:
+    """The design's words on the vehicle cells (none in the design: no words)."""
+    vehicle = [c for c in cells if c.regime.axis]
+    if not vehicle:
+        return ""
+    anchor = next((c for c in vehicle if c.regime.axis == "anchor"), vehicle[0])
+    axes = list(dict.fromkeys(c.regime.axis for c in vehicle if c.regime.axis != "anchor"))
+    return (
+        f"; and {len(vehicle)} of vehicles as they are, the dynamic anchor "
+        f"`{anchor.regime.key}` ({anchor.regime.what}; K_d = 1 s with d_min = 3 m, the "
+        "paper's noise with sigma = (0, 0.1 m, 2 deg))"
+        + (" moved one or two factors at a time along " + ", ".join(axes) if axes else "")
+    )
+
+
+_AWARE = ("UTPP alpha 0.001", "UTPP alpha 1", "UTPP second order", "MC-PP", "CI-PP")
+"""The study's controllers that use the pose uncertainty."""
+
+
+def _vehicle_section(
+    cells: Sequence[CellResult], by_lat: Mapping[tuple[str, str], Judged], runs: int
+) -> list[str]:
+    """``## Vehicles as they are``: the vehicle cells by axis, every sentence counted from
+    their Holm verdicts (no section without vehicle cells)."""
+    vehicle = [c for c in cells if c.regime.axis]
+    if not vehicle:
+        return []
+    n = len(vehicle)
+    ut = [by_lat[(c.regime.key, "UTPP alpha 0.001")] for c in vehicle]
+
+    def keys(js: Sequence[Judged]) -> str:
+        return ", ".join(f"`{j.cell}`" for j in js) if js else "none"
+
+    lines = ["", "## Vehicles as they are", ""]
+    smaller = [j for j in ut if j.verdict == "smaller"]
+    larger = [j for j in ut if j.verdict == "larger"]
+    same = [j for j in ut if j.verdict == "not distinguishable"]
+    text = (
+        f"In the {n} vehicle cells UTPP at alpha = 0.001 has a significantly smaller RMS "
+        f"lateral offset than PP in {len(smaller)} ({keys(smaller)}), a larger one in "
+        f"{len(larger)} ({keys(larger)}) and is not distinguishable from PP in {len(same)} "
+        f"({keys(same)})."
+    )
+    biggest = max(ut, key=lambda j: abs(float(j.holm.mean)))
+    text += (
+        f" Its largest difference from PP is {_mm(float(biggest.holm.mean))} mm in "
+        f"`{biggest.cell}` ({100.0 * float(biggest.holm.mean) / biggest.reference:+.2f}% of "
+        f"PP's {1000.0 * biggest.reference:.1f} mm)."
+    )
+    aware = [
+        by_lat[(c.regime.key, name)]
+        for c in vehicle
+        for name in _AWARE
+        if (c.regime.key, name) in by_lat
+    ]
+    wins = [j for j in aware if j.verdict == "smaller"]
+    if wins:
+        cells_won = list(dict.fromkeys(j.cell for j in wins))
+        parts = []
+        for cell in cells_won:
+            best = min((j for j in wins if j.cell == cell), key=lambda j: float(j.holm.mean))
+            parts.append(
+                f"`{cell}` ({best.controller}: {_mm(float(best.holm.mean))} mm, "
+                f"{100.0 * float(best.holm.mean) / best.reference:+.2f}%)"
+            )
+        text += (
+            f" A controller that uses the pose uncertainty beats PP significantly in "
+            f"{len(cells_won)} of the {n}: " + "; ".join(parts) + "."
+        )
+    else:
+        text += (
+            f" No controller that uses the pose uncertainty beats PP significantly in any of "
+            f"the {n}."
+        )
+    lines += [text, ""]
+    for axis in dict.fromkeys(c.regime.axis for c in vehicle):
+        group = [c for c in vehicle if c.regime.axis == axis]
+        js = [by_lat[(c.regime.key, "UTPP alpha 0.001")] for c in group]
+        counts = {v: sum(1 for j in js if j.verdict == v)
+                  for v in ("smaller", "larger", "not distinguishable")}  # fmt: skip
+        worded = ", ".join(f"{v} in {k}" for v, k in counts.items() if k)
+        lines.append(f"- {axis} ({', '.join(f'`{c.regime.key}`' for c in group)}): UTPP - PP "
+                     f"{worded} of {len(group)}.")  # fmt: skip
+    stanley = [by_lat[(c.regime.key, "Stanley")] for c in vehicle
+               if (c.regime.key, "Stanley") in by_lat]  # fmt: skip
+    if stanley:
+        ratio = {j.cell: j.mean / j.reference for j in stanley if j.reference > 0.0}
+        worst = max(ratio, key=ratio.__getitem__)
+        far = [j.cell for j in stanley if j.mean >= LANE_WIDTH]
+        lines.append(
+            f"- Stanley: larger than PP in {sum(1 for j in stanley if j.verdict == 'larger')} "
+            f"of {len(stanley)}, smaller in {sum(1 for j in stanley if j.verdict == 'smaller')}"
+            f"; its RMS lateral offset is up to {ratio[worst]:.1f} times PP's (`{worst}`)"
+            + (
+                f"; in {len(far)} cells ({', '.join(f'`{c}`' for c in far)}) it is "
+                f"{LANE_WIDTH:g} m or more (a lane's width) off on average: it leaves the lane"
+                if far
+                else ""
+            )
+            + "."
+        )
+    lines += ["", "RMS lateral offset [mm]: PP's mean; the differences against PP with their "
+              "Holm-level intervals and verdicts.", ""]  # fmt: skip
+    body = []
+    for c in vehicle:
+        k = c.regime.key
+        u = by_lat[(k, "UTPP alpha 0.001")]
+        aw = [by_lat[(k, name)] for name in _AWARE[1:] if (k, name) in by_lat]
+        best = min(aw, key=lambda j: float(j.holm.mean))
+        st = by_lat.get((k, "Stanley"))
+        body.append([
+            f"`{k}`", c.regime.axis, f"{c.regime.cell_runs(runs)} x {c.regime.steps}",
+            f"{1000.0 * u.reference:.1f}", f"{_ci_mm(u.holm)}, {u.verdict}",
+            f"{best.controller}: {_ci_mm(best.holm)}, {best.verdict}",
+            f"{_ci_mm(st.holm)}, {st.verdict}" if st is not None else "-",
+        ])  # fmt: skip
+    lines += _table(
+        ["cell", "axis", "runs x steps", "PP [mm]", "UTPP alpha 0.001 - PP",
+         "best other uncertainty-aware - PP", "Stanley - PP"],
+        body,
+    )  # fmt: skip
+    return lines
+
+
+LANE_WIDTH = 3.5
+"""[m]: a mean RMS lateral offset this large is a lane's width off the lane's centre."""
+
+
 def _table(head: list[str], body: list[list[str]]) -> list[str]:
     out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     out += ["| " + " | ".join(r) + " |" for r in body]
@@ -294,25 +436,33 @@ def _document(
     lines += [
         "## Design",
         "",
-        f"{len(cells)} cells, each one regime where the UT correction "
+        f"{len(cells)} cells: {sum(1 for c in cells if not c.regime.axis)}, each one regime "
+        "where the UT correction "
         "`1/2 sum Sigma_ij d2delta/dx_i dx_j` should matter, reached from the paper's anchors "
         "(straight road, circle of R = 5 m, d_l = K_d v = 1 m, sigma = (0, 0.1 m, 10 deg), "
         "the paper's noise) by moving one or two factors (see `utpp.study.regimes` for the "
-        "reasons: a full factorial over the eight factors would be 256 cells). "
-        f"Every cell: {runs} runs of {STEPS} steps (dt = 0.1 s) per controller, seed {seed}, "
+        "reasons: a full factorial over the eight factors would be 256 cells)"
+        + _vehicle_design(cells)
+        + f". Every cell: {_runs_text(cells, runs)} (dt = 0.1 s) per controller, seed {seed}, "
         "all controllers on common random numbers (run k of every controller draws the same "
         "noise). Controllers: "
         + ", ".join(f"`{s}` ({n})" if s != n else f"`{s}`" for s, n in controllers)
         + "; MC-PP with "
         + _samples_text(cells)
-        + " (a cheap MC-PP: its own sampling noise is part of its result). The UKF's "
-        "covariance grows between measurements in `sparse-ukf` (corrected every 10th period).",
+        + " (a cheap MC-PP: its own sampling noise is part of its result)."
+        + (
+            " The UKF's covariance grows between measurements in `sparse-ukf` (corrected "
+            "every 10th period)."
+            if any(c.regime.key == "sparse-ukf" for c in cells)
+            else ""
+        ),
         "",
     ]
     lines += _table(
-        ["cell", "noise", "what", "why"],
+        ["cell", "noise", "what", "why", "runs x steps"],
         [[f"`{c.regime.key}`", "paper (eq. 46)" if c.regime.noise == "paper"
-          else "measurement + UKF", c.regime.what, c.regime.why] for c in cells],
+          else "measurement + UKF", c.regime.what, c.regime.why,
+          f"{c.regime.cell_runs(runs)} x {c.regime.steps}"] for c in cells],
     )  # fmt: skip
     lines += [
         "",
@@ -351,6 +501,7 @@ def _document(
          "UTPP (alpha 0.001) - PP, RMS steering rate [deg/s]"],
         body,
     )  # fmt: skip
+    lines += _vehicle_section(cells, by_lat, runs)
     lines += ["", "## Every controller, every cell", ""]
     lines.append(
         "RMS lateral offset: mean [mm], and the difference against PP [mm] with its Holm-level "
@@ -518,7 +669,7 @@ def run_regimes(
     controllers = with_extra(extra)
     if extra:  # every spec resolved on the first cell before the folder is touched
         first = REGIMES[0]
-        base = regime_config(first, runs=runs, steps=STEPS, seed=seed)
+        base = regime_config(first, runs=runs, steps=first.steps, seed=seed)
         parse_specs(base, [s for s, _ in controllers[len(CONTROLLERS) :]], runs=runs)
     out = Path(out_dir)
     folder = out / "regimes"
@@ -531,10 +682,13 @@ def run_regimes(
     # the cells and the frontier sweeps; the matched-gain refinements and the parting
     # analysis announce their runs when they start
     gains = len(FRONTIER_GAINS.split("=")[1].split(","))
-    expect_runs(len(regimes) * len(controllers) * runs + len(roads) * gains * 2 * runs)
+    cell_runs = sum(r.cell_runs(runs) for r in regimes)
+    expect_runs(cell_runs * len(controllers) + len(roads) * gains * 2 * runs)
     cells = []
     for r in regimes:
-        cells.append(run_cell(r, runs=runs, steps=STEPS, seed=seed, controllers=controllers))
+        cells.append(
+            run_cell(r, runs=r.cell_runs(runs), steps=r.steps, seed=seed, controllers=controllers)
+        )
         say(f"regimes: {r.key} done in {cells[-1].seconds:.1f} s")
     lat = judge(cells, "rms_lateral")
     rate = judge(cells, "rms_steer_rate")

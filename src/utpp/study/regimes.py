@@ -16,9 +16,23 @@ moved away from the paper's anchors one or two factors at a time:
 * the measurement model with a pose UKF in the loop: on the anchors, the tight circle, with
   a biased road detection (``Sigma_R``: 0.2 m, 3 deg, held 5 s) and with a large
   measurement noise (0.3 m, 20 deg: the UKF's covariance is large);
-* a real lane: esmini's ``curves.xodr`` lane -1 through its S-bend, under both noise models.
+* a real lane: esmini's ``curves.xodr`` lane -1 through its S-bend, under both noise models;
+* vehicles as they are (:data:`VEHICLE_CELLS`), moved from a dynamic anchor (``st``:
+  CommonRoad's single-track model with the BMW 320i's parameters at 15 m/s on ``curves.xodr``
+  lane -1 from s = 330 m, K_d = 1 s with d_min = 3 m, the paper's noise with sigma = (0,
+  0.1 m, 2 deg): a heading redrawn with 10 deg at 15 m/s would move the car 0.26 m sideways
+  every period) along the axes that decide path tracking on real roads: the vehicle model
+  (the exact kinematic bicycle with the same wheelbase and steering limit; ``std``, the
+  single-track drift model with wheel dynamics, which costs two to three orders of magnitude
+  more per step and so runs at most :data:`STD_RUNS` runs of :data:`STD_STEPS` steps; the
+  other vehicle cells at most :data:`VEHICLE_RUNS`), the speed (5 to 30 m/s on
+  ``curves.xodr`` and on a route of CARLA's Town03 with arcs of R = 51 m and 101 m), the
+  friction ``mu`` (0.5, 0.3; and 0.5 at 25 m/s, past the limit on the R = 98 m arc), the
+  steering's lag and dead time (0.1 and 0.3 s), and the anchor with the measurement model
+  and a UKF. A cell is one entry of :data:`REGIMES` (its overrides of the anchor's
+  experiment, its axis, and, where a run is dear, fewer runs or steps).
 
-A full factorial design over these factors would be 2^8 cells of 10^4 runs; one- and
+A full factorial design over the paper-side factors alone would be 2^8 cells of 10^4 runs; one- and
 two-factor moves from the anchors answer "is there *any* regime where it wins" at a cost
 that runs in about a quarter of an hour on two cores. The regime "UKF covariance growing
 between measurements" is the cell whose filter is corrected every tenth period only
@@ -74,10 +88,13 @@ from utpp.study.compare import parse_specs
 from utpp.study.frontier import frontier_table, write_frontier
 from utpp.study.stats import Interval, paired_difference_ci
 from utpp.study.sweep import TABLE, parse_params, plan_sweep, read_table, run_sweep
+from utpp.vehicles.parameters import VehicleParameters
 
 __all__ = [
     "CONTROLLERS",
+    "QUICK",
     "REGIMES",
+    "VEHICLE_CELLS",
     "Regime",
     "holm_levels",
     "holm_verdicts",
@@ -90,6 +107,11 @@ ALPHA = 0.05
 """Family-wise error rate of each Holm family."""
 
 CURVES_FILE = MAPS / "opendrive" / "esmini" / "curves.xodr"
+TOWN03_FILE = MAPS / "opendrive" / "carla" / "Town03.xodr"
+TOWN03_ROUTE = ("76", "104", "77")
+"""Town03's route through junction 94 (386 m; lane -1 of road 76 has arcs of R = 51 m and
+101 m between s = 66 m and 181 m); the cells start at s = :data:`TOWN03_START`."""
+TOWN03_START = 40.0
 
 CONTROLLERS: tuple[tuple[str, str], ...] = (
     ("pp", "PP"),
@@ -111,21 +133,80 @@ _FAST = {
 }
 
 
+STEPS = 150
+"""Steps per run (15 s at dt = 0.1 s: the start transient of about 5 s and 10 s on track)."""
+
+VEHICLE_RUNS = 2000
+"""The most runs of a vehicle cell (:attr:`Regime.runs`): a run-step of st with every
+controller costs several times one of the paper's bicycle, and 2,000 paired runs resolve
+differences of a few tenths of a millimetre."""
+
+STD_RUNS = 100
+"""The most runs of the cell with the ``std`` model, of :data:`STD_STEPS` steps: a step of
+it costs two to three orders of magnitude more than one of ``exact``
+(``bench/vehicle_models.py``)."""
+STD_STEPS = 100
+
+
 @dataclass(frozen=True)
 class Regime:
-    """One cell of the design: a base road, the overrides that move it, and why."""
+    """One cell of the design: a base road, the overrides that move it, and why.
+
+    ``axis`` groups the vehicle cells in the document (empty for the paper-side cells);
+    ``runs`` caps the study's runs for the cell (None: the study's); ``steps`` is the cell's
+    steps per run."""
 
     key: str
-    road: str  # "straight" | "circle" | "path" | "curves"
+    road: str  # "straight" | "circle" | "path" | "curves" | "town03"
     noise: str  # "paper" | "measurement"
     what: str
     why: str
     overrides: Mapping[str, Any] = field(default_factory=dict)
     samples: int = 32
+    axis: str = ""
+    runs: int | None = None
+    steps: int = STEPS
+
+    def cell_runs(self, runs: int) -> int:
+        """The runs of this cell in a study of ``runs`` runs per cell."""
+        return runs if self.runs is None else min(runs, self.runs)
 
 
 def _circle(radius: float) -> dict[str, Any]:
     return {"road.radius": radius, "road.center_y": radius}
+
+
+_CAR: dict[str, Any] = {
+    "vehicle.model": "st",
+    "vehicle.parameters": "bmw_320i",
+    "vehicle.speed": 15.0,
+    "controller.lookahead_gain": 1.0,
+    "controller.min_lookahead": 3.0,
+    "uncertainty.vehicle.sigma_yaw_deg": 2.0,
+}
+"""The dynamic anchor's overrides of a lane's base experiment (module docstring)."""
+
+
+def _car(what: str, axis: str, **keys: Any) -> dict[str, Any]:
+    """The keyword arguments of a vehicle cell: the anchor moved by ``keys`` (dotted keys
+    with ``__`` for ``.``)."""
+    moved = {k.replace("__", "."): v for k, v in keys.items()}
+    return {"what": what, "axis": axis, "overrides": {**_CAR, **moved}, "samples": 16,
+            "runs": VEHICLE_RUNS}  # fmt: skip
+
+
+_BMW = VehicleParameters("bmw_320i")
+_KINEMATIC_BMW = {
+    "vehicle.model": "exact",
+    "vehicle.wheelbase": _BMW.wheelbase,
+    "vehicle.max_steer_deg": math.degrees(_BMW.values["steering_max"]),
+    "vehicle.max_steer_rate_deg": math.degrees(_BMW.values["steering_v_max"]),
+}
+"""The exact bicycle with the BMW 320i's wheelbase ``a + b``, steering limit and steering
+rate limit (the limits st keeps as CommonRoad's constraints)."""
+_ST = "st, BMW 320i"
+_CURVES = "curves.xodr lane -1"
+_TOWN = "Town03 route 76-104-77"
 
 
 REGIMES: tuple[Regime, ...] = (
@@ -204,10 +285,60 @@ REGIMES: tuple[Regime, ...] = (
         "curves-ukf", "curves", "measurement", "curves.xodr lane -1 from s = 330 m",
         "a real lane, UKF", samples=16,
     ),
+    # vehicles as they are: the dynamic anchor and its one- and two-factor moves
+    Regime("st", "curves", "paper", why="dynamic anchor",
+           **_car(f"{_ST}, 15 m/s, {_CURVES}", "anchor")),
+    Regime("st-exact", "curves", "paper", why="the kinematic bicycle the UT's model assumes",
+           **_car(f"exact bicycle (the BMW's L = a + b and steering limits), 15 m/s, "
+                  f"{_CURVES}", "vehicle model",
+                  **{k.replace(".", "__"): v for k, v in _KINEMATIC_BMW.items()})),
+    Regime("st-std", "curves", "paper", why="tyre slip and wheel dynamics (a dear model: "
+           f"at most {STD_RUNS} runs of {STD_STEPS} steps)",
+           **{**_car(f"std, BMW 320i, 15 m/s, {_CURVES}", "vehicle model",
+                     vehicle__model="std"), "runs": STD_RUNS, "steps": STD_STEPS}),
+    Regime("st-5", "curves", "paper", why="low speed",
+           **_car(f"{_ST}, 5 m/s, {_CURVES}", "speed", vehicle__speed=5.0)),
+    Regime("st-25", "curves", "paper", why="high speed, 0.65 g on the R = 98 m arc",
+           **_car(f"{_ST}, 25 m/s, {_CURVES}", "speed", vehicle__speed=25.0)),
+    Regime("st-30", "curves", "paper", why="highway speed, 0.94 g on the R = 98 m arc",
+           **_car(f"{_ST}, 30 m/s, {_CURVES}", "speed", vehicle__speed=30.0)),
+    Regime("town-5", "town03", "paper", why="a town's tight arcs at low speed",
+           **_car(f"{_ST}, 5 m/s, {_TOWN}", "speed", vehicle__speed=5.0)),
+    Regime("town-15", "town03", "paper", why="a town's arcs at the anchor's speed",
+           **_car(f"{_ST}, 15 m/s, {_TOWN}", "speed")),
+    Regime("town-30", "town03", "paper", steps=110,
+           why="past the friction limit on the R = 51 m arc (110 steps: the route's end)",
+           **_car(f"{_ST}, 30 m/s, {_TOWN}", "speed", vehicle__speed=30.0)),
+    Regime("st-mu0.5", "curves", "paper", why="wet road",
+           **_car(f"{_ST}, 15 m/s, mu = 0.5, {_CURVES}", "friction",
+                  vehicle__overrides__mu=0.5)),
+    Regime("st-mu0.3", "curves", "paper", why="near the friction limit (0.78 mu g on R = 98 m)",
+           **_car(f"{_ST}, 15 m/s, mu = 0.3, {_CURVES}", "friction",
+                  vehicle__overrides__mu=0.3)),
+    Regime("st-25-mu0.5", "curves", "paper", why="past the friction limit (1.3 mu g)",
+           **_car(f"{_ST}, 25 m/s, mu = 0.5, {_CURVES}", "friction", vehicle__speed=25.0,
+                  vehicle__overrides__mu=0.5)),
+    Regime("st-lag0.1", "curves", "paper", why="a steering lag",
+           **_car(f"{_ST}, 15 m/s, steering lag 0.1 s, {_CURVES}", "steering actuator",
+                  vehicle__steer_time_constant=0.1)),
+    Regime("st-lag0.3", "curves", "paper", why="a slow steering",
+           **_car(f"{_ST}, 15 m/s, steering lag 0.3 s, {_CURVES}", "steering actuator",
+                  vehicle__steer_time_constant=0.3)),
+    Regime("st-delay0.1", "curves", "paper", why="a steering dead time",
+           **_car(f"{_ST}, 15 m/s, steering dead time 0.1 s, {_CURVES}",
+                  "steering actuator", vehicle__steer_delay=0.1)),
+    Regime("st-delay0.3", "curves", "paper", why="a long steering dead time",
+           **_car(f"{_ST}, 15 m/s, steering dead time 0.3 s, {_CURVES}",
+                  "steering actuator", vehicle__steer_delay=0.3)),
+    Regime("st-ukf", "curves", "measurement", why="the dynamic anchor, UKF",
+           **_car(f"{_ST}, 15 m/s, {_CURVES}", "localization")),
 )  # fmt: skip
 """The designed cells (module docstring)."""
 
-QUICK = ("circle", "tight", "s-curve", "circle-ukf")
+VEHICLE_CELLS = tuple(r.key for r in REGIMES if r.axis)
+"""The cells of vehicles as they are (an ``axis``; the module docstring)."""
+
+QUICK = ("circle", "tight", "circle-ukf", "st")
 """The cells of ``--quick``."""
 
 
@@ -237,10 +368,23 @@ def _path_config(runs: int, steps: int, seed: int) -> ExperimentConfig:
 
 
 def _curves_config(runs: int, steps: int, seed: int) -> ExperimentConfig:
+    road = {"type": "opendrive", "file": str(CURVES_FILE), "road_id": "1", "lane_id": -1,
+            "s_start": 330.0}  # fmt: skip
+    return _lane_config(road, runs, steps, seed)
+
+
+def _town03_config(runs: int, steps: int, seed: int) -> ExperimentConfig:
+    road = {"type": "opendrive", "file": str(TOWN03_FILE), "route": list(TOWN03_ROUTE),
+            "lane_id": -1, "s_start": TOWN03_START}  # fmt: skip
+    return _lane_config(road, runs, steps, seed)
+
+
+def _lane_config(road: Mapping[str, Any], runs: int, steps: int, seed: int) -> ExperimentConfig:
+    """A lane's base experiment: the exact bicycle at 5 m/s, PP with K_d = 1 s and d_min =
+    3 m, the paper's noise with sigma = (0, 0.1 m, 10 deg)."""
     return parse_config(
         {
-            "road": {"type": "opendrive", "file": str(CURVES_FILE), "road_id": "1",
-                     "lane_id": -1, "s_start": 330.0},
+            "road": dict(road),
             "vehicle": {"wheelbase": 2.7, "speed": 5.0, "model": "exact"},
             "controller": {"type": "pp", "lookahead_gain": 1.0, "min_lookahead": 3.0},
             "uncertainty": {"vehicle": {"sigma_x": 0.0, "sigma_y": 0.1, "sigma_yaw_deg": 10.0}},
@@ -251,22 +395,27 @@ def _curves_config(runs: int, steps: int, seed: int) -> ExperimentConfig:
     )  # fmt: skip
 
 
+_ROADS = {"path": _path_config, "curves": _curves_config, "town03": _town03_config}
+
+
 def regime_config(regime: Regime, *, runs: int, steps: int, seed: int) -> ExperimentConfig:
     """The base experiment of a cell (the controller type is set by each spec)."""
     if regime.road in ("straight", "circle"):
         base = paper_config(regime.road, "pp_with_noise", steps=steps, runs=runs, seed=seed)
-    elif regime.road == "path":
-        base = _path_config(runs, steps, seed)
-    elif regime.road == "curves":
-        base = _curves_config(runs, steps, seed)
+    elif regime.road in _ROADS:
+        base = _ROADS[regime.road](runs, steps, seed)
     else:
         raise ParameterError(
-            f"Regime.road must be straight, circle, path or curves: {regime.road!r}"
+            f"Regime.road must be straight, circle, {', '.join(_ROADS)}: {regime.road!r}"
         )
     overrides = dict(regime.overrides)
     if regime.noise == "measurement":
         overrides.update(_MEASUREMENT)
     return apply_overrides(base, overrides) if overrides else base
+
+
+def _regime(key: str) -> Regime:
+    return next(r for r in REGIMES if r.key == key)
 
 
 def _specs(regime: Regime, controllers: Sequence[tuple[str, str]]) -> list[str]:
@@ -437,9 +586,9 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
     road's end; near tangency of the look-ahead circle (the target's direction within 10 deg
     of the road normal, where the fallback switch is); elsewhere."""
 
-    far = next(r for r in REGIMES if r.key == "far")
+    far = _regime("far")
     cases = [
-        ("paper circle", regime_config(REGIMES[1], runs=runs, steps=150, seed=seed)),
+        ("paper circle", regime_config(_regime("circle"), runs=runs, steps=150, seed=seed)),
         ("circle, far (fallback)", regime_config(far, runs=runs, steps=150, seed=seed)),
         ("S-curve path", _path_config(runs, 400, seed)),
         ("curves.xodr to its end", apply_overrides(
@@ -570,7 +719,3 @@ def regime_frontier(road: str, folder: Path, *, runs: int, seed: int) -> Any:
         "rms_steer_rate",
     )  # fmt: skip
     return table, checks[0]
-
-
-STEPS = 150
-"""Steps per run (15 s at dt = 0.1 s: the start transient of about 5 s and 10 s on track)."""
