@@ -221,7 +221,7 @@ def test_vehicle_cells_move_the_dynamic_anchor_one_or_two_factors():
     from utpp.study.regimes import QUICK, STD_RUNS, VEHICLE_CELLS, VEHICLE_RUNS
 
     cells = {r.key: r for r in REGIMES}
-    assert VEHICLE_CELLS == tuple(k for k, r in cells.items() if r.axis)
+    assert tuple(k for k, r in cells.items() if r.axis) == VEHICLE_CELLS
     assert len(set(VEHICLE_CELLS)) == len(VEHICLE_CELLS)
     configs = {k: regime_config(cells[k], runs=2, steps=5, seed=0) for k in VEHICLE_CELLS}
     anchor = configs["st"]
@@ -291,8 +291,8 @@ def test_vehicle_section_counts_the_verdicts():
     from utpp.study.regime_document import _AWARE, _vehicle_section
 
     def cell(key, axis):
-        return SimpleNamespace(regime=SimpleNamespace(key=key, axis=axis, steps=150,
-                                                      cell_runs=lambda n: min(n, 2000)))  # fmt: skip
+        regime = SimpleNamespace(key=key, axis=axis, steps=150, cell_runs=lambda n: min(n, 1000))
+        return SimpleNamespace(regime=regime)
 
     cells = [cell("a", "anchor"), cell("m1", "friction"), cell("m2", "friction"), cell("p", "")]
     by = {}
@@ -316,5 +316,5 @@ def test_vehicle_section_counts_the_verdicts():
     assert "beats PP significantly in 1 of the 3: `m1` (UTPP alpha 0.001: -2.00 mm" in text
     assert "- friction (`m1`, `m2`): UTPP - PP smaller in 1, not distinguishable in 1 of 2." in text
     assert "up to 40.0 times PP's (`m2`); in 1 cells (`m2`) it is 3.5 m or more" in text
-    assert "| `m1` | friction | 2000 x 150 | 100.0 |" in text
+    assert "| `m1` | friction | 1000 x 150 | 100.0 |" in text
     assert _vehicle_section([cells[-1]], by, 10_000) == []  # no vehicle cells: no section

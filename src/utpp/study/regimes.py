@@ -136,10 +136,10 @@ _FAST = {
 STEPS = 150
 """Steps per run (15 s at dt = 0.1 s: the start transient of about 5 s and 10 s on track)."""
 
-VEHICLE_RUNS = 2000
-"""The most runs of a vehicle cell (:attr:`Regime.runs`): a run-step of st with every
-controller costs several times one of the paper's bicycle, and 2,000 paired runs resolve
-differences of a few tenths of a millimetre."""
+VEHICLE_RUNS = 1000
+"""The most runs of a vehicle cell (:attr:`Regime.runs`): a run-step of st on a lane costs
+several times one of the paper's bicycle on a circle, and the paired differences of runs on
+common random numbers are narrow (the document shows each interval)."""
 
 STD_RUNS = 100
 """The most runs of the cell with the ``std`` model, of :data:`STD_STEPS` steps: a step of
