@@ -25,6 +25,7 @@ from utpp.study.regimes import (
     PROBE_SIGMA,
     QUICK,
     REGIMES,
+    VEHICLE_ANCHOR,
     CellResult,
     Judged,
     judge,
@@ -288,8 +289,10 @@ def _vehicle_design(cells: Sequence[CellResult]) -> str:
     axes = list(dict.fromkeys(c.regime.axis for c in vehicle if c.regime.axis != "anchor"))
     return (
         f"; and {len(vehicle)} of vehicles as they are, the dynamic anchor "
-        f"`{anchor.regime.key}` ({anchor.regime.what}; K_d = 1 s with d_min = 3 m, the "
-        "paper's noise with sigma = (0, 0.1 m, 2 deg))"
+        f"`{anchor.regime.key}` ({anchor.regime.what}; K_d = "
+        f"{VEHICLE_ANCHOR['controller.lookahead_gain']:g} s with d_min = "
+        f"{VEHICLE_ANCHOR['controller.min_lookahead']:g} m, the paper's noise with sigma = "
+        f"(0, 0.1 m, {VEHICLE_ANCHOR['uncertainty.vehicle.sigma_yaw_deg']:g} deg))"
         + (" moved one or two factors at a time along " + ", ".join(axes) if axes else "")
     )
 

@@ -94,6 +94,7 @@ __all__ = [
     "CONTROLLERS",
     "QUICK",
     "REGIMES",
+    "VEHICLE_ANCHOR",
     "VEHICLE_CELLS",
     "Regime",
     "holm_levels",
@@ -176,7 +177,7 @@ def _circle(radius: float) -> dict[str, Any]:
     return {"road.radius": radius, "road.center_y": radius}
 
 
-_CAR: dict[str, Any] = {
+VEHICLE_ANCHOR: dict[str, Any] = {
     "vehicle.model": "st",
     "vehicle.parameters": "bmw_320i",
     "vehicle.speed": 15.0,
@@ -191,7 +192,7 @@ def _car(what: str, axis: str, **keys: Any) -> dict[str, Any]:
     """The keyword arguments of a vehicle cell: the anchor moved by ``keys`` (dotted keys
     with ``__`` for ``.``)."""
     moved = {k.replace("__", "."): v for k, v in keys.items()}
-    return {"what": what, "axis": axis, "overrides": {**_CAR, **moved}, "samples": 16,
+    return {"what": what, "axis": axis, "overrides": {**VEHICLE_ANCHOR, **moved}, "samples": 16,
             "runs": VEHICLE_RUNS}  # fmt: skip
 
 
