@@ -263,7 +263,7 @@ def test_vehicle_cells_move_the_dynamic_anchor_one_or_two_factors():
     assert cells["st"].cell_runs(10_000) == VEHICLE_RUNS and cells["st"].cell_runs(40) == 40
     assert cells["circle"].cell_runs(10_000) == 10_000
     # the quick design holds the dynamic anchor
-    assert "st" in QUICK and set(QUICK) <= set(cells)
+    assert "st-exact" in QUICK and set(QUICK) <= set(cells)
 
 
 def test_town03_runs_stay_on_the_route():

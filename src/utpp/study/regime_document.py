@@ -285,15 +285,15 @@ def _vehicle_design(cells: Sequence[CellResult]) -> str:
     vehicle = [c for c in cells if c.regime.axis]
     if not vehicle:
         return ""
-    anchor = next((c for c in vehicle if c.regime.axis == "anchor"), vehicle[0])
+    anchor = next(r for r in REGIMES if r.axis == "anchor")
     axes = list(dict.fromkeys(c.regime.axis for c in vehicle if c.regime.axis != "anchor"))
     return (
-        f"; and {len(vehicle)} of vehicles as they are, the dynamic anchor "
-        f"`{anchor.regime.key}` ({anchor.regime.what}; K_d = "
+        f"; and {len(vehicle)} of vehicles as they are, from the dynamic anchor "
+        f"`{anchor.key}` ({anchor.what}; K_d = "
         f"{VEHICLE_ANCHOR['controller.lookahead_gain']:g} s with d_min = "
         f"{VEHICLE_ANCHOR['controller.min_lookahead']:g} m, the paper's noise with sigma = "
         f"(0, 0.1 m, {VEHICLE_ANCHOR['uncertainty.vehicle.sigma_yaw_deg']:g} deg))"
-        + (" moved one or two factors at a time along " + ", ".join(axes) if axes else "")
+        + (" one or two factors at a time along " + ", ".join(axes) if axes else "")
     )
 
 

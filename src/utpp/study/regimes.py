@@ -339,8 +339,10 @@ REGIMES: tuple[Regime, ...] = (
 VEHICLE_CELLS = tuple(r.key for r in REGIMES if r.axis)
 """The cells of vehicles as they are (an ``axis``; the module docstring)."""
 
-QUICK = ("circle", "tight", "circle-ukf", "st")
-"""The cells of ``--quick``."""
+QUICK = ("circle", "tight", "circle-ukf", "st-exact")
+"""The cells of ``--quick``: one vehicle cell, the kinematic one, whose compiled loops (a lane,
+the exact bicycle, the paper's noise) the quick parting analysis and ``utpp baselines`` share,
+so that ``--quick`` compiles no more cases than it did without it."""
 
 
 def _path_config(runs: int, steps: int, seed: int) -> ExperimentConfig:
@@ -595,8 +597,8 @@ def parting(*, runs: int, seed: int, quick: bool) -> list[dict[str, Any]]:
         ("curves.xodr to its end", apply_overrides(
             _curves_config(runs, 400, seed), {"road.s_start": 1080.0})),
     ]  # fmt: skip
-    if quick:
-        cases = cases[:3:2]
+    if quick:  # the cases of the quick cells' compiled loops
+        cases = cases[::3]
     expect_runs(len(cases) * runs)
     rows = []
     for name, base in cases:
