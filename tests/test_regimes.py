@@ -232,6 +232,7 @@ def test_vehicle_cells_move_the_dynamic_anchor_one_or_two_factors():
     factors = {
         "vehicle.model", "vehicle.speed", "vehicle.overrides", "vehicle.steer_time_constant",
         "vehicle.steer_delay", "road.file", "noise.model", "estimator.type",
+        "noise.localization_delay",
     }  # fmt: skip
     limits = {"vehicle.wheelbase", "vehicle.max_steer_deg", "vehicle.max_steer_rate_deg"}
     road = {"road.road_id", "road.route", "road.s_start"}  # the Town03 route
@@ -247,12 +248,14 @@ def test_vehicle_cells_move_the_dynamic_anchor_one_or_two_factors():
         seen.setdefault("mu", set()).add(config.vehicle.get("overrides", {}).get("mu", 1.0))
         seen.setdefault("lag", set()).add(config.vehicle.get("steer_time_constant", 0.0))
         seen.setdefault("delay", set()).add(config.vehicle.get("steer_delay", 0.0))
+        seen.setdefault("late", set()).add(config.noise.get("localization_delay", 0.0))
     assert seen["model"] == {"exact", "st", "std"}
     assert min(seen["curves.xodr"]) == 5.0 and max(seen["curves.xodr"]) == 30.0
     assert min(seen["Town03.xodr"]) == 5.0 and max(seen["Town03.xodr"]) == 30.0
     assert seen["mu"] == {1.0, 0.5, 0.3}
     assert min(seen["lag"]) == 0.0 and max(seen["lag"]) == 0.3
     assert min(seen["delay"]) == 0.0 and max(seen["delay"]) == 0.3
+    assert min(seen["late"]) == 0.0 and max(seen["late"]) == 0.3
     # the exact bicycle with the BMW's wheelbase and steering limits
     exact = configs["st-exact"]
     assert exact.vehicle["wheelbase"] == anchor.vehicle["wheelbase"]

@@ -50,6 +50,12 @@ def _mm(x: float) -> str:
     return _sig(1000.0 * x)
 
 
+def _percent(x: float) -> str:
+    """A signed percentage, one decimal, or two significant digits below 0.1 % (so that a
+    small difference does not print as 0.0 %)."""
+    return f"{x:+.1f}%" if abs(x) >= 0.1 or x == 0.0 else f"{x:+.2g}%"
+
+
 def _ci_mm(ci: Interval) -> str:
     return f"{_mm(float(ci.mean))} [{_mm(float(ci.low))}, {_mm(float(ci.high))}]"
 
@@ -80,7 +86,7 @@ def _short_answer(lat: list[Judged], rate: list[Judged], cells: Sequence[CellRes
             best = min(js, key=lambda j: float(j.holm.mean))
             parts.append(
                 f"`{cell}` ({best.controller}: {_mm(float(best.holm.mean))} mm, "
-                f"{100.0 * float(best.holm.mean) / best.reference:+.1f}% of PP's "
+                f"{_percent(100.0 * float(best.holm.mean) / best.reference)} of PP's "
                 f"{1000.0 * best.reference:.1f} mm)"
             )
         lines.append(

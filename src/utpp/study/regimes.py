@@ -333,6 +333,12 @@ REGIMES: tuple[Regime, ...] = (
                   "steering actuator", vehicle__steer_delay=0.3)),
     Regime("st-ukf", "curves", "measurement", why="the dynamic anchor, UKF",
            **_car(f"{_ST}, 15 m/s, {_CURVES}", "localization")),
+    Regime("st-loc0.1", "curves", "paper", why="a late pose (a localization's latency)",
+           **_car(f"{_ST}, 15 m/s, localization delay 0.1 s, {_CURVES}", "localization",
+                  noise__localization_delay=0.1)),
+    Regime("st-loc0.3", "curves", "paper", why="a long-delayed pose",
+           **_car(f"{_ST}, 15 m/s, localization delay 0.3 s, {_CURVES}", "localization",
+                  noise__localization_delay=0.3)),
 )  # fmt: skip
 """The designed cells (module docstring)."""
 
