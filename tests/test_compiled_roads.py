@@ -135,3 +135,21 @@ def test_exact_lookahead_is_the_first_crossing_ahead(name):
         between = np.linspace(s0, st, 2000)[:-1]
         gaps = np.array([math.hypot(*(np.array(kr.curve_eval(tab, si)[:2]) - x)) for si in between])
         assert np.all(gaps < d + 1e-12)  # no earlier crossing
+
+
+@pytest.mark.parametrize("name", list(CURVES))
+def test_piece_lookup_is_the_last_knot_at_or_below(name):
+    tab = curve_table(CURVES[name])
+    knots = tab.knots
+    rng = np.random.default_rng(4)
+    s = np.concatenate(
+        [
+            rng.uniform(-1.0, tab.length + 1.0, 20_000),
+            knots,
+            np.nextafter(knots, -np.inf),
+            np.nextafter(knots, np.inf),
+        ]
+    )
+    got = np.array([kr.piece_of(tab, si) for si in s])
+    want = np.clip(np.searchsorted(knots, s, side="right") - 1, 0, tab.n - 1)
+    np.testing.assert_array_equal(got, want)

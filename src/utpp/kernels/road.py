@@ -23,8 +23,8 @@ Road semantics shared by every kernel
 -------------------------------------
 * The station of a pose is the station of its nearest road point, searched locally from a
   hint (the previous step's station), so the cost of a step does not depend on the length of
-  the road (piece lookup by bisection: ``log2`` of the piece count, about 20 comparisons
-  for a million pieces).
+  the road (piece lookup by a uniform grid of stations, at most two cells per piece, then
+  a step or two: :func:`piece_of`).
 * An open road is extended beyond its ends along its end tangents, for the look-ahead and
   the projection, like Nav2's regulated pure pursuit and Autoware's pure pursuit do; a run
   still ends at the end (station >= length). The look-ahead circle therefore always meets
@@ -53,14 +53,17 @@ __all__ = [
     "LineTable",
     "RoadTable",
     "curve_eval",
+    "curve_point",
     "foot_step",
     "for_kind",
     "frame_at",
     "lateral_at",
     "pack_table",
+    "piece_grid",
     "piece_of",
     "project",
     "span_eval",
+    "span_point",
     "wrap_station",
 ]
 
@@ -95,13 +98,17 @@ class RoadTable(NamedTuple):
         An upper bound of ``|dc/ds|`` (arc length per metre of station).
     n, m : int
         Number of pieces and of waypoints.
-    o_knots, o_coef, o_inv_h, o_arc, o_span_lo, o_span_hi, o_wp_s, o_wp_xy : int
+    o_knots, o_coef, o_inv_h, o_arc, o_span_lo, o_span_hi, o_wp_s, o_wp_xy, o_grid : int
         Offsets into ``data`` of: the piece boundaries ``(n + 1,)`` [m] (ascending, from 0 to
         ``length``); the quintic coefficients ``(n, 12)`` of x (0-5) and y (6-11) [m] in
         ``t = (s - knot_i) / h_i``; ``1 / h_i`` [1/m]; an upper bound of each piece's arc
         length [m] (for the local projection search); the first and last piece of the smooth
         span holding each piece; the waypoint stations ``(m,)`` [m] and points ``(m, 2)`` [m]
-        of the osculating reduction.
+        of the osculating reduction; the piece index at the start of each cell of a uniform
+        grid of stations (``grid_scale`` cells per metre, one more entry than cells), the
+        first guess of :func:`piece_of`.
+    grid_scale : float
+        Cells of that grid per metre of station [1/m].
     data : ndarray
         ``geo`` (4 values: a line's ``(x0, y0, cos h, sin h)`` or a circle's
         ``(xc, yc, R, sense)``) followed by the arrays above.
@@ -124,6 +131,8 @@ class RoadTable(NamedTuple):
     o_span_hi: int
     o_wp_s: int
     o_wp_xy: int
+    o_grid: int
+    grid_scale: float
     data: np.ndarray
 
     # Python-side views (for building and testing; compiled code indexes ``data``)
@@ -207,6 +216,24 @@ def for_kind(tab: Any, line: Any, circle: Any, curve: Any) -> Any:
     return impl.py_func
 
 
+def piece_grid(knots: np.ndarray) -> tuple[np.ndarray, float]:
+    """The uniform grid of :func:`piece_of`'s first guess for ascending ``knots`` (from 0):
+    ``(grid, scale)`` with ``grid[c]`` the piece holding station ``c / scale`` and ``scale``
+    cells per metre. A cell is no longer than the shortest piece (at most ``2 n`` cells), so
+    the guess is the piece itself or its neighbour."""
+    knots = np.asarray(knots, dtype=np.float64)
+    n = len(knots) - 1
+    span = float(knots[-1] - knots[0])
+    shortest = float(np.min(np.diff(knots)))
+    cells = 1
+    if n > 1 and math.isfinite(span) and span > 0.0 and shortest > 0.0:
+        cells = int(min(math.ceil(span / shortest), 2 * n))
+    scale = cells / span if cells > 1 else 0.0
+    at = knots[0] + np.arange(cells + 1) * (span / cells if cells > 1 else 0.0)
+    grid = np.clip(np.searchsorted(knots, at, side="right") - 1, 0, n - 1)
+    return grid.astype(np.float64), scale
+
+
 def pack_table(
     kind: int,
     closed: bool,
@@ -227,15 +254,18 @@ def pack_table(
 ) -> RoadTable:
     """Lay the arrays of a road out in one :class:`RoadTable` of the class of its ``kind``
     (:data:`TABLE_CLASSES`)."""
+    grid, scale = piece_grid(knots)
     parts = [geo, knots, coef.reshape(-1), inv_h, arc, span_lo, span_hi, wp_s, wp_xy.reshape(-1)]
-    parts = [np.asarray(p, dtype=np.float64).reshape(-1) for p in parts]
+    parts = [np.asarray(p, dtype=np.float64).reshape(-1) for p in [*parts, grid]]
     offsets = np.concatenate(([0], np.cumsum([p.size for p in parts])))
     data = np.concatenate(parts)
-    o_knots, o_coef, o_inv_h, o_arc, o_lo, o_hi, o_wp_s, o_wp_xy = (int(v) for v in offsets[1:-1])
+    o_knots, o_coef, o_inv_h, o_arc, o_lo, o_hi, o_wp_s, o_wp_xy, o_grid = (
+        int(v) for v in offsets[1:-1]
+    )
     return TABLE_CLASSES[int(kind)](
         int(kind), bool(closed), float(length), int(mode), float(straight), float(error),
         float(speed_max), len(inv_h), len(wp_s),
-        o_knots, o_coef, o_inv_h, o_arc, o_lo, o_hi, o_wp_s, o_wp_xy, data,
+        o_knots, o_coef, o_inv_h, o_arc, o_lo, o_hi, o_wp_s, o_wp_xy, o_grid, scale, data,
     )  # fmt: skip
 
 
@@ -250,16 +280,16 @@ def _knot(tab, i):
 @njit(**KERNEL, inline="always")
 def piece_of(tab, s):
     """Index of the piece holding station ``s`` (clamped to the first and last piece): the
-    last knot at or below ``s``. The knots are nearly uniform (pieces of at most
-    ``MAX_PIECE``), so a guess by interpolation and a short walk find it; bisection only
-    where the walk is long."""
+    last knot at or below ``s``. The first guess is the table's uniform grid of pieces
+    (:func:`piece_grid`: the piece itself or its neighbour), a short walk finds it;
+    bisection only where the walk is long (never on a table of :func:`pack_table`). Every
+    search gives the same index, the guess only how soon."""
     n = tab.n
     if s < _knot(tab, 1):
         return 0
-    if s >= _knot(tab, n - 1):
+    if not s < _knot(tab, n - 1):  # NaN included: no grid cell
         return n - 1
-    i = int(s / tab.length * n)
-    i = min(max(i, 1), n - 2)
+    i = int(tab.data[tab.o_grid + int(s * tab.grid_scale)])
     for _ in range(8):
         if s < _knot(tab, i):
             i -= 1
@@ -278,11 +308,9 @@ def piece_of(tab, s):
 
 
 @njit(**KERNEL, inline="always")
-def piece_eval(tab, i, u):
-    """Point, first and second derivative (d/ds) of piece ``i`` at ``u = s - knots[i]``.
-
-    ``u`` may lie outside ``[0, h_i]``: the polynomial is then extrapolated.
-    """
+def piece_point(tab, i, u):
+    """Point and first derivative (d/ds) of piece ``i`` at ``u = s - knots[i]`` (the first
+    four values of :func:`piece_eval`, the same arithmetic)."""
     d = tab.data
     ih = d[tab.o_inv_h + i]
     t = u * ih
@@ -291,41 +319,108 @@ def piece_eval(tab, i, u):
     e0, e1, e2, e3, e4, e5 = d[b + 6], d[b + 7], d[b + 8], d[b + 9], d[b + 10], d[b + 11]
     x = ((((c5 * t + c4) * t + c3) * t + c2) * t + c1) * t + c0
     dx = (((5.0 * c5 * t + 4.0 * c4) * t + 3.0 * c3) * t + 2.0 * c2) * t + c1
-    ddx = ((20.0 * c5 * t + 12.0 * c4) * t + 6.0 * c3) * t + 2.0 * c2
     y = ((((e5 * t + e4) * t + e3) * t + e2) * t + e1) * t + e0
     dy = (((5.0 * e5 * t + 4.0 * e4) * t + 3.0 * e3) * t + 2.0 * e2) * t + e1
+    return x, y, dx * ih, dy * ih
+
+
+@njit(**KERNEL, inline="always")
+def piece_eval(tab, i, u):
+    """Point, first and second derivative (d/ds) of piece ``i`` at ``u = s - knots[i]``.
+
+    ``u`` may lie outside ``[0, h_i]``: the polynomial is then extrapolated.
+    """
+    x, y, dx, dy = piece_point(tab, i, u)
+    d = tab.data
+    ih = d[tab.o_inv_h + i]
+    t = u * ih
+    b = tab.o_coef + 12 * i
+    c2, c3, c4, c5 = d[b + 2], d[b + 3], d[b + 4], d[b + 5]
+    e2, e3, e4, e5 = d[b + 8], d[b + 9], d[b + 10], d[b + 11]
+    ddx = ((20.0 * c5 * t + 12.0 * c4) * t + 6.0 * c3) * t + 2.0 * c2
     ddy = ((20.0 * e5 * t + 12.0 * e4) * t + 6.0 * e3) * t + 2.0 * e2
-    return x, y, dx * ih, dy * ih, ddx * ih * ih, ddy * ih * ih
+    return x, y, dx, dy, ddx * ih * ih, ddy * ih * ih
 
 
-@njit(**KERNEL)
-def _end_extension(tab, s, at_end):
-    """The tangent line beyond the end (``at_end``) or before the start of an open curve."""
-    n = tab.n
+@njit(**KERNEL, inline="always")
+def _edge(tab, s, at_end):
+    """Where an open curve's tangent line beyond its end (``at_end``) or before its start
+    takes ``s``: ``(i, u, True, beyond)``, the edge at ``u`` of piece ``i``, ``s`` lying
+    ``beyond`` metres past it along the tangent."""
     if at_end:
-        i = n - 1
-        s_edge = _knot(tab, n)
+        i = tab.n - 1
+        s_edge = _knot(tab, tab.n)
     else:
         i = 0
         s_edge = _knot(tab, 0)
-    x, y, dx, dy, _, _ = piece_eval(tab, i, s_edge - _knot(tab, i))
-    u = s - s_edge
-    return x + u * dx, y + u * dy, dx, dy, 0.0, 0.0
+    return i, s_edge - _knot(tab, i), True, s - s_edge
+
+
+@njit(**KERNEL, inline="always")
+def _curve_locate(tab, s):
+    """Where :func:`curve_eval` evaluates ``s``: ``(i, u, tangent, beyond)`` (piece, offset
+    in it, whether on an end's tangent line and how far along it, :func:`_edge`)."""
+    length = tab.length
+    if tab.closed:
+        s = floor_mod(s, length)
+    elif s > length:
+        return _edge(tab, s, True)
+    elif s < 0.0:
+        return _edge(tab, s, False)
+    i = piece_of(tab, s)
+    return i, s - _knot(tab, i), False, 0.0
+
+
+@njit(**KERNEL, inline="always")
+def _span_locate(tab, s, lo, hi):
+    """Where :func:`span_eval` evaluates ``s`` (as :func:`_curve_locate`)."""
+    n = tab.n
+    if s > _knot(tab, hi + 1):
+        if hi == n - 1 and not tab.closed:
+            return _edge(tab, s, True)
+        return hi, s - _knot(tab, hi), False, 0.0
+    if s < _knot(tab, lo):
+        if lo == 0 and not tab.closed:
+            return _edge(tab, s, False)
+        return lo, s - _knot(tab, lo), False, 0.0
+    i = piece_of(tab, s)
+    if i < lo:
+        i = lo
+    elif i > hi:
+        i = hi
+    return i, s - _knot(tab, i), False, 0.0
+
+
+@njit(**KERNEL, inline="always")
+def _eval_at(tab, i, u, tangent, beyond):
+    if tangent:
+        x, y, dx, dy = piece_point(tab, i, u)
+        return x + beyond * dx, y + beyond * dy, dx, dy, 0.0, 0.0
+    return piece_eval(tab, i, u)
+
+
+@njit(**KERNEL, inline="always")
+def _point_at(tab, i, u, tangent, beyond):
+    x, y, dx, dy = piece_point(tab, i, u)
+    if tangent:
+        return x + beyond * dx, y + beyond * dy, dx, dy
+    return x, y, dx, dy
 
 
 @njit(**KERNEL)
 def curve_eval(tab, s):
     """``x, y, x', y', x'', y''`` of a CURVE at station ``s`` [m] (wrapped on loops,
     extended along the end tangents of open roads)."""
-    length = tab.length
-    if tab.closed:
-        s = floor_mod(s, length)
-    elif s > length:
-        return _end_extension(tab, s, True)
-    elif s < 0.0:
-        return _end_extension(tab, s, False)
-    i = piece_of(tab, s)
-    return piece_eval(tab, i, s - _knot(tab, i))
+    i, u, tangent, beyond = _curve_locate(tab, s)
+    return _eval_at(tab, i, u, tangent, beyond)
+
+
+@njit(**KERNEL)
+def curve_point(tab, s):
+    """``x, y, x', y'`` of a CURVE at station ``s`` [m]: the first four values of
+    :func:`curve_eval`, bit for bit, without the second derivatives."""
+    i, u, tangent, beyond = _curve_locate(tab, s)
+    return _point_at(tab, i, u, tangent, beyond)
 
 
 @njit(**KERNEL)
@@ -333,21 +428,15 @@ def span_eval(tab, s, lo, hi):
     """Like :func:`curve_eval`, on the smooth span of pieces ``lo..hi`` only: beyond the span
     the span's end polynomial is extrapolated (or, at the ends of an open road, its tangent
     line). ``s`` is not wrapped: on a loop it is unwrapped around the span."""
-    n = tab.n
-    if s > _knot(tab, hi + 1):
-        if hi == n - 1 and not tab.closed:
-            return _end_extension(tab, s, True)
-        return piece_eval(tab, hi, s - _knot(tab, hi))
-    if s < _knot(tab, lo):
-        if lo == 0 and not tab.closed:
-            return _end_extension(tab, s, False)
-        return piece_eval(tab, lo, s - _knot(tab, lo))
-    i = piece_of(tab, s)
-    if i < lo:
-        i = lo
-    elif i > hi:
-        i = hi
-    return piece_eval(tab, i, s - _knot(tab, i))
+    i, u, tangent, beyond = _span_locate(tab, s, lo, hi)
+    return _eval_at(tab, i, u, tangent, beyond)
+
+
+@njit(**KERNEL)
+def span_point(tab, s, lo, hi):
+    """The first four values of :func:`span_eval` (as :func:`curve_point`)."""
+    i, u, tangent, beyond = _span_locate(tab, s, lo, hi)
+    return _point_at(tab, i, u, tangent, beyond)
 
 
 # ------------------------------------------------------------------------- road frame
@@ -400,10 +489,40 @@ def frame_at(tab, s):
 
 
 @njit(**KERNEL, inline="always")
+def _line_tangent(tab, s):
+    x, y, tx, ty, _ = _line_frame(tab, s)
+    return x, y, tx, ty
+
+
+@njit(**KERNEL, inline="always")
+def _circle_tangent(tab, s):
+    x, y, tx, ty, _ = _circle_frame(tab, s)
+    return x, y, tx, ty
+
+
+@njit(**KERNEL, inline="always")
+def _curve_tangent(tab, s):
+    # _curve_frame's point and tangent, from the point and first derivative only
+    x, y, dx, dy = curve_point(tab, s)
+    v = math.sqrt(dx * dx + dy * dy)
+    return x, y, dx / v, dy / v
+
+
+def _tangent_for(tab, s):
+    """The road point and unit tangent of :func:`frame_at` (compiled code only)."""
+    raise TypeError("_tangent_for is resolved by numba")
+
+
+@overload(_tangent_for, jit_options=OVERLOAD)
+def _tangent_overload(tab, s):
+    return for_kind(tab, _line_tangent, _circle_tangent, _curve_tangent)
+
+
+@njit(**KERNEL, inline="always")
 def lateral_at(tab, x, y, s):
     """Signed lateral offset [m] of ``(x, y)`` from the road point at station ``s`` (left
     positive), and the road heading [rad] there."""
-    px, py, tx, ty, _ = frame_at(tab, s)
+    px, py, tx, ty = _tangent_for(tab, s)
     return tx * (y - py) - ty * (x - px), math.atan2(ty, tx)
 
 
