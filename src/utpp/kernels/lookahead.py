@@ -36,11 +36,12 @@ from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import (
     EPS,
     OVERLOAD,
-    curve_eval,
+    curve_point,
     foot_step,
     for_kind,
     piece_of,
     span_eval,
+    span_point,
 )
 
 __all__ = [
@@ -175,9 +176,9 @@ def frame_target(fx, fy, tx, ty, kappa, ox, oy, cyaw, syaw, d, fallback_branch):
 @njit(**KERNEL, inline="always")
 def _excess(tab, s, x, y, d, lo, hi):
     if lo < 0:
-        px, py, dx, dy, _, _ = curve_eval(tab, s)
+        px, py, dx, dy = curve_point(tab, s)
     else:
-        px, py, dx, dy, _, _ = span_eval(tab, s, lo, hi)
+        px, py, dx, dy = span_point(tab, s, lo, hi)
     rx, ry = px - x, py - y
     return rx * rx + ry * ry - d * d, 2.0 * (rx * dx + ry * dy), px, py
 
@@ -254,13 +255,13 @@ def curve_exact(tab, x, y, cyaw, syaw, d, s0):
         if h >= 0.0:
             guess = prev + (s - prev) * (-h_prev / (h - h_prev))  # regula falsi
             root = _rtsafe(tab, prev, s, guess, x, y, d, -1, -1)
-            px, py, _, _, _, _ = curve_eval(tab, root)
+            px, py, _, _ = curve_point(tab, root)
             tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
             return tx, ty, False, root
         if abs(h) < best_gap:
             best_s, best_gap = s, abs(h)
         prev, h_prev = s, h
-    px, py, _, _, _, _ = curve_eval(tab, best_s)
+    px, py, _, _ = curve_point(tab, best_s)
     tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
     return tx, ty, True, best_s
 
@@ -287,27 +288,26 @@ def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch
     """
     if fallback_branch:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
-        px, py, _, _, _, _ = span_eval(tab, s, lo, hi)
+        px, py, _, _ = span_point(tab, s, lo, hi)
         tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True
-    h, _, _, _ = _excess(tab, s_star, x, y, d, lo, hi)
+    h, slope, px, py = _excess(tab, s_star, x, y, d, lo, hi)
     if h == 0.0:
-        px, py, _, _, _, _ = span_eval(tab, s_star, lo, hi)
         tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, False
     # Newton from s_star: a sigma point near the mean converges in two or three steps; the
     # bracketed search below is the safeguard
-    sn = s_star
-    hn = h
-    for _ in range(4):
-        hn, slope, _, _ = _excess(tab, sn, x, y, d, lo, hi)
+    sn, hn = s_star, h
+    for it in range(4):
+        if it > 0:  # the first step's value and slope are those at s_star, above
+            hn, slope, _, _ = _excess(tab, sn, x, y, d, lo, hi)
         if slope <= 0.0:
             break
         newton = hn / slope
         sn -= newton
         if abs(newton) <= 4.0 * EPS * max(abs(sn), 1.0, abs(x) + abs(y)):
             if abs(sn - s_star) <= d / 8.0:
-                px, py, _, _, _, _ = span_eval(tab, sn, lo, hi)
+                px, py, _, _ = span_point(tab, sn, lo, hi)
                 tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
                 return tx, ty, False
             break
@@ -335,12 +335,12 @@ def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch
             step *= 2.0
     if not found:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
-        px, py, _, _, _, _ = span_eval(tab, s, lo, hi)
+        px, py, _, _ = span_point(tab, s, lo, hi)
         tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True
     # Newton from the end of the bracket next to s_star: a few steps for nearby sigma points
     root = _rtsafe(tab, a, b, s_star if h < 0.0 else b, x, y, d, lo, hi)
-    px, py, _, _, _, _ = span_eval(tab, root, lo, hi)
+    px, py, _, _ = span_point(tab, root, lo, hi)
     tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
     return tx, ty, False
 
