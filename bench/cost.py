@@ -65,7 +65,7 @@ Phases
     * vehicle: ``utpp.kernels.vehicle.step``.
     * noise / meas. / UKF: the paper redraw (``loop.paper_redraw`` minus its projections), or
       the measurement model and filter: measured pose, road error, ``perceived_pose``,
-      ``ukf_update_into``, ``cholesky_factor``, process noise and ``ukf_predict_into``.
+      ``ukf_update_into``, ``cholesky_factor``, process noise and ``ukf_predict_factored``.
     * row + metrics: the row the loop writes for every period (``lateral_at``,
       ``wrap_angle``, the stores) and ``utpp.kernels.metrics.run_metrics_into`` at the end of
       each run, per run-step.
@@ -175,7 +175,7 @@ from utpp.kernels.lookahead import (
 from utpp.kernels.metrics import _select, _select_above, run_metrics_into
 from utpp.kernels.rng import box_muller, fill_row, normal4, uniform_open
 from utpp.kernels.road import curve_eval, lateral_at, piece_of, project
-from utpp.kernels.ukf import cholesky_factor, ukf_predict_into, ukf_update_into
+from utpp.kernels.ukf import cholesky_factor, ukf_predict_factored, ukf_update_into
 from utpp.sim.config import apply_overrides, dump_config, load_config
 from utpp.sim.simulate import LANE_HALF_WIDTH, SETTLE_BAND, loop_data, simulate
 
@@ -313,9 +313,9 @@ def replay_ukf(
             for c in range(3):
                 err[2] = max(err[2], abs(pose[c] - P[r, k + 1, c]))
             err[3] = max(err[3], abs(project(tab, pose[0], pose[1], ST[r, k]) - ST[r, k + 1]))
-            ukf_predict_into(
+            ukf_predict_factored(
                 mean,
-                cov,
+                factor,
                 D[r, k],
                 v0,
                 wheelbase,
@@ -671,9 +671,9 @@ def drive_ukf(
                 new[0], new[1], new[2] = NEW[i, 0] + dep, NEW[i, 1] + dep, NEW[i, 2] + dep
                 z3[0], z3[1], z3[2] = ZN[i, 0], ZN[i, 1], ZN[i, 2]
                 kl._add_factor(new, factors[1], z3, pose)
-                ukf_predict_into(
+                ukf_predict_factored(
                     mean,
-                    cov,
+                    factor,
                     D[i] + dep,
                     v0,
                     wheelbase,

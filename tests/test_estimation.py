@@ -7,6 +7,7 @@ from scipy.stats import chi2
 
 from oracle.numpy_ukf import _sigma_mean
 from utpp.frames import wrap_angle
+from utpp.kernels.ukf import cholesky_factor, ukf_predict_factored, ukf_predict_into
 from utpp.uncertainty.ukf import (
     UkfParameters,
     UkfState,
@@ -208,3 +209,29 @@ def test_a_singular_covariance_does_not_change_its_neighbours_nees():
     alone = nees(UkfState(np.zeros((1, 3)), healthy[None]), truth[:1])
     both = nees(UkfState(np.zeros((2, 3)), np.stack([healthy, singular])), truth)
     assert both[0] == alone[0] and np.isfinite(both[1])
+
+
+def test_predict_from_the_controllers_factor_is_the_predict_bit_for_bit():
+    # the closed loop predicts from the factor cholesky_factor made for its controller
+    rng = np.random.default_rng(3)
+    q = np.diag([1e-4, 2e-4, 1e-5])
+    for trial in range(200):
+        a = rng.normal(size=(3, 3))
+        cov = a @ a.T * rng.uniform(1e-6, 1.0)
+        if trial % 5 == 0:  # singular: a zero variance (the jittered factor)
+            cov[0, :] = cov[:, 0] = 0.0
+        mean = rng.normal(size=3) * 10.0
+        args = (rng.normal(0.0, 0.3), rng.uniform(0.5, 8.0), 2.7, 0.1, 1, q, 1e-3, 2.0, 0.0)
+        want_mean, want_cov = np.empty(3), np.empty((3, 3))
+        got_mean, got_cov = np.empty(3), np.empty((3, 3))
+        factor = np.empty((3, 3))
+        ok_f = cholesky_factor(cov, factor)
+        ok_w = ukf_predict_into(mean, cov, *args, want_mean, want_cov, np.empty((12, 3)))
+        ok_g = ukf_predict_factored(mean, factor, *args, got_mean, got_cov, np.empty((12, 3)))
+        assert ok_f == ok_w == ok_g
+        np.testing.assert_array_equal(got_mean, want_mean)
+        np.testing.assert_array_equal(got_cov, want_cov)
+    factor[:, :] = np.nan  # a failed factor fails the prediction, outputs unchanged
+    got_mean[:] = 7.0
+    assert not ukf_predict_factored(mean, factor, *args, got_mean, got_cov, np.empty((12, 3)))
+    assert np.all(got_mean == 7.0)

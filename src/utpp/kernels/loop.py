@@ -45,7 +45,7 @@ from utpp.kernels.jit import KERNEL
 from utpp.kernels.metrics import N_METRICS, run_metrics_into
 from utpp.kernels.rng import fill_row
 from utpp.kernels.road import frame_at, lateral_at, project
-from utpp.kernels.ukf import SCRATCH_ROWS, cholesky_factor, ukf_predict_into, ukf_update_into
+from utpp.kernels.ukf import SCRATCH_ROWS, cholesky_factor, ukf_predict_factored, ukf_update_into
 
 __all__ = ["CONTROLLER", "MEASUREMENT", "NOISE", "ROAD_ERROR", "case_block", "simulate_runs"]
 
@@ -329,8 +329,8 @@ def periods_of_case(
         if kind == MEASUREMENT_NOISE:
             fill_row(seed, run, k, NOISE, z3)
             _add_factor(new, factors[1], z3, pose)
-            if use_ukf and not ukf_predict_into(
-                mean, cov, applied, speed, wheelbase, dt, VehicleModel.EXACT.value, covs[0],
+            if use_ukf and not ukf_predict_factored(  # factor: cov's, made at the decision
+                mean, factor, applied, speed, wheelbase, dt, VehicleModel.EXACT.value, covs[0],
                 alpha, beta, kappa, mean, cov, ukf_work,
             ):  # fmt: skip
                 rows = -(k + 2)

@@ -34,6 +34,7 @@ __all__ = [
     "cholesky3",
     "cholesky_factor",
     "ukf_predict",
+    "ukf_predict_factored",
     "ukf_predict_into",
     "ukf_update",
     "ukf_update_into",
@@ -248,6 +249,52 @@ def ukf_predict_into(
     )
     if not ok:
         return False
+    _predict(
+        mean, l00, l10, l11, l20, l21, l22, steer, speed, wheelbase, dt, model, process_cov,
+        alpha, beta, kappa, out_mean, out_cov, scratch,
+    )  # fmt: skip
+    return True
+
+
+@njit(**KERNEL)
+def ukf_predict_factored(
+    mean: np.ndarray,
+    factor: np.ndarray,
+    steer: float,
+    speed: float,
+    wheelbase: float,
+    dt: float,
+    model: int,
+    process_cov: np.ndarray,
+    alpha: float,
+    beta: float,
+    kappa: float,
+    out_mean: np.ndarray,
+    out_cov: np.ndarray,
+    scratch: np.ndarray,
+) -> bool:
+    """:func:`ukf_predict_into` from the covariance's factor made by
+    :func:`cholesky_factor` (the same factor, bit for bit, as ``ukf_predict_into`` makes
+    itself): a loop that factors the corrected covariance for its controller factors it
+    once. ``factor`` (3, 3) is lower-triangular, NaN where :func:`cholesky_factor` failed:
+    then ``False`` and the outputs unchanged, as ``ukf_predict_into``."""
+    l00, l10, l11 = factor[0, 0], factor[1, 0], factor[1, 1]
+    l20, l21, l22 = factor[2, 0], factor[2, 1], factor[2, 2]
+    if math.isnan(l00):
+        return False
+    _predict(
+        mean, l00, l10, l11, l20, l21, l22, steer, speed, wheelbase, dt, model, process_cov,
+        alpha, beta, kappa, out_mean, out_cov, scratch,
+    )  # fmt: skip
+    return True
+
+
+@njit(**KERNEL, inline="always")
+def _predict(
+    mean, l00, l10, l11, l20, l21, l22, steer, speed, wheelbase, dt, model, process_cov,
+    alpha, beta, kappa, out_mean, out_cov, scratch,
+):  # fmt: skip
+    """The body of :func:`ukf_predict_into` after the factorization ``S = (l_ij)``."""
     a2 = alpha * alpha
     scale = a2 * (_DIM + kappa)  # L + lambda
     root = math.sqrt(scale)
@@ -306,7 +353,6 @@ def ukf_predict_into(
     out_cov[0, 0], out_cov[0, 1], out_cov[0, 2] = p00 + q[0, 0], p01 + q[0, 1], p02 + q[0, 2]
     out_cov[1, 0], out_cov[1, 1], out_cov[1, 2] = p01 + q[1, 0], p11 + q[1, 1], p12 + q[1, 2]
     out_cov[2, 0], out_cov[2, 1], out_cov[2, 2] = p02 + q[2, 0], p12 + q[2, 1], p22 + q[2, 2]
-    return True
 
 
 @njit(**KERNEL)
