@@ -132,10 +132,11 @@ def test_gym_environment_reproduces_simulate_with_actuators():
     gymnasium = pytest.importorskip("gymnasium")
     from utpp.envs import PathTrackingEnv
 
+    # both dead times: the environment keeps both rings between its calls
     config = saturated(
         steer_delay=0.2, steer_time_constant=0.3, speed_time_constant=0.5, speed_delay=0.3,
         regulated_min_radius=20.0,
-    )  # fmt: skip  (both dead times: the environment keeps both FIFOs between its calls)
+    )  # fmt: skip
     ref = simulate(**build_experiment(config).simulate_kwargs())
     env = PathTrackingEnv(config, action="residual", lane_half_width=100.0)
     _, info = env.reset(seed=0)
