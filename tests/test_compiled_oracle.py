@@ -112,8 +112,8 @@ def test_open_loop_steering_matches_the_oracle(road_name, ctrl_name):
         poses, station = poses[keep], station[keep]
     if isinstance(controller, MonteCarloPurePursuit):
         z = rng.standard_normal((40, controller.samples, 3))
-        got = controller.steer(road, poses, 1.0, None, station=station, normals=z)
-        want = o_ctrl.steer(o_road, poses, 1.0, None, station=station, normals=z)
+        got = controller.steer(road, poses, 1.0, station=station, normals=z)
+        want = o_ctrl.steer(o_road, poses, 1.0, station=station, normals=z)
     else:
         got = controller.steer(road, poses, 1.0, station=station)
         want = o_ctrl.steer(o_road, poses, 1.0, station=station)

@@ -91,7 +91,7 @@ class OracleController:
     controller: object
 
     def steer(
-        self, road, poses, speed, rng=None, factor=None, station=None, normals=None, applied=0.0
+        self, road, poses, speed, station=None, factor=None, *, rng=None, normals=None, applied=0.0
     ):
         c = self.controller
         q = as_poses(poses)

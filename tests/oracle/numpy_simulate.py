@@ -119,7 +119,7 @@ def _command(
         return controller.steer(road, pose, speed, station=station, applied=applied)  # type: ignore[call-arg]
     if is_monte_carlo(controller):
         assert sampler is not None
-        return controller.steer(road, pose, speed, None, factor, station, normals=sampler)
+        return controller.steer(road, pose, speed, station=station, factor=factor, normals=sampler)
     if factor is None:
         return controller.steer(road, pose, speed, station=station)
     return controller.steer(road, pose, speed, station=station, factor=factor)  # type: ignore[call-arg]
