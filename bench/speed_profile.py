@@ -16,15 +16,16 @@ Run: ``.venv/bin/python bench/speed_profile.py [--runs N] [--steps N] [--repeat 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numba
 
 from utpp.roads.table import build_table
-from utpp.sim.config import apply_overrides, load_config
-from utpp.sim.examples import EXAMPLES
-from utpp.sim.experiment import build_experiment
-from utpp.sim.simulate import simulate
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from vehicle_models import best_times, curves_kwargs  # bench/vehicle_models.py, beside this file
 
 PROFILE = {
     "speed_profile.max_lateral_accel": 0.5,
@@ -40,9 +41,7 @@ CASES = {
 
 
 def kwargs(keys: dict[str, object], runs: int, steps: int) -> dict[str, object]:
-    config = load_config(EXAMPLES / "curves_utpp.toml")
-    keys = {**keys, "simulation.runs": runs, "simulation.steps": steps, "vehicle.model": "exact"}
-    return build_experiment(apply_overrides(config, keys)).simulate_kwargs()
+    return curves_kwargs({**keys, "vehicle.model": "exact"}, runs, steps)
 
 
 def main() -> None:
@@ -55,14 +54,7 @@ def main() -> None:
     print(f"UTPP on curves.xodr lane -1, {args.runs} runs x {args.steps} steps, one thread, "
           f"best of {args.repeat}")  # fmt: skip
     cases = {name: kwargs(keys, args.runs, args.steps) for name, keys in CASES.items()}
-    for keys in CASES.values():  # compile each case first
-        simulate(**kwargs(keys, 2, 5), trajectories=False, progress=lambda *_: None)
-    best = dict.fromkeys(cases, float("inf"))
-    for _ in range(args.repeat):
-        for name, kw in cases.items():
-            began = time.perf_counter()
-            simulate(**kw, trajectories=False, progress=lambda *_: None)
-            best[name] = min(best[name], time.perf_counter() - began)
+    best = best_times(cases, args.repeat)
     base = best["as it is"]
     print("| case | ns per run-step | x as it is |")
     print("|---|---:|---:|")

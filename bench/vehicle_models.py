@@ -34,19 +34,37 @@ MODELS = ("exact", "st", "std")
 SPEEDS = (5.0, 20.0)
 
 
-def kwargs(model: str, speed: float, runs: int, steps: int) -> dict[str, object]:
+def curves_kwargs(keys: dict[str, object], runs: int, steps: int) -> dict[str, object]:
+    """``simulate``'s arguments for ``examples/curves_utpp.toml`` with the dotted ``keys`` and
+    ``runs`` x ``steps``."""
     config = load_config(EXAMPLES / "curves_utpp.toml")
-    keys: dict[str, object] = {
-        "vehicle.model": model,
-        "vehicle.speed": speed,
-        "simulation.runs": runs,
-        "simulation.steps": steps,
-    }
+    keys = {**keys, "simulation.runs": runs, "simulation.steps": steps}
+    return build_experiment(apply_overrides(config, keys)).simulate_kwargs()
+
+
+def best_times(cases: dict[str, dict[str, object]], repeat: int) -> dict[str, float]:
+    """The best of ``repeat`` wall times [s] of ``simulate(**kwargs, trajectories=False)``
+    for each case, the cases interleaved in every round; each case is compiled (or loaded from
+    the cache) first, outside the timing, by a call of 2 runs x 5 steps."""
+    quiet = {"trajectories": False, "progress": lambda *_: None}
+    for kw in cases.values():
+        simulate(**{**kw, "runs": 2, "steps": 5}, **quiet)
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(repeat):
+        for name, kw in cases.items():
+            began = time.perf_counter()
+            simulate(**kw, **quiet)
+            best[name] = min(best[name], time.perf_counter() - began)
+    return best
+
+
+def kwargs(model: str, speed: float, runs: int, steps: int) -> dict[str, object]:
+    keys: dict[str, object] = {"vehicle.model": model, "vehicle.speed": speed}
     if model == "exact":
         keys["vehicle.wheelbase"] = VehicleParameters("bmw_320i").wheelbase
     else:
         keys["vehicle.parameters"] = "bmw_320i"
-    return build_experiment(apply_overrides(config, keys)).simulate_kwargs()
+    return curves_kwargs(keys, runs, steps)
 
 
 def main() -> None:
@@ -61,15 +79,7 @@ def main() -> None:
     print("| speed | model | ns per run-step | x exact |")
     print("|---:|---|---:|---:|")
     for speed in SPEEDS:
-        cases = {m: kwargs(m, speed, args.runs, args.steps) for m in MODELS}
-        for kw in cases.values():  # compile (or load the cache) outside the timing
-            simulate(**{**kw, "runs": 2, "steps": 5}, trajectories=False)
-        best = dict.fromkeys(MODELS, float("inf"))
-        for _ in range(args.repeat):
-            for m, kw in cases.items():
-                began = time.perf_counter()
-                simulate(**kw, trajectories=False)
-                best[m] = min(best[m], time.perf_counter() - began)
+        best = best_times({m: kwargs(m, speed, args.runs, args.steps) for m in MODELS}, args.repeat)
         for m in MODELS:
             ns = best[m] / (args.runs * args.steps) * 1e9
             print(f"| {speed:g} m/s | {m} | {ns:,.0f} | {best[m] / best['exact']:.2f}x |")
