@@ -76,6 +76,18 @@ class Experiment:
             del out["localization_delay"]
         return out
 
+    @property
+    def loop_only_key(self) -> str | None:
+        """The experiment-file key of a setting that only the closed loop of ``simulate`` (and
+        the Gymnasium environment) models, if one is set: ``"[speed_profile]"`` or
+        ``"[noise] localization_delay"``; None otherwise. ``Tracker`` and manoeuvres refuse
+        such an experiment, naming the key."""
+        if self.speed_profile is not None:
+            return "[speed_profile]"
+        if self.localization_delay:
+            return "[noise] localization_delay"
+        return None
+
 
 def _std(table: Mapping[str, Any]) -> PoseCovariance:
     if "covariance" in table:

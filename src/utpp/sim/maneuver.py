@@ -696,11 +696,10 @@ def run_maneuver(config: Any) -> ManeuverResult:
     sim = {k: v for k, v in s.items() if k not in ("start_lateral", "start_heading_deg")}
     sim.update(start_x=float(x0), start_y=float(y0), start_yaw_deg=0.0)
     parts = build_experiment(dataclasses.replace(config, road=line, simulation=sim))
-    if parts.speed_profile is not None or parts.localization_delay:
-        key = "[speed_profile]" if parts.speed_profile is not None else "[noise] localization_delay"
+    if parts.loop_only_key is not None:
         raise ConfigError(
-            f"{key}: not on a manoeuvre ([road] type = 'maneuver' drives its segments at "
-            "[vehicle] speed with the pose seen as it is); remove it"
+            f"{parts.loop_only_key}: not on a manoeuvre ([road] type = 'maneuver' drives its "
+            "segments at [vehicle] speed with the pose seen as it is); remove it"
         )
     if any(seg.direction < 0 for seg in segments) and isinstance(parts.controller, Stanley):
         raise ConfigError(

@@ -185,11 +185,10 @@ class Tracker:
         if overrides:
             config = apply_overrides(config, overrides)
         e = build_experiment(config)
-        if e.speed_profile is not None or e.localization_delay:
-            key = "[speed_profile]" if e.speed_profile is not None else "[noise] localization_delay"
+        if e.loop_only_key is not None:
             raise ConfigError(
-                f"{key}: Tracker steers the pose and speed it is given, one call at a time, "
-                "and keeps neither a speed profile nor a localization delay (use "
+                f"{e.loop_only_key}: Tracker steers the pose and speed it is given, one call at "
+                "a time, and keeps neither a speed profile nor a localization delay (use "
                 "utpp.sim.simulate or the Gymnasium environment)"
             )
         return cls(
