@@ -44,3 +44,29 @@ def test_warmup_command_lists_each_case(monkeypatch, capsys):
 def test_a_case_block_is_made_once_per_process():
     assert case_block(1, 1, False, 0) is case_block(1.0, 1.0, 0.0, 0.0)
     assert case_block(1, 1, False, 0) is not case_block(0, 1, False, 0)
+
+
+
+def test_a_warmed_up_case_compiles_nothing_more_for_a_run_of_many():
+    """The warm-up runs one run of two steps; a user's run of many runs from the same start
+    (a broadcast pose, whose copy numpy orders like Fortran) must reuse that compiled block,
+    not compile the case a second time for another array layout."""
+    from utpp.kernels import loop as kl
+    from utpp.sim.config import apply_overrides
+    from utpp.sim.simulate import loop_data, simulate
+
+    case = wu.usual_cases()[-1]  # the paper circle's UTPP case
+    exp = build_experiment(apply_overrides(case.config, {"simulation.steps": 2}))
+    kwargs = exp.simulate_kwargs()
+    data = loop_data(
+        kwargs["road"], kwargs["controller"], kwargs["vehicle"], kwargs["dt"], kwargs["noise"],
+        kwargs.get("actuator"), kwargs.get("estimator"), None, 0,
+    )  # fmt: skip
+    block = case_block(
+        data.ctrl[kl.C_TYPE], data.noise[kl.N_KIND], data.noise[kl.N_UKF] != 0.0,
+        data.vehicle[kl.V_MODEL],
+    )  # fmt: skip
+    for runs in (1, 3, 40):
+        kwargs["runs"] = runs
+        simulate(**kwargs, trajectories=runs == 3)
+        assert len(block.signatures) == 1, [str(s) for s in block.signatures]
