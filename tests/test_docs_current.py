@@ -9,11 +9,13 @@ commit the result, saying which numbers moved and why.
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import pytest
 
-from utpp.cli import main
+from utpp.cli import main, studies
+from utpp.sim.progress import tracker
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
@@ -76,7 +78,18 @@ def test_first_difference_names_the_file_and_line(tmp_path):
     ("command", "document", "folder"),
     [("study", "results.md", "study"), ("baselines", "baselines.md", "baselines")],
 )
-def test_committed_documents_are_current(tmp_path, command, document, folder):
+def test_committed_documents_are_current(tmp_path, monkeypatch, command, document, folder):
+    bars = []  # the command's run tracker: the runs a study announces are the runs it does
+
+    @contextlib.contextmanager
+    def recording(*args, **kwargs):
+        with tracker(*args, **kwargs) as bar:
+            bars.append(bar)
+            yield bar
+
+    monkeypatch.setattr(studies, "tracker", recording)
     assert main([command, "--out", str(tmp_path), "--quiet"]) == 0
+    (bar,) = bars
+    assert bar.total is not None and bar.done == bar.total > 0
     difference = first_difference(DOCS, tmp_path, document, folder)
     assert difference is None, f"docs/ is not what `utpp {command} --out docs` writes: {difference}"

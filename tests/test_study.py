@@ -3,7 +3,6 @@
 import io
 import re
 
-from utpp import __version__
 from utpp.cli import main
 
 
@@ -95,18 +94,3 @@ def test_the_answer_follows_the_numbers():
     assert "not distinguishable from PP's on the circular road" in text
     assert "lower RMS steering rate on the straight road." in text
     assert "differs between the roads" in text
-
-
-def test_baselines_announce_their_runs(tmp_path, monkeypatch):
-    from utpp.sim.progress import tracker
-    from utpp.study.baselines import run_baselines
-
-    with tracker("baselines", stream=io.StringIO()) as bar:
-        run_baselines(tmp_path, runs=2, curve_runs=2, curve_steps=120)
-    # 6 scenarios x (6 controllers + UTPP and its 2 adaptive variants) x 2 runs
-    assert bar.done == bar.total == 108
-    text = (tmp_path / "baselines.md").read_text(encoding="utf-8")
-    assert "Of the 12 (variant, scenario) pairs" in text
-    assert f"(utpp {__version__}, seed 0). Every" in text  # no run time
-    config = (tmp_path / "baselines" / "curves-paper" / "config_pp.toml").read_text()
-    assert 'file = "utpp:data/maps/opendrive/esmini/curves.xodr"' in config  # no machine path

@@ -46,7 +46,6 @@ def test_a_case_block_is_made_once_per_process():
     assert case_block(1, 1, False, 0) is not case_block(0, 1, False, 0)
 
 
-
 def test_a_warmed_up_case_compiles_nothing_more_for_a_run_of_many():
     """The warm-up runs one run of two steps; a user's run of many runs from the same start
     (a broadcast pose, whose copy numpy orders like Fortran) must reuse that compiled block,
