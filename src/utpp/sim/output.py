@@ -631,13 +631,30 @@ def trajectory_table(result: SimulationResult) -> dict[str, np.ndarray]:
     return {name: column[valid] for name, column in columns.items()}
 
 
+_FIELD_FORMATS = {"f": "%.17g", "i": "%d", "u": "%d", "b": "%s"}
+"""The ``%`` format of a CSV field by the numpy kind of its column: the text the CSV writer
+wrote for it (``format(v, ".17g")`` of a float, ``str`` of an integer or a bool), none of
+which the writer quotes."""
+_ROW_BLOCK = 4096
+"""Rows of :func:`write_table`'s numeric path formatted and written at a time, so that a
+long table needs little more memory than its columns."""
+
+
 def write_table(path: Path, columns: Mapping[str, Sequence[Any] | np.ndarray]) -> None:
-    """Write equal-length columns as CSV; floats with 17 significant digits (round trip)."""
+    """Write equal-length columns as CSV; floats with 17 significant digits (round trip).
+
+    Lines end with ``\\r\\n`` (the standard library's CSV writer's). Columns of numbers and
+    bools only are formatted a row at a time by one ``%`` format, the same text as the
+    writer's field by field at a third of its time.
+    """
     names = list(columns)
     data = [np.asarray(columns[n]) for n in names]
     with path.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(names)
+        if data and all(col.ndim == 1 and col.dtype.kind in _FIELD_FORMATS for col in data):
+            _write_numeric_rows(fh, data)
+            return
         # format(value, ".17g") per element, in Python: numpy.char.mod does the same in C but
         # loses a SIGINT that arrives during it (the command would finish and exit 0)
         formatted = [
@@ -645,6 +662,19 @@ def write_table(path: Path, columns: Mapping[str, Sequence[Any] | np.ndarray]) -
             for col in data
         ]
         writer.writerows(zip(*formatted, strict=True))
+
+
+def _write_numeric_rows(fh: Any, data: list[np.ndarray]) -> None:
+    """The rows of equal-length 1-D columns of numbers or bools (:data:`_FIELD_FORMATS`),
+    :data:`_ROW_BLOCK` at a time, each row by one ``%`` format in Python (a SIGINT is raised
+    between two rows, as in the CSV writer's loop)."""
+    n = len(data[0])
+    if any(len(col) != n for col in data):
+        raise ValueError(f"columns of unequal lengths {[len(col) for col in data]}")
+    line = ",".join(_FIELD_FORMATS[col.dtype.kind] for col in data) + "\r\n"
+    for lo in range(0, n, _ROW_BLOCK):
+        rows = zip(*(col[lo : lo + _ROW_BLOCK].tolist() for col in data), strict=True)
+        fh.write("".join([line % row for row in rows]))
 
 
 def write_trajectories(path: Path, result: SimulationResult, fmt: str) -> Path | None:

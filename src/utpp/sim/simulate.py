@@ -509,15 +509,16 @@ def simulate(
     paused = isinstance(controller, PythonController)  # its loop keeps every run's rows
     check_memory(runs, steps, runs if paused else kept, int(data.ctrl[kc.C_SAMPLES]), paused)
     q = as_poses(start, "start")
-    if q.ndim == 1:
+    if q.ndim == 1:  # one start for every run: its station found once, not sorted out of runs
         starts = np.broadcast_to(q, (runs, 3))
+        s_starts = np.repeat(start_stations(data.table, q[None, :]), runs)
     elif q.shape == (runs, 3):
         starts = q
+        s_starts = start_stations(data.table, starts)
     else:
         raise ParameterError(
             f"start must have shape (3,) or (runs, 3) = ({runs}, 3), got {q.shape}"
         )
-    s_starts = start_stations(data.table, starts)
     rows = np.empty((kept, steps + 1, kl.R_SIZE))
     n_rows = np.empty(runs, dtype=np.int64)
     metrics = np.empty((runs, kl.N_METRICS))
