@@ -65,7 +65,11 @@ def test_a_warmed_up_case_compiles_nothing_more_for_a_run_of_many():
         data.ctrl[kl.C_TYPE], data.noise[kl.N_KIND], data.noise[kl.N_UKF] != 0.0,
         data.vehicle[kl.V_MODEL],
     )  # fmt: skip
+    compiled = None  # the block's signatures after the one-run warm-up (other tests of this
+    # process may have compiled the case on other road kinds before)
     for runs in (1, 3, 40):
         kwargs["runs"] = runs
         simulate(**kwargs, trajectories=runs == 3)
-        assert len(block.signatures) == 1, [str(s) for s in block.signatures]
+        if compiled is None:
+            compiled = list(block.signatures)
+        assert block.signatures == compiled, [str(s) for s in block.signatures]
