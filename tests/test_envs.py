@@ -15,7 +15,6 @@ from gymnasium.utils.env_checker import check_env
 
 import utpp.envs
 from utpp.envs import PathTrackingEnv, PathTrackingVectorEnv, observation_names
-from utpp.envs import batch as kb
 from utpp.sim.config import ConfigError, apply_overrides, load_config
 from utpp.sim.examples import EXAMPLES
 from utpp.sim.experiment import build_experiment
@@ -289,7 +288,7 @@ def test_vector_env_sub_environments_are_the_runs_and_autoreset_next_step():
 def test_vector_env_large_batch_parallel_kernel_matches_the_serial_one():
     over = {"simulation.steps": 8}
     big = PathTrackingVectorEnv(80, CIRCLE, action="residual", **over)
-    big.core._choose = lambda: kb.step_parallel  # always the parallel kernel
+    big.core._choose = lambda: big.core.kernels.parallel  # always the parallel kernel
     small = PathTrackingVectorEnv(1, CIRCLE, action="residual", **over)  # the serial one
     actions = np.random.default_rng(0).uniform(-0.1, 0.1, size=(8, 80, 1))
     big.reset(seed=[100 + i for i in range(80)])

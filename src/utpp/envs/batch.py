@@ -2,20 +2,27 @@
 
 Every environment is one run of the closed loop of :mod:`utpp.kernels.loop`, advanced one
 period per call by the function :func:`~utpp.kernels.loop.run_one` runs whole runs with,
-:func:`~utpp.kernels.loop.run_periods`: the rest of row ``k``'s period with the agent's
+:func:`~utpp.kernels.loop.periods_of_case`: the rest of row ``k``'s period with the agent's
 action (actuator limits, vehicle model, noise), then the decision of row ``k + 1`` (the
-next observation and reference steering). The random numbers of environment ``i``
-are those of run ``runs[i]`` of seed ``seeds[i]``, addressed by ``(seed, run, step, stream,
-index)`` exactly as in :func:`utpp.sim.simulate`.
+next observation and reference steering). As :func:`utpp.sim.simulate`'s blocks, the step
+is compiled per case (steering law, noise kind, filter, vehicle model), with only that
+case's branches. The random numbers of environment ``i`` are those of run ``runs[i]`` of
+seed ``seeds[i]``, addressed by ``(seed, run, step, stream, index)`` exactly as in
+:func:`utpp.sim.simulate`.
 
-State of environment ``i`` (arrays with a leading axis of N): the run's state of
-:func:`~utpp.kernels.loop.run_periods` (true pose, scalars ``S_*``, the UKF's mean and
-covariance, the steering law's covariance factor) and ``extra[i, X_*]``.
+State of environment ``i`` (arrays with a leading axis of N, read and written in place by
+the compiled step): the run's state of :func:`~utpp.kernels.loop.run_periods` (true pose,
+scalars ``S_*``, the UKF's mean and covariance, the steering law's covariance factor) and
+``extra[i, X_*]``. The step is compiled without numba's reference counting
+(:data:`utpp.kernels.jit.KERNEL`), so that its views of these rows cost no atomic count
+contended between the threads, and allocates nothing: its scratch is the caller's
+(:func:`scratch`).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -23,10 +30,10 @@ from numba import njit, prange
 from utpp.kernels import loop as kl
 from utpp.kernels.angles import wrap_angle
 from utpp.kernels.codes import RoadKind
-from utpp.kernels.jit import KERNEL, BatchKernel
+from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import frame_at, lateral_at
 
-__all__ = ["OBS_FIXED", "X_SIZE", "step_parallel", "step_serial"]
+__all__ = ["OBS_FIXED", "X_SIZE", "StepKernels", "actions_within", "scratch", "step_kernels"]
 
 # per-environment scalars besides the run's state (utpp.kernels.loop.S_*): the step (row)
 # the environment is at, and the steering applied in the period before the last one
@@ -37,8 +44,6 @@ O_LATERAL, O_HEADING, O_SPEED, O_STD, OBS_FIXED = 0, 1, 2, 3, 6
 P_STEPS, P_LANE, P_RATE_WEIGHT, P_MODE, P_SIZE = range(5)
 # outcome codes per environment
 OK, UKF_FAILED = 0, 1
-# what a call does to each environment
-STEP, RESET, HOLD = 0, 1, 2
 CHUNKS = 64
 """Largest number of chunks of environments per call (each chunk: one task of the thread
 pool, with its own state and scratch arrays)."""
@@ -79,75 +84,99 @@ def _observe(tab, noise, sv_i, cov_i, std0, ahead, e_true, psi_true, obs, i):
 
 
 @njit(**KERNEL)
-def _spans(vehicle, noise):
-    """The parts of a run's state ``sv`` (``utpp.kernels.loop.S_*``) that a period reads or
-    writes: ``(a, b, c, d, e, f)`` for ``[0, a)``, ``[b, c)``, ``[d, e)`` and ``[f,
-    S_SIZE)``. The dead-time rings of the steering and the speed take ``MAX_DELAY`` slots
-    each and that of the localization's views ``4 MAX_DELAY``, of which a delay of ``n``
-    periods uses the first ``n`` (four values each for the views;
-    :func:`utpp.kernels.vehicle.delayed`, slot ``k mod n``); the unused slots are left out
-    of the copies between calls, which took more than half of a step without a delay."""
-    n_steer = int(vehicle[kl.V_STEER_DELAY]) if vehicle[kl.V_STEER_DELAY] > 0.0 else 0
-    n_speed = int(vehicle[kl.V_SPEED_DELAY]) if vehicle[kl.V_SPEED_DELAY] > 0.0 else 0
-    n_view = int(noise[kl.N_LOC_DELAY]) if noise[kl.N_LOC_DELAY] > 0.0 else 0
-    return (
-        kl.S_STEER_FIFO + n_steer,
-        kl.S_SPEED_FIFO,
-        kl.S_SPEED_FIFO + n_speed,
-        kl.S_VIEW_FIFO,
-        kl.S_VIEW_FIFO + 4 * n_view,
-        kl.S_VIEW_FIFO + 4 * kl.MAX_DELAY,
-    )
+def actions_within(actions, limit):
+    """Whether every action [rad] is within ``[-limit, limit]`` (and so finite): the check
+    of a step's actions in one pass, without the temporary arrays of NumPy's."""
+    for i in range(actions.shape[0]):  # noqa: SIM110 (numba compiles no generator in all())
+        if not abs(actions[i]) <= limit:
+            return False
+    return True
 
 
-@njit(**KERNEL)
-def _load(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, factor_l):
-    """Copy environment ``i``'s state into the chunk's own arrays (element by element: a
-    view of the shared arrays would cost an atomic reference count per use, contended
-    between the threads); of ``sv``, the parts in use (:func:`_spans`)."""
-    for j in range(3):
-        pose_l[j] = pose[i, j]
-        mean_l[j] = mean[i, j]
-        for m in range(3):
-            cov_l[j, m] = cov[i, j, m]
-            factor_l[j, m] = factor[i, j, m]
-    a, b, c, d, e, f = spans
-    for j in range(a):
-        sv_l[j] = sv[i, j]
-    for j in range(b, c):
-        sv_l[j] = sv[i, j]
-    for j in range(d, e):
-        sv_l[j] = sv[i, j]
-    for j in range(f, sv_l.shape[0]):
-        sv_l[j] = sv[i, j]
+def _make_step(key: tuple[int, int, bool, int, bool]) -> Any:
+    """The compiled step of the case ``key = (law, kind, use_ukf, model, parallel)``: the codes
+    of :func:`utpp.kernels.loop.periods_of_case` are constants of the closure (as in
+    :func:`utpp.kernels.loop.case_block`), so numba compiles only the case's branches;
+    ``parallel`` is in the key so that numba's on-disk cache keeps the two compilations
+    apart (it keys functions by name and line, and closures by their cells' values)."""
+
+    def step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, resets, holds, actions,
+                  params, start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor,
+                  obs, reward, terminated, truncated, lateral, code, z, work, no_rows):  # fmt: skip
+        law, kind, use_ukf, model = key[0], key[1], key[2], key[3]
+        n = pose.shape[0]
+        steps = int(params[P_STEPS])
+        mode = int(params[P_MODE])
+        dt = vehicle[kl.V_DT]
+        open_end = (not tab.closed) and math.isfinite(tab.length)
+        end = tab.length - 1e-9
+        chunks = min(n, z.shape[0])
+        for c in prange(chunks):
+            z_c, work_c = z[c], work[c]
+            for j in range(z_c.shape[0]):  # the scratch starts from zeros, as if allocated
+                z_c[j] = 0.0
+            for j in range(work_c.shape[0]):
+                for m in range(3):
+                    work_c[j, m] = 0.0
+            for i in range(c * n // chunks, (c + 1) * n // chunks):
+                reset = resets[i]
+                if holds[i] and not reset:
+                    continue
+                # the environment's own rows, in place: without reference counting (this
+                # function is compiled without it) a view costs nothing
+                pose_i, sv_i, mean_i, cov_i = pose[i], sv[i], mean[i], cov[i]
+                factor_i = factor[i]
+                code[i] = OK
+                prev = 0.0
+                if reset:
+                    kl.start_state(vehicle, factors, start, s_start, pose_i, factor_i, sv_i)
+                    extra[i, X_STEP] = 0.0
+                    first, resume = 0, False
+                else:
+                    first, resume = int(extra[i, X_STEP]), True
+                    prev = sv_i[kl.S_APPLIED]
+                    extra[i, X_STEP] = first + 1
+                extra[i, X_PREV_APPLIED] = prev
+                pause = first + 1 if resume else 0
+                r = kl.periods_of_case(
+                    law, kind, use_ukf, model, tab, ctrl, vehicle, noise, factors, covs,
+                    seeds[i], runs[i], steps, first, pause, pause, resume, mode, actions[i],
+                    pose_i, mean_i, cov_i, factor_i, sv_i, z_c, work_c, False, no_rows,
+                )  # fmt: skip
+                if r < 0:
+                    code[i] = UKF_FAILED
+                    continue
+                station = sv_i[kl.S_STATION]
+                e, psi_r = lateral_at(tab, pose_i[0], pose_i[1], station)
+                lateral[i] = e
+                if reset:
+                    reward[i] = 0.0
+                    terminated[i] = False
+                    truncated[i] = False
+                else:
+                    rate = (sv_i[kl.S_APPLIED] - prev) / dt
+                    reward[i] = -(e * e + params[P_RATE_WEIGHT] * rate * rate)
+                    term = abs(e) > params[P_LANE] or (open_end and station >= end)
+                    terminated[i] = term
+                    truncated[i] = (not term) and first + 1 >= steps
+                _observe(tab, noise, sv_i, cov_i, std0, ahead, e, psi_r, obs, i)
+
+    return njit(**KERNEL, parallel=key[4])(step_envs)
 
 
-@njit(**KERNEL)
-def _store(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, factor_l):
-    """Copy the chunk's arrays back into environment ``i``'s state (the parts of ``sv`` in
-    use, :func:`_spans`)."""
-    for j in range(3):
-        pose[i, j] = pose_l[j]
-        mean[i, j] = mean_l[j]
-        for m in range(3):
-            cov[i, j, m] = cov_l[j, m]
-            factor[i, j, m] = factor_l[j, m]
-    a, b, c, d, e, f = spans
-    for j in range(a):
-        sv[i, j] = sv_l[j]
-    for j in range(b, c):
-        sv[i, j] = sv_l[j]
-    for j in range(d, e):
-        sv[i, j] = sv_l[j]
-    for j in range(f, sv_l.shape[0]):
-        sv[i, j] = sv_l[j]
+class StepKernels:
+    """The compiled steps of one case, on one core (:attr:`serial`) and on all
+    (:attr:`parallel`, ``prange`` over chunks of environments).
 
-
-def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, actions, params,
-               start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor, obs, reward,
-               terminated, truncated, lateral, code):  # fmt: skip
-    """Step environment ``i`` by ``actions[i]`` [rad] where ``what[i]`` is STEP, reset it
-    where RESET, leave it (all its outputs too) where HOLD.
+    Each is called as ``kernel(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, resets,
+    holds, actions, params, start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor, obs,
+    reward, terminated, truncated, lateral, code, z, work, no_rows)`` and steps environment
+    ``i`` by ``actions[i]`` [rad], or resets it where ``resets[i]``, or else leaves it (all
+    its outputs too) where ``holds[i]``. The state of environment ``i`` (``pose[i]``,
+    ``sv[i]``, ``mean[i]``, ``cov[i]``, ``factor[i]``, ``extra[i]``) is read and written in
+    place. ``z`` ``(chunks, 3 max(K, 1))``, ``work`` ``(chunks, W_SIZE, 3)`` and ``no_rows``
+    ``(1, R_SIZE)`` are scratch (:func:`scratch`): the environments are processed in
+    ``min(N, chunks)`` chunks, each with its own scratch rows.
 
     A reset puts environment ``i`` at the start pose ``start`` (station ``s_start``) with the
     wheels straight and runs the decision of row 0 (:func:`utpp.kernels.loop.run_periods`).
@@ -158,67 +187,45 @@ def _step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, what, acti
     pose (0 on a reset), ``terminated`` (``|e|`` beyond the lane half width, or the road's
     end reached), ``truncated`` (row ``steps`` reached), the true lateral offset and
     ``code`` (OK, or UKF_FAILED when the filter's covariance stopped being positive
-    definite). The environments are processed in chunks, each with its own state arrays.
+    definite).
+
+    Parameters
+    ----------
+    law, kind, use_ukf, model
+        The case's codes (:func:`utpp.kernels.loop.periods_of_case`).
     """
-    n = pose.shape[0]
-    steps = int(params[P_STEPS])
-    mode = int(params[P_MODE])
-    dt = vehicle[kl.V_DT]
-    open_end = (not tab.closed) and math.isfinite(tab.length)
-    end = tab.length - 1e-9
+
+    def __init__(self, law: int, kind: int, use_ukf: bool, model: int) -> None:
+        codes = (int(law), int(kind), bool(use_ukf), int(model))
+        self.serial = _make_step((*codes, False))
+        self.parallel = _make_step((*codes, True))
+
+
+_KERNELS: dict[tuple[int, int, bool, int], StepKernels] = {}
+
+
+def step_kernels(ctrl: np.ndarray, noise: np.ndarray, vehicle: np.ndarray) -> StepKernels:
+    """The :class:`StepKernels` of the case of ``ctrl``, ``noise`` and ``vehicle`` (the
+    arrays of :func:`utpp.sim.simulate.loop_data`), made once per process."""
+    key = (
+        int(ctrl[kl.C_TYPE]),
+        int(noise[kl.N_KIND]),
+        bool(noise[kl.N_UKF] != 0.0),
+        int(vehicle[kl.V_MODEL]),
+    )
+    kernels = _KERNELS.get(key)
+    if kernels is None:
+        kernels = _KERNELS[key] = StepKernels(*key)
+    return kernels
+
+
+def scratch(ctrl: np.ndarray, num_envs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scratch arrays ``(z, work, no_rows)`` of :class:`StepKernels` for ``num_envs``
+    environments: one row of ``z`` and ``work`` per chunk (at most :data:`CHUNKS`)."""
+    chunks = max(1, min(int(num_envs), CHUNKS))
     samples = max(int(ctrl[kl.C_SAMPLES]), 1)
-    chunks = min(n, CHUNKS)
-    spans = _spans(vehicle, noise)
-    for c in prange(chunks):
-        z = np.zeros(3 * samples)
-        work = np.zeros((kl.W_SIZE, 3))
-        no_rows = np.empty((1, kl.R_SIZE))
-        pose_l, sv_l, mean_l = np.empty(3), np.empty(kl.S_SIZE), np.empty(3)
-        cov_l, factor_l = np.empty((3, 3)), np.empty((3, 3))
-        for i in range(c * n // chunks, (c + 1) * n // chunks):
-            if what[i] == HOLD:
-                continue
-            reset = what[i] == RESET
-            code[i] = OK
-            prev = 0.0
-            if reset:
-                kl.start_state(vehicle, factors, start, s_start, pose_l, factor_l, sv_l)
-                extra[i, X_STEP] = 0.0
-                first, resume = 0, False
-            else:
-                _load(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, factor_l)
-                first, resume = int(extra[i, X_STEP]), True
-                prev = sv_l[kl.S_APPLIED]
-                extra[i, X_STEP] = first + 1
-            extra[i, X_PREV_APPLIED] = prev
-            pause = first + 1 if resume else 0
-            r = kl.run_periods(
-                tab, ctrl, vehicle, noise, factors, covs, seeds[i], runs[i], steps, first,
-                pause, pause, resume, mode, actions[i], pose_l, mean_l, cov_l, factor_l, sv_l,
-                z, work, False, no_rows,
-            )  # fmt: skip
-            _store(pose, sv, mean, cov, factor, i, spans, pose_l, sv_l, mean_l, cov_l, factor_l)
-            if r < 0:
-                code[i] = UKF_FAILED
-                continue
-            station = sv_l[kl.S_STATION]
-            e, psi_r = lateral_at(tab, pose_l[0], pose_l[1], station)
-            lateral[i] = e
-            if reset:
-                reward[i] = 0.0
-                terminated[i] = False
-                truncated[i] = False
-            else:
-                rate = (sv_l[kl.S_APPLIED] - prev) / dt
-                reward[i] = -(e * e + params[P_RATE_WEIGHT] * rate * rate)
-                term = abs(e) > params[P_LANE] or (open_end and station >= end)
-                terminated[i] = term
-                truncated[i] = (not term) and first + 1 >= steps
-            _observe(tab, noise, sv_l, cov_l, std0, ahead, e, psi_r, obs, i)
-
-
-_STEP = BatchKernel(_step_envs)
-step_parallel = _STEP.parallel
-""":func:`_step_envs` spread over the cores (``prange`` over chunks of environments)."""
-step_serial = _STEP.serial
-""":func:`_step_envs` on one core, for small batches."""
+    return (
+        np.zeros((chunks, 3 * samples)),
+        np.zeros((chunks, kl.W_SIZE, 3)),
+        np.empty((1, kl.R_SIZE)),
+    )

@@ -3,7 +3,7 @@
 :class:`EnvBatch` turns an experiment configuration (any file ``utpp simulate`` runs) into
 the flat arrays of the compiled loop (:func:`utpp.sim.simulate.loop_data`, the same ones
 ``simulate`` builds) and keeps the per-environment state between calls of
-:func:`utpp.envs.batch.step_parallel`. The scalar and the vector environment of
+:class:`utpp.envs.batch.StepKernels`. The scalar and the vector environment of
 :mod:`utpp.envs.path_tracking` are thin Gymnasium front ends over it.
 """
 
@@ -198,10 +198,14 @@ class EnvBatch:
         self.truncated = np.zeros(n, dtype=np.bool_)
         self.lateral = np.zeros(n)
         self.code = np.zeros(n, dtype=np.int64)
-        self._kernel = kb.step_serial
+        d = self.data
+        self.kernels = kb.step_kernels(d.ctrl, d.noise, d.vehicle)
+        self._z, self._work, self._no_rows = kb.scratch(d.ctrl, n)
+        self._no_hold = np.zeros(n, dtype=np.bool_)
+        self._kernel = self.kernels.serial
         self._calls = 0
         self._probing = False
-        self._times = {kb.step_serial: math.inf, kb.step_parallel: math.inf}
+        self._times = {self.kernels.serial: math.inf, self.kernels.parallel: math.inf}
 
     @property
     def dt(self) -> float:
@@ -221,22 +225,20 @@ class EnvBatch:
         hold: NDArray[np.bool_] | None = None,
     ) -> None:
         """Reset the environments where ``reset``, leave those where ``hold``, step the
-        others by ``actions`` [rad]."""
+        others by ``actions`` [rad] (C-contiguous, ``(N,)``)."""
         d = self.data
-        what = np.where(reset, kb.RESET, kb.STEP).astype(np.int8)
-        if hold is not None:
-            what[hold & ~reset] = kb.HOLD
         kernel = self._choose()
         began = time.perf_counter()
         kernel(
             d.table, d.ctrl, d.vehicle, d.noise, d.factors, d.covs, self.seeds, self.runs,
-            what, actions, self.params, self.start, self.s_start, self.std0, self.ahead,
-            self.pose, self.sv, self.extra, self.mean, self.cov, self.factor,
-            self.obs, self.reward, self.terminated, self.truncated, self.lateral, self.code,
+            reset, self._no_hold if hold is None else hold, actions, self.params, self.start,
+            self.s_start, self.std0, self.ahead, self.pose, self.sv, self.extra, self.mean,
+            self.cov, self.factor, self.obs, self.reward, self.terminated, self.truncated,
+            self.lateral, self.code, self._z, self._work, self._no_rows,
         )  # fmt: skip
         if self._probing:
             self._times[kernel] = min(self._times[kernel], time.perf_counter() - began)
-        if np.any(self.code != kb.OK):
+        if self.code.any():  # kb.OK is 0
             i = int(np.argmax(self.code != kb.OK))
             raise UkfFailedError(
                 f"environment {i} (seed {int(self.seeds[i])}, run {int(self.runs[i])}): the "
@@ -254,12 +256,12 @@ class EnvBatch:
         if not self._probing:
             return self._kernel
         if phase == 0:
-            self._times = {kb.step_serial: math.inf, kb.step_parallel: math.inf}
+            self._times = {self.kernels.serial: math.inf, self.kernels.parallel: math.inf}
         if phase == 6:
             self._probing = False
             self._kernel = min(self._times, key=self._times.__getitem__)
             return self._kernel
-        return kb.step_parallel if phase % 2 else kb.step_serial
+        return self.kernels.parallel if phase % 2 else self.kernels.serial
 
     def info(self) -> dict[str, NDArray[Any]]:
         """Per-environment truth and diagnostics (copies): see :mod:`utpp.envs`."""

@@ -96,6 +96,8 @@ def _actions(actions: Any, n: int, limit: float, vector: bool) -> NDArray[np.flo
     if a.size != n:
         raise ParameterError(f"action must hold {n} steering value(s) [rad], got shape {a.shape}")
     a = np.ascontiguousarray(a.reshape(n))
+    if kb.actions_within(a, limit):
+        return a
     if not np.all(np.isfinite(a)):
         raise ParameterError(f"action must be finite [rad], got {actions!r}")
     outside = np.abs(a) > limit
@@ -300,7 +302,7 @@ class PathTrackingVectorEnv(VectorEnv):
         mask = np.ones(n, dtype=np.bool_)
         options = _options(options, ("reset_mask",))
         if "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"], dtype=np.bool_)
+            mask = np.ascontiguousarray(options["reset_mask"], dtype=np.bool_)
             if mask.shape != (n,):
                 raise ParameterError(
                     f"options['reset_mask'] must have shape ({n},), got {mask.shape}"
@@ -336,10 +338,11 @@ class PathTrackingVectorEnv(VectorEnv):
             raise RuntimeError("step() called before reset()")
         core = self.core
         a = _actions(actions, self.num_envs, core.steer_limit, vector=True)
-        reset = self._autoreset.copy()
-        core.runs[reset] += self._stride
+        reset = self._autoreset
+        if reset.any():
+            core.runs[reset] += self._stride
         core.call(reset, a)
-        self._autoreset = core.terminated | core.truncated
+        np.logical_or(core.terminated, core.truncated, out=reset)
         return (
             core.obs.copy(),
             core.reward.copy(),
