@@ -38,6 +38,10 @@ __all__ = ["OBS_FIXED", "X_SIZE", "StepKernels", "actions_within", "scratch", "s
 # per-environment scalars besides the run's state (utpp.kernels.loop.S_*): the step (row)
 # the environment is at, and the steering applied in the period before the last one
 X_STEP, X_PREV_APPLIED, X_SIZE = 0, 1, 2
+# rows of ``columns``, the info's per-environment values (utpp.envs.core.EnvBatch.info): the
+# true lateral offset, and copies of the state's station, reference steering, applied
+# steering, command, fallback flag and step, contiguous so that the info is one copy
+I_LATERAL, I_STATION, I_REFERENCE, I_STEER, I_COMMAND, I_FALLBACK, I_STEP, I_SIZE = range(8)
 # observation layout: lateral offset, heading error, speed, std of x, y, yaw, then curvatures
 O_LATERAL, O_HEADING, O_SPEED, O_STD, OBS_FIXED = 0, 1, 2, 3, 6
 # params: steps, lane half width, rate weight, action mode (utpp.kernels.loop.ACT_*)
@@ -93,6 +97,18 @@ def actions_within(actions, limit):
     return True
 
 
+@njit(**KERNEL)
+def _columns(sv_i, extra, i, columns):
+    """Environment ``i``'s values of the info from its state (column ``i`` of ``columns``,
+    rows ``I_STATION .. I_STEP``)."""
+    columns[I_STATION, i] = sv_i[kl.S_STATION]
+    columns[I_REFERENCE, i] = sv_i[kl.S_COMMAND]
+    columns[I_STEER, i] = sv_i[kl.S_APPLIED]
+    columns[I_COMMAND, i] = sv_i[kl.S_USED]
+    columns[I_FALLBACK, i] = sv_i[kl.S_FALLBACK]
+    columns[I_STEP, i] = extra[i, X_STEP]
+
+
 def _make_step(key: tuple[int, int, bool, int, bool]) -> Any:
     """The compiled step of the case ``key = (law, kind, use_ukf, model, parallel)``: the codes
     of :func:`utpp.kernels.loop.periods_of_case` are constants of the closure (as in
@@ -102,7 +118,7 @@ def _make_step(key: tuple[int, int, bool, int, bool]) -> Any:
 
     def step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, resets, holds, actions,
                   params, start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor,
-                  obs, reward, terminated, truncated, lateral, code, z, work, no_rows):  # fmt: skip
+                  obs, reward, terminated, truncated, columns, code, z, work, no_rows):  # fmt: skip
         law, kind, use_ukf, model = key[0], key[1], key[2], key[3]
         n = pose.shape[0]
         steps = int(params[P_STEPS])
@@ -143,12 +159,13 @@ def _make_step(key: tuple[int, int, bool, int, bool]) -> Any:
                     seeds[i], runs[i], steps, first, pause, pause, resume, mode, actions[i],
                     pose_i, mean_i, cov_i, factor_i, sv_i, z_c, work_c, False, no_rows,
                 )  # fmt: skip
+                _columns(sv_i, extra, i, columns)
                 if r < 0:
                     code[i] = UKF_FAILED
                     continue
                 station = sv_i[kl.S_STATION]
                 e, psi_r = lateral_at(tab, pose_i[0], pose_i[1], station)
-                lateral[i] = e
+                columns[I_LATERAL, i] = e
                 if reset:
                     reward[i] = 0.0
                     terminated[i] = False
@@ -170,7 +187,7 @@ class StepKernels:
 
     Each is called as ``kernel(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, resets,
     holds, actions, params, start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor, obs,
-    reward, terminated, truncated, lateral, code, z, work, no_rows)`` and steps environment
+    reward, terminated, truncated, columns, code, z, work, no_rows)`` and steps environment
     ``i`` by ``actions[i]`` [rad], or resets it where ``resets[i]``, or else leaves it (all
     its outputs too) where ``holds[i]``. The state of environment ``i`` (``pose[i]``,
     ``sv[i]``, ``mean[i]``, ``cov[i]``, ``factor[i]``, ``extra[i]``) is read and written in
@@ -185,9 +202,9 @@ class StepKernels:
     command, and the decision of row ``k + 1``. Writes the observation, the reward ``-(e^2 +
     w_rate ((delta_k - delta_{k-1}) / dt)^2)`` on the true lateral offset ``e`` of the new
     pose (0 on a reset), ``terminated`` (``|e|`` beyond the lane half width, or the road's
-    end reached), ``truncated`` (row ``steps`` reached), the true lateral offset and
-    ``code`` (OK, or UKF_FAILED when the filter's covariance stopped being positive
-    definite).
+    end reached), ``truncated`` (row ``steps`` reached), ``columns`` ``(I_SIZE, N)`` (the
+    true lateral offset, and the info's values from the state) and ``code`` (OK, or
+    UKF_FAILED when the filter's covariance stopped being positive definite).
 
     Parameters
     ----------

@@ -196,7 +196,9 @@ class EnvBatch:
         self.reward = np.zeros(n)
         self.terminated = np.zeros(n, dtype=np.bool_)
         self.truncated = np.zeros(n, dtype=np.bool_)
-        self.lateral = np.zeros(n)
+        self.columns = np.zeros((kb.I_SIZE, n))
+        self.lateral = self.columns[kb.I_LATERAL]
+        """True lateral offset [m] of each environment (a row of :attr:`columns`)."""
         self.code = np.zeros(n, dtype=np.int64)
         d = self.data
         self.kernels = kb.step_kernels(d.ctrl, d.noise, d.vehicle)
@@ -234,7 +236,7 @@ class EnvBatch:
             reset, self._no_hold if hold is None else hold, actions, self.params, self.start,
             self.s_start, self.std0, self.ahead, self.pose, self.sv, self.extra, self.mean,
             self.cov, self.factor, self.obs, self.reward, self.terminated, self.truncated,
-            self.lateral, self.code, self._z, self._work, self._no_rows,
+            self.columns, self.code, self._z, self._work, self._no_rows,
         )  # fmt: skip
         if self._probing:
             self._times[kernel] = min(self._times[kernel], time.perf_counter() - began)
@@ -265,16 +267,16 @@ class EnvBatch:
 
     def info(self) -> dict[str, NDArray[Any]]:
         """Per-environment truth and diagnostics (copies): see :mod:`utpp.envs`."""
-        s = self.sv
+        c = self.columns.copy()  # one copy for the rows of the info's values
         return {
             "pose": self.pose.copy(),
-            "lateral_true": self.lateral.copy(),
-            "station": s[:, kl.S_STATION].copy(),
-            "reference_steer": s[:, kl.S_COMMAND].copy(),
-            "steer": s[:, kl.S_APPLIED].copy(),
-            "command": s[:, kl.S_USED].copy(),
-            "fallback": s[:, kl.S_FALLBACK] != 0.0,
-            "step": self.extra[:, kb.X_STEP].astype(np.int64),
+            "lateral_true": c[kb.I_LATERAL],
+            "station": c[kb.I_STATION],
+            "reference_steer": c[kb.I_REFERENCE],
+            "steer": c[kb.I_STEER],
+            "command": c[kb.I_COMMAND],
+            "fallback": c[kb.I_FALLBACK] != 0.0,
+            "step": c[kb.I_STEP].astype(np.int64),
             "seed": self.seeds.copy(),
             "run": self.runs.copy(),
         }
