@@ -284,6 +284,7 @@ class PathTrackingVectorEnv(VectorEnv):
         self._stride = self.num_envs
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._started = False
+        self._mask_keys = tuple(f"_{key}" for key in self.core.info())
 
     @property
     def experiment(self) -> Any:
@@ -352,9 +353,11 @@ class PathTrackingVectorEnv(VectorEnv):
         )
 
     def _info(self) -> dict[str, Any]:
-        info = self.core.info()
+        info: dict[str, Any] = self.core.info()
         every = np.ones(self.num_envs, dtype=np.bool_)
-        return {**info, **{f"_{k}": every for k in info}}
+        for key in self._mask_keys:  # Gymnasium's masks: every value is every sub-environment's
+            info[key] = every
+        return info
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         """``rgb_array``: one frame per sub-environment (see :meth:`PathTrackingEnv.render`)."""
