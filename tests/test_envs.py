@@ -301,6 +301,24 @@ def test_vector_env_large_batch_parallel_kernel_matches_the_serial_one():
             assert reward[0] == trace[k][1][i]
 
 
+def test_vector_env_parallel_kernel_matches_the_serial_one_with_the_ukf():
+    # the step runs without reference counting: the UKF's case, whose callees allocate,
+    # compiles and gives the same bytes on all cores as on one
+    over = {**UKF_RATE, "simulation.steps": 6}
+    envs = [PathTrackingVectorEnv(70, CURVES, action="residual", **over) for _ in range(2)]
+    envs[0].core._choose = lambda: envs[0].core.kernels.parallel
+    envs[1].core._choose = lambda: envs[1].core.kernels.serial
+    first = [env.reset(seed=3)[0] for env in envs]
+    np.testing.assert_array_equal(first[0], first[1])
+    actions = np.random.default_rng(1).uniform(-0.05, 0.05, size=(9, 70, 1))
+    for k in range(9):  # through the end of the episodes and their autoreset
+        big, small = (env.step(actions[k]) for env in envs)
+        for a, b in zip(big[:4], small[:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+        for key, value in big[4].items():
+            np.testing.assert_array_equal(value, small[4][key])
+
+
 def test_vector_env_per_environment_seeds_and_partial_reset():
     over = {"simulation.steps": 10}
     envs = PathTrackingVectorEnv(3, CIRCLE, **over)
