@@ -15,7 +15,6 @@ from gymnasium.utils.env_checker import check_env
 
 import utpp.envs
 from utpp.envs import PathTrackingEnv, PathTrackingVectorEnv, observation_names
-from utpp.envs import batch as kb
 from utpp.sim.config import ConfigError, apply_overrides, load_config
 from utpp.sim.examples import EXAMPLES
 from utpp.sim.experiment import build_experiment
@@ -289,7 +288,7 @@ def test_vector_env_sub_environments_are_the_runs_and_autoreset_next_step():
 def test_vector_env_large_batch_parallel_kernel_matches_the_serial_one():
     over = {"simulation.steps": 8}
     big = PathTrackingVectorEnv(80, CIRCLE, action="residual", **over)
-    big.core._choose = lambda: kb.step_parallel  # always the parallel kernel
+    big.core._choose = lambda: big.core.kernels.parallel  # always the parallel kernel
     small = PathTrackingVectorEnv(1, CIRCLE, action="residual", **over)  # the serial one
     actions = np.random.default_rng(0).uniform(-0.1, 0.1, size=(8, 80, 1))
     big.reset(seed=[100 + i for i in range(80)])
@@ -300,6 +299,24 @@ def test_vector_env_large_batch_parallel_kernel_matches_the_serial_one():
             obs, reward, *_ = small.step(actions[k, i : i + 1])
             np.testing.assert_array_equal(obs[0], trace[k][0][i])
             assert reward[0] == trace[k][1][i]
+
+
+def test_vector_env_parallel_kernel_matches_the_serial_one_with_the_ukf():
+    # the step runs without reference counting: the UKF's case, whose callees allocate,
+    # compiles and gives the same bytes on all cores as on one
+    over = {**UKF_RATE, "simulation.steps": 6}
+    envs = [PathTrackingVectorEnv(70, CURVES, action="residual", **over) for _ in range(2)]
+    envs[0].core._choose = lambda: envs[0].core.kernels.parallel
+    envs[1].core._choose = lambda: envs[1].core.kernels.serial
+    first = [env.reset(seed=3)[0] for env in envs]
+    np.testing.assert_array_equal(first[0], first[1])
+    actions = np.random.default_rng(1).uniform(-0.05, 0.05, size=(9, 70, 1))
+    for k in range(9):  # through the end of the episodes and their autoreset
+        big, small = (env.step(actions[k]) for env in envs)
+        for a, b in zip(big[:4], small[:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+        for key, value in big[4].items():
+            np.testing.assert_array_equal(value, small[4][key])
 
 
 def test_vector_env_per_environment_seeds_and_partial_reset():

@@ -96,6 +96,8 @@ def _actions(actions: Any, n: int, limit: float, vector: bool) -> NDArray[np.flo
     if a.size != n:
         raise ParameterError(f"action must hold {n} steering value(s) [rad], got shape {a.shape}")
     a = np.ascontiguousarray(a.reshape(n))
+    if kb.actions_within(a, limit):
+        return a
     if not np.all(np.isfinite(a)):
         raise ParameterError(f"action must be finite [rad], got {actions!r}")
     outside = np.abs(a) > limit
@@ -282,6 +284,7 @@ class PathTrackingVectorEnv(VectorEnv):
         self._stride = self.num_envs
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._started = False
+        self._mask_keys = tuple(f"_{key}" for key in self.core.info())
 
     @property
     def experiment(self) -> Any:
@@ -300,7 +303,7 @@ class PathTrackingVectorEnv(VectorEnv):
         mask = np.ones(n, dtype=np.bool_)
         options = _options(options, ("reset_mask",))
         if "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"], dtype=np.bool_)
+            mask = np.ascontiguousarray(options["reset_mask"], dtype=np.bool_)
             if mask.shape != (n,):
                 raise ParameterError(
                     f"options['reset_mask'] must have shape ({n},), got {mask.shape}"
@@ -336,10 +339,11 @@ class PathTrackingVectorEnv(VectorEnv):
             raise RuntimeError("step() called before reset()")
         core = self.core
         a = _actions(actions, self.num_envs, core.steer_limit, vector=True)
-        reset = self._autoreset.copy()
-        core.runs[reset] += self._stride
+        reset = self._autoreset
+        if reset.any():
+            core.runs[reset] += self._stride
         core.call(reset, a)
-        self._autoreset = core.terminated | core.truncated
+        np.logical_or(core.terminated, core.truncated, out=reset)
         return (
             core.obs.copy(),
             core.reward.copy(),
@@ -349,9 +353,11 @@ class PathTrackingVectorEnv(VectorEnv):
         )
 
     def _info(self) -> dict[str, Any]:
-        info = self.core.info()
+        info: dict[str, Any] = self.core.info()
         every = np.ones(self.num_envs, dtype=np.bool_)
-        return {**info, **{f"_{k}": every for k in info}}
+        for key in self._mask_keys:  # Gymnasium's masks: every value is every sub-environment's
+            info[key] = every
+        return info
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         """``rgb_array``: one frame per sub-environment (see :meth:`PathTrackingEnv.render`)."""
