@@ -179,16 +179,19 @@ def test_closed_loop_matches_the_oracle(road_name, ctrl_name, extra):
         np.testing.assert_allclose(got.lateral[k, :n], w.lateral[0], rtol=0, atol=lateral_tol)
 
 
+MEASURED = MeasurementNoise(
+    PoseCovariance.from_std(0.01, 0.01, 0.003),
+    PoseCovariance.from_std(0.05, 0.05, 0.02),
+    PoseCovariance.from_std(0.02, 0.05, 0.01),
+    1.0,
+)
+"""The measurement model of the oracle tests with a UKF."""
+UKF = UkfParameters(np.diag([1e-4, 1e-4, 9e-6]), np.diag([0.0025, 0.0025, 4e-4]))
+
+
 def test_closed_loop_with_measurements_and_a_ukf_matches_the_oracle():
-    noise = MeasurementNoise(
-        PoseCovariance.from_std(0.01, 0.01, 0.003),
-        PoseCovariance.from_std(0.05, 0.05, 0.02),
-        PoseCovariance.from_std(0.02, 0.05, 0.01),
-        1.0,
-    )
-    ukf = UkfParameters(np.diag([1e-4, 1e-4, 9e-6]), np.diag([0.0025, 0.0025, 4e-4]))
     road = ROADS["circle"]()
-    got, want = _both(road, UT1, noise=noise, estimator=ukf, steps=200)
+    got, want = _both(road, UT1, noise=MEASURED, estimator=UKF, steps=200)
     for k, w in enumerate(want):
         np.testing.assert_allclose(got.poses[k], w.poses[0], rtol=0, atol=1e-6)
         np.testing.assert_allclose(got.observed[k], w.observed[0], rtol=0, atol=1e-6)

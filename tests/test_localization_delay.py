@@ -11,25 +11,15 @@ import numpy as np
 import pytest
 
 from oracle.numpy_simulate import simulate as oracle_simulate
-from test_compiled_oracle import COV, PP, ROADS, UT1, start_of
+from test_compiled_oracle import COV, MEASURED, PP, ROADS, UKF, UT1, start_of
 from utpp.errors import ConfigError, ParameterError
 from utpp.roads import Line
 from utpp.sim.config import apply_overrides, dump_config, parse_config
 from utpp.sim.experiment import build_experiment
 from utpp.sim.simulate import simulate
 from utpp.sim.tracker import Tracker
-from utpp.uncertainty.noise import MeasurementNoise, PaperNoise
-from utpp.uncertainty.ukf import UkfParameters
-from utpp.uncertainty.unscented import PoseCovariance
+from utpp.uncertainty.noise import PaperNoise
 from utpp.vehicles.kinematic import Vehicle
-
-MEASURED = MeasurementNoise(
-    PoseCovariance.from_std(0.01, 0.01, 0.003),
-    PoseCovariance.from_std(0.05, 0.05, 0.02),
-    PoseCovariance.from_std(0.02, 0.05, 0.01),
-    1.0,
-)
-UKF = UkfParameters(np.diag([1e-4, 1e-4, 9e-6]), np.diag([0.0025, 0.0025, 4e-4]))
 
 CASES = {
     "circle pp paper noise": ("circle", PP, {"noise": PaperNoise(COV, 0.5)}),
