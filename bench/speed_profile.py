@@ -15,17 +15,18 @@ Run: ``.venv/bin/python bench/speed_profile.py [--runs N] [--steps N] [--repeat 
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
 
-import numba
-
 from utpp.roads.table import build_table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from vehicle_models import best_times, curves_kwargs  # bench/vehicle_models.py, beside this file
+from vehicle_models import (  # bench/vehicle_models.py, beside this file
+    best_times,
+    curves_kwargs,
+    one_thread_arguments,
+)
 
 PROFILE = {
     "speed_profile.max_lateral_accel": 0.5,
@@ -45,14 +46,7 @@ def kwargs(keys: dict[str, object], runs: int, steps: int) -> dict[str, object]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=200)
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--repeat", type=int, default=5)
-    args = parser.parse_args()
-    numba.set_num_threads(1)
-    print(f"UTPP on curves.xodr lane -1, {args.runs} runs x {args.steps} steps, one thread, "
-          f"best of {args.repeat}")  # fmt: skip
+    args = one_thread_arguments(__doc__.splitlines()[0])
     cases = {name: kwargs(keys, args.runs, args.steps) for name, keys in CASES.items()}
     best = best_times(cases, args.repeat)
     base = best["as it is"]

@@ -67,8 +67,10 @@ def kwargs(model: str, speed: float, runs: int, steps: int) -> dict[str, object]
     return curves_kwargs(keys, runs, steps)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def one_thread_arguments(description: str) -> argparse.Namespace:
+    """``--runs``, ``--steps`` and ``--repeat`` of a bench of the curves case on one numba
+    thread (set here), with the line that says so printed."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--repeat", type=int, default=5)
@@ -76,6 +78,11 @@ def main() -> None:
     numba.set_num_threads(1)
     print(f"UTPP on curves.xodr lane -1, {args.runs} runs x {args.steps} steps, one thread, "
           f"best of {args.repeat}")  # fmt: skip
+    return args
+
+
+def main() -> None:
+    args = one_thread_arguments(__doc__.splitlines()[0])
     print("| speed | model | ns per run-step | x exact |")
     print("|---:|---|---:|---:|")
     for speed in SPEEDS:
