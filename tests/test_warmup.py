@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
+
 from utpp.cli import main
 from utpp.kernels.loop import case_block
 from utpp.sim import warmup as wu
@@ -73,3 +75,8 @@ def test_a_warmed_up_case_compiles_nothing_more_for_a_run_of_many():
         if compiled is None:
             compiled = list(block.signatures)
         assert block.signatures == compiled, [str(s) for s in block.signatures]
+    # nor for a read-only array of per-run start poses
+    starts = np.tile(np.asarray(kwargs["start"], dtype=float), (5, 1))
+    starts.flags.writeable = False
+    simulate(**{**kwargs, "runs": 5, "start": starts}, trajectories=False)
+    assert block.signatures == compiled, [str(s) for s in block.signatures]

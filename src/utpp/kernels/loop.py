@@ -537,9 +537,10 @@ def simulate_runs(
     runs; ``rows_out`` holds the first ``keep`` runs' rows)."""
     runs = n_rows.shape[0]
     rows = rows_out[:keep]
-    # one layout whatever the caller's: a copy of a broadcast start pose is Fortran-ordered
-    # from two runs on, and numba would compile the case's block a second time for it
-    starts, s_starts = np.ascontiguousarray(starts), np.ascontiguousarray(s_starts)
+    # one array type whatever the caller's, a fresh writable C-ordered copy: numba types a
+    # Fortran-ordered or read-only array apart (a copy of a broadcast start pose is
+    # Fortran-ordered from two runs on) and would compile the case's block again for it
+    starts, s_starts = np.array(starts, order="C"), np.array(s_starts, order="C")
     block = case_block(ctrl[C_TYPE], noise[N_KIND], noise[N_UKF] != 0.0, vehicle[V_MODEL])
     threads = min(int(numba.get_num_threads()), runs)
     args = (tab, ctrl, vehicle, noise, factors, covs, seed, first_run, steps, starts,

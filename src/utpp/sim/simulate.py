@@ -570,8 +570,7 @@ def _run_chunks(
         with compile_notice() if done == 0 else contextlib.nullcontext():
             kl.simulate_runs(
                 data.table, data.ctrl, data.vehicle, data.noise, data.factors, data.covs,
-                seed, first_run + done, steps, np.array(starts[done:stop]),
-                np.array(s_starts[done:stop]), keep,
+                seed, first_run + done, steps, starts[done:stop], s_starts[done:stop], keep,
                 rows[done : done + keep], n_rows[done:stop], metrics[done:stop], params,
             )  # fmt: skip
         elapsed = time.perf_counter() - began
