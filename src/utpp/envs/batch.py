@@ -30,10 +30,10 @@ from numba import njit, prange
 from utpp.kernels import loop as kl
 from utpp.kernels.angles import wrap_angle
 from utpp.kernels.codes import RoadKind
-from utpp.kernels.jit import KERNEL
+from utpp.kernels.jit import KERNEL, BatchKernel
 from utpp.kernels.road import frame_at, lateral_at
 
-__all__ = ["OBS_FIXED", "X_SIZE", "StepKernels", "actions_within", "scratch", "step_kernels"]
+__all__ = ["OBS_FIXED", "X_SIZE", "actions_within", "scratch", "step_kernels"]
 
 # per-environment scalars besides the run's state (utpp.kernels.loop.S_*): the step (row)
 # the environment is at, and the steering applied in the period before the last one
@@ -109,12 +109,12 @@ def _columns(sv_i, extra, i, columns):
     columns[I_STEP, i] = extra[i, X_STEP]
 
 
-def _make_step(key: tuple[int, int, bool, int, bool]) -> Any:
-    """The compiled step of the case ``key = (law, kind, use_ukf, model, parallel)``: the codes
-    of :func:`utpp.kernels.loop.periods_of_case` are constants of the closure (as in
-    :func:`utpp.kernels.loop.case_block`), so numba compiles only the case's branches;
-    ``parallel`` is in the key so that numba's on-disk cache keeps the two compilations
-    apart (it keys functions by name and line, and closures by their cells' values)."""
+def _step_function(key: tuple[int, int, bool, int]) -> Any:
+    """The step of the case ``key = (law, kind, use_ukf, model)`` as a Python closure, for
+    :class:`~utpp.kernels.jit.BatchKernel` to compile (:func:`step_kernels`): the codes of
+    :func:`utpp.kernels.loop.periods_of_case` are constants of the closure (as in
+    :func:`utpp.kernels.loop.case_block`), so numba compiles only the case's branches, and
+    its on-disk cache keys each case apart (closures by their cells' values)."""
 
     def step_envs(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, resets, holds, actions,
                   params, start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor,
@@ -178,12 +178,17 @@ def _make_step(key: tuple[int, int, bool, int, bool]) -> Any:
                     truncated[i] = (not term) and first + 1 >= steps
                 _observe(tab, noise, sv_i, cov_i, std0, ahead, e, psi_r, obs, i)
 
-    return njit(**KERNEL, parallel=key[4])(step_envs)
+    return step_envs
 
 
-class StepKernels:
-    """The compiled steps of one case, on one core (:attr:`serial`) and on all
-    (:attr:`parallel`, ``prange`` over chunks of environments).
+_KERNELS: dict[tuple[int, int, bool, int], BatchKernel] = {}
+
+
+def step_kernels(ctrl: np.ndarray, noise: np.ndarray, vehicle: np.ndarray) -> BatchKernel:
+    """The compiled steps of the case of ``ctrl``, ``noise`` and ``vehicle`` (the arrays of
+    :func:`utpp.sim.simulate.loop_data`), made once per process: on one core
+    (:attr:`~utpp.kernels.jit.BatchKernel.serial`) and on all (``parallel``, ``prange`` over
+    chunks of environments), compiled without reference counting.
 
     Each is called as ``kernel(tab, ctrl, vehicle, noise, factors, covs, seeds, runs, resets,
     holds, actions, params, start, s_start, std0, ahead, pose, sv, extra, mean, cov, factor, obs,
@@ -205,25 +210,7 @@ class StepKernels:
     end reached), ``truncated`` (row ``steps`` reached), ``columns`` ``(I_SIZE, N)`` (the
     true lateral offset, and the info's values from the state) and ``code`` (OK, or
     UKF_FAILED when the filter's covariance stopped being positive definite).
-
-    Parameters
-    ----------
-    law, kind, use_ukf, model
-        The case's codes (:func:`utpp.kernels.loop.periods_of_case`).
     """
-
-    def __init__(self, law: int, kind: int, use_ukf: bool, model: int) -> None:
-        codes = (int(law), int(kind), bool(use_ukf), int(model))
-        self.serial = _make_step((*codes, False))
-        self.parallel = _make_step((*codes, True))
-
-
-_KERNELS: dict[tuple[int, int, bool, int], StepKernels] = {}
-
-
-def step_kernels(ctrl: np.ndarray, noise: np.ndarray, vehicle: np.ndarray) -> StepKernels:
-    """The :class:`StepKernels` of the case of ``ctrl``, ``noise`` and ``vehicle`` (the
-    arrays of :func:`utpp.sim.simulate.loop_data`), made once per process."""
     key = (
         int(ctrl[kl.C_TYPE]),
         int(noise[kl.N_KIND]),
@@ -232,12 +219,12 @@ def step_kernels(ctrl: np.ndarray, noise: np.ndarray, vehicle: np.ndarray) -> St
     )
     kernels = _KERNELS.get(key)
     if kernels is None:
-        kernels = _KERNELS[key] = StepKernels(*key)
+        kernels = _KERNELS[key] = BatchKernel(_step_function(key), _nrt=False)
     return kernels
 
 
 def scratch(ctrl: np.ndarray, num_envs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The scratch arrays ``(z, work, no_rows)`` of :class:`StepKernels` for ``num_envs``
+    """The scratch arrays ``(z, work, no_rows)`` of :func:`step_kernels` for ``num_envs``
     environments: one row of ``z`` and ``work`` per chunk (at most :data:`CHUNKS`)."""
     chunks = max(1, min(int(num_envs), CHUNKS))
     samples = max(int(ctrl[kl.C_SAMPLES]), 1)

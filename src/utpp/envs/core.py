@@ -2,8 +2,8 @@
 
 :class:`EnvBatch` turns an experiment configuration (any file ``utpp simulate`` runs) into
 the flat arrays of the compiled loop (:func:`utpp.sim.simulate.loop_data`, the same ones
-``simulate`` builds) and keeps the per-environment state between calls of
-:class:`utpp.envs.batch.StepKernels`. The scalar and the vector environment of
+``simulate`` builds) and keeps the per-environment state between calls of the case's
+compiled steps (:func:`utpp.envs.batch.step_kernels`). The scalar and the vector environment of
 :mod:`utpp.envs.path_tracking` are thin Gymnasium front ends over it.
 """
 

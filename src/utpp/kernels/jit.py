@@ -52,12 +52,16 @@ class BatchKernel:
     ----------
     function : callable
         The loop, written once; ``prange`` is ``range`` in the serial compilation.
+    **options
+        More ``numba.njit`` options of both compilations (``_nrt=False``: :data:`KERNEL`'s).
     """
 
-    def __init__(self, function: Callable[..., Any]) -> None:
+    def __init__(self, function: Callable[..., Any], **options: Any) -> None:
         name = function.__name__
-        self.serial = njit(cache=True)(_named(function, f"{name}_serial"))
-        self.parallel = njit(cache=True, parallel=True)(_named(function, f"{name}_parallel"))
+        self.serial = njit(cache=True, **options)(_named(function, f"{name}_serial"))
+        self.parallel = njit(cache=True, parallel=True, **options)(
+            _named(function, f"{name}_parallel")
+        )
 
     def __call__(self, items: int, *args: Any) -> None:
         """Run the loop over ``items`` items on ``args``."""

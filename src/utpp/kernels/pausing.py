@@ -2,7 +2,7 @@
 with the commands supplied from outside (a user's controller, :mod:`utpp.sim.pausing`).
 
 Every run advances by :func:`~utpp.kernels.loop.run_periods`, the one closed loop, exactly
-as the Gymnasium environment's :class:`utpp.envs.batch.StepKernels` do: a start runs the
+as the Gymnasium environment's steps (:func:`utpp.envs.batch.step_kernels`) do: a start runs the
 decision of row 0 and pauses; each later call runs the rest of period ``k`` with the given
 command (``ACT_STEER``: actuator limits, vehicle model, noise, row ``k``) and the decision
 of row ``k + 1``. The random numbers of run ``first_run + i`` are those of
