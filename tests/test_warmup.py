@@ -48,6 +48,18 @@ def test_a_case_block_is_made_once_per_process():
     assert case_block(1, 1, False, 0) is not case_block(0, 1, False, 0)
 
 
+def test_cases_that_differ_in_a_run_time_code_share_a_block():
+    """No noise and the paper's noise share a block, and so do the two kinematic models;
+    the measurement model, the UKF and each CommonRoad model have blocks of their own."""
+    from utpp.kernels.codes import VehicleModel as M
+
+    simple = case_block(1, 0, False, M.PAPER)
+    assert all(case_block(1, k, False, m) is simple for k in (0, 1) for m in (M.PAPER, M.EXACT))
+    others = [case_block(1, 2, False, M.PAPER), case_block(1, 2, True, M.PAPER)]
+    others += [case_block(1, 1, False, m) for m in (M.KS, M.ST, M.STD)]
+    assert len({id(b) for b in [simple, *others]}) == 6
+
+
 def test_a_warmed_up_case_compiles_nothing_more_for_a_run_of_many():
     """The warm-up runs one run of two steps; a user's run of many runs from the same start
     (a broadcast pose, whose copy numpy orders like Fortran) must reuse that compiled block,

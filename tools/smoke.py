@@ -3,6 +3,7 @@ environment outside the checkout, and run every ``utpp`` command on the bundled 
 an empty folder, checking what each writes.
 
     python tools/smoke.py [--python python3.13 ...] [--keep] [--only-wheel] [--no-studies]
+                          [--quick]
 
 Only the standard library is used here, so any Python >= 3.11 runs the script; ``--python``
 is the interpreter of the fresh environment (default: the one running this script). Given
@@ -13,8 +14,10 @@ Every step is timed and reported as ``ok`` or ``FAIL <step>: <why>``; the script
 a failed step where it can and exits 1 if any step failed. pip's cache is used as usual, so a
 second run installs without downloading. ``--no-studies`` leaves out the two long studies
 (``study --regimes --quick`` and ``baselines``, which compile many cases: about 40 % of the
-smoke test's CPU time); ``make test`` passes it, and CI's smoke tests on the other
-interpreters run every step.
+smoke test's CPU time); ``make test`` passes it. ``--quick`` runs only what shows that the
+wheel works on an interpreter: ``utpp --version``, ``utpp examples``, and one example written
+out and simulated (CI's check of the Python versions between the oldest and the newest,
+whose smoke tests run every step).
 """
 
 from __future__ import annotations
@@ -455,9 +458,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="leave out study --regimes --quick and baselines (the long steps)",
     )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="only --version, examples, and one example written out and simulated",
+    )
     args = parser.parse_args(argv)
     if len(args.python) > 1:
-        return side_by_side(args.python, args.keep, args.only_wheel, args.no_studies)
+        return side_by_side(args.python, args.keep, args.only_wheel, args.no_studies, args.quick)
     tmp = Path(tempfile.mkdtemp(prefix=PREFIX))
     (tmp / "work").mkdir()
     s = Smoke(tmp, args.python[0])
@@ -471,7 +479,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not ready:
             print("FAIL: no installed package to run the commands of", flush=True)
             return 1
-        if not args.only_wheel:
+        if args.quick:
+            quick_commands(s)
+        elif not args.only_wheel:
             commands(s, studies=not args.no_studies)
     finally:
         failed = [name for name, ok, _, _ in s.results if not ok]
@@ -488,7 +498,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def side_by_side(
-    pythons: Sequence[str], keep: bool, only_wheel: bool, no_studies: bool = False
+    pythons: Sequence[str],
+    keep: bool,
+    only_wheel: bool,
+    no_studies: bool = False,
+    quick: bool = False,
 ) -> int:
     """One smoke test per interpreter, each in a process of its own, all at once; their
     reports printed whole, in the order given, as each ends. 1 if any failed."""
@@ -496,6 +510,7 @@ def side_by_side(
         *(["--keep"] if keep else []),
         *(["--only-wheel"] if only_wheel else []),
         *(["--no-studies"] if no_studies else []),
+        *(["--quick"] if quick else []),
     ]
     start = time.perf_counter()
     children = [
@@ -524,6 +539,17 @@ def side_by_side(
     if failed:
         print("smoke: FAILED with " + ", ".join(failed))
     return 1 if failed else 0
+
+
+QUICK_EXAMPLE = "paper_circle_utpp"
+"""The example ``--quick`` writes out and simulates."""
+
+
+def quick_commands(s: Smoke) -> None:
+    s.step("utpp --version", s.version)
+    s.step("utpp examples", s.list_examples)
+    if s.step(f"utpp examples {QUICK_EXAMPLE} --out", lambda: s.write_example(QUICK_EXAMPLE)):
+        s.step(f"utpp simulate {QUICK_EXAMPLE}", lambda: s.simulate(QUICK_EXAMPLE))
 
 
 def commands(s: Smoke, *, studies: bool = True) -> None:

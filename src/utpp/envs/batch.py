@@ -110,7 +110,8 @@ def _columns(sv_i, extra, i, columns):
 
 
 def _step_function(key: tuple[int, int, bool, int]) -> Any:
-    """The step of the case ``key = (law, kind, use_ukf, model)`` as a Python closure, for
+    """The step of the case ``key = (law, kind, use_ukf, model)``
+    (:func:`utpp.kernels.loop.case_codes`) as a Python closure, for
     :class:`~utpp.kernels.jit.BatchKernel` to compile (:func:`step_kernels`): the codes of
     :func:`utpp.kernels.loop.periods_of_case` are constants of the closure (as in
     :func:`utpp.kernels.loop.case_block`), so numba compiles only the case's branches, and
@@ -211,11 +212,8 @@ def step_kernels(ctrl: np.ndarray, noise: np.ndarray, vehicle: np.ndarray) -> Ba
     true lateral offset, and the info's values from the state) and ``code`` (OK, or
     UKF_FAILED when the filter's covariance stopped being positive definite).
     """
-    key = (
-        int(ctrl[kl.C_TYPE]),
-        int(noise[kl.N_KIND]),
-        bool(noise[kl.N_UKF] != 0.0),
-        int(vehicle[kl.V_MODEL]),
+    key = kl.case_codes(
+        ctrl[kl.C_TYPE], noise[kl.N_KIND], noise[kl.N_UKF] != 0.0, vehicle[kl.V_MODEL]
     )
     kernels = _KERNELS.get(key)
     if kernels is None:

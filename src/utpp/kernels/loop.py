@@ -58,6 +58,11 @@ __all__ = ["CONTROLLER", "MEASUREMENT", "NOISE", "ROAD_ERROR", "case_block", "si
 
 NOISE, CONTROLLER, MEASUREMENT, ROAD_ERROR = 0, 1, 2, 3
 NO_NOISE, PAPER_NOISE, MEASUREMENT_NOISE = 0, 1, 2
+SIMPLE_NOISE = -1
+"""The noise code of a case whose noise is none or the paper's (read at run time)."""
+KINEMATIC = -1
+"""The vehicle-model code of a case whose model is the paper's or the exact arc (read at run
+time)."""
 
 # vehicle vector
 V_MODEL, V_WHEELBASE, V_SPEED, V_DT, V_MAX_STEER, V_MAX_RATE = 0, 1, 2, 3, 4, 5
@@ -210,9 +215,11 @@ def periods_of_case(
 ):  # fmt: skip
     """Periods ``first .. last`` of run ``run``: the closed loop of the module docstring,
     for the steering law ``law`` (``ctrl``'s :data:`C_TYPE`), the noise kind ``kind``
-    (``noise[N_KIND]``), with or without the UKF (``use_ukf``) and the vehicle model
-    ``model`` (``vehicle[V_MODEL]``): inlined into its caller, so that a caller whose codes
-    are compile-time constants compiles only their branches.
+    (``noise[N_KIND]``, or :data:`SIMPLE_NOISE`: none or the paper's, read from ``noise``),
+    with or without the UKF (``use_ukf``) and the vehicle model ``model``
+    (``vehicle[V_MODEL]``, or :data:`KINEMATIC`: the paper's or the exact arc, read from
+    ``vehicle``): inlined into its caller, so that a caller whose codes are compile-time
+    constants compiles only their branches (:func:`case_codes`).
 
     Each period ``k``: the controller's view of ``pose`` and its steering command (the
     *decision*), the action, the actuator limits and regulated speed, the row ``k`` (into
@@ -376,7 +383,9 @@ def periods_of_case(
                 work[W_DYN:],
             )
         else:
-            nx, ny, nyaw = veh.step(model, pose[0], pose[1], pose[2], applied, speed, wheelbase, dt)
+            nx, ny, nyaw = veh.step(
+                int(vehicle[V_MODEL]), pose[0], pose[1], pose[2], applied, speed, wheelbase, dt
+            )
         new[0], new[1], new[2] = nx, ny, nyaw
         if kind == MEASUREMENT_NOISE:
             fill_row(seed, run, k, NOISE, z3)
@@ -388,7 +397,7 @@ def periods_of_case(
                 rows = -(k + 2)
                 break
             station = project(tab, pose[0], pose[1], station)
-        elif kind == PAPER_NOISE:
+        elif noise[N_KIND] == PAPER_NOISE:
             fill_row(seed, run, k, NOISE, z3)
             # the drawn pose's station (a pose moved back to the lateral bound moves along the
             # road normal there, so its nearest road point stays the same)
@@ -455,10 +464,22 @@ def run_one(tab, ctrl, vehicle, noise, factors, covs, seed, run, steps, start, s
     )  # fmt: skip
 
 
+def case_codes(law: int, kind: int, use_ukf: bool, model: int) -> tuple[int, int, bool, int]:
+    """The codes a case is compiled with, from its law, noise kind, filter and vehicle model:
+    the measurement model and the CommonRoad models keep their own codes; no noise and the
+    paper's noise share :data:`SIMPLE_NOISE`, and the paper's and the exact kinematic update
+    share :data:`KINEMATIC`. What they share costs a branch a period, read from ``noise`` and
+    ``vehicle`` at run time, and would otherwise cost a compilation each (a few seconds)."""
+    kind = MEASUREMENT_NOISE if int(kind) == MEASUREMENT_NOISE else SIMPLE_NOISE
+    model = int(model) if int(model) in (_KS, _ST, _STD) else KINEMATIC
+    return int(law), kind, bool(use_ukf), model
+
+
 def case_block(law: int, kind: int, use_ukf: bool, model: int):
     """The compiled block of runs of one case: the steering law, the noise kind, with or
-    without the UKF, the vehicle model (the codes of :func:`periods_of_case`), made once per
-    process and cached on disk by numba like every kernel.
+    without the UKF, the vehicle model (the codes of :func:`periods_of_case`, as
+    :func:`case_codes` makes them), made once per process and cached on disk by numba like
+    every kernel.
 
     A case's codes are constants of its block (a closure), and the closed loop is inlined
     into it, so numba compiles only the branches the case runs: the first run of a case
@@ -476,7 +497,7 @@ def case_block(law: int, kind: int, use_ukf: bool, model: int):
     lane_half_width)``); ``n_rows[i]`` its number of rows, or ``-(j + 1)`` if the UKF's
     covariance stopped being positive definite at row ``j``.
     """
-    key = (int(law), int(kind), bool(use_ukf), int(model))
+    key = case_codes(law, kind, use_ukf, model)
     block = _BLOCKS.get(key)
     if block is None:
         block = _BLOCKS[key] = _make_block(*key)
@@ -559,4 +580,4 @@ def simulate_runs(
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-__all__ += ["N_METRICS", "R_SIZE", "run_one", "run_periods", "start_state"]
+__all__ += ["N_METRICS", "R_SIZE", "case_codes", "run_one", "run_periods", "start_state"]
