@@ -36,6 +36,7 @@ from utpp.kernels.jit import KERNEL
 from utpp.kernels.road import (
     EPS,
     OVERLOAD,
+    curve_eval,
     curve_point,
     foot_step,
     for_kind,
@@ -63,7 +64,8 @@ __all__ = [
 # model kinds (the first entry of a local model, see local_model)
 M_LINE, M_CIRCLE, M_SPAN = 0.0, 1.0, 2.0
 
-_MARCH_STEPS = 64  # look-ahead march: d_l / 8 per step, up to 8 d_l ahead of the station
+_MARCH_STEPS = 64  # look-ahead search: samples d_l / 8 apart at most, up to 8 d_l ahead
+_GUIDED = 2  # its samples placed by a Newton step (curve_exact)
 
 
 # ------------------------------------------------------------------------- closed forms
@@ -175,25 +177,48 @@ def frame_target(fx, fy, tx, ty, kappa, ox, oy, cyaw, syaw, d, fallback_branch):
 
 @njit(**KERNEL, inline="always")
 def _excess(tab, s, x, y, d, lo, hi):
+    """``h = |c(s) - (x, y)|^2 - d^2``, its derivative ``h' = 2 (c - x) . c'`` and the point
+    and first derivative of the road at ``s``: ``(h, h', px, py, dx, dy)`` (the whole curve
+    when ``lo < 0``, else the span ``lo..hi``)."""
     if lo < 0:
         px, py, dx, dy = curve_point(tab, s)
     else:
         px, py, dx, dy = span_point(tab, s, lo, hi)
     rx, ry = px - x, py - y
-    return rx * rx + ry * ry - d * d, 2.0 * (rx * dx + ry * dy), px, py
+    return rx * rx + ry * ry - d * d, 2.0 * (rx * dx + ry * dy), px, py, dx, dy
+
+
+@njit(**KERNEL, inline="always")
+def _point(tab, s, lo, hi):
+    if lo < 0:
+        px, py, _, _ = curve_point(tab, s)
+    else:
+        px, py, _, _ = span_point(tab, s, lo, hi)
+    return px, py
 
 
 @njit(**KERNEL)
-def _rtsafe(tab, a, b, s, x, y, d, lo, hi):
-    """Root of ``|c(s) - (x, y)|^2 - d^2`` in ``[a, b]`` (negative at a, >= 0 at b) from the
-    first guess ``s``: Newton steps safeguarded by bisection (Press et al., Numerical Recipes,
-    section 9.4), converged to rounding (the step below 4 ulp of the station)."""
+def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
+    """Root of ``h(s) = |c(s) - (x, y)|^2 - d^2`` in ``[a, b]`` (``h <= 0`` at a, ``>= 0`` at
+    b) from the first guess ``s``, whose :func:`_excess` values ``h, slope, px, py, dx, dy``
+    the caller has already evaluated: Newton steps safeguarded by bisection (Press et al.,
+    Numerical Recipes, section 9.4), converged to rounding (the step below 4 ulp of the
+    station). Returns ``(root, qx, qy)``, the root and the road point there.
+
+    Where the last Newton step is below that tolerance, the root is ``r = s - h / h'`` and
+    its point the first-order Taylor value ``c(s) + c'(s) (r - s)`` from the evaluation at
+    ``s`` (no further evaluation): the remainder ``|c''| (r - s)^2 / 2`` is below 1e-20 m for
+    any ``|c''|`` up to 1/m and a tolerance up to 1e-10 m, far below the rounding of the
+    coordinates; the root itself is the one a full evaluation would give (the same Newton
+    iterates). The other exits (an exact zero: the point at ``s`` itself; a bisection
+    bracket below the tolerance, or no convergence) evaluate the point at the root."""
     step_old = b - a
     step = step_old
-    for _ in range(200):
-        h, slope, _, _ = _excess(tab, s, x, y, d, lo, hi)
+    for it in range(200):
+        if it > 0:
+            h, slope, px, py, dx, dy = _excess(tab, s, x, y, d, lo, hi)
         if h == 0.0:
-            return s
+            return s, px, py
         if h < 0.0:
             a = s
         else:
@@ -202,7 +227,7 @@ def _rtsafe(tab, a, b, s, x, y, d, lo, hi):
         newton = h / slope if slope != 0.0 else np.inf
         target = s - newton
         if math.isfinite(newton) and abs(newton) <= tol:
-            return target
+            return target, px - newton * dx, py - newton * dy
         if (
             (not math.isfinite(target))
             or target <= a
@@ -217,8 +242,9 @@ def _rtsafe(tab, a, b, s, x, y, d, lo, hi):
         step = new_step
         s = s - new_step
         if abs(new_step) <= tol or (b - a) <= tol:
-            return s
-    return s
+            break
+    px, py = _point(tab, s, lo, hi)
+    return s, px, py
 
 
 @njit(**KERNEL, inline="always")
@@ -227,41 +253,113 @@ def _to_vehicle(px, py, x, y, c, s):
     return c * dx + s * dy, -s * dx + c * dy
 
 
+@njit(**KERNEL, inline="always")
+def _line_crossing(h0, slope0, dx, dy):
+    """Station offset ``t > 0`` [m] at which the tangent line ``c(s0) + c'(s0) t`` of the road
+    at ``s0`` meets the look-ahead circle, from ``h0 = |c(s0) - x|^2 - d^2 < 0`` and
+    ``slope0 = 2 (c(s0) - x) . c'(s0)``: the positive root of ``|c'|^2 t^2 + slope0 t + h0``
+    (its roots have the product ``h0 / |c'|^2 < 0``), in the form without cancellation;
+    ``inf`` where ``c'(s0) = 0``."""
+    vv = dx * dx + dy * dy
+    if not vv > 0.0:
+        return np.inf
+    q = 0.5 * slope0
+    root = math.sqrt(q * q - vv * h0)
+    if q > 0.0:
+        return -h0 / (q + root)
+    return (root - q) / vv
+
+
+@njit(**KERNEL, inline="always")
+def _first_guess(rx, ry, dx, dy, ddx, ddy, h0, slope0, d):
+    """Station offset [m] of the look-ahead point past ``s0`` on the road's second-order
+    Taylor model ``m(t) = r + c' t + c'' t^2 / 2`` at ``s0`` (``r = c(s0) - x``): one Newton
+    step on ``|m(t)|^2 - d^2`` from the tangent line's crossing (:func:`_line_crossing`).
+    A first guess only: any value is safe (:func:`curve_exact` clips it into its window);
+    ``inf`` where there is none."""
+    t = _line_crossing(h0, slope0, dx, dy)
+    if not math.isfinite(t):
+        return t
+    mx, my = rx + t * (dx + 0.5 * t * ddx), ry + t * (dy + 0.5 * t * ddy)
+    wx, wy = dx + t * ddx, dy + t * ddy
+    dh = 2.0 * (mx * wx + my * wy)
+    if dh > 0.0:
+        t2 = t - (mx * mx + my * my - d * d) / dh
+        if t2 > 0.0:
+            return t2
+    return t
+
+
 @njit(**KERNEL)
 def curve_exact(tab, x, y, cyaw, syaw, d, s0):
     """Exact look-ahead on a CURVE from the pose's station ``s0``:
     ``(tx, ty, fallback, s_target)`` with the target in the vehicle frame.
 
-    The first crossing of ``|c(s) - x| = d`` ahead of ``s0`` (a march of ``d / 8`` steps up
-    to ``8 d``, then :func:`_rtsafe`); where the road at ``s0`` is already farther than
-    ``d``, the nearest road point (fallback); where no crossing is found ahead (only on a
-    loop smaller than the march), the marched point whose distance is closest to ``d``.
+    The first crossing of ``|c(s) - x| = d`` ahead of ``s0``, solved by :func:`_rtsafe` in
+    the first bracket of a search of samples of ``h(s) = |c(s) - x|^2 - d^2``; where the road
+    at ``s0`` is already farther than ``d``, the nearest road point (fallback); where no
+    crossing is found up to ``8 d`` past the search's start (only on a loop smaller than
+    that), the sample whose distance is closest to ``d``.
+
+    Why no earlier crossing is skipped. No road point is farther than ``e + v_max t`` from
+    ``x`` at ``t`` metres of station past a point at distance ``e`` (``v_max`` =
+    ``tab.speed_max`` bounds ``|c'|``): past a sample with ``h < 0``, the next
+    ``L = (d - e) / v_max`` metres hold no crossing (``h <= 0``). The search starts where the
+    circle can first be reached, ``start = s0 + L(s0)``, and places every sample at most
+    ``d / 8`` past the stretch so proven free of crossings: the first in
+    ``[start, start + d / 8]``, each next one in ``[s + L(s), s + L(s) + d / 8]`` of the
+    last sample ``s``, up to ``start + 8 d``. Every stretch not proven free is thus at most
+    ``d / 8`` long and sampled at its end, the guarantee of a march of fixed ``d / 8`` steps
+    from ``start``. The bracket of the root runs from the last sample with ``h < 0`` (or from
+    ``start``, where ``h <= 0``) to the first with ``h >= 0``; the crossings it can hold lie
+    in its unproven part, at most ``d / 8`` long like the march's bracket. An earlier
+    crossing can be missed only where the road enters and leaves the circle within one such
+    stretch between two samples, as with the march.
+
+    Where in those windows the samples go (the cost, not the result). The first sample is
+    where the road's second-order Taylor model at ``s0`` meets the circle
+    (:func:`_first_guess`: exact on a straight road; off by the model's error, of order
+    ``|c'''| d^3 / 6`` across the road, on a curve), the next two a Newton step ``-h / h'``
+    ahead of the last sample (from below on a convex ``h``, ``h'' = 2 (|c'|^2 + (c - x) . c'')
+    > 0`` where ``|c - x| |c''| < |c'|^2``, e.g. on a road whose radius of curvature exceeds
+    ``d``, Newton overshoots the root: ``h >= 0`` there), each clipped into its window; then
+    steps of ``d / 8`` past ``s + L(s)``. The root is solved from the bracket's end with
+    ``h >= 0`` (its value and slope are known: no evaluation is spent on a first guess), and
+    its point comes with it (:func:`_rtsafe`). On curves.xodr's lane -1 (``d = 5`` m) a call
+    evaluates the road about 5.5 times, against 8.6 for the march with a regula-falsi guess.
     """
-    h0, _, px, py = _excess(tab, s0, x, y, d, -1, -1)
+    px, py, dx, dy, ddx, ddy = curve_eval(tab, s0)
+    rx, ry = px - x, py - y  # _excess at s0, with the second derivative for the first guess
+    h0, slope0 = rx * rx + ry * ry - d * d, 2.0 * (rx * dx + ry * dy)
     if h0 >= 0.0:
         tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True, s0
-    # No road point is farther than e0 + v_max (s - s0) from x (e0 = |c(s0) - x|, v_max the
-    # largest |c'|): the march starts where the circle can first be reached.
+    v_max = tab.speed_max
     e0 = math.sqrt(max(h0 + d * d, 0.0))
-    start = s0 + (d - e0) / tab.speed_max
-    h_prev, _, _, _ = _excess(tab, start, x, y, d, -1, -1)
+    start = s0 + (d - e0) / v_max
     step = d / 8.0
-    prev = start
+    end = start + _MARCH_STEPS * step  # the search's range, 8 d
+    t = _first_guess(rx, ry, dx, dy, ddx, ddy, h0, slope0, d)
+    s = min(max(s0 + t, start), start + step) if math.isfinite(t) else start + step
+    a = start  # proven h <= 0 up to here
     best_s, best_gap = s0, abs(h0)
-    for j in range(1, _MARCH_STEPS + 1):
-        s = start + j * step
-        h, _, _, _ = _excess(tab, s, x, y, d, -1, -1)
+    for j in range(_MARCH_STEPS + _GUIDED + 1):
+        h, slope, px, py, dx, dy = _excess(tab, s, x, y, d, -1, -1)
         if h >= 0.0:
-            guess = prev + (s - prev) * (-h_prev / (h - h_prev))  # regula falsi
-            root = _rtsafe(tab, prev, s, guess, x, y, d, -1, -1)
-            px, py, _, _ = curve_point(tab, root)
-            tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
+            root, qx, qy = _rtsafe(tab, a, s, s, h, slope, px, py, dx, dy, x, y, d, -1, -1)
+            tx, ty = _to_vehicle(qx, qy, x, y, cyaw, syaw)
             return tx, ty, False, root
         if abs(h) < best_gap:
             best_s, best_gap = s, abs(h)
-        prev, h_prev = s, h
-    px, py, _, _ = curve_point(tab, best_s)
+        if s >= end:
+            break
+        a = s
+        free = (d - math.sqrt(max(h + d * d, 0.0))) / v_max  # L(s): no crossing before s + free
+        ahead = free + step
+        if j < _GUIDED and slope > 0.0:
+            ahead = min(max(-h / slope, free), ahead)
+        s = min(s + ahead, end)
+    px, py = _point(tab, best_s, -1, -1)
     tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
     return tx, ty, True, best_s
 
@@ -285,39 +383,46 @@ def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch
 
     With ``fallback_branch`` the target is the nearest point of the model; otherwise the root
     of ``|c(s) - x| = d`` next to ``s_star``, bracketed by steps growing from ``d / 64``.
+    Where Newton's last step is below the tolerance, the target point is the first-order
+    Taylor value from the last evaluation, as in :func:`_rtsafe` (the same root, its point
+    to rounding without evaluating the road once more).
     """
     if fallback_branch:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
-        px, py, _, _ = span_point(tab, s, lo, hi)
+        px, py = _point(tab, s, lo, hi)
         tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True
-    h, slope, px, py = _excess(tab, s_star, x, y, d, lo, hi)
+    h, slope_star, px_star, py_star, dx_star, dy_star = _excess(tab, s_star, x, y, d, lo, hi)
     if h == 0.0:
-        tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
+        tx, ty = _to_vehicle(px_star, py_star, x, y, cyaw, syaw)
         return tx, ty, False
     # Newton from s_star: a sigma point near the mean converges in two or three steps; the
     # bracketed search below is the safeguard
-    sn, hn = s_star, h
+    sn, hn, slope = s_star, h, slope_star
+    px, py, dx, dy = px_star, py_star, dx_star, dy_star
     for it in range(4):
         if it > 0:  # the first step's value and slope are those at s_star, above
-            hn, slope, _, _ = _excess(tab, sn, x, y, d, lo, hi)
+            hn, slope, px, py, dx, dy = _excess(tab, sn, x, y, d, lo, hi)
         if slope <= 0.0:
             break
         newton = hn / slope
         sn -= newton
         if abs(newton) <= 4.0 * EPS * max(abs(sn), 1.0, abs(x) + abs(y)):
             if abs(sn - s_star) <= d / 8.0:
-                px, py, _, _ = span_point(tab, sn, lo, hi)
-                tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
+                qx, qy = px - newton * dx, py - newton * dy
+                tx, ty = _to_vehicle(qx, qy, x, y, cyaw, syaw)
                 return tx, ty, False
             break
     step = d / 64.0
     found = False
+    # the bracket's end next to s_star and its values: the first guess of _rtsafe
+    g, hg, slope_g = s_star, h, slope_star
+    px, py, dx, dy = px_star, py_star, dx_star, dy_star
     if h < 0.0:
         a = s_star
         for _ in range(40):
             b = a + step
-            hb, _, _, _ = _excess(tab, b, x, y, d, lo, hi)
+            hb, _, _, _, _, _ = _excess(tab, b, x, y, d, lo, hi)
             if hb >= 0.0:
                 found = True
                 break
@@ -327,21 +432,22 @@ def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch
         b = s_star
         for _ in range(40):
             a = b - step
-            ha, _, _, _ = _excess(tab, a, x, y, d, lo, hi)
+            ha, slope_a, pxa, pya, dxa, dya = _excess(tab, a, x, y, d, lo, hi)
             if ha < 0.0:
                 found = True
                 break
             b = a
+            g, hg, slope_g = a, ha, slope_a
+            px, py, dx, dy = pxa, pya, dxa, dya
             step *= 2.0
     if not found:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
-        px, py, _, _ = span_point(tab, s, lo, hi)
+        px, py = _point(tab, s, lo, hi)
         tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True
     # Newton from the end of the bracket next to s_star: a few steps for nearby sigma points
-    root = _rtsafe(tab, a, b, s_star if h < 0.0 else b, x, y, d, lo, hi)
-    px, py, _, _ = span_point(tab, root, lo, hi)
-    tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
+    _, qx, qy = _rtsafe(tab, a, b, g, hg, slope_g, px, py, dx, dy, x, y, d, lo, hi)
+    tx, ty = _to_vehicle(qx, qy, x, y, cyaw, syaw)
     return tx, ty, False
 
 
