@@ -427,7 +427,7 @@ def model_hessian(tab, model, fb, x, y, cyaw, syaw, tx, ty, s0, d, wheelbase):
     branch ``fb`` were found on the local road ``model``
     (:func:`utpp.kernels.lookahead.local_model`): the road's derivatives at the target from
     the model's closed form (line, circle) or from the span's polynomial (curves)."""
-    kind, p1, p2, p3, p4, _ = model
+    kind, p1, p2, p3, p4 = model[0], model[1], model[2], model[3], model[4]
     qx, qy = cyaw * tx - syaw * ty, syaw * tx + cyaw * ty
     if kind == M_LINE:
         c1x, c1y, c2x, c2y, c3x, c3y = p3, p4, 0.0, 0.0, 0.0, 0.0

@@ -117,7 +117,7 @@ def local_frame(model, x, y):
     travel direction and its signed curvature (left positive) [1/m], ``(fx, fy, tx, ty,
     kappa)``. The differences with the road's absolute coordinates are taken here, once per
     mean pose: what :func:`frame_target` computes from them involves small numbers only."""
-    kind, p1, p2, p3, p4, _ = model
+    kind, p1, p2, p3, p4 = model[0], model[1], model[2], model[3], model[4]
     if kind == M_LINE:
         rx, ry = p1 - x, p2 - y
         along = rx * p3 + ry * p4
@@ -191,10 +191,8 @@ def _excess(tab, s, x, y, d, lo, hi):
 @njit(**KERNEL, inline="always")
 def _point(tab, s, lo, hi):
     if lo < 0:
-        px, py, _, _ = curve_point(tab, s)
-    else:
-        px, py, _, _ = span_point(tab, s, lo, hi)
-    return px, py
+        return curve_point(tab, s)
+    return span_point(tab, s, lo, hi)
 
 
 @njit(**KERNEL)
@@ -203,7 +201,8 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
     b) from the first guess ``s``, whose :func:`_excess` values ``h, slope, px, py, dx, dy``
     the caller has already evaluated: Newton steps safeguarded by bisection (Press et al.,
     Numerical Recipes, section 9.4), converged to rounding (the step below 4 ulp of the
-    station). Returns ``(root, qx, qy)``, the root and the road point there.
+    station). Returns ``(root, qx, qy, qdx, qdy)``, the root, the road point there and the
+    road's first derivative (at the last evaluation, within the step of the root).
 
     Where the last Newton step is below that tolerance, the root is ``r = s - h / h'`` and
     its point the first-order Taylor value ``c(s) + c'(s) (r - s)`` from the evaluation at
@@ -218,7 +217,7 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
         if it > 0:
             h, slope, px, py, dx, dy = _excess(tab, s, x, y, d, lo, hi)
         if h == 0.0:
-            return s, px, py
+            return s, px, py, dx, dy
         if h < 0.0:
             a = s
         else:
@@ -227,7 +226,7 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
         newton = h / slope if slope != 0.0 else np.inf
         target = s - newton
         if math.isfinite(newton) and abs(newton) <= tol:
-            return target, px - newton * dx, py - newton * dy
+            return target, px - newton * dx, py - newton * dy, dx, dy
         if (
             (not math.isfinite(target))
             or target <= a
@@ -243,8 +242,8 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
         s = s - new_step
         if abs(new_step) <= tol or (b - a) <= tol:
             break
-    px, py = _point(tab, s, lo, hi)
-    return s, px, py
+    px, py, dx, dy = _point(tab, s, lo, hi)
+    return s, px, py, dx, dy
 
 
 @njit(**KERNEL, inline="always")
@@ -328,12 +327,20 @@ def curve_exact(tab, x, y, cyaw, syaw, d, s0):
     its point comes with it (:func:`_rtsafe`). On curves.xodr's lane -1 (``d = 5`` m) a call
     evaluates the road about 5.5 times, against 8.6 for the march with a regula-falsi guess.
     """
+    fb, st, px, py, _, _ = _curve_solve(tab, x, y, d, s0)
+    tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
+    return tx, ty, fb, st
+
+
+@njit(**KERNEL, inline="always")
+def _curve_solve(tab, x, y, d, s0):
+    """The search of :func:`curve_exact` in world coordinates: ``(fallback, s_target, px,
+    py, dx, dy)``, the target's station, point and the road's first derivative there."""
     px, py, dx, dy, ddx, ddy = curve_eval(tab, s0)
     rx, ry = px - x, py - y  # _excess at s0, with the second derivative for the first guess
     h0, slope0 = rx * rx + ry * ry - d * d, 2.0 * (rx * dx + ry * dy)
     if h0 >= 0.0:
-        tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
-        return tx, ty, True, s0
+        return True, s0, px, py, dx, dy
     v_max = tab.speed_max
     e0 = math.sqrt(max(h0 + d * d, 0.0))
     start = s0 + (d - e0) / v_max
@@ -346,9 +353,8 @@ def curve_exact(tab, x, y, cyaw, syaw, d, s0):
     for j in range(_MARCH_STEPS + _GUIDED + 1):
         h, slope, px, py, dx, dy = _excess(tab, s, x, y, d, -1, -1)
         if h >= 0.0:
-            root, qx, qy = _rtsafe(tab, a, s, s, h, slope, px, py, dx, dy, x, y, d, -1, -1)
-            tx, ty = _to_vehicle(qx, qy, x, y, cyaw, syaw)
-            return tx, ty, False, root
+            root, px, py, dx, dy = _rtsafe(tab, a, s, s, h, slope, px, py, dx, dy, x, y, d, -1, -1)
+            return False, root, px, py, dx, dy
         if abs(h) < best_gap:
             best_s, best_gap = s, abs(h)
         if s >= end:
@@ -359,9 +365,8 @@ def curve_exact(tab, x, y, cyaw, syaw, d, s0):
         if j < _GUIDED and slope > 0.0:
             ahead = min(max(-h / slope, free), ahead)
         s = min(s + ahead, end)
-    px, py = _point(tab, best_s, -1, -1)
-    tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
-    return tx, ty, True, best_s
+    px, py, dx, dy = _point(tab, best_s, -1, -1)
+    return True, best_s, px, py, dx, dy
 
 
 @njit(**KERNEL)
@@ -377,22 +382,33 @@ def _span_foot(tab, x, y, s, lo, hi):
 
 
 @njit(**KERNEL)
-def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch):
+def span_exact(
+    tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch, px_star, py_star,
+    dx_star, dy_star,
+):  # fmt: skip
     """The look-ahead point of a pose on the span model ``lo..hi`` (the local model of a
-    mean pose whose target is at ``s_star`` and whose nearest road point is at ``s_foot``).
+    mean pose whose target is at ``s_star`` and whose nearest road point is at ``s_foot``);
+    ``(px_star, py_star)`` and ``(dx_star, dy_star)`` are the road's point and first
+    derivative at ``s_star``, as the mean pose's solve found them.
 
     With ``fallback_branch`` the target is the nearest point of the model; otherwise the root
     of ``|c(s) - x| = d`` next to ``s_star``, bracketed by steps growing from ``d / 64``.
-    Where Newton's last step is below the tolerance, the target point is the first-order
-    Taylor value from the last evaluation, as in :func:`_rtsafe` (the same root, its point
-    to rounding without evaluating the road once more).
+    The first Newton step starts from the mean's values at ``s_star``, not from a new
+    evaluation: the span model is the road there (the mean's target lies on the span's
+    pieces, :func:`local_model`), so they are what :func:`_excess` would give, to the
+    rounding of the mean's point (:func:`_rtsafe`), and they serve only as Newton's start
+    and the side of ``s_star`` to search (a root within rounding of ``s_star`` is found from
+    either side). Where Newton's last step is below the tolerance, the target point is the
+    first-order Taylor value from the last evaluation, as in :func:`_rtsafe` (its point to
+    rounding without evaluating the road once more).
     """
     if fallback_branch:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
-        px, py = _point(tab, s, lo, hi)
+        px, py, _, _ = _point(tab, s, lo, hi)
         tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True
-    h, slope_star, px_star, py_star, dx_star, dy_star = _excess(tab, s_star, x, y, d, lo, hi)
+    rx, ry = px_star - x, py_star - y  # _excess at s_star, from the mean's point
+    h, slope_star = rx * rx + ry * ry - d * d, 2.0 * (rx * dx_star + ry * dy_star)
     if h == 0.0:
         tx, ty = _to_vehicle(px_star, py_star, x, y, cyaw, syaw)
         return tx, ty, False
@@ -442,11 +458,11 @@ def span_exact(tab, x, y, cyaw, syaw, d, s_star, lo, hi, s_foot, fallback_branch
             step *= 2.0
     if not found:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
-        px, py = _point(tab, s, lo, hi)
+        px, py, _, _ = _point(tab, s, lo, hi)
         tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
         return tx, ty, True
     # Newton from the end of the bracket next to s_star: a few steps for nearby sigma points
-    _, qx, qy = _rtsafe(tab, a, b, g, hg, slope_g, px, py, dx, dy, x, y, d, lo, hi)
+    _, qx, qy, _, _ = _rtsafe(tab, a, b, g, hg, slope_g, px, py, dx, dy, x, y, d, lo, hi)
     tx, ty = _to_vehicle(qx, qy, x, y, cyaw, syaw)
     return tx, ty, False
 
@@ -584,10 +600,12 @@ def _plain_overload(tab, x, y, yaw, d, s0):
 def local_model(tab, x, y, yaw, d, s0):
     """Choose the local road model of a mean pose (module docstring): returns the mean
     pose's own target and the model, ``(tx, ty, fallback, model)`` with ``model`` the tuple
-    ``(kind, p1, p2, p3, p4, branch)``: kind M_LINE with ``(x0, y0, ux, uy)``, M_CIRCLE with
-    ``(xc, yc, R, sense)`` or M_SPAN with ``(s_target, lo, hi, s_foot)``; ``branch`` 1.0 on
-    the fallback branch. A tuple, not an array: no allocation per call. A line's model is
-    always the line, a circle's the circle.
+    ``(kind, p1, p2, p3, p4, branch, q1, q2, q3, q4)``: kind M_LINE with ``(x0, y0, ux,
+    uy)``, M_CIRCLE with ``(xc, yc, R, sense)`` or M_SPAN with ``(s_target, lo, hi,
+    s_foot)``; ``branch`` 1.0 on the fallback branch; for M_SPAN, ``(q1, q2)`` and
+    ``(q3, q4)`` the road's point and first derivative at ``s_target`` (the first Newton step
+    of every sigma point, :func:`span_exact`), zeros otherwise. A tuple, not an array: no
+    allocation per call. A line's model is always the line, a circle's the circle.
     """
     return _model_for(tab, x, y, yaw, d, s0)
 
@@ -596,7 +614,7 @@ def local_model(tab, x, y, yaw, d, s0):
 def _line_model(tab, x, y, yaw, d, s0):
     g = tab.data
     tx, ty, fb = line_target(x, y, math.cos(yaw), math.sin(yaw), d, g[0], g[1], g[2], g[3], False)
-    return tx, ty, fb, (M_LINE, g[0], g[1], g[2], g[3], 1.0 if fb else 0.0)
+    return tx, ty, fb, (M_LINE, g[0], g[1], g[2], g[3], 1.0 if fb else 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(**KERNEL, inline="always")
@@ -604,7 +622,7 @@ def _circle_model(tab, x, y, yaw, d, s0):
     g = tab.data
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
     tx, ty, fb = circle_target(x, y, cyaw, syaw, d, g[0], g[1], g[2], g[3], False)
-    return tx, ty, fb, (M_CIRCLE, g[0], g[1], g[2], g[3], 1.0 if fb else 0.0)
+    return tx, ty, fb, (M_CIRCLE, g[0], g[1], g[2], g[3], 1.0 if fb else 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(**KERNEL, inline="always")
@@ -612,8 +630,10 @@ def _curve_model(tab, x, y, yaw, d, s0):
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
     if tab.mode == LookaheadPoint.OSCULATING:
         tx, ty, fb, kind, p1, p2, p3, p4 = _osculating_target(tab, x, y, cyaw, syaw, d, s0)
+        q1 = q2 = q3 = q4 = 0.0
     else:
-        tx, ty, fb, st = curve_exact(tab, x, y, cyaw, syaw, d, s0)
+        fb, st, q1, q2, q3, q4 = _curve_solve(tab, x, y, d, s0)
+        tx, ty = _to_vehicle(q1, q2, x, y, cyaw, syaw)
         if tab.closed:
             st = floor_mod(st, tab.length)
         i = piece_of(tab, min(max(st, 0.0), tab.length))
@@ -622,7 +642,7 @@ def _curve_model(tab, x, y, yaw, d, s0):
             s_foot = st - floor_mod(st - s0, tab.length)
         kind, p1 = M_SPAN, st
         p2, p3, p4 = tab.data[tab.o_span_lo + i], tab.data[tab.o_span_hi + i], s_foot
-    return tx, ty, fb, (kind, p1, p2, p3, p4, 1.0 if fb else 0.0)
+    return tx, ty, fb, (kind, p1, p2, p3, p4, 1.0 if fb else 0.0, q1, q2, q3, q4)
 
 
 def _model_for(tab, x, y, yaw, d, s0):
@@ -645,25 +665,25 @@ def model_target(tab, model, x, y, cyaw, syaw, d):
 
 @njit(**KERNEL, inline="always")
 def _line_model_target(tab, model, x, y, cyaw, syaw, d):
-    _, p1, p2, p3, p4, b = model
+    _, p1, p2, p3, p4, b, _, _, _, _ = model
     return line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, b != 0.0)
 
 
 @njit(**KERNEL, inline="always")
 def _circle_model_target(tab, model, x, y, cyaw, syaw, d):
-    _, p1, p2, p3, p4, b = model
+    _, p1, p2, p3, p4, b, _, _, _, _ = model
     return circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, b != 0.0)
 
 
 @njit(**KERNEL, inline="always")
 def _curve_model_target(tab, model, x, y, cyaw, syaw, d):
-    kind, p1, p2, p3, p4, b = model
+    kind, p1, p2, p3, p4, b, q1, q2, q3, q4 = model
     branch = b != 0.0
     if kind == M_LINE:
         return line_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, branch)
     if kind == M_CIRCLE:
         return circle_target(x, y, cyaw, syaw, d, p1, p2, p3, p4, branch)
-    return span_exact(tab, x, y, cyaw, syaw, d, p1, int(p2), int(p3), p4, branch)
+    return span_exact(tab, x, y, cyaw, syaw, d, p1, int(p2), int(p3), p4, branch, q1, q2, q3, q4)
 
 
 def _model_target_for(tab, model, x, y, cyaw, syaw, d):
