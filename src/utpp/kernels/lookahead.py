@@ -209,8 +209,11 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
     ``s`` (no further evaluation): the remainder ``|c''| (r - s)^2 / 2`` is below 1e-20 m for
     any ``|c''|`` up to 1/m and a tolerance up to 1e-10 m, far below the rounding of the
     coordinates; the root itself is the one a full evaluation would give (the same Newton
-    iterates). The other exits (an exact zero: the point at ``s`` itself; a bisection
-    bracket below the tolerance, or no convergence) evaluate the point at the root."""
+    iterates). Should a knot where the road jumps (between smooth spans) lie between ``s``
+    and ``r``, the point is the crossing of the piece at ``s``, where ``h`` is within
+    rounding of zero, not a point off the circle beyond the jump. The other exits (an exact
+    zero: the point at ``s`` itself; a bisection bracket below the tolerance, or no
+    convergence) evaluate the point at the root."""
     step_old = b - a
     step = step_old
     for it in range(200):
