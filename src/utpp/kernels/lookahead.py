@@ -245,7 +245,14 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
         s = s - new_step
         if abs(new_step) <= tol or (b - a) <= tol:
             break
-    px, py, dx, dy = _point(tab, s, lo, hi)
+    # the bracket or the step is below the tolerance, the root within it of s: one Newton step
+    # from s, kept in the bracket, polishes it to rounding (a bracket narrower than the
+    # tolerance would otherwise leave the root up to half its width off)
+    h, slope, px, py, dx, dy = _excess(tab, s, x, y, d, lo, hi)
+    if h != 0.0 and slope != 0.0:
+        newton = h / slope
+        if a <= s - newton <= b:
+            return s - newton, px - newton * dx, py - newton * dy, dx, dy
     return s, px, py, dx, dy
 
 
