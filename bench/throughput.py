@@ -73,6 +73,11 @@ CASES: list[tuple[str, Path, dict[str, Any], float]] = [
 """(case, experiment file, overrides, bar): the bars of the issue "Speed where the time goes",
 each a ratio of the command's run-steps per second per added run-step to the reference's."""
 SMALL_RUNS = 200  # the smaller of the two command sizes whose difference is timed
+RESOLVED = 1.25
+"""Largest credible ratio of the command's rate per added run-step to ``simulate()``'s: the
+command does the compiled loop's work and more for every added run, so a larger ratio means
+that the difference of its two wall times was lost in the machine's noise (a busy shared
+host): the case is then reported unresolved, and fails its bar."""
 
 
 def case_kwargs(path: Path, overrides: dict[str, Any]) -> dict[str, Any]:
@@ -163,6 +168,14 @@ def main() -> None:
             print(f"| {name} | - | - | - | >= {bar:g}x | FAIL (error: {error}) |")
             continue
         ratio = command / ref
+        if not command <= RESOLVED * kernel:  # the added time is below the noise
+            failed += 1
+            print(
+                f"| {name} | {kernel:,.0f} ({kernel / ref:.1f}x) | {wall:.2f} s, unresolved "
+                f"({command:,.0f}, over {RESOLVED:g}x simulate()'s) | - | >= {bar:g}x | "
+                "FAIL (unresolved: rerun on a quieter machine) |"
+            )
+            continue
         ok = ratio >= bar
         failed += not ok
         print(
