@@ -205,15 +205,14 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
     road's first derivative (at the last evaluation, within the step of the root).
 
     Where the last Newton step is below that tolerance, the root is ``r = s - h / h'`` and
-    its point the first-order Taylor value ``c(s) + c'(s) (r - s)`` from the evaluation at
-    ``s`` (no further evaluation): the remainder ``|c''| (r - s)^2 / 2`` is below 1e-20 m for
-    any ``|c''|`` up to 1/m and a tolerance up to 1e-10 m, far below the rounding of the
-    coordinates; the root itself is the one a full evaluation would give (the same Newton
-    iterates). Should a knot where the road jumps (between smooth spans) lie between ``s``
-    and ``r``, the point is the crossing of the piece at ``s``, where ``h`` is within
-    rounding of zero, not a point off the circle beyond the jump. The other exits (an exact
-    zero: the point at ``s`` itself; a bisection bracket below the tolerance, or no
-    convergence) evaluate the point at the root."""
+    its point is evaluated there. The first-order Taylor value ``c(s) + c'(s) (r - s)`` from
+    the evaluation at ``s`` would save that evaluation, and its remainder is far below the
+    coordinates' rounding, but it is not the same double: UTPP's weights (about 1.7e5 at
+    alpha = 1e-3) turned those last bits of its sigma points' targets into steering
+    differences of up to 1.7e-9 rad from the closed form on a straight road, and into
+    differences between two paths to the same target. An exact zero returns the point at
+    ``s``; a bracket or step below the tolerance ends with one more Newton step from the last
+    point, kept in the bracket."""
     step_old = b - a
     step = step_old
     for it in range(200):
@@ -229,7 +228,8 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
         newton = h / slope if slope != 0.0 else np.inf
         target = s - newton
         if math.isfinite(newton) and abs(newton) <= tol:
-            return target, px - newton * dx, py - newton * dy, dx, dy
+            qx, qy, qdx, qdy = _point(tab, target, lo, hi)
+            return target, qx, qy, qdx, qdy
         if (
             (not math.isfinite(target))
             or target <= a
@@ -334,8 +334,9 @@ def curve_exact(tab, x, y, cyaw, syaw, d, s0):
     ``d``, Newton overshoots the root: ``h >= 0`` there), each clipped into its window; then
     steps of ``d / 8`` past ``s + L(s)``. The root is solved from the bracket's end with
     ``h >= 0`` (its value and slope are known: no evaluation is spent on a first guess), and
-    its point comes with it (:func:`_rtsafe`). On curves.xodr's lane -1 (``d = 5`` m) a call
-    evaluates the road about 5.5 times, against 8.6 for the march with a regula-falsi guess.
+    its point is evaluated at the root (:func:`_rtsafe`). On curves.xodr's lane -1 (``d = 5``
+    m) a call evaluates the road about 6.4 times, against 8.6 for the march with a
+    regula-falsi guess.
     """
     fb, st, px, py, _, _ = _curve_solve(tab, x, y, d, s0)
     tx, ty = _to_vehicle(px, py, x, y, cyaw, syaw)
@@ -408,9 +409,8 @@ def span_exact(
     pieces, :func:`local_model`), so they are what :func:`_excess` would give, to the
     rounding of the mean's point (:func:`_rtsafe`), and they serve only as Newton's start
     and the side of ``s_star`` to search (a root within rounding of ``s_star`` is found from
-    either side). Where Newton's last step is below the tolerance, the target point is the
-    first-order Taylor value from the last evaluation, as in :func:`_rtsafe` (its point to
-    rounding without evaluating the road once more).
+    either side). Where Newton's last step is below the tolerance, the target point is
+    evaluated at the root, as in :func:`_rtsafe`.
     """
     if fallback_branch:
         s = _span_foot(tab, x, y, s_foot, lo, hi)
@@ -435,7 +435,7 @@ def span_exact(
         sn -= newton
         if abs(newton) <= 4.0 * EPS * max(abs(sn), 1.0, abs(x) + abs(y)):
             if abs(sn - s_star) <= d / 8.0:
-                qx, qy = px - newton * dx, py - newton * dy
+                qx, qy, _, _ = _point(tab, sn, lo, hi)  # evaluated: see _rtsafe
                 tx, ty = _to_vehicle(qx, qy, x, y, cyaw, syaw)
                 return tx, ty, False
             break
