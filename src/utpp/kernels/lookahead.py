@@ -202,7 +202,7 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
     the caller has already evaluated: Newton steps safeguarded by bisection (Press et al.,
     Numerical Recipes, section 9.4), converged to rounding (the step below 4 ulp of the
     station). Returns ``(root, qx, qy, qdx, qdy)``, the root, the road point there and the
-    road's first derivative (at the last evaluation, within the step of the root).
+    road's first derivative (evaluated at the root, except on the polishing exit below).
 
     Where the last Newton step is below that tolerance, the root is ``r = s - h / h'`` and
     its point is evaluated there. The first-order Taylor value ``c(s) + c'(s) (r - s)`` from
@@ -212,7 +212,8 @@ def _rtsafe(tab, a, b, s, h, slope, px, py, dx, dy, x, y, d, lo, hi):
     differences of up to 1.7e-9 rad from the closed form on a straight road, and into
     differences between two paths to the same target. An exact zero returns the point at
     ``s``; a bracket or step below the tolerance ends with one more Newton step from the last
-    point, kept in the bracket."""
+    point, kept in the bracket, whose point is still that first-order value (a rare exit: it
+    is not yet evaluated at the root) and whose derivative is the last evaluation's."""
     step_old = b - a
     step = step_old
     for it in range(200):
